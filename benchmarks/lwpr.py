@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from ds.lwpr import LWPR
+from probmp.regression.lwpr import LWPR
 from probmp import quick_mode
 
 # Settings chosen by a random search over init_D, init_alpha, meta_rate, penalty, w_gen,

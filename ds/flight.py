@@ -33,8 +33,8 @@ accelerations of the grasp point and Euler's equations are all functions of ``u`
 
 Regressors: ``"gmr"`` (probmp's GaussianMixture), ``"gpr"`` (scikit-learn
 Gaussian-process regression), ``"svr"`` (scikit-learn SVR, one per output),
-``"lwpr"`` (ds.lwpr), ``"esn"`` (an echo-state network used as a static regressor,
-ds.reservoir); the original study (Kim, Shukla & Billard) compared genetic
+``"lwpr"`` (probmp.regression.lwpr), ``"esn"`` (an echo-state network used as a static regressor,
+probmp.regression.esn); the original study (Kim, Shukla & Billard) compared genetic
 programming as its fifth method, not Gaussian processes. Physical baselines:
 ``"ballistic"`` (``p̈ = g``, ω̇ = 0) and ``"drag"`` (``p̈ = g - k |ṗ| ṗ`` with ``k``
 fitted by least squares, ω̇ = 0).
@@ -442,7 +442,7 @@ class _LWPR(_Subsampled):
     model_key = "lwpr"
 
     def fit(self, U, Y):
-        from ds.lwpr import LWPR
+        from probmp.regression.lwpr import LWPR
         U, Y = self._subsample(U, Y, 3000)
         opts = {"init_D": 2.0, "w_gen": 0.2, "init_alpha": 100.0, "diag_only": True} | {
             k: v for k, v in self.options.items() if k not in ("n_epochs", "max_samples")}
@@ -459,7 +459,7 @@ class _ESN(_Regressor):
     model_key = "esn"
 
     def fit(self, U, Y):
-        from ds.reservoir import EchoStateNetwork
+        from probmp.regression.esn import EchoStateNetwork
         # small input weights keep tanh near its polynomial regime, which suits the
         # (mostly quadratic) rigid-body accelerations; two settling steps mix the
         # units through the recurrent weights
@@ -469,17 +469,17 @@ class _ESN(_Regressor):
         return self
 
     def predict(self, U):
-        return self.model._static_eval(U)
+        return self.model.evaluate_static(U)
 
     def predict_jac(self, U, eps=None):
-        """Analytic: :meth:`ds.reservoir.EchoStateNetwork.jacobian` without its checks."""
-        return self.model._static_eval(U, jacobian=True)
+        """Analytic: :meth:`probmp.regression.esn.EchoStateNetwork.jacobian` without its checks."""
+        return self.model.evaluate_static(U, jacobian=True)
 
     def predict_jac_one(self, u):
-        return self.model._static_eval_one(u)
+        return self.model.evaluate_static_one(u)
 
     def predict_one(self, u):
-        return self.model._static_eval_one(u, jacobian=False)
+        return self.model.evaluate_static_one(u, jacobian=False)
 
 
 #: Learned regressors: name -> adapter class (adding one is one entry here).
@@ -887,7 +887,7 @@ class FlightDynamics:
     f = transition
 
     # ------------------------------------------------------------------- io
-    def _to_state(self):
+    def to_state(self):
         self._check_fitted()
         params = {"regressor": self.regressor, "regressor_options": self.regressor_options,
                   "window": int(self.window), "polyorder": int(self.polyorder),
@@ -907,7 +907,7 @@ class FlightDynamics:
         return params, arrays
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         model = cls(params["regressor"], params["regressor_options"], params["window"],
                     params["polyorder"], params["max_samples"])
         model._check_params()

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ds.lwpr import LWPR
+from probmp.regression.lwpr import LWPR
 from ds.stabilizer import Stabilized, as_field, euler_rollout
 from probmp import io as _io
 from probmp.gmm import GaussianMixture
@@ -106,7 +106,7 @@ class GMRDynamics:
             raise ValueError(f"X must have shape (n, {d}), got {X.shape}")
         return self.gmm_.regress(X, np.arange(d), np.arange(d, 2 * d))
 
-    def _to_state(self):
+    def to_state(self):
         entry, arrays = _io.pack(self.gmm_, "gmm")
         params = {"n_components": self.n_components, "reg_covar": self.reg_covar, "max_iter": self.max_iter,
                   "n_init": self.n_init, "gmm": entry}
@@ -114,7 +114,7 @@ class GMRDynamics:
         return params, arrays
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         model = cls(params["n_components"], params["reg_covar"], params["max_iter"], params["n_init"])
         model.gmm_ = _io.unpack(params["gmm"], arrays, "gmm")
         model.target_ = np.asarray(arrays["target"], dtype=float)
@@ -146,7 +146,7 @@ class IncrementalDS:
         where the teacher intervened), the LWPR prediction where one is active above a.
         None uses LWPR's prediction unchanged.
     lwpr_params : dict, optional
-        Keyword arguments of :class:`ds.lwpr.LWPR` for every correction (``n_in`` and
+        Keyword arguments of :class:`probmp.regression.lwpr.LWPR` for every correction (``n_in`` and
         ``n_out`` are d). Default ``{"init_D": 25, "w_gen": 0.2, "init_alpha": 100}``;
         use ``norm_in`` to express ``init_D`` in the units of ξ.
 
@@ -308,7 +308,7 @@ class IncrementalDS:
         return euler_rollout(lambda X: self.predict(X, context, use_correction), x0, self.n_dims, dt, n_steps)
 
     # ----------------------------------------------------------------- model io
-    def _to_state(self):
+    def to_state(self):
         base_entry, arrays = _io.pack(self.base, "base")
         lwpr = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.lwpr_params.items()}
         params = {"kappa_xi": self.kappa_xi, "kappa_xidot": self.kappa_xidot, "sigma_xi": self.sigma_xi,
@@ -323,7 +323,7 @@ class IncrementalDS:
         return params, arrays
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         base = _io.unpack(params["base"], arrays, "base")
         lwpr = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
                 for k, v in params["lwpr_params"].items()}

@@ -773,7 +773,7 @@ class SEDS:
             setattr(self, key, value)
         return self
 
-    def _to_state(self):
+    def to_state(self):
         self._check_fitted()
         params = self.get_params()
         if not (params["random_state"] is None or isinstance(params["random_state"], (int, np.integer))):
@@ -788,7 +788,7 @@ class SEDS:
         return params, arrays
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         own = {k: params[k] for k in ("n_components", "objective", "lyapunov", "margin", "refine",
                                       "max_iter", "solver", "random_state")}
         model = cls(**own)

@@ -409,7 +409,7 @@ class DMP:
         return t, Y, Yd, Ydd
 
     # ------------------------------------------------------------------ model files
-    def _to_state(self):
+    def to_state(self):
         self._check_fitted()
         params = {key: getattr(self, key) for key in (
             "n_dims", "execution_time", "dt", "n_weights_per_dim", "alpha_z", "beta_z", "alpha_x",
@@ -419,7 +419,7 @@ class DMP:
         return params, {"weights": self.weights_, "y0": self.y0_, "goal": self.goal_}
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         params = dict(params)
         tau = float(params.pop("execution_time_"))
         params.pop("n_dims")

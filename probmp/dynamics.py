@@ -267,13 +267,13 @@ class LinearGaussianDynamics:
         X, U, single = _check_xu(X, U, self.n_states_, self.n_controls_)
         return self.noise_cov_.copy() if single else np.broadcast_to(self.noise_cov_, (len(X),) + self.noise_cov_.shape).copy()
 
-    def _to_state(self):
+    def to_state(self):
         self._check_fitted()
         return ({"fit_intercept": bool(self.fit_intercept), "alpha": float(self.alpha)},
                 {"A": self.A_, "B": self.B_, "a": self.a_, "noise_cov": self.noise_cov_})
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         model = cls(**params)
         model._set(arrays["A"], arrays["B"], arrays["a"], arrays["noise_cov"])
         return model
@@ -493,7 +493,7 @@ class LocallyLinearDynamics:
             return A[0], B[0], a[0]
         return A, B, a
 
-    def _to_state(self):
+    def to_state(self):
         self._check_fitted()
         entry, arrays = io.pack(self.gmm_, "gmm")
         seed = self.random_state if isinstance(self.random_state, (int, type(None))) else None
@@ -505,7 +505,7 @@ class LocallyLinearDynamics:
         return params, arrays
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         params = dict(params)
         entry = params.pop("gmm")
         n, m = params.pop("n_states"), params.pop("n_controls")

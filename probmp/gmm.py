@@ -427,7 +427,7 @@ class GaussianMixture:
         return Ellipses(self.means_[:, idx].copy(), axes[:, 1], axes[:, 0], angles)
 
     # ------------------------------------------------------------- persistence
-    def _to_state(self):
+    def to_state(self):
         self._check_fitted()
         seed = self.random_state if isinstance(self.random_state, (int, type(None))) else None
         params = {"n_components": int(self.n_components), "covariance_type": self.covariance_type,
@@ -436,7 +436,7 @@ class GaussianMixture:
         return params, {"weights": self.weights_, "means": self.means_, "covariances": self.covariances_}
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         model = cls(**params)
         model._set_parameters(arrays["weights"], arrays["means"], arrays["covariances"], normalize=False)
         return model

@@ -1,18 +1,26 @@
 """Safe model files: a versioned ``.npz`` archive with a JSON header, never pickle.
 
-Every fitted model class of probmp, ds and robots implements two methods and is
-registered with :func:`register`::
+Every fitted model class of probmp, ds and robots implements the model-file protocol
+and is registered with :func:`register`::
 
     @register
     class MyModel:
-        def _to_state(self):
+        state_version = 2          # the layout of this class's state (default 1)
+
+        def to_state(self):
             # JSON-serialisable parameters, and the fitted arrays by name
             return {"n_components": 3}, {"means": self.means_}
 
         @classmethod
-        def _from_state(cls, params, arrays):
+        def from_state(cls, params, arrays):
             # rebuild the fitted model; validate through the public constructors
             ...
+
+        @classmethod
+        def upgrade_state(cls, version, params, arrays):
+            # only where state_version > 1: turn a state written in layout
+            # ``version`` into one of layout ``version + 1``
+            return params, arrays
 
 :func:`save` writes ``params`` and ``arrays`` into one ``.npz`` archive whose member
 ``__header__`` is a UTF-8 JSON document holding the format version, the class name,
@@ -22,6 +30,12 @@ them. :func:`load` reads it back with ``allow_pickle=False`` and refuses — wit
 a missing or extra array, an array whose shape or dtype disagrees with the header,
 and any file whose digest does not match (tampered or truncated). Arrays are stored
 bit for bit, so a round trip reproduces predictions exactly.
+
+Each class versions its own state (``state_version``, stored in the file beside the class
+name): a file written by an older layout of a class is upgraded one version at a time by
+that class's ``upgrade_state`` before ``from_state`` sees it, and a class that moved to
+another module is found under its old name through :data:`MOVED_CLASSES`. Files of the
+first file format (version 1, before per-class versions) hold version 1 of every class.
 
 Models that contain other models (a stabilised DS around a SEDS model, say) store
 them with :func:`pack` and rebuild them with :func:`unpack`.
@@ -39,13 +53,20 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["FORMAT", "VERSION", "register", "save", "load", "pack", "unpack"]
+__all__ = ["FORMAT", "VERSION", "MOVED_CLASSES", "register", "save", "load", "pack", "unpack"]
 
 FORMAT = "probmp-model"
-VERSION = 1
+VERSION = 2
+_READABLE_VERSIONS = (1, 2)
 _HEADER = "__header__"
 _TRUSTED_PACKAGES = ("probmp", "ds", "robots")
 _REGISTRY: dict[str, type] = {}
+
+#: Classes that moved between modules: the name a model file may hold -> the class's name now.
+MOVED_CLASSES: dict[str, str] = {
+    "ds.lwpr.LWPR": "probmp.regression.lwpr.LWPR",
+    "ds.reservoir.EchoStateNetwork": "probmp.regression.esn.EchoStateNetwork",
+}
 
 
 def _class_name(cls: type) -> str:
@@ -55,12 +76,18 @@ def _class_name(cls: type) -> str:
 def register(cls: type) -> type:
     """Class decorator: make ``cls`` saveable with :func:`save` and :func:`load`.
 
-    The class must define ``_to_state(self) -> (params, arrays)`` and the class
-    method ``_from_state(cls, params, arrays)``.
+    The class must define ``to_state(self) -> (params, arrays)`` and the class method
+    ``from_state(cls, params, arrays)``; a class whose ``state_version`` is above 1 also
+    ``upgrade_state(cls, version, params, arrays) -> (params, arrays)``.
     """
-    for method in ("_to_state", "_from_state"):
+    for method in ("to_state", "from_state"):
         if not callable(getattr(cls, method, None)):
             raise TypeError(f"{cls.__name__} must define {method} to be registered")
+    version = getattr(cls, "state_version", 1)
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise TypeError(f"{cls.__name__}.state_version must be a positive int, got {version!r}")
+    if version > 1 and not callable(getattr(cls, "upgrade_state", None)):
+        raise TypeError(f"{cls.__name__} has state_version {version} and must define upgrade_state")
     _REGISTRY[_class_name(cls)] = cls
     return cls
 
@@ -68,6 +95,7 @@ def register(cls: type) -> type:
 def _lookup(name: str) -> type:
     if not isinstance(name, str) or not name.split(".")[0] in _TRUSTED_PACKAGES:
         raise ValueError(f"model file names class {name!r}, which is not a probmp model")
+    name = MOVED_CLASSES.get(name, name)
     if name not in _REGISTRY:
         module = name.rsplit(".", 1)[0]
         try:
@@ -80,12 +108,12 @@ def _lookup(name: str) -> type:
 
 
 def pack(model, prefix: str) -> tuple[dict, dict[str, np.ndarray]]:
-    """State of a nested model: ``({"class", "params"}, arrays named prefix/...)``."""
+    """State of a nested model: ``({"class", "version", "params"}, arrays named prefix/...)``."""
     cls = type(model)
     if _REGISTRY.get(_class_name(cls)) is not cls:
         raise TypeError(f"{cls.__name__} is not a registered probmp model and cannot be saved")
-    params, arrays = model._to_state()
-    entry = {"class": _class_name(cls), "params": params}
+    params, arrays = model.to_state()
+    entry = {"class": _class_name(cls), "version": getattr(cls, "state_version", 1), "params": params}
     return entry, {f"{prefix}/{key}": np.asarray(value) for key, value in arrays.items()}
 
 
@@ -96,7 +124,14 @@ def unpack(entry: dict, arrays: dict[str, np.ndarray], prefix: str):
     cls = _lookup(entry["class"])
     start = f"{prefix}/"
     own = {key[len(start):]: value for key, value in arrays.items() if key.startswith(start)}
-    return cls._from_state(entry["params"], own)
+    params = entry["params"]
+    stored, current = entry.get("version", 1), getattr(cls, "state_version", 1)
+    if isinstance(stored, bool) or not isinstance(stored, int) or not 1 <= stored <= current:
+        raise ValueError(f"model file: {entry['class']} state version {stored!r} is not supported "
+                         f"(this probmp reads versions 1 to {current})")
+    for version in range(stored, current):
+        params, own = cls.upgrade_state(version, params, own)
+    return cls.from_state(params, own)
 
 
 def _digest(header: dict, arrays: dict[str, np.ndarray]) -> str:
@@ -133,7 +168,7 @@ def save(model, path: str | os.PathLike) -> Path:
     try:
         header_bytes = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
     except TypeError as exc:
-        raise TypeError(f"{type(model).__name__}._to_state returned parameters that are not JSON: {exc}") from exc
+        raise TypeError(f"{type(model).__name__}.to_state returned parameters that are not JSON: {exc}") from exc
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
@@ -190,8 +225,9 @@ def load(path: str | os.PathLike):
     header, arrays = _read(path)
     if header.get("format") != FORMAT:
         raise ValueError(f"{path}: format {header.get('format')!r} is not {FORMAT!r}")
-    if header.get("version") != VERSION:
-        raise ValueError(f"{path}: model file version {header.get('version')!r} is not supported (this probmp reads version {VERSION})")
+    if header.get("version") not in _READABLE_VERSIONS:
+        raise ValueError(f"{path}: model file version {header.get('version')!r} is not supported "
+                         f"(this probmp reads versions {', '.join(map(str, _READABLE_VERSIONS))})")
     spec = header.get("arrays")
     if not isinstance(spec, dict):
         raise ValueError(f"{path}: header has no array table")

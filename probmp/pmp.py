@@ -160,7 +160,7 @@ class LinearFeedbackPolicy:
             states[:, t + 1] = X
         return states, controls
 
-    def _to_state(self):
+    def to_state(self):
         params = {"dt": self.dt}
         arrays = {"gains": self.gains, "offsets": self.offsets}
         if self.control_limits is not None:
@@ -168,7 +168,7 @@ class LinearFeedbackPolicy:
         return params, arrays
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         return cls(arrays["gains"], arrays["offsets"], params["dt"], arrays.get("control_limits"))
 
 
@@ -541,7 +541,7 @@ class PlanningMovementPrimitive:
         return other.set_params(theta)
 
     # ---- model files -------------------------------------------------------------------------
-    def _to_state(self):
+    def to_state(self):
         entry, arrays = io.pack(self.dynamics, "dynamics")
         vias = []
         for i, v in enumerate(self.via_points):
@@ -559,7 +559,7 @@ class PlanningMovementPrimitive:
         return params, arrays
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         dynamics = io.unpack(params["dynamics"], arrays, "dynamics")
         vias = []
         for i, v in enumerate(params["via_points"]):

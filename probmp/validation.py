@@ -10,7 +10,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["check_array", "check_demos", "check_int", "check_positive", "check_spd", "check_random_state"]
+__all__ = ["check_array", "check_demos", "check_fitted", "check_int", "check_positive", "check_spd",
+           "check_random_state"]
 
 
 def check_array(x, name: str, ndim: int | None = None, shape: tuple | None = None,
@@ -135,3 +136,19 @@ def check_random_state(random_state) -> np.random.Generator:
     if random_state is None or isinstance(random_state, (int, np.integer)):
         return np.random.default_rng(random_state)
     raise TypeError(f"random_state must be None, an int or a numpy Generator, got {type(random_state).__name__}")
+
+
+def check_fitted(model, attribute: str) -> None:
+    """Raise :class:`sklearn.exceptions.NotFittedError` unless ``model`` has ``attribute``.
+
+    Parameters
+    ----------
+    model : object
+        The estimator.
+    attribute : str
+        A fitted attribute (its name ends in ``_``) that ``fit`` sets.
+    """
+    from sklearn.exceptions import NotFittedError
+
+    if getattr(model, attribute, None) is None:
+        raise NotFittedError(f"this {type(model).__name__} is not fitted yet: call fit first")

@@ -98,7 +98,7 @@ def test_sklearn_regressors_run_and_learn(hammer, name, tmp_path):
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.skipif(importlib.util.find_spec("ds.lwpr") is None, reason="ds.lwpr not available")
+@pytest.mark.skipif(importlib.util.find_spec("probmp.regression.lwpr") is None, reason="probmp.regression.lwpr not available")
 def test_lwpr_regressor(hammer, tmp_path):
     train, test_throws, _, _ = hammer
     model = FlightDynamics("lwpr", {"max_samples": 300, "n_epochs": 1}, random_state=0).fit(train)

@@ -1,9 +1,9 @@
-"""Tests of ds.lwpr.LWPR."""
+"""Tests of probmp.regression.lwpr.LWPR."""
 
 import numpy as np
 import pytest
 
-from ds.lwpr import LWPR, _views
+from probmp.regression.lwpr import LWPR, _views
 from probmp import io
 
 

@@ -24,7 +24,7 @@ ESTIMATORS = dict(_estimators())
 
 
 def test_the_library_has_estimators():
-    assert {"probmp.gmm.GaussianMixture", "ds.seds.SEDS", "ds.lwpr.LWPR"} <= set(ESTIMATORS)
+    assert {"probmp.gmm.GaussianMixture", "ds.seds.SEDS", "probmp.regression.lwpr.LWPR"} <= set(ESTIMATORS)
 
 
 @pytest.mark.parametrize("name", sorted(ESTIMATORS))

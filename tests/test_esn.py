@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from probmp import io
-from ds.reservoir import EchoStateNetwork
+from probmp.regression.esn import EchoStateNetwork
 
 
 def _r2(y, yhat):
@@ -89,10 +89,10 @@ def test_static_jacobian_matches_finite_differences(leak, n_settle):
         fd = (esn.predict(Xq + E) - esn.predict(Xq - E)) / (2 * eps)
         np.testing.assert_allclose(J[:, :, k], fd, rtol=1e-6, atol=1e-7 * np.abs(J).max())
     for i in range(len(Xq)):  # the single-input path used by filters
-        y1, J1 = esn._static_eval_one(Xq[i])
+        y1, J1 = esn.evaluate_static_one(Xq[i])
         np.testing.assert_allclose(y1, Y[i], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(J1, J[i], rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(esn._static_eval_one(Xq[i], jacobian=False), Y[i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(esn.evaluate_static_one(Xq[i], jacobian=False), Y[i], rtol=1e-12, atol=1e-12)
     with pytest.raises(ValueError, match="static"):
         EchoStateNetwork(n_reservoir=10, random_state=0).fit(X, y).jacobian(Xq)
 
@@ -128,8 +128,8 @@ def test_compiled_single_input_path_equals_the_batched_path(n_in, density, leak,
     Xq = 1.5 * rng.standard_normal((6, n_in))
     Y, J = esn.jacobian(Xq)
     for i in range(len(Xq)):
-        y1, J1 = esn._static_eval_one(Xq[i])
+        y1, J1 = esn.evaluate_static_one(Xq[i])
         scale = np.abs(esn.W_out_).max() * np.abs(esn.y_scale_).max()
         np.testing.assert_allclose(y1, Y[i], rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(J1, J[i], rtol=0, atol=1e-12 * scale)
-        np.testing.assert_allclose(esn._static_eval_one(Xq[i], jacobian=False), Y[i], rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(esn.evaluate_static_one(Xq[i], jacobian=False), Y[i], rtol=0, atol=1e-12 * scale)

@@ -46,7 +46,7 @@ def _static_eval_kernel(x, M, Mx, w_ptr, w_row, w_val, a, n_settle, jacobian):
     """Static-mode output ``y (n_out,)`` of one input ``x (n_in,)`` and, with
     ``jacobian``, ``dy/dx (n_out, n_in)`` (else an empty (0, 0) array), in original units.
 
-    The recursion of :meth:`EchoStateNetwork._static_eval` for one input, with ``h``
+    The recursion of :meth:`EchoStateNetwork.evaluate_static` for one input, with ``h``
     and ``J = dh/dx`` carried together: unit ``i`` holds ``(h_i, J_i1, ..., J_i n_in)``
     in row ``i`` of ``S``, padded to a multiple of 8 columns and stored flat (row stride
     ``s``), so that the recurrent product ``Sᵀ W`` gathers, column by column of the
@@ -385,7 +385,7 @@ class EchoStateNetwork:
     def _predict_array(self, X):
         """predict for one validated (n, n_features) float array (no checks; hot loops)."""
         if self.mode == "static":
-            Y = self._static_eval(X)
+            Y = self.evaluate_static(X)
         else:
             U = (X - self.x_mean_) / self.x_scale_
             H = self._run(U)
@@ -416,7 +416,7 @@ class EchoStateNetwork:
             self._folded_cache = folded
         return folded
 
-    def _static_eval(self, X, jacobian=False):
+    def evaluate_static(self, X, jacobian=False):
         """Static-mode outputs (n, n_out) of inputs X (n, n_in) in original units, and
         with ``jacobian`` their Jacobians dY/dX (n, n_out, n_in) (no checks).
 
@@ -455,8 +455,8 @@ class EchoStateNetwork:
         (:meth:`_folded`), the recurrent matrix in CSC form, the leak rate and n_settle."""
         return self._folded()[7] + (float(self.leak_rate), int(self.n_settle))
 
-    def _static_eval_one(self, x, jacobian=True):
-        """:meth:`_static_eval` for one input x (n_in,) (float64, contiguous): ``y (n_out,)``
+    def evaluate_static_one(self, x, jacobian=True):
+        """:meth:`evaluate_static` for one input x (n_in,) (float64, contiguous): ``y (n_out,)``
         and with ``jacobian`` also ``J (n_out, n_in)``, in one compiled call
         (:func:`_static_eval_kernel`; per-step filtering and single-trajectory
         integration; no checks)."""
@@ -482,13 +482,13 @@ class EchoStateNetwork:
         seqs, single = self._as_sequences(X, "X", n_dims=self.n_features_in_)
         if not single:
             raise ValueError("X must be one (n_samples, n_features) array")
-        return self._static_eval(seqs[0], jacobian=True)
+        return self.evaluate_static(seqs[0], jacobian=True)
 
     # ------------------------------------------------------------------- io
     _PARAMS = ("n_reservoir", "spectral_radius", "leak_rate", "input_scaling", "bias_scaling",
                "density", "ridge", "mode", "washout", "n_settle")
 
-    def _to_state(self):
+    def to_state(self):
         self._check_fitted()
         params = {k: getattr(self, k) for k in self._PARAMS}
         params = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in params.items()}
@@ -497,7 +497,7 @@ class EchoStateNetwork:
         return params, arrays
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         params = dict(params)
         y_1d = bool(params.pop("y_1d"))
         model = cls(**params)

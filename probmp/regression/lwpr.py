@@ -963,7 +963,7 @@ class LWPR:
                "final_lambda", "tau_lambda", "add_threshold", "diag_only", "update_D", "kernel", "cutoff",
                "guard_metric")
 
-    def _to_state(self):
+    def to_state(self):
         self._ready()
         params = {name: (v.item() if isinstance(v, np.generic) else v)
                   for name, v in ((name, getattr(self, name)) for name in self._PARAMS)}
@@ -977,7 +977,7 @@ class LWPR:
         return params, arrays
 
     @classmethod
-    def _from_state(cls, params, arrays):
+    def from_state(cls, params, arrays):
         # files written before guard_metric existed used the library's rule
         kw = {name: params[name] for name in cls._PARAMS if name != "guard_metric"}
         kw["guard_metric"] = bool(params.get("guard_metric", False))
