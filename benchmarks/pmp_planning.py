@@ -23,7 +23,8 @@ import time
 
 import numpy as np
 
-from probmp.factorgraph import _ordering, _posterior_covariances, riccati, solve
+from probmp.elimination import posterior_covariances, riccati, solve
+from probmp.factorgraph import elimination_ordering
 from probmp.pmp import PlanningMovementPrimitive, ViaPoint
 from probmp.tasks.viapoint import ViaPointTask
 
@@ -79,12 +80,12 @@ def main(argv=None):
     t_plan_aico = median_time(lambda: PlanningMovementPrimitive(dyn, vias, 1e-3, dt, T, process_noise_in_graph=True).plan(x0), args.repeats)
     t_build = median_time(lambda: problem.build_graph(), args.repeats)
     graph = problem.build_graph()
-    order = _ordering(T)
+    order = elimination_ordering(T)
     t_elim = median_time(lambda: graph.eliminateSequential(order), args.repeats)
     t_solve = median_time(lambda: solve(problem), args.repeats)
     t_ric = median_time(lambda: riccati(problem), args.repeats)
     bn = plan.bayes_net
-    t_marg = median_time(lambda: _posterior_covariances(bn, T, 4, 2), max(3, args.repeats // 5))
+    t_marg = median_time(lambda: posterior_covariances(bn, T, 4, 2), max(3, args.repeats // 5))
     # scaling with the horizon: the same task at 10x the steps
     T_long = 10 * T
     dyn_long = point_mass(1.0 / T_long, args.noise_std)

@@ -18,11 +18,12 @@ Both expose the protocol that :mod:`probmp.inference` and :mod:`probmp.pmp` use:
 from __future__ import annotations
 
 import numpy as np
+from sklearn.base import BaseEstimator
 
 from . import io
-from .factorgraph import _eig_psd, _sqrt_psd
 from .gmm import GaussianMixture
-from .validation import check_array, check_positive, check_random_state
+from .linalg import eig_psd, psd_factor
+from .validation import check_array, check_fitted, check_positive, check_random_state
 
 __all__ = ["LinearGaussianDynamics", "LocallyLinearDynamics", "transitions"]
 
@@ -83,13 +84,8 @@ def _check_training(X, U, Xnext):
     return X, U, Xnext
 
 
-def _psd_factor(C, name):
-    """Factor F (…, n, n) with F Fᵀ = C for a PSD (possibly singular) covariance C (…, n, n)."""
-    return np.swapaxes(_sqrt_psd(C, name)[0], -1, -2)
-
-
 @io.register
-class LinearGaussianDynamics:
+class LinearGaussianDynamics(BaseEstimator):
     """Linear-Gaussian dynamics x' = A x + B u + a + w, w ~ N(0, W), by least squares.
 
     Parameters
@@ -171,7 +167,7 @@ class LinearGaussianDynamics:
             raise ValueError(f"B must have {n} rows, got {B.shape}")
         a = np.zeros(n) if a is None else check_array(a, "a", shape=(n,))
         W = np.zeros((n, n)) if noise_cov is None else check_array(noise_cov, "noise_cov", shape=(n, n))
-        _eig_psd(W, "noise_cov")
+        eig_psd(W, "noise_cov")
         model = cls()
         model._set(A, B, a, W)
         return model
@@ -180,11 +176,10 @@ class LinearGaussianDynamics:
         self.A_, self.B_, self.a_ = A, B, a
         self.noise_cov_ = 0.5 * (W + W.T)
         self.n_states_, self.n_controls_ = B.shape
-        self._noise_sqrt = _psd_factor(self.noise_cov_, "noise_cov")
+        self._noise_sqrt = psd_factor(self.noise_cov_, "noise_cov")
 
     def _check_fitted(self):
-        if not hasattr(self, "A_"):
-            raise ValueError("this LinearGaussianDynamics is not fitted: call fit or from_matrices")
+        check_fitted(self, "A_")
 
     def predict(self, X, U):
         """Mean next state A x + B u + a.
@@ -280,7 +275,7 @@ class LinearGaussianDynamics:
 
 
 @io.register
-class LocallyLinearDynamics:
+class LocallyLinearDynamics(BaseEstimator):
     """GMR dynamics: a Gaussian mixture over (x, u, y), y = x' − x (``delta=True``) or x'.
 
     The mean E[y | x, u] = Σ_k h_k(z) (μ_k^y + W_k (z − μ_k^z)), z = (x, u), blends local linear
@@ -359,16 +354,16 @@ class LocallyLinearDynamics:
         self._out = np.arange(d, d + n)
         # the per-component GMR terms of p(y | z), the same (cached) ones GaussianMixture.regress
         # uses: maps[k] = [L_k⁻ᵀ | W_kᵀ] with L_k L_kᵀ = Σ_k^zz and W_k = Σ_k^yz (Σ_k^zz)⁻¹
-        _, _, _, maps, _, cond = gmm._regression_terms(self._in, self._out)
+        terms = gmm.conditional_terms(self._in, self._out)
+        maps, cond = terms.maps, terms.covariances
         Linv_T = maps[:, :, :d]
         self._Szz_inv = Linv_T @ np.swapaxes(Linv_T, 1, 2)          # (K, d, d)
         self._W = np.swapaxes(maps[:, :, d:], 1, 2)                 # (K, n, d)
-        self._cond_sqrt = _psd_factor(cond, "the conditional covariances of the mixture")
+        self._cond_sqrt = psd_factor(cond, "the conditional covariances of the mixture")
         self._gmm_in = gmm.marginal(self._in)
 
     def _check_fitted(self):
-        if not hasattr(self, "gmm_"):
-            raise ValueError("this LocallyLinearDynamics is not fitted: call fit first")
+        check_fitted(self, "gmm_")
 
     def _standardised_inputs(self, X, U):
         d = self.n_states_ + self.n_controls_

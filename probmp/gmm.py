@@ -21,12 +21,13 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import cho_solve, solve_triangular
 from scipy.special import logsumexp
+from sklearn.base import BaseEstimator
 from sklearn.exceptions import NotFittedError
 
 from probmp.io import register
 from probmp.validation import check_array, check_random_state
 
-__all__ = ["GaussianMixture", "Ellipses"]
+__all__ = ["GaussianMixture", "Ellipses", "ConditionalTerms"]
 
 _LOG_2PI = np.log(2.0 * np.pi)
 _COVARIANCE_TYPES = ("full", "diag", "spherical", "tied")
@@ -48,6 +49,38 @@ class Ellipses(NamedTuple):
     widths: np.ndarray
     heights: np.ndarray
     angles: np.ndarray
+
+
+class ConditionalTerms(NamedTuple):
+    """Per-component terms of the conditional p(y | x) of a mixture (K components).
+
+    With the input block Σ_k^xx = L_k L_kᵀ and W_k = Σ_k^yx (Σ_k^xx)⁻¹, the conditional of
+    component k is N(y; μ_k^y + W_k (x − μ_k^x), Σ_k^yy − W_k Σ_k^xy), and its
+    responsibility is h_k(x) ∝ exp(log_norm_k − ½ ‖L_k⁻¹ (x − μ_k^x)‖²).
+
+    Attributes
+    ----------
+    input_means : ndarray (K, d_in)
+        μ_k^x.
+    input_chol : ndarray (K, d_in, d_in)
+        Lower Cholesky factors L_k of Σ_k^xx (with the least jitter that works).
+    output_means : ndarray (K, d_out)
+        μ_k^y.
+    maps : ndarray (K, d_in, d_in + d_out)
+        The stacked maps [L_k⁻ᵀ | W_kᵀ], so that (x − μ_k^x)ᵀ maps_k gives the whitened
+        input and the regression offset in one product.
+    log_norms : ndarray (K,)
+        log π_k − ½ log|2π Σ_k^xx|.
+    covariances : ndarray (K, d_out, d_out)
+        Conditional covariances Σ_k^yy − W_k Σ_k^xy.
+    """
+
+    input_means: np.ndarray
+    input_chol: np.ndarray
+    output_means: np.ndarray
+    maps: np.ndarray
+    log_norms: np.ndarray
+    covariances: np.ndarray
 
 
 def _cholesky(cov: np.ndarray) -> np.ndarray:
@@ -77,7 +110,7 @@ def _check_indices(idx, n_features: int, name: str) -> np.ndarray:
 
 
 @register
-class GaussianMixture:
+class GaussianMixture(BaseEstimator):
     """Gaussian mixture model with exact, vectorised GMR.
 
     Parameters
@@ -268,15 +301,26 @@ class GaussianMixture:
         return GaussianMixture.from_parameters(self.weights_, self.means_[:, idx],
                                                self.covariances_[:, idx[:, None], idx])
 
-    def _regression_terms(self, in_idx: np.ndarray, out_idx: np.ndarray):
-        """Per-component factors of p(y | x), cached per (in_idx, out_idx).
+    def conditional_terms(self, in_idx, out_idx=None) -> ConditionalTerms:
+        """Per-component terms of the conditional p(y | x) (the GMR of :meth:`regress`).
 
-        Returns the input means μ_k^x (K, d_in), Cholesky factors of Σ_k^xx
-        (K, d_in, d_in), output means μ_k^y (K, d_out), the stacked maps
-        [L_k⁻ᵀ | W_kᵀ] (K, d_in, d_in + d_out) with W_k = Σ_k^yx (Σ_k^xx)⁻¹, the log
-        normalisers log π_k − ½ log|2π Σ_k^xx| (K,) and the conditional covariances
-        Σ_k^yy − W_k Σ_k^xy (K, d_out, d_out).
+        Parameters
+        ----------
+        in_idx : sequence of int
+            Input dimensions x.
+        out_idx : sequence of int, optional
+            Output dimensions y; by default all others in ascending order.
+
+        Returns
+        -------
+        ConditionalTerms
+            Cached per (in_idx, out_idx): treat the arrays as read-only.
         """
+        in_idx, out_idx = self._prepare_regression(in_idx, out_idx)
+        return self._regression_terms(in_idx, out_idx)
+
+    def _regression_terms(self, in_idx: np.ndarray, out_idx: np.ndarray) -> ConditionalTerms:
+        """:meth:`conditional_terms` for checked index arrays, cached per (in_idx, out_idx)."""
         key = (in_idx.tobytes(), out_idx.tobytes())
         if key not in self._regression_cache:
             K, d_in, d_out = len(self.weights_), len(in_idx), len(out_idx)
@@ -295,8 +339,8 @@ class GaussianMixture:
             with np.errstate(divide="ignore"):
                 log_norm = (np.log(self.weights_) - np.log(np.diagonal(chol_in, axis1=1, axis2=2)).sum(1)
                             - 0.5 * d_in * _LOG_2PI)
-            self._regression_cache[key] = (self.means_[:, in_idx], chol_in, self.means_[:, out_idx],
-                                           maps, log_norm, cond_cov)
+            self._regression_cache[key] = ConditionalTerms(self.means_[:, in_idx], chol_in, self.means_[:, out_idx],
+                                                           maps, log_norm, cond_cov)
         return self._regression_cache[key]
 
     def _prepare_regression(self, in_idx, out_idx):
@@ -330,7 +374,7 @@ class GaussianMixture:
         """
         in_idx, out_idx = self._prepare_regression(in_idx, None)
         x = check_array(x, "x", shape=(len(in_idx),))
-        _, h, means_k, cond_cov = self._conditional_terms(x[None, :], in_idx, out_idx)
+        _, h, means_k, cond_cov = self._gmr(x[None, :], in_idx, out_idx)
         return GaussianMixture.from_parameters(h[0], means_k[0], cond_cov)
 
     def regress(self, X, in_idx, out_idx=None, return_cov=False):
@@ -354,7 +398,7 @@ class GaussianMixture:
         """
         in_idx, out_idx = self._prepare_regression(in_idx, out_idx)
         X = self._check_X(X, len(in_idx))
-        mean, h, means_k, cond_cov = self._conditional_terms(X, in_idx, out_idx)
+        mean, h, means_k, cond_cov = self._gmr(X, in_idx, out_idx)
         if not return_cov:
             return mean
         cov = np.einsum("nk,kij->nij", h, cond_cov)
@@ -362,7 +406,7 @@ class GaussianMixture:
             cov += h[:, k, None, None] * (means_k[:, k, :, None] * means_k[:, k, None, :])
         return mean, cov - mean[:, :, None] * mean[:, None, :]
 
-    def _conditional_terms(self, X, in_idx, out_idx):
+    def _gmr(self, X, in_idx, out_idx):
         """GMR core, vectorised over components and samples.
 
         Returns the mean of p(y | x) (n, d_out), the responsibilities h (n, K), the

@@ -18,7 +18,7 @@ and stops when the relative cost change falls below ``tol``. Like iLQR it is a G
 method (second derivatives of the dynamics are dropped): convergence is linear when the
 final residual of a soft target is large (the pendulum swing-up of the tests: ≈ 60 full
 steps to a relative change of 1e-6), and fast when the targets can be met. The result is a
-:class:`probmp.factorgraph.Plan` whose feedback is the local LQ policy around the final
+:class:`probmp.elimination.Plan` whose feedback is the local LQ policy around the final
 trajectory: u_t = ū_t + K_t (x_t − x̄_t).
 
 With ``process_noise_in_graph=True`` the local problems carry the model's process noise
@@ -32,7 +32,8 @@ import logging
 
 import numpy as np
 
-from .factorgraph import LinearQuadraticProblem, Plan, ViaPointCost, solve
+from .elimination import Plan, solve
+from .factorgraph import LinearQuadraticProblem, ViaPointCost
 from .validation import check_array, check_int, check_positive
 
 __all__ = ["QuadraticCost", "iterative_plan", "rollout_mean", "finite_difference_jacobians"]
@@ -382,4 +383,4 @@ def iterative_plan(dynamics, cost, x0, T, u_init=None, max_iter=50, tol=1e-6, da
         logger.info("iterative_plan stopped after %d iterations without meeting tol=%g", it, tol)
     return Plan(X, U, gains, offsets, problem=final, bayes_net=plan.bayes_net,
                 process_noise_in_graph=bool(process_noise_in_graph), n_iter=it, converged=converged,
-                cost_history=history, energy_scale=plan._energy_scale, control_map=plan._Linv)
+                cost_history=history, energy_scale=plan.energy_scale, control_map=plan.control_map)

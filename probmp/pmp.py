@@ -7,12 +7,13 @@ they define: :meth:`PlanningMovementPrimitive.plan` builds the gtsam factor grap
 problem (:mod:`probmp.factorgraph`) and eliminates it; for nonlinear dynamics (a model with
 ``linearize`` other than :class:`probmp.dynamics.LinearGaussianDynamics`) it iterates local
 linearisations (:mod:`probmp.inference`). The policy is time-varying affine feedback,
-u_t = K_t x_t + k_t (:class:`LinearFeedbackPolicy`), so the primitive corrects the state only
+u_t = K_t x_t + k_t (:class:`probmp.feedback.LinearFeedbackPolicy`), so the primitive corrects the state only
 where the cost makes it matter — the minimum-intervention principle.
 
 For policy search the learnable parameters — via-point times, targets, log-precisions and
-the log control cost — are a flat vector (:meth:`~PlanningMovementPrimitive.get_params`,
-:meth:`~PlanningMovementPrimitive.set_params`, :meth:`~PlanningMovementPrimitive.param_names`).
+the log control cost — are a flat vector θ (:meth:`~PlanningMovementPrimitive.get_theta`,
+:meth:`~PlanningMovementPrimitive.set_theta`, :meth:`~PlanningMovementPrimitive.theta_names`);
+``get_params``/``set_params`` are scikit-learn's, over the constructor arguments.
 A via-point time between two steps targets the linearly interpolated state
 (1 − f) x_s + f x_{s+1} (a factor on both), so the plan is continuous in the time parameter.
 """
@@ -21,16 +22,25 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.exceptions import NotFittedError
 
 from . import io
 from .dynamics import LinearGaussianDynamics
-from .factorgraph import LinearQuadraticProblem, ViaPointCost, _check_indices, _eig_psd, solve
+from .elimination import solve
+from .factorgraph import LinearQuadraticProblem, ViaPointCost
+from .feedback import LinearFeedbackPolicy, check_control_limits
 from .inference import QuadraticCost, iterative_plan
-from .validation import check_array, check_int, check_positive, check_random_state, check_spd
+from .linalg import check_indices, eig_psd
+from .validation import check_array, check_int, check_positive, check_spd
 
-__all__ = ["ViaPoint", "PlanningMovementPrimitive", "LinearFeedbackPolicy", "BatchedFeedbackPolicy"]
+__all__ = ["ViaPoint", "PlanningMovementPrimitive"]
+
+_PARAM_NAMES = ("dynamics", "via_points", "control_cost", "dt", "horizon", "state_cost",
+                "process_noise_in_graph", "control_limits", "max_iter", "tol")
 
 
 @dataclass(frozen=True)
@@ -54,206 +64,8 @@ class ViaPoint:
     indices: object = None
 
 
-def _check_limits(control_limits, m):
-    """``control_limits`` (None, a scalar or (m,)) as a positive (m,) array, or None."""
-    if control_limits is None:
-        return None
-    lim = check_array(control_limits, "control_limits", positive=True)
-    if lim.ndim > 1 or lim.size not in (1, m):
-        raise ValueError(f"control_limits must be a scalar or have shape ({m},), got shape {lim.shape}")
-    return np.broadcast_to(lim, (m,)).astype(float)
-
-
 @io.register
-class LinearFeedbackPolicy:
-    """Time-varying affine feedback u_t = K_t x_t + k_t, vectorised over episodes.
-
-    Parameters
-    ----------
-    gains : array (T, m, n)
-    offsets : array (T, m)
-    dt : float
-        Time step (seconds).
-    control_limits : float or array (m,), optional
-        Controls are clipped to [−limit, limit].
-    """
-
-    def __init__(self, gains, offsets, dt, control_limits=None):
-        self.gains = check_array(gains, "gains", ndim=3)
-        T, m, n = self.gains.shape
-        self.offsets = check_array(offsets, "offsets", shape=(T, m))
-        self.dt = check_positive(dt, "dt")
-        self.control_limits = _check_limits(control_limits, m)
-        self._KT = np.ascontiguousarray(np.swapaxes(self.gains, 1, 2))
-
-    @property
-    def horizon(self) -> int:
-        """Number of control steps T."""
-        return self.gains.shape[0]
-
-    @property
-    def n_states(self) -> int:
-        """State dimension n."""
-        return self.gains.shape[2]
-
-    @property
-    def n_controls(self) -> int:
-        """Control dimension m."""
-        return self.gains.shape[1]
-
-    def __call__(self, t_index, X):
-        """Controls at step ``t_index`` for states X.
-
-        Parameters
-        ----------
-        t_index : int
-            0 ≤ t_index < T.
-        X : array (N, n) or (n,)
-
-        Returns
-        -------
-        array (N, m) or (m,)
-        """
-        t_index = check_int(t_index, "t_index", minimum=0, maximum=self.horizon - 1)
-        X = np.asarray(X, dtype=float)
-        if X.shape[-1:] != (self.n_states,) or X.ndim > 2:
-            raise ValueError(f"X must have shape (N, {self.n_states}) or ({self.n_states},), got {X.shape}")
-        U = X @ self._KT[t_index] + self.offsets[t_index]
-        if self.control_limits is not None:
-            U = np.clip(U, -self.control_limits, self.control_limits)
-        return U
-
-    def rollout(self, dynamics, x0, n_episodes=1, random_state=None, noise=True):
-        """Closed-loop rollouts on a model, vectorised over episodes.
-
-        Parameters
-        ----------
-        dynamics : model with ``sample(X, U, random_state)`` (and ``predict`` for ``noise=False``)
-        x0 : array (n,) or (n_episodes, n)
-        n_episodes : int
-        random_state : None, int or Generator
-        noise : bool
-            Sample the process noise (``dynamics.sample``) or use the mean (``predict``).
-
-        Returns
-        -------
-        states : array (n_episodes, T+1, n)
-        controls : array (n_episodes, T, m)
-        """
-        n_episodes = check_int(n_episodes, "n_episodes", minimum=1)
-        step = "sample" if noise else "predict"
-        if not callable(getattr(dynamics, step, None)):
-            raise TypeError(f"dynamics must have a {step}(X, U{', random_state' if noise else ''}) method, got {type(dynamics).__name__}")
-        rng = check_random_state(random_state)
-        x0 = check_array(x0, "x0")
-        X = np.broadcast_to(x0, (n_episodes, self.n_states)).astype(float) if x0.ndim == 1 else x0
-        if X.shape != (n_episodes, self.n_states):
-            raise ValueError(f"x0 must have shape ({self.n_states},) or ({n_episodes}, {self.n_states}), got {x0.shape}")
-        T = self.horizon
-        states = np.empty((n_episodes, T + 1, self.n_states))
-        controls = np.empty((n_episodes, T, self.n_controls))
-        states[:, 0] = X
-        for t in range(T):
-            U = self(t, X)
-            X = dynamics.sample(X, U, rng) if noise else dynamics.predict(X, U)
-            controls[:, t] = U
-            states[:, t + 1] = X
-        return states, controls
-
-    def to_state(self):
-        params = {"dt": self.dt}
-        arrays = {"gains": self.gains, "offsets": self.offsets}
-        if self.control_limits is not None:
-            arrays["control_limits"] = self.control_limits
-        return params, arrays
-
-    @classmethod
-    def from_state(cls, params, arrays):
-        return cls(arrays["gains"], arrays["offsets"], params["dt"], arrays.get("control_limits"))
-
-
-class BatchedFeedbackPolicy:
-    """Time-varying affine feedback of several candidates, each run on ``repeat`` episodes.
-
-    Episode ``i * repeat + j`` uses u_t = K^{(i)}_t x_t + k^{(i)}_t, so that a whole
-    policy-search population of PMPs (:class:`LinearFeedbackPolicy` each) is simulated in one
-    vectorised loop.
-
-    Parameters
-    ----------
-    gains : array_like (n_candidates, T, m, n)
-    offsets : array_like (n_candidates, T, m)
-    repeat : int
-        Episodes per candidate.
-    control_limits : float or array_like (m,), optional
-        Controls are clipped to [-limit, limit].
-    """
-
-    def __init__(self, gains, offsets, repeat=1, control_limits=None):
-        self.gains = check_array(gains, "gains", ndim=4)
-        c, T, m, n = self.gains.shape
-        self.offsets = check_array(offsets, "offsets", shape=(c, T, m))
-        self.repeat = check_int(repeat, "repeat", minimum=1)
-        self.control_limits = _check_limits(control_limits, m)
-        self._KT = np.ascontiguousarray(np.swapaxes(self.gains, 2, 3))     # (c, T, n, m)
-
-    @classmethod
-    def from_policies(cls, policies, repeat=1, control_limits=None):
-        """Stack policies that have ``gains`` (T, m, n) and ``offsets`` (T, m).
-
-        Parameters
-        ----------
-        policies : sequence of LinearFeedbackPolicy (or objects with ``gains`` and ``offsets``)
-        repeat : int
-        control_limits : float or array_like (m,), optional
-
-        Returns
-        -------
-        BatchedFeedbackPolicy
-        """
-        policies = list(policies)
-        if not policies:
-            raise ValueError("policies must not be empty")
-        if not all(hasattr(p, "gains") and hasattr(p, "offsets") for p in policies):
-            raise TypeError("policies must have gains and offsets (e.g. LinearFeedbackPolicy)")
-        shapes = {(np.shape(p.gains), np.shape(p.offsets)) for p in policies}
-        if len(shapes) > 1:
-            raise ValueError(f"policies must share one horizon and dimensions, got gains/offsets shapes {sorted(shapes)}")
-        return cls(np.stack([p.gains for p in policies]), np.stack([p.offsets for p in policies]),
-                   repeat, control_limits)
-
-    @property
-    def n_episodes(self) -> int:
-        """Number of episodes the policy drives, n_candidates · repeat."""
-        return self.gains.shape[0] * self.repeat
-
-    def __call__(self, t_index, X):
-        """Controls at step ``t_index``.
-
-        Parameters
-        ----------
-        t_index : int
-            0 ≤ t_index < T.
-        X : array (n_episodes, n)
-
-        Returns
-        -------
-        array (n_episodes, m)
-        """
-        c, T, m, n = self.gains.shape
-        t_index = check_int(t_index, "t_index", minimum=0, maximum=T - 1)
-        X = np.asarray(X, dtype=float)
-        if X.shape != (c * self.repeat, n):
-            raise ValueError(f"X must have shape ({c * self.repeat}, {n}), got {X.shape}")
-        Xc = X.reshape(c, self.repeat, n)
-        U = (Xc @ self._KT[:, t_index] + self.offsets[:, t_index, None, :]).reshape(c * self.repeat, m)
-        if self.control_limits is not None:
-            U = np.clip(U, -self.control_limits, self.control_limits)
-        return U
-
-
-@io.register
-class PlanningMovementPrimitive:
+class PlanningMovementPrimitive(BaseEstimator):
     """A planning movement primitive: dynamics + via-point cost, policy by inference.
 
     Parameters
@@ -281,8 +93,16 @@ class PlanningMovementPrimitive:
 
     Attributes
     ----------
-    plan_ : probmp.factorgraph.Plan
-        The last plan.
+    plan_ : probmp.elimination.Plan
+        The last plan (made by :meth:`plan`, or by :meth:`policy`).
+
+    Notes
+    -----
+    The constructor stores its arguments unchanged (scikit-learn's rule; ``clone`` copies
+    the dynamics model with them); they are checked when first used — by :meth:`plan`,
+    :meth:`policy`, :meth:`cost`, the θ methods or :meth:`to_state` — and again after a
+    parameter is replaced (``set_params``, :meth:`set_theta`). Replace parameters rather
+    than mutating them in place.
     """
 
     def __init__(self, dynamics, via_points, control_cost, dt, horizon, state_cost=None,
@@ -297,32 +117,38 @@ class PlanningMovementPrimitive:
         self.control_limits = control_limits
         self.max_iter = max_iter
         self.tol = tol
-        self._validate()
 
     # ---- validation and the cost ---------------------------------------------------------
-    def _validate(self):
+    def _spec(self):
+        """The checked parameters (n, m, dt, R, Q, via_points), recomputed when one is replaced."""
+        params = tuple(getattr(self, name) for name in _PARAM_NAMES)
+        cache = self.__dict__.get("_spec_cache")
+        if cache is not None and all(a is b for a, b in zip(cache[0], params)):
+            return cache[1]
         d = self.dynamics
         if not (hasattr(d, "predict") and hasattr(d, "n_states_") and hasattr(d, "n_controls_")):
             raise TypeError(f"dynamics must be a fitted dynamics model (predict, n_states_, n_controls_), got {type(d).__name__}")
         if not isinstance(d, LinearGaussianDynamics) and not hasattr(d, "linearize"):
             raise TypeError(f"nonlinear dynamics {type(d).__name__} must provide linearize(X, U)")
-        self.dt = check_positive(self.dt, "dt")
-        check_int(self.horizon, "horizon (the number of steps T, e.g. int(round(duration / dt)))", minimum=1)
+        dt = check_positive(self.dt, "dt")
+        horizon = check_int(self.horizon, "horizon (the number of steps T, e.g. int(round(duration / dt)))", minimum=1)
         n, m = int(d.n_states_), int(d.n_controls_)
-        self._n, self._m = n, m
         check_int(self.max_iter, "max_iter", minimum=1)
         check_positive(self.tol, "tol", strict=False)
-        _check_limits(self.control_limits, m)
-        self._R = self._check_weight(self.control_cost, m, "control_cost", strict=True)
+        check_control_limits(self.control_limits, m)
+        R = self._check_weight(self.control_cost, m, "control_cost", strict=True)
         if self.state_cost is None:
-            self._Q = None
+            Q = None
         else:
-            self._Q = self._as_matrix(self._check_weight(self.state_cost, n, "state_cost", strict=False), n)
+            Q = self._as_matrix(self._check_weight(self.state_cost, n, "state_cost", strict=False), n)
         if isinstance(self.via_points, ViaPoint):
             raise TypeError("via_points must be a list of ViaPoint, got a single ViaPoint; wrap it in a list")
         if not isinstance(self.via_points, (list, tuple)):
             raise TypeError(f"via_points must be a list of ViaPoint, got {type(self.via_points).__name__}")
-        self.via_points = [self._check_via(v, i) for i, v in enumerate(self.via_points)]
+        vias = [self._check_via(v, i, n, dt, horizon) for i, v in enumerate(self.via_points)]
+        spec = SimpleNamespace(n=n, m=m, dt=dt, horizon=horizon, R=R, Q=Q, via_points=vias)
+        self._spec_cache = (params, spec)
+        return spec
 
     @staticmethod
     def _check_weight(w, k, name, strict):
@@ -340,33 +166,32 @@ class PlanningMovementPrimitive:
             raise ValueError(f"{name} must be a scalar, a ({k},) vector or a symmetric ({k}, {k}) matrix, got shape {W.shape}")
         if strict:
             return check_spd(W, name)
-        _eig_psd(W, name)
+        eig_psd(W, name)
         return W
 
     @staticmethod
     def _as_matrix(W, k):
         return float(W) * np.eye(k) if W.ndim == 0 else (np.diag(W) if W.ndim == 1 else W)
 
-    def _check_via(self, v, i):
+    def _check_via(self, v, i, n, dt, horizon):
         if not isinstance(v, ViaPoint):
             raise TypeError(f"via_points[{i}] must be a ViaPoint, got {type(v).__name__}")
-        n = self._n
-        idx = _check_indices(v.indices, n, f"via_points[{i}].indices")
+        idx = check_indices(v.indices, n, f"via_points[{i}].indices")
         k = idx.size
         idx = None if v.indices is None else tuple(int(j) for j in idx)
         time = check_positive(v.time, f"via_points[{i}].time")
-        if time > self.horizon * self.dt * (1 + 1e-12):
-            raise ValueError(f"via_points[{i}].time must lie in (0, {self.horizon * self.dt:g}] seconds, got {v.time!r}")
+        if time > horizon * dt * (1 + 1e-12):
+            raise ValueError(f"via_points[{i}].time must lie in (0, {horizon * dt:g}] seconds, got {v.time!r}")
         target = check_array(v.target, f"via_points[{i}].target", shape=(k,))
         P = self._check_weight(v.precision, k, f"via_points[{i}].precision", strict=True)
         return ViaPoint(time, target, P, idx)
 
-    def _via_costs(self):
+    def _via_costs(self, spec):
         """ViaPointCost factors; a time between two steps targets the interpolated state."""
         out = []
-        T = self.horizon
-        for v in self.via_points:
-            s = min(max(v.time / self.dt, 0.0), float(T))
+        T = spec.horizon
+        for v in spec.via_points:
+            s = min(max(v.time / spec.dt, 0.0), float(T))
             lo = int(np.floor(s + 1e-9))
             frac = s - lo
             if frac < 1e-9 or lo >= T:
@@ -376,8 +201,9 @@ class PlanningMovementPrimitive:
 
     def cost(self):
         """The intrinsic cost as a :class:`probmp.inference.QuadraticCost`."""
-        R = self._as_matrix(self._R, self._m)
-        return QuadraticCost(R=R, Q=self._Q, via_points=self._via_costs())
+        spec = self._spec()
+        R = self._as_matrix(spec.R, spec.m)
+        return QuadraticCost(R=R, Q=spec.Q, via_points=self._via_costs(spec))
 
     # ---- planning --------------------------------------------------------------------------
     def plan(self, x0, x0_cov=None):
@@ -391,21 +217,23 @@ class PlanningMovementPrimitive:
 
         Returns
         -------
-        probmp.factorgraph.Plan
+        probmp.elimination.Plan
         """
-        x0 = check_array(x0, "x0", shape=(self._n,))
+        spec = self._spec()
+        x0 = check_array(x0, "x0", shape=(spec.n,))
         cost = self.cost()
         d = self.dynamics
+        T = spec.horizon
         if isinstance(d, LinearGaussianDynamics):
             problem = LinearQuadraticProblem(d.A_, d.B_, a=d.a_, noise_cov=d.noise_cov_, Q=cost.Q, R=cost.R,
-                                             x0=x0, x0_cov=x0_cov, via_points=cost.via_points, horizon=self.horizon)
+                                             x0=x0, x0_cov=x0_cov, via_points=cost.via_points, horizon=T)
             plan = solve(problem, self.process_noise_in_graph)
         else:
             if x0_cov is not None:
                 raise ValueError("x0_cov (a prior on x_0 in the graph) is supported for linear dynamics only")
             prev = getattr(self, "plan_", None)
-            u_init = prev.controls if prev is not None and prev.controls.shape == (self.horizon, self._m) else np.zeros((self.horizon, self._m))
-            plan = iterative_plan(d, cost, x0, self.horizon, u_init=u_init, max_iter=self.max_iter,
+            u_init = prev.controls if prev is not None and prev.controls.shape == (T, spec.m) else np.zeros((T, spec.m))
+            plan = iterative_plan(d, cost, x0, T, u_init=u_init, max_iter=self.max_iter,
                                   tol=self.tol, process_noise_in_graph=self.process_noise_in_graph,
                                   noise_cov=getattr(d, "noise_cov_", None))
         self.plan_ = plan
@@ -424,20 +252,26 @@ class PlanningMovementPrimitive:
 
         Returns
         -------
-        LinearFeedbackPolicy
+        probmp.feedback.LinearFeedbackPolicy
+
+        Raises
+        ------
+        sklearn.exceptions.NotFittedError
+            For nonlinear dynamics without ``x0`` before any plan.
         """
+        spec = self._spec()
         if x0 is not None:
             self.plan(x0)
         elif getattr(self, "plan_", None) is None:
             if not isinstance(self.dynamics, LinearGaussianDynamics):
-                raise ValueError("nonlinear dynamics: call plan(x0) or policy(x0) first (the policy depends on x0)")
-            self.plan(np.zeros(self._n))
-        return LinearFeedbackPolicy(self.plan_.gains, self.plan_.offsets, self.dt, self.control_limits)
+                raise NotFittedError("nonlinear dynamics: call plan(x0) or policy(x0) first (the policy depends on x0)")
+            self.plan(np.zeros(spec.n))
+        return LinearFeedbackPolicy(self.plan_.gains, self.plan_.offsets, spec.dt, self.control_limits)
 
     # ---- learnable parameters ----------------------------------------------------------------
-    def _param_layout(self):
+    def _theta_layout(self, spec):
         layout = []
-        for i, v in enumerate(self.via_points):
+        for i, v in enumerate(spec.via_points):
             layout.append((f"via{i}.time", i, "time", None))
             for j in range(len(v.target)):
                 layout.append((f"via{i}.target[{j}]", i, "target", j))
@@ -447,40 +281,47 @@ class PlanningMovementPrimitive:
                     layout.append((f"via{i}.log_precision[{j}]", i, "log_precision", j))
             else:
                 layout.append((f"via{i}.log_precision", i, "log_precision", None))
-        if self._R.ndim == 1:
-            for j in range(self._R.size):
+        if spec.R.ndim == 1:
+            for j in range(spec.R.size):
                 layout.append((f"log_control_cost[{j}]", None, "log_control_cost", j))
         else:
             layout.append(("log_control_cost", None, "log_control_cost", None))
         return layout
 
-    def param_names(self):
-        """Names of the entries of :meth:`get_params` (list of str)."""
-        return [name for name, *_ in self._param_layout()]
+    def theta_names(self):
+        """Names of the entries of :meth:`get_theta` (list of str), e.g. ``"via0.time"``,
+        ``"via0.target[1]"``, ``"via1.log_precision[0]"``, ``"log_control_cost"``."""
+        return [name for name, *_ in self._theta_layout(self._spec())]
 
-    def get_params(self):
-        """Flat vector (p,) of via-point times (s), targets, log-precisions, log control cost.
+    def get_theta(self):
+        """Flat vector θ (p,) of via-point times (s), targets, log-precisions, log control cost.
 
         A scalar or full-matrix precision (or control cost) contributes one log scale
         (log of the scalar, or of the factor multiplying the matrix, 0 initially); a
         diagonal one contributes the log of each entry.
+
+        Returns
+        -------
+        array (p,)
+            In the layout of :meth:`theta_names`.
         """
+        spec = self._spec()
         theta = []
-        for name, i, kind, j in self._param_layout():
+        for name, i, kind, j in self._theta_layout(spec):
             if kind == "time":
-                theta.append(self.via_points[i].time)
+                theta.append(spec.via_points[i].time)
             elif kind == "target":
-                theta.append(self.via_points[i].target[j])
+                theta.append(spec.via_points[i].target[j])
             elif kind == "log_precision":
-                P = np.asarray(self.via_points[i].precision)
+                P = np.asarray(spec.via_points[i].precision)
                 theta.append(np.log(P[j]) if P.ndim == 1 else (np.log(float(P)) if P.ndim == 0 else 0.0))
             else:
-                R = self._R
+                R = spec.R
                 theta.append(np.log(R[j]) if R.ndim == 1 else (np.log(float(R)) if R.ndim == 0 else 0.0))
         return np.array(theta, dtype=float)
 
-    def set_params(self, theta):
-        """Set the learnable parameters from a flat vector.
+    def set_theta(self, theta):
+        """Set the learnable parameters from a flat vector θ.
 
         Via-point times are clipped into [dt, T·dt] (policy-search proposals may leave it).
         A full-matrix precision or control cost is multiplied by exp(θ).
@@ -488,20 +329,21 @@ class PlanningMovementPrimitive:
         Parameters
         ----------
         theta : array (p,)
-            In the layout of :meth:`param_names`.
+            In the layout of :meth:`theta_names`.
 
         Returns
         -------
         self
         """
-        layout = self._param_layout()
+        spec = self._spec()
+        layout = self._theta_layout(spec)
         theta = check_array(theta, "theta", shape=(len(layout),))
         vias = [dict(time=v.time, target=np.array(v.target, float), precision=np.array(v.precision, float),
-                     indices=v.indices) for v in self.via_points]
-        R = np.array(self._R, float)
+                     indices=v.indices) for v in spec.via_points]
+        R = np.array(spec.R, float)
         for value, (name, i, kind, j) in zip(theta, layout):
             if kind == "time":
-                vias[i]["time"] = float(np.clip(value, self.dt, self.horizon * self.dt))
+                vias[i]["time"] = float(np.clip(value, spec.dt, spec.horizon * spec.dt))
             elif kind == "target":
                 vias[i]["target"][j] = value
             elif kind == "log_precision":
@@ -521,11 +363,11 @@ class PlanningMovementPrimitive:
                     R = R * np.exp(value)
         self.via_points = [ViaPoint(v["time"], v["target"], v["precision"] if v["precision"].ndim else float(v["precision"]), v["indices"]) for v in vias]
         self.control_cost = float(R) if R.ndim == 0 else R
-        self._validate()
+        self._spec()
         self.plan_ = None
         return self
 
-    def with_params(self, theta):
+    def with_theta(self, theta):
         """A copy of this primitive with the parameters ``theta`` (this one is unchanged).
 
         Parameters
@@ -538,22 +380,23 @@ class PlanningMovementPrimitive:
         """
         other = copy.copy(self)
         other.plan_ = None
-        return other.set_params(theta)
+        return other.set_theta(theta)
 
     # ---- model files -------------------------------------------------------------------------
     def to_state(self):
+        spec = self._spec()
         entry, arrays = io.pack(self.dynamics, "dynamics")
         vias = []
-        for i, v in enumerate(self.via_points):
+        for i, v in enumerate(spec.via_points):
             arrays[f"via{i}/target"] = np.asarray(v.target, float)
             arrays[f"via{i}/precision"] = np.asarray(v.precision, float)
             vias.append({"time": float(v.time), "indices": None if v.indices is None else list(v.indices)})
-        arrays["control_cost"] = np.asarray(self._R, float)   # 0-d, (m,) or (m, m)
-        if self._Q is not None:
-            arrays["state_cost"] = self._Q
+        arrays["control_cost"] = np.asarray(spec.R, float)   # 0-d, (m,) or (m, m)
+        if spec.Q is not None:
+            arrays["state_cost"] = spec.Q
         if self.control_limits is not None:
             arrays["control_limits"] = np.asarray(self.control_limits, float)
-        params = {"dynamics": entry, "via_points": vias, "dt": self.dt, "horizon": int(self.horizon),
+        params = {"dynamics": entry, "via_points": vias, "dt": spec.dt, "horizon": spec.horizon,
                   "process_noise_in_graph": bool(self.process_noise_in_graph),
                   "max_iter": int(self.max_iter), "tol": float(self.tol)}
         return params, arrays

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from probmp.factorgraph import LinearQuadraticProblem, ViaPointCost, closed_loop_moments, riccati, solve
+from probmp.elimination import closed_loop_moments, riccati, solve
+from probmp.factorgraph import LinearQuadraticProblem, ViaPointCost
 
 
 def _random_problem(seed, n=4, m=2, T=25, varying=False, x0_cov=False, noise=True, frac=0.0):
@@ -363,7 +364,7 @@ def test_bad_input_of_closed_loop_moments_and_precisions():
 
 
 def test_plan_checks_its_arrays():
-    from probmp.factorgraph import Plan
+    from probmp.elimination import Plan
 
     T, m, n = 4, 1, 2
     with pytest.raises(ValueError, match="states must have shape"):

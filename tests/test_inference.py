@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from probmp.dynamics import LinearGaussianDynamics, LocallyLinearDynamics
-from probmp.factorgraph import ViaPointCost, solve
+from probmp.elimination import solve
+from probmp.factorgraph import ViaPointCost
 from probmp.inference import QuadraticCost, finite_difference_jacobians, iterative_plan, rollout_mean
 
 DT = 0.05

@@ -5,8 +5,10 @@ import pytest
 
 from probmp import io
 from probmp.dynamics import LocallyLinearDynamics
-from probmp.factorgraph import LinearQuadraticProblem, ViaPointCost, riccati
-from probmp.pmp import LinearFeedbackPolicy, PlanningMovementPrimitive, ViaPoint
+from probmp.elimination import riccati
+from probmp.factorgraph import LinearQuadraticProblem, ViaPointCost
+from probmp.feedback import BatchedFeedbackPolicy, LinearFeedbackPolicy
+from probmp.pmp import PlanningMovementPrimitive, ViaPoint
 from probmp.tasks.viapoint import ViaPointTask
 
 DT = 0.01
@@ -82,37 +84,37 @@ def test_noise_in_graph_changes_the_policy():
 
 def test_params_round_trip_and_change_the_plan():
     pmp = via_pmp()
-    theta = pmp.get_params()
-    names = pmp.param_names()
+    theta = pmp.get_theta()
+    names = pmp.theta_names()
     assert len(names) == len(theta) == len(set(names))
     assert names[0] == "via0.time" and theta[0] == 0.3
     assert "log_control_cost" in names
     np.testing.assert_allclose(theta[names.index("log_control_cost")], np.log(1e-4))
-    np.testing.assert_array_equal(pmp.with_params(theta).get_params(), theta)
+    np.testing.assert_array_equal(pmp.with_theta(theta).get_theta(), theta)
     plan0 = pmp.plan(np.zeros(4))
     theta2 = theta.copy()
     theta2[names.index("via0.target[0]")] = 0.8
-    other = pmp.with_params(theta2)
-    np.testing.assert_array_equal(pmp.get_params(), theta)          # unchanged
+    other = pmp.with_theta(theta2)
+    np.testing.assert_array_equal(pmp.get_theta(), theta)          # unchanged
     plan2 = other.plan(np.zeros(4))
     assert abs(plan2.states[30, 0] - 0.8) < 0.01 and abs(plan0.states[30, 0] - 0.5) < 0.01
-    assert pmp.set_params(theta2) is pmp
-    np.testing.assert_array_equal(pmp.get_params(), theta2)
+    assert pmp.set_theta(theta2) is pmp
+    np.testing.assert_array_equal(pmp.get_theta(), theta2)
     # a time outside the horizon is clipped into it
     theta3 = theta.copy()
     theta3[0] = 5.0
-    assert pmp.with_params(theta3).via_points[0].time == pytest.approx(T * DT)
+    assert pmp.with_theta(theta3).via_points[0].time == pytest.approx(T * DT)
 
 
 def test_via_time_is_continuous_between_steps():
     pmp = via_pmp()
-    names = pmp.param_names()
-    theta = pmp.get_params()
+    names = pmp.theta_names()
+    theta = pmp.get_theta()
     states = []
     for time in (0.3, 0.3025, 0.305, 0.3075, 0.31):
         th = theta.copy()
         th[names.index("via0.time")] = time
-        states.append(pmp.with_params(th).plan(np.zeros(4)).states)
+        states.append(pmp.with_theta(th).plan(np.zeros(4)).states)
     steps = [np.abs(b - a).max() for a, b in zip(states, states[1:])]
     assert max(steps) < 2 * min(steps) + 1e-9          # no jump at a step boundary
     assert max(steps) < 0.5 * np.abs(states[-1] - states[0]).max() + 1e-9
@@ -141,7 +143,7 @@ def test_nonlinear_dynamics_use_iterative_inference():
 def test_model_file_round_trip(tmp_path):
     pmp = via_pmp(state_cost=np.diag([0, 0, 1e-3, 1e-3]), control_limits=50.0)
     back = io.load(io.save(pmp, tmp_path / "pmp"))
-    np.testing.assert_array_equal(back.get_params(), pmp.get_params())
+    np.testing.assert_array_equal(back.get_theta(), pmp.get_theta())
     p1, p2 = pmp.policy(np.zeros(4)), back.policy(np.zeros(4))
     np.testing.assert_array_equal(p1.gains, p2.gains)
     np.testing.assert_array_equal(p1.offsets, p2.offsets)
@@ -154,26 +156,26 @@ def test_bad_input():
     d = point_mass()
     v = [ViaPoint(0.3, [0.5, 0.2], 1e4, indices=[0, 1])]
     with pytest.raises(TypeError, match="horizon"):
-        PlanningMovementPrimitive(d, v, 1e-4, DT, 0.5)
+        PlanningMovementPrimitive(d, v, 1e-4, DT, 0.5).get_theta()
     with pytest.raises(ValueError, match="time"):
-        PlanningMovementPrimitive(d, [ViaPoint(0.8, [0.5, 0.2], 1e4, [0, 1])], 1e-4, DT, T)
+        PlanningMovementPrimitive(d, [ViaPoint(0.8, [0.5, 0.2], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match="control_cost"):
-        PlanningMovementPrimitive(d, v, -1.0, DT, T)
+        PlanningMovementPrimitive(d, v, -1.0, DT, T).get_theta()
     with pytest.raises(ValueError, match="target"):
-        PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5], 1e4, [0, 1])], 1e-4, DT, T)
+        PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match="precision"):
-        PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5, 0.2], [1.0, -1.0], [0, 1])], 1e-4, DT, T)
+        PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5, 0.2], [1.0, -1.0], [0, 1])], 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match="indices"):
-        PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5, 0.2], 1.0, [0, 7])], 1e-4, DT, T)
+        PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5, 0.2], 1.0, [0, 7])], 1e-4, DT, T).get_theta()
     with pytest.raises(TypeError, match="ViaPoint"):
-        PlanningMovementPrimitive(d, v[0], 1e-4, DT, T)
+        PlanningMovementPrimitive(d, v[0], 1e-4, DT, T).get_theta()
     with pytest.raises(TypeError, match="dynamics"):
-        PlanningMovementPrimitive("model", v, 1e-4, DT, T)
+        PlanningMovementPrimitive("model", v, 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match="dt"):
-        PlanningMovementPrimitive(d, v, 1e-4, 0.0, T)
+        PlanningMovementPrimitive(d, v, 1e-4, 0.0, T).get_theta()
     pmp = PlanningMovementPrimitive(d, v, 1e-4, DT, T)
     with pytest.raises(ValueError, match="theta"):
-        pmp.set_params(np.zeros(2))
+        pmp.set_theta(np.zeros(2))
     with pytest.raises(ValueError, match="x0"):
         pmp.plan(np.zeros(3))
     policy = pmp.policy()
@@ -188,29 +190,29 @@ def test_bad_input_of_weights_times_settings_and_rollouts():
     v = [ViaPoint(0.3, [0.5, 0.2], 1e4, indices=[0, 1])]
     for time in (-0.1, 0.0, np.nan, np.inf):
         with pytest.raises(ValueError, match=r"via_points\[0\].time"):
-            PlanningMovementPrimitive(d, [ViaPoint(time, [0.5, 0.2], 1e4, [0, 1])], 1e-4, DT, T)
+            PlanningMovementPrimitive(d, [ViaPoint(time, [0.5, 0.2], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
     with pytest.raises(TypeError, match=r"via_points\[0\].time"):
-        PlanningMovementPrimitive(d, [ViaPoint("soon", [0.5, 0.2], 1e4, [0, 1])], 1e-4, DT, T)
+        PlanningMovementPrimitive(d, [ViaPoint("soon", [0.5, 0.2], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match=r"via_points\[0\].target contains NaN"):
-        PlanningMovementPrimitive(d, [ViaPoint(0.3, [np.nan, 0.2], 1e4, [0, 1])], 1e-4, DT, T)
+        PlanningMovementPrimitive(d, [ViaPoint(0.3, [np.nan, 0.2], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match=r"via_points\[0\].precision must be positive definite"):
-        PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5, 0.2], np.diag([1.0, 0.0]), [0, 1])], 1e-4, DT, T)
+        PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5, 0.2], np.diag([1.0, 0.0]), [0, 1])], 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match="control_cost must be symmetric"):
-        PlanningMovementPrimitive(d, v, np.array([[1.0, 0.5], [0.0, 1.0]]), DT, T)
+        PlanningMovementPrimitive(d, v, np.array([[1.0, 0.5], [0.0, 1.0]]), DT, T).get_theta()
     with pytest.raises(ValueError, match="state_cost must be positive semi-definite"):
-        PlanningMovementPrimitive(d, v, 1e-4, DT, T, state_cost=-np.eye(4))
+        PlanningMovementPrimitive(d, v, 1e-4, DT, T, state_cost=-np.eye(4)).get_theta()
     with pytest.raises(ValueError, match="state_cost"):
-        PlanningMovementPrimitive(d, v, 1e-4, DT, T, state_cost=np.ones(3))
+        PlanningMovementPrimitive(d, v, 1e-4, DT, T, state_cost=np.ones(3)).get_theta()
     with pytest.raises(TypeError, match="via_points must be a list"):
-        PlanningMovementPrimitive(d, None, 1e-4, DT, T)
+        PlanningMovementPrimitive(d, None, 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match="max_iter"):
-        PlanningMovementPrimitive(d, v, 1e-4, DT, T, max_iter=0)
+        PlanningMovementPrimitive(d, v, 1e-4, DT, T, max_iter=0).get_theta()
     with pytest.raises(ValueError, match="tol"):
-        PlanningMovementPrimitive(d, v, 1e-4, DT, T, tol=-1.0)
+        PlanningMovementPrimitive(d, v, 1e-4, DT, T, tol=-1.0).get_theta()
     with pytest.raises(ValueError, match="control_limits must be a scalar or have shape"):
-        PlanningMovementPrimitive(d, v, 1e-4, DT, T, control_limits=np.ones(3))
+        PlanningMovementPrimitive(d, v, 1e-4, DT, T, control_limits=np.ones(3)).get_theta()
     with pytest.raises(ValueError, match="control_limits must be > 0"):
-        LinearFeedbackPolicy(np.zeros((T, 2, 4)), np.zeros((T, 2)), DT, control_limits=-1.0)
+        LinearFeedbackPolicy(np.zeros((T, 2, 4)), np.zeros((T, 2)), DT, control_limits=-1.0)(0, np.zeros(4))
     policy = PlanningMovementPrimitive(d, v, 1e-4, DT, T).policy()
     with pytest.raises(TypeError, match="dynamics must have a sample"):
         policy.rollout("model", np.zeros(4))
@@ -221,8 +223,6 @@ def test_bad_input_of_weights_times_settings_and_rollouts():
 
 
 def test_batched_feedback_policy_bad_input():
-    from probmp.pmp import BatchedFeedbackPolicy
-
     p = via_pmp().policy(np.zeros(4))
     batch = BatchedFeedbackPolicy.from_policies([p, p], repeat=2)
     assert batch.n_episodes == 4
