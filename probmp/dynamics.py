@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 from sklearn.base import BaseEstimator
+from sklearn.exceptions import NotFittedError
 
 from . import io
 from .gmm import GaussianMixture
@@ -179,7 +180,8 @@ class LinearGaussianDynamics(BaseEstimator):
         self._noise_sqrt = psd_factor(self.noise_cov_, "noise_cov")
 
     def _check_fitted(self):
-        check_fitted(self, "A_")
+        if getattr(self, "A_", None) is None:
+            raise NotFittedError("this LinearGaussianDynamics is not fitted: call fit or from_matrices")
 
     def predict(self, X, U):
         """Mean next state A x + B u + a.

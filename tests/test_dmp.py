@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from probmp import io
-from probmp.dmp import DMP, DMPTrackingParameters, TrackingPolicy
+from probmp.dmp import DMP
+from probmp.dmp_tracking import DMPTrackingParameters, TrackingPolicy
 
 
 def _mp_dmp(step_function=None):

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from sklearn.base import clone
+from sklearn.exceptions import NotFittedError
 
 from probmp import io
 from probmp.regression.esn import EchoStateNetwork
@@ -105,24 +107,32 @@ def test_bad_input():
         EchoStateNetwork(mode="batch").fit(X, X)
     with pytest.raises(ValueError, match="n_reservoir"):
         EchoStateNetwork(n_reservoir=0).fit(X, X)
-    with pytest.raises(ValueError, match="y"):
+    with pytest.raises(ValueError, match="Y"):
         EchoStateNetwork().fit(X, np.zeros((9, 1)))
     with pytest.raises(ValueError, match="NaN"):
         EchoStateNetwork().fit(np.full((10, 2), np.nan), X)
-    with pytest.raises(ValueError, match="not fitted"):
+    with pytest.raises(NotFittedError, match="not fitted"):
         EchoStateNetwork().predict(X)
     esn = EchoStateNetwork(n_reservoir=10, random_state=0).fit(X + np.arange(10)[:, None], X)
     with pytest.raises(ValueError, match="feature"):
         esn.predict(np.zeros((3, 5)))
 
 
-@pytest.mark.parametrize("n_in, density, leak, n_settle", [(6, 0.1, 1.0, 2), (9, 0.3, 0.5, 3), (17, 1.0, 1.0, 2)])
-def test_compiled_single_input_path_equals_the_batched_path(n_in, density, leak, n_settle):
+@pytest.mark.parametrize("n_in, density, leak, n_settle, seed", [
+    (6, 0.1, 1.0, 2, 11), (9, 0.3, 0.5, 3, 11), (17, 1.0, 1.0, 2, 11),
+    (1, 0.2, 0.7, 4, 12),    # one input: one block, seven padding columns
+    (7, 0.2, 0.3, 5, 13),    # 1 + 7 columns: exactly one full block
+    (8, 0.5, 1.0, 3, 14),    # 1 + 8 columns: a second block holding one column
+    (15, 0.05, 0.9, 6, 15),  # 1 + 15: two full blocks, a very sparse W
+    (23, 0.2, 0.6, 1, 16),   # n_settle = 1: no recurrent step at all
+])
+def test_compiled_single_input_path_equals_the_batched_path(n_in, density, leak, n_settle, seed):
     """The compiled single-input kernel (sparse recurrent product, h and dh/dx in blocks
-    of 8 columns: 1, 2 and 3 blocks here) equals the vectorised numpy path."""
-    rng = np.random.default_rng(11)
+    of 8 columns, hand-unrolled: 1, 2 and 3 blocks here) equals the vectorised numpy
+    reference ``evaluate_static`` on random networks and inputs."""
+    rng = np.random.default_rng(seed)
     X = rng.standard_normal((80, n_in))
-    y = np.column_stack([np.sin(X[:, 0]) * X[:, -1], X[:, 1] ** 2, np.tanh(X.sum(axis=1))])
+    y = np.column_stack([np.sin(X[:, 0]) * X[:, -1], X[:, min(1, n_in - 1)] ** 2, np.tanh(X.sum(axis=1))])
     esn = EchoStateNetwork(n_reservoir=60, density=density, leak_rate=leak, n_settle=n_settle, input_scaling=0.3,
                            mode="static", random_state=4).fit(X, y)
     Xq = 1.5 * rng.standard_normal((6, n_in))
@@ -133,3 +143,25 @@ def test_compiled_single_input_path_equals_the_batched_path(n_in, density, leak,
         np.testing.assert_allclose(y1, Y[i], rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(J1, J[i], rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(esn.evaluate_static_one(Xq[i], jacobian=False), Y[i], rtol=0, atol=1e-12 * scale)
+    # the reference without the Jacobian gives the same outputs
+    np.testing.assert_allclose(esn.evaluate_static(Xq), Y, rtol=0, atol=1e-12 * scale)
+
+
+def test_estimator_protocol():
+    esn = EchoStateNetwork(n_reservoir=20, mode="static", leak_rate=0.5, random_state=3)
+    params = esn.get_params()
+    assert params["n_reservoir"] == 20 and params["mode"] == "static" and params["random_state"] == 3
+    assert not [k for k in vars(esn) if k not in params]          # __init__ only stores
+    for method in (esn.predict, esn.transform, esn.jacobian):
+        with pytest.raises(NotFittedError):
+            method(np.zeros((3, 2)))
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((40, 2))
+    Y = np.tanh(X)
+    assert esn.fit(X, Y) is esn
+    twin = clone(esn)
+    assert twin.get_params() == params and not hasattr(twin, "W_out_")
+    np.testing.assert_array_equal(twin.fit(X, Y).predict(X), esn.predict(X))
+    assert esn.set_params(ridge=1e-3) is esn and esn.ridge == 1e-3
+    with pytest.raises(ValueError, match="ridge"):
+        esn.set_params(ridge=-1.0).fit(X, Y)

@@ -20,131 +20,28 @@ Two modes:
   each sample's input is held for ``n_settle`` steps from the zero state and the
   final state is its feature vector — the reservoir as a random nonlinear feature
   map with a fading-memory settling transient. Vectorised over samples.
+
+Static mode has two implementations of one recursion: :meth:`EchoStateNetwork.evaluate_static`,
+batched numpy and the readable reference, and the compiled single-input kernel of
+:mod:`probmp.regression._esn_kernels` behind :meth:`EchoStateNetwork.evaluate_static_one`
+(the per-step path of filters); ``tests/test_esn.py`` checks that they agree.
 """
 
 from __future__ import annotations
 
-import math
-
-import numba
 import numpy as np
+from sklearn.base import BaseEstimator
 
 from probmp import io
-from probmp.validation import check_array, check_int, check_positive, check_random_state
+from probmp.validation import check_array, check_fitted, check_int, check_positive, check_random_state
+
+from ._esn_kernels import row_stride, static_eval
 
 __all__ = ["EchoStateNetwork"]
 
 
-@numba.njit(cache=True)
-def _row_stride(n_in):
-    """Row stride of :func:`_static_eval_kernel`'s state: ``1 + n_in`` padded to a multiple of 8."""
-    return 8 * ((n_in + 8) // 8)
-
-
-@numba.njit(cache=True)
-def _static_eval_kernel(x, M, Mx, w_ptr, w_row, w_val, a, n_settle, jacobian):
-    """Static-mode output ``y (n_out,)`` of one input ``x (n_in,)`` and, with
-    ``jacobian``, ``dy/dx (n_out, n_in)`` (else an empty (0, 0) array), in original units.
-
-    The recursion of :meth:`EchoStateNetwork.evaluate_static` for one input, with ``h``
-    and ``J = dh/dx`` carried together: unit ``i`` holds ``(h_i, J_i1, ..., J_i n_in)``
-    in row ``i`` of ``S``, padded to a multiple of 8 columns and stored flat (row stride
-    ``s``), so that the recurrent product ``Sᵀ W`` gathers, column by column of the
-    sparse ``W`` (CSC: ``w_ptr``, ``w_val``, and ``w_row`` the row indices times ``s``,
-    unsigned), eight columns at a time in registers.
-
-    ``M = [A_in; c_in; A_hᵀ]`` (n_in + 1 + n_out, N) and ``Mx = [A_x; c_out]``
-    (n_in + 1, n_out) are the folded constants of :meth:`EchoStateNetwork._folded`.
-    """
-    n_in, n_out = Mx.shape[0] - 1, Mx.shape[1]
-    N = M.shape[1]
-    stride = _row_stride(n_in)
-    nb = stride // 8                         # blocks of 8 columns
-    drive = M[n_in].copy()
-    for k in range(n_in):
-        xk = x[k]
-        for i in range(N):
-            drive[i] += xk * M[k, i]
-    S = np.zeros(N * stride)
-    for i in range(N):
-        t = math.tanh(drive[i])
-        S[i * stride] = a * t
-        if jacobian:
-            g = a * (1.0 - t * t)
-            for k in range(n_in):
-                S[i * stride + 1 + k] = M[k, i] * g
-    P = np.empty(8)
-    for _ in range(n_settle - 1):
-        S_new = S.copy()
-        for j in range(N):
-            if not jacobian:                     # h only
-                p0 = 0.0
-                for p in range(w_ptr[j], w_ptr[j + 1]):
-                    p0 += S[w_row[p]] * w_val[p]
-                c = j * stride
-                S_new[c] = (1.0 - a) * S[c] + a * math.tanh(p0 + drive[j])
-                continue
-            for b in range(nb):
-                p0 = p1 = p2 = p3 = p4 = p5 = p6 = p7 = 0.0
-                off = numba.uint64(8 * b)
-                for p in range(w_ptr[j], w_ptr[j + 1]):   # column j of Sᵀ W
-                    c = w_row[p] + off
-                    w = w_val[p]
-                    p0 += S[c] * w
-                    p1 += S[c + numba.uint64(1)] * w
-                    p2 += S[c + numba.uint64(2)] * w
-                    p3 += S[c + numba.uint64(3)] * w
-                    p4 += S[c + numba.uint64(4)] * w
-                    p5 += S[c + numba.uint64(5)] * w
-                    p6 += S[c + numba.uint64(6)] * w
-                    p7 += S[c + numba.uint64(7)] * w
-                P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7] = p0, p1, p2, p3, p4, p5, p6, p7
-                c = j * stride + 8 * b
-                if b == 0:
-                    t = math.tanh(P[0] + drive[j])
-                    S_new[c] = (1.0 - a) * S[c] + a * t
-                    g = a * (1.0 - t * t)
-                for k in range(1 if b == 0 else 0, 8):
-                    col = 8 * b + k - 1                  # input of this column
-                    if col < n_in:
-                        S_new[c + k] = (1.0 - a) * S[c + k] + (M[col, j] + P[k]) * g
-        S = S_new
-    y = Mx[n_in].copy()
-    for o in range(n_out):
-        for k in range(n_in):
-            y[o] += x[k] * Mx[k, o]
-    JY = np.empty((n_out, n_in) if jacobian else (0, 0))
-    for o in range(n_out):                       # Sᵀ A_h, eight columns at a time
-        row = n_in + 1 + o
-        if not jacobian:
-            for i in range(N):
-                y[o] += S[i * stride] * M[row, i]
-            continue
-        for b in range(nb):
-            t0 = t1 = t2 = t3 = t4 = t5 = t6 = t7 = 0.0
-            for i in range(N):
-                ah = M[row, i]
-                c = i * stride + 8 * b
-                t0 += S[c] * ah
-                t1 += S[c + 1] * ah
-                t2 += S[c + 2] * ah
-                t3 += S[c + 3] * ah
-                t4 += S[c + 4] * ah
-                t5 += S[c + 5] * ah
-                t6 += S[c + 6] * ah
-                t7 += S[c + 7] * ah
-            P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7] = t0, t1, t2, t3, t4, t5, t6, t7
-            for k in range(8):
-                col = 8 * b + k - 1
-                if col < 0:
-                    y[o] += P[0]
-                elif col < JY.shape[1]:
-                    JY[o, col] = Mx[col, o] + P[k]
-    return y, JY
-
-
 @io.register
-class EchoStateNetwork:
+class EchoStateNetwork(BaseEstimator):
     """Echo-state network regressor (leaky reservoir, ridge readout).
 
     Parameters
@@ -308,13 +205,13 @@ class EchoStateNetwork:
         return self._design(U, np.atleast_2d(state)) @ self.W_out_ * self.y_scale_ + self.y_mean_
 
     # ----------------------------------------------------------- estimator
-    def fit(self, X, y):
+    def fit(self, X, Y):
         """Fit the ridge readout.
 
         Parameters
         ----------
         X : array_like (n_samples, n_features) or list of sequences (T_i, n_features)
-        y : array_like (n_samples, n_outputs) or (n_samples,), or list matching X
+        Y : array_like (n_samples, n_outputs) or (n_samples,), or list matching X
 
         Returns
         -------
@@ -324,17 +221,17 @@ class EchoStateNetwork:
         seqs, single = self._as_sequences(X, "X", min_rows=1)
         n_in = seqs[0].shape[1]
         seqs, _ = self._as_sequences(seqs, "X", n_dims=n_in)
-        if single != (not isinstance(y, (list, tuple))):
-            raise ValueError("y must be an array when X is an array, and a list of arrays when X is a list")
-        targets, _ = self._as_sequences(y, "y")
+        if single != (not isinstance(Y, (list, tuple))):
+            raise ValueError("Y must be an array when X is an array, and a list of arrays when X is a list")
+        targets, _ = self._as_sequences(Y, "Y")
         if len(targets) != len(seqs):
-            raise ValueError(f"y has {len(targets)} sequence(s), X has {len(seqs)}")
+            raise ValueError(f"Y has {len(targets)} sequence(s), X has {len(seqs)}")
         for i, (s, t) in enumerate(zip(seqs, targets)):
             if len(s) != len(t):
-                raise ValueError(f"y[{i}] has {len(t)} samples, X[{i}] has {len(s)}")
+                raise ValueError(f"Y[{i}] has {len(t)} samples, X[{i}] has {len(s)}")
             if t.shape[1] != targets[0].shape[1]:
-                raise ValueError(f"y[{i}] has {t.shape[1]} outputs, expected {targets[0].shape[1]}")
-        self._y_1d = bool(np.ndim(y) == 1) if single else bool(np.ndim(y[0]) == 1)
+                raise ValueError(f"Y[{i}] has {t.shape[1]} outputs, expected {targets[0].shape[1]}")
+        self._y_1d = bool(np.ndim(Y) == 1) if single else bool(np.ndim(Y[0]) == 1)
         Xall = np.vstack(seqs)
         Yall = np.vstack(targets)
         self.n_features_in_ = n_in
@@ -363,8 +260,7 @@ class EchoStateNetwork:
         return self
 
     def _check_fitted(self) -> None:
-        if not hasattr(self, "W_out_"):
-            raise ValueError("this EchoStateNetwork is not fitted yet: call fit first")
+        check_fitted(self, "W_out_")
 
     def predict(self, X):
         """Outputs per sample (static mode) or per time step (sequence mode).
@@ -375,7 +271,7 @@ class EchoStateNetwork:
 
         Returns
         -------
-        ndarray (n_samples, n_outputs) (or (n_samples,) if fitted on 1-D y), or a list
+        ndarray (n_samples, n_outputs) (or (n_samples,) if fitted on 1-D Y), or a list
         """
         self._check_fitted()
         seqs, single = self._as_sequences(X, "X", n_dims=self.n_features_in_)
@@ -396,7 +292,7 @@ class EchoStateNetwork:
         """Static-mode constants with the input and output standardisation folded in
         (computed once per fitted model): ``drive = X A_in + c_in`` and
         ``Y = H A_h + X A_x + c_out`` in original units; last, the arguments of
-        :func:`_static_eval_kernel` (these constants and the CSC form of ``W``)."""
+        :func:`probmp.regression._esn_kernels.static_eval` (these constants and the CSC form of ``W``)."""
         folded = self.__dict__.get("_folded_cache")
         if folded is None or folded[0] is not self.W_out_:
             n_in = self.W_in_.shape[0]
@@ -409,7 +305,7 @@ class EchoStateNetwork:
             W = np.ascontiguousarray(self.W_)
             cols, rows = np.nonzero(W.T)  # column-major order: CSC of W for the single-input kernel
             indptr = np.searchsorted(cols, np.arange(W.shape[0] + 1)).astype(np.int64)
-            stride = _row_stride(n_in)
+            stride = row_stride(n_in)
             one = (np.vstack([A_in, c_in, A_h.T]), np.vstack([A_x, c_out]), indptr,
                    (rows * stride).astype(np.uint64), W[rows, cols])
             folded = (self.W_out_, A_in, c_in, A_h, A_x, c_out, W, one)
@@ -451,16 +347,16 @@ class EchoStateNetwork:
         return Y, np.swapaxes(J @ A_h + A_x, 1, 2)
 
     def _static_one_args(self):
-        """Arguments of :func:`_static_eval_kernel` after the input: the folded constants
+        """Arguments of :func:`probmp.regression._esn_kernels.static_eval` after the input: the folded constants
         (:meth:`_folded`), the recurrent matrix in CSC form, the leak rate and n_settle."""
         return self._folded()[7] + (float(self.leak_rate), int(self.n_settle))
 
     def evaluate_static_one(self, x, jacobian=True):
         """:meth:`evaluate_static` for one input x (n_in,) (float64, contiguous): ``y (n_out,)``
         and with ``jacobian`` also ``J (n_out, n_in)``, in one compiled call
-        (:func:`_static_eval_kernel`; per-step filtering and single-trajectory
+        (:func:`probmp.regression._esn_kernels.static_eval`; per-step filtering and single-trajectory
         integration; no checks)."""
-        y, J = _static_eval_kernel(x, *self._static_one_args(), jacobian)
+        y, J = static_eval(x, *self._static_one_args(), jacobian)
         return (y, J) if jacobian else y
 
     def jacobian(self, X):
