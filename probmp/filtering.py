@@ -17,7 +17,8 @@ pre-whitened and a unit noise model is used. The three factors enter the graph a
 row blocks of one ``JacobianFactor`` on (δ_k, δ_{k+1}) — the same least-squares
 problem, handed to gtsam in one conversion — assembled in preallocated buffers; the
 small per-step arithmetic around gtsam (the motion block ``-Q^{-1/2} F_k``, the whitened
-innovation, the gate and the back substitution) is compiled with numba. Eliminating ``δ_k`` then ``δ_{k+1}``
+innovation, the gate and the back substitution) is compiled with numba
+(:mod:`probmp._filtering_kernels`, each kernel beside its numpy one-liner). Eliminating ``δ_k`` then ``δ_{k+1}``
 (sequential QR) leaves the conditional ``R_{k+1} δ_{k+1} = d``: the update is
 ``x̂_{k+1} = x̄ + R_{k+1}^{-1} d`` and ``R_{k+1}`` is the new square-root
 information — an EKF in square-root information form, equal to the textbook EKF
@@ -33,6 +34,9 @@ is exactly ``yᵀ S⁻¹ y``; a rejected measurement is re-eliminated without it
 ``backend="numpy"`` runs the same filter as a covariance-form EKF in pure numpy (the
 speed reference; same numbers to rounding).
 
+The two variables of a step's graph are the gtsam keys ``X(0)`` (δ_k) and ``X(1)``
+(δ_{k+1}) of ``gtsam.symbol_shorthand``.
+
 The filter knows nothing about the model beyond two callables: ``f(x, dt)`` (the
 discrete-time transition) and ``jacobian(x, dt)`` (its Jacobian).
 """
@@ -41,11 +45,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.stats import chi2
 
+from ._filtering_kernels import all_finite, fill_step_blocks, gate_and_solve
 from probmp.validation import check_array, check_positive, check_spd
 
 __all__ = ["FactorGraphEKF"]
@@ -54,72 +58,6 @@ __all__ = ["FactorGraphEKF"]
 def _gtsam():
     import gtsam  # noqa: PLC0415  (a core dependency; imported here to keep module import cheap)
     return gtsam
-
-
-# Compiled glue of the gtsam step: a dozen small numpy calls per step cost more than
-# the arithmetic they do.
-@numba.njit(cache=True)
-def _all_finite(x, F):
-    """Whether every entry of x (n,) and F (n, n) is finite."""
-    for v in x:
-        if not math.isfinite(v):
-            return False
-    for i in range(F.shape[0]):
-        for j in range(F.shape[1]):
-            if not math.isfinite(F[i, j]):
-                return False
-    return True
-
-
-@numba.njit(cache=True)
-def _fill_step_blocks(A0, R, nWq, F, b, Wz, y):
-    """Write the prior and motion blocks of the step's factor, ``A0[:n] = R`` and
-    ``A0[n:2n] = -Wq F``, and the whitened innovation ``b = Wz y`` (when ``b`` is not
-    empty)."""
-    n = R.shape[0]
-    for i in range(n):
-        for j in range(n):
-            A0[i, j] = R[i, j]
-            s = 0.0
-            for k in range(n):
-                s += nWq[i, k] * F[k, j]
-            A0[n + i, j] = s
-    for i in range(b.shape[0]):
-        s = 0.0
-        for k in range(y.shape[0]):
-            s += Wz[i, k] * y[k]
-        b[i] = s
-
-
-@numba.njit(cache=True)
-def _gate_and_solve(b, d0, R, d, x_bar, gate):
-    """The step's squared Mahalanobis distance ``max(0, ‖b‖² - ‖d_k‖² - ‖d_{k+1}‖²)``
-    and, if it is within ``gate``, the updated mean ``x̄ + R⁻¹ d`` (back substitution,
-    ``R`` upper triangular). Returns ``(distance, x_new, status)``: status 1 updated,
-    0 gated out (``x_new`` is ``x̄``), -1 singular ``R``."""
-    m = 0.0
-    for v in b:
-        m += v * v
-    for v in d0:
-        m -= v * v
-    for v in d:
-        m -= v * v
-    m = max(0.0, m)
-    x_new = x_bar.copy()
-    if m > gate:
-        return m, x_new, 0
-    n = d.shape[0]
-    delta = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        if R[i, i] == 0.0:
-            return m, x_new, -1
-        s = d[i]
-        for j in range(i + 1, n):
-            s -= R[i, j] * delta[j]
-        delta[i] = s / R[i, i]
-    for i in range(n):
-        x_new[i] += delta[i]
-    return m, x_new, 1
 
 
 class FactorGraphEKF:
@@ -237,11 +175,14 @@ class FactorGraphEKF:
                 self._A1[2 * n:] = self._WzH
             self._A1_Wq = None  # the Wq written into self._A1
             self._units = {r: gtsam.noiseModel.Unit.Create(r) for r in (n, 2 * n, n + m, 2 * n + m)}
+            from gtsam.symbol_shorthand import X
+
+            self._keys = (X(0), X(1))  # δ_k, δ_{k+1}
             self._ordering = gtsam.Ordering()
-            self._ordering.push_back(0)
-            self._ordering.push_back(1)
+            self._ordering.push_back(self._keys[0])
+            self._ordering.push_back(self._keys[1])
             self._ordering_1 = gtsam.Ordering()
-            self._ordering_1.push_back(1)
+            self._ordering_1.push_back(self._keys[1])
 
     # ------------------------------------------------------------------ state
     def initialize(self, x0, P0, t0: float = 0.0) -> "FactorGraphEKF":
@@ -324,7 +265,7 @@ class FactorGraphEKF:
             if x_bar.shape != (n,) or F.shape != (n, n):
                 raise ValueError(f"the model must return a state ({n},) and a Jacobian ({n}, {n}), "
                                  f"got {x_bar.shape} and {F.shape}")
-            if not _all_finite(x_bar, F):
+            if not all_finite(x_bar, F):
                 raise ValueError("the model returned a non-finite state or Jacobian: the filter diverged")
             Wq = self._whitened_Q(dt)
         else:
@@ -368,7 +309,7 @@ class FactorGraphEKF:
 
         The graph is one JacobianFactor whose row blocks are the prior, motion and (if
         ``measured``) measurement factors, assembled in ``self._A0``, ``self._A1`` and
-        ``self._b`` (the prior and motion blocks by :func:`_fill_step_blocks`); with no
+        ``self._b`` (the prior and motion blocks by :func:`probmp._filtering_kernels.fill_step_blocks`); with no
         time elapsed (``F`` None) it has the prior and measurement on δ_{k+1} only.
         """
         gtsam = self._gtsam
@@ -380,14 +321,14 @@ class FactorGraphEKF:
                 b = np.concatenate([self._b[n:2 * n], self._b[2 * n:]])  # (0, Wz y)
             else:
                 A, b = R, self._b[n:2 * n]
-            graph.add(gtsam.JacobianFactor(1, A, b, self._units[len(b)]))
+            graph.add(gtsam.JacobianFactor(self._keys[1], A, b, self._units[len(b)]))
             Rd = graph.eliminateSequential(self._ordering_1).at(0).augmentedJacobian()  # [R d], a copy
             return np.ascontiguousarray(Rd[:, :n]), Rd[:, n], self._b[:0]
         if self._A1_Wq is not Wq:
             self._A1[n:2 * n] = Wq
             self._A1_Wq = Wq
         rows = 2 * n + self.n_measurement if measured else 2 * n
-        graph.add(gtsam.JacobianFactor(0, self._A0[:rows], 1, self._A1[:rows], self._b[:rows], self._units[rows]))
+        graph.add(gtsam.JacobianFactor(self._keys[0], self._A0[:rows], self._keys[1], self._A1[:rows], self._b[:rows], self._units[rows]))
         bayes_net = graph.eliminateSequential(self._ordering)
         # the conditionals' whitened [R S d] (unit noise models), copies: p(δ_k | δ_{k+1}), p(δ_{k+1})
         Rd0 = bayes_net.at(0).augmentedJacobian()
@@ -408,7 +349,7 @@ class FactorGraphEKF:
         else:
             y = b = self._b[:0]
         if F is not None:
-            _fill_step_blocks(self._A0, R, self._Wq_cache[2], F, b, self._Wz, y)
+            fill_step_blocks(self._A0, R, self._Wq_cache[2], F, b, self._Wz, y)
         elif measured:
             np.matmul(self._Wz, y, out=b)
         if not measured:
@@ -418,7 +359,7 @@ class FactorGraphEKF:
         R_new, d_new, d0 = self._eliminate(R, F, Wq, True)
         # least-squares residual of the step's graph = yᵀ S⁻¹ y (only the measurement
         # factor has a right-hand side): ‖b‖² - ‖d_k‖² - ‖d_{k+1}‖²
-        self.mahalanobis_, x_new, status = _gate_and_solve(b, d0, R_new, d_new, x_bar, self._gate)
+        self.mahalanobis_, x_new, status = gate_and_solve(b, d0, R_new, d_new, x_bar, self._gate)
         if status < 0:
             raise np.linalg.LinAlgError("singular square-root information")
         if status == 0:

@@ -223,3 +223,43 @@ def test_model_output_is_checked(backend):
     flt = FactorGraphEKF((f, lambda x, dt: np.eye(3)), Qc, 4e-4 * np.eye(2), backend=backend).initialize(X0, P0)
     with pytest.raises(ValueError, match="Jacobian"):
         flt.update(np.zeros(2), 0.01)
+
+
+@pytest.mark.parametrize("n, m, seed", [(1, 1, 0), (4, 2, 1), (13, 7, 2)])
+def test_compiled_step_kernels_equal_their_numpy_expressions(n, m, seed):
+    from scipy.linalg import solve_triangular
+
+    from probmp._filtering_kernels import all_finite, fill_step_blocks, gate_and_solve
+
+    rng = np.random.default_rng(seed)
+    R = np.triu(rng.standard_normal((n, n))) + 3 * np.eye(n)
+    nWq, F, Wz = rng.standard_normal((n, n)), rng.standard_normal((n, n)), rng.standard_normal((m, m))
+    y = rng.standard_normal(m)
+    A0 = np.full((2 * n + m, n), 7.0)
+    b = np.empty(m)
+    fill_step_blocks(A0, R, nWq, F, b, Wz, y)
+    np.testing.assert_allclose(A0[:n], R, rtol=0, atol=0)
+    np.testing.assert_allclose(A0[n:2 * n], nWq @ F, rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(A0[2 * n:], 7.0)                   # measurement rows untouched
+    np.testing.assert_allclose(b, Wz @ y, rtol=1e-13, atol=1e-13)
+    fill_step_blocks(A0, R, nWq, F, np.empty(0), Wz, y[:0])          # no measurement: no b
+    x = rng.standard_normal(n)
+    assert all_finite(x, F) == (np.isfinite(x).all() and np.isfinite(F).all())
+    for bad in (np.nan, np.inf):
+        Fb = F.copy()
+        Fb[n - 1, 0] = bad
+        assert not all_finite(x, Fb)
+        xb = x.copy()
+        xb[0] = bad
+        assert not all_finite(xb, F)
+    bb, d0, d = 3 * rng.standard_normal(m + n), rng.standard_normal(n), rng.standard_normal(n)
+    dist, x_new, status = gate_and_solve(bb, d0, R, d, x, np.inf)
+    assert status == 1
+    assert dist == pytest.approx(max(0.0, bb @ bb - d0 @ d0 - d @ d), rel=1e-12, abs=1e-12)
+    np.testing.assert_allclose(x_new, x + solve_triangular(R, d), rtol=1e-12, atol=1e-12)
+    dist, x_new, status = gate_and_solve(bb, d0, R, d, x, -1.0)       # gated out
+    assert status == 0
+    np.testing.assert_array_equal(x_new, x)
+    Rs = R.copy()
+    Rs[n - 1, n - 1] = 0.0
+    assert gate_and_solve(bb, d0, Rs, d, x, np.inf)[2] == -1          # singular R
