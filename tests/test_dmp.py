@@ -211,3 +211,25 @@ def test_bad_input_of_tracking_and_parameters():
         DMP(1, forcing_scale="goal").fit(np.linspace(0, 1, 10)[:, None])
     with pytest.raises(ValueError, match="no weights"):
         DMP(1).phase(0.5)
+
+
+def test_estimator_protocol():
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError
+
+    dmp = DMP(n_dims=2, n_weights_per_dim=6, integrator="rk4", regularization=1e-6)
+    params = dmp.get_params()
+    assert params["n_weights_per_dim"] == 6 and params["integrator"] == "rk4" and params["alpha_x"] is None
+    assert not [k for k in vars(dmp) if k not in params]          # __init__ only stores
+    for call in (dmp.rollout, lambda: dmp.step(0.0, np.zeros(2), np.zeros(2)), lambda: dmp.phase(0.1),
+                 dmp.to_state, lambda: DMPTrackingParameters(dmp, 5)):
+        with pytest.raises(NotFittedError):
+            call()
+    t = np.linspace(0, 1, 101)
+    Y = np.column_stack([np.sin(t), t ** 2])
+    assert dmp.fit(Y, t) is dmp
+    twin = clone(dmp)
+    assert twin.get_params() == params and not hasattr(twin, "weights_")
+    np.testing.assert_array_equal(twin.fit(Y, t).rollout()[1], dmp.rollout()[1])
+    with pytest.raises(ValueError, match="integrator"):
+        dmp.set_params(integrator="leapfrog").fit(Y, t)

@@ -187,3 +187,27 @@ def test_bad_input_of_known_matrices_and_transitions():
         transitions(3.0, [np.zeros((2, 1))])
     with pytest.raises(ValueError, match=r"states\[0\] contains NaN"):
         transitions([np.full((3, 2), np.nan)], [np.zeros((2, 1))])
+
+
+@pytest.mark.parametrize("cls, fitted", [(LinearGaussianDynamics, "A_"), (LocallyLinearDynamics, "gmm_")])
+def test_estimator_protocol(cls, fitted):
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError
+
+    rng = np.random.default_rng(3)
+    X, U = rng.standard_normal((200, 2)), rng.standard_normal((200, 1))
+    Xn = X + 0.1 * np.column_stack([X[:, 1], U[:, 0]]) + 0.01 * rng.standard_normal((200, 2))
+    kw = {"alpha": 0.5} if cls is LinearGaussianDynamics else {"n_components": 2, "random_state": 1}
+    model = cls(**kw)
+    params = model.get_params()
+    assert all(params[k] == v for k, v in kw.items())
+    assert not [k for k in vars(model) if k not in params]       # __init__ only stores
+    for call in (lambda: model.predict(X, U), lambda: model.linearize(X, U), lambda: model.transition_cov(X, U),
+                 lambda: model.sample(X, U, 0), lambda: model.to_state()):
+        with pytest.raises(NotFittedError):
+            call()
+    assert model.fit(X, U, Xn) is model and hasattr(model, fitted)
+    twin = clone(model)
+    assert twin.get_params() == params and not hasattr(twin, fitted)
+    np.testing.assert_array_equal(twin.fit(X, U, Xn).predict(X, U), model.predict(X, U))
+    assert model.set_params(**{next(iter(kw)): kw[next(iter(kw))]}) is model

@@ -375,3 +375,23 @@ def test_plan_checks_its_arrays():
         Plan(np.zeros((T + 1, n)), np.zeros((T, m)), np.zeros((T, m, n)), np.zeros((T, m)), energy_scale=0.0)
     with pytest.raises(ValueError, match="no Bayes net"):
         Plan(np.zeros((T + 1, n)), np.zeros((T, m)), np.zeros((T, m, n)), np.zeros((T, m))).covariances
+
+
+def test_keys_are_gtsam_symbols():
+    from gtsam import Symbol
+    from gtsam.symbol_shorthand import U, X
+
+    from probmp.factorgraph import control_key, elimination_ordering, state_key
+
+    assert state_key(3) == X(3) and control_key(3) == U(3)
+    assert Symbol(state_key(7)).chr() == ord("x") and Symbol(control_key(7)).index() == 7
+    p = _random_problem(0, T=4)
+    graph = p.build_graph()
+    keys = set()
+    for i in range(graph.size()):
+        keys.update(graph.at(i).keys())
+    assert keys == {X(t) for t in range(5)} | {U(t) for t in range(4)}
+    order = elimination_ordering(4)
+    assert [order.at(i) for i in range(order.size())] == [X(4), U(3), X(3), U(2), X(2), U(1), X(1), U(0), X(0)]
+    built = p.build()
+    assert built.graph.size() == graph.size() and built.control_map.shape[-2:] == (2, 2) and built.energy_scale > 0

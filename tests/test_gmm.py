@@ -149,3 +149,48 @@ def test_bad_input_is_refused_with_the_argument_named():
             g.regress(X[:, :1], bad)
     with pytest.raises(NotFittedError):
         GaussianMixture(2).log_likelihood(X)
+
+
+def test_estimator_protocol_and_conditional_terms():
+    from sklearn.base import clone
+
+    from probmp.gmm import ConditionalTerms
+
+    rng = np.random.default_rng(4)
+    X = np.column_stack([rng.standard_normal(200), rng.standard_normal(200)])
+    X[:, 1] += 2 * X[:, 0]
+    g = GaussianMixture(n_components=2, covariance_type="diag", reg_covar=1e-5, random_state=3)
+    params = g.get_params()
+    assert params == {"n_components": 2, "covariance_type": "diag", "reg_covar": 1e-5, "max_iter": 100,
+                      "tol": 1e-3, "n_init": 1, "random_state": 3}
+    assert not [k for k in vars(g) if k not in params]          # __init__ only stores
+    for call in (lambda: g.regress(X[:, :1], [0]), lambda: g.conditional_terms([0]), lambda: g.sample(3)):
+        with pytest.raises(NotFittedError):
+            call()
+    assert g.fit(X) is g
+    twin = clone(g)
+    assert twin.get_params() == params and not hasattr(twin, "means_")
+    np.testing.assert_array_equal(twin.fit(X).means_, g.means_)
+    assert g.set_params(n_components=3) is g and g.n_components == 3
+    g.set_params(n_components=2).fit(X)
+    terms = g.conditional_terms([0], [1])
+    assert isinstance(terms, ConditionalTerms)
+    assert terms.input_means.shape == (2, 1) and terms.maps.shape == (2, 1, 2) and terms.covariances.shape == (2, 1, 1)
+    # the named terms are the conditional of each component: N(μ_y + W (x − μ_x), Σ_yy − W Σ_xy)
+    for k in range(2):
+        S = g.covariances_[k]
+        W = S[1, 0] / S[0, 0]
+        np.testing.assert_allclose(terms.maps[k, 0, 1], W, rtol=1e-12)
+        np.testing.assert_allclose(terms.covariances[k, 0, 0], S[1, 1] - W * S[0, 1], rtol=1e-12)
+        np.testing.assert_allclose(terms.input_chol[k, 0, 0], np.sqrt(S[0, 0]), rtol=1e-12)
+        np.testing.assert_allclose(terms.log_norms[k], np.log(g.weights_[k]) - 0.5 * np.log(2 * np.pi * S[0, 0]), rtol=1e-12)
+    np.testing.assert_array_equal(terms.output_means, g.means_[:, [1]])
+    # the regression those terms define is regress's
+    x = np.array([[0.3], [-1.2]])
+    h = np.exp(terms.log_norms - 0.5 * ((x - terms.input_means[:, 0]) / terms.input_chol[:, 0, 0]) ** 2)
+    h /= h.sum(1, keepdims=True)
+    mean = (h * (terms.output_means[:, 0] + terms.maps[:, 0, 1] * (x - terms.input_means[:, 0]))).sum(1)
+    np.testing.assert_allclose(g.regress(x, [0], [1])[:, 0], mean, rtol=1e-12)
+    assert g.conditional_terms([0]) is g.conditional_terms(np.array([0]), [1])   # cached
+    with pytest.raises(ValueError, match="overlap"):
+        g.conditional_terms([0], [0])

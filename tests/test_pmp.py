@@ -250,3 +250,72 @@ def test_x0_cov_is_refused_for_nonlinear_dynamics():
     pmp = PlanningMovementPrimitive(model, [ViaPoint(0.1, [1.0, 0.0], 10.0)], 0.1, 0.01, 10)
     with pytest.raises(ValueError, match="x0_cov"):
         pmp.plan(np.zeros(2), x0_cov=np.eye(2))
+
+
+def test_theta_round_trips():
+    vias = [ViaPoint(0.3, [0.5, 0.2], np.array([1e4, 2e4]), indices=[0, 1]),
+            ViaPoint(0.45, [1.0, 0.0, 0.0, 0.0], np.diag([1e4, 1e4, 1e2, 1e2]))]
+    pmp = PlanningMovementPrimitive(point_mass(), vias, control_cost=np.array([1e-4, 2e-4]), dt=DT, horizon=T)
+    names = pmp.theta_names()
+    assert names == ["via0.time", "via0.target[0]", "via0.target[1]", "via0.log_precision[0]", "via0.log_precision[1]",
+                     "via1.time"] + [f"via1.target[{j}]" for j in range(4)] + ["via1.log_precision",
+                     "log_control_cost[0]", "log_control_cost[1]"]
+    theta = pmp.get_theta()
+    np.testing.assert_allclose(theta, [0.3, 0.5, 0.2, np.log(1e4), np.log(2e4), 0.45, 1.0, 0, 0, 0, 0.0,
+                                       np.log(1e-4), np.log(2e-4)], rtol=1e-15)
+    plan0 = pmp.plan(np.zeros(4))
+    # set_theta(get_theta()) leaves the primitive as it was (to the rounding of exp(log p))
+    assert pmp.set_theta(theta) is pmp and pmp.plan_ is None
+    np.testing.assert_allclose(pmp.get_theta(), theta, rtol=1e-15, atol=1e-15)
+    np.testing.assert_allclose(pmp.plan(np.zeros(4)).gains, plan0.gains, rtol=1e-12, atol=1e-12 * np.abs(plan0.gains).max())
+    # a θ with times inside the horizon comes back unchanged, except the log scale of a
+    # full-matrix precision, which is folded into the matrix (and reads 0 again)
+    rng = np.random.default_rng(2)
+    theta2 = theta + 0.1 * rng.standard_normal(theta.size)
+    theta2[[0, 5]] = [0.2237, 0.4113]
+    other = pmp.with_theta(theta2)
+    back = other.get_theta()
+    np.testing.assert_allclose(np.delete(back, 10), np.delete(theta2, 10), rtol=1e-14, atol=1e-14)
+    assert back[10] == 0.0
+    np.testing.assert_allclose(other.via_points[1].precision, np.exp(theta2[10]) * np.diag([1e4, 1e4, 1e2, 1e2]), rtol=1e-14)
+    np.testing.assert_array_equal(other.with_theta(back).get_theta(), back)
+    np.testing.assert_allclose(other.get_params()["control_cost"], np.exp(theta2[-2:]), rtol=1e-14)
+    np.testing.assert_array_equal(pmp.get_theta(), theta)                 # with_theta copies
+
+
+def test_estimator_protocol():
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError
+
+    pmp = via_pmp(state_cost=[0, 0, 1e-3, 1e-3])
+    params = pmp.get_params(deep=False)
+    assert set(params) == {"dynamics", "via_points", "control_cost", "dt", "horizon", "state_cost",
+                           "process_noise_in_graph", "control_limits", "max_iter", "tol"}
+    assert params["control_cost"] == 1e-4 and params["horizon"] == T
+    assert "dynamics__alpha" in pmp.get_params()                          # the model's own parameters
+    assert not [k for k in vars(pmp) if k not in params]                  # __init__ only stores
+    # bad arguments are accepted by the constructor and refused on first use, naming them
+    lazy = PlanningMovementPrimitive(point_mass(), [], -1.0, DT, T)
+    with pytest.raises(ValueError, match="control_cost"):
+        lazy.plan(np.zeros(4))
+    twin = clone(pmp)
+    assert twin.dynamics is not pmp.dynamics and not hasattr(twin.dynamics, "A_")   # clone copies unfitted
+    twin.dynamics = pmp.dynamics
+    np.testing.assert_array_equal(twin.plan(np.zeros(4)).gains, pmp.plan(np.zeros(4)).gains)
+    assert pmp.set_params(control_cost=2e-4) is pmp
+    assert pmp.get_theta()[pmp.theta_names().index("log_control_cost")] == pytest.approx(np.log(2e-4))
+    # a nonlinear model needs a plan before its policy
+    rng = np.random.default_rng(1)
+    X, U = rng.standard_normal((300, 2)), rng.standard_normal((300, 1))
+    model = LocallyLinearDynamics(n_components=2, random_state=0).fit(X, U, X + 0.1 * np.c_[X[:, 1], U[:, 0]])
+    with pytest.raises(NotFittedError, match="plan"):
+        PlanningMovementPrimitive(model, [ViaPoint(0.1, [1.0, 0.0], 10.0)], 0.1, 0.01, 10).policy()
+    # the feedback policy: parameters stored, checked on use, cloned
+    policy = via_pmp().policy(np.zeros(4))
+    assert set(policy.get_params()) == {"gains", "offsets", "dt", "control_limits"}
+    copy = clone(policy)
+    Xq = rng.standard_normal((3, 4))
+    np.testing.assert_array_equal(copy(5, Xq), policy(5, Xq))
+    bad = LinearFeedbackPolicy(np.zeros((T, 2, 4)), np.zeros((T, 3)), DT)
+    with pytest.raises(ValueError, match="offsets"):
+        bad.horizon
