@@ -13,6 +13,12 @@ Both expose the protocol that :mod:`probmp.inference` and :mod:`probmp.pmp` use:
 ``predict(X, U)``, ``linearize(X, U) -> (A, B, a)``, ``transition_cov(X, U)`` and
 ``sample(X, U, random_state)``, vectorised over samples, and both are saveable with
 :mod:`probmp.io`. :func:`transitions` turns rollouts into (X, U, X') training triples.
+
+Both are scikit-learn estimators: the constructor stores the hyperparameters, ``fit(X, U,
+Xnext)`` returns the model, and every query before ``fit`` (or
+:meth:`LinearGaussianDynamics.from_matrices`) raises ``sklearn.exceptions.NotFittedError``.
+The module is one concept — the learned transition models behind one protocol — and,
+at about 510 lines, is kept whole: the two models share the query and training checks.
 """
 
 from __future__ import annotations
