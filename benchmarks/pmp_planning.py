@@ -107,7 +107,7 @@ def main(argv=None):
         ("pmp.plan, process noise in graph", t_plan_aico),
         ("  of which: build factor graph", t_build),
         ("  of which: gtsam eliminateSequential", t_elim),
-        ("factorgraph.solve (problem given)", t_solve),
+        ("elimination.solve (problem given)", t_solve),
         ("posterior marginals of all x_t (Bayes-net pass)", t_marg),
         (f"{args.episodes} closed-loop rollouts", t_roll),
         (f"numpy Riccati, T = {T_long}", t_ric_long),
