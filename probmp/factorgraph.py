@@ -185,7 +185,7 @@ class LinearQuadraticProblem:
         Linear control cost r_t.
     x0 : array (n,) or None
         Initial state (mean of the prior on x_0). ``None`` leaves x_0 free: it is optimised
-        with the rest, which needs a cost that determines it (else :func:`solve` raises).
+        with the rest, which needs a cost that determines it (else :func:`probmp.elimination.solve` raises).
         The feedback policy does not depend on x0, only the MAP trajectory does.
     x0_cov : array (n, n), optional
         Covariance of the prior on x_0; ``None`` fixes x_0 = ``x0`` (a constrained factor).
