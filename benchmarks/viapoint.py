@@ -15,20 +15,22 @@ bound, and the planning / rollout timings (T = 100).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
 
 import numpy as np
 
-from probmp.pmp import PlanningMovementPrimitive, ViaPoint
-from probmp.tasks.viapoint import ViaPointTask, learn_primitives, variance_profile
 from probmp import quick_mode
+from probmp.experiments.viapoint import ViaPointSettings, evaluate, learn_primitives, optimal_pmp, variance_profile
+from probmp.pmp import PlanningMovementPrimitive, ViaPoint
+from probmp.tasks.viapoint import ViaPointTask
 
 
 def lqg_bound(task, n_eval, seed):
     """The optimal policy of the true model and the true cost (LQG) and its rollouts."""
-    policy = task.optimal_pmp().policy(task.initial_state(1)[0])
+    policy = optimal_pmp(task).policy(task.initial_state(1)[0])
     return policy, task.rollout(policy, n_eval, seed)
 
 
@@ -98,24 +100,25 @@ def main(argv=None):
     parser.add_argument("--via-position", type=float, default=0.5)
     parser.add_argument("--noise-std", type=float, default=150.0)
     parser.add_argument("--episodes", type=int, default=None,
-                        help="episode budget of each method (default 20000; 4000 with PROBMP_QUICK=1)")
-    parser.add_argument("--episodes-per-candidate", type=int, default=20)
-    parser.add_argument("--eval-episodes", type=int, default=1000)
+                        help="episode budget of each method (default: ViaPointSettings, 20000; 4000 with PROBMP_QUICK=1)")
+    parser.add_argument("--episodes-per-candidate", type=int, default=None, help="default: ViaPointSettings (20)")
+    parser.add_argument("--eval-episodes", type=int, default=None, help="default: ViaPointSettings (1000)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=str, default=None)
     args = parser.parse_args(argv)
-    quick = quick_mode()
-    budget = args.episodes if args.episodes is not None else (4000 if quick else 20000)
+    settings = ViaPointSettings.for_mode(quick_mode())
+    overrides = {"max_episodes": args.episodes, "episodes_per_candidate": args.episodes_per_candidate,
+                 "eval_episodes": args.eval_episodes}
+    settings = dataclasses.replace(settings, **{k: v for k, v in overrides.items() if v is not None})
+    budget = settings.max_episodes
 
     task = ViaPointTask(via_time=args.via_time, via_position=args.via_position, noise_std=args.noise_std)
     t0 = time.perf_counter()
-    learned = learn_primitives(task, max_episodes=budget, episodes_per_candidate=args.episodes_per_candidate,
-                               random_state=args.seed)
+    learned = learn_primitives(task, settings, random_state=args.seed)
     learn_s = time.perf_counter() - t0
-    eval_seed = 10_000 + args.seed        # the same fresh noise for both primitives
-    pmp_out = task.rollout(learned.pmp_policy(args.eval_episodes), args.eval_episodes, eval_seed)
-    dmp_out = task.rollout(learned.dmp_policy(args.eval_episodes), args.eval_episodes, eval_seed)
-    lqg_policy, lqg_out = lqg_bound(task, args.eval_episodes, eval_seed)
+    rollouts = evaluate(learned, settings, args.seed)     # the same fresh noise for both primitives
+    pmp_out, dmp_out = rollouts["pmp"], rollouts["dmp"]
+    lqg_policy, lqg_out = lqg_bound(task, settings.eval_episodes, settings.eval_seed + args.seed)
     pmp_s, pmp_var = summary(pmp_out, task.via_step)
     dmp_s, dmp_var = summary(dmp_out, task.via_step)
     lqg_s, _ = summary(lqg_out, task.via_step)
@@ -152,7 +155,7 @@ def main(argv=None):
           f"learning both {learn_s:.1f} s")
     result = {"pmp": pmp_s, "dmp": dmp_s, "lqg_bound": lqg_s, "ratio": ratio,
               "pd_class_bound": {"mean": pd_bound, "kp": pd_kp, "kd": pd_kd}, "variance_profile": profile,
-              "budget": budget, "seed": args.seed, "timing": timing,
+              "budget": budget, "seed": args.seed, "settings": settings.as_dict(), "timing": timing,
               "learning_curves": {"pmp": {"episodes": (learned.pmp_result.episodes + learned.n_explore).tolist(),
                                           "cost": learned.pmp_result.costs.tolist()},
                                   "dmp": {"episodes": learned.dmp_result.episodes.tolist(),

@@ -1,23 +1,26 @@
 """Figure 14 of the report: DMP vs PMP on the stochastic via-point task.
 
 For each primitive, learned by CMA-ES with the same episode budget
-(:func:`probmp.tasks.viapoint.learn_primitives`): 100 trajectories of the point mass, the
+(:func:`probmp.experiments.viapoint.learn_primitives`): 100 trajectories of the point mass, the
 variance of the position over time, the velocities and the applied accelerations, and the
 average cost over 1000 trajectories in the row title (the report: DMP 1286 ± 556, PMP
 1173 ± 596).
 
     python figures/fig14_viapoint.py [--out DIR] [--episodes N] [--seed K]
 
-With PROBMP_QUICK=1 the budget is 4000 episodes per method instead of 20000.
+The settings are the experiment's (:class:`probmp.experiments.viapoint.ViaPointSettings`;
+with PROBMP_QUICK=1 the budget is 4000 episodes per method instead of 20000).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
-from probmp.tasks.viapoint import ViaPointTask, learn_primitives, variance_profile
 from probmp import quick_mode
+from probmp.experiments.viapoint import ViaPointSettings, evaluate, learn_primitives, variance_profile
+from probmp.tasks.viapoint import ViaPointTask
 
 
 def main(argv=None):
@@ -26,21 +29,24 @@ def main(argv=None):
     parser.add_argument("--episodes", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    quick = quick_mode()
-    budget = args.episodes if args.episodes is not None else (4000 if quick else 20000)
+    settings = ViaPointSettings.for_mode(quick_mode())
+    if args.episodes is not None:
+        settings = dataclasses.replace(settings, max_episodes=args.episodes)
+    budget, n_eval = settings.max_episodes, settings.eval_episodes
 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     task = ViaPointTask()
-    learned = learn_primitives(task, max_episodes=budget, random_state=args.seed)
+    learned = learn_primitives(task, settings, random_state=args.seed)
+    rollouts = evaluate(learned, settings, args.seed)
     rows = []
-    for name, policy in (("DMP", learned.dmp_policy), ("PMP", learned.pmp_policy)):
-        out = task.rollout(policy(1000), 1000, 10_000 + args.seed)
+    for name in ("DMP", "PMP"):
+        out = rollouts[name.lower()]
         prof = variance_profile(out.positions, task.via_step)
         rows.append((name, out, prof))
-        print(f"{name}: cost over 1000 trajectories {out.costs.mean():.1f} ± {out.costs.std():.1f}; "
+        print(f"{name}: cost over {n_eval} trajectories {out.costs.mean():.1f} ± {out.costs.std():.1f}; "
               f"position variance at the via-point {prof['at_via']:.5f}, at the goal {prof['at_goal']:.5f}, "
               f"max before the via-point {prof['max_before_via']:.5f}, max after {prof['max_after_via']:.5f}")
 
@@ -59,7 +65,7 @@ def main(argv=None):
         ax[2].set_ylabel("velocity")
         ax[3].plot(t[:-1], out.controls[:100, :, 0].T, color="C3", lw=0.6, alpha=0.5)
         ax[3].set_ylabel("acceleration")
-        ax[0].set_title(f"{name}: average cost over 1000 trajectories {out.costs.mean():.0f} ± {out.costs.std():.0f}",
+        ax[0].set_title(f"{name}: average cost over {n_eval} trajectories {out.costs.mean():.0f} ± {out.costs.std():.0f}",
                         loc="left", fontsize=10)
     axes[0, 0].legend(loc="lower right", fontsize=8)
     ymax = max(prof["variance"].max() for _, _, prof in rows) * 1.05

@@ -8,19 +8,21 @@ vertical under one strong push (80 N at 0.3 s) for both.
 
     python figures/fig_balancing.py [--out DIR] [--episodes N] [--seed K]
 
-With PROBMP_QUICK=1: 800 episodes per method and 40 evaluation episodes per strength.
+The settings are the experiment's (:class:`probmp.experiments.balancing.BalancingSettings`;
+with PROBMP_QUICK=1: 800 episodes per method and 50 evaluation episodes per strength).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
-from probmp.tasks.balancing import PUSH_STRENGTHS as STRENGTHS
-from probmp.tasks.balancing import BalancingTask, learn_balancing, push_sweep
 from probmp import quick_mode
+from probmp.experiments.balancing import BalancingSettings, evaluate, learn_balancing
+from probmp.tasks.balancing import BalancingTask
 
 
 def main(argv=None):
@@ -29,21 +31,21 @@ def main(argv=None):
     parser.add_argument("--episodes", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    quick = quick_mode()
-    budget = args.episodes if args.episodes is not None else (800 if quick else 3000)
-    n_eval = 40 if quick else 200
+    settings = BalancingSettings.for_mode(quick_mode())
+    if args.episodes is not None:
+        settings = dataclasses.replace(settings, max_episodes=args.episodes)
+    budget, strengths = settings.max_episodes, settings.push_strengths
 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     task = BalancingTask()
-    learned = learn_balancing(task, max_episodes=budget, random_state=args.seed)
-    sweeps = {name: push_sweep(task, make, STRENGTHS, n_eval, 10_000 + args.seed)
-              for name, make in (("PMP", learned.pmp_policy), ("DMP", learned.dmp_policy))}
+    learned = learn_balancing(task, settings, random_state=args.seed)
+    sweeps = {name.upper(): sweep for name, sweep in evaluate(learned, settings, args.seed).items()}
     for name in ("PMP", "DMP"):
         rates = ", ".join(f"{F:.0f} N: {u:.2f}/{r:.2f}" for F, u, r in
-                          zip(STRENGTHS, sweeps[name]["upright_rate"], sweeps[name]["fall_rate"]))
+                          zip(strengths, sweeps[name]["upright_rate"], sweeps[name]["fall_rate"]))
         print(f"{name} upright/fall rates: {rates}")
     push = dict(push_force=80.0, push_time=0.3)
     examples = {"PMP": task.rollout(learned.pmp_policy(1), 1, **push),
@@ -53,8 +55,8 @@ def main(argv=None):
     for name, res, extra, color in (("PMP", learned.pmp_result, learned.n_explore, "C1"),
                                     ("DMP", learned.dmp_result, 0, "C0")):
         ax[0].plot(res.episodes + extra, res.costs, color=color, label=name)
-        ax[1].plot(STRENGTHS, 1 - sweeps[name]["upright_rate"], "o-", color=color, label=f"{name} not upright")
-        ax[1].plot(STRENGTHS, sweeps[name]["fall_rate"], ":", color=color, label=f"{name} fallen")
+        ax[1].plot(strengths, 1 - sweeps[name]["upright_rate"], "o-", color=color, label=f"{name} not upright")
+        ax[1].plot(strengths, sweeps[name]["fall_rate"], ":", color=color, label=f"{name} fallen")
     ax[0].set_yscale("log")
     ax[0].set_xlabel("episodes")
     ax[0].set_ylabel("mean cost of the CMA-ES population")
@@ -83,7 +85,7 @@ def main(argv=None):
     path = out_dir / "fig_balancing.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    unseen = np.array(STRENGTHS) > task.push_range[1]
+    unseen = np.array(strengths) > task.push_range[1]
     print(f"wrote {path}")
     print(f"fig_balancing: upright rate on unseen pushes (40-150 N] PMP {sweeps['PMP']['upright_rate'][unseen].mean():.2f} "
           f"vs DMP {sweeps['DMP']['upright_rate'][unseen].mean():.2f} (fall rate PMP "

@@ -1,9 +1,10 @@
-"""Tasks of the PMP comparison: dynamics and cost on hand-checked rollouts, seeds, bad input."""
+"""Task environments (simulators and costs): dynamics and cost on hand-checked rollouts, seeds, bad input.
+
+How the primitives are learned on them is tested in tests/test_experiments.py."""
 
 import numpy as np
 import pytest
 
-from probmp.dmp import DMPTrackingParameters, TrackingPolicy
 from probmp.tasks import ViaPointTask
 
 
@@ -66,37 +67,6 @@ def test_multi_dimensional_task_and_feedback_reduces_cost():
     np.testing.assert_allclose(B @ coef, resid.T, atol=1e-10)
 
 
-def test_dmp_tracking_parameters_round_trip_and_policy():
-    task = ViaPointTask(noise_std=0.0)
-    params, theta0 = task.dmp_parameters(n_weights_per_dim=6)
-    assert isinstance(params, DMPTrackingParameters)
-    assert params.n_params == len(theta0) == len(params.param_names()) == 9
-    w, g, kp, kd = params.unpack(theta0)
-    np.testing.assert_allclose(g, [[1.0]])
-    np.testing.assert_allclose(kp, [[100.0]])
-    np.testing.assert_allclose(params.pack(w[0], g[0], kp[0], kd[0]), theta0)
-    # the batched policy runs candidate i in episodes i*repeat .. i*repeat + repeat - 1
-    thetas = np.stack([theta0, theta0 + np.r_[np.full(6, 50.0), 0.1, 0.0, 0.0]])
-    policy = params.policy(thetas, repeat=3)
-    assert isinstance(policy, TrackingPolicy)
-    out = task.rollout(policy, 6)
-    np.testing.assert_allclose(out.costs[:3], out.costs[0])
-    assert out.costs[3] != out.costs[0]
-    # with perfect feed-forward and no noise the mass follows the DMP's reference closely
-    Y, _, _ = params.references(theta0)
-    assert np.max(np.abs(out.positions[0, :-1, 0] - Y[0, :, 0])) < 0.01
-
-
-def test_dmp_objective_is_vectorised_over_candidates_and_episodes():
-    task = ViaPointTask()
-    params, theta0 = task.dmp_parameters()
-    objective = task.dmp_objective(params)
-    thetas = np.stack([theta0, theta0])
-    costs = objective(thetas, 400, np.random.default_rng(0))
-    assert costs.shape == (2,)
-    assert abs(costs[0] / costs[1] - 1) < 0.15   # same candidate, independent noise
-
-
 def test_bad_input():
     with pytest.raises(ValueError, match="via_time must lie strictly"):
         ViaPointTask(via_time=0.5, duration=0.5)
@@ -121,15 +91,10 @@ def test_bad_input():
         task.rollout(lambda t, x: x[:, :1], 3, x0=np.zeros(3))
     with pytest.raises(ValueError, match="positions must have shape"):
         task.cost(np.zeros((2, 10, 1)), np.zeros((2, 51, 1)), np.zeros((2, 50, 1)))
-    params, theta0 = task.dmp_parameters()
-    with pytest.raises(ValueError, match="thetas must have shape"):
-        params.unpack(np.zeros((2, 5)))
-    with pytest.raises(ValueError, match="kp and kd must be > 0"):
-        params.pack(np.zeros((1, 10)), [1.0], [-1.0], [1.0])
 
 
 # ---------------------------------------------------------------------- balancing
-from probmp.tasks.balancing import BalancingPMP, BalancingTask, learn_balancing  # noqa: E402
+from probmp.tasks.balancing import BalancingTask  # noqa: E402
 
 
 def test_pendulum_conserves_energy_without_torques():
@@ -191,22 +156,6 @@ def test_balancing_rollouts_reproducible_and_pushes_sampled_in_range():
     assert np.all((a.push_time >= 0.2) & (a.push_time <= 0.6))
 
 
-def test_pmp_feedback_survives_a_push_that_topples_pd_tracking():
-    task = BalancingTask()
-    dynamics = task.learn_dynamics(500, random_state=0)
-    np.testing.assert_allclose(dynamics.A_[:4, :4], np.eye(4), atol=0.05)
-    pmp = BalancingPMP(task, dynamics)
-    assert len(pmp.full_params(pmp.theta0)) == len(pmp.pmp.param_names())
-    push = np.array([80.0, -80.0])
-    out = task.rollout(pmp.policy(pmp.theta0, repeat=2), 2, push_force=push, push_time=0.3)
-    assert not out.fallen.any() and out.upright.all()
-    params, theta0 = task.dmp_parameters()
-    pd = task.rollout(params.policy(theta0[None], repeat=2), 2, push_force=push, push_time=0.3)
-    assert pd.fallen.all()
-    # without a push both stay up
-    assert not task.rollout(params.policy(theta0[None], repeat=2), 2, push_force=0.0).fallen.any()
-
-
 def test_fall_on_the_last_step_counts_and_leaning_is_not_upright():
     zero = lambda t, X: np.zeros((len(X), 4))
     x0 = np.r_[0.05, np.zeros(7)]
@@ -240,15 +189,9 @@ def test_balancing_bad_input():
         task.rollout(lambda t, X: X, 2)
     with pytest.raises(ValueError, match="x0 must have shape"):
         task.rollout(lambda t, X: X[:, :4], 2, x0=np.zeros(3))
-    with pytest.raises(TypeError, match="BalancingTask"):
-        BalancingPMP("task", None)
-    with pytest.raises(TypeError, match="BalancingTask"):
-        learn_balancing(ViaPointTask())
 
 
 def test_more_bad_input_of_the_tasks():
-    from probmp.tasks import push_sweep, variance_profile
-
     task = ViaPointTask()
     with pytest.raises(ValueError, match="n_episodes"):
         task.transitions(0)
@@ -256,22 +199,12 @@ def test_more_bad_input_of_the_tasks():
         task.initial_state(-1)
     with pytest.raises(ValueError, match="x0 contains NaN"):
         task.rollout(lambda t, x: x[:, :1], 2, x0=np.full(2, np.nan))
-    with pytest.raises(TypeError, match="PlanningMovementPrimitive"):
-        task.pmp_bounds("pmp")
-    with pytest.raises(TypeError, match="PlanningMovementPrimitive"):
-        task.pmp_objective(None)
-    with pytest.raises(TypeError, match="DMPTrackingParameters"):
-        task.dmp_objective("params")
     with pytest.raises(ValueError, match="via_time must lie strictly"):
         ViaPointTask(via_time=0.6, duration=0.5)
     with pytest.raises(ValueError, match="via_time"):
         ViaPointTask(via_time=-0.1)
     with pytest.raises(ValueError, match="via_position contains NaN"):
         ViaPointTask(via_position=np.nan)
-    with pytest.raises(TypeError, match="via_step must be an integer"):
-        variance_profile(np.zeros((3, 51, 1)), via_step=30.0)
-    with pytest.raises(ValueError, match="margin"):
-        variance_profile(np.zeros((3, 51, 1)), via_step=30, margin=-1)
     bal = BalancingTask(duration=0.1)
     with pytest.raises(ValueError, match="push_force must be a scalar or have shape"):
         bal.rollout(lambda t, X: X[:, :4], 2, push_force=np.ones(3))
@@ -295,15 +228,20 @@ def test_more_bad_input_of_the_tasks():
         bal.link_angles(np.zeros((3, 4)))
     with pytest.raises(ValueError, match="fall_step must hold integer steps"):
         bal.cost(np.zeros((2, 11, 8)), np.zeros((2, 10, 4)), np.array([0, 11]))
-    with pytest.raises(TypeError, match="make_policy"):
-        bal.objective(None)
-    with pytest.raises(TypeError, match="make_policy"):
-        push_sweep(bal, None, [10.0])
-    with pytest.raises(ValueError, match="strengths must be >= 0"):
-        push_sweep(bal, lambda n: None, [-10.0])
-    with pytest.raises(ValueError, match="n_explore"):
-        learn_balancing(bal, n_explore=0)
     with pytest.raises(ValueError, match="upright_angle"):
         BalancingTask(upright_angle=0.0)
     with pytest.raises(ValueError, match="torque_limits must be > 0"):
         BalancingTask(torque_limits=(70.0, 0.0, 500.0, 250.0))
+
+
+def test_public_points_and_torque_limits_are_fresh_arrays():
+    task = ViaPointTask(via_position=[0.5, -0.2], goal=1.0, start=0.0)
+    np.testing.assert_array_equal(task.via_point, [0.5, -0.2])
+    np.testing.assert_array_equal(task.goal_point, [1.0, 1.0])
+    np.testing.assert_array_equal(task.start_point, [0.0, 0.0])
+    task.goal_point[:] = 7.0                      # a copy: the task is unchanged
+    np.testing.assert_array_equal(task.goal_point, [1.0, 1.0])
+    bal = BalancingTask()
+    np.testing.assert_array_equal(bal.max_torques, [70.0, 500.0, 500.0, 250.0])
+    bal.max_torques[:] = 0.0
+    np.testing.assert_array_equal(bal.max_torques, [70.0, 500.0, 500.0, 250.0])

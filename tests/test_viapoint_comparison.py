@@ -9,14 +9,15 @@ import pytest
 
 from probmp.dmp import TrackingPolicy
 from probmp.pmp import BatchedFeedbackPolicy, LinearFeedbackPolicy
-from probmp.tasks.viapoint import ViaPointTask, learn_primitives, variance_profile
+from probmp.experiments.viapoint import ViaPointSettings, learn_primitives, optimal_pmp, variance_profile
+from probmp.tasks.viapoint import ViaPointTask
 
 
 @pytest.mark.parametrize("control_cost", [0.1, 0.5, 2.0])
 def test_time_varying_feedback_beats_constant_gain_tracking_of_the_same_mean(control_cost):
     # minimum intervention: the LQG-optimal PMP against PD trackers of its own mean movement
     task = ViaPointTask(control_cost=control_cost)
-    policy = task.optimal_pmp().policy(task.initial_state(1)[0])
+    policy = optimal_pmp(task).policy(task.initial_state(1)[0])
     mean = ViaPointTask(control_cost=control_cost, noise_std=0.0).rollout(policy, 1)
     Y, Yd = mean.positions[:, :-1], mean.velocities[:, :-1]
     ff = mean.controls
@@ -44,16 +45,16 @@ def test_optimal_pmp_cost_is_the_task_cost(seed):
                         goal_weight=rng.uniform(1, 1e4), goal_velocity_weight=rng.uniform(0, 10))
     out = task.rollout(lambda t, x: rng.normal(0, 5, (len(x), 2)), 4)
     states = np.concatenate([out.positions, out.velocities], axis=2)
-    np.testing.assert_allclose(task.optimal_pmp().cost().evaluate(states, out.controls), out.costs, rtol=1e-12)
+    np.testing.assert_allclose(optimal_pmp(task).cost().evaluate(states, out.controls), out.costs, rtol=1e-12)
     np.testing.assert_array_equal(task.true_dynamics().A_, task.dynamics_matrices()[0])
 
 
 def test_batched_feedback_matches_single_policies():
     task = ViaPointTask()
-    pmp = task.optimal_pmp()
+    pmp = optimal_pmp(task)
     x0 = task.initial_state(1)[0]
     p1 = pmp.policy(x0)
-    p2 = pmp.with_params(pmp.get_params() + np.r_[0.02, 0.1, 0, 0, 0, 0, 0]).policy(x0)
+    p2 = pmp.with_params(pmp.get_theta() + np.r_[0.02, 0.1, 0, 0, 0, 0, 0]).policy(x0)
     batch = BatchedFeedbackPolicy.from_policies([p1, p2], repeat=3)
     X = np.random.default_rng(0).normal(size=(6, 2))
     U = batch(7, X)
@@ -64,16 +65,16 @@ def test_batched_feedback_matches_single_policies():
 
 def test_learned_pmp_beats_learned_dmp_with_the_same_budget():
     task = ViaPointTask()
-    learned = learn_primitives(task, max_episodes=3000, random_state=0)
+    learned = learn_primitives(task, ViaPointSettings(max_episodes=3000), random_state=0)
     assert learned.pmp_result.n_episodes + learned.n_explore <= 3000
     assert learned.dmp_result.n_episodes <= 3000
     pmp = task.rollout(learned.pmp_policy(1000), 1000, random_state=123)
     dmp = task.rollout(learned.dmp_policy(1000), 1000, random_state=123)
     assert pmp.costs.mean() <= 0.92 * dmp.costs.mean()
     # the learned intermediate via-point sits near the task's via-point
-    names = learned.pmp.param_names()
-    params = dict(zip(names, learned.pmp_result.params))
+    params = learned.pmp_theta()
     assert abs(params["via0.time"] - task.via_time) < 0.05
+    np.testing.assert_allclose(learned.pmp.get_theta(), learned.pmp_result.params, rtol=1e-12)
     # learning curves decrease
     assert learned.pmp_result.costs[-5:].mean() < learned.pmp_result.costs[0]
     assert learned.dmp_result.costs[-5:].mean() < learned.dmp_result.costs[0]
@@ -83,8 +84,10 @@ def test_learn_primitives_bad_input():
     with pytest.raises(TypeError, match="ViaPointTask"):
         learn_primitives("task")
     with pytest.raises(ValueError, match="n_explore"):
-        learn_primitives(ViaPointTask(), n_explore=0)
+        learn_primitives(ViaPointTask(), ViaPointSettings(n_explore=0))
+    with pytest.raises(TypeError, match="settings must be ViaPointSettings"):
+        learn_primitives(ViaPointTask(), 3000)
     with pytest.raises(ValueError, match="margin"):
         variance_profile(np.zeros((3, 11, 1)), via_step=1)
     with pytest.raises(ValueError, match="control_cost > 0"):
-        ViaPointTask(control_cost=0.0).optimal_pmp()
+        optimal_pmp(ViaPointTask(control_cost=0.0))

@@ -25,19 +25,15 @@ rates. Cost of an episode::
     c = Σ_t dt (angle_weight ‖φ_t‖² + velocity_weight ‖φ̇_t‖² + torque_weight ‖τ_t / τ_max‖²)
         + fall_penalty · (1 − t_fall / duration)      (if it falls)
 
-Primitives (see :func:`learn_balancing`): a PMP on linear-Gaussian dynamics learned from
-exploration rollouts near upright, with upright via-points (angles and velocities, learned
-time and precisions) and a learned control cost — its policy is time-varying full-state
-feedback — against a DMP whose reference joint trajectory is tracked by per-joint PD
-torques (weights, goal and gains learned). The plan does not depend on the push, so the
-same PMP handles pushes of any strength and time without re-learning; a DMP's reference is
-open loop and its decentralised PD gains cannot coordinate the joints.
-
 Default numbers (our choice): a humanoid-like chain — shank, thigh, trunk, arm — with
 lengths (0.5, 0.5, 0.6, 0.5) m, masses (8, 16, 40, 8) kg and torque limits
 (70, 500, 500, 250) N m (a weak ankle: a foot can resist only a limited moment); pushes on
 the shoulder (top of the trunk) of 0.1 s with a force uniform in ``push_range`` and a random
 sign, at a time uniform in ``push_time_range``; learning sees pushes of 10–40 N.
+
+This module is the task only — the simulator and its cost. The comparison of a PMP and a DMP
+on it (their parameterisations for policy search, the objective, the learning pipeline, the
+push sweep and its settings) is :mod:`probmp.experiments.balancing`.
 """
 
 from __future__ import annotations
@@ -48,14 +44,9 @@ import numpy as np
 
 from probmp.validation import check_array, check_int, check_positive, check_random_state
 
-from ._episodes import check_rollout, initial_states, per_episode, policy_output
+from .episode_checks import check_rollout, initial_states, per_episode, policy_output
 
-__all__ = ["BalancingTask", "BalancingRollouts", "BalancingPMP", "LearnedBalancing", "learn_balancing", "push_sweep",
-           "PUSH_STRENGTHS"]
-
-#: Push magnitudes (N) of the generalisation test in ``benchmarks/balancing.py`` and
-#: ``figures/fig_balancing.py``: the learning range 10–40 N and stronger pushes not seen in learning
-PUSH_STRENGTHS = (0.0, 20.0, 40.0, 60.0, 80.0, 100.0, 125.0, 150.0)
+__all__ = ["BalancingTask", "BalancingRollouts"]
 
 
 @dataclass
@@ -196,6 +187,11 @@ class BalancingTask:
     def times(self) -> np.ndarray:
         """(T + 1,) sample times in seconds."""
         return np.arange(self.n_steps + 1) * float(self.dt)
+
+    @property
+    def max_torques(self) -> np.ndarray:
+        """Torque limits τ_max (n_links,) in N m (``torque_limits`` as an array; a fresh copy)."""
+        return self._tau_max.copy()
 
     def link_angles(self, states):
         """Absolute angles of the links from the vertical, φ_i = q_1 + … + q_i.
@@ -462,278 +458,3 @@ class BalancingTask:
             alive = ok
             x = np.where(ok[:, None], x_new, x)
         return np.concatenate(Xs), np.concatenate(Us), np.concatenate(Xn)
-
-    # ------------------------------------------------------------------ primitives
-    def learn_dynamics(self, n_episodes=500, random_state=None, **kwargs):
-        """Linear-Gaussian dynamics fitted to exploration rollouts.
-
-        Parameters
-        ----------
-        n_episodes : int
-        random_state : None, int or numpy.random.Generator
-        **kwargs
-            ``n_steps``, ``state_std``, ``torque_std`` of :meth:`transitions`.
-
-        Returns
-        -------
-        probmp.dynamics.LinearGaussianDynamics
-        """
-        from probmp.dynamics import LinearGaussianDynamics
-
-        return LinearGaussianDynamics().fit(*self.transitions(n_episodes, random_state=random_state, **kwargs))
-
-    def dmp_parameters(self, n_weights_per_dim=5):
-        """DMP tracking parameterisation: PD torques on a DMP joint reference.
-
-        The DMP starts upright (``forcing_scale="none"``, as start and goal coincide);
-        ``theta = [weights, goal, log kp, log kd]`` with PD torques and no feed-forward.
-
-        Returns
-        -------
-        params : probmp.dmp.DMPTrackingParameters
-        theta0 : ndarray (n_params,)
-            Zero weights, upright goal, kp = 300, kd = 30 N m per rad (rad/s).
-        """
-        from probmp.dmp import DMP, DMPTrackingParameters
-
-        k = self.n_links
-        dmp = DMP.from_weights(np.zeros((k, n_weights_per_dim)), np.zeros(k), np.zeros(k),
-                               execution_time=float(self.duration), dt=float(self.dt), forcing_scale="none")
-        params = DMPTrackingParameters(dmp, self.n_steps, feedforward=False)
-        return params, params.pack(np.zeros((k, n_weights_per_dim)), np.zeros(k), np.full(k, 300.0), np.full(k, 30.0))
-
-    def objective(self, make_policy, push_range=None):
-        """Policy-search objective: ``make_policy(thetas, repeat)`` -> batched policy.
-
-        Each call draws fresh pushes (from ``push_range``, default the task's) for all
-        k * n_episodes episodes; returns the (k,) mean costs.
-
-        Parameters
-        ----------
-        make_policy : callable
-            ``make_policy(thetas (k, p), repeat) -> policy`` for k * repeat episodes, e.g.
-            :meth:`BalancingPMP.policy` or :meth:`probmp.dmp.DMPTrackingParameters.policy`.
-        push_range : (float, float), optional
-
-        Returns
-        -------
-        callable
-            ``objective(thetas (k, p), n_episodes, rng) -> (k,)``.
-        """
-        if not callable(make_policy):
-            raise TypeError(f"make_policy must be callable, got {type(make_policy).__name__}")
-
-        def objective(thetas, n_episodes, rng):
-            thetas = np.atleast_2d(thetas)
-            n = len(thetas) * n_episodes
-            F, t_push = self.sample_pushes(n, rng, push_range)
-            out = self.rollout(make_policy(thetas, n_episodes), n, rng, push_force=F, push_time=t_push)
-            return out.costs.reshape(len(thetas), n_episodes).mean(axis=1)
-        return objective
-
-
-class BalancingPMP:
-    """A PMP for :class:`BalancingTask` with a compact flat parameter vector.
-
-    Four via-points with target upright — joint angles and joint velocities at a learned
-    time t1, and again at the end — and the control cost R = exp(θ_R) diag(1/τ_max²)
-    (a full-matrix control cost in :mod:`probmp.pmp`). ``theta = [t1, log P_angles(t1),
-    log P_velocities(t1), log P_angles(T), log P_velocities(T), θ_R]``; the targets stay
-    upright (the task's prior knowledge), everything else is the PMP's own parameter vector
-    (:meth:`full_params`).
-
-    Parameters
-    ----------
-    task : BalancingTask
-    dynamics : fitted dynamics model (e.g. :meth:`BalancingTask.learn_dynamics`)
-    """
-
-    def __init__(self, task, dynamics):
-        from probmp.pmp import PlanningMovementPrimitive, ViaPoint
-
-        if not isinstance(task, BalancingTask):
-            raise TypeError(f"task must be a BalancingTask, got {type(task).__name__}")
-        self.task = task
-        self.dynamics = dynamics
-        k, T, dur = task.n_links, task.n_steps, float(task.duration)
-        angles, vels = list(range(k)), list(range(k, 2 * k))
-        vias = [ViaPoint(0.5 * dur, np.zeros(k), 1e3, angles), ViaPoint(0.5 * dur, np.zeros(k), 1e1, vels),
-                ViaPoint(dur, np.zeros(k), 1e3, angles), ViaPoint(dur, np.zeros(k), 1e1, vels)]
-        R = np.diag(1.0 / task._tau_max ** 2)
-        self.pmp = PlanningMovementPrimitive(dynamics, vias, R, float(task.dt), T, control_limits=task._tau_max)
-        names = self.pmp.param_names()
-        self._slots = [[names.index("via0.time"), names.index("via1.time")],
-                       [names.index("via0.log_precision")], [names.index("via1.log_precision")],
-                       [names.index("via2.log_precision")], [names.index("via3.log_precision")],
-                       [names.index("log_control_cost")]]
-        self.theta0 = np.array([0.5 * dur, np.log(1e3), np.log(1e1), np.log(1e3), np.log(1e1), np.log(1e-2)])
-
-    @property
-    def n_params(self) -> int:
-        """Length of the compact parameter vector (6)."""
-        return 6
-
-    def param_names(self):
-        """Names of the 6 entries of ``theta`` (list of str)."""
-        return ["t1", "log_precision_angles_t1", "log_precision_velocities_t1", "log_precision_angles_T",
-                "log_precision_velocities_T", "log_control_cost"]
-
-    def bounds(self):
-        """CMA-ES box: t1 in [dt, duration], log-weights in [-30, 30].
-
-        Returns
-        -------
-        (lower, upper) : tuple of ndarray (6,)
-        """
-        lo = np.r_[float(self.task.dt), np.full(5, -30.0)]
-        hi = np.r_[float(self.task.duration), np.full(5, 30.0)]
-        return lo, hi
-
-    def full_params(self, theta):
-        """The PMP's own flat parameter vector for the compact ``theta`` (6,).
-
-        Returns
-        -------
-        ndarray (len(self.pmp.param_names()),)
-        """
-        theta = check_array(theta, "theta", shape=(6,))
-        full = self.pmp.get_params()
-        for value, slots in zip(theta, self._slots):
-            full[slots] = value
-        return full
-
-    def primitive(self, theta):
-        """The PlanningMovementPrimitive with the compact parameters ``theta`` (6,)."""
-        return self.pmp.with_params(self.full_params(theta))
-
-    def policy(self, thetas, repeat=1):
-        """Batched feedback of the PMPs ``thetas`` (k, 6) or (6,), planned upright.
-
-        Returns
-        -------
-        probmp.pmp.BatchedFeedbackPolicy
-            For k * repeat episodes; episode ``i * repeat + j`` runs candidate i.
-        """
-        from probmp.pmp import BatchedFeedbackPolicy
-
-        thetas = np.atleast_2d(check_array(thetas, "thetas"))
-        x0 = np.zeros(self.task.state_dim)
-        return BatchedFeedbackPolicy.from_policies([self.primitive(th).policy(x0) for th in thetas], repeat,
-                                                   control_limits=self.task._tau_max)
-
-
-@dataclass
-class LearnedBalancing:
-    """Outcome of :func:`learn_balancing`: the two primitives and their learning results.
-
-    Attributes
-    ----------
-    task : BalancingTask
-    pmp, pmp_result : BalancingPMP and its PolicySearchResult
-    dmp_params, dmp_result : DMPTrackingParameters and its PolicySearchResult
-    n_explore : int
-        Exploration cost of the PMP's dynamics in full-episode units (counted in its budget).
-    """
-
-    task: BalancingTask
-    pmp: BalancingPMP
-    pmp_result: object
-    dmp_params: object
-    dmp_result: object
-    n_explore: int
-
-    def pmp_policy(self, repeat=1):
-        """Batched feedback of the learned PMP for ``repeat`` episodes."""
-        return self.pmp.policy(self.pmp_result.params[None], repeat)
-
-    def dmp_policy(self, repeat=1):
-        """Batched PD tracking of the learned DMP for ``repeat`` episodes."""
-        return self.dmp_params.policy(self.dmp_result.params[None], repeat)
-
-
-def learn_balancing(task, max_episodes=3000, episodes_per_candidate=10, n_explore=500,
-                    random_state=None) -> LearnedBalancing:
-    """Learn the balancing PMP and DMP with the same episode budget (pushes of ``task.push_range``).
-
-    The PMP's exploration rollouts (``n_explore`` one-step episodes, each a fraction
-    ``1 / task.n_steps`` of a full episode) are deducted from its budget in full-episode
-    units.
-
-    Parameters
-    ----------
-    task : BalancingTask
-    max_episodes : int
-        Episode budget of each method.
-    episodes_per_candidate : int
-        Rollouts averaged per CMA-ES candidate.
-    n_explore : int
-        One-step exploration episodes for the PMP's dynamics.
-    random_state : None, int or numpy.random.Generator
-
-    Returns
-    -------
-    LearnedBalancing
-    """
-    from probmp.policy_search import PolicySearch
-
-    if not isinstance(task, BalancingTask):
-        raise TypeError(f"task must be a BalancingTask, got {type(task).__name__}")
-    check_int(n_explore, "n_explore", minimum=1)
-    rng = check_random_state(random_state)
-    r_dyn, r_pmp, r_dmp = rng.spawn(3)
-    dynamics = task.learn_dynamics(n_explore, r_dyn)
-    explore_cost = int(np.ceil(n_explore / task.n_steps))
-    pmp = BalancingPMP(task, dynamics)
-    pmp_result = PolicySearch(task.objective(pmp.policy), pmp.theta0, np.r_[0.2, np.full(5, 1.0)],
-                              bounds=pmp.bounds(), max_episodes=max_episodes - explore_cost,
-                              episodes_per_candidate=episodes_per_candidate, random_state=r_pmp).run()
-    dmp_params, theta0 = task.dmp_parameters()
-    k = task.n_links
-    sigma = np.r_[np.full(theta0.size - 3 * k, 50.0), np.full(k, 0.05), np.full(2 * k, 0.5)]
-    dmp_result = PolicySearch(task.objective(dmp_params.policy), theta0, sigma, max_episodes=max_episodes,
-                              episodes_per_candidate=episodes_per_candidate, random_state=r_dmp).run()
-    return LearnedBalancing(task, pmp, pmp_result, dmp_params, dmp_result, explore_cost)
-
-
-def push_sweep(task, make_policy, strengths, n_episodes=200, random_state=None):
-    """Fall rates and costs of a policy against pushes of given strengths.
-
-    For every strength, ``n_episodes`` pushes of that magnitude with random sign and onset
-    (``task.push_time_range``); the same signs and onsets for every strength and — with the
-    same ``random_state`` — for every policy.
-
-    Parameters
-    ----------
-    task : BalancingTask
-    make_policy : callable
-        ``make_policy(n_episodes)`` -> batched policy for that many episodes.
-    strengths : array_like (n_strengths,)
-        Push magnitudes in N.
-    n_episodes : int
-    random_state : None, int or numpy.random.Generator
-
-    Returns
-    -------
-    dict
-        ``strengths``, ``fall_rate``, ``upright_rate`` (upright at the end) and ``mean_cost``,
-        each (n_strengths,).
-    """
-    if not isinstance(task, BalancingTask):
-        raise TypeError(f"task must be a BalancingTask, got {type(task).__name__}")
-    if not callable(make_policy):
-        raise TypeError(f"make_policy must be callable, got {type(make_policy).__name__}")
-    strengths = check_array(strengths, "strengths", ndim=1)
-    if np.any(strengths < 0):
-        raise ValueError("strengths must be >= 0")
-    n_episodes = check_int(n_episodes, "n_episodes", minimum=1)
-    rng = check_random_state(random_state)
-    sign, onset = task.sample_pushes(n_episodes, rng, push_range=(1.0, 1.0))
-    policy = make_policy(n_episodes)
-    falls, upright, costs = [], [], []
-    for F in strengths:
-        out = task.rollout(policy, n_episodes, push_force=F * sign, push_time=onset)
-        falls.append(float(out.fallen.mean()))
-        upright.append(float(out.upright.mean()))
-        costs.append(float(out.costs.mean()))
-    return {"strengths": strengths, "fall_rate": np.array(falls), "upright_rate": np.array(upright),
-            "mean_cost": np.array(costs)}

@@ -33,6 +33,10 @@ the comparison is about — is 0.88 for these defaults, and it depends on ``cont
 about 0.76 at 0.1, 0.84 at 0.3 and 0.91 at 1.0 (cheaper control lets a time-varying
 controller concentrate its corrections where they matter). ``benchmarks/viapoint.py``
 reports what the *learned* primitives reach.
+
+This module is the task only — the simulator and its cost. The comparison protocol (the
+primitives' parameterisations for policy search, the objectives, the learning pipeline and
+its settings) is :mod:`probmp.experiments.viapoint`.
 """
 
 from __future__ import annotations
@@ -43,16 +47,9 @@ import numpy as np
 
 from probmp.validation import check_array, check_int, check_positive, check_random_state
 
-from ._episodes import check_rollout, initial_states, policy_output
+from .episode_checks import check_rollout, initial_states, policy_output
 
-__all__ = ["ViaPointTask", "ViaPointRollouts", "LearnedPrimitives", "learn_primitives", "variance_profile"]
-
-
-def _check_pmp(pmp):
-    from probmp.pmp import PlanningMovementPrimitive
-
-    if not isinstance(pmp, PlanningMovementPrimitive):
-        raise TypeError(f"pmp must be a PlanningMovementPrimitive, got {type(pmp).__name__}")
+__all__ = ["ViaPointTask", "ViaPointRollouts"]
 
 
 @dataclass
@@ -160,6 +157,21 @@ class ViaPointTask:
     def times(self) -> np.ndarray:
         """(T + 1,) sample times."""
         return np.arange(self.n_steps + 1) * float(self.dt)
+
+    @property
+    def start_point(self) -> np.ndarray:
+        """Start position (d,) (``start`` broadcast to the dimension; a fresh array)."""
+        return self._start.copy()
+
+    @property
+    def via_point(self) -> np.ndarray:
+        """Via-point position (d,) (``via_position`` broadcast; a fresh array)."""
+        return self._via.copy()
+
+    @property
+    def goal_point(self) -> np.ndarray:
+        """Goal position (d,) (``goal`` broadcast; a fresh array)."""
+        return self._goal.copy()
 
     def dynamics_matrices(self):
         """The true linear dynamics x_{t+1} = A x_t + B (u_t + ε_t).
@@ -304,54 +316,6 @@ class ViaPointTask:
         return (S[:, :-1].reshape(-1, self.state_dim), out.controls.reshape(-1, self.n_dims),
                 S[:, 1:].reshape(-1, self.state_dim))
 
-    # ------------------------------------------------------------------ DMP baseline
-    def dmp_parameters(self, n_weights_per_dim=10, **dmp_params):
-        """DMP tracking-controller parameterisation for this task.
-
-        The DMP runs over the task's duration from ``start``; the flat vector is
-        ``[weights, goal, log kp, log kd]`` (see :class:`probmp.dmp.DMPTrackingParameters`).
-
-        Returns
-        -------
-        params : DMPTrackingParameters
-        theta0 : ndarray (n_params,)
-            Initial guess: zero weights, the task's goal, kp = 100, kd = 20.
-        """
-        from probmp.dmp import DMP, DMPTrackingParameters
-
-        d = self.n_dims
-        dmp = DMP.from_weights(np.zeros((d, n_weights_per_dim)), self._start, self._goal,
-                               execution_time=float(self.duration), dt=float(self.dt), **dmp_params)
-        params = DMPTrackingParameters(dmp, self.n_steps)
-        theta0 = params.pack(np.zeros((d, n_weights_per_dim)), self._goal, np.full(d, 100.0), np.full(d, 20.0))
-        return params, theta0
-
-    def dmp_objective(self, params):
-        """Objective for :class:`probmp.policy_search.PolicySearch` over DMP parameters.
-
-        Parameters
-        ----------
-        params : probmp.dmp.DMPTrackingParameters
-            E.g. from :meth:`dmp_parameters`.
-
-        Returns
-        -------
-        callable
-            ``objective(thetas (k, n_params), n_episodes, rng) -> (k,)`` mean costs; all
-            k * n_episodes rollouts are simulated at once.
-        """
-        from probmp.dmp import DMPTrackingParameters
-
-        if not isinstance(params, DMPTrackingParameters):
-            raise TypeError(f"params must be DMPTrackingParameters, got {type(params).__name__}")
-
-        def objective(thetas, n_episodes, rng):
-            thetas = np.atleast_2d(thetas)
-            out = self.rollout(params.policy(thetas, repeat=n_episodes), len(thetas) * n_episodes, rng)
-            return out.costs.reshape(len(thetas), n_episodes).mean(axis=1)
-        return objective
-
-    # ------------------------------------------------------------------ PMP
     def true_dynamics(self):
         """The task's exact dynamics as a model, x' = A x + B u + w, w ~ N(0, W) (:meth:`dynamics_matrices`).
 
@@ -364,280 +328,3 @@ class ViaPointTask:
         A, B, W = self.dynamics_matrices()
         return LinearGaussianDynamics.from_matrices(A, B, noise_cov=W)
 
-    def optimal_pmp(self):
-        """The PMP of the true model and the task's own cost — the LQG-optimal policy (a bound, not learned).
-
-        The task's cost written in the PMP's convention (½ precision ‖x − target‖², ½ R ‖u‖²
-        per step): precisions 2 × the task's weights on the via-point, goal (and goal velocity)
-        positions, R = 2 ``control_cost`` dt; terms of zero weight are left out. Needs
-        ``control_cost > 0``.
-
-        Returns
-        -------
-        probmp.pmp.PlanningMovementPrimitive
-        """
-        from probmp.pmp import PlanningMovementPrimitive, ViaPoint
-
-        if not float(self.control_cost) > 0:
-            raise ValueError(f"optimal_pmp needs control_cost > 0, got {self.control_cost!r}")
-        d = self.n_dims
-        pos, vel = list(range(d)), list(range(d, 2 * d))
-        terms = [(self.via_time, self._via, self.via_weight, pos), (self.duration, self._goal, self.goal_weight, pos),
-                 (self.duration, np.zeros(d), self.goal_velocity_weight, vel)]
-        vias = [ViaPoint(float(t), target.copy(), 2.0 * float(w), idx) for t, target, w, idx in terms if w > 0]
-        return PlanningMovementPrimitive(self.true_dynamics(), vias, 2.0 * float(self.control_cost) * float(self.dt),
-                                         float(self.dt), self.n_steps)
-
-    def learn_dynamics(self, n_episodes=20, random_state=None, control_std=None):
-        """Linear-Gaussian dynamics fitted to ``n_episodes`` exploration rollouts.
-
-        Parameters
-        ----------
-        n_episodes, random_state, control_std :
-            See :meth:`transitions`.
-
-        Returns
-        -------
-        probmp.dynamics.LinearGaussianDynamics
-        """
-        from probmp.dynamics import LinearGaussianDynamics
-
-        X, U, Xn = self.transitions(n_episodes, random_state, control_std)
-        return LinearGaussianDynamics().fit(X, U, Xn)
-
-    def pmp_primitive(self, dynamics, via_time=None, process_noise_in_graph=False):
-        """A planning movement primitive for this task and its initial parameters.
-
-        Two via-points on the positions — an intermediate one and one at the end — and a
-        control cost; the flat vector (``pmp.param_names()``) holds both times, targets and
-        log-precisions and the log control cost. The initial guess knows the goal (as the
-        DMP's does) but not the via-point: the intermediate via-point starts at
-        ``via_time`` (default half the duration) on the straight line from start to goal,
-        both precisions at 1e3 and the control cost R at dt, i.e. unit weight on the control
-        effort ∫‖u‖² dt (the cost convention of :mod:`probmp.pmp`: ½ precision ‖x − target‖²,
-        ½ R ‖u‖² per step). :meth:`pmp_bounds` keeps the times inside the movement.
-
-        Parameters
-        ----------
-        dynamics : fitted dynamics model (e.g. :meth:`learn_dynamics`)
-        via_time : float, optional
-        process_noise_in_graph : bool
-
-        Returns
-        -------
-        pmp : probmp.pmp.PlanningMovementPrimitive
-        theta0 : ndarray (n_params,)
-        """
-        from probmp.pmp import PlanningMovementPrimitive, ViaPoint
-
-        d = self.n_dims
-        duration = float(self.duration)
-        t_via = 0.5 * duration if via_time is None else float(via_time)
-        guess = self._start + (self._goal - self._start) * t_via / duration
-        idx = list(range(d))
-        vias = [ViaPoint(t_via, guess, 1e3, idx), ViaPoint(duration, self._goal.copy(), 1e3, idx)]
-        pmp = PlanningMovementPrimitive(dynamics, vias, float(self.dt), float(self.dt), self.n_steps,
-                                        process_noise_in_graph=process_noise_in_graph)
-        return pmp, pmp.get_params()
-
-    def pmp_bounds(self, pmp):
-        """CMA-ES box for the PMP parameters: times in [dt, duration], log-weights in [-30, 30].
-
-        Parameters
-        ----------
-        pmp : probmp.pmp.PlanningMovementPrimitive
-
-        Returns
-        -------
-        (lower, upper) : tuple of ndarray (n_params,)
-        """
-        _check_pmp(pmp)
-        lo, hi = [], []
-        for name in pmp.param_names():
-            if name.endswith(".time"):
-                lo.append(float(self.dt)), hi.append(float(self.duration))
-            elif "log_" in name:
-                lo.append(-30.0), hi.append(30.0)
-            else:
-                lo.append(-np.inf), hi.append(np.inf)
-        return np.array(lo), np.array(hi)
-
-    def pmp_policy(self, pmp, thetas, repeat=1):
-        """Batched feedback of the PMPs with parameters ``thetas``, planned from the start.
-
-        Parameters
-        ----------
-        pmp : probmp.pmp.PlanningMovementPrimitive
-            Template whose flat parameters ``thetas`` replace.
-        thetas : array_like (k, p) or (p,)
-        repeat : int
-            Episodes per candidate.
-
-        Returns
-        -------
-        probmp.pmp.BatchedFeedbackPolicy
-            For k · repeat episodes.
-        """
-        from probmp.pmp import BatchedFeedbackPolicy
-
-        _check_pmp(pmp)
-        thetas = np.atleast_2d(check_array(thetas, "thetas"))
-        x0 = self.initial_state(1)[0]
-        return BatchedFeedbackPolicy.from_policies(
-            [pmp.with_params(th).policy(x0) for th in thetas], repeat)
-
-    def pmp_objective(self, pmp):
-        """Objective for :class:`probmp.policy_search.PolicySearch` over PMP parameters.
-
-        Each candidate is planned once (one factor-graph elimination) and all
-        k * n_episodes rollouts are simulated at once; a candidate whose planning problem
-        is degenerate costs ``inf``.
-
-        Parameters
-        ----------
-        pmp : probmp.pmp.PlanningMovementPrimitive
-            Template (e.g. from :meth:`pmp_primitive`).
-
-        Returns
-        -------
-        callable
-            ``objective(thetas (k, p), n_episodes, rng) -> (k,)`` mean costs.
-        """
-        from probmp.pmp import BatchedFeedbackPolicy
-
-        _check_pmp(pmp)
-        x0 = self.initial_state(1)[0]
-
-        def objective(thetas, n_episodes, rng):
-            thetas = np.atleast_2d(thetas)
-            policies, failed = [], np.zeros(len(thetas), dtype=bool)
-            for i, th in enumerate(thetas):
-                try:
-                    policies.append(pmp.with_params(th).policy(x0))
-                except ValueError:          # a degenerate cost (e.g. extreme precisions): no plan
-                    failed[i] = True
-                    policies.append(None)
-            ok = next((p for p in policies if p is not None), None)
-            if ok is None:
-                return np.full(len(thetas), np.inf)
-            # a failed candidate runs zero feedback (its cost is set to inf below)
-            gains = np.stack([np.zeros_like(ok.gains) if p is None else p.gains for p in policies])
-            offsets = np.stack([np.zeros_like(ok.offsets) if p is None else p.offsets for p in policies])
-            batch = BatchedFeedbackPolicy(gains, offsets, n_episodes)
-            costs = self.rollout(batch, len(thetas) * n_episodes, rng).costs.reshape(len(thetas), n_episodes).mean(axis=1)
-            costs[failed] = np.inf
-            return costs
-        return objective
-
-
-@dataclass
-class LearnedPrimitives:
-    """Outcome of :func:`learn_primitives`.
-
-    Attributes
-    ----------
-    task : ViaPointTask
-    pmp, pmp_result : PlanningMovementPrimitive with the learned parameters, its PolicySearchResult
-    dmp_params, dmp_result : DMPTrackingParameters, its PolicySearchResult
-    n_explore : int
-        Exploration episodes used to learn the PMP's dynamics (counted in its budget).
-    """
-
-    task: "ViaPointTask"
-    pmp: object
-    pmp_result: object
-    dmp_params: object
-    dmp_result: object
-    n_explore: int
-
-    def pmp_policy(self, repeat=1):
-        """Batched feedback of the learned PMP for ``repeat`` episodes."""
-        return self.task.pmp_policy(self.pmp, self.pmp_result.params, repeat)
-
-    def dmp_policy(self, repeat=1):
-        """Batched DMP tracking controller for ``repeat`` episodes."""
-        return self.dmp_params.policy(self.dmp_result.params[None], repeat)
-
-
-#: CMA-ES initial step sizes per parameter kind (our choice; for the DMP weights 200 was the
-#: best of 50, 200 and 1000 on the default task at a 20000-episode budget)
-PMP_SIGMA = {"time": 0.05, "target": 0.2, "log": 1.0}
-DMP_SIGMA = {"weights": 200.0, "goal": 0.2, "log_gain": 0.5}
-
-
-def learn_primitives(task, max_episodes=20000, episodes_per_candidate=20, n_explore=20,
-                     random_state=None) -> LearnedPrimitives:
-    """Learn a PMP and a DMP tracking controller on ``task`` with the same episode budget.
-
-    The PMP first fits linear-Gaussian dynamics to ``n_explore`` exploration episodes
-    (deducted from its budget), then CMA-ES tunes its via-points and control cost; CMA-ES
-    tunes the DMP's weights, goal and PD gains with the whole budget. Both start from
-    guesses that know the goal but not the via-point (see :meth:`ViaPointTask.pmp_primitive`
-    and :meth:`ViaPointTask.dmp_parameters`).
-
-    Parameters
-    ----------
-    task : ViaPointTask
-    max_episodes : int
-        Episode budget of each method.
-    episodes_per_candidate : int
-        Rollouts averaged per CMA-ES candidate.
-    n_explore : int
-    random_state : None, int or numpy.random.Generator
-
-    Returns
-    -------
-    LearnedPrimitives
-    """
-    from probmp.policy_search import PolicySearch
-
-    if not isinstance(task, ViaPointTask):
-        raise TypeError(f"task must be a ViaPointTask, got {type(task).__name__}")
-    check_int(n_explore, "n_explore", minimum=1)
-    rng = check_random_state(random_state)
-    r_dyn, r_pmp, r_dmp = rng.spawn(3)
-    dynamics = task.learn_dynamics(n_explore, r_dyn)
-    pmp, theta_pmp = task.pmp_primitive(dynamics)
-    kinds = [name.split(".")[-1].split("[")[0] for name in pmp.param_names()]
-    sigma_pmp = np.array([PMP_SIGMA["time"] if k == "time" else PMP_SIGMA["target"] if k == "target"
-                          else PMP_SIGMA["log"] for k in kinds])
-    pmp_result = PolicySearch(task.pmp_objective(pmp), theta_pmp, sigma_pmp, bounds=task.pmp_bounds(pmp),
-                              max_episodes=max_episodes - n_explore,
-                              episodes_per_candidate=episodes_per_candidate, random_state=r_pmp).run()
-    dmp_params, theta_dmp = task.dmp_parameters()
-    d = task.n_dims
-    sigma_dmp = np.r_[np.full(theta_dmp.size - 3 * d, DMP_SIGMA["weights"]), np.full(d, DMP_SIGMA["goal"]),
-                      np.full(2 * d, DMP_SIGMA["log_gain"])]
-    dmp_result = PolicySearch(task.dmp_objective(dmp_params), theta_dmp, sigma_dmp, max_episodes=max_episodes,
-                              episodes_per_candidate=episodes_per_candidate, random_state=r_dmp).run()
-    return LearnedPrimitives(task, pmp.with_params(pmp_result.params), pmp_result, dmp_params, dmp_result,
-                             int(n_explore))
-
-
-def variance_profile(positions, via_step, margin=3):
-    """Position variance over time and its summary around the via-point.
-
-    Parameters
-    ----------
-    positions : array_like (n_episodes, T + 1, d)
-    via_step : int
-    margin : int
-        Steps on each side of the via-point (and before the end) excluded from "elsewhere".
-
-    Returns
-    -------
-    dict
-        ``variance`` (T + 1,) (summed over dimensions), ``at_via``, ``at_goal``,
-        ``max_before_via`` (max over 1 .. via - margin), ``max_after_via`` (max over
-        via + margin .. T - margin).
-    """
-    P = check_array(positions, "positions", ndim=3)
-    via_step = check_int(via_step, "via_step", minimum=1)
-    margin = check_int(margin, "margin", minimum=0)
-    var = P.var(axis=0).sum(axis=1)
-    T = P.shape[1] - 1
-    if not margin < via_step < T - 2 * margin:
-        raise ValueError(f"via_step={via_step} leaves no room for margin={margin} in T={T} steps")
-    return {"variance": var, "at_via": float(var[via_step]), "at_goal": float(var[T]),
-            "max_before_via": float(var[1:via_step - margin + 1].max()),
-            "max_after_via": float(var[via_step + margin:T - margin + 1].max())}

@@ -1,10 +1,16 @@
-"""Argument checks shared by the tasks' batched rollouts (policy, episode count, start states)."""
+"""Argument checks shared by the tasks' batched rollouts (policy, episode count, start states).
+
+Every task of :mod:`probmp.tasks` simulates many episodes at once; these functions check what
+a rollout is given in one way for all of them.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from probmp.validation import check_array, check_int
+
+__all__ = ["check_rollout", "initial_states", "policy_output", "per_episode"]
 
 
 def check_rollout(policy, n_episodes) -> int:
