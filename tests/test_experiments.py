@@ -8,11 +8,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from probmp.dmp import DMPTrackingParameters, TrackingPolicy
+from probmp.dmp_tracking import DMPTrackingParameters, TrackingPolicy
 from probmp.experiments import balancing, viapoint
 from probmp.experiments.comparison import (ComparisonSettings, DMPSearchSpace, LearnedPrimitives, PMPSearchSpace,
                                            episode_objective, kind_bounds, kind_sigma)
-from probmp.pmp import BatchedFeedbackPolicy
+from probmp.feedback import BatchedFeedbackPolicy
 from probmp.policy_search import PolicySearchResult
 from probmp.tasks import BalancingTask, ViaPointTask
 

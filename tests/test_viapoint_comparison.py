@@ -7,8 +7,8 @@ The full comparison (20000 episodes per method, 1000 evaluation rollouts) is
 import numpy as np
 import pytest
 
-from probmp.dmp import TrackingPolicy
-from probmp.pmp import BatchedFeedbackPolicy, LinearFeedbackPolicy
+from probmp.dmp_tracking import TrackingPolicy
+from probmp.feedback import BatchedFeedbackPolicy, LinearFeedbackPolicy
 from probmp.experiments.viapoint import ViaPointSettings, learn_primitives, optimal_pmp, variance_profile
 from probmp.tasks.viapoint import ViaPointTask
 
@@ -54,7 +54,7 @@ def test_batched_feedback_matches_single_policies():
     pmp = optimal_pmp(task)
     x0 = task.initial_state(1)[0]
     p1 = pmp.policy(x0)
-    p2 = pmp.with_params(pmp.get_theta() + np.r_[0.02, 0.1, 0, 0, 0, 0, 0]).policy(x0)
+    p2 = pmp.with_theta(pmp.get_theta() + np.r_[0.02, 0.1, 0, 0, 0, 0, 0]).policy(x0)
     batch = BatchedFeedbackPolicy.from_policies([p1, p2], repeat=3)
     X = np.random.default_rng(0).normal(size=(6, 2))
     U = batch(7, X)

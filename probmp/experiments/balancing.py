@@ -25,7 +25,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from probmp.dmp import DMP, DMPTrackingParameters
+from probmp.dmp import DMP
+from probmp.dmp_tracking import DMPTrackingParameters
 from probmp.dynamics import LinearGaussianDynamics
 from probmp.pmp import PlanningMovementPrimitive, ViaPoint
 from probmp.tasks.balancing import BalancingTask
@@ -157,7 +158,7 @@ class BalancingPMP(PMPSearchSpace):
 
     def primitive(self, theta):
         """The PlanningMovementPrimitive with the compact parameters ``theta`` (6,)."""
-        return self.template.with_params(self.full_theta(theta))
+        return self.template.with_theta(self.full_theta(theta))
 
 
 class BalancingDMP(DMPSearchSpace):

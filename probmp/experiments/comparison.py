@@ -1,7 +1,7 @@
 """What every PMP-vs-DMP experiment shares: search spaces, the objective, learning both with one budget.
 
 An experiment compares a planning movement primitive (:mod:`probmp.pmp`) with a DMP driving a
-tracking controller (:mod:`probmp.dmp`) on a task of :mod:`probmp.tasks`: both are tuned by
+tracking controller (:mod:`probmp.dmp_tracking`) on a task of :mod:`probmp.tasks`: both are tuned by
 CMA-ES (:class:`probmp.policy_search.PolicySearch`) with the same number of episodes, the PMP
 paying for the exploration episodes that its dynamics model was fitted to.
 
@@ -32,8 +32,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from probmp.dmp import DMPTrackingParameters
-from probmp.pmp import BatchedFeedbackPolicy, PlanningMovementPrimitive
+from probmp.dmp_tracking import DMPTrackingParameters
+from probmp.feedback import BatchedFeedbackPolicy
+from probmp.pmp import PlanningMovementPrimitive
 from probmp.policy_search import PolicySearch, PolicySearchResult
 from probmp.validation import check_array, check_int
 
@@ -153,7 +154,7 @@ class PMPSearchSpace:
 
     def primitive(self, theta):
         """The PlanningMovementPrimitive with parameters ``theta`` (p,) (a copy of the template)."""
-        return self.template.with_params(theta)
+        return self.template.with_theta(theta)
 
     def policy(self, thetas, repeat=1) -> BatchedFeedbackPolicy:
         """Batched feedback of the candidates ``thetas`` (k, p) or (p,), each planned from ``x0``.
@@ -162,7 +163,7 @@ class PMPSearchSpace:
 
         Returns
         -------
-        probmp.pmp.BatchedFeedbackPolicy
+        probmp.feedback.BatchedFeedbackPolicy
             For k · repeat episodes; episode ``i * repeat + j`` runs candidate i.
         """
         thetas = np.atleast_2d(check_array(thetas, "thetas"))
@@ -174,7 +175,7 @@ class PMPSearchSpace:
 
         Returns
         -------
-        policy : probmp.pmp.BatchedFeedbackPolicy or None
+        policy : probmp.feedback.BatchedFeedbackPolicy or None
             None when no candidate could be planned; a failed candidate's episodes run zero feedback.
         failed : ndarray (k,) of bool
         """
@@ -195,13 +196,13 @@ class PMPSearchSpace:
 
 
 class DMPSearchSpace:
-    """A DMP tracking controller's parameters for policy search (see :class:`probmp.dmp.DMPTrackingParameters`).
+    """A DMP tracking controller's parameters for policy search (see :class:`probmp.dmp_tracking.DMPTrackingParameters`).
 
     ``theta = [weights, goal, log kp, log kd]``; no box.
 
     Parameters
     ----------
-    tracking : probmp.dmp.DMPTrackingParameters
+    tracking : probmp.dmp_tracking.DMPTrackingParameters
     theta0 : array_like (p,)
     sigma : dict
         CMA-ES step size per kind (``"weights"``, ``"goal"``, ``"log_gain"``).
@@ -240,7 +241,7 @@ class DMPSearchSpace:
 
         Returns
         -------
-        probmp.dmp.TrackingPolicy
+        probmp.dmp_tracking.TrackingPolicy
             For k · repeat episodes; episode ``i * repeat + j`` runs candidate i.
         """
         return self.tracking.policy(thetas, repeat=repeat)

@@ -22,7 +22,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from probmp.dmp import DMP, DMPTrackingParameters
+from probmp.dmp import DMP
+from probmp.dmp_tracking import DMPTrackingParameters
 from probmp.dynamics import LinearGaussianDynamics
 from probmp.pmp import PlanningMovementPrimitive, ViaPoint
 from probmp.tasks.viapoint import ViaPointTask
@@ -123,7 +124,7 @@ class ViaPointDMP(DMPSearchSpace):
     """The DMP tracking controller of the via-point comparison and its search space.
 
     The DMP runs over the task's duration from its start; θ = ``[weights, goal, log kp,
-    log kd]`` (:class:`probmp.dmp.DMPTrackingParameters`, with the reference acceleration as
+    log kd]`` (:class:`probmp.dmp_tracking.DMPTrackingParameters`, with the reference acceleration as
     feed-forward). Initial guess: zero weights, the task's goal, kp = 100, kd = 20.
 
     Parameters

@@ -8,8 +8,8 @@
 
 Every task simulates many episodes at once: a policy is called as
 ``policy(t_index, X) -> U`` with ``X`` of shape (n_episodes, n_state) and ``U`` of shape
-(n_episodes, n_control) — e.g. :class:`probmp.pmp.BatchedFeedbackPolicy` for a population of
-PMPs or :class:`probmp.dmp.TrackingPolicy` for DMPs. How primitives are parameterised,
+(n_episodes, n_control) — e.g. :class:`probmp.feedback.BatchedFeedbackPolicy` for a population of
+PMPs or :class:`probmp.dmp_tracking.TrackingPolicy` for DMPs. How primitives are parameterised,
 learned and compared on these tasks is :mod:`probmp.experiments` (see ARCHITECTURE.md).
 """
 
