@@ -33,7 +33,7 @@ from probmp.tasks.balancing import BalancingTask
 from probmp.validation import check_array, check_int, check_random_state
 
 from .comparison import (ComparisonSettings, DMPSearchSpace, LearnedPrimitives, PMPSearchSpace, episode_objective,
-                         kind_bounds, learn_both)
+                         learn_both)
 
 __all__ = ["BalancingSettings", "PUSH_STRENGTHS", "PMP_SIGMA", "DMP_SIGMA", "learn_dynamics", "BalancingPMP",
            "BalancingDMP", "objective", "learn_balancing", "evaluate", "push_sweep"]
@@ -136,8 +136,7 @@ class BalancingPMP(PMPSearchSpace):
                       [names.index("log_control_cost")]]
         theta0 = np.array([0.5 * dur, np.log(1e3), np.log(1e1), np.log(1e3), np.log(1e1), np.log(1e-2)])
         super().__init__(template, np.zeros(task.state_dim), PMP_SIGMA if sigma is None else sigma,
-                         control_limits=tau_max, theta0=theta0)
-        self.bounds = kind_bounds(self.theta_kinds(), task.dt, task.duration)
+                         time_range=(task.dt, task.duration), control_limits=tau_max, theta0=theta0)
 
     def theta_names(self) -> list[str]:
         """Names of the 6 entries of θ."""

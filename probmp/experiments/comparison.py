@@ -20,9 +20,11 @@ A *search space* is a policy parameterisation for policy search. Both kinds here
 
 Each experiment module (:mod:`probmp.experiments.viapoint`, :mod:`probmp.experiments.balancing`)
 is written in the same order: its settings (a :class:`ComparisonSettings`), the CMA-ES step
-sizes ``PMP_SIGMA`` and ``DMP_SIGMA``, ``learn_dynamics``, its PMP and DMP search spaces,
-``objective(task, space)`` built by :func:`episode_objective`, the learning function built on
-:func:`learn_both`, and ``evaluate``.
+sizes ``PMP_SIGMA`` and ``DMP_SIGMA``, ``learn_dynamics(task, ...)``, its PMP and DMP search
+spaces (``<Task>PMP(task, dynamics)``, ``<Task>DMP(task)``), ``objective(task, space)`` built
+by :func:`episode_objective`, the learning function built on :func:`learn_both`, and
+``evaluate(learned, settings, seed)``; then its own analysis (the via-point task's LQG bound
+and variance profile, the pendulum's push sweep).
 """
 
 from __future__ import annotations
@@ -118,14 +120,16 @@ class PMPSearchSpace:
         State every candidate is planned from.
     sigma : dict
         CMA-ES step size per kind (``"time"``, ``"target"``, ``"log"``).
-    bounds : (lower, upper) or None
+    time_range : (float, float), optional
+        ``(dt, duration)``: the box of :func:`kind_bounds` (times in it, log-weights in
+        [-30, 30]); None for no box.
     control_limits : array_like (m,), optional
         Controls of the batched policies are clipped to ±limits.
     theta0 : array_like (p,), optional
         Initial guess; default ``template.get_theta()``.
     """
 
-    def __init__(self, template, x0, sigma, bounds=None, control_limits=None, theta0=None):
+    def __init__(self, template, x0, sigma, time_range=None, control_limits=None, theta0=None):
         if not isinstance(template, PlanningMovementPrimitive):
             raise TypeError(f"template must be a PlanningMovementPrimitive, got {type(template).__name__}")
         self.template = template
@@ -133,7 +137,7 @@ class PMPSearchSpace:
         self.control_limits = control_limits
         self.theta0 = template.get_theta() if theta0 is None else check_array(theta0, "theta0", ndim=1)
         self.sigma0 = kind_sigma(self.theta_kinds(), sigma)
-        self.bounds = bounds
+        self.bounds = None if time_range is None else kind_bounds(self.theta_kinds(), *time_range)
 
     @property
     def n_params(self) -> int:

@@ -30,7 +30,7 @@ from probmp.tasks.viapoint import ViaPointTask
 from probmp.validation import check_array, check_int, check_random_state
 
 from .comparison import (ComparisonSettings, DMPSearchSpace, LearnedPrimitives, PMPSearchSpace, episode_objective,
-                         kind_bounds, learn_both)
+                         learn_both)
 
 __all__ = ["ViaPointSettings", "PMP_SIGMA", "DMP_SIGMA", "learn_dynamics", "ViaPointPMP", "ViaPointDMP",
            "optimal_pmp", "objective", "learn_primitives", "evaluate", "variance_profile"]
@@ -116,8 +116,8 @@ class ViaPointPMP(PMPSearchSpace):
         vias = [ViaPoint(t_via, guess, 1e3, idx), ViaPoint(duration, goal.copy(), 1e3, idx)]
         template = PlanningMovementPrimitive(dynamics, vias, float(task.dt), float(task.dt), task.n_steps,
                                              process_noise_in_graph=process_noise_in_graph)
-        super().__init__(template, task.initial_state(1)[0], PMP_SIGMA if sigma is None else sigma)
-        self.bounds = kind_bounds(self.theta_kinds(), task.dt, task.duration)
+        super().__init__(template, task.initial_state(1)[0], PMP_SIGMA if sigma is None else sigma,
+                         time_range=(task.dt, task.duration))
 
 
 class ViaPointDMP(DMPSearchSpace):
