@@ -6,6 +6,14 @@ prints its numbers, the last line being a one-line summary. ``reproduce`` stores
 each script's full output in ``DIR/NAME.txt`` and the summaries in
 ``DIR/summary.txt``, shows a progress bar, and exits non-zero if any script failed.
 Set ``PROBMP_QUICK=1`` for the small settings used in CI.
+
+A script that had to run on an embedded default instead of external data (the LASA
+figure without the LASA data) prints a line starting with
+:data:`EMBEDDED_DEFAULT_PREFIX` that says so and how to get the real data; such a figure
+still counts as written, and its line in ``summary.txt`` carries that note. With
+``--require-data`` the scripts see ``PROBMP_REQUIRE_DATA=1`` (:data:`REQUIRE_DATA_ENV`)
+and raise instead of falling back, and a figure that still reports an embedded default
+counts as failed.
 """
 
 from __future__ import annotations
@@ -17,7 +25,12 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["main", "find_figure_scripts"]
+__all__ = ["main", "find_figure_scripts", "EMBEDDED_DEFAULT_PREFIX", "REQUIRE_DATA_ENV"]
+
+#: A figure script's output line starting with this says it ran on an embedded default.
+EMBEDDED_DEFAULT_PREFIX = "embedded default:"
+#: Environment variable asking figure scripts and notebooks for the real data (no fallback).
+REQUIRE_DATA_ENV = "PROBMP_REQUIRE_DATA"
 
 _REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,18 +51,30 @@ def find_figure_scripts(folder: Path, only: list[str] | None = None) -> list[Pat
     return scripts
 
 
-def _run_one(script: Path, out: Path, timeout: float) -> tuple[bool, str, float]:
+def embedded_default_note(stdout: str) -> str | None:
+    """The first line of a script's output that starts with :data:`EMBEDDED_DEFAULT_PREFIX`
+    (stripped), or ``None`` if the script ran on the real data."""
+    for line in stdout.splitlines():
+        if line.strip().startswith(EMBEDDED_DEFAULT_PREFIX):
+            return line.strip()
+    return None
+
+
+def _run_one(script: Path, out: Path, timeout: float, env: dict) -> tuple[bool, str, str | None, float]:
+    """Run one script: (ok, summary, embedded-default note or None, seconds)."""
     start = time.perf_counter()
+    note = None
     try:
         proc = subprocess.run([sys.executable, str(script), "--out", str(out)], capture_output=True,
-                              text=True, timeout=timeout, env={**os.environ, "MPLBACKEND": "Agg"})
+                              text=True, timeout=timeout, env=env)
         ok, text = proc.returncode == 0, proc.stdout + (f"\n[stderr]\n{proc.stderr}" if proc.stderr else "")
         lines = [line for line in proc.stdout.splitlines() if line.strip()]
         summary = lines[-1] if ok and lines else f"FAILED (exit {proc.returncode}): " + (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        note = embedded_default_note(proc.stdout) if ok else None
     except subprocess.TimeoutExpired as exc:
         ok, text, summary = False, f"{exc.stdout or ''}\n[timeout]", f"FAILED: timed out after {timeout:.0f} s"
     (out / f"{script.stem}.txt").write_text(text)
-    return ok, summary, time.perf_counter() - start
+    return ok, summary, note, time.perf_counter() - start
 
 
 def _summary_line(name: str, summary: str) -> str:
@@ -65,15 +90,30 @@ def reproduce(args: argparse.Namespace) -> int:
     scripts = find_figure_scripts(Path(args.figures), args.only)
     if args.quick:
         os.environ["PROBMP_QUICK"] = "1"
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    require_data = args.require_data or env.get(REQUIRE_DATA_ENV, "0") not in ("", "0")
+    if require_data:
+        env[REQUIRE_DATA_ENV] = "1"
     results = []
     for script in tqdm(scripts, desc="figures", unit="fig", file=sys.stderr):
-        ok, summary, seconds = _run_one(script, out, args.timeout)
-        results.append((script.stem, ok, summary, seconds))
-        tqdm.write(f"{'ok ' if ok else 'ERR'} {script.stem} ({seconds:.1f} s): {summary}", file=sys.stdout)
-    (out / "summary.txt").write_text("".join(_summary_line(name, summary) + "\n" for name, _, summary, _ in results))
-    failed = [name for name, ok, _, _ in results if not ok]
+        ok, summary, note, seconds = _run_one(script, out, args.timeout, env)
+        if note is not None and require_data:
+            ok, summary = False, f"FAILED: ran on an embedded default although --require-data was given ({note})"
+            note = None
+        results.append((script.stem, ok, summary, note, seconds))
+        status = "ERR" if not ok else ("ok*" if note else "ok ")
+        tqdm.write(f"{status} {script.stem} ({seconds:.1f} s): {summary}" + (f"  [{note}]" if note else ""),
+                   file=sys.stdout)
+    (out / "summary.txt").write_text("".join(
+        _summary_line(name, summary) + (f"  [{note}]" if note else "") + "\n" for name, _, summary, note, _ in results))
+    failed = [name for name, ok, _, _, _ in results if not ok]
+    embedded = [name for name, ok, _, note, _ in results if ok and note]
     print(f"{len(results) - len(failed)}/{len(results)} figures written to {out}/"
           + (f"; failed: {', '.join(failed)}" if failed else ""))
+    if embedded:
+        notes = dict.fromkeys(note for _, ok, _, note, _ in results if ok and note)
+        print(f"{len(embedded)} of them ran on an embedded default, not on the real data "
+              f"({', '.join(embedded)}): " + " / ".join(n[len(EMBEDDED_DEFAULT_PREFIX):].strip() for n in notes))
     return 1 if failed else 0
 
 
@@ -86,6 +126,9 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("--only", nargs="+", metavar="NAME", help="run only these figures (script names without .py)")
     rep.add_argument("--quick", action="store_true", help="small settings (same as PROBMP_QUICK=1)")
     rep.add_argument("--timeout", type=float, default=1800.0, help="seconds allowed per figure")
+    rep.add_argument("--require-data", action="store_true",
+                     help=f"fail a figure instead of running it on an embedded default where its data "
+                          f"(LASA: PROBMP_LASA_DIR) is missing; sets {REQUIRE_DATA_ENV}=1 for the scripts")
     args = parser.parse_args(argv)
     try:
         return reproduce(args)
