@@ -29,7 +29,7 @@ import numpy as np
 from probmp import quick_mode
 
 QUICK_SHAPES = ["Angle", "GShape", "Sshape", "Multi_Models_1"]
-QUICK_EMBEDDED_SHAPES = ["Arc", "Snake", "Corner", "Fork"]
+QUICK_EMBEDDED_SHAPES = ["Arc", "Wave", "Corner", "Fork"]
 
 
 def main(argv=None):

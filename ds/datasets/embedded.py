@@ -12,7 +12,7 @@ Shapes (:func:`embedded_names`):
 
 - ``"Arc"``: a C-like arc from the top, round the left, into the target;
 - ``"Hook"``: a J-like stroke down the right and curling in;
-- ``"Snake"``: an S-like double bend;
+- ``"Wave"``: an S-like double bend;
 - ``"Corner"``: an angle-like stroke up from the left, a rounded corner, down to the target;
 - ``"Fork"`` (multi-pattern, like LASA's ``Multi_Models_*``): demonstrations 1–4 come
   along an arc from the upper left, 5–7 along a bend from the lower right, to the
@@ -59,7 +59,7 @@ import numpy as np
 
 from ds.datasets.lasa import LasaShape
 
-__all__ = ["embedded_names", "load_embedded", "EMBEDDED_SINGLE_NAMES", "EMBEDDED_MULTI_NAMES",
+__all__ = ["embedded_names", "load_embedded", "generate_demonstration", "EMBEDDED_SINGLE_NAMES", "EMBEDDED_MULTI_NAMES",
            "N_DEMOS", "N_STEPS", "SEED"]
 
 #: Seed of every demonstration's generator (with the shape and demonstration index).
@@ -79,7 +79,7 @@ _N_DENSE = 4000
 # Via-points of each pattern, start first, the target (the origin) last.
 _ARC = ((6.0, 44.0), (-10.0, 41.0), (-21.0, 28.0), (-20.0, 12.0), (-10.0, 2.5), (0.0, 0.0))
 _HOOK = ((20.0, 46.0), (19.5, 27.0), (14.0, 9.0), (6.0, 0.5), (0.0, 0.0))
-_SNAKE = ((34.0, 40.0), (16.0, 45.0), (0.0, 37.0), (6.0, 24.0), (22.0, 15.0), (19.0, 3.0), (0.0, 0.0))
+_WAVE = ((34.0, 40.0), (16.0, 45.0), (0.0, 37.0), (6.0, 24.0), (22.0, 15.0), (19.0, 3.0), (0.0, 0.0))
 _CORNER = ((-42.0, -3.0), (-33.0, 10.0), (-22.0, 24.0), (-14.0, 26.0), (-8.0, 15.0), (-3.0, 5.0), (0.0, 0.0))
 _FORK_A = ((-30.0, 30.0), (-26.0, 16.0), (-16.0, 5.0), (-6.0, 0.5), (0.0, 0.0))
 _FORK_B = ((30.0, -18.0), (22.0, -20.0), (13.0, -12.0), (6.0, -3.0), (0.0, 0.0))
@@ -88,12 +88,12 @@ _FORK_B = ((30.0, -18.0), (22.0, -20.0), (13.0, -12.0), (6.0, -3.0), (0.0, 0.0))
 _SHAPES = {
     "Arc": (_ARC,) * N_DEMOS,
     "Hook": (_HOOK,) * N_DEMOS,
-    "Snake": (_SNAKE,) * N_DEMOS,
+    "Wave": (_WAVE,) * N_DEMOS,
     "Corner": (_CORNER,) * N_DEMOS,
     "Fork": (_FORK_A,) * 4 + (_FORK_B,) * 3,
 }
 #: The single-pattern embedded shapes.
-EMBEDDED_SINGLE_NAMES = ("Arc", "Hook", "Snake", "Corner")
+EMBEDDED_SINGLE_NAMES = ("Arc", "Hook", "Wave", "Corner")
 #: The embedded shapes whose demonstrations follow several patterns.
 EMBEDDED_MULTI_NAMES = ("Fork",)
 
@@ -203,7 +203,7 @@ def load_embedded(name: str) -> LasaShape:
     Parameters
     ----------
     name : str
-        One of :func:`embedded_names` (case-sensitive, e.g. ``"Snake"``).
+        One of :func:`embedded_names` (case-sensitive, e.g. ``"Wave"``).
 
     Returns
     -------
