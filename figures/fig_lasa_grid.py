@@ -33,25 +33,27 @@ QUICK_EMBEDDED_SHAPES = ["Arc", "Wave", "Corner", "Fork"]
 
 
 def main(argv=None):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from ds.datasets import handwriting_data
-    from ds.metrics import velocity_rmse
-    from ds.plotting import demo_extent, streamplot
-    from ds.seds import SEDS
 
     parser = argparse.ArgumentParser(description="LASA streamplot grid of SEDS")
     parser.add_argument("--out", default="probmp-figures")
     parser.add_argument("--shapes", nargs="*", default=None)
     args = parser.parse_args(argv)
     quick = quick_mode()
-    data = handwriting_data()
+    data = handwriting_data()  # LASA where found, else the embedded set; raises if PROBMP_REQUIRE_DATA=1
     print(data.describe(), flush=True)
     if data.is_embedded:
         print(f"(why: {data.reason})", flush=True)
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ds.metrics import velocity_rmse
+    from ds.plotting import demo_extent, streamplot
+    from ds.seds import SEDS
+
     names = args.shapes or ((QUICK_EMBEDDED_SHAPES if data.is_embedded else QUICK_SHAPES) if quick
                             else data.names("all"))
     multi_names = set(data.names("multi"))
