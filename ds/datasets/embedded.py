@@ -47,8 +47,8 @@ every machine, up to floating-point round-off in the spline solve):
    mean of the seven ``dt_i``.
 
 Units follow LASA's: positions in the dataset's tablet-like units (the shapes span
-about 40–50 units, like LASA's), velocities in units per second (peak speeds of
-about 20–40), accelerations in units per second squared.
+about 45–65 units; LASA's about 50), velocities in units per second (peak speeds of
+about 35–80; LASA's 20–60), accelerations in units per second squared.
 """
 
 from __future__ import annotations
