@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["main", "find_figure_scripts", "EMBEDDED_DEFAULT_PREFIX", "REQUIRE_DATA_ENV"]
+__all__ = ["main", "find_figure_scripts", "embedded_default_note", "EMBEDDED_DEFAULT_PREFIX", "REQUIRE_DATA_ENV"]
 
 #: A figure script's output line starting with this says it ran on an embedded default.
 EMBEDDED_DEFAULT_PREFIX = "embedded default:"

@@ -21,7 +21,9 @@ Where the files come from, in this order:
 
 If none of these yields the file, :func:`load_lasa` raises ``FileNotFoundError``
 saying where to put the ``.mat`` files. The licence of the dataset forbids
-redistribution: probmp never bundles or commits it.
+redistribution: probmp never bundles or commits it. Code that can do with *some*
+handwriting demonstrations uses :func:`ds.datasets.handwriting_data`, which falls back to
+probmp's generated stand-in (:mod:`ds.datasets.embedded`) where the files are missing.
 
 Facts about the files that the loader relies on (checked by ``tests/test_lasa.py``):
 each demonstration ``i`` has its own sampling step ``dt_i`` with ``t = k dt_i``;
