@@ -1,4 +1,4 @@
-"""Locally Weighted Projection Regression (LWPR), with a compiled per-sample update.
+"""Locally Weighted Projection Regression (LWPR): the estimator.
 
 An implementation of the incremental learner of Vijayakumar, D'Souza & Schaal,
 "Incremental online learning in high dimensions", Neural Computation 17 (2005), with
@@ -8,23 +8,15 @@ the library's documented behaviour; no code of the library is used.
 
 Each output dimension has its own set of receptive fields (RFs). RF ``r`` has a centre
 c_r, a distance metric D_r = M_rᵀ M_r (M_r upper triangular, its Cholesky factor), the
-Gaussian activation w_r(x) = exp(−½ (x − c_r)ᵀ D_r (x − c_r)), and a local linear
-model fitted by incremental partial least squares (PLS) with forgetting: projections
-u_j, regressions β_j, input loadings p_j, and their sufficient statistics. An update with
-one sample (x, y), for every output:
-
-1. computes all activations; the RFs with w > 0.001 are updated: weighted means of x
-   and y, the PLS statistics of each projection, the cross-validation residuals e_cv,j,
-   and — when ``update_D`` and the RF has seen enough data (the library's derivOk) —
-   the distance metric M by a gradient step on the stochastic leave-one-out cost
-   J = (1/W) Σ w e_cv²/(1 − h)² + (γ/n) Σ D_ij², with an incremental delta-bar-delta
-   meta learning of the per-entry learning rates α when ``meta`` is true;
-2. adds a PLS projection to an RF when its leave-one-out MSE with j + 1 projections is
-   below ``add_threshold`` times that with j;
-3. updates the forgetting factors λ ← τ_λ λ + (1 − τ_λ) λ_final;
-4. creates an RF centred at x when no RF has activation above ``w_gen`` (copying the
-   metric of the closest trustworthy RF when its activation exceeds w_gen / 10), or
-   prunes the wider of the two most active RFs when both exceed ``w_prune``.
+activation w_r(x) = exp(−½ (x − c_r)ᵀ D_r (x − c_r)), and a local linear model fitted
+by incremental partial least squares (PLS) with forgetting. An update with one sample
+adapts the RFs active at it (means, PLS statistics, the distance metric by a gradient
+step on a leave-one-out cost, optionally with meta-learned rates), adds PLS projections,
+anneals the forgetting factors, and creates an RF at the sample where none is active
+enough or prunes one of two RFs that overlap too much. The steps, in their order, are
+described in :mod:`probmp.regression._lwpr_kernels` (the compiled kernels, the default
+path) and written out with named fields in :mod:`probmp.regression.lwpr_reference`
+(a readable numpy version that the tests compare the kernels against).
 
 A prediction is the activation-weighted mean of the trustworthy RFs' local models with
 activation above ``cutoff``; its confidence is the weighted predictive standard
@@ -34,17 +26,9 @@ Inputs are divided by ``norm_in`` and outputs by ``norm_out`` before learning, a
 library; choose them to give the inputs comparable ranges (the initial metric ``init_D``
 refers to normalised inputs).
 
-State storage: the RFs of one output are the rows of a single ``(capacity, n_state)``
-array; named fields are column slices of it (:func:`_layout`, :func:`_views`).
-
-Computation: one update works on arrays of a few elements, where numpy's per-call overhead
-(~0.5 µs a call, some 250 calls an update) would dominate. Steps 1–3 and the creation
-and pruning decision of step 4 are therefore compiled with numba (``_update_output``
-and the functions it calls), and work in place on the state array: compiled loops over
-the RFs and over each RF's projections take the place of array operations over the
-active RFs. Creating an RF, growing the array and pruning — rare events — are done in
-Python. Predictions are compiled too (``_predict_output``, a loop over query points and
-RFs that evaluates the local models of the active, trustworthy RFs only).
+Model files (state version 2) store every RF field by name, one array per field and
+output (``out0/c`` (R, n), ``out0/M`` (R, n, n), ...); version 1 (the packed rows of
+the in-memory layout) is upgraded by :meth:`LWPR.upgrade_state`.
 """
 
 from __future__ import annotations
@@ -52,599 +36,75 @@ from __future__ import annotations
 import logging
 import math
 
-import numba
 import numpy as np
+from sklearn.base import BaseEstimator
 
 from probmp import io as _io
-from probmp.validation import check_array, check_positive
+from probmp.regression._lwpr_kernels import (CREATE, FIELDS, GROUPS, INIT_S2, PARAMS_KERNEL, PRUNE, field_offsets,
+                                             input_moments, layout, predict_output, update_output, views)
+from probmp.validation import check_array, check_fitted, check_int, check_positive
 
 __all__ = ["LWPR"]
 
 logger = logging.getLogger(__name__)
 
-_W_UPDATE = 0.001  # activation above which an RF is updated (lwpr_aux_update_one)
-_INIT_S2 = 1e-10
+# The fields of an RF and their shapes (n inputs; n PLS projections at most): the named
+# arrays of a model file, one per field and output, each with a leading axis over the RFs.
+# Projections j >= nreg are not in use (their statistics are zero, SSs2 and lam 1).
+_FIELD_SHAPES = {name: shape for _, shape, names in GROUPS for name in names}
+# fields that are integers or flags (stored as floats in the packed rows)
+_INT_FIELDS = {"nreg": np.int64, "trust": np.bool_}
 
-
-_GROUPS = (
-    ("scalar", (), ("beta0", "sum_e2", "SSp", "trust", "nreg")),
-    ("vec", ("n",), ("c", "mean_x", "var_x")),
-    ("mat", ("n", "n"), ("M", "D", "alpha", "b", "hm")),
-    ("proj", ("p",), ("beta", "SSs2", "SSY", "sum_w", "H", "r", "sum_ecv2", "n_data", "lam", "s")),
-    ("projvec", ("p", "n"), ("SXY", "SSX", "U", "P")),
+# The packed row layout of state version 1 (commit 84c22ba, ``ds.lwpr._layout``), frozen
+# here so that old files stay readable whatever the in-memory layout becomes.
+_V1_GROUPS = (
+    ((), ("beta0", "sum_e2", "SSp", "trust", "nreg")),
+    (("n",), ("c", "mean_x", "var_x")),
+    (("n", "n"), ("M", "D", "alpha", "b", "hm")),
+    (("p",), ("beta", "SSs2", "SSY", "sum_w", "H", "r", "sum_ecv2", "n_data", "lam", "s")),
+    (("p", "n"), ("SXY", "SSX", "U", "P")),
 )
 
 
-# Every field in the order of _GROUPS; the compiled kernels find field f of an RF at
-# column offs[f] of its row (offs from _field_offsets).
-_FIELDS = tuple(name for _, _, names in _GROUPS for name in names)
-(_BETA0, _SUM_E2, _SSP, _TRUST, _NREG, _C, _MEAN_X, _VAR_X, _M, _D, _ALPHA, _B, _HM,
- _BETA, _SSS2, _SSY, _SUM_W, _H, _R, _SUM_ECV2, _N_DATA, _LAM, _S, _SXY, _SSX, _U, _P) = range(len(_FIELDS))
-
-# the float parameters the kernels read, in this order (LWPR._setup builds the array)
-_PARAMS_KERNEL = ("penalty", "meta_rate", "tau_lambda", "lam_f", "add_threshold", "init_lambda", "w_gen", "w_prune",
-                  "guard_metric")
-(_P_PENALTY, _P_META_RATE, _P_TAU, _P_LAM_F, _P_ADD, _P_INIT_LAM, _P_W_GEN, _P_W_PRUNE,
- _P_GUARD) = range(len(_PARAMS_KERNEL))
-
-# what _update_output asks the caller to do after an update
-_KEEP, _CREATE, _PRUNE = 0, 1, 2
-
-
-def _layout(n):
-    """Packed RF state for n inputs (n PLS projections at most).
-
-    Returns ``(groups, n_state)``: for each group of same-shaped fields its column
-    range, shape and field names; one reshape per group gives views of all its fields.
-    """
-    sizes = {"n": n, "p": n}
-    groups, off = [], 0
-    for _, shape, names in _GROUPS:
-        shp = tuple(sizes[s] for s in shape)
-        size = len(names) * (int(np.prod(shp)) if shp else 1)
-        groups.append((off, off + size, shp, names))
-        off += size
-    return groups, off
+def _v1_fields(rows, n):
+    """Named fields of version-1 packed rows (R, n_state) for n inputs: {name: (R,) + shape}."""
+    R = rows.shape[0]
+    n_state = sum(len(names) * n ** len(shape) for shape, names in _V1_GROUPS)
+    if rows.shape[1] != n_state:
+        raise ValueError(f"LWPR state version 1: rows of {rows.shape[1]} numbers, expected {n_state} for {n} inputs")
+    out, off = {}, 0
+    for shape, names in _V1_GROUPS:
+        shp = tuple(n for _ in shape)
+        size = n ** len(shape)
+        for name in names:
+            out[name] = rows[:, off:off + size].reshape((R,) + shp).copy()
+            off += size
+    return out
 
 
-def _field_offsets(layout):
-    """First column of every field of :data:`_FIELDS` in a packed row, int64 array."""
-    offs = []
-    for a, _, shp, names in layout:
-        size = int(np.prod(shp)) if shp else 1
-        offs.extend(a + i * size for i in range(len(names)))
-    return np.array(offs, dtype=np.int64)
-
-
-def _views(block, layout):
-    """Named views into a (k, n_state) block; writes go to the block."""
-    k = block.shape[0]
-    views = {}
-    for a, b, shp, names in layout:
-        g = block[:, a:b].reshape((k, len(names)) + shp)
-        for i, name in enumerate(names):
-            views[name] = g[:, i]
-    return views
-
-
-# ------------------------------------------------------------------ compiled update
-@numba.njit(cache=True, inline="always")
-def _vec(row, offs, f, m):
-    """Field f of an RF's row as an (m,) view."""
-    a = offs[f]
-    return row[a:a + m]
-
-
-@numba.njit(cache=True, inline="always")
-def _mat(row, offs, f, n):
-    """Field f of an RF's row as an (n, n) view (row-major)."""
-    a = offs[f]
-    return row[a:a + n * n].reshape((n, n))
-
-
-@numba.njit(cache=True)
-def _activation(q, bisquare):
-    """Kernel w(q) at q = (x − c)ᵀ D (x − c), and its derivatives dw/dq, d²w/dq²."""
-    if bisquare:
-        t = 1.0 - 0.25 * q
-        if t > 0.0:
-            return t * t, -0.5 * t, 0.125
-        return 0.0, 0.0, 0.0
-    w = math.exp(-0.5 * q)
-    return w, -0.5 * w, 0.25 * w
-
-
-@numba.njit(cache=True)
-def _input_moments(mean_x, var_x, x, norm_in, n_seen):
-    """Running mean and variance of the raw inputs (in place); returns x / norm_in."""
-    n = x.shape[0]
-    xn = np.empty(n)
-    for i in range(n):
-        # (mean · n + x) / (n + 1), and the same for the squared deviation
-        m = (mean_x[i] * n_seen + x[i]) / (n_seen + 1)
-        mean_x[i] = m
-        d = x[i] - m
-        var_x[i] = (var_x[i] * n_seen + d * d) / (n_seen + 1)
-        xn[i] = x[i] / norm_in[i]
-    return xn
-
-
-@numba.njit(cache=True)
-def _update_regression(row, offs, nreg, x, y, w, xres, s_old, e_cv, ytarget, xr):
-    """Weighted means and the PLS statistics of the used projections of one RF
-    (``lwpr_aux_update_means``, ``lwpr_aux_update_regression``).
-
-    Fills ``xres[j]``, the input residual seen by projection j, the projections
-    ``s_old`` with the old directions, the cumulative residuals ``e_cv`` and the
-    regression targets ``ytarget`` (``xr`` is a work vector); stores the new
-    projections s (with the new directions) in the row. Returns y − ȳ.
-    Projections j ≥ nreg are not in use: their statistics are zero and stay so.
-    """
-    n = x.shape[0]
-    lam = _vec(row, offs, _LAM, n)
-    sum_w = _vec(row, offs, _SUM_W, n)
-    mean_x = _vec(row, offs, _MEAN_X, n)
-    var_x = _vec(row, offs, _VAR_X, n)
-    # weighted means, written as x̄ += (w / (λW + w)) (x − x̄)
-    a = w / (sum_w[0] * lam[0] + w)
-    for i in range(n):
-        mean_x[i] += a * (x[i] - mean_x[i])
-        xmz = x[i] - mean_x[i]
-        xres[0, i] = xmz
-        var_x[i] = var_x[i] * (1.0 - a) + a * xmz * xmz
-    ob = offs[_BETA0]
-    row[ob] += a * (y - row[ob])
-    ymz = y - row[ob]
-    U = _mat(row, offs, _U, n)
-    P = _mat(row, offs, _P, n)
-    SXY = _mat(row, offs, _SXY, n)
-    SSX = _mat(row, offs, _SSX, n)
-    beta = _vec(row, offs, _BETA, n)
-    SSs2 = _vec(row, offs, _SSS2, n)
-    SSY = _vec(row, offs, _SSY, n)
-    # projections of the centred input with the old directions, and their residuals
-    for j in range(nreg):
-        sj = 0.0
-        for i in range(n):
-            sj += U[j, i] * xres[j, i]
-        s_old[j] = sj
-        if j + 1 < nreg:
-            for i in range(n):
-                xres[j + 1, i] = xres[j, i] - P[j, i] * sj
-    e = ymz
-    for j in range(nreg):
-        ytarget[j] = e  # projection j regresses the residual of projections < j
-        e -= beta[j] * s_old[j]
-        e_cv[j] = e
-    ssp = 0.0
-    for j in range(nreg):
-        lj = lam[j]
-        ws = w * s_old[j]
-        SSs2[j] = SSs2[j] * lj + s_old[j] * ws
-        SSY[j] = SSY[j] * lj + ytarget[j] * ws
-        sum_w[j] = sum_w[j] * lj + w
-        f = 0.9 + 0.1 * lj
-        wy = w * ytarget[j]
-        nrm2 = 0.0
-        for i in range(n):
-            SXY[j, i] = SXY[j, i] * f + wy * xres[j, i]
-            nrm2 += SXY[j, i] * SXY[j, i]
-        if nrm2 > 1e-24:  # u_j = SXY_j / ‖SXY_j‖
-            nrm = math.sqrt(nrm2)
-            for i in range(n):
-                U[j, i] = SXY[j, i] / nrm
-        inv_s2 = 1.0 / SSs2[j]
-        for i in range(n):
-            SSX[j, i] = SSX[j, i] * lj + ws * xres[j, i]
-            P[j, i] = SSX[j, i] * inv_s2
-        beta[j] = SSY[j] * inv_s2
-        ssp += ws * ws * inv_s2
-    op = offs[_SSP]
-    row[op] = row[op] * lam[nreg - 1] + ssp
-    # projections with the new directions
-    s = _vec(row, offs, _S, n)
-    for i in range(n):
-        xr[i] = xres[0, i]
-    for j in range(nreg):
-        sj = 0.0
-        for i in range(n):
-            sj += U[j, i] * xr[i]
-        s[j] = sj
-        for i in range(n):
-            xr[i] -= P[j, i] * sj
-    return ymz
-
-
-@numba.njit(cache=True)
-def _meta_step(b, hm, tm, dJdM, ddJdMdM, meta_rate):
-    """Incremental delta-bar-delta step of one metric entry's learning rate α = exp(b)
-    (Sutton 1992; the meta part of ``lwpr_aux_update_distance_metric``).
-
-    Returns the new b, α and trace h, and the metric step α t ∂J/∂M.
-    """
-    aux = meta_rate * tm * dJdM * hm
-    if aux < -0.1:
-        aux = -0.1
-    if aux > 0.1:
-        aux = 0.1
-    b = b - aux
-    if b < -10.0:
-        b = -10.0
-    if b > 10.0:
-        b = 10.0
-    alpha = math.exp(b)
-    # h ← h max(1 − α t ∂²J/∂M², 0) − α t ∂J/∂M
-    q = 1.0 - alpha * ddJdMdM * tm
-    if q < 0.0:
-        q = 0.0
-    step = alpha * tm * dJdM
-    return b, alpha, hm * q - step, step
-
-
-@numba.njit(cache=True)
-def _update_distance_metric(row, offs, nreg, w, dwdq, ddwdqdq, dx, Mdx, e, e_cv, E, tri, diag, meta, prm,
-                            Ps, Pse, delta):
-    """Gradient step of the distance metric M on the leave-one-out cost, with meta
-    learning of its rates (``lwpr_aux_update_distance_metric``); the RF has derivOk.
-
-    ``e`` is the RF's prediction error, ``e_cv`` and ``E`` the leave-one-out residual
-    and its weighted sum of the projections in use; ``Ps``, ``Pse`` and ``delta`` are
-    work arrays. With ``diag`` only the diagonal of M is adapted, else the entries
-    where ``tri`` is non-zero (the upper triangle).
-    """
-    n = dx.shape[0]
-    lam = _vec(row, offs, _LAM, n)
-    n_data = _vec(row, offs, _N_DATA, n)
-    s = _vec(row, offs, _S, n)
-    SSs2 = _vec(row, offs, _SSS2, n)
-    H = _vec(row, offs, _H, n)
-    r = _vec(row, offs, _R, n)
-    M = _mat(row, offs, _M, n)
-    D = _mat(row, offs, _D, n)
-    alpha = _mat(row, offs, _ALPHA, n)
-    bm = _mat(row, offs, _B, n)
-    hm = _mat(row, offs, _HM, n)
-    penalty, meta_rate = prm[_P_PENALTY], prm[_P_META_RATE]
-    guard = prm[_P_GUARD] != 0.0
-    dlam = 1.0 - lam[0]
-    hs = 0.0
-    for j in range(nreg):
-        # derivOk per projection: the library's test on its amount of data
-        Ps[j] = s[j] / SSs2[j] if n_data[j] * dlam > 0.1 else 0.0
-        Pse[j] = e * Ps[j]
-        hs += Ps[j] * s[j]
-    h = w * hs
-    invW = 1.0 / row[offs[_SUM_W]]
-    # the library's transient multiplier min(1, (Σ w e² / Σ w e_cv²)⁴) damps the early steps
-    tm = row[offs[_SUM_E2]] / (E + 1e-10)
-    tm *= tm
-    tm *= tm
-    if tm > 1.0:
-        tm = 1.0
-    e_cv2 = e_cv * e_cv
-    acc = 0.0
-    for j in range(nreg):
-        acc += Pse[j] * H[j] + Ps[j] * Ps[j] * r[j]
-    dJ1dw = (e_cv2 - E * invW - 2.0 * acc) * invW
-    wW = w * invW
-    ddJ1dwdw = 0.0
-    if meta:
-        sPse = 0.0
-        for j in range(nreg):
-            sPse += s[j] * Pse[j]
-        acc = 0.0
-        for j in range(nreg):
-            acc += (Pse[j] * invW + Ps[j] * sPse) * H[j]
-        ddJ1dwdw = (2.0 * (e * e * h / w - e_cv2 * invW) + E * invW * invW + 4.0 * acc) * invW
-    n_red = 0
-    # a step larger than 0.1 maxM (the largest |M_ij| before the step) is skipped and its
-    # rate halved; with ``guard`` a diagonal entry's step is also bounded by 0.1 |M_ii|
-    maxM = 0.0
-    if diag:
-        # M and D diagonal: every matrix quantity reduces to its diagonal
-        for i in range(n):
-            maxM = max(maxM, abs(M[i, i]))
-        pen = 4.0 * penalty / n
-        cw = wW * pen
-        for i in range(n):
-            dqdM = 2.0 * Mdx[i] * dx[i]
-            dwdM = dqdM * dwdq
-            dJdM = cw * M[i, i] * D[i, i] + dwdM * dJ1dw
-            if meta:
-                ddwdMdM = ddwdqdq * dqdM * dqdM + 2.0 * dwdq * dx[i] * dx[i]
-                ddJ2dMdM = pen * (D[i, i] + 2.0 * M[i, i] * M[i, i])
-                ddJdMdM = wW * ddJ2dMdM + ddwdMdM * dJ1dw + dwdM * dwdM * ddJ1dwdw
-                bm[i, i], alpha[i, i], hm[i, i], delta[i, i] = _meta_step(bm[i, i], hm[i, i], tm, dJdM, ddJdMdM,
-                                                                        meta_rate)
-            else:
-                delta[i, i] = alpha[i, i] * tm * dJdM
-        for i in range(n):
-            if delta[i, i] > 0.1 * (abs(M[i, i]) if guard else maxM):  # too large: halve the rate, skip
-                alpha[i, i] = 0.5 * alpha[i, i]
-                n_red += 1
-            else:
-                M[i, i] -= delta[i, i]
-            D[i, i] = M[i, i] * M[i, i]
-    else:
-        for i in range(n):
-            for j in range(n):
-                maxM = max(maxM, abs(M[i, j]))
-        pen = penalty / n
-        cw = wW * 4.0 * pen
-        for i in range(n):
-            for j in range(n):
-                if tri[i, j] == 0.0:
-                    continue
-                dqdM = 2.0 * Mdx[i] * dx[j]
-                dwdM = dqdM * dwdq
-                MD = 0.0
-                for k in range(n):
-                    MD += M[i, k] * D[k, j]
-                dJdM = cw * MD + dwdM * dJ1dw
-                if meta:
-                    ddwdMdM = ddwdqdq * dqdM * dqdM + 2.0 * dwdq * (dx[j] * dx[j])
-                    msq = 0.0
-                    for k in range(n):
-                        msq += M[i, k] * M[i, k]
-                    ddJ2dMdM = 4.0 * pen * (D[j, j] + msq + M[i, j] * M[i, j])
-                    ddJdMdM = wW * ddJ2dMdM + ddwdMdM * dJ1dw + dwdM * dwdM * ddJ1dwdw
-                    bm[i, j], alpha[i, j], hm[i, j], delta[i, j] = _meta_step(bm[i, j], hm[i, j], tm, dJdM,
-                                                                            ddJdMdM, meta_rate)
-                else:
-                    delta[i, j] = alpha[i, j] * tm * dJdM
-        for i in range(n):
-            for j in range(n):
-                if tri[i, j] == 0.0:
-                    continue
-                if delta[i, j] > 0.1 * (abs(M[i, j]) if guard and i == j else maxM):  # halve the rate, skip
-                    alpha[i, j] = 0.5 * alpha[i, j]
-                    n_red += 1
-                else:
-                    M[i, j] -= delta[i, j]
-        for i in range(n):  # D = MᵀM
-            for j in range(n):
-                acc = 0.0
-                for k in range(n):
-                    acc += M[k, i] * M[k, j]
-                D[i, j] = acc
-    # the second-order statistics H, r of the projections with derivOk
-    g = tm / (1.0 - h)
-    wge = w * g * e_cv
-    wwg = w * w * e_cv2 * g
-    for j in range(nreg):
-        if n_data[j] * dlam > 0.1:
-            H[j] = H[j] * lam[j] + wge * s[j]
-            r[j] = r[j] * lam[j] + wwg * (s[j] * s[j])
-    return n_red
-
-
-@numba.njit(cache=True)
-def _check_add_projection(row, offs, n, nreg, add_threshold, init_lambda):
-    """Add a PLS projection when the leave-one-out MSE with ``nreg`` projections is below
-    ``add_threshold`` times that with ``nreg − 1`` (``lwpr_aux_check_add_projection``).
-
-    Returns the number of projections in use.
-    """
-    if nreg < 2 or nreg >= n:
-        return nreg
-    sum_w = _vec(row, offs, _SUM_W, n)
-    sum_ecv2 = _vec(row, offs, _SUM_ECV2, n)
-    n_data = _vec(row, offs, _N_DATA, n)
-    lam = _vec(row, offs, _LAM, n)
-    j1, j2 = nreg - 1, nreg - 2
-    mse1 = sum_ecv2[j1] / sum_w[j1] + 1e-10
-    mse2 = sum_ecv2[j2] / sum_w[j2] + 1e-10
-    if not (mse1 < add_threshold * mse2 and n_data[j1] > 0.99 * n_data[0] and n_data[j1] * (1.0 - lam[j1]) > 0.5):
-        return nreg
-    j = nreg
-    for f in (_SXY, _SSX, _U, _P):
-        a = offs[f] + j * n
-        row[a:a + n] = 0.0
-    for f in (_BETA, _SSY, _H, _R, _SUM_ECV2, _N_DATA, _S):
-        row[offs[f] + j] = 0.0
-    row[offs[_SSS2] + j] = _INIT_S2
-    row[offs[_U] + j * n + j] = 1.0
-    row[offs[_P] + j * n + j] = 1.0
-    sum_w[j] = 1e-10
-    lam[j] = init_lambda
-    row[offs[_NREG]] = j + 1
-    row[offs[_SSP]] = 0.0
-    return j + 1
-
-
-@numba.njit(cache=True)
-def _update_rf(row, offs, x, y, w, dwdq, ddwdqdq, dx, Mdx, tri, diag, update_D, meta, prm, work):
-    """Update one RF (its packed row, in place) with the sample (x, y) at activation w
-    (``lwpr_aux_update_one``).
-
-    Returns the RF's prediction at x (with the updated model), its trust flag and
-    the number of metric learning rates it halved. ``work`` is a (2n + 6, n) buffer.
-    """
-    n = x.shape[0]
-    nreg = int(row[offs[_NREG]])
-    lam = _vec(row, offs, _LAM, n)
-    n_data = _vec(row, offs, _N_DATA, n)
-    xres, delta, vecs = work[:n], work[n:2 * n], work[2 * n:]
-    s_old, e_cv, ytarget, xr, Ps, Pse = vecs[0], vecs[1], vecs[2], vecs[3], vecs[4], vecs[5]
-    ymz = _update_regression(row, offs, nreg, x, y, w, xres, s_old, e_cv, ytarget, xr)
-    # prediction of the projections whose statistics can be trusted
-    n_eff = nreg - (1 if n_data[nreg - 1] <= 2.0 * n else 0)
-    beta = _vec(row, offs, _BETA, n)
-    s = _vec(row, offs, _S, n)
-    ypred = 0.0
-    for j in range(n_eff):
-        ypred += beta[j] * s[j]
-    i_r = max(n_eff - 1, 0)
-    e = ymz - ypred
-    derivok = n_data[0] * (1.0 - lam[0]) > 0.1
-    sum_ecv2 = _vec(row, offs, _SUM_ECV2, n)
-    if derivok:
-        oe = offs[_SUM_E2]
-        row[oe] = row[oe] * lam[nreg - 1] + w * e * e
-        for j in range(nreg):
-            sum_ecv2[j] = sum_ecv2[j] * lam[j] + w * e_cv[j] * e_cv[j]
-    yp = ypred + row[offs[_BETA0]]
-    ot = offs[_TRUST]
-    if row[ot] == 0.0 and n_data[0] > 2.0 * n:
-        row[ot] = 1.0
-    n_red = 0
-    if update_D and derivok:  # without derivOk the metric is left untouched, as in the library
-        n_red = _update_distance_metric(row, offs, nreg, w, dwdq, ddwdqdq, dx, Mdx, e, e_cv[i_r], sum_ecv2[i_r],
-                                        tri, diag, meta, prm, Ps, Pse, delta)
-    nreg = _check_add_projection(row, offs, n, nreg, prm[_P_ADD], prm[_P_INIT_LAM])
-    # forgetting: n_data ← λ n_data + 1, λ ← τ λ + (1 − τ) λ_final
-    tau, lam_f = prm[_P_TAU], prm[_P_LAM_F]
-    for j in range(nreg):
-        n_data[j] = n_data[j] * lam[j] + 1.0
-        lam[j] = lam[j] * tau + lam_f
-    return yp, row[ot], n_red
-
-
-@numba.njit(cache=True)
-def _update_output(st, R, offs, x, y, tri, diag, bisquare, update_D, meta, prm):
-    """Update the R receptive fields of one output (rows of ``st``, in place) with (x, y).
-
-    Returns the prediction at x of the updated RFs (0 where none is trusted and
-    active), what the caller must do next — ``_KEEP``, ``_CREATE`` an RF (with the
-    metric of the RF ``index``, or the initial metric where ``index`` is −1) or
-    ``_PRUNE`` the RF ``index`` — and the number of learning rates halved.
-    Creation and pruning are decided on the activations before the update.
-    """
-    n = x.shape[0]
-    dx = np.empty(n)
-    Mdx = np.empty(n)
-    w_all = np.empty(R)
-    work = np.empty((2 * n + 6, n))
-    oc, om = offs[_C], offs[_M]
-    sw = 0.0
-    swy = 0.0
-    n_red = 0
-    for r in range(R):
-        row = st[r]
-        for i in range(n):
-            dx[i] = x[i] - row[oc + i]
-        if diag:
-            for i in range(n):
-                Mdx[i] = row[om + i * (n + 1)] * dx[i]
-        else:
-            for i in range(n):
-                acc = 0.0
-                for j in range(n):
-                    acc += row[om + i * n + j] * dx[j]
-                Mdx[i] = acc
-        q = 0.0
-        for i in range(n):
-            q += Mdx[i] * Mdx[i]
-        w, dwdq, ddwdqdq = _activation(q, bisquare)
-        w_all[r] = w
-        if w > _W_UPDATE:
-            yp_r, trust, nr = _update_rf(row, offs, x, y, w, dwdq, ddwdqdq, dx, Mdx, tri, diag, update_D, meta, prm,
-                                         work)
-            n_red += nr
-            wt = w * trust
-            sw += wt
-            swy += wt * yp_r
-    yp = swy / sw if sw > 0.0 else 0.0
-    i_max = 0
-    for r in range(1, R):
-        if w_all[r] > w_all[i_max]:
-            i_max = r
-    w_max = w_all[i_max]
-    w_gen, w_prune = prm[_P_W_GEN], prm[_P_W_PRUNE]
-    if w_max <= w_gen:
-        trusted = st[i_max, offs[_TRUST]] > 0.0
-        return yp, _CREATE, (i_max if w_max > 0.1 * w_gen and trusted else -1), n_red
-    if R >= 2 and w_prune < 1.0:  # activations never exceed 1 (both kernels)
-        i_sec = -1
-        for r in range(R):
-            if r != i_max and (i_sec < 0 or w_all[r] > w_all[i_sec]):
-                i_sec = r
-        if w_all[i_sec] > w_prune:
-            od = offs[_D]
-            tr_max = 0.0
-            tr_sec = 0.0
-            for i in range(n):
-                tr_max += st[i_max, od + i * (n + 1)]
-                tr_sec += st[i_sec, od + i * (n + 1)]
-            return yp, _PRUNE, (i_max if tr_max < tr_sec else i_sec), n_red
-    return yp, _KEEP, -1, n_red
-
-
-@numba.njit(cache=True)
-def _predict_output(st, R, offs, X, cutoff, bisquare, return_std):
-    """Predictions of one output's R receptive fields at the rows of X (normalised units)
-    (``lwpr_predict``): the weighted mean ``y (N,)``, its confidence bound ``sd (N,)``
-    (``inf`` where no trustworthy RF is active above ``cutoff``; zeros unless
-    ``return_std``) and the largest activation ``w_max (N,)``."""
-    N, n = X.shape
-    y = np.zeros(N)
-    sd = np.zeros(N)
-    w_max = np.zeros(N)
-    xc = np.empty(n)
-    oc, om, omx = offs[_C], offs[_M], offs[_MEAN_X]
-    ou, op, ob, oss = offs[_U], offs[_P], offs[_BETA], offs[_SSS2]
-    for k in range(N):
-        sw = 0.0
-        swy = 0.0
-        sws = 0.0  # Σ w σ²
-        swyy = 0.0
-        wm = 0.0
-        for r in range(R):
-            row = st[r]
-            q = 0.0
-            for i in range(n):
-                acc = 0.0
-                for j in range(n):
-                    acc += row[om + i * n + j] * (X[k, j] - row[oc + j])
-                q += acc * acc
-            w = _activation(q, bisquare)[0]
-            wm = max(wm, w)
-            if not (w > cutoff and row[offs[_TRUST]] > 0.0):
-                continue
-            # the local PLS model, with the projections whose statistics can be trusted
-            nreg = int(row[offs[_NREG]])
-            n_eff = nreg - (1 if row[offs[_N_DATA] + nreg - 1] <= 2.0 * n else 0)
-            yp = row[offs[_BETA0]]
-            ss2 = 0.0
-            for i in range(n):
-                xc[i] = X[k, i] - row[omx + i]
-            for j in range(n_eff):
-                sj = 0.0
-                for i in range(n):
-                    sj += row[ou + j * n + i] * xc[i]
-                yp += sj * row[ob + j]
-                ss2 += sj * sj * (1.0 / row[oss + j])
-                for i in range(n):
-                    xc[i] -= row[op + j * n + i] * sj
-            sw += w
-            swy += w * yp
-            if return_std:
-                i_g = max(n_eff - 1, 0)
-                gamma = row[offs[_SUM_ECV2] + i_g] / (row[offs[_SUM_W] + i_g] - row[offs[_SSP]])
-                sws += w * (gamma * (1.0 + w * ss2))
-                swyy += w * (yp * yp)
-        w_max[k] = wm
-        if sw > 0.0:
-            y[k] = swy / sw
-            if return_std:
-                sd[k] = math.sqrt(abs(sws + swyy - swy * y[k])) / sw
-        elif return_std:
-            sd[k] = np.inf
-    return y, sd, w_max
+def _as_float(x, name):
+    """np.asarray(x, dtype=float), or check_array's error naming the argument."""
+    try:
+        return np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        return check_array(x, name)
 
 
 @_io.register
-class LWPR:
+class LWPR(BaseEstimator):
     """Locally Weighted Projection Regression (Vijayakumar, D'Souza & Schaal 2005).
+
+    An online regressor: :meth:`partial_fit` learns from one sample or a batch of rows in
+    order (the first call sets the input and output dimensions), :meth:`fit` starts afresh
+    and makes ``n_epochs`` passes over the rows. The input and output dimensions come from
+    the data (fitted attributes ``n_features_in_`` and ``n_outputs_``).
 
     Parameters (defaults of the reference C library ``lwpr_init_model``)
     ----------
-    n_in, n_out : int
-        Input and output dimensions.
-    init_D : float, array (n_in,) or (n_in, n_in)
+    init_D : float, array (n_features,) or (n_features, n_features)
         Initial distance metric of new RFs (scalar: spherical, vector: diagonal), in
         normalised input units. Default 25.
-    init_alpha : float or array (n_in, n_in)
+    init_alpha : float or array (n_features, n_features)
         Initial learning rate(s) of the distance metric. Default 50.
     w_gen : float
         Create an RF when no activation exceeds it. Default 0.1.
@@ -667,9 +127,9 @@ class LWPR:
         Adapt the distance metric at all. Default True.
     kernel : {"gaussian", "bisquare"}
         Activation profile. Default "gaussian".
-    norm_in : array (n_in,), optional
+    norm_in : array (n_features,), optional
         Input normalisation (inputs are divided by it). Default ones.
-    norm_out : array (n_out,), optional
+    norm_out : array (n_outputs,), optional
         Output normalisation. Default ones.
     cutoff : float
         Minimum activation of an RF contributing to a prediction. Default 0.001.
@@ -680,14 +140,25 @@ class LWPR:
         meta learning raised its rate); its gradient, proportional to M_ii, then vanishes
         and the RF stays unbounded along that axis for good. Default False (the
         library's rule).
+
+    Attributes
+    ----------
+    n_features_in_ : int
+        Input dimension, set by the first :meth:`fit` or :meth:`partial_fit`.
+    n_outputs_ : int
+        Output dimension, likewise.
+
+    Parameters are validated when the model is set up (:meth:`fit`, or the first
+    :meth:`partial_fit`); the flags ``diag_only``, ``kernel``, ``update_D`` and ``meta``
+    are read at every update.
     """
 
-    def __init__(self, n_in, n_out=1, init_D=25.0, init_alpha=50.0, w_gen=0.1, w_prune=1.0,
-                 penalty=1e-6, meta=False, meta_rate=250.0, init_lambda=0.999, final_lambda=0.99999,
-                 tau_lambda=0.9999, add_threshold=0.5, diag_only=True, update_D=True,
-                 kernel="gaussian", norm_in=None, norm_out=None, cutoff=0.001, guard_metric=False):
-        self.n_in = n_in
-        self.n_out = n_out
+    state_version = 2
+
+    def __init__(self, init_D=25.0, init_alpha=50.0, w_gen=0.1, w_prune=1.0, penalty=1e-6, meta=False,
+                 meta_rate=250.0, init_lambda=0.999, final_lambda=0.99999, tau_lambda=0.9999, add_threshold=0.5,
+                 diag_only=True, update_D=True, kernel="gaussian", norm_in=None, norm_out=None, cutoff=0.001,
+                 guard_metric=False):
         self.init_D = init_D
         self.init_alpha = init_alpha
         self.w_gen = w_gen
@@ -708,13 +179,9 @@ class LWPR:
         self.guard_metric = guard_metric
 
     # ------------------------------------------------------------------ set-up
-    def _setup(self):
-        """Validate the parameters and allocate an empty model."""
-        if isinstance(self.n_in, bool) or int(self.n_in) != self.n_in or self.n_in < 1:
-            raise ValueError(f"n_in must be a positive integer, got {self.n_in!r}")
-        if isinstance(self.n_out, bool) or int(self.n_out) != self.n_out or self.n_out < 1:
-            raise ValueError(f"n_out must be a positive integer, got {self.n_out!r}")
-        n = int(self.n_in)
+    def _setup(self, n_in, n_out):
+        """Validate the parameters and allocate an empty model for n_in inputs, n_out outputs."""
+        n = int(n_in)
         D = check_array(self.init_D, "init_D")
         if D.ndim == 0:
             D = np.eye(n) * check_positive(float(D), "init_D")
@@ -746,114 +213,155 @@ class LWPR:
                 raise ValueError(f"{name} must be in (0, 1], got {v!r}")
         if self.kernel not in ("gaussian", "bisquare"):
             raise ValueError(f"kernel must be 'gaussian' or 'bisquare', got {self.kernel!r}")
-        self._norm_in = np.ones(n) if self.norm_in is None else check_array(
+        norm_in = np.ones(n) if self.norm_in is None else check_array(
             self.norm_in, "norm_in", shape=(n,), positive=True)
-        self._norm_out = np.ones(int(self.n_out)) if self.norm_out is None else check_array(
-            self.norm_out, "norm_out", shape=(int(self.n_out),), positive=True)
+        norm_out = np.ones(int(n_out)) if self.norm_out is None else check_array(
+            self.norm_out, "norm_out", shape=(int(n_out),), positive=True)
+        self._norm_in, self._norm_out = norm_in, norm_out
         self._unit_out = bool(np.all(self._norm_out == 1.0))
         self._init_D, self._init_M = D, M
         self._tri = (np.eye(n) if self.diag_only else np.triu(np.ones((n, n))))
         self._init_alpha = alpha * self._tri
-        self._layout, self._n_state = _layout(n)
-        self._offs = _field_offsets(self._layout)
-        self._states = [np.zeros((16, self._n_state)) for _ in range(int(self.n_out))]
-        self._n_rfs = [0] * int(self.n_out)
-        self._n_pruned = [0] * int(self.n_out)
+        self._layout, self._n_state = layout(n)
+        self._offs = field_offsets(self._layout)
+        self._states = [np.zeros((16, self._n_state)) for _ in range(int(n_out))]
+        self._n_rfs = [0] * int(n_out)
+        self._n_pruned = [0] * int(n_out)
         self._n_data = 0
         self._mean_x = np.zeros(n)
         self._var_x = np.zeros(n)
         self._ar = np.arange(n)
-        self._n, self._n_out = n, int(self.n_out)
+        self._n, self._n_out = n, int(n_out)
         lam_f = self.final_lambda * (1.0 - self.tau_lambda)
-        self._prm = np.array([lam_f if name == "lam_f" else float(getattr(self, name)) for name in _PARAMS_KERNEL])
-
-    def _ready(self):
-        if not hasattr(self, "_states"):
-            self._setup()
+        self._prm = np.array([lam_f if name == "lam_f" else float(getattr(self, name))
+                              for name in PARAMS_KERNEL])
+        self.n_features_in_ = n
+        self.n_outputs_ = int(n_out)
 
     # ---------------------------------------------------------------- properties
     @property
     def n_receptive_fields(self):
-        """Total number of receptive fields over all outputs (0 before any update)."""
+        """Total number of receptive fields over all outputs (0 before any data)."""
         return int(sum(self._n_rfs)) if hasattr(self, "_n_rfs") else 0
 
     @property
     def n_receptive_fields_per_output(self):
-        """Number of receptive fields of each output, list of n_out ints."""
-        return list(self._n_rfs) if hasattr(self, "_n_rfs") else [0] * int(self.n_out)
+        """Number of receptive fields of each output, list of ``n_outputs_`` ints ([] before any data)."""
+        return list(self._n_rfs) if hasattr(self, "_n_rfs") else []
 
     @property
     def n_data(self):
-        """Number of samples seen."""
+        """Number of samples seen (0 before any data)."""
         return self._n_data if hasattr(self, "_n_data") else 0
 
     def receptive_fields(self, output=0):
-        """Centres (R, n_in) and distance metrics (R, n_in, n_in) of one output, in input units."""
-        self._ready()
-        v = _views(self._states[output][: self._n_rfs[output]], self._layout)
-        scale = self._norm_in
-        return v["c"] * scale, v["D"] / np.outer(scale, scale)
-
-    # ------------------------------------------------------------------ updates
-    def update(self, x, y):
-        """Update the model with one sample.
+        """Centres and distance metrics of the receptive fields of one output, in input units.
 
         Parameters
         ----------
-        x : array_like, shape (n_in,)
-        y : array_like, shape (n_out,) (a scalar is accepted when n_out == 1)
+        output : int
+            Output index, 0 <= output < n_outputs_.
 
         Returns
         -------
-        y_pred : ndarray, shape (n_out,)
-            Prediction at x made during the update (before new RFs are added).
+        centres : ndarray, shape (R, n_features_in_)
+        metrics : ndarray, shape (R, n_features_in_, n_features_in_)
         """
-        self._ready()
-        xa = np.asarray(x, dtype=float)
-        ya = np.asarray(y, dtype=float).reshape(-1)
-        if xa.shape != (self._n,) or not math.isfinite(sum(xa.tolist())):
-            xa = check_array(x, "x", shape=(self._n,))
-        if ya.shape != (self._n_out,):
-            raise ValueError(f"y must have shape ({self._n_out},), got {np.shape(y)}")
-        if not math.isfinite(sum(ya.tolist())):
-            raise ValueError("y contains NaN or inf")
-        return self._update(xa, ya)
+        check_fitted(self, "n_features_in_")
+        output = check_int(output, "output", minimum=0, maximum=self._n_out - 1)
+        v = views(self._states[output][: self._n_rfs[output]], self._layout)
+        scale = self._norm_in
+        return v["c"] * scale, v["D"] / np.outer(scale, scale)
 
-    def update_batch(self, X, Y):
-        """Update the model with the rows of X, Y in order.
+    # ------------------------------------------------------------------ learning
+    def _check_rows(self, X, Y, n_in=None, n_out=None):
+        """X (n, n_in), Y (n, n_out) or (n,) (one output) as float arrays; n_in, n_out are
+        checked where given."""
+        X = check_array(X, "X", ndim=2, shape=(None, n_in) if n_in is not None else None)
+        if X.shape[1] < 1:
+            raise ValueError(f"X must have at least one column, got shape {X.shape}")
+        Y = check_array(Y, "Y")
+        if Y.ndim == 1 and n_out in (None, 1):
+            Y = Y[:, None]
+        if Y.ndim != 2 or Y.shape[0] != X.shape[0] or Y.shape[1] < 1 or (n_out is not None and Y.shape[1] != n_out):
+            want = f"({X.shape[0]}, {'n_outputs' if n_out is None else n_out})"
+            raise ValueError(f"Y must have shape {want} (or ({X.shape[0]},) for one output), got {Y.shape}")
+        return X, Y
+
+    def fit(self, X, Y, n_epochs=1):
+        """Start afresh and learn from the rows of X, Y in order, ``n_epochs`` times.
 
         Parameters
         ----------
-        X : array_like, shape (n, n_in)
-        Y : array_like, shape (n, n_out) or (n,) when n_out == 1
+        X : array_like, shape (n, n_features)
+        Y : array_like, shape (n, n_outputs), or (n,) for one output
+        n_epochs : int
+            Number of passes over the rows (>= 1).
 
         Returns
         -------
         self
         """
-        self._ready()
-        X = check_array(X, "X", shape=(None, int(self.n_in)))
-        Y = check_array(Y, "Y")
-        if Y.ndim == 1 and int(self.n_out) == 1:
-            Y = Y[:, None]
-        if Y.shape != (X.shape[0], int(self.n_out)):
-            raise ValueError(f"Y must have shape ({X.shape[0]}, {int(self.n_out)}), got {Y.shape}")
-        for i in range(X.shape[0]):
-            self._update(X[i], Y[i])
+        n_epochs = check_int(n_epochs, "n_epochs", minimum=1)
+        X, Y = self._check_rows(X, Y)
+        self._setup(X.shape[1], Y.shape[1])
+        for _ in range(n_epochs):
+            for i in range(X.shape[0]):
+                self._update(X[i], Y[i])
         return self
 
-    def fit(self, X, Y, n_epochs=1):
-        """Reset the model and update it ``n_epochs`` times with the rows of X, Y."""
-        self._setup()
-        for _ in range(int(n_epochs)):
-            self.update_batch(X, Y)
+    def partial_fit(self, X, Y):
+        """Learn from one sample, or from the rows of X, Y in order.
+
+        The first call sets the model up (``n_features_in_``, ``n_outputs_`` from the data);
+        later calls continue learning and check the shapes.
+
+        Parameters
+        ----------
+        X : array_like, shape (n_features,) for one sample, or (n, n_features)
+        Y : array_like, shape (n_outputs,) (a scalar for one output) for one sample;
+            (n, n_outputs), or (n,) for one output, for rows
+
+        Returns
+        -------
+        self
+        """
+        xa = _as_float(X, "X")
+        if xa.ndim != 1:
+            if not hasattr(self, "_states"):
+                X2, Y2 = self._check_rows(xa, Y)
+                self._setup(X2.shape[1], Y2.shape[1])
+            else:
+                X2, Y2 = self._check_rows(xa, Y, self._n, self._n_out)
+            for i in range(X2.shape[0]):
+                self._update(X2[i], Y2[i])
+            return self
+        # one sample: the per-sample path, kept lean (one update costs ~10 µs)
+        ya = _as_float(Y, "Y").reshape(-1)
+        if not hasattr(self, "_states"):
+            if xa.shape[0] < 1 or ya.shape[0] < 1 or np.ndim(Y) > 2 or (np.ndim(Y) == 2 and np.shape(Y)[0] != 1):
+                raise ValueError(f"X must have shape (n_features,) and Y (n_outputs,) for one sample, "
+                                 f"got {xa.shape} and {np.shape(Y)}")
+            if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(ya))):
+                check_array(xa, "X")
+                check_array(ya, "Y")
+            self._setup(xa.shape[0], ya.shape[0])
+        if xa.shape != (self._n,) or not math.isfinite(sum(xa.tolist())):
+            xa = check_array(xa, "X", shape=(self._n,))
+        if ya.shape != (self._n_out,):
+            raise ValueError(f"Y must have shape ({self._n_out},) for one sample, got {np.shape(Y)}")
+        if not math.isfinite(sum(ya.tolist())):
+            raise ValueError("Y contains NaN or inf")
+        self._update(xa, ya)
         return self
 
     def _update(self, x, y):
-        xn = _input_moments(self._mean_x, self._var_x, x, self._norm_in, self._n_data)
+        """One sample x (n_in,), y (n_out,), checked; returns the prediction at x made during
+        the update, (n_out,) (before new RFs are added)."""
+        xn = input_moments(self._mean_x, self._var_x, x, self._norm_in, self._n_data)
         self._n_data += 1
         yn = y if self._unit_out else y / self._norm_out
-        # the flags are read at every update, as the parameters of the numpy version were
+        # the flags are read at every update
         flags = (bool(self.diag_only), self.kernel == "bisquare", bool(self.update_D), bool(self.meta))
         out = np.zeros(self._n_out)
         for o in range(self._n_out):
@@ -862,13 +370,14 @@ class LWPR:
                 self._add_rf(o, xn, yn[o], -1)
                 continue
             st = self._states[o]
-            yp, action, index, n_red = _update_output(st, R, self._offs, xn, yn[o], self._tri, *flags, self._prm)
+            yp, action, index, n_red = update_output(st, R, self._offs, xn, yn[o], self._tri, *flags,
+                                                             self._prm)
             out[o] = yp * self._norm_out[o]
             if n_red:
                 logger.debug("LWPR: reduced %d distance-metric learning rate(s)", n_red)
-            if action == _CREATE:
+            if action == CREATE:
                 self._add_rf(o, xn, yn[o], index)
-            elif action == _PRUNE:
+            elif action == PRUNE:
                 st[index] = st[R - 1]
                 self._n_rfs[o] = R - 1
                 self._n_pruned[o] += 1
@@ -884,8 +393,8 @@ class LWPR:
             st = np.concatenate([st, np.zeros_like(st)], axis=0)
             self._states[o] = st
         row = np.zeros((1, self._n_state))
-        v = _views(row, L)
-        n = int(self.n_in)
+        v = views(row, L)
+        n = self._n
         if template < 0:
             nreg = 2 if n > 1 else 1
             v["D"][0] = self._init_D
@@ -893,7 +402,7 @@ class LWPR:
             v["alpha"][0] = self._init_alpha
             v["beta0"][0] = y
         else:
-            t = _views(st[template:template + 1], L)
+            t = views(st[template:template + 1], L)
             nreg = int(t["nreg"][0])
             v["D"][0] = t["D"][0]
             v["M"][0] = t["M"][0]
@@ -903,7 +412,7 @@ class LWPR:
         v["nreg"][0] = nreg
         v["SSs2"][0] = 1.0  # dummy for projections not in use (keeps divisions finite)
         v["lam"][0] = 1.0
-        v["SSs2"][0, :nreg] = _INIT_S2
+        v["SSs2"][0, :nreg] = INIT_S2
         v["U"][0, self._ar[:nreg], self._ar[:nreg]] = 1.0
         v["P"][0, self._ar[:nreg], self._ar[:nreg]] = 1.0
         v["sum_w"][0, :nreg] = 1e-10
@@ -919,7 +428,7 @@ class LWPR:
 
         Parameters
         ----------
-        X : array_like, shape (n, n_in) (or (n_in,) for one point)
+        X : array_like, shape (n, n_features_in_) (or (n_features_in_,) for one point)
         return_std : bool
             Also return the predictive standard deviation of the library's confidence
             bound (``inf`` where no trustworthy RF is active).
@@ -929,28 +438,28 @@ class LWPR:
 
         Returns
         -------
-        Y : ndarray, shape (n, n_out)
+        Y : ndarray, shape (n, n_outputs_)
             0 where no trustworthy receptive field is active.
-        std : ndarray, shape (n, n_out), only with ``return_std``
-        max_activation : ndarray, shape (n, n_out), only with ``return_max_activation``
+        std : ndarray, shape (n, n_outputs_), only with ``return_std``
+        max_activation : ndarray, shape (n, n_outputs_), only with ``return_max_activation``
         """
-        self._ready()
+        check_fitted(self, "n_features_in_")
         X = check_array(X, "X")
         if X.ndim == 1:
             X = X[None, :]
-        if X.ndim != 2 or X.shape[1] != int(self.n_in):
-            raise ValueError(f"X must have shape (n, {int(self.n_in)}), got {X.shape}")
+        if X.ndim != 2 or X.shape[1] != self._n:
+            raise ValueError(f"X must have shape (n, {self._n}), got {X.shape}")
         Xn = X / self._norm_in
         N = X.shape[0]
-        Y = np.zeros((N, int(self.n_out)))
-        S = np.full((N, int(self.n_out)), np.inf)
-        W = np.zeros((N, int(self.n_out)))
+        Y = np.zeros((N, self._n_out))
+        S = np.full((N, self._n_out), np.inf)
+        W = np.zeros((N, self._n_out))
         bisquare = self.kernel == "bisquare"
-        for o in range(int(self.n_out)):
+        for o in range(self._n_out):
             if self._n_rfs[o] == 0:
                 continue
-            y, sd, wmax = _predict_output(self._states[o], self._n_rfs[o], self._offs, Xn, float(self.cutoff),
-                                          bisquare, bool(return_std))
+            y, sd, wmax = predict_output(self._states[o], self._n_rfs[o], self._offs, Xn, float(self.cutoff),
+                                                 bisquare, bool(return_std))
             Y[:, o] = y * self._norm_out[o]
             W[:, o] = wmax
             if return_std:
@@ -959,41 +468,79 @@ class LWPR:
         return out if len(out) > 1 else Y
 
     # ----------------------------------------------------------------- model io
-    _PARAMS = ("n_in", "n_out", "w_gen", "w_prune", "penalty", "meta", "meta_rate", "init_lambda",
-               "final_lambda", "tau_lambda", "add_threshold", "diag_only", "update_D", "kernel", "cutoff",
-               "guard_metric")
+    _PARAMS = ("w_gen", "w_prune", "penalty", "meta", "meta_rate", "init_lambda", "final_lambda", "tau_lambda",
+               "add_threshold", "diag_only", "update_D", "kernel", "cutoff", "guard_metric")
 
     def to_state(self):
-        self._ready()
+        """The fitted model as ``(params, arrays)`` (state version 2).
+
+        ``params`` holds the scalar hyperparameters, ``n_features_in``, ``n_outputs``,
+        ``n_data`` and ``n_pruned`` (per output); ``arrays`` the array hyperparameters as
+        validated (``init_D`` (n, n), ``init_alpha`` (n, n), ``norm_in`` (n,), ``norm_out``
+        (n_out,)), the input moments ``mean_x``, ``var_x`` (n,), and every field of the R
+        receptive fields of output o as ``out{o}/<field>`` of shape (R,) + the field's
+        shape (``c`` (R, n), ``M`` (R, n, n), ``beta`` (R, n), ``U`` (R, n, n), ...).
+        """
+        check_fitted(self, "n_features_in_")
         params = {name: (v.item() if isinstance(v, np.generic) else v)
                   for name, v in ((name, getattr(self, name)) for name in self._PARAMS)}
+        params["n_features_in"] = self._n
+        params["n_outputs"] = self._n_out
         params["n_pruned"] = [int(c) for c in self._n_pruned]
         params["n_data"] = int(self._n_data)
         arrays = {"init_D": self._init_D, "init_alpha": np.where(self._tri > 0, self._init_alpha, 1.0),
                   "norm_in": self._norm_in, "norm_out": self._norm_out,
                   "mean_x": self._mean_x.copy(), "var_x": self._var_x.copy()}
-        for o in range(int(self.n_out)):
-            arrays[f"rf{o}"] = self._states[o][: self._n_rfs[o]].copy()
+        for o in range(self._n_out):
+            v = views(self._states[o][: self._n_rfs[o]], self._layout)
+            for name in FIELDS:
+                arrays[f"out{o}/{name}"] = v[name].astype(_INT_FIELDS.get(name, float))
+        return params, arrays
+
+    @classmethod
+    def upgrade_state(cls, version, params, arrays):
+        """Version 1 (packed rows ``rf{o}`` (R, n_state), ``n_in``/``n_out``; commit 84c22ba)
+        -> version 2 (named fields ``out{o}/<field>``, ``n_features_in``/``n_outputs``)."""
+        if version != 1:
+            raise ValueError(f"LWPR state version {version!r} cannot be upgraded")
+        params = dict(params)
+        n = int(params.pop("n_in"))
+        n_out = int(params.pop("n_out"))
+        params["n_features_in"], params["n_outputs"] = n, n_out
+        arrays = dict(arrays)
+        for o in range(n_out):
+            rows = np.asarray(arrays.pop(f"rf{o}"), dtype=float)
+            if rows.ndim != 2:
+                raise ValueError(f"LWPR state version 1: rf{o} has shape {rows.shape}, expected (R, n_state)")
+            for name, value in _v1_fields(rows, n).items():
+                arrays[f"out{o}/{name}"] = value.astype(_INT_FIELDS.get(name, float))
         return params, arrays
 
     @classmethod
     def from_state(cls, params, arrays):
+        """Rebuild a model from :meth:`to_state`'s ``(params, arrays)`` (state version 2)."""
         # files written before guard_metric existed used the library's rule
         kw = {name: params[name] for name in cls._PARAMS if name != "guard_metric"}
         kw["guard_metric"] = bool(params.get("guard_metric", False))
         model = cls(init_D=arrays["init_D"], init_alpha=arrays["init_alpha"], norm_in=arrays["norm_in"],
                     norm_out=arrays["norm_out"], **kw)
-        model._setup()
+        n, n_out = int(params["n_features_in"]), int(params["n_outputs"])
+        model._setup(n, n_out)
         model._n_data = int(params["n_data"])
         model._n_pruned = [int(c) for c in params["n_pruned"]]
         model._mean_x = np.array(arrays["mean_x"], dtype=float)
         model._var_x = np.array(arrays["var_x"], dtype=float)
-        for o in range(int(model.n_out)):
-            rf = np.asarray(arrays[f"rf{o}"], dtype=float)
-            if rf.ndim != 2 or rf.shape[1] != model._n_state:
-                raise ValueError(f"LWPR state rf{o} has shape {rf.shape}, expected (R, {model._n_state})")
-            st = np.zeros((max(16, rf.shape[0]), model._n_state))
-            st[: rf.shape[0]] = rf
+        for o in range(n_out):
+            R = np.shape(arrays[f"out{o}/c"])[0]
+            st = np.zeros((max(16, R), model._n_state))
+            v = views(st[:R], model._layout)
+            for name in FIELDS:
+                key = f"out{o}/{name}"
+                value = np.asarray(arrays[key])
+                shape = (R,) + tuple(n for _ in _FIELD_SHAPES[name])
+                if value.shape != shape:
+                    raise ValueError(f"LWPR state {key} has shape {value.shape}, expected {shape}")
+                v[name][...] = value
             model._states[o] = st
-            model._n_rfs[o] = rf.shape[0]
+            model._n_rfs[o] = R
         return model
