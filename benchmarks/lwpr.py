@@ -4,22 +4,34 @@ y = max(exp(−10 x₁²), exp(−50 x₂²), 1.25 exp(−5 (x₁² + x₂²))) 
 training points in [−1, 1]², presented in random order for ``--epochs`` epochs. For each
 data draw (``--seeds``: training sets drawn with those seeds) it reports the normalised
 MSE on the noiseless 41×41 grid (MSE / variance of the grid targets), the number of
-receptive fields and the median and 90th-percentile time of one ``LWPR.update``
-(measured during the last epoch); the same with the library's metric-step rule
+receptive fields and the median and 90th-percentile time of one ``LWPR.partial_fit``
+with one sample (measured during the last epoch); the same with the library's metric-step rule
 (``guard_metric=False``); and, for context, the fit time and nMSE of batch regressors
 trained on the same 500 points (Gaussian-process regression with a fitted anisotropic
 RBF + white-noise kernel, and k-nearest neighbours). The summary gives the mean, median
 and worst nMSE over the draws and how many are <= 0.02.
 
-Run: ``python benchmarks/lwpr.py [--epochs 60] [--seeds 0 1 ...] [--json out.json]``.
-Timings depend on the machine's load; they are measured in one process.
+With ``--baseline REV`` (a git revision, e.g. ``97e0c2e``) the LWPR of that revision
+(``probmp/regression/lwpr.py`` read with ``git show``, imported as a temporary module) is
+run on the same draws in the same process, interleaved with the current one, and its
+median update time and nMSE are reported beside the current ones (a revision before the
+estimator protocol, whose ``LWPR(n_in, n_out)`` learns with ``update(x, y)``).
+
+Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/lwpr.py [--epochs 60] [--seeds 0 1 ...]
+[--baseline 97e0c2e] [--json out.json]``. Timings depend on the machine's load; they are
+measured in one process.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -57,8 +69,28 @@ def nmse(pred, target):
     return float(np.mean((pred - target) ** 2) / np.var(target))
 
 
-def run_lwpr(X, Y, G, T, epochs, seed=1, params=None):
-    model = LWPR(2, 1, **(params or CROSS_PARAMS))
+def load_baseline(rev, path="probmp/regression/lwpr.py"):
+    """The module ``path`` of git revision ``rev``, imported under a temporary name."""
+    root = Path(__file__).resolve().parents[1]
+    src = subprocess.run(["git", "-C", str(root), "show", f"{rev}:{path}"], check=True, capture_output=True).stdout
+    tmp = Path(tempfile.mkdtemp(prefix="lwpr_baseline_")) / f"lwpr_{rev}.py"
+    tmp.write_bytes(src)
+    spec = importlib.util.spec_from_file_location(f"lwpr_baseline_{rev}", tmp)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_lwpr(X, Y, G, T, epochs, seed=1, params=None, baseline=None):
+    """Train on (X, Y) for ``epochs`` epochs in random order, one sample per call; with
+    ``baseline`` (a module from :func:`load_baseline`) its LWPR, learning with ``update``."""
+    if baseline is None:
+        model = LWPR(**(params or CROSS_PARAMS))
+        step = model.partial_fit
+    else:
+        model = baseline.LWPR(2, 1, **(params or CROSS_PARAMS))
+        step = model.update
     rng = np.random.default_rng(seed)
     times = []
     for ep in range(epochs):
@@ -67,10 +99,10 @@ def run_lwpr(X, Y, G, T, epochs, seed=1, params=None):
         for i in order:
             if last:
                 t0 = time.perf_counter()
-                model.update(X[i], Y[i:i + 1])
+                step(X[i], Y[i:i + 1])
                 times.append(time.perf_counter() - t0)
             else:
-                model.update(X[i], Y[i:i + 1])
+                step(X[i], Y[i:i + 1])
     t0 = time.perf_counter()
     P = model.predict(G)[:, 0]
     t_pred = time.perf_counter() - t0
@@ -104,15 +136,22 @@ def main(argv=None):
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2] if quick_mode() else list(range(10)),
                         help="data seeds of the training sets")
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
+    parser.add_argument("--baseline", default=None, metavar="REV",
+                        help="also run the LWPR of this git revision (before the estimator protocol)")
     args = parser.parse_args(argv)
+    baseline = load_baseline(args.baseline) if args.baseline else None
     library_rule = dict(CROSS_PARAMS, guard_metric=False)
     rows = []
     print(f"CROSS 2-D, 500 noisy points (sigma 0.1), {args.epochs} epochs, 41x41 noiseless grid")
     print(f"{'seed':>4s} {'LWPR nMSE':>10s} {'#RF':>5s} {'us/update':>10s} {'p90':>7s} {'library rule':>13s} "
           f"{'GPR nMSE':>9s} {'GPR fit s':>9s} {'kNN nMSE':>9s}")
-    for seed in args.seeds:
+    for k, seed in enumerate(args.seeds):
         X, Y, G, T = cross_data(seed)
+        if baseline is not None and k % 2 == 0:  # the two versions run back to back, in alternating order
+            old = run_lwpr(X, Y, G, T, args.epochs, baseline=baseline)
         res = run_lwpr(X, Y, G, T, args.epochs)
+        if baseline is not None and k % 2 == 1:
+            old = run_lwpr(X, Y, G, T, args.epochs, baseline=baseline)
         lib = run_lwpr(X, Y, G, T, args.epochs, params=library_rule)
         base = run_sklearn(X, Y, G, T)
         row = dict(seed=seed, lwpr={k: v for k, v in res.items() if k != "model"},
@@ -121,6 +160,11 @@ def main(argv=None):
         print(f"{seed:4d} {res['nmse']:10.4f} {res['n_rf']:5d} {res['update_us_median']:10.1f} "
               f"{res['update_us_p90']:7.1f} {lib['nmse']:13.4f} {base[0]['nmse']:9.4f} {base[0]['fit_s']:9.2f} "
               f"{base[1]['nmse']:9.4f}")
+        if baseline is not None:
+            row["baseline"] = {k: v for k, v in old.items() if k != "model"}
+            print(f"     baseline {args.baseline}: nMSE {old['nmse']:.4f} (difference "
+                  f"{res['nmse'] - old['nmse']:.1e}), {old['n_rf']} RFs, {old['update_us_median']:.1f} us/update "
+                  f"(p90 {old['update_us_p90']:.1f})")
     nm = np.array([r["lwpr"]["nmse"] for r in rows])
     nm_lib = np.array([r["library_rule"]["nmse"] for r in rows])
     gp = np.array([r["sklearn"][0]["nmse"] for r in rows])
@@ -130,6 +174,13 @@ def main(argv=None):
                    n_at_most_0_02=int((nm <= 0.02).sum()), n_seeds=len(nm), library_rule_nmse_mean=float(nm_lib.mean()),
                    library_rule_nmse_max=float(nm_lib.max()), gpr_nmse_mean=float(gp.mean()), update_us_median=us,
                    n_rf_median=n_rf)
+    if baseline is not None:
+        nm_old = np.array([r["baseline"]["nmse"] for r in rows])
+        us_old = float(np.median([r["baseline"]["update_us_median"] for r in rows]))
+        summary.update(baseline=args.baseline, baseline_update_us_median=us_old,
+                       baseline_nmse_max_abs_diff=float(np.max(np.abs(nm - nm_old))))
+        print(f"baseline {args.baseline}: median update {us_old:.1f} us (now {us:.1f} us, ratio now/baseline "
+              f"{us / us_old:.3f}); largest nMSE difference {np.max(np.abs(nm - nm_old)):.1e}")
     print(f"LWPR nMSE over {len(nm)} draws: mean {nm.mean():.4f}, median {np.median(nm):.4f}, worst {nm.max():.4f}; "
           f"<= 0.02 in {int((nm <= 0.02).sum())}/{len(nm)}")
     print(f"library metric-step rule (guard_metric=False): mean {nm_lib.mean():.4f}, worst {nm_lib.max():.4f}")

@@ -43,8 +43,11 @@ Computation: one update works on arrays of a few elements, where numpy's per-cal
 overhead (~0.5 µs a call, some 250 calls an update) would dominate, so the loops over
 the RFs and over each RF's projections are compiled and work in place on the rows.
 Creating an RF, growing the array and pruning — rare events — are done by the caller in
-Python. :func:`predict_output` loops over query points and RFs and evaluates the local
-models of the active, trustworthy RFs only.
+Python (:func:`new_row` builds a new RF's row). :func:`predict_output` loops over query
+points and RFs and evaluates the local models of the active, trustworthy RFs only.
+
+The module is longer than the ~500 lines of the others: the compiled functions are the
+steps of one update, calling each other, and stay together in the order listed above.
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ import numba
 import numpy as np
 
 __all__ = ["W_UPDATE", "INIT_S2", "GROUPS", "FIELDS", "PARAMS_KERNEL", "KEEP", "CREATE", "PRUNE", "layout",
-           "field_offsets", "views", "input_moments", "update_output", "predict_output"]
+           "field_offsets", "views", "new_row", "input_moments", "update_output", "predict_output"]
 
 W_UPDATE = 0.001  # activation above which an RF is updated (lwpr_aux_update_one)
 INIT_S2 = 1e-10
@@ -122,6 +125,30 @@ def views(block, groups):
         for i, name in enumerate(names):
             out[name] = g[:, i]
     return out
+
+
+def new_row(groups, n_state, c, M, D, alpha, beta0, nreg, init_lambda, tri):
+    """The packed row (n_state,) of a new RF centred at c with metric M, D = MᵀM, rates
+    alpha (n, n), β₀ = beta0 and ``nreg`` projections (``groups`` from :func:`layout`;
+    ``tri`` the mask of the adapted entries of M). Its PLS statistics are empty, its
+    projection directions and loadings the first unit vectors."""
+    row = np.zeros((1, n_state))
+    v = views(row, groups)
+    used = np.arange(len(c)) < nreg
+    v["c"][0] = c
+    v["M"][0] = M
+    v["D"][0] = D
+    v["alpha"][0] = alpha
+    v["b"][0] = np.log(alpha + 1e-10) * tri
+    v["beta0"][0] = beta0
+    v["nreg"][0] = nreg
+    v["SSs2"][0] = np.where(used, INIT_S2, 1.0)  # 1 for projections not in use (keeps divisions finite)
+    v["lam"][0] = np.where(used, init_lambda, 1.0)
+    v["sum_w"][0] = np.where(used, 1e-10, 0.0)
+    v["n_data"][0] = np.where(used, 1e-10, 0.0)
+    v["U"][0] = np.diag(used.astype(float))
+    v["P"][0] = np.diag(used.astype(float))
+    return row[0]
 
 
 # ------------------------------------------------------------------ compiled update

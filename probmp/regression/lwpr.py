@@ -40,8 +40,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from probmp import io as _io
-from probmp.regression._lwpr_kernels import (CREATE, FIELDS, GROUPS, INIT_S2, PARAMS_KERNEL, PRUNE, field_offsets,
-                                             input_moments, layout, predict_output, update_output, views)
+from probmp.regression._lwpr_kernels import (CREATE, FIELDS, GROUPS, PARAMS_KERNEL, PRUNE, field_offsets, input_moments,
+                                             layout, new_row, predict_output, update_output, views)
 from probmp.validation import check_array, check_fitted, check_int, check_positive
 
 __all__ = ["LWPR"]
@@ -230,7 +230,6 @@ class LWPR(BaseEstimator):
         self._n_data = 0
         self._mean_x = np.zeros(n)
         self._var_x = np.zeros(n)
-        self._ar = np.arange(n)
         self._n, self._n_out = n, int(n_out)
         lam_f = self.final_lambda * (1.0 - self.tau_lambda)
         self._prm = np.array([lam_f if name == "lam_f" else float(getattr(self, name))
@@ -386,40 +385,18 @@ class LWPR(BaseEstimator):
     def _add_rf(self, o, x, y, template):
         """Append an RF centred at x (normalised units), with the metric of RF ``template``
         of output o, or the initial metric where ``template`` is −1."""
-        L = self._layout
         st = self._states[o]
         R = self._n_rfs[o]
         if R == st.shape[0]:
             st = np.concatenate([st, np.zeros_like(st)], axis=0)
             self._states[o] = st
-        row = np.zeros((1, self._n_state))
-        v = views(row, L)
-        n = self._n
         if template < 0:
-            nreg = 2 if n > 1 else 1
-            v["D"][0] = self._init_D
-            v["M"][0] = self._init_M
-            v["alpha"][0] = self._init_alpha
-            v["beta0"][0] = y
+            st[R] = new_row(self._layout, self._n_state, x, self._init_M, self._init_D, self._init_alpha, y,
+                            2 if self._n > 1 else 1, self.init_lambda, self._tri)
         else:
-            t = views(st[template:template + 1], L)
-            nreg = int(t["nreg"][0])
-            v["D"][0] = t["D"][0]
-            v["M"][0] = t["M"][0]
-            v["alpha"][0] = t["alpha"][0]
-            v["beta0"][0] = t["beta0"][0]
-        v["c"][0] = x
-        v["nreg"][0] = nreg
-        v["SSs2"][0] = 1.0  # dummy for projections not in use (keeps divisions finite)
-        v["lam"][0] = 1.0
-        v["SSs2"][0, :nreg] = INIT_S2
-        v["U"][0, self._ar[:nreg], self._ar[:nreg]] = 1.0
-        v["P"][0, self._ar[:nreg], self._ar[:nreg]] = 1.0
-        v["sum_w"][0, :nreg] = 1e-10
-        v["n_data"][0, :nreg] = 1e-10
-        v["lam"][0, :nreg] = self.init_lambda
-        v["b"][0] = np.log(v["alpha"][0] + 1e-10) * self._tri
-        st[R] = row[0]
+            t = views(st[template:template + 1], self._layout)
+            st[R] = new_row(self._layout, self._n_state, x, t["M"][0], t["D"][0], t["alpha"][0], t["beta0"][0],
+                            int(t["nreg"][0]), self.init_lambda, self._tri)
         self._n_rfs[o] = R + 1
 
     # -------------------------------------------------------------- prediction
