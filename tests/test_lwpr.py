@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from probmp.regression._lwpr_kernels import views
+from probmp.regression._lwpr_kernels import FIELDS, views
 from probmp.regression.lwpr import LWPR
 from probmp import io
 
@@ -436,9 +436,10 @@ def test_kernels_agree_with_numpy_reference(kw):
     """The compiled update and prediction equal the readable numpy version of
     probmp.regression.lwpr_reference, sample by sample over 300 samples: the number of RFs
     and projections exactly, centres, metrics, rates and the PLS model to 1e-10 relative,
-    predictions and confidence bounds likewise. (Measured: identical for diagonal
-    metrics, within ~1e-12 for full metrics, where numpy's matrix products round
-    differently from the kernel's loops.)"""
+    predictions and confidence bounds likewise, as |kernel − reference| / (1 + |reference|).
+    (Measured: <= 1e-15 for diagonal metrics, ~1e-12 for full metrics, where numpy's
+    matrix products round differently from the kernel's loops; over 2000 samples the
+    largest difference seen was 5e-11, full metric with the bisquare kernel.)"""
     from probmp.regression import lwpr_reference as ref
 
     n_in = 2 if kw["diag_only"] else 3
@@ -466,8 +467,9 @@ def test_kernels_agree_with_numpy_reference(kw):
             assert len(rfs) == model.n_receptive_fields_per_output[o], t
             np.testing.assert_array_equal(arrays[f"out{o}/nreg"], [rf.nreg for rf in rfs])
             np.testing.assert_array_equal(arrays[f"out{o}/trust"], [rf.trust for rf in rfs])
-            for name in ("c", "M", "D", "alpha", "b", "beta0", "beta", "U", "P", "SSs2", "sum_w", "sum_ecv2", "H",
-                         "r", "n_data", "lam", "mean_x"):
+            for name in FIELDS:  # every field of every RF, by name
+                if name in ("nreg", "trust"):
+                    continue
                 worst = max(worst, rel(arrays[f"out{o}/{name}"], np.array([getattr(rf, name) for rf in rfs])))
             c, D = model.receptive_fields(o)
             worst = max(worst, rel(c, np.array([rf.c for rf in rfs]) * kw["norm_in"]))
