@@ -19,14 +19,22 @@ of projection j: W_j -> ``sum_w``, Σ w s² -> ``SSs2``, Σ w s z -> ``SSY``, Σ
 ``SXY``, Σ w s x_res -> ``SSX``; the error sums Σ w e² -> ``sum_e2``, Σ w e_cv,j² ->
 ``sum_ecv2``; the gradient traces H, R -> ``H``, ``r``; the effective number of data ->
 ``n_data``; forgetting factors λ_j -> ``lam``; r = number of projections in use ->
-``nreg``. Projections j >= nreg are not in use. Inputs and outputs here are normalised
-(divided by ``norm_in``, ``norm_out``).
+``nreg``. Projections j >= nreg are not in use. The fields hold normalised units
+(inputs divided by ``norm_in``, outputs by ``norm_out``); :func:`update` and
+:func:`predict` take and return raw units.
+
+The safety heuristics of the library, kept here as in the kernels: RFs are updated only
+above activation 0.001; the error sums and the metric wait for enough data (derivOk);
+the metric's early steps are damped by the transient multiplier; a metric step above
+10% of the largest |M_ij| is skipped and its rate halved; meta-learning steps of the
+log rates are clipped to ±0.1 and the log rates to ±10; the last projection predicts
+only after 2n data; an RF is trusted after 2n data.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -68,10 +76,6 @@ class ReceptiveField:
     sum_e2: float = 0.0
     SSp: float = 0.0  # Σ w² s² / Σ w s², for the confidence bound
     trust: bool = False
-
-    def copy(self) -> "ReceptiveField":
-        return ReceptiveField(**{f.name: np.copy(getattr(self, f.name)) if isinstance(getattr(self, f.name), np.ndarray)
-                                 else getattr(self, f.name) for f in fields(self)})
 
 
 @dataclass
