@@ -516,6 +516,15 @@ def test_state_has_named_fields():
     np.testing.assert_array_equal(arrays["out1/c"], c)
     np.testing.assert_array_equal(arrays["out1/D"], D)
     assert not any(k.startswith("rf") for k in arrays)
+    assert params["init_D"] == 2.0 and params["norm_in"] is None and "params/init_D" not in arrays
+    # the hyperparameters come back as they were given
+    for kw in (dict(init_D=np.array([2.0, 3.0, 4.0]), norm_out=[1.0, 2.0]), dict(init_alpha=np.full((3, 3), 7.0))):
+        model = LWPR(**kw).fit(X, Y)
+        loaded = LWPR.from_state(*model.to_state())
+        for name, value in kw.items():
+            got = loaded.get_params()[name]
+            assert type(got) is type(value)
+            np.testing.assert_array_equal(got, value)
     bad = dict(arrays, **{"out0/M": arrays["out0/M"][:, :2]})
     with pytest.raises(ValueError, match="out0/M has shape"):
         LWPR.from_state(params, bad)
@@ -532,7 +541,14 @@ def _v1_state(model):
               ((n, n), ("M", "D", "alpha", "b", "hm")),
               ((n,), ("beta", "SSs2", "SSY", "sum_w", "H", "r", "sum_ecv2", "n_data", "lam", "s")),
               ((n, n), ("SXY", "SSX", "U", "P"))]
+    # version 1 held the array hyperparameters validated: init_D and init_alpha (n, n)
+    # (init_alpha 1 outside the adapted entries), norm_in (n,), norm_out (n_out,)
     out = {k: v for k, v in arrays.items() if "/" not in k}
+    assert np.ndim(model.init_D) == np.ndim(model.init_alpha) == 0 and model.norm_in is None
+    out.update(init_D=np.eye(n) * model.init_D, init_alpha=np.full((n, n), float(model.init_alpha)),
+               norm_in=np.ones(n), norm_out=np.asarray(model.norm_out, dtype=float))
+    for name in ("init_D", "init_alpha", "norm_in", "norm_out"):
+        params.pop(name, None)
     for o in range(n_out):
         R = arrays[f"out{o}/c"].shape[0]
         out[f"rf{o}"] = np.concatenate([arrays[f"out{o}/{name}"].astype(float).reshape(R, -1)

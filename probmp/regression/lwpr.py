@@ -52,6 +52,8 @@ logger = logging.getLogger(__name__)
 # arrays of a model file, one per field and output, each with a leading axis over the RFs.
 # Projections j >= nreg are not in use (their statistics are zero, SSs2 and lam 1).
 _FIELD_SHAPES = {name: shape for _, shape, names in GROUPS for name in names}
+# the hyperparameters that may be arrays
+_ARRAY_PARAMS = ("init_D", "init_alpha", "norm_in", "norm_out")
 # fields that are integers or flags (stored as floats in the packed rows)
 _INT_FIELDS = {"nreg": np.int64, "trust": np.bool_}
 
@@ -451,12 +453,13 @@ class LWPR(BaseEstimator):
     def to_state(self):
         """The fitted model as ``(params, arrays)`` (state version 2).
 
-        ``params`` holds the scalar hyperparameters, ``n_features_in``, ``n_outputs``,
-        ``n_data`` and ``n_pruned`` (per output); ``arrays`` the array hyperparameters as
-        validated (``init_D`` (n, n), ``init_alpha`` (n, n), ``norm_in`` (n,), ``norm_out``
-        (n_out,)), the input moments ``mean_x``, ``var_x`` (n,), and every field of the R
-        receptive fields of output o as ``out{o}/<field>`` of shape (R,) + the field's
-        shape (``c`` (R, n), ``M`` (R, n, n), ``beta`` (R, n), ``U`` (R, n, n), ...).
+        ``params`` holds the hyperparameters as given (``init_D``, ``init_alpha``,
+        ``norm_in``, ``norm_out`` there when None, a number or a list; when an array, in
+        ``arrays`` as ``params/<name>``), ``n_features_in``, ``n_outputs``, ``n_data`` and
+        ``n_pruned`` (per output); ``arrays`` the input moments ``mean_x``, ``var_x`` (n,),
+        and every field of the R receptive fields of output o as ``out{o}/<field>`` of
+        shape (R,) + the field's shape (``c`` (R, n), ``M`` (R, n, n), ``beta`` (R, n),
+        ``U`` (R, n, n), ``nreg`` (R,) int, ``trust`` (R,) bool, ...).
         """
         check_fitted(self, "n_features_in_")
         params = {name: (v.item() if isinstance(v, np.generic) else v)
@@ -465,9 +468,15 @@ class LWPR(BaseEstimator):
         params["n_outputs"] = self._n_out
         params["n_pruned"] = [int(c) for c in self._n_pruned]
         params["n_data"] = int(self._n_data)
-        arrays = {"init_D": self._init_D, "init_alpha": np.where(self._tri > 0, self._init_alpha, 1.0),
-                  "norm_in": self._norm_in, "norm_out": self._norm_out,
-                  "mean_x": self._mean_x.copy(), "var_x": self._var_x.copy()}
+        arrays = {"mean_x": self._mean_x.copy(), "var_x": self._var_x.copy()}
+        for name in _ARRAY_PARAMS:
+            value = getattr(self, name)
+            if isinstance(value, np.ndarray):
+                arrays[f"params/{name}"] = value.copy()
+            elif isinstance(value, (list, tuple)):
+                params[name] = np.asarray(value, dtype=float).tolist()
+            else:  # None or a number
+                params[name] = value.item() if isinstance(value, np.generic) else value
         for o in range(self._n_out):
             v = views(self._states[o][: self._n_rfs[o]], self._layout)
             for name in FIELDS:
@@ -485,6 +494,8 @@ class LWPR(BaseEstimator):
         n_out = int(params.pop("n_out"))
         params["n_features_in"], params["n_outputs"] = n, n_out
         arrays = dict(arrays)
+        for name in _ARRAY_PARAMS:  # version 1 stored them validated, as arrays
+            arrays[f"params/{name}"] = arrays.pop(name)
         for o in range(n_out):
             rows = np.asarray(arrays.pop(f"rf{o}"), dtype=float)
             if rows.ndim != 2:
@@ -499,18 +510,23 @@ class LWPR(BaseEstimator):
         # files written before guard_metric existed used the library's rule
         kw = {name: params[name] for name in cls._PARAMS if name != "guard_metric"}
         kw["guard_metric"] = bool(params.get("guard_metric", False))
-        model = cls(init_D=arrays["init_D"], init_alpha=arrays["init_alpha"], norm_in=arrays["norm_in"],
-                    norm_out=arrays["norm_out"], **kw)
+        for name in _ARRAY_PARAMS:
+            kw[name] = np.array(arrays[f"params/{name}"]) if f"params/{name}" in arrays else params[name]
+        model = cls(**kw)
+        return cls._restore(model, params, arrays)
+
+    def _restore(self, params, arrays):
+        """Set up the model and fill it with the fitted state of :meth:`from_state`; returns self."""
         n, n_out = int(params["n_features_in"]), int(params["n_outputs"])
-        model._setup(n, n_out)
-        model._n_data = int(params["n_data"])
-        model._n_pruned = [int(c) for c in params["n_pruned"]]
-        model._mean_x = np.array(arrays["mean_x"], dtype=float)
-        model._var_x = np.array(arrays["var_x"], dtype=float)
+        self._setup(n, n_out)
+        self._n_data = int(params["n_data"])
+        self._n_pruned = [int(c) for c in params["n_pruned"]]
+        self._mean_x = np.array(arrays["mean_x"], dtype=float)
+        self._var_x = np.array(arrays["var_x"], dtype=float)
         for o in range(n_out):
             R = np.shape(arrays[f"out{o}/c"])[0]
-            st = np.zeros((max(16, R), model._n_state))
-            v = views(st[:R], model._layout)
+            st = np.zeros((max(16, R), self._n_state))
+            v = views(st[:R], self._layout)
             for name in FIELDS:
                 key = f"out{o}/{name}"
                 value = np.asarray(arrays[key])
@@ -518,6 +534,6 @@ class LWPR(BaseEstimator):
                 if value.shape != shape:
                     raise ValueError(f"LWPR state {key} has shape {value.shape}, expected {shape}")
                 v[name][...] = value
-            model._states[o] = st
-            model._n_rfs[o] = R
-        return model
+            self._states[o] = st
+            self._n_rfs[o] = R
+        return self
