@@ -28,7 +28,8 @@ refers to normalised inputs).
 
 Model files (state version 2) store every RF field by name, one array per field and
 output (``out0/c`` (R, n), ``out0/M`` (R, n, n), ...); version 1 (the packed rows of
-the in-memory layout) is upgraded by :meth:`LWPR.upgrade_state`.
+the in-memory layout) is upgraded by :meth:`LWPR.upgrade_state`. The module holds the
+estimator and both file layouts (version 1 frozen here), a little over 500 lines.
 """
 
 from __future__ import annotations
