@@ -85,14 +85,6 @@ def _v1_fields(rows, n):
     return out
 
 
-def _as_float(x, name):
-    """np.asarray(x, dtype=float), or check_array's error naming the argument."""
-    try:
-        return np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        return check_array(x, name)
-
-
 @_io.register
 class LWPR(BaseEstimator):
     """Locally Weighted Projection Regression (Vijayakumar, D'Souza & Schaal 2005).
@@ -328,7 +320,10 @@ class LWPR(BaseEstimator):
         -------
         self
         """
-        xa = _as_float(X, "X")
+        try:  # (the per-sample path is kept lean: one update costs ~10 µs)
+            xa = np.asarray(X, dtype=float)
+        except (TypeError, ValueError):
+            xa = check_array(X, "X")  # raises, naming X
         if xa.ndim != 1:
             if not hasattr(self, "_states"):
                 X2, Y2 = self._check_rows(xa, Y)
@@ -338,8 +333,11 @@ class LWPR(BaseEstimator):
             for i in range(X2.shape[0]):
                 self._update(X2[i], Y2[i])
             return self
-        # one sample: the per-sample path, kept lean (one update costs ~10 µs)
-        ya = _as_float(Y, "Y").reshape(-1)
+        # one sample
+        try:
+            ya = np.asarray(Y, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            ya = check_array(Y, "Y")  # raises, naming Y
         if not hasattr(self, "_states"):
             if xa.shape[0] < 1 or ya.shape[0] < 1 or np.ndim(Y) > 2 or (np.ndim(Y) == 2 and np.shape(Y)[0] != 1):
                 raise ValueError(f"X must have shape (n_features,) and Y (n_outputs,) for one sample, "
