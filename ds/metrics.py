@@ -7,7 +7,9 @@ Every benchmark of the project reads its numbers from these functions:
 - :func:`direction_error` — mean cosine dissimilarity of velocity directions;
 - :func:`dtw_distance` — dynamic time warping between trajectories of any lengths;
 - :func:`swept_error_area` — Khansari-Zadeh et al. (2014)'s swept error area (SEA);
-- :func:`final_point_error` — distance of a trajectory's end point from the target.
+- :func:`final_point_error` — distance of a trajectory's end point from the target;
+- :func:`flight_errors` — position and orientation errors of predicted flight states
+  (:mod:`ds.flight`).
 
 Trajectories are sample-major arrays ``(n_steps, n_dims)``.
 """
@@ -16,9 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from probmp.rotations import quat_angle, quat_normalize
 from probmp.validation import check_array, check_int, check_positive
 
-__all__ = ["velocity_rmse", "direction_error", "dtw_distance", "swept_error_area", "final_point_error"]
+__all__ = ["velocity_rmse", "direction_error", "dtw_distance", "swept_error_area", "final_point_error",
+           "flight_errors"]
 
 
 def _paired(predicted, observed, names=("predicted", "observed")) -> tuple[np.ndarray, np.ndarray]:
@@ -277,3 +281,25 @@ def final_point_error(trajectory, target) -> float:
     x = _trajectory(trajectory, "trajectory")
     t = check_array(target, "target", ndim=1, shape=(x.shape[1],))
     return float(np.linalg.norm(x[-1] - t))
+
+
+def flight_errors(predicted, truth):
+    """Grasp-point position error (m) and orientation error (rad) per sample.
+
+    Parameters
+    ----------
+    predicted, truth : array_like (..., 13)
+        Flight states ``(p, q, ṗ, ω)`` (:mod:`ds.flight.features`).
+
+    Returns
+    -------
+    position_error, orientation_error : ndarray (...)
+    """
+    from ds.flight.features import P, Q, STATE_DIM  # (ds.flight imports this module)
+
+    predicted = np.asarray(predicted, dtype=float)
+    truth = np.asarray(truth, dtype=float)
+    if predicted.shape != truth.shape or predicted.shape[-1] != STATE_DIM:
+        raise ValueError(f"predicted and truth must have the same shape (..., 13), got {predicted.shape} and {truth.shape}")
+    return (np.linalg.norm(predicted[..., P] - truth[..., P], axis=-1),
+            quat_angle(quat_normalize(predicted[..., Q]), quat_normalize(truth[..., Q])))

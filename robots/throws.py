@@ -2,8 +2,8 @@
 
 The simulator integrates the free flight of a rigid body (Newton for the centre of
 mass, Euler's equations for the rotation) with a fixed-step fourth-order
-Runge-Kutta scheme that is vectorised over throws (no Drake: ``ds`` must work
-without it). Each object has
+Runge-Kutta scheme that is vectorised over throws (numpy only: no Drake, so this
+module imports without it). Each object has
 
 * a mass and a principal inertia rotated by a fixed rotation, so that its inertia
   tensor is **not diagonal** in the object's frame;
@@ -20,7 +20,9 @@ a 0.5 l PET bottle, a claw hammer and a tennis racket; they are **not measured**
 
 Conventions: quaternions are unit ``(w, x, y, z)`` and map the object frame to the
 world frame; the angular velocity ``omega`` is expressed in the object frame
-(``q_dot = 1/2 q ⊗ (0, omega)``); gravity is ``(0, 0, -9.81)`` m/s².
+(``q_dot = 1/2 q ⊗ (0, omega)``); gravity is ``(0, 0, -9.81)`` m/s² (``GRAVITY``, the
+constant the flight models of :mod:`ds.flight` know). Quaternion helpers:
+:mod:`probmp.rotations`.
 """
 
 from __future__ import annotations
@@ -29,115 +31,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ds.flight.features import GRAVITY
+from probmp.rotations import quat_exp, quat_multiply, quat_normalize, quat_to_matrix, rotate
 from probmp.validation import check_array, check_int, check_positive, check_random_state
 
-__all__ = [
-    "GRAVITY", "AIR_DENSITY", "ObjectSpec", "OBJECTS", "Throw", "Measurements", "MocapSensor",
-    "simulate_throws", "make_dataset",
-    "quat_multiply", "quat_conjugate", "quat_exp", "quat_log", "quat_to_matrix",
-    "quat_from_rotvec", "quat_angle", "quat_normalize",
-]
+__all__ = ["GRAVITY", "AIR_DENSITY", "ObjectSpec", "OBJECTS", "Throw", "Measurements", "MocapSensor",
+           "simulate_throws", "make_dataset"]
 
-GRAVITY = np.array([0.0, 0.0, -9.81])
 AIR_DENSITY = 1.2  # kg / m^3
-
-
-# ----------------------------------------------------------------- quaternions
-def _bilinear_tensors():
-    """Constant tensors of the Hamilton product and of the rotation matrix, so that
-    both are one small matrix product (fast for the small batches of filtering)."""
-    e = np.eye(4)
-    T = np.empty((4, 4, 4))
-    for i in range(4):
-        for j in range(4):
-            aw, ax, ay, az = e[i]
-            bw, bx, by, bz = e[j]
-            T[i, j] = [aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                       aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw]
-    C = np.zeros((4, 4, 3, 3))  # R_ab = Σ_ij C_ijab q_i q_j (homogeneous in q)
-    for (i, j), coef in {(0, 0): np.eye(3), (1, 1): np.diag([1, -1, -1]), (2, 2): np.diag([-1, 1, -1]),
-                         (3, 3): np.diag([-1, -1, 1])}.items():
-        C[i, j] = coef
-    def put(i, j, a, b, v):  # symmetric split of the cross terms
-        C[i, j, a, b] += v / 2
-        C[j, i, a, b] += v / 2
-    put(1, 2, 0, 1, 2); put(0, 3, 0, 1, -2)
-    put(1, 3, 0, 2, 2); put(0, 2, 0, 2, 2)
-    put(1, 2, 1, 0, 2); put(0, 3, 1, 0, 2)
-    put(2, 3, 1, 2, 2); put(0, 1, 1, 2, -2)
-    put(1, 3, 2, 0, 2); put(0, 2, 2, 0, -2)
-    put(2, 3, 2, 1, 2); put(0, 1, 2, 1, 2)
-    return T.reshape(16, 4), C.reshape(16, 9)
-
-
-_HAMILTON, _ROTATION = _bilinear_tensors()
-
-
-def quat_multiply(a, b):
-    """Hamilton product ``a ⊗ b`` of quaternions (..., 4), ``(w, x, y, z)``."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    shape = np.broadcast_shapes(a.shape, b.shape)
-    outer = (a[..., :, None] * b[..., None, :]).reshape(shape[:-1] + (16,))
-    return outer @ _HAMILTON
-
-
-def quat_conjugate(q):
-    """Conjugate (the inverse of a unit quaternion), (..., 4)."""
-    q = np.asarray(q, dtype=float)
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def quat_normalize(q):
-    """Unit quaternion(s) (..., 4)."""
-    q = np.asarray(q, dtype=float)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def quat_exp(v):
-    """Quaternion ``exp((0, v / 2))`` of rotation vectors ``v`` (..., 3), i.e. the
-    rotation by angle ``|v|`` about ``v / |v|``."""
-    v = np.asarray(v, dtype=float)
-    angle = np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
-    k = np.sin(0.5 * angle)
-    # sin(angle / 2) / angle, 1/2 at angle = 0 (error < 1e-17 below 1e-8)
-    np.divide(k, angle, out=k, where=angle > 1e-8)
-    k[angle <= 1e-8] = 0.5
-    return np.concatenate([np.cos(0.5 * angle), k * v], axis=-1)
-
-
-quat_from_rotvec = quat_exp
-
-
-def quat_log(q):
-    """Rotation vectors (..., 3) of unit quaternions (..., 4) (angle in [0, π])."""
-    q = np.asarray(q, dtype=float)
-    q = np.where(q[..., :1] < 0, -q, q)
-    w = np.clip(q[..., :1], -1.0, 1.0)
-    vec = q[..., 1:]
-    s = np.linalg.norm(vec, axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(s, w)
-    small = s < 1e-10
-    k = np.where(small, 2.0 / np.where(w == 0, 1.0, w), angle / np.where(small, 1.0, s))
-    return k * vec
-
-
-def quat_angle(a, b):
-    """Geodesic angle (radians, in [0, π]) between unit quaternions (..., 4)."""
-    dot = np.abs(np.sum(np.asarray(a) * np.asarray(b), axis=-1))
-    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
-
-
-def quat_to_matrix(q):
-    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4)."""
-    q = np.asarray(q, dtype=float)
-    outer = (q[..., :, None] * q[..., None, :]).reshape(q.shape[:-1] + (16,))
-    return (outer @ _ROTATION).reshape(q.shape[:-1] + (3, 3))
-
-
-def _rotate(q, v):
-    """Rotate vectors v (..., 3) from the object frame to the world frame."""
-    return np.einsum("...ij,...j->...i", quat_to_matrix(q), v)
 
 
 # --------------------------------------------------------------------- objects
@@ -331,8 +232,8 @@ def simulate_throws(obj, n_throws: int = 1, duration: float = 1.1, rate: float =
         s = out[:, j]
         q = s[:, 6:10]
         w = s[:, 10:13]
-        pos = s[:, 0:3] + _rotate(q, np.broadcast_to(r, (n_out, 3)))
-        vel = s[:, 3:6] + _rotate(q, np.cross(w, r))
+        pos = s[:, 0:3] + rotate(q, np.broadcast_to(r, (n_out, 3)))
+        vel = s[:, 3:6] + rotate(q, np.cross(w, r))
         throws.append(Throw(spec.name, t.copy(), pos, q.copy(), vel, w.copy(), s[:, 0:3].copy()))
     return throws
 
