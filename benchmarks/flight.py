@@ -12,20 +12,26 @@ For each object (ball, bottle_half, bottle_empty, hammer, racket):
 3. report the median grasp-point position error (m) and orientation error (deg) at
    horizons 0.1 ... 0.8 s, and training and prediction times.
 
+The settings (objects, models, regressor options, horizons, numbers of throws) are
+:mod:`ds.flight.experiment`'s, shared with the figure and the notebook.
+
 Speed: ``ekf_step_us`` is one tracker step (the ESN model's analytic linearisation, in
 numba-compiled kernels, + factor-graph predict and update, gtsam backend; issue 7 asks for
 <= 100 us): the median per-step time of a pass over
 the test throws of the hammer, the smallest of ``--timing-passes`` passes (on a shared
 machine other jobs inflate some passes); ``ekf_step_fd_us`` the same with the previous
 linearisation (forward differences: one batch of 14 states through the transition),
-in passes interleaved with those of ``ekf_step_us`` — the same-process baseline.
+in passes interleaved with those of ``ekf_step_us`` — the same-process baseline (given to
+the tracker through its public ``linearization`` argument). ``linearize_us`` is the model's
+public ``linearize`` alone (ESN, hammer states; ``linearize_fd_us`` the finite-difference
+baseline).
 ``ekf_filter_only_us`` is the factor-graph predict + update alone (given the
 linearisation), for the gtsam and the numpy backend. ``predict_ms`` is a single 0.8 s
 trajectory prediction (dt = 0.025 s) with the ESN model (the best learned model of the
 headline numbers) and the explicit midpoint rule used for the error tables;
 ``predict_ms_ab2`` the same with the cheaper Adams-Bashforth-2 rule, and
-``predict_ms_batched_midpoint`` the same prediction through the batched numpy path (the
-previous single-state implementation; baseline). Each rule's integration error at 0.5 s
+``predict_ms_batched_midpoint`` the same prediction through the batched numpy reference
+(two copies of the state, so that ``rollout`` takes its batched path; baseline). Each rule's integration error at 0.5 s
 against a 12x finer midpoint reference is printed. ``predict_ms_per_model`` has every
 model's times. All timings are CPU time of this process (``time.process_time``); the load
 average when the timings were taken is printed and stored.
@@ -39,29 +45,16 @@ import argparse
 import json
 import os
 import time
-import warnings
 
 import numpy as np
 
 from ds.flight import STATE_DIM, FlightDynamics, FlightTracker, evaluate_predictions
-from ds.throws import OBJECTS, make_dataset
+from ds.flight.experiment import DT, DURATION, HORIZONS, LEARNED, MODELS, OBJECT_NAMES, RATE, fit_models, n_throws
+from robots.throws import OBJECTS, make_dataset
 from probmp.filtering import FactorGraphEKF
 from probmp import quick_mode
 
-OBJECT_NAMES = ["ball", "bottle_half", "bottle_empty", "hammer", "racket"]
-LEARNED = ["gmr", "gpr", "svr", "lwpr", "esn"]
-MODELS = ["ballistic", "drag"] + LEARNED
-HORIZONS = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]
-RATE = 120.0
-DT = 0.025
-
-
-def model_options(quick: bool) -> dict:
-    if quick:
-        return {"gpr": {"max_samples": 300}, "svr": {"max_samples": 600},
-                "lwpr": {"max_samples": 500, "n_epochs": 1}}
-    return {"gpr": {"max_samples": 800}, "svr": {"max_samples": 1500},
-            "lwpr": {"max_samples": 2000, "n_epochs": 2}}
+N_AHEAD = int(round(HORIZONS[-1] / DT))  # integration steps of the longest horizon
 
 
 def _time_call(fn, repeats: int) -> float:
@@ -75,16 +68,9 @@ def _time_call(fn, repeats: int) -> float:
 
 
 def run_object(name: str, models: list[str], n_train: int, n_test: int, quick: bool, seed: int, n_passes: int = 5):
-    _, train = make_dataset(name, n_train, duration=1.1, random_state=seed)
-    test_throws, test_meas = make_dataset(name, n_test, duration=1.1, random_state=seed + 1000)
-    options = model_options(quick)
-    fitted, fit_s = {}, {}
-    for m in models:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # GPR convergence warnings
-            t0 = time.process_time()
-            fitted[m] = FlightDynamics(m, options.get(m), random_state=seed).fit(train)
-            fit_s[m] = time.process_time() - t0
+    _, train = make_dataset(name, n_train, duration=DURATION, random_state=seed)
+    test_throws, test_meas = make_dataset(name, n_test, duration=DURATION, random_state=seed + 1000)
+    fitted, fit_s = fit_models(train, models, quick, random_state=seed)
     tracker_model = fitted["esn"] if "esn" in fitted else FlightDynamics("esn", random_state=seed).fit(train)
     ev = evaluate_predictions(fitted, tracker_model, test_throws, test_meas, HORIZONS, DT)
     starts = np.array([ev["predictions"]["ballistic"][i, 0] for i in range(len(ev["starts"]))])
@@ -93,14 +79,14 @@ def run_object(name: str, models: list[str], n_train: int, n_test: int, quick: b
         errors[m] = {f"{h:.1f}": float(np.median(ev["position"][m][:, j])) for j, h in enumerate(HORIZONS)}
         orient[m] = {f"{h:.1f}": float(np.degrees(np.median(ev["orientation"][m][:, j]))) for j, h in enumerate(HORIZONS)}
         reps = 3 if m in ("svr", "lwpr", "gpr") else 15
-        predict_ms[m] = {meth: 1e3 * _time_call(lambda: fitted[m].predict_trajectory(starts[0], HORIZONS[-1], DT, method=meth), reps)
+        predict_ms[m] = {meth: 1e3 * _time_call(lambda: fitted[m].rollout(starts[0], DT, N_AHEAD, method=meth), reps)
                          for meth in ("midpoint", "ab2")}
     # integration error of each scheme at 0.5 s against a fine midpoint reference (ESN model)
     ref_model = fitted.get("esn", fitted["ballistic"])
-    _, ref = ref_model.predict_trajectory(starts, 0.5, DT / 12)
+    ref = ref_model.rollout(starts, DT / 12, int(round(0.5 / (DT / 12))))
     integration_error = {}
     for meth in ("midpoint", "ab2"):
-        _, p = ref_model.predict_trajectory(starts, 0.5, DT, method=meth)
+        p = ref_model.rollout(starts, DT, int(round(0.5 / DT)), method=meth)
         integration_error[meth] = float(np.median(np.linalg.norm(p[:, -1, :3] - ref[:, -1, :3], axis=1)))
     step_times = ev["tracker_step_s"]
     res = {"errors": errors, "orientation_errors_deg": orient, "fit_s": fit_s, "predict_ms": predict_ms,
@@ -109,23 +95,41 @@ def run_object(name: str, models: list[str], n_train: int, n_test: int, quick: b
     if name == "hammer" and "esn" in fitted:  # the speed measurements, with their baselines
         res["load_average"] = os.getloadavg()
         res["step_us"] = tracker_step_us(fitted["esn"], test_meas[:2], n_passes)
+        res["linearize_us"] = linearize_us(fitted["esn"], starts, n_passes)
         x0 = starts[0]
+        x2 = np.vstack([x0, x0])
         res["predict_speed_ms"] = {
-            "midpoint": 1e3 * _time_call(lambda: fitted["esn"].predict_trajectory(x0, HORIZONS[-1], DT), 25),
-            "ab2": 1e3 * _time_call(lambda: fitted["esn"].predict_trajectory(x0, HORIZONS[-1], DT, method="ab2"), 25),
-            "batched_midpoint": 1e3 * _time_call(lambda: _batched_midpoint(fitted["esn"], x0, HORIZONS[-1], DT), 25)}
+            "midpoint": 1e3 * _time_call(lambda: fitted["esn"].rollout(x0, DT, N_AHEAD), 25),
+            "ab2": 1e3 * _time_call(lambda: fitted["esn"].rollout(x0, DT, N_AHEAD, method="ab2"), 25),
+            "batched_midpoint": 1e3 * _time_call(lambda: fitted["esn"].rollout(x2, DT, N_AHEAD), 25)}
     return res
 
 
 def _fd_linearize(model):
     """The previous linearisation (baseline): forward differences, one batch of 14 states
-    through the model's transition."""
+    through the model's (batched) transition."""
     eye = 1e-6 * np.eye(STATE_DIM)
 
     def linearize(x, dt):
-        y = model._euler_step(np.vstack([x[None], x + eye]), float(dt))
+        y = model.transition(np.vstack([x[None], x + eye]), float(dt))
         return y[0], ((y[1:] - y[0]) / 1e-6).T
     return linearize
+
+
+def linearize_us(model, states, n_passes: int = 5) -> dict:
+    """Median CPU time (us) of the model's public ``linearize`` at ``states`` (n, 13) (the
+    smallest median of ``n_passes`` passes), and of the finite-difference baseline."""
+    fd = _fd_linearize(model)
+    out = {"analytic": [], "fd": []}
+    for _ in range(n_passes):
+        for kind, fn in (("analytic", model.linearize), ("fd", fd)):
+            times = []
+            for x in states:
+                start = time.process_time()
+                fn(x, 1 / RATE)
+                times.append(time.process_time() - start)
+            out[kind].append(1e6 * float(np.median(times)))
+    return out
 
 
 def tracker_step_us(model, measurements, n_passes: int = 5) -> dict:
@@ -137,24 +141,13 @@ def tracker_step_us(model, measurements, n_passes: int = 5) -> dict:
         for kind in ("analytic", "fd"):
             steps = []
             for z, t in frames:
-                tracker = FlightTracker(model)
-                if kind == "fd":
-                    tracker.ekf._linearize = _fd_linearize(model)
+                tracker = FlightTracker(model, linearization=_fd_linearize(model) if kind == "fd" else None)
                 for k in range(len(t)):
                     start = time.process_time()
                     tracker.update(z[k], t[k])
                     steps.append(time.process_time() - start)
             medians[kind].append(1e6 * float(np.median(steps)))
     return medians
-
-
-def _batched_midpoint(model, x, horizon, dt):
-    """The batched numpy path of predict_trajectory for one state (baseline)."""
-    x = x[None].copy()
-    for _ in range(int(np.ceil(horizon / dt - 1e-9))):
-        x = model._step(x, dt)
-        x[:, 3:7] /= np.linalg.norm(x[:, 3:7], axis=1, keepdims=True)
-    return x
 
 
 def filter_only_us(backend: str, n_steps: int = 2000) -> float:
@@ -188,16 +181,16 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small datasets (CI)")
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
-    parser.add_argument("--objects", nargs="+", default=OBJECT_NAMES, choices=sorted(OBJECTS))
-    parser.add_argument("--models", nargs="+", default=MODELS, choices=MODELS)
+    parser.add_argument("--objects", nargs="+", default=list(OBJECT_NAMES), choices=sorted(OBJECTS))
+    parser.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS)
     parser.add_argument("--n-train", type=int, default=None)
     parser.add_argument("--n-test", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--timing-passes", type=int, default=5, help="passes of the EKF step timing (smallest median reported)")
     args = parser.parse_args(argv)
     quick = args.quick or quick_mode()
-    n_train = args.n_train or (20 if quick else 40)
-    n_test = args.n_test or (4 if quick else 10)
+    n_train = args.n_train or n_throws(quick)[0]
+    n_test = args.n_test or n_throws(quick)[1]
     models = list(dict.fromkeys(["ballistic"] + args.models))
     results = {"config": {"quick": quick, "n_train": n_train, "n_test": n_test, "rate_hz": RATE, "dt": DT,
                           "models": models, "horizons": [f"{h:.1f}" for h in HORIZONS],
@@ -234,6 +227,8 @@ def main(argv=None) -> dict:
         results["ekf_step_us"] = min(su["analytic"])
         results["ekf_step_fd_us"] = min(su["fd"])
         results["ekf_step_us_passes"] = su
+        results["linearize_us"] = min(speed["linearize_us"]["analytic"])
+        results["linearize_fd_us"] = min(speed["linearize_us"]["fd"])
         results["predict_ms"] = ps["midpoint"]
         results["predict_ms_ab2"] = ps["ab2"]
         results["predict_ms_batched_midpoint"] = ps["batched_midpoint"]
@@ -244,10 +239,12 @@ def main(argv=None) -> dict:
               f"(passes: {' '.join(f'{v:.0f}' for v in su['analytic'])}); previous finite-difference linearisation "
               f"{results['ekf_step_fd_us']:.0f} us (passes: {' '.join(f'{v:.0f}' for v in su['fd'])}) -> "
               f"{results['ekf_step_fd_us'] / results['ekf_step_us']:.2f}x")
+        print(f"model.linearize alone (ESN, analytic): {results['linearize_us']:.1f} us; "
+              f"finite differences {results['linearize_fd_us']:.1f} us")
         print(f"factor-graph predict+update alone: gtsam {results['ekf_filter_only_us']['gtsam']:.0f} us, "
               f"numpy {results['ekf_filter_only_us']['numpy']:.0f} us")
         print(f"0.8 s prediction (esn, dt={DT}, CPU): midpoint {ps['midpoint']:.2f} ms (the error tables' rule), "
-              f"ab2 {ps['ab2']:.2f} ms; batched numpy path (previous) midpoint {ps['batched_midpoint']:.2f} ms -> "
+              f"ab2 {ps['ab2']:.2f} ms; batched numpy reference midpoint {ps['batched_midpoint']:.2f} ms -> "
               f"{ps['batched_midpoint'] / ps['midpoint']:.1f}x")
     else:
         print("\n(speed timings need the hammer and the esn model)")

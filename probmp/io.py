@@ -66,6 +66,7 @@ _REGISTRY: dict[str, type] = {}
 MOVED_CLASSES: dict[str, str] = {
     "ds.lwpr.LWPR": "probmp.regression.lwpr.LWPR",
     "ds.reservoir.EchoStateNetwork": "probmp.regression.esn.EchoStateNetwork",
+    "ds.flight.FlightDynamics": "ds.flight.model.FlightDynamics",
 }
 
 

@@ -111,8 +111,9 @@ class FlightRegressor(BaseEstimator):
     # ------------------------------------------------------------------- io
     def _hyperparameters(self) -> dict:
         params = self.get_params(deep=False)
-        rs = params.pop("random_state", None)
-        params["random_state"] = int(rs) if isinstance(rs, (int, np.integer)) and not isinstance(rs, bool) else None
+        if "random_state" in params:  # a Generator is not stored (it has done its work in fit)
+            rs = params["random_state"]
+            params["random_state"] = int(rs) if isinstance(rs, (int, np.integer)) and not isinstance(rs, bool) else None
         return params
 
     def to_state(self):
