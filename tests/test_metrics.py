@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ds.metrics import direction_error, dtw_distance, final_point_error, swept_error_area, velocity_rmse
+from ds.metrics import direction_error, dtw_distance, final_point_error, flight_errors, swept_error_area, velocity_rmse
+from probmp.rotations import quat_exp, quat_multiply
 
 
 # ---------------------------------------------------------------- brute-force references
@@ -277,3 +278,24 @@ def test_final_point_error():
         final_point_error([[np.nan, 0.0]], [0.0, 0.0])
     with pytest.raises(ValueError, match="trajectory needs at least 1"):
         final_point_error(np.zeros((0, 2)), [0.0, 0.0])
+
+
+def test_flight_errors():
+    """Grasp-point distance and geodesic angle between flight states (..., 13); the
+    quaternions' sign and norm do not matter."""
+    rng = np.random.default_rng(0)
+    truth = rng.standard_normal((4, 5, 13))
+    truth[..., 3:7] /= np.linalg.norm(truth[..., 3:7], axis=-1, keepdims=True)
+    dp = rng.standard_normal((4, 5, 3))
+    rot = rng.uniform(-1.0, 1.0, (4, 5, 3))
+    pred = truth.copy()
+    pred[..., :3] += dp
+    pred[..., 3:7] = -2.0 * quat_multiply(truth[..., 3:7], quat_exp(rot))
+    pe, oe = flight_errors(pred, truth)
+    assert pe.shape == oe.shape == (4, 5)
+    np.testing.assert_allclose(pe, np.linalg.norm(dp, axis=-1), rtol=1e-12)
+    np.testing.assert_allclose(oe, np.linalg.norm(rot, axis=-1), rtol=1e-7)
+    with pytest.raises(ValueError, match="shape"):
+        flight_errors(np.zeros((2, 13)), np.zeros((3, 13)))
+    with pytest.raises(ValueError, match="13"):
+        flight_errors(np.zeros((2, 12)), np.zeros((2, 12)))

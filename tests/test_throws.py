@@ -5,23 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ds.throws import (GRAVITY, OBJECTS, MocapSensor, make_dataset, quat_angle, quat_exp, quat_log,
-                       quat_multiply, quat_conjugate, quat_to_matrix, simulate_throws)
-
-
-def test_quaternion_helpers_roundtrip():
-    rng = np.random.default_rng(0)
-    v = rng.uniform(-3.0, 3.0, size=(50, 3))
-    v = v[np.linalg.norm(v, axis=1) < np.pi - 1e-3]
-    q = quat_exp(v)
-    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
-    np.testing.assert_allclose(quat_log(q), v, atol=1e-9)
-    R = quat_to_matrix(q)
-    np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
-    a, b = q[:10], q[10:20]
-    np.testing.assert_allclose(quat_to_matrix(quat_multiply(a, b)), quat_to_matrix(a) @ quat_to_matrix(b), atol=1e-12)
-    np.testing.assert_allclose(quat_angle(a, quat_multiply(a, quat_exp(v[:10]))), np.linalg.norm(v[:10], axis=1), atol=1e-7)
-    np.testing.assert_allclose(quat_multiply(a, quat_conjugate(a)), np.tile([1.0, 0, 0, 0], (10, 1)), atol=1e-12)
+from probmp.rotations import quat_angle, quat_to_matrix
+from robots.throws import GRAVITY, OBJECTS, MocapSensor, make_dataset, simulate_throws
 
 
 @pytest.mark.parametrize("name", sorted(OBJECTS))
@@ -122,3 +107,12 @@ def test_bad_input():
         MocapSensor(rate=100, drop_rate=1.5).measure(th)
     with pytest.raises(TypeError, match="throw"):
         MocapSensor().measure(np.zeros(3))
+
+
+def test_module_imports_without_drake():
+    """robots.throws is numpy only: importing it (and robots) loads no Drake module."""
+    import subprocess
+    import sys
+    code = "import sys, robots.throws; print(any(m == 'pydrake' or m.startswith('pydrake.') for m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

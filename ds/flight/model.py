@@ -295,7 +295,11 @@ class FlightDynamics(BaseEstimator):
         x = np.asarray(state, dtype=float)
         if x.shape != (STATE_DIM,):
             raise ValueError(f"state must have shape (13,), got {x.shape}")
-        c = self._consts
+        try:
+            c = self._consts
+        except AttributeError:  # (no check on the per-step path of a fitted model)
+            self._check_fitted()
+            raise
         yn, Jn = self.regressor_.predict_with_jacobian_one(model_input(x, c, _B))
         return model_linearization(x, float(dt), yn, Jn, c, _B)
 
