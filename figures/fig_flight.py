@@ -5,22 +5,24 @@ Left: one hammer throw seen by a 120 Hz mocap with 30 % dropped frames and 2 % o
 tracked by the factor-graph EKF; from the filtered state at 0.15 s each model predicts
 0.8 s ahead. Right: median grasp-point error vs horizon over several test throws.
 
+The settings (models, regressor options, numbers of throws, sensor faults, horizons) are
+:mod:`ds.flight.experiment`'s, shared with the benchmark and the notebook.
+
 Usage: ``python figures/fig_flight.py [--out DIR]`` (``PROBMP_QUICK=1``: small datasets).
 """
 
 from __future__ import annotations
 
 import argparse
-import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ds.flight import FlightDynamics, evaluate_predictions
-from ds.throws import MocapSensor, make_dataset
+from ds.flight import evaluate_predictions
+from ds.flight.experiment import DIRTY_SENSOR, DT, DURATION, HORIZONS, LEARNED, MODELS, fit_models, n_throws
+from robots.throws import MocapSensor, make_dataset
 from probmp import quick_mode
 
-HORIZONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 COLORS = {"ballistic": "tab:gray", "drag": "tab:brown", "gmr": "tab:blue", "gpr": "tab:purple",
           "svr": "tab:olive", "lwpr": "tab:orange", "esn": "tab:green"}
 
@@ -30,18 +32,12 @@ def main(argv=None):
     parser.add_argument("--out", default="probmp-figures")
     args = parser.parse_args(argv)
     quick = quick_mode()
-    n_train, n_test = (20, 3) if quick else (40, 10)
-    options = {"gpr": {"max_samples": 300 if quick else 800}, "svr": {"max_samples": 400 if quick else 1500},
-               "lwpr": {"max_samples": 400 if quick else 2000, "n_epochs": 1 if quick else 2}}
-    _, train = make_dataset("hammer", n_train, duration=1.1, random_state=0)
-    test_throws, test_meas = make_dataset("hammer", n_test, duration=1.1, random_state=1,
-                                          sensor=MocapSensor(drop_rate=0.3, outlier_rate=0.02))
-    models = {}
-    for name in ("ballistic", "drag", "gmr", "gpr", "svr", "lwpr", "esn"):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            models[name] = FlightDynamics(name, options.get(name), random_state=0).fit(train)
-    ev = evaluate_predictions(models, models["esn"], test_throws, test_meas, HORIZONS, dt=0.025, first_frame=12, frame_stride=4)
+    n_train, n_test = n_throws(quick)
+    _, train = make_dataset("hammer", n_train, duration=DURATION, random_state=0)
+    test_throws, test_meas = make_dataset("hammer", n_test, duration=DURATION, random_state=1,
+                                          sensor=MocapSensor(**DIRTY_SENSOR))
+    models, _ = fit_models(train, MODELS, quick, random_state=0)
+    ev = evaluate_predictions(models, models["esn"], test_throws, test_meas, HORIZONS, dt=DT, first_frame=12, frame_stride=4)
     med = {m: np.median(ev["position"][m], axis=0) for m in models}
 
     import matplotlib
@@ -92,8 +88,7 @@ def main(argv=None):
     for m in models:
         print(f"  {m:9s} " + " ".join(f"{e:.3f}" for e in med[m]))
     i5 = HORIZONS.index(0.5)
-    learned = ("gmr", "gpr", "svr", "lwpr", "esn")
-    best = min(learned, key=lambda m: med[m][i5])
+    best = min(LEARNED, key=lambda m: med[m][i5])
     ratio = med["ballistic"][i5] / med[best][i5]
     print(f"wrote {path}")
     print(f"fig_flight: hammer 0.5 s grasp-point error: gravity-only {med['ballistic'][i5]:.3f} m, "
