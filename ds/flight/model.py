@@ -326,15 +326,15 @@ class FlightDynamics(BaseEstimator):
     def from_state(cls, params, arrays):
         fitted = io.unpack(params["regressor_state"], arrays, "regressor")
         regressor = params["regressor"] if params["regressor"] is not None else clone(fitted)
-        model = cls(regressor, params["regressor_options"], params["window"], params["polyorder"],
-                    params["max_samples"], params.get("random_state"))
-        model.regressor_ = fitted
-        model.scaling_ = FeatureScaling(**{k: check_array(arrays[k], k, shape=(6,), finite=False)
+        self = cls(regressor, params["regressor_options"], params["window"], params["polyorder"],
+                   params["max_samples"], params.get("random_state"))
+        self.regressor_ = fitted
+        self.scaling_ = FeatureScaling(**{k: check_array(arrays[k], k, shape=(6,), finite=False)
                                            for k in FeatureScaling.FIELDS})
-        model.n_samples_ = int(params["n_samples"])
-        model.fit_time_ = float(params["fit_time"])
-        model._prepare()
-        return model
+        self.n_samples_ = int(params["n_samples"])
+        self.fit_time_ = float(params["fit_time"])
+        self._prepare()
+        return self
 
     @classmethod
     def upgrade_state(cls, version, params, arrays):
@@ -347,7 +347,7 @@ class FlightDynamics(BaseEstimator):
                                       "n_samples", "fit_time")}
         new["random_state"] = None
         reg_cls = REGRESSORS[name]
-        reg = {"hyperparameters": reg_cls.from_options(params["regressor_options"])._hyperparameters(),
+        reg = {"hyperparameters": reg_cls.from_options(params["regressor_options"]).hyperparameters(),
                "n_features_in": 6, "n_outputs": 6}
         if name == "drag":
             reg["drag"] = float(params["drag"])
