@@ -6,7 +6,7 @@ reference of every kernel here (the same algorithm, written to be read), and
 tests/test_flight.py checks that kernel and reference agree on random inputs. The kernels
 are cached on disk: the first call in a fresh environment compiles them (about a second).
 
-The learned-model kernels take the model's constants packed into one array ``c`` (39,)
+The model kernels take the model's constants packed into one array ``c`` (39,)
 (:meth:`ds.flight.features.FeatureScaling.packed`): u_mean ``c[0:6]``, u_scale ``c[6:12]``,
 u_low ``c[12:18]``, u_high ``c[18:24]``, y_mean ``c[24:30]``, y_scale ``c[30:36]``,
 gravity ``c[36:39]``; and the rotation coefficients ``B`` (4, 4, 3, 3)
@@ -51,8 +51,8 @@ def model_input(x, c, B):
 
 @numba.njit(cache=True)
 def model_linearization(x, dt, yn, Jn, c, B):
-    """Symplectic Euler step of a state (13,) under a learned model and its Jacobian
-    (13, 13), given the standardised regressor output ``yn`` (6,) and its Jacobian
+    """Symplectic Euler step of a state (13,) under a flight model and its Jacobian
+    (13, 13), given the (standardised) regressor output ``yn`` (6,) and its Jacobian
     ``Jn`` (6, 6) at :func:`model_input` of the state.
 
     ``f = (g + R y_p(u), y_ω(u))``, ``u = (Rᵀ ṗ, ω)``, ``R = R(q̂)``, ``q̂ = q / |q|``;

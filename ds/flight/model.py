@@ -138,6 +138,7 @@ class FlightDynamics(BaseEstimator):
         self._consts = s.packed()  # of the compiled linearisation
         self._u_lists = tuple(a.tolist() for a in (s.u_mean, s.u_scale, s.u_low, s.u_high))
         self._gravity = tuple(GRAVITY.tolist())
+        self._standardized = bool(self.regressor_.standardized)
 
     def _check_fitted(self):
         check_fitted(self, "regressor_")
@@ -158,9 +159,11 @@ class FlightDynamics(BaseEstimator):
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = quat_to_matrix_scalar(qw * n, qx * n, qy * n, qz * n)
         v0, v1, v2 = v
         u = (r00 * v0 + r10 * v1 + r20 * v2, r01 * v0 + r11 * v1 + r21 * v2, r02 * v0 + r12 * v1 + r22 * v2, *w)
-        # standardised and clipped to the training range, as in _acc_parts
-        un = np.array([min(max((ui - m) / s, lo), hi) for ui, m, s, lo, hi in zip(u, *self._u_lists)])
-        y0, y1, y2, y3, y4, y5 = (self.regressor_.predict_one(un) * self.scaling_.y_scale + self.scaling_.y_mean).tolist()
+        if self._standardized:  # standardised and clipped to the training range, as in _acc_parts
+            un = np.array([min(max((ui - m) / s, lo), hi) for ui, m, s, lo, hi in zip(u, *self._u_lists)])
+            y0, y1, y2, y3, y4, y5 = (self.regressor_.predict_one(un) * self.scaling_.y_scale + self.scaling_.y_mean).tolist()
+        else:  # physical units (the identity scaling, skipped)
+            y0, y1, y2, y3, y4, y5 = self.regressor_.predict_one(np.array(u)).tolist()
         g0, g1, g2 = self._gravity
         return (g0 + r00 * y0 + r01 * y1 + r02 * y2, g1 + r10 * y0 + r11 * y1 + r12 * y2,
                 g2 + r20 * y0 + r21 * y1 + r22 * y2, y3, y4, y5)

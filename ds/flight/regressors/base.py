@@ -30,7 +30,8 @@ class FlightRegressor(BaseEstimator):
         return X, Y
 
     def _check_fitted(self):
-        check_fitted(self, "n_outputs_")
+        if not hasattr(self, "n_outputs_"):  # (cheap on the per-step paths of a fitted regressor)
+            check_fitted(self, "n_outputs_")
 
     def predict(self, X):
         """Outputs (n, n_out) of inputs X (n, n_in)."""

@@ -38,12 +38,16 @@ class GMRRegressor(FlightRegressor):
         self.gmm_ = GaussianMixture(n_components=self.n_components, reg_covar=self.reg_covar, n_init=self.n_init,
                                     max_iter=self.max_iter, random_state=self.random_state,
                                     **(self.options or {})).fit(np.hstack([X, Y]))
+        self._prepare()
         return self
+
+    def _prepare(self):
+        d = self.n_features_in_
+        self._in, self._out = np.arange(d), np.arange(d, d + self.n_outputs_)
 
     def predict(self, X):
         self._check_fitted()
-        d = self.n_features_in_
-        return self.gmm_.regress(X, np.arange(d), np.arange(d, d + self.n_outputs_))
+        return self.gmm_.regress(X, self._in, self._out)
 
     def _fitted_state(self):
         entry, arrays = io.pack(self.gmm_, "gmm")
@@ -51,6 +55,7 @@ class GMRRegressor(FlightRegressor):
 
     def _load_fitted(self, params, arrays):
         self.gmm_ = io.unpack(params["gmm"], arrays, "gmm")
+        self._prepare()
 
 
 @io.register

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ds.flight.regressors.base import FlightRegressor
@@ -31,6 +33,9 @@ class BallisticRegressor(FlightRegressor):
 
     def predict_with_jacobian(self, X, eps=None):
         return self.predict(X), np.zeros((len(X), self.n_outputs_, self.n_features_in_))
+
+    def predict_one(self, x):
+        return np.zeros(self.n_outputs_)
 
 
 @io.register
@@ -74,6 +79,13 @@ class DragRegressor(FlightRegressor):
         J[moving, :3, :3] = -self.drag_ * (speed[moving, None, None] * np.eye(3)
                                            + v[moving, :, None] * v[moving, None, :] / speed[moving, None, None])
         return self.predict(X), J
+
+    def predict_one(self, x):
+        v0, v1, v2 = x[:3].tolist()
+        k = -self.drag_ * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        out = np.zeros(self.n_outputs_)
+        out[:3] = k * v0, k * v1, k * v2
+        return out
 
     def _fitted_state(self):
         return {"drag": self.drag_}, {}
