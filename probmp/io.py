@@ -67,6 +67,7 @@ MOVED_CLASSES: dict[str, str] = {
     "ds.lwpr.LWPR": "probmp.regression.lwpr.LWPR",
     "ds.reservoir.EchoStateNetwork": "probmp.regression.esn.EchoStateNetwork",
     "probmp.pmp.LinearFeedbackPolicy": "probmp.feedback.LinearFeedbackPolicy",
+    "ds.flight.FlightDynamics": "ds.flight.model.FlightDynamics",
 }
 
 
