@@ -6,9 +6,10 @@ per wall s), the same from the process's CPU time (insensitive to other processe
 machine), final distance to the target; best of ``--repeats`` runs. The runs are interleaved,
 in the same process, with
 
-* **before**: the implementation of ``robots/sim.py`` and ``robots/ik.py`` at git revision
-  ``--before`` (default: the last one before the latest loop optimisation), loaded from git
-  history; its final error and the largest joint difference to the current trajectory are
+* **before**: the implementation of ``robots/plant.py``, ``robots/ik.py`` and ``robots/sim.py``
+  at git revision ``--before`` (default: the last one before the latest loop optimisation),
+  loaded from git history (``benchmarks/robots_revision.py``) and driving its own Robot
+  objects; its final error and the largest joint difference to the current trajectory are
   reported as well (0 where the two compute the same);
 * **Drake-only**: the current Drake diagram without the Python DS/IK system (the inverse
   dynamics holding a constant reference), i.e. the cost of Drake's plant and controller alone;
@@ -24,49 +25,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 import time
-import types
-from pathlib import Path
 
 import numpy as np
 
+from robots_revision import load_robots_revision
+
 BEFORE_REVISION = "3b7b82e"  # robots/sim.py and robots/ik.py before the last round of loop optimisation
-
-
-def _git_show(root: Path, rev: str, path: str):
-    try:
-        return subprocess.run(["git", "show", f"{rev}:{path}"], cwd=root, capture_output=True, text=True,
-                              check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return None
-
-
-def _exec_module(name: str, src: str, origin: str):
-    mod = types.ModuleType(name)
-    mod.__file__ = origin
-    sys.modules[name] = mod  # dataclasses look the module up
-    exec(compile(src, origin, "exec"), mod.__dict__)  # noqa: S102 - this repository's own history
-    return mod
-
-
-def _load_revision(rev: str):
-    """``robots/sim.py`` at git revision ``rev`` as a module, or None (no git, unknown revision).
-
-    Its ``robots.ik`` imports are served by ``robots/ik.py`` at the same revision, so that the
-    whole controller (DS call, DLS solve, integration) is the old one.
-    """
-    root = Path(__file__).resolve().parents[1]
-    src = _git_show(root, rev, "robots/sim.py")
-    if src is None:
-        return None
-    ik_src = _git_show(root, rev, "robots/ik.py")
-    if ik_src is not None:
-        ik_name = f"_robots_ik_{rev}"
-        _exec_module(ik_name, ik_src, f"<git {rev}:robots/ik.py>")
-        src = src.replace("from robots.ik import", f"from {ik_name} import")
-    return _exec_module(f"_robots_sim_{rev}", src, f"<git {rev}:robots/sim.py>")
 
 
 def _baseline(robot, duration, dt=1e-3):
@@ -85,7 +50,7 @@ def _baseline(robot, duration, dt=1e-3):
     robot.add_to_plant(plant)
     plant.Finalize()
     src = builder.AddSystem(ConstantVectorSource(np.concatenate([robot.home, np.zeros(n)])))
-    tau = sim._add_inverse_dynamics(builder, robot, 400.0, 40.0, plant.get_state_output_port(), src.get_output_port())
+    tau = sim.add_inverse_dynamics(builder, robot, 400.0, 40.0, plant.get_state_output_port(), src.get_output_port())
     builder.Connect(tau, plant.get_actuation_input_port())
     LogVectorOutput(plant.get_state_output_port(), builder, dt)
     simulator = Simulator(builder.Build())
@@ -110,20 +75,23 @@ def main(argv=None) -> None:
     import robots
     from robots import sim
 
-    old = _load_revision(args.before) if args.before else None
+    old = load_robots_revision(args.before) if args.before else None
+    if old is not None and old.sim is None:
+        old = None
     if args.before and old is None:
         print(f"(no 'before' column: robots/sim.py at {args.before!r} could not be loaded from git)")
     load0 = os.getloadavg()
     rows = []
     for name in args.robots:
         robot = robots.load(name)
+        old_robot = old.load(name) if old is not None else None
         x0 = robot.fk(robot.home)[:3, 3]
         offset = np.array([0.1, -0.08, -0.08]) if name != "icub" else np.array([-0.05, 0.04, 0.05])
         target = x0 + offset
         ds = sim.linear_ds(target, gain=4.0)
         sim.simulate(robot, ds, duration=0.1)  # warm-up (first-call costs)
         if old is not None:
-            old.simulate(robot, ds, duration=0.1)
+            old.sim.simulate(old_robot, ds, duration=0.1)
         t = {k: [] for k in ("wall", "cpu", "old_wall", "old_cpu", "base_wall", "base_cpu")}
         err = old_err = old_diff = None
         for _ in range(args.repeats):
@@ -132,7 +100,7 @@ def main(argv=None) -> None:
             t["cpu"].append(res.cpu_time)
             err = float(np.linalg.norm(res.x[-1] - target))
             if old is not None:
-                ref = old.simulate(robot, ds, duration=args.duration)
+                ref = old.sim.simulate(old_robot, ds, duration=args.duration)
                 t["old_wall"].append(ref.wall_time)
                 t["old_cpu"].append(ref.cpu_time)
                 old_err = float(np.linalg.norm(ref.x[-1] - target))

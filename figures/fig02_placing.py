@@ -11,13 +11,12 @@ Run: ``python figures/fig02_placing.py --out DIR`` (writes DIR/fig02_placing.png
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import time
 from pathlib import Path
 
 import numpy as np
 
-from robots.placing import run_experiment
+from robots.placing import experiment_settings, run_experiment
 from probmp import quick_mode
 
 
@@ -54,14 +53,17 @@ def main(argv=None):
                         help="closed loop in Drake (default when installed) or task-space integration")
     parser.add_argument("--n-test", type=int, default=None, help="number of reproductions")
     args = parser.parse_args(argv)
-    quick = quick_mode()
-    mode = args.mode or ("drake" if importlib.util.find_spec("pydrake") else "task")
-    n_test = args.n_test or (4 if quick else 10)
+    settings = experiment_settings("plate", quick_mode())  # the protocol of robots.placing
+    if args.mode:
+        settings["mode"] = args.mode
+    if args.n_test:
+        settings["n_test"] = args.n_test
+    mode, n_test = settings["mode"], settings["n_test"]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
-    r = run_experiment(mode=mode, n_test=n_test, teach=False, duration=6.0, random_state=0)
+    r = run_experiment(**settings)
     elapsed = time.perf_counter() - t0
     sc = r["scene"]
     finals = np.array([np.linalg.norm(t[-1] - sc.target) for t in r["base_trajectories"]])

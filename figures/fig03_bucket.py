@@ -12,13 +12,12 @@ Run: ``python figures/fig03_bucket.py --out DIR`` (writes DIR/fig03_bucket.png).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import time
 from pathlib import Path
 
 import numpy as np
 
-from robots.placing import run_experiment
+from robots.placing import experiment_settings, run_experiment
 from probmp import quick_mode
 
 
@@ -56,26 +55,27 @@ def main(argv=None):
     parser.add_argument("--out", default="probmp-figures", help="output folder")
     parser.add_argument("--mode", choices=("drake", "task"), default=None,
                         help="closed loop in Drake (default when installed) or task-space integration")
-    parser.add_argument("--n-teach", type=int, default=8, help="teaching episodes")
+    parser.add_argument("--n-teach", type=int, default=None, help="teaching episodes")
     parser.add_argument("--n-test", type=int, default=None, help="reproductions from new starts")
     args = parser.parse_args(argv)
-    quick = quick_mode()
-    have_drake = importlib.util.find_spec("pydrake") is not None
-    # under PROBMP_QUICK the figure must finish within a minute: task-space integration
-    mode = args.mode or ("drake" if have_drake and not quick else "task")
-    n_test = args.n_test or (8 if quick else 20)
+    # the protocol of robots.placing; under PROBMP_QUICK (within a minute) task-space integration
+    settings = experiment_settings("bucket", quick_mode())
+    for key in ("mode", "n_teach", "n_test"):
+        if getattr(args, key):
+            settings[key] = getattr(args, key)
+    mode, n_teach, n_test = settings["mode"], settings["n_teach"], settings["n_test"]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
-    r = run_experiment(mode=mode, n_teach=args.n_teach, n_test=n_test, random_state=0)
+    r = run_experiment(**settings)
     elapsed = time.perf_counter() - t0
     sc = r["scene"]
     print(f"mode: {mode} ({'closed loop in Drake, WAM at 1 kHz' if mode == 'drake' else 'task-space integration'})")
     print(f"bucket: inner radius {100 * sc.bucket_radius:.0f} cm, rim {100 * sc.rim_height:.0f} cm above the target")
     print(f"GMR alone: {r['base_bucket']}/{n_test} reproductions end in the bucket "
           f"({r['base_plate']}/{n_test} reach the plate's place through the wall)")
-    print(f"teaching: {args.n_teach} episodes, {len(r['teach_X'])} correction samples, "
+    print(f"teaching: {n_teach} episodes, {len(r['teach_X'])} correction samples, "
           f"{r['n_receptive_fields']} LWPR receptive fields (3 outputs)")
     print(f"GMR + LWPR: {r['corrected_bucket']}/{n_test} reproductions from new starts end in the bucket")
     print(f"correction switched off: {r['plate_again_reached']}/{n_test} reach the plate")

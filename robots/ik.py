@@ -20,7 +20,16 @@ the joint step is limited (``max_step``), so that far targets are approached alo
 An attempt that stalls (no 1% progress in ``stall_iter`` iterations: a local minimum made by
 the joint limits) restarts from a uniformly random configuration (``restarts``).
 
-:func:`dls_velocity` is the same damped inverse for velocity control (used by :mod:`robots.sim`).
+:func:`dls_velocity` is the same damped inverse for velocity control.
+
+Damped solves
+-------------
+:func:`damped_pinv_solve_svd` is the formula above, by the SVD, for any (k, n) Jacobian: the
+reference. :func:`damped_pinv_solve` uses it except for position-only Jacobians (3, n), n >= 3,
+where it takes the closed form :func:`damped_solve_xyz`: σ_min² is the smallest eigenvalue of
+A = J Jᵀ (trigonometric formula for symmetric 3×3 matrices) and Δq = Jᵀ (A + λ² I)⁻¹ e — the same
+step, 2–3× cheaper (the tests compare the two). :mod:`robots.sim` calls :func:`damped_solve_xyz`
+directly in its 1 kHz loop, with the task vector as three Python floats.
 """
 
 from __future__ import annotations
@@ -32,7 +41,8 @@ import numpy as np
 
 from probmp.validation import check_array, check_int, check_positive, check_random_state
 
-__all__ = ["solve", "solve_drake", "dls_velocity", "damped_pinv_solve", "rotation_error", "IKInfo"]
+__all__ = ["solve", "solve_drake", "dls_velocity", "damped_pinv_solve", "damped_pinv_solve_svd", "damped_solve_xyz",
+           "rotation_error", "IKInfo"]
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
 
@@ -71,6 +81,9 @@ def damped_pinv_solve(J: np.ndarray, e: np.ndarray, lambda_max: float = 0.05, ep
                       null_vector: np.ndarray | None = None, scale: float = 1.0) -> np.ndarray:
     """Damped least-squares step Δq (n,) for J (k, n) Δq ≈ e (k,), with an optional null-space vector.
 
+    The step of :func:`damped_pinv_solve_svd`; for a (3, n) Jacobian with n >= 3 computed in
+    closed form by :func:`damped_solve_xyz` (the same step to rounding).
+
     Parameters
     ----------
     J : ndarray (k, n)
@@ -84,9 +97,36 @@ def damped_pinv_solve(J: np.ndarray, e: np.ndarray, lambda_max: float = 0.05, ep
     scale : float in [0, 1]
         Multiplies λ² (IK lets the damping fade as the error vanishes, which keeps the
         convergence fast at targets that are themselves near a singularity).
+
+    Returns
+    -------
+    ndarray (n,)
     """
     if J.shape[0] == 3 and J.shape[1] >= 3:
-        return _damped_solve3(J, e, lambda_max, epsilon, null_vector, scale)
+        x, y, z = e.tolist()
+        return damped_solve_xyz(J, x, y, z, lambda_max, epsilon, null_vector, scale)
+    return damped_pinv_solve_svd(J, e, lambda_max, epsilon, null_vector, scale)
+
+
+def damped_pinv_solve_svd(J: np.ndarray, e: np.ndarray, lambda_max: float = 0.05, epsilon: float = 0.05,
+                          null_vector: np.ndarray | None = None, scale: float = 1.0) -> np.ndarray:
+    """The damped least-squares step by the SVD J = U diag(σ) Vᵀ (the module docstring's formula).
+
+    Δq = Σ_i σ_i / (σ_i² + λ²) v_i u_iᵀ e, with λ² = scale (1 − (σ_min/ε)²) λ_max² when
+    σ_min < ε and 0 otherwise, plus (I − V_r V_rᵀ) ``null_vector`` where V_r holds the right
+    singular vectors with σ > 1e-9.
+
+    Parameters
+    ----------
+    J : ndarray (k, n)
+    e : ndarray (k,)
+    lambda_max, epsilon, null_vector, scale
+        As :func:`damped_pinv_solve`.
+
+    Returns
+    -------
+    ndarray (n,)
+    """
     U, S, Vt = np.linalg.svd(J, full_matrices=False)
     smin = S[-1]
     lam2 = scale * (1.0 - (smin / epsilon) ** 2) * lambda_max**2 if smin < epsilon else 0.0
@@ -109,19 +149,31 @@ def _solve_sym3(a, b, c, d, f, g, x, y, z):
             (c02 * x + c12 * y + c22 * z) / det]
 
 
-def _damped_solve3(J, e, lambda_max, epsilon, null_vector, scale):
-    """:func:`damped_pinv_solve` for a (3, n) Jacobian in closed form (the 1 kHz control path).
+def damped_solve_xyz(J: np.ndarray, x: float, y: float, z: float, lambda_max: float = 0.05,
+                     epsilon: float = 0.05, null_vector: np.ndarray | None = None,
+                     scale: float = 1.0) -> np.ndarray:
+    """Closed-form damped least-squares step for a position Jacobian (the 1 kHz control path).
 
-    σ_min² is the smallest eigenvalue of A = J Jᵀ (trigonometric formula for symmetric 3×3
-    matrices) and Δq = Jᵀ (A + λ² I)⁻¹ e — the same step as the SVD form, 2–3× cheaper.
-    Scalar work on Python floats, no per-call closure or temporary arrays.
+    The step of :func:`damped_pinv_solve_svd` for J (3, n), n >= 3, and the task vector
+    e = (x, y, z): σ_min² is the smallest eigenvalue of A = J Jᵀ (trigonometric formula for
+    symmetric 3×3 matrices) and Δq = Jᵀ (A + λ² I)⁻¹ e, plus the null-space term
+    ``null_vector`` − Jᵀ A⁻¹ J ``null_vector`` when σ_min > 1e-9. Scalar work on Python
+    floats, no temporary arrays beyond J Jᵀ: 2–3× cheaper than the SVD. Inputs are not
+    validated.
+
+    Parameters
+    ----------
+    J : ndarray (3, n)
+        Translational Jacobian, n >= 3.
+    x, y, z : float
+        The task vector e (3,) as Python floats (e.g. a desired linear velocity).
+    lambda_max, epsilon, null_vector, scale
+        As :func:`damped_pinv_solve`; ``null_vector`` is (n,) or None.
+
+    Returns
+    -------
+    ndarray (n,)
     """
-    x, y, z = e.tolist()
-    return _damped_solve3_xyz(J, x, y, z, lambda_max, epsilon, null_vector, scale)
-
-
-def _damped_solve3_xyz(J, x, y, z, lambda_max, epsilon, null_vector, scale):
-    """:func:`_damped_solve3` with the task vector e given as three Python floats (x, y, z)."""
     # ndarray.dot: the BLAS call of J @ J.T (the same numbers) with less per-call overhead
     (a, b, c), (_, d, f), (_, _, g) = J.dot(J.T).tolist()
     eps2 = epsilon**2
@@ -257,7 +309,7 @@ def solve(robot, target, q0=None, frame: str | None = None, orientation: bool = 
     """
     p_t, R_t, use_rot = _parse_target(target, orientation)
     q = robot.home.copy() if q0 is None else robot.check_q(q0, "q0", single=True).copy()
-    frame = robot._frame(frame)
+    frame = robot.frame_name(frame)
     check_positive(tol_pos, "tol_pos")
     check_positive(tol_rot, "tol_rot")
     max_iter = check_int(max_iter, "max_iter", minimum=1)
@@ -364,7 +416,7 @@ def solve_drake(robot, target, q0=None, frame: str | None = None, tol_pos: float
     q0 = robot.home if q0 is None else robot.check_q(q0, "q0", single=True)
     tol_pos, tol_rot = check_positive(tol_pos, "tol_pos"), check_positive(tol_rot, "tol_rot")
     plant = robot.plant
-    ee = plant.GetFrameByName(robot._frame(frame))
+    ee = plant.GetFrameByName(robot.frame_name(frame))
     problem = InverseKinematics(plant)
     problem.AddPositionConstraint(ee, np.zeros(3), plant.world_frame(), X.translation() - tol_pos,
                                   X.translation() + tol_pos)

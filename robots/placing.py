@@ -30,10 +30,20 @@ Success criteria (:class:`Scene`): a trajectory *reaches the plate* if it ends w
 ``reach_tol`` of the target; it *ends in the bucket* if, in addition, it never enters the
 bucket's wall zone (horizontal distance to the axis in [R, R + ``wall_margin``] below the rim
 plus ``clearance``).
+
+The report's runs: :func:`experiment_settings` gives the arguments of :func:`run_experiment`
+for Figure 2 (``"plate"``) and Figure 3 (``"bucket"``, also run by
+``notebooks/02_incremental.ipynb``), in full or quick (CI) size; the figures and the notebook
+import them from here.
+
+>>> from robots import placing
+>>> r = placing.run_experiment(**placing.experiment_settings("bucket", quick=True))
+>>> r["corrected_bucket"], r["n_test"]          # reproductions ending in the bucket
 """
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 from dataclasses import dataclass, field
 
@@ -43,7 +53,7 @@ from ds.incremental import GMRDynamics, IncrementalDS
 from probmp.validation import check_array, check_positive, check_random_state
 
 __all__ = ["Scene", "bezier_path", "plate_demonstrations", "fit_base", "make_model", "teacher_velocity",
-           "teach_bucket", "reproduce", "run_experiment"]
+           "teach_bucket", "reproduce", "run_experiment", "EXPERIMENTS", "QUICK_N_TEST", "experiment_settings"]
 
 logger = logging.getLogger(__name__)
 
@@ -205,7 +215,21 @@ def plate_demonstrations(scene, n_demos=7, mode="drake", robot=None, duration=3.
 
 
 def fit_base(X, Xdot, n_components=7, random_state=0):
-    """The base DS g: GMR with ``n_components`` Gaussians on the demonstrations."""
+    """The base DS g: GMR with ``n_components`` Gaussians on the demonstrations.
+
+    Parameters
+    ----------
+    X, Xdot : list of ndarray (n_i, 3) or ndarray (n, 3)
+        Demonstrated positions and velocities (as :func:`plate_demonstrations` returns them).
+    n_components : int
+    random_state : int or None
+        Seed of the mixture's EM initialisation.
+
+    Returns
+    -------
+    ds.incremental.GMRDynamics
+        Fitted.
+    """
     return GMRDynamics(n_components=n_components, reg_covar=1e-6, max_iter=300, n_init=2,
                        random_state=random_state).fit(X, Xdot)
 
@@ -221,7 +245,21 @@ LWPR_PARAMS = {"init_D": 3.0, "update_D": False, "w_gen": 0.3, "norm_in": [0.1, 
 
 
 def make_model(base, target=None):
-    """The incremental DS of Eq. 8 around ``base`` with this experiment's parameters."""
+    """The incremental DS of Eq. 8 around ``base`` with this experiment's parameters.
+
+    Parameters
+    ----------
+    base : callable or fitted DS
+        The base DS g, e.g. from :func:`fit_base`.
+    target : array_like (3,), optional
+        ξ*, the attractor of the stabilizing command.
+
+    Returns
+    -------
+    ds.incremental.IncrementalDS
+        With the stabilizer parameters :data:`STABILIZER` and the LWPR corrections of
+        :data:`LWPR_PARAMS` (fading out below activation 0.3); no correction trained yet.
+    """
     lw = dict(LWPR_PARAMS)
     lw["norm_in"] = np.asarray(lw["norm_in"], dtype=float)
     lw["norm_out"] = np.asarray(lw["norm_out"], dtype=float)
@@ -310,7 +348,7 @@ class _Episode:
             v_meas = (x[0] - xp) / (t - tp)
             beta = teacher_velocity(self.scene, xp[None])[1][0]
             if beta > 0.05:
-                self.model.update(xp, v_meas, context=self.context)
+                self.model.partial_fit(xp, v_meas, context=self.context)
                 self.samples_x.append(xp)
                 self.samples_v.append(v_meas)
         F = self.model.predict(x, context=self.context)[0]
@@ -349,6 +387,18 @@ def teach_bucket(model, scene, starts, mode="drake", robot=None, duration=6.0, c
                  context="bucket"):
     """Interactive correction episodes; trains ``model``'s correction ``context`` online.
 
+    Parameters
+    ----------
+    model : ds.incremental.IncrementalDS
+        Trained in place (``partial_fit`` with every sample where the teacher pushes).
+    scene : Scene
+    starts : array_like (m, 3)
+        One episode from each.
+    mode, robot, duration, control_period
+        As :func:`reproduce`.
+    context : str
+        The correction trained.
+
     Returns
     -------
     trajectories : list of (n, 3) arrays
@@ -367,7 +417,27 @@ def teach_bucket(model, scene, starts, mode="drake", robot=None, duration=6.0, c
 
 
 def reproduce(model, starts, context=None, mode="drake", robot=None, duration=6.0, control_period=0.01):
-    """Reproductions of the DS (context None: the base behaviour) from ``starts`` (m, 3)."""
+    """Reproductions of the DS from several starts.
+
+    Parameters
+    ----------
+    model : ds.incremental.IncrementalDS
+    starts : array_like (m, 3)
+    context : str or None
+        The correction used; None: the base behaviour (stabilized, no correction).
+    mode : {"drake", "task"}
+        Closed loop on the WAM in Drake, or explicit Euler steps of ``control_period`` in task
+        space (all starts at once).
+    robot : robots.plant.Robot, optional
+        Default ``robots.load("barrett_wam")`` (drake mode).
+    duration, control_period : float
+        Length of each reproduction and the DS's sampling period [s].
+
+    Returns
+    -------
+    list of ndarray (n, 3)
+        End-effector trajectories, one per start.
+    """
     _check_mode(mode)
     starts = check_array(starts, "starts", shape=(None, 3))
     if mode == "task":  # all starts at once: the same explicit Euler steps as _run, vectorised
@@ -381,13 +451,33 @@ def run_experiment(mode="drake", n_demos=7, n_teach=8, n_test=10, duration=8.0, 
                    robot=None, teach=True):
     """The whole experiment; returns a dict with the data, the models and the numbers.
 
-    Keys: ``scene``, ``demos`` (X, V lists), ``demo_starts``, ``base`` (GMRDynamics),
-    ``model`` (IncrementalDS), ``base_plate`` / ``base_bucket`` (reproductions of the base
-    DS from the test starts and how many reach the plate / end in the bucket),
-    ``teach_trajectories``, ``teach_X``, ``teach_V``, ``corrected`` (reproductions with the
-    correction), ``corrected_bucket`` (how many end in the bucket), ``plate_again``
-    (correction switched off), ``plate_again_reached``, ``test_starts``, ``teach_starts``,
-    ``n_receptive_fields``. With ``teach=False`` it stops after the base reproductions.
+    Parameters
+    ----------
+    mode : {"drake", "task"}
+        See the module docstring.
+    n_demos, n_teach, n_test : int
+        Plate demonstrations, teaching episodes, reproductions from new starts.
+    duration : float
+        Length of each teaching episode and reproduction [s].
+    random_state : None, int or Generator
+        Draws every start point, demonstration and the GMR initialisation.
+    scene : Scene, optional
+    robot : robots.plant.Robot, optional
+        Default ``robots.load("barrett_wam")`` (drake mode).
+    teach : bool
+        Run the teaching and the corrected reproductions.
+
+    Returns
+    -------
+    dict
+        Keys: ``scene``, ``demos`` (X, V lists of (n_i, 3) arrays), ``demo_starts`` (n_demos, 3),
+        ``base`` (GMRDynamics), ``model`` (IncrementalDS), ``base_trajectories`` (list of
+        (n, 3)), ``base_plate`` / ``base_bucket`` (how many of them reach the plate / end in the
+        bucket), ``teach_trajectories``, ``teach_X``, ``teach_V`` (m, 3), ``teach_in_bucket``,
+        ``corrected`` (reproductions with the correction), ``corrected_bucket`` (how many end in
+        the bucket), ``plate_again`` (correction switched off), ``plate_again_reached``,
+        ``test_starts`` (n_test, 3), ``teach_starts`` (n_teach, 3), ``n_receptive_fields``,
+        ``n_test``. With ``teach=False`` it stops after the base reproductions.
     """
     _check_mode(mode)
     scene = Scene() if scene is None else scene
@@ -421,4 +511,44 @@ def run_experiment(mode="drake", n_demos=7, n_teach=8, n_test=10, duration=8.0, 
     out["plate_again_reached"] = sum(scene.reaches_target(t) for t in again)
     out["n_receptive_fields"] = model.correction_model("bucket").n_receptive_fields
     out["n_test"] = int(n_test)
+    return out
+
+
+#: The report's runs of :func:`run_experiment` (its keyword arguments but ``mode``): Figure 2
+#: (``"plate"``: the base DS only, reproductions of 6 s) and Figure 3 (``"bucket"``: eight teaching
+#: episodes, reproductions of 8 s). ``n_teach`` matters in "plate" too: the teaching starts are
+#: drawn before the test starts.
+EXPERIMENTS = {
+    "plate": {"n_demos": 7, "n_teach": 8, "n_test": 10, "duration": 6.0, "random_state": 0, "teach": False},
+    "bucket": {"n_demos": 7, "n_teach": 8, "n_test": 20, "duration": 8.0, "random_state": 0, "teach": True},
+}
+#: ``n_test`` of the quick (CI) runs.
+QUICK_N_TEST = {"plate": 4, "bucket": 8}
+
+
+def experiment_settings(name: str, quick: bool = False) -> dict:
+    """Keyword arguments of :func:`run_experiment` for one of the report's runs.
+
+    Parameters
+    ----------
+    name : {"plate", "bucket"}
+        Figure 2 (placing on the plate) or Figure 3 (the bucket), see :data:`EXPERIMENTS`.
+    quick : bool
+        The small size of CI (``probmp.quick_mode()``): ``n_test`` from :data:`QUICK_N_TEST`.
+
+    Returns
+    -------
+    dict
+        ``mode``, ``n_demos``, ``n_teach``, ``n_test``, ``duration``, ``random_state``, ``teach``
+        (a new dict: callers may override entries). ``mode`` is ``"drake"`` where pydrake is
+        installed and ``"task"`` otherwise; the quick "bucket" run is ``"task"`` (it finishes
+        within a minute).
+    """
+    if name not in EXPERIMENTS:
+        raise ValueError(f"name must be one of {sorted(EXPERIMENTS)}, got {name!r}")
+    out = dict(EXPERIMENTS[name])
+    if quick:
+        out["n_test"] = QUICK_N_TEST[name]
+    have_drake = importlib.util.find_spec("pydrake") is not None
+    out["mode"] = "drake" if have_drake and (name == "plate" or not quick) else "task"
     return out

@@ -13,8 +13,8 @@ Conventions
 * :meth:`Robot.jacobian` is the *geometric* Jacobian of the frame's origin expressed in the
   world frame, **angular rows first**: ``[ω; v] = J(q) q̇`` (Drake's spatial-velocity order).
 * Single configurations use Drake's kinematics on the robot's own plant; batches of
-  configurations ``(m, n_q)`` use numpy kinematic chains extracted once from the same plant
-  (vectorised: 1000 configurations in a few ms). Both agree to machine precision (tested).
+  configurations ``(m, n_q)`` use numpy kinematic chains (:mod:`robots.chain`) extracted once
+  from the same plant (vectorised: 1000 configurations in a few ms). Both agree to machine precision (tested).
   Dynamics (mass matrix, gravity, forward dynamics) are Drake's.
 * Frames: every body of the model by name (``robot.frames``); the arms have ``ee`` (the DH
   flange), ``palm``, ``finger_1_tip``, ``finger_2_tip``; the iCub has ``r_hand_dh_frame`` (the
@@ -27,11 +27,11 @@ from __future__ import annotations
 
 import functools
 import logging
-import math
 
 import numpy as np
 
 from probmp.validation import check_array
+from robots.chain import KinematicChain
 
 __all__ = ["Robot", "load", "ROBOT_NAMES"]
 
@@ -65,73 +65,6 @@ def _urdf_text(name: str) -> str:
     return URDF_FILES[name].read_text()
 
 
-def _rot_axis(axis: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Rotation matrices about a unit ``axis`` (3,) by angles ``theta`` (m,) -> (m, 3, 3)."""
-    c, s = np.cos(theta), np.sin(theta)
-    m = theta.shape[0]
-    R = np.empty((m, 3, 3))
-    x, y, z = axis
-    if x == 0.0 and y == 0.0:
-        sz = s * z
-        R[:, 0, 0] = c
-        R[:, 0, 1] = -sz
-        R[:, 0, 2] = 0.0
-        R[:, 1, 0] = sz
-        R[:, 1, 1] = c
-        R[:, 1, 2] = 0.0
-        R[:, 2, 0] = 0.0
-        R[:, 2, 1] = 0.0
-        R[:, 2, 2] = 1.0
-        return R
-    C = 1.0 - c
-    R[:, 0, 0] = c + x * x * C
-    R[:, 0, 1] = x * y * C - z * s
-    R[:, 0, 2] = x * z * C + y * s
-    R[:, 1, 0] = y * x * C + z * s
-    R[:, 1, 1] = c + y * y * C
-    R[:, 1, 2] = y * z * C - x * s
-    R[:, 2, 0] = z * x * C - y * s
-    R[:, 2, 1] = z * y * C + x * s
-    R[:, 2, 2] = c + z * z * C
-    return R
-
-
-class _Chain:
-    """World -> frame kinematic chain: alternating constant transforms and joint rotations."""
-
-    def __init__(self, ops: list):
-        # fuse consecutive constants
-        fused: list = []
-        for op in ops:
-            if op[0] == "const" and fused and fused[-1][0] == "const":
-                fused[-1] = ("const", fused[-1][1] @ op[1])
-            else:
-                fused.append(op)
-        self.ops = fused
-        self.q_index = [op[1] for op in fused if op[0] == "rot"]
-
-    def evaluate(self, Q: np.ndarray, want_joints: bool = False):
-        """Poses (m, 4, 4) and, if asked, joint axes and origins in the world (m, k, 3) each."""
-        m = Q.shape[0]
-        T = np.broadcast_to(np.eye(4), (m, 4, 4)).copy()
-        axes, origins = [], []
-        for op in self.ops:
-            if op[0] == "const":
-                T = T @ op[1]
-            else:
-                _, qi, axis = op
-                if want_joints:
-                    axes.append(T[:, :3, :3] @ axis)
-                    origins.append(T[:, :3, 3].copy())
-                R = _rot_axis(axis, Q[:, qi])
-                T[:, :3, :3] = T[:, :3, :3] @ R
-        if want_joints:
-            if axes:
-                return T, np.stack(axes, axis=1), np.stack(origins, axis=1)
-            return T, np.zeros((m, 0, 3)), np.zeros((m, 0, 3))
-        return T
-
-
 class Robot:
     """A robot model: joints, limits and named frames, numpy kinematics, Drake dynamics.
 
@@ -154,6 +87,16 @@ class Robot:
         A comfortable configuration inside the limits, away from singularities.
     plant : pydrake MultibodyPlant
         A continuous-time plant (no SceneGraph) used for dynamics queries.
+    urdf : str
+        The model's URDF text (read-only).
+
+    Notes
+    -----
+    The methods ending in ``_one`` (:meth:`jacobian_one`, :meth:`position_jacobian_one`,
+    :meth:`gravity_torques_one`) and the callables of :meth:`kinematics_function` take one
+    configuration without validating it: they are the fast paths of the 1 kHz loops in
+    :mod:`robots.sim` and :mod:`robots.teaching`. They share one Drake context, so they are not
+    thread-safe.
     """
 
     def __init__(self, name: str, urdf: str, default_frame: str, home=None):
@@ -197,7 +140,7 @@ class Robot:
         if default_frame not in self._bodies:
             raise ValueError(f"{name}: default frame {default_frame!r} not in the model")
         self.default_frame = default_frame
-        self._chains: dict[str, _Chain] = {}
+        self._chains: dict[str, KinematicChain] = {}
         self._frame_objs: dict = {}
         from pydrake.multibody.tree import JacobianWrtVariable
 
@@ -206,6 +149,11 @@ class Robot:
         if home is None:
             home = np.clip(np.zeros(self.n_q), self.lower, self.upper)
         self.home = self.check_q(home, "home", check_limits=True)
+
+    @property
+    def urdf(self) -> str:
+        """The URDF text the robot was built from."""
+        return self._urdf
 
     # ------------------------------------------------------------------ model building
     def _parse_into(self, plant):
@@ -243,7 +191,22 @@ class Robot:
         return self._parse_into(plant)
 
     def filter_adjacent_collisions(self, plant, scene_graph, model_instance) -> int:
-        """Exclude collisions between bodies at most three movable joints apart; return pair count."""
+        """Exclude collisions between bodies at most three movable joints apart.
+
+        Parameters
+        ----------
+        plant : pydrake MultibodyPlant
+            Finalized, holding this robot (see :meth:`add_to_plant`).
+        scene_graph : pydrake SceneGraph
+            The plant's scene graph.
+        model_instance : ModelInstanceIndex
+            The robot's instance in ``plant``.
+
+        Returns
+        -------
+        int
+            Number of body pairs excluded.
+        """
         from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 
         from robots.icub import adjacent_pairs
@@ -283,36 +246,33 @@ class Robot:
                                  f"[{self.lower[j]:.4g}, {self.upper[j]:.4g}]: {q[tuple(idx)]:.4g}")
         return q
 
-    def _frame(self, frame) -> str:
+    def frame_name(self, frame=None) -> str:
+        """Validate a frame name: ``frame`` itself, or :attr:`default_frame` for None.
+
+        Parameters
+        ----------
+        frame : str or None
+
+        Returns
+        -------
+        str
+            A name in :attr:`frames`.
+
+        Raises
+        ------
+        ValueError
+            If ``frame`` is not one of :attr:`frames`.
+        """
         if frame is None:
             return self.default_frame
         if not isinstance(frame, str) or frame not in self._bodies:
             raise ValueError(f"frame must be one of robot.frames of {self.name} (e.g. {self.default_frame!r}), got {frame!r}")
         return frame
 
-    def _chain(self, frame: str) -> _Chain:
+    def _chain(self, frame: str) -> KinematicChain:
         chain = self._chains.get(frame)
-        if chain is not None:
-            return chain
-        ops = []
-        body = self._bodies[frame]
-        while int(body.index()) in self._inboard:
-            joint = self._inboard[int(body.index())]
-            X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix4()
-            X_CM = joint.frame_on_child().GetFixedPoseInBodyFrame()
-            X_MC = X_CM.inverse().GetAsMatrix4()
-            step = [("const", X_MC)]
-            if joint.num_positions() == 1:
-                step.insert(0, ("rot", joint.position_start(), np.asarray(joint.revolute_axis(), float)))
-            else:
-                if joint.type_name() != "weld":
-                    raise ValueError(f"{self.name}: unsupported joint type {joint.type_name()!r}")
-                step.insert(0, ("const", joint.X_FM().GetAsMatrix4()))
-            step.insert(0, ("const", X_PF))
-            ops = step + ops
-            body = joint.parent_body()
-        chain = _Chain(ops)
-        self._chains[frame] = chain
+        if chain is None:
+            chain = self._chains[frame] = KinematicChain.from_body(self._bodies[frame], self._inboard, self.name)
         return chain
 
     # ------------------------------------------------------------------ kinematics
@@ -327,8 +287,25 @@ class Robot:
         self.plant.SetPositions(self._context, q)
         return self._drake_frame(frame).CalcPoseInWorld(self._context).GetAsMatrix4()
 
-    def _jacobian1(self, q: np.ndarray, frame: str):
-        """Single configuration, no validation: (J (6, n_q) rows [ω; v], X (4, 4))."""
+    def jacobian_one(self, q: np.ndarray, frame: str):
+        """Jacobian and pose at one configuration, unchecked: the fast path for control loops.
+
+        The numbers of :meth:`jacobian` with ``return_pose=True`` (the same Drake calls) without
+        its validation.
+
+        Parameters
+        ----------
+        q : ndarray (n_q,)
+            A configuration of floats (not checked).
+        frame : str
+            A name in :attr:`frames` (not checked; see :meth:`frame_name`).
+
+        Returns
+        -------
+        J : ndarray (6, n_q)
+            Rows [ω; v].
+        X : ndarray (4, 4)
+        """
         ctx = self._context
         self.plant.SetPositions(ctx, q)
         f = self._drake_frame(frame)
@@ -336,8 +313,23 @@ class Robot:
         J = self.plant.CalcJacobianSpatialVelocity(ctx, self._kV, f, _ZERO3, W, W)
         return J, f.CalcPoseInWorld(ctx).GetAsMatrix4()
 
-    def _jacobian_pos1(self, q: np.ndarray, frame: str):
-        """Single configuration, no validation: (J_v (3, n_q), position (3,)) — the 1 kHz path."""
+    def position_jacobian_one(self, q: np.ndarray, frame: str):
+        """Translational Jacobian and position at one configuration, unchecked (the 1 kHz path).
+
+        Parameters
+        ----------
+        q : ndarray (n_q,)
+            Not checked.
+        frame : str
+            A name in :attr:`frames` (not checked).
+
+        Returns
+        -------
+        J_v : ndarray (3, n_q)
+            The rows v of :meth:`jacobian_one`.
+        p : ndarray (3,)
+            Position of the frame's origin in the world.
+        """
         ctx = self._context
         self.plant.SetPositions(ctx, q)
         f = self._drake_frame(frame)
@@ -345,15 +337,42 @@ class Robot:
         J = self.plant.CalcJacobianTranslationalVelocity(ctx, self._kV, f, _ZERO3, W, W)
         return J, f.CalcPoseInWorld(ctx).translation()
 
-    def _kinematics_fn(self, frame: str, spatial: bool = False):
+    def gravity_torques_one(self, q: np.ndarray) -> np.ndarray:
+        """Gravity-holding joint torques at one configuration, unchecked (control loops).
+
+        The numbers of :meth:`gravity_torques` without its validation.
+
+        Parameters
+        ----------
+        q : ndarray (n_q,)
+            Not checked.
+
+        Returns
+        -------
+        ndarray (n_q,)
+        """
+        self.plant.SetPositions(self._context, q)
+        return -self.plant.CalcGravityGeneralizedForces(self._context)
+
+    def kinematics_function(self, frame: str | None = None, spatial: bool = False):
         """Unchecked single-configuration kinematics for a 1 kHz loop, with Drake's methods pre-bound.
 
-        Returns ``kin(q)``: ``(J_v (3, n_q), p (3,))`` as :meth:`_jacobian_pos1`, or with
-        ``spatial`` ``(J (6, n_q), X (4, 4))`` as :meth:`_jacobian1` (the same Drake calls).
-        ``frame`` must be a valid frame name (not checked per call).
+        Parameters
+        ----------
+        frame : str, optional
+            A name in :attr:`frames` (checked once here, default :attr:`default_frame`).
+        spatial : bool
+            Return the spatial Jacobian and the pose instead of the translational ones.
+
+        Returns
+        -------
+        kin : callable
+            ``kin(q)`` with q (n_q,) (not checked) returns ``(J_v (3, n_q), p (3,))`` as
+            :meth:`position_jacobian_one`, or with ``spatial`` ``(J (6, n_q), X (4, 4))`` as
+            :meth:`jacobian_one` (the same Drake calls, the same numbers).
         """
         plant, ctx, W, kV = self.plant, self._context, self._world_frame, self._kV
-        f = self._drake_frame(self._frame(frame))
+        f = self._drake_frame(self.frame_name(frame))
         set_q, pose = plant.SetPositions, f.CalcPoseInWorld
         if spatial:
             jac = plant.CalcJacobianSpatialVelocity
@@ -385,7 +404,7 @@ class Robot:
         ndarray (4, 4) or (m, 4, 4)
         """
         q = self.check_q(q, check_limits=check_limits)
-        frame = self._frame(frame)
+        frame = self.frame_name(frame)
         if q.ndim == 1:
             return self._fk1(q, frame)
         return self._chain(frame).evaluate(q)
@@ -407,21 +426,11 @@ class Robot:
         X : ndarray (4, 4) or (m, 4, 4), only with ``return_pose``
         """
         q = self.check_q(q, check_limits=check_limits)
-        frame = self._frame(frame)
+        frame = self.frame_name(frame)
         if q.ndim == 1:
-            J, T = self._jacobian1(q, frame)
-            return (J, T) if return_pose else J
-        chain = self._chain(frame)
-        Q = q
-        T, axes, origins = chain.evaluate(Q, want_joints=True)
-        m = Q.shape[0]
-        J = np.zeros((m, 6, self.n_q))
-        if chain.q_index:
-            p = T[:, None, :3, 3]
-            lin = np.cross(axes, p - origins)
-            idx = np.asarray(chain.q_index)
-            J[:, :3, idx] = np.transpose(axes, (0, 2, 1))
-            J[:, 3:, idx] = np.transpose(lin, (0, 2, 1))
+            J, T = self.jacobian_one(q, frame)
+        else:
+            J, T = self._chain(frame).jacobian(q, self.n_q)
         return (J, T) if return_pose else J
 
     # ------------------------------------------------------------------ dynamics (Drake)

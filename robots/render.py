@@ -8,14 +8,18 @@ lazily.
 
 from __future__ import annotations
 
+import weakref
 import xml.etree.ElementTree as ET
 
 import numpy as np
 
 __all__ = ["draw", "cylinders"]
 
+_CYLINDERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # robot -> its cylinders
+
 
 def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
+    """URDF roll-pitch-yaw angles [rad] -> rotation matrix (3, 3), R = Rz(y) Ry(p) Rx(r)."""
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
@@ -23,11 +27,22 @@ def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
 
 
 def cylinders(robot) -> list[tuple]:
-    """Cylinders of the robot's URDF: list of (link, p0 (3,), p1 (3,), radius, rgba or None) in link frames."""
-    cached = getattr(robot, "_render_cylinders", None)
+    """The visual cylinders of the robot's URDF, in their links' frames (computed once per robot).
+
+    Parameters
+    ----------
+    robot : robots.plant.Robot
+
+    Returns
+    -------
+    list of tuple
+        ``(link, p0, p1, radius, rgba)``: the link's name, the end points p0, p1 (3,) of the
+        cylinder's axis in the link frame, its radius [m], and its colour (4-tuple) or None.
+    """
+    cached = _CYLINDERS.get(robot)
     if cached is not None:
         return cached
-    root = ET.fromstring(robot._urdf)
+    root = ET.fromstring(robot.urdf)
     out = []
     for link in root.findall("link"):
         name = link.get("name")
@@ -45,7 +60,7 @@ def cylinders(robot) -> list[tuple]:
             color = vis.find("material/color")
             rgba = None if color is None else tuple(float(v) for v in color.get("rgba").split())
             out.append((name, xyz - half, xyz + half, float(cyl.get("radius")), rgba))
-    robot._render_cylinders = out
+    _CYLINDERS[robot] = out
     return out
 
 

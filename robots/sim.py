@@ -52,7 +52,7 @@ import numpy as np
 
 from probmp.validation import check_array, check_positive
 
-__all__ = ["SimResult", "simulate", "linear_ds", "build_diagram"]
+__all__ = ["SimResult", "simulate", "linear_ds", "build_diagram", "add_inverse_dynamics"]
 
 logger = logging.getLogger(__name__)
 
@@ -113,18 +113,18 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
     from pydrake.multibody.tree import JacobianWrtVariable
     from pydrake.systems.framework import BasicVector, LeafSystem
 
-    from robots.ik import _damped_solve3_xyz, damped_pinv_solve, rotation_error
+    from robots.ik import damped_pinv_solve, damped_solve_xyz, rotation_error
 
     n = robot.n_q
     inv_vlim = (1.0 / robot.velocity_limits).tolist()
     lo, hi = robot.lower.tolist(), robot.upper.tolist()
     R_hold = robot.fk(q0, frame)[:3, :3] if orientation == "hold" else None
     # frame and shapes were validated once at build time: unchecked kinematics, Drake calls pre-bound.
-    # In a context bound by `_bind` (simulate does) the kinematics are evaluated on the diagram's own
+    # In a context bound by `bind_context` (simulate does) the kinematics are evaluated on the diagram's own
     # plant context, whose state is the x the input port reads: no SetPositions on a second context,
     # and the position kinematics are a cache entry of the plant context (the same model: the same
     # numbers as the robot's own plant, bit for bit). Elsewhere the robot's own plant is used.
-    kin = robot._kinematics_fn(frame, spatial=orientation is not None)
+    kin = robot.kinematics_function(frame, spatial=orientation is not None)
     if plant is not None:
         f_p, W_p, kV, z31 = (plant.GetBodyByName(frame, model_instance).body_frame(), plant.world_frame(),
                              JacobianWrtVariable.kV, np.zeros((3, 1)))
@@ -171,8 +171,15 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
             self._eval_state = self.state_in.Eval
             self._bound = (None, None)
 
-        def _bind(self, root_context):
-            """Evaluate kinematics on the plant's context when updating in this root context (None: unbind)."""
+        def bind_context(self, root_context):
+            """Evaluate the kinematics on the diagram's plant context when updating in this root context.
+
+            Parameters
+            ----------
+            root_context : pydrake Context or None
+                The root context of the Simulator that runs the diagram; None unbinds (the
+                controller then evaluates the robot's own plant at the measured q).
+            """
             if plant is not None and root_context is not None:
                 self._bound = (self.GetMyContextFromRoot(root_context), plant.GetMyContextFromRoot(root_context))
             else:
@@ -206,7 +213,7 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
                     x, y, z = (pdot * (max_speed / sp)).tolist()
             nv = null_gain * (posture - q) if use_null else None
             if position_only:  # J is (3, n_q), n_q >= 3: the closed form damped_pinv_solve uses
-                qdot = _damped_solve3_xyz(J, x, y, z, lambda_max, 0.05, nv, 1.0)
+                qdot = damped_solve_xyz(J, x, y, z, lambda_max, 0.05, nv, 1.0)
             else:
                 if hold:
                     w = orientation_gain * rotation_error(R_hold, P[:3, :3])
@@ -259,14 +266,30 @@ def _force_system(plant, body, external_force):
     return ExternalWrench()
 
 
-def _add_inverse_dynamics(builder, robot, kp, kd, state_port, desired_port):
+def add_inverse_dynamics(builder, robot, kp, kd, state_port, desired_port):
     """τ = ID(q, q̇, kp (q_d − q) + kd (q̇_d − q̇)) from Drake systems without continuous state.
 
     The same arithmetic as Drake's ``InverseDynamicsController(robot.plant, kp, ki=0, kd, False)``
     (its output is bit-identical), without that controller's PID integral state: with
     ki = 0 the integral never reaches the torque, but being continuous state it made the
     ``Simulator`` run an error-controlled integrator between the 1 kHz events.
-    Returns the generalized-force output port (joint torques; the actuators are in joint order).
+
+    Parameters
+    ----------
+    builder : pydrake DiagramBuilder
+    robot : robots.plant.Robot
+        Its continuous plant :attr:`~robots.plant.Robot.plant` is the inverse-dynamics model.
+    kp, kd : float
+        Position [1/s²] and velocity [1/s] gains, the same for every joint.
+    state_port : pydrake OutputPort
+        The measured state [q, q̇] (2 n_q,).
+    desired_port : pydrake OutputPort
+        The desired state [q_d, q̇_d] (2 n_q,).
+
+    Returns
+    -------
+    pydrake OutputPort
+        The generalized forces τ (n_q,) (joint torques; the actuators are in joint order).
     """
     from pydrake.systems.controllers import InverseDynamics
     from pydrake.systems.primitives import Adder, Gain, MatrixGain
@@ -292,19 +315,30 @@ def build_diagram(robot, ds, q0=None, frame=None, dt: float = 1e-3, kp: float = 
                   lambda_max: float = 0.05, max_speed: float = 1.0, log_period: float | None = None):
     """Build the closed-loop diagram (see the module docstring); returns a dict of its parts.
 
+    Parameters
+    ----------
+    robot, ds, q0, frame, dt, kp, kd, posture, null_gain, orientation, orientation_gain
+        As :func:`simulate`.
+    external_force, force_body, time_varying, lambda_max, max_speed, log_period
+        As :func:`simulate`.
+
     Returns
     -------
-    dict with keys ``diagram``, ``plant``, ``controller``, ``logger``, ``model_instance``
-        :func:`simulate` binds the controller to its simulator's root context (``_bind``), in
-        which it reads the kinematics from the diagram's plant context; in any other context it
-        evaluates them on the robot's own plant (the same numbers, a little slower).
+    dict
+        ``diagram``, ``plant`` (the discrete MultibodyPlant), ``controller`` (the DS/DLS
+        system, discrete state [q_d, q̇_d] (2 n_q,)), ``logger`` (VectorLogSink of the plant
+        state), ``model_instance``, ``q0`` (n_q,) and ``frame`` (validated name).
+        :func:`simulate` binds the controller to its simulator's root context
+        (``controller.bind_context(root_context)``), in which it reads the kinematics from the
+        diagram's plant context; in any other context it evaluates them on the robot's own
+        plant (the same numbers, a little slower).
     """
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
     n = robot.n_q
-    frame = robot._frame(frame)
+    frame = robot.frame_name(frame)
     q0 = robot.home.copy() if q0 is None else robot.check_q(q0, "q0", check_limits=True)
     if q0.ndim != 1:
         raise ValueError(f"q0 must have shape ({n},), got {q0.shape}")
@@ -332,7 +366,7 @@ def build_diagram(robot, ds, q0=None, frame=None, dt: float = 1e-3, kp: float = 
     ctrl = builder.AddSystem(_controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation,
                                                 orientation_gain, time_varying, lambda_max, max_speed,
                                                 plant, instance))
-    torque_out = _add_inverse_dynamics(builder, robot, kp, kd, plant.get_state_output_port(), ctrl.get_output_port(0))
+    torque_out = add_inverse_dynamics(builder, robot, kp, kd, plant.get_state_output_port(), ctrl.get_output_port(0))
     builder.Connect(torque_out, plant.get_actuation_input_port())
     builder.Connect(plant.get_state_output_port(), ctrl.get_input_port(0))
     if external_force is not None:
@@ -408,7 +442,7 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
     n = robot.n_q
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    ctrl._bind(context)
+    ctrl.bind_context(context)
     plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q0)
     ctrl.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector(
         np.concatenate([q0, np.zeros(n)]))
@@ -417,7 +451,7 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
     try:
         simulator.AdvanceTo(float(duration))
     finally:
-        ctrl._bind(None)  # drop the controller's references to the contexts (no reference cycle)
+        ctrl.bind_context(None)  # drop the controller's references to the contexts (no reference cycle)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     data = log.FindLog(context)
     t = data.sample_times().copy()

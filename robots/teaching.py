@@ -133,7 +133,7 @@ def _teacher_system(robot, plant, ee_body, p_BE, frame, path, path_vel, K, D):
                                            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc)
 
         def force(self, t, q, v):
-            J, X = robot._jacobian1(q, frame)
+            J, X = robot.jacobian_one(q, frame)
             x = X[:3, 3]
             xd = J[3:] @ v
             return K * (path(t) - x) + D * (path_vel(t) - xd)
@@ -167,8 +167,8 @@ def _compliant_controller(robot, frame, posture, k_null, d_null, d_joint):
         def _calc(self, context, output):
             s = self.state_in.Eval(context)
             q, v = s[:n], s[n:]
-            J, _ = robot._jacobian1(q, frame)
-            g = -robot.plant.CalcGravityGeneralizedForces(robot._context)  # context holds q now
+            J, _ = robot.jacobian_one(q, frame)
+            g = robot.gravity_torques_one(q)
             Jp = J[3:]
             N = eye - np.linalg.pinv(Jp, rcond=1e-6) @ Jp
             tau = g + N @ (k_null * (posture - q) - d_null * v) - d_joint * v
@@ -234,7 +234,7 @@ def kinesthetic_teaching(robot, path, duration: float, q0=None, frame: str | Non
                       ("posture_damping", posture_damping), ("joint_damping", joint_damping), ("settle", settle)):
         check_positive(val, name, strict=False)
     rng = check_random_state(random_state)
-    frame = robot._frame(frame)
+    frame = robot.frame_name(frame)
     if callable(path):
         path_fn = path
         path_vel = getattr(path, "velocity", None)
@@ -309,7 +309,7 @@ def motor_babbling(robot, n_samples: int, frame: str | None = None, margin: floa
     n_samples = check_int(n_samples, "n_samples", minimum=1)
     if not 0.0 <= margin < 0.5:
         raise ValueError(f"margin must be in [0, 0.5), got {margin}")
-    frame = robot._frame(frame)
+    frame = robot.frame_name(frame)
     q = robot.random_configurations(int(n_samples), random_state=random_state, margin=margin)
     X = robot.fk(q, frame)
     return Babbling(q=q, X=X, x=X[:, :3, 3].copy())

@@ -90,7 +90,42 @@ def test_bad_input():
         placing.bezier_path(np.zeros(3), np.ones(3), np.zeros(3), 0.0)
 
 
+def test_experiment_settings_are_the_figures_runs():
+    import importlib.util
+    import inspect
+
+    have_drake = importlib.util.find_spec("pydrake") is not None
+    params = set(inspect.signature(placing.run_experiment).parameters)
+    for name in ("plate", "bucket"):
+        full, quick = placing.experiment_settings(name), placing.experiment_settings(name, quick=True)
+        assert set(full) <= params and set(full) == set(quick)
+        assert full == {**placing.EXPERIMENTS[name], "mode": "drake" if have_drake else "task"}
+        assert quick["n_test"] == placing.QUICK_N_TEST[name] < full["n_test"]
+        assert {k: v for k, v in quick.items() if k not in ("n_test", "mode")} == placing.EXPERIMENTS[name]
+        full["n_test"] = 1  # a new dict each time
+        assert placing.experiment_settings(name)["n_test"] == placing.EXPERIMENTS[name]["n_test"]
+    assert placing.experiment_settings("bucket", quick=True)["mode"] == "task"
+    assert placing.experiment_settings("plate", quick=True)["mode"] == ("drake" if have_drake else "task")
+    assert placing.EXPERIMENTS["bucket"]["teach"] and not placing.EXPERIMENTS["plate"]["teach"]
+    with pytest.raises(ValueError, match="name"):
+        placing.experiment_settings("cup")
+
+
+def test_quick_bucket_run_in_task_space(task_experiment):
+    """The quick run of the notebook (experiment_settings("bucket", quick) in task space) is the
+    fixture's run with fewer test starts: the same starts, the same trajectories."""
+    settings = {**placing.experiment_settings("bucket", quick=True), "mode": "task"}
+    r = placing.run_experiment(**settings)
+    n = r["n_test"]
+    assert n == placing.QUICK_N_TEST["bucket"] < task_experiment["n_test"]
+    np.testing.assert_array_equal(r["test_starts"], task_experiment["test_starts"][:n])
+    for key in ("base_trajectories", "corrected", "plate_again"):
+        for a, b in zip(r[key], task_experiment[key][:n]):
+            np.testing.assert_array_equal(a, b)
+
+
 @pytest.mark.robots
+def test_drake_closed_loop_smoke():@pytest.mark.robots
 def test_drake_closed_loop_smoke():
     import robots
 

@@ -140,3 +140,45 @@ def test_closed_form_3_row_damped_solve_equals_the_svd_form(robot_map):
         else:
             got = damped_pinv_solve(J, e, 0.05, 0.05)
         np.testing.assert_allclose(got, ref, atol=1e-9 * max(1.0, np.abs(ref).max()))
+
+
+def test_public_closed_form_solve_equals_the_svd_reference(robot_map):
+    """damped_solve_xyz (the 1 kHz path of robots.sim) equals damped_pinv_solve_svd, the general
+    damped pseudo-inverse, with and without damping, null-space vector and scale; damped_pinv_solve
+    is damped_solve_xyz for (3, n) Jacobians and the SVD form otherwise, bit for bit."""
+    from robots.ik import damped_pinv_solve, damped_pinv_solve_svd, damped_solve_xyz
+
+    rng = np.random.default_rng(13)
+    cases = []
+    for name in ("barrett_wam", "icub"):
+        robot = robot_map[name]
+        Q = np.vstack([robot.random_configurations(100, random_state=14), np.zeros((1, robot.n_q))])
+        cases += [robot.jacobian(q) for q in Q]
+    cases += [rng.normal(size=(6, 3)) * [[1.0, 1.0, 1e-3]]]  # and random, nearly singular ones
+    cases += [np.vstack([np.ones((1, n)), rng.normal(size=(2, n)) * 1e-2]) for n in (3, 5, 8) for _ in range(5)]
+    n_damped = 0
+    for J6 in cases:
+        Jv = J6[3:] if J6.shape[0] == 6 else J6
+        n = Jv.shape[1]
+        smin = np.linalg.svd(Jv, compute_uv=False)[-1]
+        n_damped += smin < 0.05
+        e, nv = rng.normal(size=3), rng.normal(size=n)
+        x, y, z = e.tolist()
+        for lambda_max, epsilon, null_vector, scale in ((0.05, 0.05, None, 1.0), (0.1, 0.08, nv, 0.5),
+                                                        (0.05, 0.05, nv, 1.0)):
+            if null_vector is not None and smin < 1e-6:
+                continue  # the null space of a rank-deficient J is decided by a threshold: not compared
+            ref = damped_pinv_solve_svd(Jv, e, lambda_max, epsilon, null_vector, scale)
+            got = damped_solve_xyz(Jv, x, y, z, lambda_max, epsilon, null_vector, scale)
+            assert got.shape == (n,)
+            np.testing.assert_allclose(got, ref, atol=1e-9 * max(1.0, np.abs(ref).max()))
+            np.testing.assert_array_equal(damped_pinv_solve(Jv, e, lambda_max, epsilon, null_vector, scale), got)
+        if J6.shape[0] == 6:
+            e6 = rng.normal(size=6)
+            np.testing.assert_array_equal(damped_pinv_solve(J6, e6, 0.05, 0.05, nv),
+                                          damped_pinv_solve_svd(J6, e6, 0.05, 0.05, nv))
+    assert n_damped >= 5  # the damped branch was exercised
+    # the defaults are damped_pinv_solve's
+    J = robot_map["barrett_wam"].jacobian(robot_map["barrett_wam"].home)[3:]
+    np.testing.assert_array_equal(damped_solve_xyz(J, 0.1, -0.2, 0.3), damped_pinv_solve(J, np.array([0.1, -0.2, 0.3])))
+

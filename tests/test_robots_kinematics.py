@@ -240,6 +240,86 @@ def test_unknown_frame_and_out_of_limit_configuration_raise(arms):
         robots.load("puma560")
 
 
+@pytest.mark.parametrize("name", ["kuka_lwr4", "barrett_wam", "icub"])
+def test_unchecked_single_configuration_paths_equal_the_checked_ones(arms, icub, name):
+    """jacobian_one, position_jacobian_one, gravity_torques_one and kinematics_function: the numbers
+    of jacobian(q, return_pose=True) and gravity_torques(q), bit for bit."""
+    robot = icub if name == "icub" else arms[name]
+    frames = [None, robot.frames[len(robot.frames) // 2]]
+    for q in robot.random_configurations(5, random_state=11):
+        for frame in frames:
+            fname = robot.frame_name(frame)
+            J, X = robot.jacobian(q, frame, return_pose=True)
+            J1, X1 = robot.jacobian_one(q, fname)
+            np.testing.assert_array_equal(J1, J)
+            np.testing.assert_array_equal(X1, X)
+            Jv, p = robot.position_jacobian_one(q, fname)
+            np.testing.assert_array_equal(Jv, J[3:])
+            np.testing.assert_array_equal(p, X[:3, 3])
+            for spatial, expected in ((False, (J[3:], X[:3, 3])), (True, (J, X))):
+                got = robot.kinematics_function(frame, spatial=spatial)(q)
+                for a, b in zip(got, expected):
+                    np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(robot.gravity_torques_one(q), robot.gravity_torques(q))
+    assert robot.frame_name(None) == robot.default_frame
+    assert robot.frame_name(robot.frames[0]) == robot.frames[0]
+    with pytest.raises(ValueError, match="frame must be one of"):
+        robot.frame_name("no_such_frame")
+    with pytest.raises(ValueError, match="frame must be one of"):
+        robot.kinematics_function("no_such_frame")
+    assert "<robot" in robot.urdf and robot.urdf is robot.urdf
+
+
+def test_kinematic_chain_equals_products_of_joint_transforms():
+    """robots.chain on a hand-made chain: poses are the products of the transforms, the Jacobian
+    columns are a_i and a_i x (p - o_i), and rotations_about_axis is Rodrigues' formula."""
+    from robots.chain import KinematicChain, rotations_about_axis
+
+    rng = np.random.default_rng(12)
+    axes = [np.array([0.0, 0.0, 1.0]), rng.normal(size=3), rng.normal(size=3)]
+    axes = [a / np.linalg.norm(a) for a in axes]
+    consts = []
+    for _ in range(4):
+        C = np.eye(4)
+        C[:3, :3] = rotations_about_axis(axes[1], rng.normal(size=1))[0]
+        C[:3, 3] = rng.normal(size=3)
+        consts.append(C)
+    # q index 2, 0, 3 on a 4-joint robot (joint 1 off the chain); two consecutive constants are fused
+    ops = [("const", consts[0]), ("rot", 2, axes[0]), ("const", consts[1]), ("const", consts[2]),
+           ("rot", 0, axes[1]), ("rot", 3, axes[2]), ("const", consts[3])]
+    chain = KinematicChain(ops)
+    assert chain.q_index == [2, 0, 3] and len(chain.ops) == 6
+
+    def rodrigues(a, t):
+        K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+        return np.eye(3) + np.sin(t) * K + (1 - np.cos(t)) * K @ K
+
+    def hom(R):
+        H = np.eye(4)
+        H[:3, :3] = R
+        return H
+
+    Q = rng.uniform(-3, 3, (6, 4))
+    J, T = chain.jacobian(Q, 4)
+    assert J.shape == (6, 6, 4) and T.shape == (6, 4, 4)
+    np.testing.assert_allclose(rotations_about_axis(axes[2], Q[:, 1]), [rodrigues(axes[2], t) for t in Q[:, 1]],
+                               atol=1e-14)
+    for m, q in enumerate(Q):
+        H, cols = np.eye(4), {}
+        for op in ops:
+            if op[0] == "const":
+                H = H @ op[1]
+            else:
+                cols[op[1]] = (H[:3, :3] @ op[2], H[:3, 3].copy())
+                H = H @ hom(rodrigues(op[2], q[op[1]]))
+        np.testing.assert_allclose(T[m], H, atol=1e-12)
+        np.testing.assert_array_equal(chain.evaluate(Q[m:m + 1])[0], T[m])
+        np.testing.assert_array_equal(J[m][:, 1], 0.0)
+        for i, (a, o) in cols.items():
+            np.testing.assert_allclose(J[m][:3, i], a, atol=1e-12)
+            np.testing.assert_allclose(J[m][3:, i], np.cross(a, H[:3, 3] - o), atol=1e-12)
+
+
 def test_render_draws_every_cylinder_and_the_frame_triads(arms, icub):
     import matplotlib
 
@@ -254,6 +334,7 @@ def test_render_draws_every_cylinder_and_the_frame_triads(arms, icub):
         artists = draw(robot, robot.home, ax=ax)
         assert len(artists) == len(cylinders(robot)) + 3
         assert len(cylinders(robot)) > 10
+        assert cylinders(robot) is cylinders(robot)  # read once from robot.urdf per robot
         plt.close(fig)
     with pytest.raises(ValueError, match="shape"):
         draw(arms["barrett_wam"], np.zeros(3))

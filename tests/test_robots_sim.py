@@ -123,7 +123,7 @@ def test_inverse_dynamics_equals_drakes_inverse_dynamics_controller(robot_map):
         builder.Connect(state.get_output_port(), idc.get_input_port_estimated_state())
         builder.Connect(desired.get_output_port(), idc.get_input_port_desired_state())
         builder.ExportOutput(idc.get_output_port_control())
-        tau = sim._add_inverse_dynamics(builder, robot, kp, kd, state.get_output_port(), desired.get_output_port())
+        tau = sim.add_inverse_dynamics(builder, robot, kp, kd, state.get_output_port(), desired.get_output_port())
         builder.ExportOutput(tau)
         diagram = builder.Build()
         ctx = diagram.CreateDefaultContext()
@@ -163,7 +163,8 @@ def test_diagram_has_no_continuous_state_and_the_controller_sees_the_latest_step
 
 
 def test_unbound_controller_uses_the_robots_own_kinematics_with_the_same_result(robot_map):
-    """build_diagram in a Simulator of one's own (no _bind) evaluates the robot's plant: same trajectory."""
+    """build_diagram in a Simulator of one's own evaluates the robot's plant unless the controller is
+    bound to the simulator's context (bind_context, as simulate does): the same trajectory either way."""
     from pydrake.systems.analysis import Simulator
 
     from robots import sim
@@ -182,3 +183,15 @@ def test_unbound_controller_uses_the_robots_own_kinematics_with_the_same_result(
     q = parts["logger"].FindLog(ctx).data().T[:, :robot.n_q]
     assert np.abs(q[-1] - q[0]).max() > 1e-3
     np.testing.assert_allclose(q, res.q, rtol=0, atol=1e-12)
+    # bound to this simulator's context, as simulate binds it: the diagram's plant context is read
+    parts = sim.build_diagram(robot, ds, null_gain=1.0)
+    simulator = Simulator(parts["diagram"])
+    ctx = simulator.get_mutable_context()
+    parts["controller"].bind_context(ctx)
+    parts["plant"].SetPositions(parts["plant"].GetMyMutableContextFromRoot(ctx), robot.home)
+    parts["controller"].GetMyMutableContextFromRoot(ctx).get_mutable_discrete_state(0).SetFromVector(
+        np.concatenate([robot.home, np.zeros(robot.n_q)]))
+    simulator.AdvanceTo(0.3)
+    parts["controller"].bind_context(None)
+    q_bound = parts["logger"].FindLog(ctx).data().T[:, :robot.n_q]
+    np.testing.assert_array_equal(q_bound, res.q)
