@@ -47,8 +47,10 @@ class DHTable:
     ----------
     a, d, alpha, offset : tuple of float, each (n,)
         Link length a_i [m], link offset d_i [m], twist α_i [rad], joint-angle offset [rad].
-    base : ndarray (4, 4) or None
+    base : tuple (4, 4) or None
         Transform from the reference frame to DH frame 0 (identity if None).
+    tool : tuple (4, 4) or None
+        Transform from DH frame n to the tool frame (identity if None).
     """
 
     a: tuple
@@ -60,12 +62,15 @@ class DHTable:
 
     @property
     def n(self) -> int:
+        """Number of joints."""
         return len(self.a)
 
     def base_matrix(self) -> np.ndarray:
+        """The base transform as an array (4, 4)."""
         return np.eye(4) if self.base is None else np.array(self.base, dtype=float)
 
     def tool_matrix(self) -> np.ndarray:
+        """The tool transform as an array (4, 4)."""
         return np.eye(4) if self.tool is None else np.array(self.tool, dtype=float)
 
 

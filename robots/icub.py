@@ -120,6 +120,11 @@ def icub_urdf(model: str = ICUB_MODEL, keep_legs: bool = False) -> str:
         An ``icub_models`` model name.
     keep_legs : bool
         Keep the legs (as fixed joints) instead of removing them.
+
+    Returns
+    -------
+    str
+        URDF text.
     """
     from robots.models.generate import segment_origin  # lazy: keep import of robots cheap
 

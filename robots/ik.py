@@ -59,7 +59,18 @@ class IKInfo:
 
 
 def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Rotation vector (3,) of R_target·Rᵀ (world frame): the rotation that takes R to R_target."""
+    """Rotation vector of R_target·Rᵀ (world frame): the rotation that takes R to R_target.
+
+    Parameters
+    ----------
+    R_target, R : ndarray (3, 3)
+        Rotation matrices.
+
+    Returns
+    -------
+    ndarray (3,)
+        Axis times angle [rad], angle in [0, π].
+    """
     E = R_target @ R.T
     cos = (E[0, 0] + E[1, 1] + E[2, 2] - 1.0) * 0.5
     cos = min(1.0, max(-1.0, cos))
@@ -239,6 +250,11 @@ def dls_velocity(robot, q, xdot, frame: str | None = None, orientation: bool = F
     null_gain : float
     limit_velocity : bool
         Scale q̇ uniformly so that no joint exceeds its velocity limit.
+
+    Returns
+    -------
+    ndarray (n_q,)
+        q̇ [rad/s].
     """
     q = robot.check_q(q)
     xdot = check_array(xdot, "xdot", shape=(6,) if orientation else (3,))

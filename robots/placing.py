@@ -108,13 +108,33 @@ class Scene:
     teacher_strength: float = 0.8
 
     def starts(self, n, random_state=None):
-        """n start points (n, 3) drawn uniformly in the start box."""
+        """Start points drawn uniformly in the start box.
+
+        Parameters
+        ----------
+        n : int
+        random_state : None, int or Generator
+
+        Returns
+        -------
+        ndarray (n, 3)
+        """
         rng = check_random_state(random_state)
         return self.start_centre + rng.uniform(-1, 1, (int(n), 3)) * self.start_halfwidth
 
     def teaching_starts(self, n, random_state=None):
-        """n teaching start points (n, 3): the four corners of the box's x-y extent (at random
-        heights) first, so that the corrections cover the start region, then uniform draws."""
+        """Teaching start points: the four corners of the box's x-y extent (at random heights)
+        first, so that the corrections cover the start region, then uniform draws.
+
+        Parameters
+        ----------
+        n : int
+        random_state : None, int or Generator
+
+        Returns
+        -------
+        ndarray (n, 3)
+        """
         rng = check_random_state(random_state)
         starts = self.starts(n, rng)
         corners = np.array([[-1, -1], [1, 1], [-1, 1], [1, -1]], dtype=float)
@@ -123,23 +143,59 @@ class Scene:
         return starts
 
     def horizontal_distance(self, X):
-        """Distance of the points X (..., 3) to the bucket's vertical axis."""
+        """Distance of points to the bucket's vertical axis.
+
+        Parameters
+        ----------
+        X : array_like (..., 3)
+
+        Returns
+        -------
+        ndarray (...)
+        """
         X = np.asarray(X, dtype=float)
         return np.linalg.norm(X[..., :2] - self.target[:2], axis=-1)
 
     def in_wall_zone(self, X):
-        """Points (..., 3) that would hit the bucket's wall or rim."""
+        """Which points would hit the bucket's wall or rim.
+
+        Parameters
+        ----------
+        X : array_like (..., 3)
+
+        Returns
+        -------
+        ndarray of bool (...)
+        """
         d = self.horizontal_distance(X)
         z = np.asarray(X, dtype=float)[..., 2] - self.target[2]
         return (d >= self.bucket_radius) & (d <= self.bucket_radius + self.wall_margin) & (
             z < self.rim_height + self.clearance)
 
     def reaches_target(self, traj):
-        """Whether a trajectory (n, 3) ends within ``reach_tol`` of the target."""
+        """Whether a trajectory ends within ``reach_tol`` of the target.
+
+        Parameters
+        ----------
+        traj : array_like (n, 3)
+
+        Returns
+        -------
+        bool
+        """
         return bool(np.linalg.norm(np.asarray(traj)[-1] - self.target) < self.reach_tol)
 
     def ends_in_bucket(self, traj):
-        """Whether a trajectory (n, 3) enters the bucket from above and ends at its bottom."""
+        """Whether a trajectory enters the bucket from above and ends at its bottom.
+
+        Parameters
+        ----------
+        traj : array_like (n, 3)
+
+        Returns
+        -------
+        bool
+        """
         return self.reaches_target(traj) and not bool(np.any(self.in_wall_zone(traj)))
 
 

@@ -226,11 +226,27 @@ class Robot:
                 single: bool = False) -> np.ndarray:
         """Validate joint configurations: (n_q,) or (m, n_q), finite, optionally within limits.
 
-        ``single=True`` accepts only one configuration (n_q,).
+        Parameters
+        ----------
+        q : array_like (n_q,) or (m, n_q)
+        name : str
+            The argument's name in error messages.
+        check_limits : bool
+            Raise for configurations outside [lower − tol, upper + tol].
+        tol : float
+            [rad]
+        single : bool
+            Accept only one configuration (n_q,).
 
         Returns
         -------
         ndarray (n_q,) or (m, n_q)
+            Float array.
+
+        Raises
+        ------
+        ValueError
+            Naming ``name``: wrong shape, NaN or infinite entries, outside the limits.
         """
         q = check_array(q, name)
         if single and q.shape != (self.n_q,):
@@ -439,13 +455,31 @@ class Robot:
         self.plant.SetVelocities(self._context, np.zeros(self.n_q) if v is None else v)
 
     def mass_matrix(self, q) -> np.ndarray:
-        """Joint-space inertia M(q) (n_q, n_q), including reflected rotor inertias."""
+        """Joint-space inertia M(q), including reflected rotor inertias.
+
+        Parameters
+        ----------
+        q : array_like (n_q,)
+
+        Returns
+        -------
+        ndarray (n_q, n_q)
+        """
         q = self.check_q(q, single=True)
         self._set_state(q)
         return self.plant.CalcMassMatrix(self._context)
 
     def gravity_torques(self, q) -> np.ndarray:
-        """Joint torques (n_q,) that hold the robot still against gravity at ``q`` (n_q,) or (m, n_q)."""
+        """Joint torques that hold the robot still against gravity.
+
+        Parameters
+        ----------
+        q : array_like (n_q,) or (m, n_q)
+
+        Returns
+        -------
+        ndarray (n_q,) or (m, n_q)
+        """
         q = self.check_q(q)
         if q.ndim == 2:
             return np.stack([self.gravity_torques(qi) for qi in q])
@@ -453,14 +487,38 @@ class Robot:
         return -self.plant.CalcGravityGeneralizedForces(self._context)
 
     def bias_torques(self, q, v) -> np.ndarray:
-        """Coriolis/centrifugal plus gravity-holding torques C(q, v)v − τ_g(q), shape (n_q,)."""
+        """Coriolis/centrifugal plus gravity-holding torques C(q, v)v − τ_g(q).
+
+        Parameters
+        ----------
+        q : array_like (n_q,)
+        v : array_like (n_q,)
+            Joint velocities [rad/s].
+
+        Returns
+        -------
+        ndarray (n_q,)
+        """
         q = self.check_q(q)
         v = check_array(v, "v", shape=(self.n_q,))
         self._set_state(q, v)
         return self.plant.CalcBiasTerm(self._context) - self.plant.CalcGravityGeneralizedForces(self._context)
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
-        """Joint accelerations v̇ (n_q,) under joint torques ``tau`` (n_q,) (Drake, with joint damping)."""
+        """Joint accelerations under joint torques (Drake, with the model's joint damping).
+
+        Parameters
+        ----------
+        q, v : array_like (n_q,)
+            Joint positions [rad] and velocities [rad/s].
+        tau : array_like (n_q,)
+            Joint torques [N m].
+
+        Returns
+        -------
+        ndarray (n_q,)
+            v̇ [rad/s²].
+        """
         q = self.check_q(q, single=True)
         v = check_array(v, "v", shape=(self.n_q,))
         tau = check_array(tau, "tau", shape=(self.n_q,))
@@ -471,11 +529,32 @@ class Robot:
         return derivs.get_vector().CopyToVector()[self.n_q:]
 
     def actuation_from_torques(self, tau) -> np.ndarray:
-        """Map joint torques (n_q,) to the plant's actuation vector (n_u,)."""
+        """Map joint torques to the plant's actuation vector.
+
+        Parameters
+        ----------
+        tau : array_like (n_q,)
+
+        Returns
+        -------
+        ndarray (n_u,)
+        """
         return self._B.T @ np.asarray(tau, float)
 
     def random_configurations(self, n: int, random_state=None, margin: float = 0.0) -> np.ndarray:
-        """Uniform joint samples within the limits (shrunk by ``margin`` of each range): (n, n_q)."""
+        """Uniform joint samples within the limits.
+
+        Parameters
+        ----------
+        n : int
+        random_state : None, int or numpy Generator
+        margin : float
+            Fraction of each joint range kept away from both limits.
+
+        Returns
+        -------
+        ndarray (n, n_q)
+        """
         from probmp.validation import check_random_state
 
         rng = check_random_state(random_state)

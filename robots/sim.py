@@ -98,6 +98,11 @@ def linear_ds(target, gain: float = 3.0):
     ----------
     target : array_like (3,)
     gain : float
+
+    Returns
+    -------
+    callable
+        ``f(x)`` with x (n, 3) -> ξ̇ (n, 3).
     """
     target = check_array(target, "target", shape=(3,)).copy()
     gain = check_positive(gain, "gain")

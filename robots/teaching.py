@@ -80,8 +80,19 @@ def waypoint_path(waypoints, duration: float):
     """A callable t -> (3,) that traverses the polyline ``waypoints`` (m, 3) in ``duration`` s.
 
     The arc length follows a minimum-jerk law s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (τ = t/duration), so the
-    path starts and ends at rest. Returns also the derivative: ``path(t)`` -> position and
-    ``path.velocity(t)`` -> velocity.
+    path starts and ends at rest.
+
+    Parameters
+    ----------
+    waypoints : array_like (m, 3)
+        m >= 2 points, not all equal.
+    duration : float
+        [s]
+
+    Returns
+    -------
+    callable
+        ``path(t)`` -> position (3,), with the attribute ``path.velocity(t)`` -> velocity (3,).
     """
     W = check_array(waypoints, "waypoints", ndim=2, min_rows=2)
     if W.shape[1] != 3:

@@ -101,7 +101,7 @@ def test_experiment_settings_are_the_figures_runs():
         assert set(full) <= params and set(full) == set(quick)
         assert full == {**placing.EXPERIMENTS[name], "mode": "drake" if have_drake else "task"}
         assert quick["n_test"] == placing.QUICK_N_TEST[name] < full["n_test"]
-        assert {k: v for k, v in quick.items() if k not in ("n_test", "mode")} == placing.EXPERIMENTS[name]
+        assert {**quick, "n_test": full["n_test"], "mode": full["mode"]} == full  # only n_test (and mode) differ
         full["n_test"] = 1  # a new dict each time
         assert placing.experiment_settings(name)["n_test"] == placing.EXPERIMENTS[name]["n_test"]
     assert placing.experiment_settings("bucket", quick=True)["mode"] == "task"
@@ -125,7 +125,6 @@ def test_quick_bucket_run_in_task_space(task_experiment):
 
 
 @pytest.mark.robots
-def test_drake_closed_loop_smoke():@pytest.mark.robots
 def test_drake_closed_loop_smoke():
     import robots
 

@@ -108,7 +108,17 @@ def _rx(alpha: float) -> np.ndarray:
 
 
 def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
-    """URDF roll-pitch-yaw (R = Rz(y)·Ry(p)·Rx(r)) of a rotation matrix (3, 3)."""
+    """URDF roll-pitch-yaw angles of a rotation matrix, R = Rz(y)·Ry(p)·Rx(r).
+
+    Parameters
+    ----------
+    R : ndarray (3, 3)
+
+    Returns
+    -------
+    ndarray (3,)
+        (roll, pitch, yaw) [rad]; at gimbal lock roll = 0.
+    """
     pitch = np.arcsin(-np.clip(R[2, 0], -1.0, 1.0))
     if abs(np.cos(pitch)) > 1e-9:
         roll = np.arctan2(R[2, 1], R[2, 2])
@@ -120,7 +130,20 @@ def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
 
 
 def segment_origin(p0, p1):
-    """Origin (xyz, rpy) and length of a cylinder whose axis runs from p0 to p1 (both (3,))."""
+    """Placement of a URDF cylinder whose axis runs from p0 to p1.
+
+    Parameters
+    ----------
+    p0, p1 : array_like (3,)
+
+    Returns
+    -------
+    xyz : ndarray (3,)
+        Centre of the cylinder.
+    rpy : ndarray (3,)
+        Orientation taking the cylinder's z axis onto p1 − p0.
+    length : float
+    """
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
     v = p1 - p0
     length = float(np.linalg.norm(v))
@@ -161,7 +184,17 @@ def _inertia_cylinder(mass, p1, radius):
 
 # --------------------------------------------------------------------------- URDF writer
 def make_urdf(name: str) -> str:
-    """Return the URDF text of robot ``name`` (a key of :data:`ROBOTS`)."""
+    """The URDF text of a robot generated from its DH table and inertial parameters.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`ROBOTS` (``"kuka_lwr4"``, ``"barrett_wam"``).
+
+    Returns
+    -------
+    str
+    """
     P = ROBOTS[name]
     dh = P["dh"]
     n = dh.n
