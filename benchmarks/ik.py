@@ -7,9 +7,10 @@ orientation cone 1e-3 rad, initial guess ``robot.home``); times are also quoted 
 
 With ``--before REV`` the solver of git revision REV (``robots/plant.py`` and ``robots/ik.py``
 loaded from git history by ``benchmarks/robots_revision.py``, on its own Robot objects) solves
-the same targets, interleaved with the current one; reported: its success rate, median time,
-the ratio of the medians and the largest joint difference between the two solutions (0 where
-both compute the same).
+the same targets, interleaved with the current one; reported: its success rate, median wall
+and CPU time per solve (the CPU time of this process is insensitive to other processes on a
+shared machine), the ratios of the medians and the largest joint difference between the two
+solutions (0 where both compute the same).
 
     python benchmarks/ik.py --n 1000 --json ik.json
     python benchmarks/ik.py --n 300 --n-drake 0 --before 97e0c2e
@@ -58,18 +59,20 @@ def main(argv=None) -> None:
         Q = robot.random_configurations(args.n, random_state=args.seed)
         T = robot.fk(Q)
         times, ok, iters, in_limits = [], 0, [], True
-        old_times, old_ok, old_diff = [], 0, 0.0
+        old_times, old_ok, old_diff, cpu, old_cpu = [], 0, 0.0, [], []
         for i, target in enumerate(T):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             q, info = ik.solve(robot, target, random_state=i, return_info=True)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             ok += hit(robot, q, target)
             iters.append(info.iterations)
             in_limits &= bool(np.all(q >= robot.lower) and np.all(q <= robot.upper))
             if old is not None:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 q_old = old.ik.solve(old_robot, target, random_state=i)
                 old_times.append(time.perf_counter() - t0)
+                old_cpu.append(time.process_time() - c0)
                 old_ok += hit(robot, q_old, target)
                 old_diff = max(old_diff, float(np.abs(q_old - q).max()))
         d_times, d_ok = [], 0
@@ -81,7 +84,8 @@ def main(argv=None) -> None:
             d_ok += (np.linalg.norm(X[:3, 3] - target[:3, 3]) < 1e-3
                      and np.linalg.norm(ik.rotation_error(target[:3, :3], X[:3, :3])) < np.deg2rad(1.0))
         row = {"robot": name, "n": args.n, "success_rate": ok / args.n, "median_ms": 1e3 * float(np.median(times)),
-               "mean_ms": 1e3 * float(np.mean(times)), "median_iterations": float(np.median(iters)),
+               "mean_ms": 1e3 * float(np.mean(times)), "median_cpu_ms": 1e3 * float(np.median(cpu)),
+               "median_iterations": float(np.median(iters)),
                "within_limits": in_limits, "drake_n": args.n_drake, "drake_success_rate": d_ok / max(args.n_drake, 1),
                "drake_median_ms": 1e3 * float(np.median(d_times)) if d_times else float("nan")}
         row["speedup_vs_drake_median"] = row["drake_median_ms"] / row["median_ms"]
@@ -89,8 +93,10 @@ def main(argv=None) -> None:
             row.update({"before_revision": args.before, "before_success_rate": old_ok / args.n,
                         "before_median_ms": 1e3 * float(np.median(old_times)),
                         "before_mean_ms": 1e3 * float(np.mean(old_times)),
+                        "before_median_cpu_ms": 1e3 * float(np.median(old_cpu)),
                         "max_joint_difference_to_before_rad": old_diff})
             row["speedup_vs_before_median"] = row["before_median_ms"] / row["median_ms"]
+            row["speedup_vs_before_median_cpu"] = row["before_median_cpu_ms"] / row["median_cpu_ms"]
         rows.append(row)
     header = f"{'robot':12s} {'n':>5s} {'success':>8s} {'median ms':>10s} {'mean ms':>8s} {'iters':>6s} {'limits':>6s} | {'Drake succ':>10s} {'Drake ms':>9s} {'ratio':>6s}"
     print(header)
@@ -102,9 +108,10 @@ def main(argv=None) -> None:
     if old is not None:
         print(f"before ({args.before}), the same targets interleaved:")
         for r in rows:
-            print(f"{r['robot']:12s} success {r['before_success_rate']:.3f}, median {r['before_median_ms']:.2f} ms, "
-                  f"mean {r['before_mean_ms']:.2f} ms; current/before speedup (median) "
-                  f"{r['speedup_vs_before_median']:.2f}x; max |q - q_before| "
+            print(f"{r['robot']:12s} success {r['before_success_rate']:.3f}, median {r['before_median_ms']:.2f} ms "
+                  f"(cpu {r['before_median_cpu_ms']:.2f} ms; current {r['median_ms']:.2f} / {r['median_cpu_ms']:.2f} ms); "
+                  f"speedup vs before (median) {r['speedup_vs_before_median']:.2f}x wall, "
+                  f"{r['speedup_vs_before_median_cpu']:.2f}x cpu; max |q - q_before| "
                   f"{r['max_joint_difference_to_before_rad']:.1g} rad")
     if args.json:
         with open(args.json, "w") as fh:
