@@ -384,7 +384,8 @@ class _Episode:
 
     Called as ``ds(t, x)`` with x (1, 3). Every ``control_period`` it recomputes the
     commanded velocity; when teaching, it also measures the velocity over the last period
-    and trains the correction with it where the teacher pushes.
+    and trains the correction with it (``IncrementalDS.partial_fit``) where the teacher pushes.
+    A context without a trained correction yet gives the base behaviour (context None).
     """
 
     def __init__(self, model, context, scene=None, teach=False, control_period=0.01):
@@ -407,7 +408,9 @@ class _Episode:
                 self.model.partial_fit(xp, v_meas, context=self.context)
                 self.samples_x.append(xp)
                 self.samples_v.append(v_meas)
-        F = self.model.predict(x, context=self.context)[0]
+        # until its first sample the correction does not exist (l = 0): the base behaviour
+        context = self.context if self.context in self.model.corrections else None
+        F = self.model.predict(x, context=context)[0]
         if self.teach:
             vt, beta = teacher_velocity(self.scene, x)
             F = (1 - beta[0]) * F + beta[0] * vt[0]
