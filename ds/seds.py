@@ -18,14 +18,14 @@ structure unchanged):
    priors π_k, input means μ_k and input covariances Σ_k.
 2. ``lyapunov="learned"`` estimates P from the data first, as in LPV-DS
    (:func:`ds.lyapunov.estimate_lyapunov`); ``"identity"`` uses P = I.
-3. A convex semidefinite program for the A_k: least squares on the velocities,
-   Σ_k h_k(ξ_i) A_k (ξ_i − ξ*) ≈ ξ̇_i, which is linear in the stacked A_k, subject to
-   the Lyapunov inequalities. The regressor matrix is compressed once by a QR
-   factorisation, so the program's size does not depend on the number of samples;
+3. A convex semidefinite program for the A_k (:mod:`ds.seds_sdp`): least squares on
+   the velocities, Σ_k h_k(ξ_i) A_k (ξ_i − ξ*) ≈ ξ̇_i, which is linear in the stacked
+   A_k, subject to the Lyapunov inequalities. The regressor matrix is compressed once by
+   a QR factorisation, so the program's size does not depend on the number of samples;
    the cvxpy problem is built once per (K, d) and re-solved with new parameters.
    Clarabel solves it, SCS is the fallback, and a failure of both raises.
-4. Optional nonconvex refinement (``refine=True``) of priors, means, covariances
-   and the A_k as in the original SEDS, with an MSE or likelihood objective,
+4. Optional nonconvex refinement (``refine=True``, :mod:`ds.seds_refine`) of priors,
+   means, covariances and the A_k as in the original SEDS, with an MSE or likelihood objective,
    analytic gradients and L-BFGS. The parameterisation
    A_k = P⁻¹(−(L_k L_kᵀ + ½ margin I) + S_k), S_k skew-symmetric, priors by softmax
    and covariances by Cholesky factors of their inverses, keeps every iterate
@@ -49,6 +49,11 @@ The fitted ``gmm_`` is the joint mixture over [ξ, ξ̇] consistent with the DS:
 component k has mean [μ_k; A_k μ_k + b_k] and covariance
 [[Σ_k, Σ_k A_kᵀ], [A_k Σ_k, A_k Σ_k A_kᵀ + Ω_k]], with Ω_k the component's
 residual velocity covariance, so GMR on it reproduces :meth:`SEDS.predict`.
+
+SEDS follows the dynamical-system protocol of :mod:`ds.base` (RK4 by default); its step
+rule keeps the certificate's monotone decrease of V along the returned paths (a step along
+which V would increase is redone with substeps, see :class:`SEDS`). The
+gating functions are in :mod:`ds.seds_mixture`.
 """
 
 from __future__ import annotations
@@ -57,288 +62,26 @@ import logging
 import time
 
 import numpy as np
-from scipy.optimize import minimize
-from scipy.special import logsumexp, softmax
 
-from ds.lyapunov import (certificate as _certificate, estimate_lyapunov, lyapunov_margins,
-                         shift_to_margin, solve_cvxpy, stable_factors, stable_matrices)
+from ds.base import STEP_RULES, DynamicalSystem
+from ds.lyapunov import certificate as _certificate, estimate_lyapunov
+from ds.seds_mixture import precision_factors, residual_covariances, responsibilities
+from ds.seds_refine import refine
+from ds.seds_sdp import solve_stable_systems
 from probmp.io import register
-from probmp.validation import check_array, check_demos, check_positive, check_random_state
+from probmp.validation import check_array, check_demos, check_fitted, check_positive, check_random_state
 
 __all__ = ["SEDS"]
 
 logger = logging.getLogger(__name__)
 
-_LOG_2PI = np.log(2.0 * np.pi)
 _END_TOL = 1e-2          # demos "end at a common point" within this fraction of the data extent
-_MARGIN_SAFETY = 1.02    # the solvers enforce a slightly larger margin than the one certified
-_ROLLOUT_MAX_STEPS = 10_000
 _MAX_SUBSTEPS = 1024     # finest subdivision of a rollout step along which V would increase
-_MAX_PRECISION_FACTOR = 300.0   # refined (scaled) standard deviations stay above ~1/300 (see _Packer.bounds)
 _P_SAMPLES = 600         # at most about this many samples enter the Lyapunov-matrix estimation
 
-# cvxpy problems for the A_k, built once per (K, d) and re-solved with new parameters
-_SDP_CACHE: dict = {}
 
-
-# --------------------------------------------------------------------------- helpers
-def _tril(d):
-    return np.tril_indices(d)
-
-
-def _prec_chol(cov):
-    """Lower Cholesky factor W of Σ⁻¹ for every (K, d, d) covariance (Σ⁻¹ = W Wᵀ)."""
-    prec = np.linalg.inv(cov)
-    prec = 0.5 * (prec + np.swapaxes(prec, 1, 2))
-    return np.linalg.cholesky(prec)
-
-
-def _log_gauss(x, means, W):
-    """log N(x_i; μ_k, Σ_k) for x (n, d), means (K, d), precision factors W (K, d, d) -> (n, K)."""
-    delta = x.T[None] - means[:, :, None]                               # (K, d, n)
-    z = np.swapaxes(W, 1, 2) @ delta
-    logdet = np.log(np.diagonal(W, axis1=1, axis2=2)).sum(axis=1)
-    return (logdet - 0.5 * x.shape[1] * _LOG_2PI - 0.5 * (z * z).sum(axis=1).T)
-
-
-def _responsibilities(x, log_weights, means, W):
-    """h_k(x_i) -> (n, K)."""
-    ll = _log_gauss(x, means, W) + log_weights
-    ll -= ll.max(axis=1, keepdims=True)
-    h = np.exp(ll)
-    h /= h.sum(axis=1, keepdims=True)
-    return h
-
-
-def _solve_A(x, v, h, P, margin, solver, ridge=1e-6):
-    """Convex step: the A_k minimising Σ_i ‖Σ_k h_ik A_k x_i − v_i‖² s.t. A_kᵀP + PA_k ⪯ −margin I.
-
-    Returns A (K, d, d) whose certificate has been verified (repaired by
-    :func:`ds.lyapunov.shift_to_margin` if the solver's tolerance left a tiny violation).
-    """
-    import cvxpy as cp
-
-    n, d = x.shape
-    K = h.shape[1]
-    m = K * d * d
-    # Φ[(i, a), (k, a, b)] = h_ik x_ib: (Σ_k h_ik A_k x_i)_a with A_k flattened row-major
-    eye = np.eye(d)
-    Phi = (h[:, None, :, None, None] * eye[None, :, None, :, None] * x[:, None, None, None, :]).reshape(n * d, m)
-    lam = ridge * max(n, 1)
-    Phi = np.vstack([Phi, np.sqrt(lam) * np.eye(m)])
-    y = np.concatenate([v.reshape(-1), np.zeros(m)])
-    Q, R = np.linalg.qr(Phi)
-    c = Q.T @ y
-    key = (K, d)
-    if key not in _SDP_CACHE:
-        a = cp.Variable(m)
-        R_par = cp.Parameter((m, m))
-        c_par = cp.Parameter(m)
-        P_par = cp.Parameter((d, d), PSD=True)
-        margin_par = cp.Parameter(nonneg=True)
-        cons = []
-        for k in range(K):
-            Ak = cp.reshape(a[k * d * d:(k + 1) * d * d], (d, d), order="C")
-            Mk = Ak.T @ P_par + P_par @ Ak
-            cons.append(0.5 * (Mk + Mk.T) + margin_par * eye << 0)
-        prob = cp.Problem(cp.Minimize(cp.sum_squares(R_par @ a - c_par)), cons)
-        _SDP_CACHE[key] = (prob, a, R_par, c_par, P_par, margin_par)
-    prob, a, R_par, c_par, P_par, margin_par = _SDP_CACHE[key]
-    scale = max(float(np.abs(R).max()), 1e-300)
-    R_par.value = R / scale
-    c_par.value = c / scale
-    P_par.value = P
-    margin_par.value = margin * _MARGIN_SAFETY
-    what = f"SEDS A_k semidefinite program (K={K}, d={d})"
-    errors = []
-    for name in dict.fromkeys([solver.upper(), "SCS"]):
-        try:
-            used = solve_cvxpy(prob, name, what=what)
-        except RuntimeError as exc:
-            errors.append(str(exc))
-            continue
-        A = np.asarray(a.value, dtype=float).reshape(K, d, d)
-        worst = float(np.max(lyapunov_margins(A, P)))
-        if worst <= -margin:
-            return A
-        if worst <= -0.9 * margin:
-            # a solver-tolerance effect: shift the violators by exactly their violation
-            return shift_to_margin(A, P, margin * _MARGIN_SAFETY)
-        errors.append(f"{what}: solver {used} returned A_k with Lyapunov margin {worst:.3g}, "
-                      f"required <= {-margin:.3g}")
-        logger.warning(errors[-1])
-    raise RuntimeError("; ".join(errors))
-
-
-# ----------------------------------------------------------------- refinement
-class _Packer:
-    """Flat parameter vector <-> (α, μ, W, L, N[, V][, C]) of the refinement."""
-
-    def __init__(self, K, d, with_noise, with_P=False):
-        self.K, self.d = K, d
-        self.il = _tril(d)
-        self.iu = np.triu_indices(d, 1)
-        nt = len(self.il[0])
-        self.sizes = [("alpha", K), ("mu", K * d), ("w", K * nt), ("L", K * d * d), ("N", K * len(self.iu[0]))]
-        if with_noise:
-            self.sizes.append(("v", K * nt))
-        if with_P:
-            self.sizes.append(("c", nt))
-        self.nt = nt
-        self.offsets = np.cumsum([0] + [s for _, s in self.sizes])
-        self.diag_pos = np.flatnonzero(self.il[0] == self.il[1])
-
-    def _tri_to_mat(self, t):
-        d = self.d
-        t = t.reshape(-1, self.nt).copy()
-        t[:, self.diag_pos] = np.exp(t[:, self.diag_pos])
-        M = np.zeros((t.shape[0], d, d))
-        M[:, self.il[0], self.il[1]] = t
-        return M
-
-    def _mat_to_tri(self, M):
-        t = M[:, self.il[0], self.il[1]].copy()
-        t[:, self.diag_pos] = np.log(t[:, self.diag_pos])
-        return t.ravel()
-
-    def _tri_grad(self, G, M):
-        """Gradient w.r.t. tril params (log-diagonal) from the gradient G w.r.t. the matrix M."""
-        g = G[:, self.il[0], self.il[1]].copy()
-        g[:, self.diag_pos] *= M[:, self.il[0], self.il[1]][:, self.diag_pos]
-        return g.ravel()
-
-    def bounds(self, max_precision_factor):
-        """L-BFGS-B bounds: the precision factors W (and V) stay below ``max_precision_factor``.
-
-        This keeps every covariance above ~1/max_precision_factor² (in the scaled units),
-        so that the likelihood objective cannot collapse a Gaussian onto a few samples.
-        """
-        lo = np.full(self.offsets[-1], -np.inf)
-        hi = np.full(self.offsets[-1], np.inf)
-        for i, (name, _) in enumerate(self.sizes):
-            if name in ("w", "v"):
-                block = slice(self.offsets[i], self.offsets[i + 1])
-                is_diag = np.zeros(self.nt, bool)
-                is_diag[self.diag_pos] = True
-                is_diag = np.tile(is_diag, self.K)
-                lo[block] = np.where(is_diag, -np.inf, -max_precision_factor)
-                hi[block] = np.where(is_diag, np.log(max_precision_factor), max_precision_factor)
-        return lo, hi
-
-    def pack(self, alpha, mu, W, L, N, V=None, C=None):
-        parts = [alpha, mu.ravel(), self._mat_to_tri(W), L.ravel(), N[:, self.iu[0], self.iu[1]].ravel()]
-        if V is not None:
-            parts.append(self._mat_to_tri(V))
-        if C is not None:
-            parts.append(self._mat_to_tri(C[None]))
-        return np.concatenate(parts)
-
-    def unpack(self, theta):
-        K, d = self.K, self.d
-        get = {name: theta[self.offsets[i]:self.offsets[i + 1]] for i, (name, _) in enumerate(self.sizes)}
-        N = np.zeros((K, d, d))
-        N[:, self.iu[0], self.iu[1]] = get["N"].reshape(K, -1)
-        out = dict(alpha=get["alpha"], mu=get["mu"].reshape(K, d), W=self._tri_to_mat(get["w"]),
-                   L=get["L"].reshape(K, d, d), N=N)
-        if "v" in get:
-            out["V"] = self._tri_to_mat(get["v"])
-        if "c" in get:
-            out["C"] = self._tri_to_mat(get["c"])[0]
-        return out
-
-    def pack_grad(self, p, g_alpha, g_mu, g_W, g_L, g_N, g_V=None, g_C=None):
-        parts = [g_alpha, g_mu.ravel(), self._tri_grad(g_W, p["W"]), g_L.ravel(),
-                 (g_N - np.swapaxes(g_N, 1, 2))[:, self.iu[0], self.iu[1]].ravel()]
-        if g_V is not None:
-            parts.append(self._tri_grad(g_V, p["V"]))
-        if g_C is not None:
-            parts.append(self._tri_grad(g_C[None], p["C"][None]))
-        return np.concatenate(parts)
-
-
-def _refine_objective(theta, packer, xT, vT, P_inv, margin, objective):
-    """Loss and analytic gradient of the refinement (MSE or negative mean log-likelihood).
-
-    ``xT`` and ``vT`` are the (d, n) transposed data. Arrays are laid out (K, d, n),
-    so that every contraction is a batched matrix product and every reduction
-    runs over contiguous rows.
-    """
-    p = packer.unpack(theta)
-    d, n = xT.shape
-    alpha, mu, W, L, N = p["alpha"], p["mu"], p["W"], p["L"], p["N"]
-    amax = alpha.max()
-    log_pi = alpha - (amax + np.log(np.exp(alpha - amax).sum()))
-    delta = xT[None] - mu[:, :, None]                                  # (K, d, n)
-    z = np.swapaxes(W, 1, 2) @ delta                                   # Wᵀ δ
-    logdetW = np.log(np.diagonal(W, axis1=1, axis2=2)).sum(axis=1)
-    ell = (log_pi + logdetW - 0.5 * d * _LOG_2PI)[:, None] - 0.5 * (z * z).sum(axis=1)   # (K, n)
-    if "C" in p:
-        # P = C Cᵀ learned too; the margin is scaled so that it holds for P·d/trace(P)
-        C = p["C"]
-        P = C @ C.T
-        P_inv = np.linalg.inv(P)
-        margin = margin * np.trace(P) / d
-    A = stable_matrices(L, N, P_inv, margin)
-    y = A @ xT                                                         # A_k x_i, (K, d, n)
-    if objective == "mse":
-        h = np.exp(ell - ell.max(axis=0))
-        h /= h.sum(axis=0)
-        f = (h[:, None, :] * y).sum(axis=0)                            # (d, n)
-        r = f - vT
-        loss = float((r * r).sum()) / n
-        gA = (2.0 / n) * ((h[:, None, :] * r[None]) @ xT.T)            # Σ_i h_ik r_i x_iᵀ
-        g = (2.0 / n) * (y * r[None]).sum(axis=1)                      # dL/dh, (K, n)
-        G = h * (g - (h * g).sum(axis=0))                              # dL/dℓ
-        g_V = None
-    else:
-        V = p["V"]
-        e = vT[None] - y                                               # (K, d, n)
-        u = np.swapaxes(V, 1, 2) @ e
-        logdetV = np.log(np.diagonal(V, axis1=1, axis2=2)).sum(axis=1)
-        joint = ell + (logdetV - 0.5 * d * _LOG_2PI)[:, None] - 0.5 * (u * u).sum(axis=1)
-        jmax = joint.max(axis=0)
-        ex = np.exp(joint - jmax)
-        tot = ex.sum(axis=0)
-        loss = -float(np.mean(jmax + np.log(tot)))
-        G = -(ex / tot) / n                                            # dL/dℓ = dL/dm
-        Vu = V @ u                                                     # Ω⁻¹ e
-        gA = (G[:, None, :] * Vu) @ xT.T                               # dm/dy = Ω⁻¹ e
-        g_V = -((G[:, None, :] * e) @ np.swapaxes(u, 1, 2)) + G.sum(axis=1)[:, None, None] * _inv_diag(V)
-    Gsum = G.sum(axis=1)
-    g_alpha = Gsum - np.exp(log_pi) * Gsum.sum()
-    Wz = W @ z                                                         # Λ δ
-    g_mu = (G[:, None, :] * Wz).sum(axis=2)
-    g_W = -((G[:, None, :] * delta) @ np.swapaxes(z, 1, 2)) + Gsum[:, None, None] * _inv_diag(W)
-    g_M = P_inv.T @ gA                                                  # A = P⁻¹ M
-    g_L = -(g_M + np.swapaxes(g_M, 1, 2)) @ L
-    g_C = None
-    if "C" in p:
-        M = P @ A
-        g_P = -(P_inv @ gA @ np.swapaxes(M, 1, 2) @ P_inv).sum(axis=0)
-        g_P -= 0.5 * (margin / np.trace(P)) * np.trace(g_M, axis1=1, axis2=2).sum() * np.eye(d)
-        g_C = (g_P + g_P.T) @ C
-    return loss, packer.pack_grad(p, g_alpha, g_mu, g_W, g_L, g_M, g_V, g_C)
-
-
-def _inv_diag(M):
-    K, d, _ = M.shape
-    out = np.zeros_like(M)
-    idx = np.arange(d)
-    out[:, idx, idx] = 1.0 / M[:, idx, idx]
-    return out
-
-
-def _residual_covariances(x, v, h, A, reg):
-    """Ω_k: responsibility-weighted covariance of v − A_k x, plus reg·I -> (K, d, d)."""
-    e = v[:, None, :] - np.einsum("kde,ne->nkd", A, x)
-    w = h / np.maximum(h.sum(axis=0), 1e-300)
-    omega = np.einsum("nk,nkd,nke->kde", w, e, e)
-    return 0.5 * (omega + np.swapaxes(omega, 1, 2)) + reg * np.eye(x.shape[1])
-
-
-# ------------------------------------------------------------------------ model
 @register
-class SEDS:
+class SEDS(DynamicalSystem):
     """Stable Estimator of Dynamical Systems, certified globally asymptotically stable.
 
     Parameters
@@ -394,7 +137,20 @@ class SEDS:
         Seconds spent in :meth:`fit`.
     n_iter_ : int
         Refinement iterations (0 without refinement).
+    n_features_in_ : int
+        d.
+
+    Notes
+    -----
+    :meth:`rollout` (:class:`ds.base.DynamicalSystem`, ``method="rk4"`` by default) keeps
+    the certificate's monotone decrease: the exact flow decreases the Lyapunov function
+    V strictly, so a step along which V would increase — an integration error, typically
+    chattering across a sharp switch between two Gaussians when dt is large — is
+    recomputed for that start point with 2, 4, … up to 1024 substeps, so the returned
+    paths keep V decreasing while staying on the dt grid.
     """
+
+    rollout_method = "rk4"
 
     def __init__(self, n_components=15, objective="likelihood", lyapunov="learned", margin=5e-2,
                  refine=True, max_iter=100, solver="CLARABEL", random_state=None):
@@ -423,9 +179,7 @@ class SEDS:
             raise TypeError(f"solver must be a string naming a cvxpy solver, got {type(self.solver).__name__}")
 
     def _check_fitted(self):
-        if not hasattr(self, "A_"):
-            from sklearn.exceptions import NotFittedError
-            raise NotFittedError("this SEDS model is not fitted yet: call fit")
+        check_fitted(self, "A_")
 
     def _check_points(self, X, name="X"):
         X = check_array(X, name)
@@ -515,17 +269,19 @@ class SEDS:
         else:
             P = np.eye(d)
         # 3. convex step for the A_k
-        W = _prec_chol(covs)
-        h = _responsibilities(x, np.log(weights), means, W)
-        A = _solve_A(x, v, h, P, margin, self.solver)
-        noise = _residual_covariances(x, v, h, A, 1e-4)
+        W = precision_factors(covs)
+        h = responsibilities(x, np.log(weights), means, W)
+        A = solve_stable_systems(x, v, h, P, margin, self.solver)
+        noise = residual_covariances(x, v, h, A, 1e-4)
         # 4. refinement
         self.n_iter_ = 0
         if self.refine and self.max_iter > 0 and K * d > 0:
-            weights, means, W, A, noise, P = self._refine(x, v, P, margin, weights, means, W, A, noise)
+            weights, means, W, A, noise, P, self.n_iter_ = refine(
+                x, v, P, margin, weights, means, W, A, noise, self.objective,
+                learn_P=self.lyapunov == "learned" and d > 1, max_iter=self.max_iter)
         if self.objective == "mse" or not self.refine:
-            h = _responsibilities(x, np.log(weights), means, W)
-            noise = _residual_covariances(x, v, h, A, 1e-4)
+            h = responsibilities(x, np.log(weights), means, W)
+            noise = residual_covariances(x, v, h, A, 1e-4)
         covs = np.linalg.inv(W @ np.swapaxes(W, 1, 2))
         covs = 0.5 * (covs + np.swapaxes(covs, 1, 2))
         # keep the joint covariance [[Σ, ΣAᵀ], [AΣ, AΣAᵀ + Ω]] numerically positive definite:
@@ -555,44 +311,16 @@ class SEDS:
         logger.debug("SEDS fit: K=%d d=%d n=%d certificate=%.3g time=%.3fs", K, d, len(x), worst, self.fit_time_)
         return self
 
-    def _refine(self, x, v, P, margin, weights, means, W, A, noise):
-        K, d = A.shape[0], A.shape[1]
-        likelihood = self.objective == "likelihood"
-        learn_P = self.lyapunov == "learned" and d > 1
-        packer = _Packer(K, d, likelihood, learn_P)
-        m_fit = margin * _MARGIN_SAFETY
-        L, N = stable_factors(A, P, m_fit)
-        V = _prec_chol(noise) if likelihood else None
-        alpha = np.log(np.maximum(weights, 1e-12))
-        theta0 = packer.pack(alpha, means, W, L, N, V, np.linalg.cholesky(P) if learn_P else None)
-        P_inv = np.linalg.inv(P)
-        xT = np.ascontiguousarray(x.T)
-        vT = np.ascontiguousarray(v.T)
-        lo, hi = packer.bounds(_MAX_PRECISION_FACTOR)
-        theta0 = np.clip(theta0, lo, hi)
-        res = minimize(_refine_objective, theta0, args=(packer, xT, vT, P_inv, m_fit, self.objective),
-                       jac=True, method="L-BFGS-B", bounds=list(zip(lo, hi)),
-                       options={"maxiter": int(self.max_iter)})
-        theta = res.x if np.all(np.isfinite(res.x)) and np.isfinite(res.fun) else theta0
-        p = packer.unpack(theta)
-        self.n_iter_ = int(res.nit)
-        if learn_P:
-            P = p["C"] @ p["C"].T
-            m_fit = m_fit * np.trace(P) / d
-            P_inv = np.linalg.inv(P)
-        A_new = stable_matrices(p["L"], p["N"], P_inv, m_fit)
-        P = d * P / np.trace(P)
-        P = 0.5 * (P + P.T)
-        noise_new = np.linalg.inv(p["V"] @ np.swapaxes(p["V"], 1, 2)) if likelihood else noise
-        return softmax(p["alpha"]), p["mu"], p["W"], A_new, noise_new, P
-
     def _finalize(self):
         """Derived quantities (precision factors, b_k, gmm_) from the stored parameters."""
         from probmp.gmm import GaussianMixture
 
-        self._W = _prec_chol(self.covariances_)
+        self._W = precision_factors(self.covariances_)
         with np.errstate(divide="ignore"):
             self._log_weights = np.log(self.weights_)
+        # V below this is "at the target": the rollout's step rule does not substep there
+        self._V_floor = ((1e-9 * max(self.extent_, np.finfo(float).tiny)) ** 2
+                         * float(np.linalg.eigvalsh(self.P_)[0]))
         self.b_ = -np.einsum("kde,e->kd", self.A_, self.target_)
         d = self.target_.shape[0]
         K = len(self.weights_)
@@ -616,6 +344,11 @@ class SEDS:
         self._check_fitted()
         return _certificate(self.A_, self.P_)
 
+    def attractor(self) -> np.ndarray:
+        """The target ξ*, shape (d,)."""
+        self._check_fitted()
+        return self.target_
+
     def responsibilities(self, X) -> np.ndarray:
         """h_k(ξ) for every point.
 
@@ -629,7 +362,7 @@ class SEDS:
         """
         self._check_fitted()
         X = self._check_points(X)
-        return _responsibilities(X, self._log_weights, self.means_, self._W)
+        return responsibilities(X, self._log_weights, self.means_, self._W)
 
     def predict(self, X) -> np.ndarray:
         """Velocities f(ξ) = Σ_k h_k(ξ)(A_k ξ + b_k).
@@ -647,7 +380,7 @@ class SEDS:
         return self._f(X)
 
     def _f(self, X):
-        h = _responsibilities(X, self._log_weights, self.means_, self._W)       # (n, K)
+        h = responsibilities(X, self._log_weights, self.means_, self._W)        # (n, K)
         y = self.A_ @ (X - self.target_).T                                     # (K, d, n)
         return (h.T[:, None, :] * y).sum(axis=0).T
 
@@ -657,81 +390,15 @@ class SEDS:
         X = self._check_points(X) - self.target_
         return np.einsum("nd,de,ne->n", X, self.P_, X)
 
-    def rollout(self, x0, dt, n_steps=None, tol=None, method="rk4") -> np.ndarray:
-        """Integrate ξ̇ = f(ξ) from one or many start points, vectorised over them.
-
-        Integration stops after ``n_steps`` steps, or earlier once every
-        trajectory is within ``tol`` of the target (all trajectories keep the same
-        length; those already converged keep being integrated). The exact flow
-        decreases the Lyapunov function V strictly; a step along which V would
-        increase — an integration error, typically chattering across a sharp switch
-        between two Gaussians when dt is large — is recomputed for that start point
-        with 2, 4, … up to 1024 substeps, so the returned paths keep the certificate's
-        monotone decrease while staying on the dt grid.
-
-        Parameters
-        ----------
-        x0 : array_like (d,) or (m, d)
-            Start point(s).
-        dt : float
-            Time step, > 0.
-        n_steps : int, optional
-            Maximum number of steps (default 10 000).
-        tol : float, optional
-            Convergence radius ‖ξ − ξ*‖ (default 1e-3 · ``extent_``); 0 disables
-            early stopping.
-        method : {"rk4", "euler"}
-            Classical Runge–Kutta (default) or explicit Euler.
-
-        Returns
-        -------
-        ndarray (n, d) for one start point, (m, n, d) for m start points
-            The trajectory, starting with x0; n ≤ n_steps + 1.
-        """
-        self._check_fitted()
-        d = self.target_.shape[0]
-        x0 = check_array(x0, "x0")
-        single = x0.ndim == 1
-        if single:
-            if x0.shape != (d,):
-                raise ValueError(f"x0 must have shape ({d},) or (m, {d}), got {x0.shape}")
-            x0 = x0[None]
-        elif x0.ndim != 2 or x0.shape[1] != d or x0.shape[0] < 1:
-            raise ValueError(f"x0 must have shape ({d},) or (m, {d}), got {x0.shape}")
-        dt = check_positive(dt, "dt")
-        if n_steps is None:
-            n_steps = _ROLLOUT_MAX_STEPS
-        if not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
-            raise ValueError(f"n_steps must be a non-negative integer, got {n_steps!r}")
-        tol = 1e-3 * self.extent_ if tol is None else check_positive(tol, "tol", strict=False)
-        if method not in ("rk4", "euler"):
-            raise ValueError(f"method must be 'rk4' or 'euler', got {method!r}")
-        floor = (1e-9 * max(self.extent_, np.finfo(float).tiny)) ** 2 * float(np.linalg.eigvalsh(self.P_)[0])
-        path = [x0]
-        x = x0
-        for _ in range(int(n_steps)):
-            if tol > 0 and np.all(np.linalg.norm(x - self.target_, axis=1) <= tol):
-                break
-            x = self._advance(x, dt, method, floor)
-            path.append(x)
-        out = np.stack(path, axis=1)
-        return out[0] if single else out
-
-    def _step(self, x, dt, method):
-        f = self._f
-        if method == "euler":
-            return x + dt * f(x)
-        k1 = f(x)
-        k2 = f(x + 0.5 * dt * k1)
-        k3 = f(x + 0.5 * dt * k2)
-        k4 = f(x + dt * k3)
-        return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    # ------------------------------------------------------- rollout hooks
+    def _velocity(self, X):
+        return self._f(X)
 
     def _V(self, x):
         e = x - self.target_
         return np.einsum("nd,de,ne->n", e, self.P_, e)
 
-    def _advance(self, x, dt, method, floor):
+    def _step(self, x, dt, method):
         """One output step of length dt; steps that would increase V are redone with substeps.
 
         The exact flow decreases V = (ξ − ξ*)ᵀ P (ξ − ξ*) strictly, so a step that
@@ -740,8 +407,9 @@ class SEDS:
         dt with 2, 4, …, up to ``_MAX_SUBSTEPS`` substeps until V decreases on every
         substep.
         """
+        rule, f, floor = STEP_RULES[method], self._f, self._V_floor
         V0 = self._V(x)
-        new = self._step(x, dt, method)
+        new = rule(f, x, dt)
         bad = (self._V(new) > V0) & (V0 > floor)
         n_sub = 1
         while np.any(bad) and n_sub < _MAX_SUBSTEPS:
@@ -750,7 +418,7 @@ class SEDS:
             y, Vy = x[idx], V0[idx]
             ok = np.ones(len(idx), dtype=bool)
             for _ in range(n_sub):
-                y = self._step(y, dt / n_sub, method)
+                y = rule(f, y, dt / n_sub)
                 Vn = self._V(y)
                 ok &= ~((Vn > Vy) & (Vy > floor))
                 Vy = Vn
@@ -759,23 +427,9 @@ class SEDS:
         return new
 
     # --------------------------------------------------------------------- io
-    def get_params(self, deep=True) -> dict:
-        """Constructor parameters (scikit-learn convention)."""
-        return {name: getattr(self, name) for name in
-                ("n_components", "objective", "lyapunov", "margin", "refine", "max_iter", "solver", "random_state")}
-
-    def set_params(self, **params) -> "SEDS":
-        """Set constructor parameters (scikit-learn convention)."""
-        valid = self.get_params()
-        for key, value in params.items():
-            if key not in valid:
-                raise ValueError(f"invalid parameter {key!r} for SEDS")
-            setattr(self, key, value)
-        return self
-
     def to_state(self):
         self._check_fitted()
-        params = self.get_params()
+        params = self.get_params(deep=False)
         if not (params["random_state"] is None or isinstance(params["random_state"], (int, np.integer))):
             params["random_state"] = None
         elif params["random_state"] is not None:

@@ -99,8 +99,12 @@ def test_rollout_shapes_and_methods():
     many = model.rollout(np.stack([X[0][0], X[1][0]]), dt=0.05, n_steps=50, tol=0, method="euler")
     assert many.shape == (2, 51, 2)
     np.testing.assert_allclose(model.rollout(X[0][0], dt=0.05, n_steps=50, tol=0, method="euler"), many[0])
-    short = model.rollout(target + 1e-9, dt=0.05)
+    short = model.rollout(target + 1e-9, dt=0.05, tol=1e-3 * model.extent_)
     assert short.shape == (1, 2)
+    # the defaults of the DS protocol: n_steps=1000, no early stop, RK4 for SEDS
+    default = model.rollout(X[0][0], dt=0.05)
+    assert default.shape == (1001, 2)
+    np.testing.assert_array_equal(default, model.rollout(X[0][0], dt=0.05, n_steps=1000, tol=0.0, method="rk4"))
     with pytest.raises(ValueError, match="x0"):
         model.rollout(np.zeros(3), dt=0.1)
     with pytest.raises(ValueError, match="dt"):
@@ -190,8 +194,34 @@ def test_bad_input():
 def test_unfitted_model_raises():
     from sklearn.exceptions import NotFittedError
 
-    with pytest.raises(NotFittedError):
-        SEDS().predict(np.zeros((1, 2)))
+    model = SEDS()
+    for call in (lambda: model.predict(np.zeros((1, 2))), lambda: model.rollout(np.zeros(2), dt=0.1),
+                 model.certificate, model.attractor, lambda: model.responsibilities(np.zeros((1, 2))),
+                 lambda: model.lyapunov_function(np.zeros((1, 2))), model.to_state):
+        with pytest.raises(NotFittedError):
+            call()
+
+
+def test_clone_and_params_follow_scikit_learn():
+    from sklearn.base import clone
+
+    X, V, _ = _synthetic(2, seed=3)
+    model = SEDS(n_components=3, refine=False, margin=0.1, random_state=5).fit(X, V)
+    params = model.get_params()
+    assert params == {"n_components": 3, "objective": "likelihood", "lyapunov": "learned", "margin": 0.1,
+                      "refine": False, "max_iter": 100, "solver": "CLARABEL", "random_state": 5}
+    fresh = clone(model)
+    assert fresh.get_params() == params and not hasattr(fresh, "A_")
+    # the clone fits to the same model (same random_state)
+    np.testing.assert_array_equal(fresh.fit(X, V).A_, model.A_)
+    assert model.set_params(n_components=2) is model and model.n_components == 2
+    with pytest.raises(ValueError, match="n_component"):
+        model.set_params(n_component=2)
+    # __init__ stores only: bad parameters are reported by fit, naming them
+    bad = SEDS(n_components=-1, objective="nope")
+    assert bad.n_components == -1
+    with pytest.raises(ValueError, match="n_components"):
+        bad.fit(X, V)
 
 
 def test_solver_failure_falls_back_then_raises(monkeypatch):
@@ -257,23 +287,24 @@ def test_lasa_shapes_certified_and_accurate(name, bound):
 
 @pytest.mark.parametrize("violation,certified", [(0.05, True), (5.0, False)])
 def test_sdp_solution_is_verified_repaired_or_refused(monkeypatch, violation, certified):
-    import ds.seds as seds_module
+    import ds.seds_sdp as sdp_module
+    from ds.seds_mixture import MARGIN_SAFETY
 
-    real = seds_module.solve_cvxpy
+    real = sdp_module.solve_cvxpy
 
     def inexact(problem, solver, what):
         # the solver "returns" A_k whose Lyapunov margin misses the required one
         used = real(problem, solver, what)
         (a,) = problem.variables()
         (m_par,) = [p for p in problem.parameters() if p.shape == ()]
-        margin = m_par.value / seds_module._MARGIN_SAFETY
+        margin = m_par.value / MARGIN_SAFETY
         A = a.value.reshape(-1, 2, 2)
         worst = np.max(lyapunov_margins(A))                   # P = I here
         shift = 0.5 * (-(1 - violation) * margin - worst)     # afterwards worst = -(1 - violation) margin
         a.value = (A + shift * np.eye(2)).reshape(a.size)
         return used
 
-    monkeypatch.setattr(seds_module, "solve_cvxpy", inexact)
+    monkeypatch.setattr(sdp_module, "solve_cvxpy", inexact)
     X, V, _ = _synthetic(2)
     model = SEDS(n_components=2, lyapunov="identity", refine=False, random_state=0)
     if certified:
@@ -288,23 +319,23 @@ def test_sdp_solution_is_verified_repaired_or_refused(monkeypatch, violation, ce
 @pytest.mark.parametrize("objective", ["mse", "likelihood"])
 @pytest.mark.parametrize("learn_P", [False, True])
 def test_refinement_gradient_matches_finite_differences(d, objective, learn_P):
-    from ds.seds import _Packer, _refine_objective
+    from ds.seds_refine import Packer, refine_objective
 
     rng = np.random.default_rng(d + 10 * learn_P)
     K, n = 3, 40
-    packer = _Packer(K, d, objective == "likelihood", learn_P)
+    packer = Packer(K, d, objective == "likelihood", learn_P)
     xT, vT = rng.normal(size=(d, n)), rng.normal(size=(d, n))
     theta = 0.5 * rng.normal(size=packer.offsets[-1])
     B = rng.normal(size=(d, d))
     P_inv = np.linalg.inv(B @ B.T + np.eye(d))
-    loss, grad = _refine_objective(theta, packer, xT, vT, P_inv, 0.2, objective)
+    loss, grad = refine_objective(theta, packer, xT, vT, P_inv, 0.2, objective)
     eps = 1e-6
     num = np.empty_like(theta)
     for i in range(len(theta)):
         e = np.zeros_like(theta)
         e[i] = eps
-        num[i] = (_refine_objective(theta + e, packer, xT, vT, P_inv, 0.2, objective)[0]
-                  - _refine_objective(theta - e, packer, xT, vT, P_inv, 0.2, objective)[0]) / (2 * eps)
+        num[i] = (refine_objective(theta + e, packer, xT, vT, P_inv, 0.2, objective)[0]
+                  - refine_objective(theta - e, packer, xT, vT, P_inv, 0.2, objective)[0]) / (2 * eps)
     np.testing.assert_allclose(grad, num, rtol=1e-5, atol=1e-7 * np.abs(num).max())
 
 
