@@ -12,7 +12,8 @@ with, for ξ ≠ ξ*,
     u = −φ(α) (α + ρ) ξ̄                                                   (Eq. 6)
     ρ = κ_ξ exp(−σ_ξ ‖ξ − ξ*‖) + κ_ξ̇ (1 − exp(−σ_ξ̇ ‖ξ̇‖)) exp(−σ_ξ̇ ‖f(ξ)‖)
 
-and the activation φ of Eq. 7 in the corrected, continuous form of DESIGN.md::
+and the activation φ of Eq. 7 in the corrected, continuous form (ARCHITECTURE.md,
+"Corrections to the report")::
 
     φ(α) = 1                     for α > 0
     φ(α) = ½ (1 + cos(τ α))      for −π/τ ≤ α ≤ 0
@@ -20,8 +21,11 @@ and the activation φ of Eq. 7 in the corrected, continuous form of DESIGN.md::
 
 Notes on the reading of Eq. 6 taken here
 ----------------------------------------
-* ξ̄ points *away* from the target (Eq. 4), so α > 0 means that f moves away from ξ*
-  and α is the radial speed of f.
+* ξ̄ is the unit vector from the target to ξ (Eq. 4, the sign corrected in
+  ARCHITECTURE.md): it points *away* from the target, so α > 0 means that f moves away
+  from ξ* and α is the radial speed of f.
+* Eq. 7 as printed is discontinuous; the code uses the continuous activation above, which
+  rises from 0 at α = −π/τ to 1 at α = 0 (ARCHITECTURE.md).
 * The report writes exp(−σ_ξ ‖ξ‖); the library measures ξ relative to the target,
   exp(−σ_ξ ‖ξ − ξ*‖), so the result does not depend on the choice of origin.
 * ξ̇ in the second term of ρ is the current velocity of the system. A first-order DS
@@ -38,15 +42,20 @@ discontinuous at ξ* itself: trajectories reach ξ* in finite time, and F(ξ*) i
 as 0 (u(ξ*) = −f(ξ*)) so that the target is an equilibrium. A fixed-step integrator
 therefore ends within about κ_ξ·dt of the target. Where α < −π/τ the command is
 exactly zero and f is left untouched.
+
+:class:`Stabilized` follows the dynamical-system protocol of :mod:`ds.base` (explicit
+Euler by default); :func:`stabilizing_command` is the command itself, shared with
+:class:`ds.incremental.IncrementalDS`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ds.base import DynamicalSystem
 from probmp.validation import check_array, check_positive
 
-__all__ = ["activation", "Stabilized", "as_field"]
+__all__ = ["activation", "stabilizing_command", "Stabilized", "as_field", "check_stabilizer_params", "check_points"]
 
 
 def activation(alpha, tau):
@@ -93,11 +102,91 @@ def as_field(f, name="f"):
     raise TypeError(f"{name} must be a callable or a fitted model with .predict, got {type(f).__name__}")
 
 
-class Stabilized:
+def check_stabilizer_params(kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau):
+    """Validate the parameters of the stabilizing command.
+
+    Returns
+    -------
+    dict
+        ``kappa_xi`` > 0, ``kappa_xidot`` >= 0, ``sigma_xi``, ``sigma_xidot``, ``tau`` > 0 as floats.
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter.
+    """
+    return {"kappa_xi": check_positive(kappa_xi, "kappa_xi"),
+            "kappa_xidot": check_positive(kappa_xidot, "kappa_xidot", strict=False),
+            "sigma_xi": check_positive(sigma_xi, "sigma_xi"),
+            "sigma_xidot": check_positive(sigma_xidot, "sigma_xidot"),
+            "tau": check_positive(tau, "tau")}
+
+
+def check_points(X, n_dims, name="X"):
+    """X as an (n, n_dims) float array (one point (n_dims,) becomes (1, n_dims)).
+
+    Raises
+    ------
+    ValueError
+        Naming ``name``, for a wrong shape or NaN/inf.
+    """
+    X = check_array(X, name)
+    if X.ndim == 1:
+        X = X[None, :]
+    if X.ndim != 2 or X.shape[1] != n_dims:
+        raise ValueError(f"{name} must have shape (n, {n_dims}), got {X.shape}")
+    return X
+
+
+def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot=None):
+    """Stabilizing command u(ξ, f(ξ)) of Eq. 6.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, d)
+        Positions ξ (validated, e.g. by :func:`check_points`).
+    fX : array_like, shape (n, d)
+        Values f(ξ).
+    target : ndarray, shape (d,)
+        ξ*.
+    kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau : float
+        Validated parameters (:func:`check_stabilizer_params`).
+    xi_dot : array_like, shape (n, d), optional
+        Current velocity of the system for the κ_ξ̇ term; defaults to ``fX``.
+
+    Returns
+    -------
+    u : ndarray, shape (n, d)
+        −f(ξ*) at the target, so that F(ξ*) = 0.
+    alpha : ndarray, shape (n,)
+        α of Eq. 5 (0 at the target).
+    """
+    fX = check_array(fX, "fX", shape=X.shape)
+    xi_dot = fX if xi_dot is None else check_array(xi_dot, "xi_dot", shape=X.shape)
+    diff = X - target
+    r = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    at_target = r == 0.0
+    safe_r = np.where(at_target, 1.0, r)
+    xbar = diff / safe_r[:, None]
+    alpha = np.einsum("ij,ij->i", xbar, fX)
+    alpha[at_target] = 0.0
+    speed_f = np.sqrt(np.einsum("ij,ij->i", fX, fX))
+    speed = np.sqrt(np.einsum("ij,ij->i", xi_dot, xi_dot))
+    rho = (kappa_xi * np.exp(-sigma_xi * r)
+           + kappa_xidot * (1.0 - np.exp(-sigma_xidot * speed)) * np.exp(-sigma_xidot * speed_f))
+    phi = activation(alpha, tau)
+    u = -(phi * (alpha + rho))[:, None] * xbar
+    u[at_target] = -fX[at_target]
+    return u, alpha
+
+
+class Stabilized(DynamicalSystem):
     """A dynamical system made globally asymptotically stable at ``target``.
 
-    ``Stabilized(f, target)(X)`` returns ξ̇ = f(ξ) + u(ξ, f(ξ)) (Eqs. 3-7) for each row
-    of X; see the module docstring for the equations and the stability argument.
+    ``Stabilized(f, target).predict(X)`` returns ξ̇ = f(ξ) + u(ξ, f(ξ)) (Eqs. 3-7) for
+    each row of X; see the module docstring for the equations and the stability argument.
+    The constructor only stores its arguments (scikit-learn's rule); they are validated
+    where they are used (``predict``, ``command``, ``rollout``), with errors naming them.
 
     Parameters
     ----------
@@ -117,39 +206,37 @@ class Stabilized:
         τ > 0, slope of the activation; the stability margin band is α ∈ [−π/τ, 0].
     """
 
+    rollout_method = "euler"
+
     def __init__(self, f, target, kappa_xi=0.1, kappa_xidot=0.1, sigma_xi=1.0,
                  sigma_xidot=1.0, tau=10.0):
         self.f = f
-        self._field = as_field(f)
-        self.target = check_array(target, "target", ndim=1)
-        self.kappa_xi = check_positive(kappa_xi, "kappa_xi")
-        self.kappa_xidot = check_positive(kappa_xidot, "kappa_xidot", strict=False)
-        self.sigma_xi = check_positive(sigma_xi, "sigma_xi")
-        self.sigma_xidot = check_positive(sigma_xidot, "sigma_xidot")
-        self.tau = check_positive(tau, "tau")
+        self.target = target
+        self.kappa_xi = kappa_xi
+        self.kappa_xidot = kappa_xidot
+        self.sigma_xi = sigma_xi
+        self.sigma_xidot = sigma_xidot
+        self.tau = tau
+
+    def attractor(self) -> np.ndarray:
+        """The target ξ*, shape (d,)."""
+        return check_array(self.target, "target", ndim=1)
 
     @property
     def n_dims(self):
-        return self.target.shape[0]
-
-    def _check_X(self, X, name="X"):
-        X = check_array(X, name)
-        if X.ndim == 1:
-            X = X[None, :]
-        if X.ndim != 2 or X.shape[1] != self.n_dims:
-            raise ValueError(f"{name} must have shape (n, {self.n_dims}), got {X.shape}")
-        return X
+        """d, the dimension of ``target``."""
+        return self.attractor().shape[0]
 
     def command(self, X, fX, xi_dot=None):
         """Stabilizing command u(ξ, f(ξ)) of Eq. 6.
 
         Parameters
         ----------
-        X : ndarray, shape (n, d)
+        X : array_like, shape (n, d)
             Positions ξ.
-        fX : ndarray, shape (n, d)
+        fX : array_like, shape (n, d)
             Values f(ξ).
-        xi_dot : ndarray, shape (n, d), optional
+        xi_dot : array_like, shape (n, d), optional
             Current velocity of the system for the κ_ξ̇ term; defaults to ``fX``.
 
         Returns
@@ -158,26 +245,15 @@ class Stabilized:
         alpha : ndarray, shape (n,)
             α of Eq. 5 (0 at the target).
         """
-        X = self._check_X(X)
-        fX = check_array(fX, "fX", shape=X.shape)
-        xi_dot = fX if xi_dot is None else check_array(xi_dot, "xi_dot", shape=X.shape)
-        diff = X - self.target
-        r = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-        at_target = r == 0.0
-        safe_r = np.where(at_target, 1.0, r)
-        xbar = diff / safe_r[:, None]
-        alpha = np.einsum("ij,ij->i", xbar, fX)
-        alpha[at_target] = 0.0
-        speed_f = np.sqrt(np.einsum("ij,ij->i", fX, fX))
-        speed = np.sqrt(np.einsum("ij,ij->i", xi_dot, xi_dot))
-        rho = (self.kappa_xi * np.exp(-self.sigma_xi * r)
-               + self.kappa_xidot * (1.0 - np.exp(-self.sigma_xidot * speed)) * np.exp(-self.sigma_xidot * speed_f))
-        phi = activation(alpha, self.tau)
-        u = -(phi * (alpha + rho))[:, None] * xbar
-        u[at_target] = -fX[at_target]
-        return u, alpha
+        target = self.attractor()
+        X = check_points(X, target.shape[0])
+        return stabilizing_command(X, fX, target, **self._params(), xi_dot=xi_dot)
 
-    def __call__(self, X, xi_dot=None):
+    def _params(self):
+        return check_stabilizer_params(self.kappa_xi, self.kappa_xidot, self.sigma_xi, self.sigma_xidot,
+                                       self.tau)
+
+    def predict(self, X, xi_dot=None):
         """Stabilized velocity F(ξ) = f(ξ) + u(ξ, f(ξ)).
 
         Parameters
@@ -190,60 +266,18 @@ class Stabilized:
         -------
         F : ndarray, shape (n, d)
         """
-        X = self._check_X(X)
-        fX = np.asarray(self._field(X), dtype=float).reshape(X.shape)
-        u, _ = self.command(X, fX, xi_dot)
+        field = as_field(self.f)
+        target = self.attractor()
+        params = self._params()
+        X = check_points(X, target.shape[0])
+        fX = np.asarray(field(X), dtype=float).reshape(X.shape)
+        u, _ = stabilizing_command(X, fX, target, **params, xi_dot=xi_dot)
         return fX + u
 
-    predict = __call__
+    __call__ = predict
 
     def lyapunov_derivative(self, X):
         """V̇ = (ξ − ξ*)ᵀ F(ξ) for V = ½‖ξ − ξ*‖², shape (n,)."""
-        X = self._check_X(X)
-        return np.einsum("ij,ij->i", X - self.target, self(X))
-
-    def rollout(self, x0, dt=0.01, n_steps=1000):
-        """Integrate ξ̇ = F(ξ) by explicit Euler from one or several starts.
-
-        Parameters
-        ----------
-        x0 : array_like, shape (d,) or (m, d)
-        dt : float
-        n_steps : int
-
-        Returns
-        -------
-        traj : ndarray, shape (n_steps + 1, d) or (m, n_steps + 1, d)
-        """
-        return euler_rollout(self, x0, self.n_dims, dt, n_steps)
-
-
-def euler_rollout(field, x0, n_dims, dt, n_steps):
-    """Vectorised explicit-Euler rollout of ``field`` (shared by the DS classes).
-
-    Parameters
-    ----------
-    field : callable, (m, d) -> (m, d)
-    x0 : array_like, shape (d,) or (m, d)
-    n_dims : int
-    dt : float
-    n_steps : int
-
-    Returns
-    -------
-    traj : ndarray, shape (n_steps + 1, d) or (m, n_steps + 1, d)
-    """
-    dt = check_positive(dt, "dt")
-    if int(n_steps) != n_steps or n_steps < 1:
-        raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
-    x0 = check_array(x0, "x0")
-    single = x0.ndim == 1
-    X = np.atleast_2d(x0).copy()
-    if X.ndim != 2 or X.shape[1] != n_dims:
-        raise ValueError(f"x0 must have shape ({n_dims},) or (m, {n_dims}), got {x0.shape}")
-    traj = np.empty((X.shape[0], int(n_steps) + 1, n_dims))
-    traj[:, 0] = X
-    for t in range(int(n_steps)):
-        X = X + dt * field(X)
-        traj[:, t + 1] = X
-    return traj[0] if single else traj
+        target = self.attractor()
+        X = check_points(X, target.shape[0])
+        return np.einsum("ij,ij->i", X - target, self.predict(X))

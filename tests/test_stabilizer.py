@@ -123,12 +123,22 @@ def test_measured_velocity_changes_rho_only_through_speed():
 
 def test_stabilized_bad_input():
     f = lambda X: -X  # noqa: E731
+    # __init__ stores only; the first use reports the bad argument by name
+    bad = Stabilized(3.0, np.zeros(2))
+    assert bad.f == 3.0
     with pytest.raises(TypeError, match="f must be"):
-        Stabilized(3.0, np.zeros(2))
-    with pytest.raises(ValueError, match="kappa_xi"):
-        Stabilized(f, np.zeros(2), kappa_xi=-1)
+        bad.predict(np.zeros((1, 2)))
+    for kwargs, name in ((dict(kappa_xi=-1), "kappa_xi"), (dict(kappa_xidot=-1), "kappa_xidot"),
+                         (dict(sigma_xi=0), "sigma_xi"), (dict(sigma_xidot=np.nan), "sigma_xidot"),
+                         (dict(tau=0), "tau")):
+        with pytest.raises(ValueError, match=name):
+            Stabilized(f, np.zeros(2), **kwargs).predict(np.zeros((1, 2)))
+        with pytest.raises(ValueError, match=name):
+            Stabilized(f, np.zeros(2), **kwargs).rollout(np.ones(2), dt=0.1)
     with pytest.raises(ValueError, match="target"):
-        Stabilized(f, np.array([np.inf, 0.0]))
+        Stabilized(f, np.array([np.inf, 0.0])).predict(np.zeros((1, 2)))
+    with pytest.raises(ValueError, match="target"):
+        Stabilized(f, np.array([np.inf, 0.0])).rollout(np.zeros(2), dt=0.1)
     F = Stabilized(f, np.zeros(2))
     with pytest.raises(ValueError, match="X must have shape"):
         F(np.zeros((4, 3)))
@@ -136,3 +146,43 @@ def test_stabilized_bad_input():
         F(np.array([[np.nan, 0.0]]))
     with pytest.raises(ValueError, match="xi_dot"):
         F(np.zeros((2, 2)), xi_dot=np.zeros((3, 2)))
+
+
+def test_rollout_is_the_euler_rollout_of_predict():
+    rng = np.random.default_rng(8)
+    f, target = random_field(rng, 2, "rotational")
+    F = Stabilized(f, target, kappa_xi=0.5, tau=5.0)
+    starts = target + rng.uniform(-2, 2, (4, 2))
+    traj = F.rollout(starts, dt=0.01, n_steps=50)
+    assert traj.shape == (4, 51, 2)
+    X = starts
+    for k in range(50):
+        X = X + 0.01 * F.predict(X)
+        np.testing.assert_array_equal(traj[:, k + 1], X)
+    # one start alone: the same path up to the rounding of batched matrix products in f
+    np.testing.assert_allclose(F.rollout(starts[0], dt=0.01, n_steps=50), traj[0], rtol=1e-12, atol=1e-14)
+    rk = F.rollout(starts, dt=0.01, n_steps=50, method="rk4")
+    assert rk.shape == traj.shape and not np.array_equal(rk, traj)
+    # early stop once every path is within tol of the target
+    tol = 0.05
+    short = F.rollout(starts, dt=0.01, n_steps=3000, tol=tol)
+    assert short.shape[1] < 3001
+    assert np.all(np.linalg.norm(short[:, -1] - target, axis=1) <= tol)
+    np.testing.assert_array_equal(F(starts), F.predict(starts))
+
+
+def test_params_and_clone_follow_scikit_learn():
+    from sklearn.base import clone
+
+    f = lambda X: -X  # noqa: E731
+    target = [0.5, -0.5]
+    F = Stabilized(f, target, kappa_xi=0.3, tau=4.0)
+    assert F.get_params() == {"f": f, "target": target, "kappa_xi": 0.3, "kappa_xidot": 0.1, "sigma_xi": 1.0,
+                              "sigma_xidot": 1.0, "tau": 4.0}
+    assert F.target is target                     # stored unchanged
+    G = clone(F)
+    X = np.random.default_rng(0).normal(size=(20, 2))
+    np.testing.assert_array_equal(G.predict(X), F.predict(X))
+    G.set_params(kappa_xi=1.0)
+    assert G.kappa_xi == 1.0 and F.kappa_xi == 0.3
+    assert not np.array_equal(G.predict(X), F.predict(X))
