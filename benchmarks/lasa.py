@@ -44,15 +44,14 @@ ANCHORS = {
 
 
 def _rk4(f, x0, dt, n_steps):
-    """Fixed-step RK4 for a generic field f: (m, d) -> (m, d); returns (m, n_steps + 1, d)."""
+    """Fixed-step RK4 (``ds.base.rk4_step``) for a generic field f: (m, d) -> (m, d);
+    returns (m, n_steps + 1, d)."""
+    from ds.base import rk4_step
+
     x = np.atleast_2d(x0)
     path = [x]
     for _ in range(n_steps):
-        k1 = f(x)
-        k2 = f(x + 0.5 * dt * k1)
-        k3 = f(x + 0.5 * dt * k2)
-        k4 = f(x + dt * k3)
-        x = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        x = rk4_step(f, x, dt)
         path.append(x)
     return np.stack(path, axis=1)
 

@@ -15,26 +15,31 @@ the composite stays stable whatever the correction learned.
 
 Several corrections can be kept side by side, one per named context (one per container,
 say); ``context=None`` (or ``use_correction=False``) retrieves the base behaviour g + u(g).
+``IncrementalDS.fit(X, Xdot, context)`` trains a context's correction afresh from a batch,
+``partial_fit(X, Xdot, context)`` continues it online (one sample or rows, in order).
 
 :class:`GMRDynamics` is the report's base model: GMR on the joint density of [ξ, ξ̇]
 (:class:`probmp.gmm.GaussianMixture`), ξ̇ = E[ξ̇ | ξ].
+
+Both follow the dynamical-system protocol of :mod:`ds.base` (explicit Euler by default).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from probmp.regression.lwpr import LWPR
-from ds.stabilizer import Stabilized, as_field, euler_rollout
+from ds.base import DynamicalSystem
+from ds.stabilizer import as_field, check_points, check_stabilizer_params, stabilizing_command
 from probmp import io as _io
 from probmp.gmm import GaussianMixture
-from probmp.validation import check_array, check_demos, check_positive
+from probmp.regression.lwpr import LWPR
+from probmp.validation import check_array, check_demos, check_fitted, check_positive
 
 __all__ = ["GMRDynamics", "IncrementalDS"]
 
 
 @_io.register
-class GMRDynamics:
+class GMRDynamics(DynamicalSystem):
     """First-order DS by Gaussian mixture regression, ξ̇ = E[ξ̇ | ξ] (Calinon et al.).
 
     Not stable by construction: wrap it in :class:`ds.stabilizer.Stabilized` or
@@ -56,8 +61,11 @@ class GMRDynamics:
         Joint mixture over [ξ, ξ̇] (2d dimensions).
     target_ : ndarray (d,)
         Mean end point of the demonstrations.
-    n_dims_ : int
+    n_dims_, n_features_in_ : int
+        d.
     """
+
+    rollout_method = "euler"
 
     def __init__(self, n_components=7, reg_covar=1e-6, max_iter=200, n_init=1, random_state=None):
         self.n_components = n_components
@@ -90,23 +98,24 @@ class GMRDynamics:
         self.gmm_ = GaussianMixture(n_components=self.n_components, reg_covar=self.reg_covar,
                                     max_iter=self.max_iter, n_init=self.n_init,
                                     random_state=self.random_state).fit(data)
-        self.n_dims_ = Xs[0].shape[1]
+        self.n_dims_ = self.n_features_in_ = Xs[0].shape[1]
         self.target_ = np.mean([a[-1] for a in Xs], axis=0)
         return self
 
+    def attractor(self) -> np.ndarray:
+        """The mean end point of the demonstrations, shape (d,)."""
+        check_fitted(self, "gmm_")
+        return self.target_
+
     def predict(self, X):
         """Velocities ξ̇ = E[ξ̇ | ξ], X (n, d) -> (n, d)."""
-        if not hasattr(self, "gmm_"):
-            raise ValueError("GMRDynamics is not fitted: call fit first")
-        X = check_array(X, "X")
-        if X.ndim == 1:
-            X = X[None]
+        check_fitted(self, "gmm_")
         d = self.n_dims_
-        if X.ndim != 2 or X.shape[1] != d:
-            raise ValueError(f"X must have shape (n, {d}), got {X.shape}")
+        X = check_points(X, d)
         return self.gmm_.regress(X, np.arange(d), np.arange(d, 2 * d))
 
     def to_state(self):
+        check_fitted(self, "gmm_")
         entry, arrays = _io.pack(self.gmm_, "gmm")
         params = {"n_components": self.n_components, "reg_covar": self.reg_covar, "max_iter": self.max_iter,
                   "n_init": self.n_init, "gmm": entry}
@@ -115,10 +124,11 @@ class GMRDynamics:
 
     @classmethod
     def from_state(cls, params, arrays):
-        model = cls(params["n_components"], params["reg_covar"], params["max_iter"], params["n_init"])
+        model = cls(n_components=params["n_components"], reg_covar=params["reg_covar"],
+                    max_iter=params["max_iter"], n_init=params["n_init"])
         model.gmm_ = _io.unpack(params["gmm"], arrays, "gmm")
         model.target_ = np.asarray(arrays["target"], dtype=float)
-        model.n_dims_ = model.target_.shape[0]
+        model.n_dims_ = model.n_features_in_ = model.target_.shape[0]
         return model
 
 
@@ -126,17 +136,30 @@ _DEFAULT_LWPR = {"init_D": 25.0, "w_gen": 0.2, "init_alpha": 100.0, "diag_only":
 
 
 @_io.register
-class IncrementalDS:
+class IncrementalDS(DynamicalSystem):
     """ξ̇ = g(ξ) + l_c(ξ) + u(ξ, g + l_c): a base DS refined online by LWPR corrections.
+
+    The constructor only stores its arguments (scikit-learn's rule); they are validated
+    where they are first used — ``fit``/``partial_fit`` (the LWPR parameters), ``predict``
+    and ``rollout`` (base, target, stabilizer parameters) — with errors naming them. The
+    model predicts as soon as ``base`` does: a context without a correction has l = 0
+    (the base behaviour g + u(g)). A base that is not fitted raises its
+    ``NotFittedError`` there.
 
     Parameters
     ----------
     base : fitted model with ``predict`` (e.g. :class:`GMRDynamics`, ``ds.seds.SEDS``) or callable
         The base behaviour g, (n, d) -> (n, d). Saving needs a registered probmp model.
     target : array_like (d,), optional
-        ξ*; by default ``base.target_``.
+        ξ*; by default the base's: ``base.attractor()`` for a :class:`ds.base.DynamicalSystem`,
+        else ``base.target_``.
     kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau : float
         Parameters of the stabilizing command (:class:`ds.stabilizer.Stabilized`).
+    lwpr_params : dict, optional
+        Keyword arguments of :class:`probmp.regression.lwpr.LWPR` for every correction
+        (its dimensions come from the data, d in and out). Default
+        ``{"init_D": 25, "w_gen": 0.2, "init_alpha": 100, "diag_only": True}``; use
+        ``norm_in`` to express ``init_D`` in the units of ξ.
     fade_activation : float or None
         Locality of the corrections. LWPR's prediction is a normalised weighted mean of its
         local models, so it does not vanish away from the data (the nearest receptive
@@ -145,126 +168,159 @@ class IncrementalDS:
         receptive-field activation at ξ: l = 0 where no RF is active above a/4 (far from
         where the teacher intervened), the LWPR prediction where one is active above a.
         None uses LWPR's prediction unchanged.
-    lwpr_params : dict, optional
-        Keyword arguments of :class:`probmp.regression.lwpr.LWPR` for every correction (``n_in`` and
-        ``n_out`` are d). Default ``{"init_D": 25, "w_gen": 0.2, "init_alpha": 100}``;
-        use ``norm_in`` to express ``init_D`` in the units of ξ.
 
     Attributes
     ----------
+    correction_models_ : dict of str -> LWPR
+        The trained corrections by context, in the order they were first trained (set by
+        the first ``fit``/``partial_fit``).
     corrections : list of str
-        Names of the trained corrections.
+        Names of the trained corrections ([] before any training).
     """
+
+    rollout_method = "euler"
 
     def __init__(self, base, target=None, kappa_xi=0.1, kappa_xidot=0.1, sigma_xi=1.0, sigma_xidot=1.0,
                  tau=10.0, lwpr_params=None, fade_activation=0.2):
         self.base = base
-        self.fade_activation = None if fade_activation is None else check_positive(fade_activation, "fade_activation")
-        self._g = as_field(base, "base")
+        self.target = target
+        self.kappa_xi = kappa_xi
+        self.kappa_xidot = kappa_xidot
+        self.sigma_xi = sigma_xi
+        self.sigma_xidot = sigma_xidot
+        self.tau = tau
+        self.lwpr_params = lwpr_params
+        self.fade_activation = fade_activation
+
+    # ------------------------------------------------------------- parameters
+    def attractor(self) -> np.ndarray:
+        """ξ*: ``target``, or ``base.target_`` when ``target`` is None; shape (d,)."""
+        target = self.target
         if target is None:
-            target = getattr(base, "target_", None)
+            # a DS base gives its attractor (NotFittedError while it is not fitted)
+            target = self.base.attractor() if isinstance(self.base, DynamicalSystem) else \
+                getattr(self.base, "target_", None)
             if target is None:
                 raise ValueError("target must be given when base has no target_ attribute")
-        self.target = check_array(target, "target", ndim=1)
-        self.kappa_xi, self.kappa_xidot = kappa_xi, kappa_xidot
-        self.sigma_xi, self.sigma_xidot, self.tau = sigma_xi, sigma_xidot, tau
-        self._stab = Stabilized(self._g, self.target, kappa_xi=kappa_xi, kappa_xidot=kappa_xidot,
-                                sigma_xi=sigma_xi, sigma_xidot=sigma_xidot, tau=tau)
-        self.lwpr_params = dict(_DEFAULT_LWPR if lwpr_params is None else lwpr_params)
-        for key in ("n_in", "n_out"):
-            if key in self.lwpr_params:
-                raise ValueError(f"lwpr_params must not set {key}: it is the dimension of the DS")
-        LWPR(self.n_dims, self.n_dims, **self.lwpr_params)._setup()  # validates the parameters now
-        self._lwpr: dict[str, LWPR] = {}
+        return check_array(target, "target", ndim=1)
 
     @property
     def n_dims(self):
-        return self.target.shape[0]
+        """d, the dimension of the target."""
+        return self.attractor().shape[0]
+
+    def correction_params(self) -> dict:
+        """The validated keyword arguments of every correction's :class:`LWPR`.
+
+        Raises
+        ------
+        ValueError
+            If ``lwpr_params`` sets ``n_in`` or ``n_out`` (the dimension of the DS).
+        """
+        params = dict(_DEFAULT_LWPR if self.lwpr_params is None else self.lwpr_params)
+        for key in ("n_in", "n_out"):
+            if key in params:
+                raise ValueError(f"lwpr_params must not set {key}: it is the dimension of the DS")
+        return params
 
     @property
     def corrections(self):
-        return list(self._lwpr)
+        return list(getattr(self, "correction_models_", {}))
 
     def correction_model(self, context="default"):
         """The LWPR model l of ``context``."""
         self._check_context(context, must_exist=True)
-        return self._lwpr[context]
+        return self.correction_models_[context]
 
     def _check_context(self, context, must_exist):
         if not isinstance(context, str) or not context:
             raise TypeError(f"context must be a non-empty string, got {context!r}")
-        if must_exist and context not in self._lwpr:
-            raise ValueError(f"context {context!r} has no correction; known: {sorted(self._lwpr)}")
+        if must_exist and context not in self.corrections:
+            raise ValueError(f"context {context!r} has no correction; known: {sorted(self.corrections)}")
 
     def _check_X(self, X, name):
-        X = check_array(X, name)
-        if X.ndim == 1:
-            X = X[None]
-        if X.ndim != 2 or X.shape[1] != self.n_dims:
-            raise ValueError(f"{name} must have shape (n, {self.n_dims}), got {X.shape}")
-        return X
+        return check_points(X, self.n_dims, name)
 
+    # ---------------------------------------------------------------- training
+    def fit(self, X, Xdot, context="default"):
+        """Train the correction of ``context`` afresh on imposed velocities, in the order given.
+
+        An earlier correction of ``context`` is discarded; the other contexts are kept.
+
+        Parameters
+        ----------
+        X : array_like (n, d) or (d,)
+            Positions where the teacher imposed a velocity.
+        Xdot : array_like, same shape as X
+            The imposed velocities; l learns Xdot − g(X).
+        context : str
+
+        Returns
+        -------
+        self
+        """
+        return self._train(X, Xdot, context, afresh=True)
+
+    def partial_fit(self, X, Xdot, context="default"):
+        """Continue training the correction of ``context`` (created at the first call).
+
+        Parameters
+        ----------
+        X : array_like (n, d) or (d,)
+            One position or rows, used in order.
+        Xdot : array_like, same shape as X
+            The imposed velocities; l learns Xdot − g(X).
+        context : str
+
+        Returns
+        -------
+        self
+        """
+        return self._train(X, Xdot, context, afresh=False)
+
+    def _train(self, X, Xdot, context, afresh):
+        self._check_context(context, must_exist=False)
+        params = self.correction_params()
+        X = self._check_X(X, "X")
+        V = check_array(Xdot, "Xdot")
+        if V.ndim == 1:
+            V = V[None]
+        if V.shape != X.shape:
+            raise ValueError(f"Xdot must have shape {X.shape} like X, got {np.shape(Xdot)}")
+        models = getattr(self, "correction_models_", {})
+        model = models.get(context)
+        if afresh or model is None:
+            model = LWPR(**params)
+        model.partial_fit(X, V - self.base_velocity(X))
+        models[context] = model
+        self.correction_models_ = models
+        return self
+
+    def remove_correction(self, context):
+        """Forget the correction of ``context``; returns self."""
+        self._check_context(context, must_exist=True)
+        del self.correction_models_[context]
+        return self
+
+    # --------------------------------------------------------------- the field
     def base_velocity(self, X):
         """g(ξ), X (n, d) -> (n, d)."""
         X = self._check_X(X, "X")
-        return np.asarray(self._g(X), dtype=float).reshape(X.shape)
+        return np.asarray(as_field(self.base, "base")(X), dtype=float).reshape(X.shape)
 
     def correction(self, X, context="default"):
         """l(ξ) of ``context`` (zeros for a context without data), X (n, d) -> (n, d)."""
         X = self._check_X(X, "X")
         self._check_context(context, must_exist=False)
-        if context not in self._lwpr:
+        if context not in self.corrections:
             return np.zeros_like(X)
+        model = self.correction_models_[context]
         if self.fade_activation is None:
-            return self._lwpr[context].predict(X)
-        L, w = self._lwpr[context].predict(X, return_max_activation=True)
-        u = np.clip((w - 0.25 * self.fade_activation) / (0.75 * self.fade_activation), 0.0, 1.0)
+            return model.predict(X)
+        a = check_positive(self.fade_activation, "fade_activation")
+        L, w = model.predict(X, return_max_activation=True)
+        u = np.clip((w - 0.25 * a) / (0.75 * a), 0.0, 1.0)
         return L * (u * u * (3.0 - 2.0 * u))
-
-    def update(self, x, xdot_imposed, context="default"):
-        """Train the correction of ``context`` with one imposed velocity.
-
-        Parameters
-        ----------
-        x : array_like (d,)
-        xdot_imposed : array_like (d,)
-            Velocity the teacher imposed at x; l learns xdot_imposed − g(x).
-        context : str
-
-        Returns
-        -------
-        self
-        """
-        x = check_array(x, "x", shape=(self.n_dims,))
-        v = check_array(xdot_imposed, "xdot_imposed", shape=(self.n_dims,))
-        return self.add_correction(x[None], v[None], context=context)
-
-    def add_correction(self, X, Xdot_imposed, context="default"):
-        """Train the correction of ``context`` on imposed velocities, in the order given.
-
-        Parameters
-        ----------
-        X : array_like (n, d)
-        Xdot_imposed : array_like (n, d)
-        context : str
-
-        Returns
-        -------
-        self
-        """
-        self._check_context(context, must_exist=False)
-        X = self._check_X(X, "X")
-        V = check_array(Xdot_imposed, "Xdot_imposed", shape=X.shape)
-        if context not in self._lwpr:
-            self._lwpr[context] = LWPR(self.n_dims, self.n_dims, **self.lwpr_params)
-        self._lwpr[context].update_batch(X, V - self.base_velocity(X))
-        return self
-
-    def remove_correction(self, context):
-        """Forget the correction of ``context``."""
-        self._check_context(context, must_exist=True)
-        del self._lwpr[context]
-        return self
 
     def unstabilized(self, X, context="default", use_correction=True):
         """f = g + l (without the command u), X (n, d) -> (n, d)."""
@@ -291,9 +347,12 @@ class IncrementalDS:
         -------
         ndarray (n, d)
         """
-        X = self._check_X(X, "X")
+        target = self.attractor()
+        params = check_stabilizer_params(self.kappa_xi, self.kappa_xidot, self.sigma_xi, self.sigma_xidot,
+                                         self.tau)
+        X = check_points(X, target.shape[0])
         f = self.unstabilized(X, context, use_correction)
-        u, _ = self._stab.command(X, f, xi_dot)
+        u, _ = stabilizing_command(X, f, target, **params, xi_dot=xi_dot)
         return f + u
 
     __call__ = predict
@@ -301,22 +360,19 @@ class IncrementalDS:
     def lyapunov_derivative(self, X, context="default", use_correction=True):
         """V̇ = (ξ − ξ*)ᵀ ξ̇ for V = ½‖ξ − ξ*‖², shape (n,)."""
         X = self._check_X(X, "X")
-        return np.einsum("ij,ij->i", X - self.target, self.predict(X, context, use_correction))
-
-    def rollout(self, x0, dt=0.01, n_steps=1000, context="default", use_correction=True):
-        """Explicit-Euler rollout(s) of Eq. 8; x0 (d,) or (m, d) -> (n_steps + 1, d) or (m, n_steps + 1, d)."""
-        return euler_rollout(lambda X: self.predict(X, context, use_correction), x0, self.n_dims, dt, n_steps)
+        return np.einsum("ij,ij->i", X - self.attractor(), self.predict(X, context, use_correction))
 
     # ----------------------------------------------------------------- model io
     def to_state(self):
         base_entry, arrays = _io.pack(self.base, "base")
-        lwpr = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.lwpr_params.items()}
+        lwpr = None if self.lwpr_params is None else {
+            k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.lwpr_params.items()}
         params = {"kappa_xi": self.kappa_xi, "kappa_xidot": self.kappa_xidot, "sigma_xi": self.sigma_xi,
                   "sigma_xidot": self.sigma_xidot, "tau": self.tau, "lwpr_params": lwpr, "base": base_entry,
-                  "fade_activation": self.fade_activation,
+                  "fade_activation": self.fade_activation, "target_from_base": self.target is None,
                   "contexts": []}
-        arrays["target"] = self.target
-        for i, (name, model) in enumerate(self._lwpr.items()):
+        arrays["target"] = self.attractor()
+        for i, (name, model) in enumerate(getattr(self, "correction_models_", {}).items()):
             entry, arr = _io.pack(model, f"ctx{i}")
             params["contexts"].append({"name": name, "model": entry})
             arrays.update(arr)
@@ -325,11 +381,14 @@ class IncrementalDS:
     @classmethod
     def from_state(cls, params, arrays):
         base = _io.unpack(params["base"], arrays, "base")
-        lwpr = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
-                for k, v in params["lwpr_params"].items()}
-        model = cls(base, target=arrays["target"], kappa_xi=params["kappa_xi"], kappa_xidot=params["kappa_xidot"],
+        lwpr = params["lwpr_params"]
+        if lwpr is not None:
+            lwpr = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v) for k, v in lwpr.items()}
+        target = None if params.get("target_from_base", False) else arrays["target"]
+        model = cls(base, target=target, kappa_xi=params["kappa_xi"], kappa_xidot=params["kappa_xidot"],
                     sigma_xi=params["sigma_xi"], sigma_xidot=params["sigma_xidot"], tau=params["tau"],
                     lwpr_params=lwpr, fade_activation=params["fade_activation"])
-        for i, ctx in enumerate(params["contexts"]):
-            model._lwpr[ctx["name"]] = _io.unpack(ctx["model"], arrays, f"ctx{i}")
+        if params["contexts"]:
+            model.correction_models_ = {ctx["name"]: _io.unpack(ctx["model"], arrays, f"ctx{i}")
+                                        for i, ctx in enumerate(params["contexts"])}
         return model

@@ -1,6 +1,6 @@
 """Figure 1 of the report: the activation φ(α) of Eq. 7 for several τ.
 
-Uses the corrected, continuous φ of DESIGN.md (``ds.stabilizer.activation``):
+Uses the corrected, continuous φ of ARCHITECTURE.md (``ds.stabilizer.activation``):
 φ = 1 for α > 0, ½(1 + cos τα) on [−π/τ, 0], 0 below −π/τ. Prints φ at a few α, the
 largest jump of φ across 0 and −π/τ (continuity check) and whether φ is monotone.
 

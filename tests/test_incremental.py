@@ -55,8 +55,8 @@ def test_stable_with_any_trained_correction(seed):
                        lwpr_params={"init_D": 4.0, "w_gen": 0.2})
     # corrections that push away from the target, and random ones
     Xc = rng.uniform(-2, 2, (400, 2))
-    ds.add_correction(Xc, 3.0 * Xc + rng.normal(0, 2.0, Xc.shape), context="away")
-    ds.add_correction(Xc, rng.normal(0, 3.0, Xc.shape), context="random")
+    ds.partial_fit(Xc, 3.0 * Xc + rng.normal(0, 2.0, Xc.shape), context="away")
+    ds.partial_fit(Xc, rng.normal(0, 3.0, Xc.shape), context="random")
     X = rng.uniform(-3, 3, (10_000, 2))
     for ctx in ("away", "random", None):
         assert np.all(ds.lyapunov_derivative(X, context=ctx) < 0)
@@ -79,7 +79,7 @@ def test_correction_reproduces_imposed_motion_locally(gmr):
     imposed = np.array([0.2, 0.4])  # upwards, where the demonstrations go right and down
     for _ in range(5):
         Xc = region + rng.uniform(-0.08, 0.08, (200, 2))
-        ds.add_correction(Xc, np.tile(imposed, (200, 1)), context="bucket")
+        ds.partial_fit(Xc, np.tile(imposed, (200, 1)), context="bucket")
     Xin = region + rng.uniform(-0.04, 0.04, (50, 2))
     f = ds.unstabilized(Xin, "bucket")
     assert np.median(np.linalg.norm(f - imposed, axis=1)) < 0.05
@@ -95,71 +95,160 @@ def test_base_behaviour_retrieved_and_contexts_independent(gmr):
     X = rng.uniform(-1, 0.2, (300, 2))
     base = Stabilized(model, model.target_, kappa_xi=0.1, kappa_xidot=0.1, sigma_xi=1.0, sigma_xidot=1.0, tau=10.0)
     np.testing.assert_array_equal(ds.predict(X, context=None), base(X))
-    ds.add_correction(X[:100], rng.normal(size=(100, 2)), context="a")
+    ds.partial_fit(X[:100], rng.normal(size=(100, 2)), context="a")
     before_b = ds.predict(X, "b")
-    ds.add_correction(X[100:200], rng.normal(size=(100, 2)), context="b")
+    ds.partial_fit(X[100:200], rng.normal(size=(100, 2)), context="b")
     np.testing.assert_array_equal(ds.predict(X, context=None), base(X))
     np.testing.assert_array_equal(ds.predict(X, "a", use_correction=False), base(X))
     assert ds.corrections == ["a", "b"]
     assert not np.allclose(ds.predict(X, "b"), before_b)
-    ds_a_only = IncrementalDS(model, lwpr_params={"init_D": 100.0}).add_correction(X[:100], np.zeros((100, 2)), "a")
+    ds_a_only = IncrementalDS(model, lwpr_params={"init_D": 100.0}).partial_fit(X[:100], np.zeros((100, 2)), "a")
     assert ds_a_only.corrections == ["a"]
     ds.remove_correction("b")
     assert ds.corrections == ["a"]
 
 
-def test_update_equals_add_correction(gmr):
+def test_partial_fit_row_by_row_equals_batch_and_fit_starts_afresh(gmr):
     model, _, _ = gmr
     rng = np.random.default_rng(6)
     X = rng.uniform(-1, 0, (50, 2))
     V = rng.normal(size=(50, 2))
-    a = IncrementalDS(model).add_correction(X, V)
+    a = IncrementalDS(model).partial_fit(X, V)
     b = IncrementalDS(model)
     for x, v in zip(X, V):
-        b.update(x, v)
+        assert b.partial_fit(x, v) is b
     G = rng.uniform(-1, 0, (40, 2))
     # g(X) in one batch or row by row differs only by floating-point rounding
     np.testing.assert_allclose(a.predict(G), b.predict(G), rtol=1e-9, atol=1e-12)
+    # the correction is LWPR trained on the residual Xdot − g(X), in order
+    from probmp.regression.lwpr import LWPR
+
+    ref = LWPR(init_D=25.0, w_gen=0.2, init_alpha=100.0, diag_only=True).partial_fit(X, V - model.predict(X))
+    np.testing.assert_array_equal(a.correction_model().predict(G), ref.predict(G))
+    # partial_fit continues, fit starts the context afresh and leaves the others alone
+    a.partial_fit(X[:10], V[:10], context="other")
+    more = IncrementalDS(model).partial_fit(X, V).partial_fit(X[:20], -V[:20])
+    a.partial_fit(X[:20], -V[:20])
+    np.testing.assert_array_equal(a.predict(G), more.predict(G))
+    fresh = IncrementalDS(model).fit(X[:20], -V[:20])
+    assert a.fit(X[:20], -V[:20]) is a
+    np.testing.assert_array_equal(a.predict(G), fresh.predict(G))
+    assert a.corrections == ["default", "other"]
+    assert a.correction_model("other").n_data == 10
 
 
 def test_save_load_bit_for_bit(tmp_path, gmr):
     model, _, _ = gmr
     rng = np.random.default_rng(7)
     ds = IncrementalDS(model, kappa_xi=0.2, tau=4.0, lwpr_params={"init_D": 50.0, "norm_in": np.array([1.0, 2.0])})
+    empty = io.load(io.save(ds, tmp_path / "empty"))
+    assert empty.corrections == [] and empty.target is None
+    np.testing.assert_array_equal(empty.predict(np.zeros((3, 2)) - 0.5), ds.predict(np.zeros((3, 2)) - 0.5))
     X = rng.uniform(-1, 0.2, (200, 2))
-    ds.add_correction(X, rng.normal(size=(200, 2)), "plate")
-    ds.add_correction(X[:50], rng.normal(size=(50, 2)), "bucket")
+    ds.partial_fit(X, rng.normal(size=(200, 2)), "plate")
+    ds.partial_fit(X[:50], rng.normal(size=(50, 2)), "bucket")
     loaded = io.load(io.save(ds, tmp_path / "ids"))
     G = rng.uniform(-1.2, 0.4, (500, 2))
     for ctx in ("plate", "bucket", None):
         np.testing.assert_array_equal(loaded.predict(G, ctx), ds.predict(G, ctx))
     assert loaded.corrections == ["plate", "bucket"]
+    assert loaded.get_params(deep=False).keys() == ds.get_params(deep=False).keys()
+    np.testing.assert_array_equal(loaded.lwpr_params["norm_in"], [1.0, 2.0])
     gl = io.load(io.save(model, tmp_path / "gmr"))
     np.testing.assert_array_equal(gl.predict(G), model.predict(G))
 
 
 def test_bad_input(gmr):
     model, _, _ = gmr
+    X2, V2 = np.zeros((3, 2)), np.zeros((3, 2))
+    # __init__ stores only: the first use (predict, rollout, fit, partial_fit) names the bad argument
     with pytest.raises(ValueError, match="target"):
-        IncrementalDS(lambda X: -X)
+        IncrementalDS(lambda X: -X).predict(X2)
+    with pytest.raises(ValueError, match="target"):
+        IncrementalDS(lambda X: -X).rollout(np.zeros(2), dt=0.1)
     with pytest.raises(TypeError, match="base"):
-        IncrementalDS(3, target=np.zeros(2))
+        IncrementalDS(3, target=np.zeros(2)).predict(X2)
+    with pytest.raises(TypeError, match="base"):
+        IncrementalDS(3, target=np.zeros(2)).partial_fit(X2, V2)
     with pytest.raises(ValueError, match="n_in"):
-        IncrementalDS(model, lwpr_params={"n_in": 3})
+        IncrementalDS(model, lwpr_params={"n_in": 3}).fit(X2, V2)
     with pytest.raises(ValueError, match="init_D"):
-        IncrementalDS(model, lwpr_params={"init_D": -1.0})
+        IncrementalDS(model, lwpr_params={"init_D": -1.0}).partial_fit(X2, V2)
+    with pytest.raises(ValueError, match="kappa_xi"):
+        IncrementalDS(model, kappa_xi=0.0).predict(X2)
+    with pytest.raises(ValueError, match="fade_activation"):
+        IncrementalDS(model, fade_activation=-1.0).partial_fit(X2, V2).predict(X2)
     ds = IncrementalDS(model)
     with pytest.raises(ValueError, match="X must have shape"):
         ds.predict(np.zeros((3, 3)))
-    with pytest.raises(ValueError, match="Xdot_imposed"):
-        ds.add_correction(np.zeros((3, 2)), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="Xdot"):
+        ds.partial_fit(np.zeros((3, 2)), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="Xdot"):
+        ds.fit(np.zeros(2), np.zeros(3))
     with pytest.raises(TypeError, match="context"):
-        ds.add_correction(np.zeros((3, 2)), np.zeros((3, 2)), context=3)
+        ds.partial_fit(np.zeros((3, 2)), np.zeros((3, 2)), context=3)
     with pytest.raises(ValueError, match="no correction"):
         ds.remove_correction("nothing")
     with pytest.raises(ValueError, match="NaN"):
-        ds.update(np.array([np.nan, 0.0]), np.zeros(2))
-    with pytest.raises(ValueError, match="not fitted"):
-        GMRDynamics().predict(np.zeros((1, 2)))
+        ds.partial_fit(np.array([np.nan, 0.0]), np.zeros(2))
     with pytest.raises(ValueError, match="Xdot"):
         GMRDynamics().fit([np.zeros((5, 2))], [np.zeros((5, 3))])
+    assert ds.corrections == []
+
+
+def test_not_fitted_and_clone():
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError
+
+    g = GMRDynamics(n_components=3, random_state=1)
+    for call in (lambda: g.predict(np.zeros((1, 2))), lambda: g.rollout(np.zeros(2), dt=0.1), g.attractor,
+                 g.to_state):
+        with pytest.raises(NotFittedError):
+            call()
+    # an incremental DS around an unfitted base is not fitted either
+    ids = IncrementalDS(g, target=np.zeros(2))
+    for call in (lambda: ids.predict(np.zeros((1, 2))), lambda: ids.rollout(np.zeros(2), dt=0.1),
+                 lambda: ids.partial_fit(np.zeros((1, 2)), np.zeros((1, 2)))):
+        with pytest.raises(NotFittedError):
+            call()
+    with pytest.raises(NotFittedError):
+        IncrementalDS(g).predict(np.zeros((1, 2)))    # the target comes from the unfitted base
+    rng = np.random.default_rng(2)
+    X, V = demos_2d(rng, n=3)
+    g.fit(X, V)
+    assert g.get_params() == {"n_components": 3, "reg_covar": 1e-6, "max_iter": 200, "n_init": 1, "random_state": 1}
+    G = rng.uniform(-1, 0.2, (30, 2))
+    g2 = clone(g)
+    assert not hasattr(g2, "gmm_")
+    np.testing.assert_array_equal(g2.fit(X, V).predict(G), g.predict(G))
+    ids = IncrementalDS(g, kappa_xi=0.2, lwpr_params={"init_D": 50.0})
+    ids.partial_fit(X[0][20:60], V[0][20:60] + 0.3, context="c")
+    params = ids.get_params(deep=False)
+    assert params["base"] is g and params["target"] is None and params["kappa_xi"] == 0.2
+    assert ids.get_params()["base__n_components"] == 3
+    twin = clone(ids)
+    assert twin.corrections == [] and twin.kappa_xi == 0.2 and not hasattr(twin.base, "gmm_")
+    twin.base.fit(X, V)
+    twin.partial_fit(X[0][20:60], V[0][20:60] + 0.3, context="c")
+    np.testing.assert_array_equal(twin.predict(G, "c"), ids.predict(G, "c"))
+
+
+def test_rollout_follows_the_protocol(gmr):
+    model, X, _ = gmr
+    ds = IncrementalDS(model, kappa_xi=0.2)
+    rng = np.random.default_rng(9)
+    ds.partial_fit(X[0][30:80], rng.normal(size=(50, 2)), context="c")
+    starts = np.stack([x[0] for x in X[:3]])
+    traj = ds.rollout(starts, dt=0.02, n_steps=40, context="c")
+    assert traj.shape == (3, 41, 2)
+    Y = starts
+    for k in range(40):
+        Y = Y + 0.02 * ds.predict(Y, "c")
+        np.testing.assert_array_equal(traj[:, k + 1], Y)
+    base = ds.rollout(starts, dt=0.02, n_steps=40, context="c", use_correction=False)
+    np.testing.assert_array_equal(base, ds.rollout(starts, dt=0.02, n_steps=40, context=None))
+    assert not np.array_equal(base, traj)
+    # the base model is a DS too: explicit Euler by default
+    g = model.rollout(starts, dt=0.02, n_steps=10)
+    np.testing.assert_array_equal(g[:, 1], starts + 0.02 * model.predict(starts))
+    assert model.rollout(starts[0], dt=0.02, n_steps=3000, tol=0.05).shape[0] < 3001
