@@ -27,6 +27,7 @@ Both follow the dynamical-system protocol of :mod:`ds.base` (explicit Euler by d
 from __future__ import annotations
 
 import numpy as np
+from sklearn.exceptions import NotFittedError
 
 from ds.base import DynamicalSystem
 from ds.stabilizer import as_field, check_points, check_stabilizer_params, stabilizing_command
@@ -139,12 +140,16 @@ _DEFAULT_LWPR = {"init_D": 25.0, "w_gen": 0.2, "init_alpha": 100.0, "diag_only":
 class IncrementalDS(DynamicalSystem):
     """ξ̇ = g(ξ) + l_c(ξ) + u(ξ, g + l_c): a base DS refined online by LWPR corrections.
 
-    The constructor only stores its arguments (scikit-learn's rule); they are validated
-    where they are first used — ``fit``/``partial_fit`` (the LWPR parameters), ``predict``
-    and ``rollout`` (base, target, stabilizer parameters) — with errors naming them. The
-    model predicts as soon as ``base`` does: a context without a correction has l = 0
-    (the base behaviour g + u(g)). A base that is not fitted raises its
-    ``NotFittedError`` there.
+    The constructor only stores its arguments (scikit-learn's rule); ``fit`` and
+    ``partial_fit`` validate all of them (``predict`` and ``rollout`` those they use), with
+    errors naming them.
+
+    Fitted state: the model is fitted once a correction has been trained (``fit`` or
+    ``partial_fit``, which set ``correction_models_``). Before that, asking for a context's
+    correction (``predict``/``rollout``/``correction`` with a context) raises
+    :class:`sklearn.exceptions.NotFittedError`; the base behaviour g + u(g)
+    (``context=None`` or ``use_correction=False``) is available at any time, as it needs
+    only a fitted ``base``. Once fitted, a context without a correction has l = 0.
 
     Parameters
     ----------
@@ -281,6 +286,9 @@ class IncrementalDS(DynamicalSystem):
     def _train(self, X, Xdot, context, afresh):
         self._check_context(context, must_exist=False)
         params = self.correction_params()
+        check_stabilizer_params(self.kappa_xi, self.kappa_xidot, self.sigma_xi, self.sigma_xidot, self.tau)
+        if self.fade_activation is not None:
+            check_positive(self.fade_activation, "fade_activation")
         X = self._check_X(X, "X")
         V = check_array(Xdot, "Xdot")
         if V.ndim == 1:
@@ -309,9 +317,18 @@ class IncrementalDS(DynamicalSystem):
         return np.asarray(as_field(self.base, "base")(X), dtype=float).reshape(X.shape)
 
     def correction(self, X, context="default"):
-        """l(ξ) of ``context`` (zeros for a context without data), X (n, d) -> (n, d)."""
+        """l(ξ) of ``context`` (zeros for a context without data), X (n, d) -> (n, d).
+
+        Raises
+        ------
+        sklearn.exceptions.NotFittedError
+            Before the first ``fit``/``partial_fit``.
+        """
         X = self._check_X(X, "X")
         self._check_context(context, must_exist=False)
+        if not hasattr(self, "correction_models_"):
+            raise NotFittedError("this IncrementalDS has no trained correction yet: call fit or partial_fit "
+                                 "first (context=None gives the base behaviour)")
         if context not in self.corrections:
             return np.zeros_like(X)
         model = self.correction_models_[context]
@@ -370,7 +387,7 @@ class IncrementalDS(DynamicalSystem):
         params = {"kappa_xi": self.kappa_xi, "kappa_xidot": self.kappa_xidot, "sigma_xi": self.sigma_xi,
                   "sigma_xidot": self.sigma_xidot, "tau": self.tau, "lwpr_params": lwpr, "base": base_entry,
                   "fade_activation": self.fade_activation, "target_from_base": self.target is None,
-                  "contexts": []}
+                  "fitted": hasattr(self, "correction_models_"), "contexts": []}
         arrays["target"] = self.attractor()
         for i, (name, model) in enumerate(getattr(self, "correction_models_", {}).items()):
             entry, arr = _io.pack(model, f"ctx{i}")
@@ -388,7 +405,8 @@ class IncrementalDS(DynamicalSystem):
         model = cls(base, target=target, kappa_xi=params["kappa_xi"], kappa_xidot=params["kappa_xidot"],
                     sigma_xi=params["sigma_xi"], sigma_xidot=params["sigma_xidot"], tau=params["tau"],
                     lwpr_params=lwpr, fade_activation=params["fade_activation"])
-        if params["contexts"]:
+        # files of the previous layout (no "fitted" entry) predicted with any context: fitted
+        if params.get("fitted", True):
             model.correction_models_ = {ctx["name"]: _io.unpack(ctx["model"], arrays, f"ctx{i}")
                                         for i, ctx in enumerate(params["contexts"])}
         return model

@@ -143,7 +143,8 @@ def test_save_load_bit_for_bit(tmp_path, gmr):
     ds = IncrementalDS(model, kappa_xi=0.2, tau=4.0, lwpr_params={"init_D": 50.0, "norm_in": np.array([1.0, 2.0])})
     empty = io.load(io.save(ds, tmp_path / "empty"))
     assert empty.corrections == [] and empty.target is None
-    np.testing.assert_array_equal(empty.predict(np.zeros((3, 2)) - 0.5), ds.predict(np.zeros((3, 2)) - 0.5))
+    np.testing.assert_array_equal(empty.predict(np.zeros((3, 2)) - 0.5, None), ds.predict(np.zeros((3, 2)) - 0.5, None))
+    assert not hasattr(empty, "correction_models_")
     X = rng.uniform(-1, 0.2, (200, 2))
     ds.partial_fit(X, rng.normal(size=(200, 2)), "plate")
     ds.partial_fit(X[:50], rng.normal(size=(50, 2)), "bucket")
@@ -152,6 +153,11 @@ def test_save_load_bit_for_bit(tmp_path, gmr):
     for ctx in ("plate", "bucket", None):
         np.testing.assert_array_equal(loaded.predict(G, ctx), ds.predict(G, ctx))
     assert loaded.corrections == ["plate", "bucket"]
+    # trained, then every correction removed: still fitted after loading
+    ds.remove_correction("plate").remove_correction("bucket")
+    none_left = io.load(io.save(ds, tmp_path / "none_left"))
+    assert none_left.corrections == [] and none_left.correction_models_ == {}
+    np.testing.assert_array_equal(none_left.predict(G, "plate"), ds.predict(G, "plate"))
     assert loaded.get_params(deep=False).keys() == ds.get_params(deep=False).keys()
     np.testing.assert_array_equal(loaded.lwpr_params["norm_in"], [1.0, 2.0])
     gl = io.load(io.save(model, tmp_path / "gmr"))
@@ -176,6 +182,12 @@ def test_bad_input(gmr):
         IncrementalDS(model, lwpr_params={"init_D": -1.0}).partial_fit(X2, V2)
     with pytest.raises(ValueError, match="kappa_xi"):
         IncrementalDS(model, kappa_xi=0.0).predict(X2)
+    for key, value in (("kappa_xi", 0.0), ("kappa_xidot", -1.0), ("sigma_xi", np.inf), ("sigma_xidot", 0.0),
+                       ("tau", -1.0), ("fade_activation", 0.0)):
+        with pytest.raises(ValueError, match=key):          # fit validates every parameter
+            IncrementalDS(model, **{key: value}).fit(X2, V2)
+    with pytest.raises(ValueError, match="target"):
+        IncrementalDS(model, target=[np.nan, 0.0]).fit(X2, V2)
     with pytest.raises(ValueError, match="fade_activation"):
         IncrementalDS(model, fade_activation=-1.0).partial_fit(X2, V2).predict(X2)
     ds = IncrementalDS(model)
@@ -205,6 +217,22 @@ def test_not_fitted_and_clone():
                  g.to_state):
         with pytest.raises(NotFittedError):
             call()
+    # before any correction is trained, a context's correction is not available; the base behaviour is
+    fitted_base = GMRDynamics(n_components=3, random_state=1).fit(*demos_2d(np.random.default_rng(3), n=3))
+    fresh = IncrementalDS(fitted_base, kappa_xi=0.2)
+    P = np.random.default_rng(4).uniform(-1, 0.2, (5, 2))
+    for call in (lambda: fresh.predict(P), lambda: fresh.predict(P, "bucket"), lambda: fresh.correction(P),
+                 lambda: fresh.rollout(P, dt=0.1, n_steps=3, context="bucket"), lambda: fresh.lyapunov_derivative(P)):
+        with pytest.raises(NotFittedError, match="partial_fit"):
+            call()
+    base_only = Stabilized(fitted_base, fitted_base.target_, kappa_xi=0.2)
+    np.testing.assert_array_equal(fresh.predict(P, context=None), base_only.predict(P))
+    np.testing.assert_array_equal(fresh.predict(P, "bucket", use_correction=False), base_only.predict(P))
+    np.testing.assert_array_equal(fresh.rollout(P, dt=0.1, n_steps=3, context=None),
+                                  base_only.rollout(P, dt=0.1, n_steps=3))
+    # once fitted, a context without data has no correction (l = 0)
+    fresh.partial_fit(P, np.ones((5, 2)), context="plate")
+    np.testing.assert_array_equal(fresh.predict(P, "bucket"), base_only.predict(P))
     # an incremental DS around an unfitted base is not fitted either
     ids = IncrementalDS(g, target=np.zeros(2))
     for call in (lambda: ids.predict(np.zeros((1, 2))), lambda: ids.rollout(np.zeros(2), dt=0.1),
