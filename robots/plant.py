@@ -21,6 +21,10 @@ Conventions
   default) and ``l_hand_dh_frame`` among its links.
 
 Drake is imported lazily: ``import robots`` does not import pydrake.
+
+This module is one concept, the :class:`Robot` model (building it from a URDF, validation,
+kinematics, dynamics) and :func:`load`; it is longer than 500 lines because of the
+numpydoc of its two dozen methods (about half of the lines are docstrings).
 """
 
 from __future__ import annotations
@@ -92,8 +96,8 @@ class Robot:
 
     Notes
     -----
-    The methods ending in ``_one`` (:meth:`jacobian_one`, :meth:`position_jacobian_one`,
-    :meth:`gravity_torques_one`) and the callables of :meth:`kinematics_function` take one
+    The methods ending in ``_one`` (:meth:`jacobian_one`, :meth:`gravity_torques_one`) and the
+    callables of :meth:`kinematics_function` take one
     configuration without validating it: they are the fast paths of the 1 kHz loops in
     :mod:`robots.sim` and :mod:`robots.teaching`. They share one Drake context, so they are not
     thread-safe.
@@ -329,30 +333,6 @@ class Robot:
         J = self.plant.CalcJacobianSpatialVelocity(ctx, self._kV, f, _ZERO3, W, W)
         return J, f.CalcPoseInWorld(ctx).GetAsMatrix4()
 
-    def position_jacobian_one(self, q: np.ndarray, frame: str):
-        """Translational Jacobian and position at one configuration, unchecked (the 1 kHz path).
-
-        Parameters
-        ----------
-        q : ndarray (n_q,)
-            Not checked.
-        frame : str
-            A name in :attr:`frames` (not checked).
-
-        Returns
-        -------
-        J_v : ndarray (3, n_q)
-            The rows v of :meth:`jacobian_one`.
-        p : ndarray (3,)
-            Position of the frame's origin in the world.
-        """
-        ctx = self._context
-        self.plant.SetPositions(ctx, q)
-        f = self._drake_frame(frame)
-        W = self._world_frame
-        J = self.plant.CalcJacobianTranslationalVelocity(ctx, self._kV, f, _ZERO3, W, W)
-        return J, f.CalcPoseInWorld(ctx).translation()
-
     def gravity_torques_one(self, q: np.ndarray) -> np.ndarray:
         """Gravity-holding joint torques at one configuration, unchecked (control loops).
 
@@ -383,9 +363,9 @@ class Robot:
         Returns
         -------
         kin : callable
-            ``kin(q)`` with q (n_q,) (not checked) returns ``(J_v (3, n_q), p (3,))`` as
-            :meth:`position_jacobian_one`, or with ``spatial`` ``(J (6, n_q), X (4, 4))`` as
-            :meth:`jacobian_one` (the same Drake calls, the same numbers).
+            ``kin(q)`` with q (n_q,) (not checked) returns ``(J_v (3, n_q), p (3,))``, the
+            translational rows of :meth:`jacobian_one` and the frame's position, or with
+            ``spatial`` ``(J (6, n_q), X (4, 4))`` as :meth:`jacobian_one` (the same numbers).
         """
         plant, ctx, W, kV = self.plant, self._context, self._world_frame, self._kV
         f = self._drake_frame(self.frame_name(frame))

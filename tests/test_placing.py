@@ -3,11 +3,14 @@
 import numpy as np
 import pytest
 
-from robots import placing
-from robots.placing import Scene
+from robots import placing, placing_scene
+from robots.placing_scene import Scene
 
 
 def test_scene_criteria():
+    # the world lives in robots.placing_scene; the protocol module re-exports it
+    assert (placing.Scene, placing.bezier_path, placing.teacher_velocity) == (
+        Scene, placing_scene.bezier_path, placing_scene.teacher_velocity)
     sc = Scene()
     T = sc.target
     s = np.linspace(0, 1, 200)[:, None]

@@ -242,8 +242,8 @@ def test_unknown_frame_and_out_of_limit_configuration_raise(arms):
 
 @pytest.mark.parametrize("name", ["kuka_lwr4", "barrett_wam", "icub"])
 def test_unchecked_single_configuration_paths_equal_the_checked_ones(arms, icub, name):
-    """jacobian_one, position_jacobian_one, gravity_torques_one and kinematics_function: the numbers
-    of jacobian(q, return_pose=True) and gravity_torques(q), bit for bit."""
+    """jacobian_one, gravity_torques_one and kinematics_function: the numbers of
+    jacobian(q, return_pose=True) and gravity_torques(q), bit for bit."""
     robot = icub if name == "icub" else arms[name]
     frames = [None, robot.frames[len(robot.frames) // 2]]
     for q in robot.random_configurations(5, random_state=11):
@@ -253,9 +253,6 @@ def test_unchecked_single_configuration_paths_equal_the_checked_ones(arms, icub,
             J1, X1 = robot.jacobian_one(q, fname)
             np.testing.assert_array_equal(J1, J)
             np.testing.assert_array_equal(X1, X)
-            Jv, p = robot.position_jacobian_one(q, fname)
-            np.testing.assert_array_equal(Jv, J[3:])
-            np.testing.assert_array_equal(p, X[:3, 3])
             for spatial, expected in ((False, (J[3:], X[:3, 3])), (True, (J, X))):
                 got = robot.kinematics_function(frame, spatial=spatial)(q)
                 for a, b in zip(got, expected):
