@@ -176,6 +176,11 @@ def bezier_path(start, via, end, duration):
     start, via, end : array_like (3,)
     duration : float
         Time to traverse it [s]; the path is at rest at both ends.
+
+    Returns
+    -------
+    callable
+        ``path(t)`` -> position (3,), with the attribute ``path.velocity(t)`` -> velocity (3,).
     """
     A, B, C = (check_array(p, name, shape=(3,)) for p, name in ((start, "start"), (via, "via"), (end, "end")))
     T = check_positive(duration, "duration")
@@ -197,6 +202,7 @@ def bezier_path(start, via, end, duration):
 
 
 def _smoothstep(u):
+    """3u² − 2u³ of u clipped to [0, 1] (elementwise)."""
     u = np.clip(u, 0.0, 1.0)
     return u * u * (3 - 2 * u)
 
