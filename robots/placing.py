@@ -26,139 +26,35 @@ inverse dynamics → the WAM plant at 1 kHz, the DS evaluated at ``control_perio
 zero-order hold); ``mode="task"`` integrates the task-space DS directly (explicit Euler at
 ``control_period``), with demonstrations sampled from the teacher's paths, and needs no Drake.
 
-Success criteria (:class:`Scene`): a trajectory *reaches the plate* if it ends within
-``reach_tol`` of the target; it *ends in the bucket* if, in addition, it never enters the
-bucket's wall zone (horizontal distance to the axis in [R, R + ``wall_margin``] below the rim
-plus ``clearance``).
+The world — the geometry, the success criteria (a trajectory *reaches the plate*, *ends in the
+bucket*), the demonstrators' paths and the teacher's motion — is :mod:`robots.placing_scene`
+(:class:`Scene`, :func:`bezier_path`, :func:`teacher_velocity`, also importable from here).
+
+The report's runs: :func:`experiment_settings` gives the arguments of :func:`run_experiment`
+for Figure 2 (``"plate"``) and Figure 3 (``"bucket"``, also run by
+``notebooks/02_incremental.ipynb``), in full or quick (CI) size; the figures and the notebook
+import them from here.
+
+>>> from robots import placing
+>>> r = placing.run_experiment(**placing.experiment_settings("bucket", quick=True))
+>>> r["corrected_bucket"], r["n_test"]          # reproductions ending in the bucket
 """
 
 from __future__ import annotations
 
+import importlib.util
 import logging
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from ds.incremental import GMRDynamics, IncrementalDS
-from probmp.validation import check_array, check_positive, check_random_state
+from probmp.validation import check_array, check_random_state
+from robots.placing_scene import Scene, bezier_path, teacher_velocity
 
 __all__ = ["Scene", "bezier_path", "plate_demonstrations", "fit_base", "make_model", "teacher_velocity",
-           "teach_bucket", "reproduce", "run_experiment"]
+           "teach_bucket", "reproduce", "run_experiment", "EXPERIMENTS", "QUICK_N_TEST", "experiment_settings"]
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass
-class Scene:
-    """Geometry of the task [m], in the WAM's base frame.
-
-    Attributes
-    ----------
-    target : ndarray (3,)
-        ξ*: the orange's release point on the plate, and the bucket's bottom.
-    start_centre, start_halfwidth : ndarray (3,)
-        Start points are drawn uniformly in the box centre ± halfwidth.
-    via : ndarray (3,)
-        Control point of the demonstrated (plate) paths: a low approach from the side.
-    via_noise : float
-        Standard deviation of the demonstrations' control points.
-    bucket_radius : float
-        Inner radius R of the bucket.
-    rim_height : float
-        Height of the rim above the target.
-    wall_margin, clearance : float
-        The wall zone is R ≤ d_h ≤ R + wall_margin, z < rim + clearance (the orange's size).
-    reach_tol : float
-        A trajectory reaches the target if it ends within this distance.
-    entry_height : float
-        The teacher lifts the orange to this height above the target before descending.
-    teach_radius, teach_ramp : float
-        β = 1 within ``teach_radius`` of the bucket's axis, ramping to 0 over ``teach_ramp``.
-    teacher_speed : float
-        Speed of the teacher's motion [m/s].
-    teacher_strength : float
-        Largest β: the teacher nudges the robot (β < 1) rather than overriding it, so
-        successive episodes also correct the states the partly corrected DS visits.
-    """
-
-    target: np.ndarray = field(default_factory=lambda: np.array([0.60, -0.25, 0.10]))
-    start_centre: np.ndarray = field(default_factory=lambda: np.array([0.42, 0.30, 0.32]))
-    start_halfwidth: np.ndarray = field(default_factory=lambda: np.array([0.05, 0.06, 0.04]))
-    via: np.ndarray = field(default_factory=lambda: np.array([0.64, -0.02, 0.13]))
-    via_noise: float = 0.015
-    bucket_radius: float = 0.09
-    rim_height: float = 0.15
-    wall_margin: float = 0.04
-    clearance: float = 0.02
-    reach_tol: float = 0.025
-    entry_height: float = 0.27
-    teach_radius: float = 0.30
-    teach_ramp: float = 0.10
-    teacher_speed: float = 0.2
-    teacher_strength: float = 0.8
-
-    def starts(self, n, random_state=None):
-        """n start points (n, 3) drawn uniformly in the start box."""
-        rng = check_random_state(random_state)
-        return self.start_centre + rng.uniform(-1, 1, (int(n), 3)) * self.start_halfwidth
-
-    def teaching_starts(self, n, random_state=None):
-        """n teaching start points (n, 3): the four corners of the box's x-y extent (at random
-        heights) first, so that the corrections cover the start region, then uniform draws."""
-        rng = check_random_state(random_state)
-        starts = self.starts(n, rng)
-        corners = np.array([[-1, -1], [1, 1], [-1, 1], [1, -1]], dtype=float)
-        m = min(int(n), 4)
-        starts[:m, :2] = self.start_centre[:2] + corners[:m] * self.start_halfwidth[:2]
-        return starts
-
-    def horizontal_distance(self, X):
-        """Distance of the points X (..., 3) to the bucket's vertical axis."""
-        X = np.asarray(X, dtype=float)
-        return np.linalg.norm(X[..., :2] - self.target[:2], axis=-1)
-
-    def in_wall_zone(self, X):
-        """Points (..., 3) that would hit the bucket's wall or rim."""
-        d = self.horizontal_distance(X)
-        z = np.asarray(X, dtype=float)[..., 2] - self.target[2]
-        return (d >= self.bucket_radius) & (d <= self.bucket_radius + self.wall_margin) & (
-            z < self.rim_height + self.clearance)
-
-    def reaches_target(self, traj):
-        """Whether a trajectory (n, 3) ends within ``reach_tol`` of the target."""
-        return bool(np.linalg.norm(np.asarray(traj)[-1] - self.target) < self.reach_tol)
-
-    def ends_in_bucket(self, traj):
-        """Whether a trajectory (n, 3) enters the bucket from above and ends at its bottom."""
-        return self.reaches_target(traj) and not bool(np.any(self.in_wall_zone(traj)))
-
-
-def bezier_path(start, via, end, duration):
-    """Quadratic Bézier path with a minimum-jerk time law: callable t -> (3,), with ``.velocity``.
-
-    Parameters
-    ----------
-    start, via, end : array_like (3,)
-    duration : float
-        Time to traverse it [s]; the path is at rest at both ends.
-    """
-    A, B, C = (check_array(p, name, shape=(3,)) for p, name in ((start, "start"), (via, "via"), (end, "end")))
-    T = check_positive(duration, "duration")
-
-    def _s(t):
-        tau = min(max(t / T, 0.0), 1.0)
-        return 10 * tau**3 - 15 * tau**4 + 6 * tau**5, (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
-
-    def path(t):
-        s = _s(t)[0]
-        return (1 - s) ** 2 * A + 2 * (1 - s) * s * B + s**2 * C
-
-    def velocity(t):
-        s, sd = _s(t)
-        return (2 * (1 - s) * (B - A) + 2 * s * (C - B)) * sd
-
-    path.velocity = velocity
-    return path
 
 
 def plate_demonstrations(scene, n_demos=7, mode="drake", robot=None, duration=3.5, settle=0.5,
@@ -205,7 +101,21 @@ def plate_demonstrations(scene, n_demos=7, mode="drake", robot=None, duration=3.
 
 
 def fit_base(X, Xdot, n_components=7, random_state=0):
-    """The base DS g: GMR with ``n_components`` Gaussians on the demonstrations."""
+    """The base DS g: GMR with ``n_components`` Gaussians on the demonstrations.
+
+    Parameters
+    ----------
+    X, Xdot : list of ndarray (n_i, 3) or ndarray (n, 3)
+        Demonstrated positions and velocities (as :func:`plate_demonstrations` returns them).
+    n_components : int
+    random_state : int or None
+        Seed of the mixture's EM initialisation.
+
+    Returns
+    -------
+    ds.incremental.GMRDynamics
+        Fitted.
+    """
     return GMRDynamics(n_components=n_components, reg_covar=1e-6, max_iter=300, n_init=2,
                        random_state=random_state).fit(X, Xdot)
 
@@ -221,56 +131,25 @@ LWPR_PARAMS = {"init_D": 3.0, "update_D": False, "w_gen": 0.3, "norm_in": [0.1, 
 
 
 def make_model(base, target=None):
-    """The incremental DS of Eq. 8 around ``base`` with this experiment's parameters."""
+    """The incremental DS of Eq. 8 around ``base`` with this experiment's parameters.
+
+    Parameters
+    ----------
+    base : callable or fitted DS
+        The base DS g, e.g. from :func:`fit_base`.
+    target : array_like (3,), optional
+        ξ*, the attractor of the stabilizing command.
+
+    Returns
+    -------
+    ds.incremental.IncrementalDS
+        With the stabilizer parameters :data:`STABILIZER` and the LWPR corrections of
+        :data:`LWPR_PARAMS` (fading out below activation 0.3); no correction trained yet.
+    """
     lw = dict(LWPR_PARAMS)
     lw["norm_in"] = np.asarray(lw["norm_in"], dtype=float)
     lw["norm_out"] = np.asarray(lw["norm_out"], dtype=float)
     return IncrementalDS(base, target=target, lwpr_params=lw, fade_activation=0.3, **STABILIZER)
-
-
-def _smoothstep(u):
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * (3 - 2 * u)
-
-
-def teacher_velocity(scene, X):
-    """The teacher's intended motion near the bucket: up over the rim, then down into it.
-
-    Parameters
-    ----------
-    scene : Scene
-    X : array_like (n, 3)
-
-    Returns
-    -------
-    v : ndarray (n, 3)
-        Velocity towards the entry point above the bucket's centre (rising four times
-        faster than it approaches), blended into a descent to the target once above the
-        opening.
-    beta : ndarray (n,)
-        How strongly the teacher pushes at X (0 far from the bucket, ``teacher_strength``
-        within ``teach_radius`` of its axis).
-    """
-    X = np.atleast_2d(check_array(X, "X"))
-    entry = scene.target + np.array([0.0, 0.0, scene.entry_height])
-
-    def towards(p, lift=1.0, slow=0.05):
-        d = p - X
-        n = np.linalg.norm(d, axis=1, keepdims=True)
-        d[:, 2] *= lift  # rise faster than approach while below the entry point
-        m = np.linalg.norm(d, axis=1, keepdims=True)
-        return scene.teacher_speed * d / np.maximum(m, 1e-12) * np.minimum(1.0, n / slow)
-
-    d_h = scene.horizontal_distance(X)
-    R = scene.bucket_radius
-    # descend once over the opening, or once at the entry point
-    above = np.maximum(_smoothstep((0.7 * R - d_h) / (0.35 * R)),
-                       _smoothstep((0.05 - np.linalg.norm(X - entry, axis=1)) / 0.03))[:, None]
-    # slowing down over the last 12 cm before the entry point, so that the orange does not
-    # overshoot the opening
-    v = (1 - above) * towards(entry, lift=4.0, slow=0.12) + above * towards(scene.target)
-    beta = scene.teacher_strength * _smoothstep((scene.teach_radius + scene.teach_ramp - d_h) / scene.teach_ramp)
-    return v, beta
 
 
 def _check_mode(mode):
@@ -290,7 +169,8 @@ class _Episode:
 
     Called as ``ds(t, x)`` with x (1, 3). Every ``control_period`` it recomputes the
     commanded velocity; when teaching, it also measures the velocity over the last period
-    and trains the correction with it where the teacher pushes.
+    and trains the correction with it (``IncrementalDS.partial_fit``) where the teacher pushes.
+    A context without a trained correction yet gives the base behaviour (context None).
     """
 
     def __init__(self, model, context, scene=None, teach=False, control_period=0.01):
@@ -310,10 +190,12 @@ class _Episode:
             v_meas = (x[0] - xp) / (t - tp)
             beta = teacher_velocity(self.scene, xp[None])[1][0]
             if beta > 0.05:
-                self.model.update(xp, v_meas, context=self.context)
+                self.model.partial_fit(xp, v_meas, context=self.context)
                 self.samples_x.append(xp)
                 self.samples_v.append(v_meas)
-        F = self.model.predict(x, context=self.context)[0]
+        # until its first sample the correction does not exist (l = 0): the base behaviour
+        context = self.context if self.context in self.model.corrections else None
+        F = self.model.predict(x, context=context)[0]
         if self.teach:
             vt, beta = teacher_velocity(self.scene, x)
             F = (1 - beta[0]) * F + beta[0] * vt[0]
@@ -349,6 +231,18 @@ def teach_bucket(model, scene, starts, mode="drake", robot=None, duration=6.0, c
                  context="bucket"):
     """Interactive correction episodes; trains ``model``'s correction ``context`` online.
 
+    Parameters
+    ----------
+    model : ds.incremental.IncrementalDS
+        Trained in place (``partial_fit`` with every sample where the teacher pushes).
+    scene : Scene
+    starts : array_like (m, 3)
+        One episode from each.
+    mode, robot, duration, control_period
+        As :func:`reproduce`.
+    context : str
+        The correction trained.
+
     Returns
     -------
     trajectories : list of (n, 3) arrays
@@ -367,7 +261,27 @@ def teach_bucket(model, scene, starts, mode="drake", robot=None, duration=6.0, c
 
 
 def reproduce(model, starts, context=None, mode="drake", robot=None, duration=6.0, control_period=0.01):
-    """Reproductions of the DS (context None: the base behaviour) from ``starts`` (m, 3)."""
+    """Reproductions of the DS from several starts.
+
+    Parameters
+    ----------
+    model : ds.incremental.IncrementalDS
+    starts : array_like (m, 3)
+    context : str or None
+        The correction used; None: the base behaviour (stabilized, no correction).
+    mode : {"drake", "task"}
+        Closed loop on the WAM in Drake, or explicit Euler steps of ``control_period`` in task
+        space (all starts at once).
+    robot : robots.plant.Robot, optional
+        Default ``robots.load("barrett_wam")`` (drake mode).
+    duration, control_period : float
+        Length of each reproduction and the DS's sampling period [s].
+
+    Returns
+    -------
+    list of ndarray (n, 3)
+        End-effector trajectories, one per start.
+    """
     _check_mode(mode)
     starts = check_array(starts, "starts", shape=(None, 3))
     if mode == "task":  # all starts at once: the same explicit Euler steps as _run, vectorised
@@ -381,13 +295,33 @@ def run_experiment(mode="drake", n_demos=7, n_teach=8, n_test=10, duration=8.0, 
                    robot=None, teach=True):
     """The whole experiment; returns a dict with the data, the models and the numbers.
 
-    Keys: ``scene``, ``demos`` (X, V lists), ``demo_starts``, ``base`` (GMRDynamics),
-    ``model`` (IncrementalDS), ``base_plate`` / ``base_bucket`` (reproductions of the base
-    DS from the test starts and how many reach the plate / end in the bucket),
-    ``teach_trajectories``, ``teach_X``, ``teach_V``, ``corrected`` (reproductions with the
-    correction), ``corrected_bucket`` (how many end in the bucket), ``plate_again``
-    (correction switched off), ``plate_again_reached``, ``test_starts``, ``teach_starts``,
-    ``n_receptive_fields``. With ``teach=False`` it stops after the base reproductions.
+    Parameters
+    ----------
+    mode : {"drake", "task"}
+        See the module docstring.
+    n_demos, n_teach, n_test : int
+        Plate demonstrations, teaching episodes, reproductions from new starts.
+    duration : float
+        Length of each teaching episode and reproduction [s].
+    random_state : None, int or Generator
+        Draws every start point, demonstration and the GMR initialisation.
+    scene : Scene, optional
+    robot : robots.plant.Robot, optional
+        Default ``robots.load("barrett_wam")`` (drake mode).
+    teach : bool
+        Run the teaching and the corrected reproductions.
+
+    Returns
+    -------
+    dict
+        Keys: ``scene``, ``demos`` (X, V lists of (n_i, 3) arrays), ``demo_starts`` (n_demos, 3),
+        ``base`` (GMRDynamics), ``model`` (IncrementalDS), ``base_trajectories`` (list of
+        (n, 3)), ``base_plate`` / ``base_bucket`` (how many of them reach the plate / end in the
+        bucket), ``teach_trajectories``, ``teach_X``, ``teach_V`` (m, 3), ``teach_in_bucket``,
+        ``corrected`` (reproductions with the correction), ``corrected_bucket`` (how many end in
+        the bucket), ``plate_again`` (correction switched off), ``plate_again_reached``,
+        ``test_starts`` (n_test, 3), ``teach_starts`` (n_teach, 3), ``n_receptive_fields``,
+        ``n_test``. With ``teach=False`` it stops after the base reproductions.
     """
     _check_mode(mode)
     scene = Scene() if scene is None else scene
@@ -421,4 +355,44 @@ def run_experiment(mode="drake", n_demos=7, n_teach=8, n_test=10, duration=8.0, 
     out["plate_again_reached"] = sum(scene.reaches_target(t) for t in again)
     out["n_receptive_fields"] = model.correction_model("bucket").n_receptive_fields
     out["n_test"] = int(n_test)
+    return out
+
+
+#: The report's runs of :func:`run_experiment` (its keyword arguments but ``mode``): Figure 2
+#: (``"plate"``: the base DS only, reproductions of 6 s) and Figure 3 (``"bucket"``: eight teaching
+#: episodes, reproductions of 8 s). ``n_teach`` matters in "plate" too: the teaching starts are
+#: drawn before the test starts.
+EXPERIMENTS = {
+    "plate": {"n_demos": 7, "n_teach": 8, "n_test": 10, "duration": 6.0, "random_state": 0, "teach": False},
+    "bucket": {"n_demos": 7, "n_teach": 8, "n_test": 20, "duration": 8.0, "random_state": 0, "teach": True},
+}
+#: ``n_test`` of the quick (CI) runs.
+QUICK_N_TEST = {"plate": 4, "bucket": 8}
+
+
+def experiment_settings(name: str, quick: bool = False) -> dict:
+    """Keyword arguments of :func:`run_experiment` for one of the report's runs.
+
+    Parameters
+    ----------
+    name : {"plate", "bucket"}
+        Figure 2 (placing on the plate) or Figure 3 (the bucket), see :data:`EXPERIMENTS`.
+    quick : bool
+        The small size of CI (``probmp.quick_mode()``): ``n_test`` from :data:`QUICK_N_TEST`.
+
+    Returns
+    -------
+    dict
+        ``mode``, ``n_demos``, ``n_teach``, ``n_test``, ``duration``, ``random_state``, ``teach``
+        (a new dict: callers may override entries). ``mode`` is ``"drake"`` where pydrake is
+        installed and ``"task"`` otherwise; the quick "bucket" run is ``"task"`` (it finishes
+        within a minute).
+    """
+    if name not in EXPERIMENTS:
+        raise ValueError(f"name must be one of {sorted(EXPERIMENTS)}, got {name!r}")
+    out = dict(EXPERIMENTS[name])
+    if quick:
+        out["n_test"] = QUICK_N_TEST[name]
+    have_drake = importlib.util.find_spec("pydrake") is not None
+    out["mode"] = "drake" if have_drake and (name == "plate" or not quick) else "task"
     return out

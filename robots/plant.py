@@ -13,25 +13,29 @@ Conventions
 * :meth:`Robot.jacobian` is the *geometric* Jacobian of the frame's origin expressed in the
   world frame, **angular rows first**: ``[ω; v] = J(q) q̇`` (Drake's spatial-velocity order).
 * Single configurations use Drake's kinematics on the robot's own plant; batches of
-  configurations ``(m, n_q)`` use numpy kinematic chains extracted once from the same plant
-  (vectorised: 1000 configurations in a few ms). Both agree to machine precision (tested).
+  configurations ``(m, n_q)`` use numpy kinematic chains (:mod:`robots.chain`) extracted once
+  from the same plant (vectorised: 1000 configurations in a few ms). Both agree to machine precision (tested).
   Dynamics (mass matrix, gravity, forward dynamics) are Drake's.
 * Frames: every body of the model by name (``robot.frames``); the arms have ``ee`` (the DH
   flange), ``palm``, ``finger_1_tip``, ``finger_2_tip``; the iCub has ``r_hand_dh_frame`` (the
   default) and ``l_hand_dh_frame`` among its links.
 
 Drake is imported lazily: ``import robots`` does not import pydrake.
+
+This module is one concept, the :class:`Robot` model (building it from a URDF, validation,
+kinematics, dynamics) and :func:`load`; it is longer than 500 lines because of the
+numpydoc of its two dozen methods (about half of the lines are docstrings).
 """
 
 from __future__ import annotations
 
 import functools
 import logging
-import math
 
 import numpy as np
 
 from probmp.validation import check_array
+from robots.chain import KinematicChain
 
 __all__ = ["Robot", "load", "ROBOT_NAMES"]
 
@@ -65,73 +69,6 @@ def _urdf_text(name: str) -> str:
     return URDF_FILES[name].read_text()
 
 
-def _rot_axis(axis: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Rotation matrices about a unit ``axis`` (3,) by angles ``theta`` (m,) -> (m, 3, 3)."""
-    c, s = np.cos(theta), np.sin(theta)
-    m = theta.shape[0]
-    R = np.empty((m, 3, 3))
-    x, y, z = axis
-    if x == 0.0 and y == 0.0:
-        sz = s * z
-        R[:, 0, 0] = c
-        R[:, 0, 1] = -sz
-        R[:, 0, 2] = 0.0
-        R[:, 1, 0] = sz
-        R[:, 1, 1] = c
-        R[:, 1, 2] = 0.0
-        R[:, 2, 0] = 0.0
-        R[:, 2, 1] = 0.0
-        R[:, 2, 2] = 1.0
-        return R
-    C = 1.0 - c
-    R[:, 0, 0] = c + x * x * C
-    R[:, 0, 1] = x * y * C - z * s
-    R[:, 0, 2] = x * z * C + y * s
-    R[:, 1, 0] = y * x * C + z * s
-    R[:, 1, 1] = c + y * y * C
-    R[:, 1, 2] = y * z * C - x * s
-    R[:, 2, 0] = z * x * C - y * s
-    R[:, 2, 1] = z * y * C + x * s
-    R[:, 2, 2] = c + z * z * C
-    return R
-
-
-class _Chain:
-    """World -> frame kinematic chain: alternating constant transforms and joint rotations."""
-
-    def __init__(self, ops: list):
-        # fuse consecutive constants
-        fused: list = []
-        for op in ops:
-            if op[0] == "const" and fused and fused[-1][0] == "const":
-                fused[-1] = ("const", fused[-1][1] @ op[1])
-            else:
-                fused.append(op)
-        self.ops = fused
-        self.q_index = [op[1] for op in fused if op[0] == "rot"]
-
-    def evaluate(self, Q: np.ndarray, want_joints: bool = False):
-        """Poses (m, 4, 4) and, if asked, joint axes and origins in the world (m, k, 3) each."""
-        m = Q.shape[0]
-        T = np.broadcast_to(np.eye(4), (m, 4, 4)).copy()
-        axes, origins = [], []
-        for op in self.ops:
-            if op[0] == "const":
-                T = T @ op[1]
-            else:
-                _, qi, axis = op
-                if want_joints:
-                    axes.append(T[:, :3, :3] @ axis)
-                    origins.append(T[:, :3, 3].copy())
-                R = _rot_axis(axis, Q[:, qi])
-                T[:, :3, :3] = T[:, :3, :3] @ R
-        if want_joints:
-            if axes:
-                return T, np.stack(axes, axis=1), np.stack(origins, axis=1)
-            return T, np.zeros((m, 0, 3)), np.zeros((m, 0, 3))
-        return T
-
-
 class Robot:
     """A robot model: joints, limits and named frames, numpy kinematics, Drake dynamics.
 
@@ -154,6 +91,16 @@ class Robot:
         A comfortable configuration inside the limits, away from singularities.
     plant : pydrake MultibodyPlant
         A continuous-time plant (no SceneGraph) used for dynamics queries.
+    urdf : str
+        The model's URDF text (read-only).
+
+    Notes
+    -----
+    The methods ending in ``_one`` (:meth:`jacobian_one`, :meth:`gravity_torques_one`) and the
+    callables of :meth:`kinematics_function` take one
+    configuration without validating it: they are the fast paths of the 1 kHz loops in
+    :mod:`robots.sim` and :mod:`robots.teaching`. They share one Drake context, so they are not
+    thread-safe.
     """
 
     def __init__(self, name: str, urdf: str, default_frame: str, home=None):
@@ -197,7 +144,7 @@ class Robot:
         if default_frame not in self._bodies:
             raise ValueError(f"{name}: default frame {default_frame!r} not in the model")
         self.default_frame = default_frame
-        self._chains: dict[str, _Chain] = {}
+        self._chains: dict[str, KinematicChain] = {}
         self._frame_objs: dict = {}
         from pydrake.multibody.tree import JacobianWrtVariable
 
@@ -206,6 +153,11 @@ class Robot:
         if home is None:
             home = np.clip(np.zeros(self.n_q), self.lower, self.upper)
         self.home = self.check_q(home, "home", check_limits=True)
+
+    @property
+    def urdf(self) -> str:
+        """The URDF text the robot was built from."""
+        return self._urdf
 
     # ------------------------------------------------------------------ model building
     def _parse_into(self, plant):
@@ -243,7 +195,22 @@ class Robot:
         return self._parse_into(plant)
 
     def filter_adjacent_collisions(self, plant, scene_graph, model_instance) -> int:
-        """Exclude collisions between bodies at most three movable joints apart; return pair count."""
+        """Exclude collisions between bodies at most three movable joints apart.
+
+        Parameters
+        ----------
+        plant : pydrake MultibodyPlant
+            Finalized, holding this robot (see :meth:`add_to_plant`).
+        scene_graph : pydrake SceneGraph
+            The plant's scene graph.
+        model_instance : ModelInstanceIndex
+            The robot's instance in ``plant``.
+
+        Returns
+        -------
+        int
+            Number of body pairs excluded.
+        """
         from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 
         from robots.icub import adjacent_pairs
@@ -263,11 +230,27 @@ class Robot:
                 single: bool = False) -> np.ndarray:
         """Validate joint configurations: (n_q,) or (m, n_q), finite, optionally within limits.
 
-        ``single=True`` accepts only one configuration (n_q,).
+        Parameters
+        ----------
+        q : array_like (n_q,) or (m, n_q)
+        name : str
+            The argument's name in error messages.
+        check_limits : bool
+            Raise for configurations outside [lower − tol, upper + tol].
+        tol : float
+            [rad]
+        single : bool
+            Accept only one configuration (n_q,).
 
         Returns
         -------
         ndarray (n_q,) or (m, n_q)
+            Float array.
+
+        Raises
+        ------
+        ValueError
+            Naming ``name``: wrong shape, NaN or infinite entries, outside the limits.
         """
         q = check_array(q, name)
         if single and q.shape != (self.n_q,):
@@ -283,36 +266,33 @@ class Robot:
                                  f"[{self.lower[j]:.4g}, {self.upper[j]:.4g}]: {q[tuple(idx)]:.4g}")
         return q
 
-    def _frame(self, frame) -> str:
+    def frame_name(self, frame=None) -> str:
+        """Validate a frame name: ``frame`` itself, or :attr:`default_frame` for None.
+
+        Parameters
+        ----------
+        frame : str or None
+
+        Returns
+        -------
+        str
+            A name in :attr:`frames`.
+
+        Raises
+        ------
+        ValueError
+            If ``frame`` is not one of :attr:`frames`.
+        """
         if frame is None:
             return self.default_frame
         if not isinstance(frame, str) or frame not in self._bodies:
             raise ValueError(f"frame must be one of robot.frames of {self.name} (e.g. {self.default_frame!r}), got {frame!r}")
         return frame
 
-    def _chain(self, frame: str) -> _Chain:
+    def _chain(self, frame: str) -> KinematicChain:
         chain = self._chains.get(frame)
-        if chain is not None:
-            return chain
-        ops = []
-        body = self._bodies[frame]
-        while int(body.index()) in self._inboard:
-            joint = self._inboard[int(body.index())]
-            X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix4()
-            X_CM = joint.frame_on_child().GetFixedPoseInBodyFrame()
-            X_MC = X_CM.inverse().GetAsMatrix4()
-            step = [("const", X_MC)]
-            if joint.num_positions() == 1:
-                step.insert(0, ("rot", joint.position_start(), np.asarray(joint.revolute_axis(), float)))
-            else:
-                if joint.type_name() != "weld":
-                    raise ValueError(f"{self.name}: unsupported joint type {joint.type_name()!r}")
-                step.insert(0, ("const", joint.X_FM().GetAsMatrix4()))
-            step.insert(0, ("const", X_PF))
-            ops = step + ops
-            body = joint.parent_body()
-        chain = _Chain(ops)
-        self._chains[frame] = chain
+        if chain is None:
+            chain = self._chains[frame] = KinematicChain.from_body(self._bodies[frame], self._inboard, self.name)
         return chain
 
     # ------------------------------------------------------------------ kinematics
@@ -327,8 +307,25 @@ class Robot:
         self.plant.SetPositions(self._context, q)
         return self._drake_frame(frame).CalcPoseInWorld(self._context).GetAsMatrix4()
 
-    def _jacobian1(self, q: np.ndarray, frame: str):
-        """Single configuration, no validation: (J (6, n_q) rows [ω; v], X (4, 4))."""
+    def jacobian_one(self, q: np.ndarray, frame: str):
+        """Jacobian and pose at one configuration, unchecked: the fast path for control loops.
+
+        The numbers of :meth:`jacobian` with ``return_pose=True`` (the same Drake calls) without
+        its validation.
+
+        Parameters
+        ----------
+        q : ndarray (n_q,)
+            A configuration of floats (not checked).
+        frame : str
+            A name in :attr:`frames` (not checked; see :meth:`frame_name`).
+
+        Returns
+        -------
+        J : ndarray (6, n_q)
+            Rows [ω; v].
+        X : ndarray (4, 4)
+        """
         ctx = self._context
         self.plant.SetPositions(ctx, q)
         f = self._drake_frame(frame)
@@ -336,24 +333,42 @@ class Robot:
         J = self.plant.CalcJacobianSpatialVelocity(ctx, self._kV, f, _ZERO3, W, W)
         return J, f.CalcPoseInWorld(ctx).GetAsMatrix4()
 
-    def _jacobian_pos1(self, q: np.ndarray, frame: str):
-        """Single configuration, no validation: (J_v (3, n_q), position (3,)) — the 1 kHz path."""
-        ctx = self._context
-        self.plant.SetPositions(ctx, q)
-        f = self._drake_frame(frame)
-        W = self._world_frame
-        J = self.plant.CalcJacobianTranslationalVelocity(ctx, self._kV, f, _ZERO3, W, W)
-        return J, f.CalcPoseInWorld(ctx).translation()
+    def gravity_torques_one(self, q: np.ndarray) -> np.ndarray:
+        """Gravity-holding joint torques at one configuration, unchecked (control loops).
 
-    def _kinematics_fn(self, frame: str, spatial: bool = False):
+        The numbers of :meth:`gravity_torques` without its validation.
+
+        Parameters
+        ----------
+        q : ndarray (n_q,)
+            Not checked.
+
+        Returns
+        -------
+        ndarray (n_q,)
+        """
+        self.plant.SetPositions(self._context, q)
+        return -self.plant.CalcGravityGeneralizedForces(self._context)
+
+    def kinematics_function(self, frame: str | None = None, spatial: bool = False):
         """Unchecked single-configuration kinematics for a 1 kHz loop, with Drake's methods pre-bound.
 
-        Returns ``kin(q)``: ``(J_v (3, n_q), p (3,))`` as :meth:`_jacobian_pos1`, or with
-        ``spatial`` ``(J (6, n_q), X (4, 4))`` as :meth:`_jacobian1` (the same Drake calls).
-        ``frame`` must be a valid frame name (not checked per call).
+        Parameters
+        ----------
+        frame : str, optional
+            A name in :attr:`frames` (checked once here, default :attr:`default_frame`).
+        spatial : bool
+            Return the spatial Jacobian and the pose instead of the translational ones.
+
+        Returns
+        -------
+        kin : callable
+            ``kin(q)`` with q (n_q,) (not checked) returns ``(J_v (3, n_q), p (3,))``, the
+            translational rows of :meth:`jacobian_one` and the frame's position, or with
+            ``spatial`` ``(J (6, n_q), X (4, 4))`` as :meth:`jacobian_one` (the same numbers).
         """
         plant, ctx, W, kV = self.plant, self._context, self._world_frame, self._kV
-        f = self._drake_frame(self._frame(frame))
+        f = self._drake_frame(self.frame_name(frame))
         set_q, pose = plant.SetPositions, f.CalcPoseInWorld
         if spatial:
             jac = plant.CalcJacobianSpatialVelocity
@@ -385,7 +400,7 @@ class Robot:
         ndarray (4, 4) or (m, 4, 4)
         """
         q = self.check_q(q, check_limits=check_limits)
-        frame = self._frame(frame)
+        frame = self.frame_name(frame)
         if q.ndim == 1:
             return self._fk1(q, frame)
         return self._chain(frame).evaluate(q)
@@ -407,21 +422,11 @@ class Robot:
         X : ndarray (4, 4) or (m, 4, 4), only with ``return_pose``
         """
         q = self.check_q(q, check_limits=check_limits)
-        frame = self._frame(frame)
+        frame = self.frame_name(frame)
         if q.ndim == 1:
-            J, T = self._jacobian1(q, frame)
-            return (J, T) if return_pose else J
-        chain = self._chain(frame)
-        Q = q
-        T, axes, origins = chain.evaluate(Q, want_joints=True)
-        m = Q.shape[0]
-        J = np.zeros((m, 6, self.n_q))
-        if chain.q_index:
-            p = T[:, None, :3, 3]
-            lin = np.cross(axes, p - origins)
-            idx = np.asarray(chain.q_index)
-            J[:, :3, idx] = np.transpose(axes, (0, 2, 1))
-            J[:, 3:, idx] = np.transpose(lin, (0, 2, 1))
+            J, T = self.jacobian_one(q, frame)
+        else:
+            J, T = self._chain(frame).jacobian(q, self.n_q)
         return (J, T) if return_pose else J
 
     # ------------------------------------------------------------------ dynamics (Drake)
@@ -430,13 +435,31 @@ class Robot:
         self.plant.SetVelocities(self._context, np.zeros(self.n_q) if v is None else v)
 
     def mass_matrix(self, q) -> np.ndarray:
-        """Joint-space inertia M(q) (n_q, n_q), including reflected rotor inertias."""
+        """Joint-space inertia M(q), including reflected rotor inertias.
+
+        Parameters
+        ----------
+        q : array_like (n_q,)
+
+        Returns
+        -------
+        ndarray (n_q, n_q)
+        """
         q = self.check_q(q, single=True)
         self._set_state(q)
         return self.plant.CalcMassMatrix(self._context)
 
     def gravity_torques(self, q) -> np.ndarray:
-        """Joint torques (n_q,) that hold the robot still against gravity at ``q`` (n_q,) or (m, n_q)."""
+        """Joint torques that hold the robot still against gravity.
+
+        Parameters
+        ----------
+        q : array_like (n_q,) or (m, n_q)
+
+        Returns
+        -------
+        ndarray (n_q,) or (m, n_q)
+        """
         q = self.check_q(q)
         if q.ndim == 2:
             return np.stack([self.gravity_torques(qi) for qi in q])
@@ -444,14 +467,38 @@ class Robot:
         return -self.plant.CalcGravityGeneralizedForces(self._context)
 
     def bias_torques(self, q, v) -> np.ndarray:
-        """Coriolis/centrifugal plus gravity-holding torques C(q, v)v − τ_g(q), shape (n_q,)."""
+        """Coriolis/centrifugal plus gravity-holding torques C(q, v)v − τ_g(q).
+
+        Parameters
+        ----------
+        q : array_like (n_q,)
+        v : array_like (n_q,)
+            Joint velocities [rad/s].
+
+        Returns
+        -------
+        ndarray (n_q,)
+        """
         q = self.check_q(q)
         v = check_array(v, "v", shape=(self.n_q,))
         self._set_state(q, v)
         return self.plant.CalcBiasTerm(self._context) - self.plant.CalcGravityGeneralizedForces(self._context)
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
-        """Joint accelerations v̇ (n_q,) under joint torques ``tau`` (n_q,) (Drake, with joint damping)."""
+        """Joint accelerations under joint torques (Drake, with the model's joint damping).
+
+        Parameters
+        ----------
+        q, v : array_like (n_q,)
+            Joint positions [rad] and velocities [rad/s].
+        tau : array_like (n_q,)
+            Joint torques [N m].
+
+        Returns
+        -------
+        ndarray (n_q,)
+            v̇ [rad/s²].
+        """
         q = self.check_q(q, single=True)
         v = check_array(v, "v", shape=(self.n_q,))
         tau = check_array(tau, "tau", shape=(self.n_q,))
@@ -462,11 +509,32 @@ class Robot:
         return derivs.get_vector().CopyToVector()[self.n_q:]
 
     def actuation_from_torques(self, tau) -> np.ndarray:
-        """Map joint torques (n_q,) to the plant's actuation vector (n_u,)."""
+        """Map joint torques to the plant's actuation vector.
+
+        Parameters
+        ----------
+        tau : array_like (n_q,)
+
+        Returns
+        -------
+        ndarray (n_u,)
+        """
         return self._B.T @ np.asarray(tau, float)
 
     def random_configurations(self, n: int, random_state=None, margin: float = 0.0) -> np.ndarray:
-        """Uniform joint samples within the limits (shrunk by ``margin`` of each range): (n, n_q)."""
+        """Uniform joint samples within the limits.
+
+        Parameters
+        ----------
+        n : int
+        random_state : None, int or numpy Generator
+        margin : float
+            Fraction of each joint range kept away from both limits.
+
+        Returns
+        -------
+        ndarray (n, n_q)
+        """
         from probmp.validation import check_random_state
 
         rng = check_random_state(random_state)
