@@ -1,0 +1,477 @@
+"""The estimator contract (ARCHITECTURE.md, "Estimators"), checked the way scikit-learn's
+``check_estimator`` does, for every estimator class that probmp, ds and robots export.
+
+An estimator is a public class with a ``fit`` method, defined in a public module of one of the
+three packages (the walk below finds it). Each must have an entry in :data:`RECIPES` — how to
+build a small instance, fit it and query it, and which bad inputs ``fit`` must refuse — and
+:func:`test_every_estimator_has_a_recipe` fails for a new estimator without one. For every
+recipe the tests check:
+
+* it subclasses :class:`sklearn.base.BaseEstimator`;
+* ``__init__`` only stores its arguments, unchanged (the same objects) under the same names —
+  no validation, no derived state: an invalid value is accepted by ``__init__`` and refused by
+  ``fit`` with a ``ValueError`` naming it;
+* ``get_params``/``set_params`` round-trip, and :func:`sklearn.base.clone` gives an unfitted
+  copy with equal parameters;
+* ``fit`` returns ``self``, and what it adds to the instance is a fitted attribute ending in
+  ``_`` (private caches starting with ``_`` aside);
+* the query method raises :class:`sklearn.exceptions.NotFittedError` before ``fit``;
+* bad input to ``fit`` (NaN, wrong ndim, wrong shape) raises ``ValueError`` naming the argument;
+* a ``probmp.io`` round trip reproduces the predictions bit for bit;
+* the same ``random_state`` gives the same model whatever ran before (global RNGs consumed in
+  between).
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import pkgutil
+import random
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import pytest
+from sklearn.base import BaseEstimator, clone
+from sklearn.exceptions import NotFittedError
+
+import ds
+import probmp
+import robots
+from probmp import io
+
+
+# ------------------------------------------------------------------- discovery
+def _public_modules():
+    for pkg in (probmp, ds, robots):
+        yield pkg
+        for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
+            if any(part.startswith("_") for part in info.name.split(".")):
+                continue  # private modules (compiled kernels) export nothing
+            yield importlib.import_module(info.name)
+
+
+def _discover():
+    found = {}
+    for module in _public_modules():
+        for name, cls in inspect.getmembers(module, inspect.isclass):
+            if (cls.__module__ == module.__name__ and not name.startswith("_")
+                    and callable(getattr(cls, "fit", None)) and not inspect.isabstract(cls)):
+                found[f"{cls.__module__}.{cls.__qualname__}"] = cls
+    return found
+
+
+DISCOVERED = _discover()
+
+#: Public classes with ``fit`` that are not estimators, with the reason (keep it empty).
+NOT_ESTIMATORS: dict[str, str] = {}
+
+
+# -------------------------------------------------------------------- recipes
+@dataclass
+class BadInput:
+    """``fit(*args, **kwargs)`` must raise ValueError whose message names ``argument``."""
+    what: str
+    argument: str
+    args: tuple
+    kwargs: dict = field(default_factory=dict)
+
+
+@dataclass
+class Recipe:
+    """How to exercise one estimator class.
+
+    make : () -> unfitted estimator (built fresh on each call)
+    data : () -> (args, kwargs) of ``fit``
+    query : (fitted estimator) -> array or tuple of arrays (its main query: predict, ...)
+    bad : (args, kwargs) -> list of BadInput
+    invalid_param : (name, value) that ``__init__`` must accept and ``fit`` must refuse
+    """
+    make: Callable[[], Any]
+    data: Callable[[], tuple]
+    query: Callable[[Any], Any]
+    bad: Callable[[tuple, dict], list] = lambda args, kwargs: []
+    invalid_param: tuple | None = None
+
+
+def _nan(a, index=(0, 0)):
+    a = np.array(a, dtype=float, copy=True)
+    a[index] = np.nan
+    return a
+
+
+def _rows(seed, n, d, scale=1.0):
+    return np.random.default_rng(seed).standard_normal((n, d)) * scale
+
+
+# -- probmp
+def _gmm_data():
+    rng = np.random.default_rng(0)
+    return (np.vstack([rng.normal(loc=c, size=(40, 3)) for c in (0.0, 4.0)]),), {}
+
+
+def _lin_data(seed=0, n=80):
+    rng = np.random.default_rng(seed)
+    X, U = rng.standard_normal((n, 2)), rng.standard_normal((n, 1))
+    Xn = X @ np.array([[1.0, 0.1], [-0.2, 0.9]]).T + U @ np.array([[0.0, 0.5]]) + 0.01 * rng.standard_normal((n, 2))
+    return (X, U, Xn), {}
+
+
+def _dynamics_bad(args, kwargs):
+    X, U, Xn = args
+    return [BadInput("NaN in X", "X", (_nan(X), U, Xn)),
+            BadInput("NaN in U", "U", (X, _nan(U), Xn)),
+            BadInput("X 1-D", "X", (X[:, 0], U, Xn)),
+            BadInput("Xnext with fewer rows", "Xnext", (X, U, Xn[:-1]))]
+
+
+def _dmp_data():
+    t = np.linspace(0, 1, 41)
+    return (np.c_[t ** 2, np.sin(t)], t), {}
+
+
+def _esn_data():
+    X = _rows(1, 40, 2)
+    return (X, np.tanh(X)), {}
+
+
+def _xy_bad(xname, yname):
+    def bad(args, kwargs):
+        X, Y = args[:2]
+        rest = args[2:]
+        return [BadInput(f"NaN in {xname}", xname, (_nan(X), Y, *rest), kwargs),
+                BadInput(f"NaN in {yname}", yname, (X, _nan(Y), *rest), kwargs),
+                BadInput(f"{xname} 3-D", xname, (X[:, :, None], Y, *rest), kwargs),
+                BadInput(f"{yname} with fewer rows", yname, (X, Y[:-1], *rest), kwargs)]
+    return bad
+
+
+def _lwpr_data():
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, (120, 2))
+    return (X, np.sin(2 * X[:, :1]) + 0.3 * X[:, 1:]), {}
+
+
+# -- ds
+def _demos(seed=0, n=3, T=50):
+    rng = np.random.default_rng(seed)
+    X, V = [], []
+    t = np.linspace(0, 1, T)[:, None]
+    for _ in range(n):
+        start = np.array([-1.0, 0.6]) + rng.normal(0, 0.08, 2)
+        via = np.array([-0.3, 0.9]) + rng.normal(0, 0.05, 2)
+        path = (1 - t) ** 2 * start + 2 * (1 - t) * t * via  # quadratic Bezier ending at 0
+        X.append(path)
+        V.append(np.gradient(path, t[:, 0], axis=0) / 2.0)
+    return X, V
+
+
+def _demos_bad(args, kwargs):
+    X, V = args[:2]
+    return [BadInput("NaN in X", "X", ([_nan(X[0])] + X[1:], V), kwargs),
+            BadInput("NaN in Xdot", "Xdot", (X, [_nan(V[0])] + V[1:]), kwargs),
+            BadInput("X 3-D", "X", ([x[:, :, None] for x in X], V), kwargs),
+            BadInput("Xdot of another shape", "Xdot", (X, [v[:-1] for v in V]), kwargs)]
+
+
+def _gmr_base():
+    from ds.incremental import GMRDynamics
+    X, V = _demos()
+    return GMRDynamics(n_components=2, random_state=0).fit(X, V)
+
+
+def _incremental_data():
+    rng = np.random.default_rng(7)
+    X = rng.uniform(-1, 0.2, (60, 2))
+    return (X, rng.normal(size=(60, 2))), {"context": "plate"}
+
+
+def _throws():
+    try:  # robots.throws after the flight split (PLAN.md), ds.throws before it
+        from robots.throws import make_dataset
+    except ImportError:
+        from ds.throws import make_dataset
+    return make_dataset("hammer", 3, duration=0.6, random_state=0)[1]
+
+
+def _flight_states(n=3):
+    rng = np.random.default_rng(6)
+    q = rng.standard_normal((n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return np.concatenate([rng.uniform(-1, 1, (n, 3)), q, rng.uniform(-3, 3, (n, 3)), rng.uniform(-8, 8, (n, 3))], axis=1)
+
+
+def _flight_query(model):
+    return model.rollout(_flight_states(), 0.025, n_steps=6, method="midpoint")
+
+
+def _flight_bad(args, kwargs):
+    (throws,) = args
+    t, pos, quat = throws[0].t, throws[0].position, throws[0].quaternion
+    return [BadInput("no throws", "throws", ([],)),
+            BadInput("position 1-D", "position", ([(t, pos[:, 0], quat)],)),
+            BadInput("quaternion with fewer rows", "quaternion", ([(t, pos, quat[:-1])],))]
+
+
+def _flight(regressor, options=None):
+    def make():
+        from ds.flight import FlightDynamics
+        return FlightDynamics(regressor, options, max_samples=120, random_state=0)
+    return Recipe(make, lambda: ((_throws(),), {}), _flight_query, _flight_bad, ("max_samples", 0))
+
+
+def _seds_data():
+    X, V = _demos(n=2, T=40)
+    return (X, V), {}
+
+
+#: Class name -> its recipes (several where one class has variants that must all hold).
+RECIPES: dict[str, list[Recipe]] = {
+    "probmp.gmm.GaussianMixture": [Recipe(
+        lambda: __import__("probmp.gmm", fromlist=["x"]).GaussianMixture(2, random_state=0),
+        _gmm_data, lambda m: m.log_likelihood(_rows(5, 10, 3) + 2),
+        lambda args, kw: [BadInput("NaN in X", "X", (_nan(args[0]),)),
+                          BadInput("X 1-D", "X", (args[0][:, 0],)),
+                          BadInput("X 3-D", "X", (args[0][:, :, None],))],
+        ("n_components", 0))],
+    "probmp.dynamics.LinearGaussianDynamics": [Recipe(
+        lambda: __import__("probmp.dynamics", fromlist=["x"]).LinearGaussianDynamics(alpha=1e-3),
+        _lin_data, lambda m: m.predict(_rows(5, 6, 2), _rows(6, 6, 1)), _dynamics_bad, ("alpha", -1.0))],
+    "probmp.dynamics.LocallyLinearDynamics": [Recipe(
+        lambda: __import__("probmp.dynamics", fromlist=["x"]).LocallyLinearDynamics(n_components=2, random_state=0),
+        _lin_data, lambda m: m.predict(_rows(5, 6, 2), _rows(6, 6, 1)), _dynamics_bad, ("n_components", 0))],
+    "probmp.dmp.DMP": [Recipe(
+        lambda: __import__("probmp.dmp", fromlist=["x"]).DMP(2, n_weights_per_dim=6),
+        _dmp_data, lambda m: m.rollout(goal=[1.0, 2.0]),
+        lambda args, kw: [BadInput("NaN in Y", "Y", (_nan(args[0]), args[1])),
+                          BadInput("Y 1-D", "Y", (args[0][:, 0], args[1])),
+                          BadInput("t shorter than Y", "t", (args[0], args[1][:-1]))],
+        ("n_weights_per_dim", 1))],
+    "probmp.regression.esn.EchoStateNetwork": [Recipe(
+        lambda: __import__("probmp.regression.esn", fromlist=["x"]).EchoStateNetwork(n_reservoir=20, mode=mode, random_state=0),
+        _esn_data, lambda m: m.predict(_rows(2, 8, 2)), _xy_bad("X", "y"), ("n_reservoir", 0))
+        for mode in ("static", "sequence")],
+    "probmp.regression.lwpr.LWPR": [Recipe(
+        lambda: __import__("probmp.regression.lwpr", fromlist=["x"]).LWPR(init_D=10.0, w_gen=0.2),
+        _lwpr_data, lambda m: m.predict(np.random.default_rng(4).uniform(-1, 1, (10, 2))),
+        _xy_bad("X", "Y"), ("init_D", -1.0))],
+    "ds.incremental.GMRDynamics": [Recipe(
+        lambda: __import__("ds.incremental", fromlist=["x"]).GMRDynamics(n_components=2, random_state=0),
+        lambda: (_demos(), {}), lambda m: m.predict(_rows(3, 10, 2, 0.5)), _demos_bad, ("n_components", 0))],
+    "ds.incremental.IncrementalDS": [Recipe(
+        lambda: __import__("ds.incremental", fromlist=["x"]).IncrementalDS(_gmr_base(), target=np.zeros(2), kappa_xi=0.2),
+        _incremental_data, lambda m: m.predict(_rows(3, 10, 2, 0.5), context="plate"),
+        lambda args, kw: [BadInput("NaN in X", "X", (_nan(args[0]), args[1]), kw),
+                          BadInput("NaN in Xdot", "Xdot", (args[0], _nan(args[1])), kw),
+                          BadInput("X 3-D", "X", (args[0][:, :, None], args[1]), kw),
+                          BadInput("Xdot with fewer rows", "Xdot", (args[0], args[1][:-1]), kw)],
+        ("tau", -1.0))],
+    "ds.seds.SEDS": [Recipe(
+        lambda: __import__("ds.seds", fromlist=["x"]).SEDS(n_components=2, max_iter=15, random_state=0),
+        _seds_data, lambda m: m.predict(_rows(3, 10, 2, 0.5)), _demos_bad, ("n_components", 0))],
+    "ds.flight.FlightDynamics": [_flight(r, o) for r, o in (
+        ("gmr", {"n_components": 2}), ("lwpr", {"max_samples": 60, "n_epochs": 1}), ("esn", {"n_reservoir": 20}),
+        ("gpr", {"max_samples": 40}), ("svr", {"max_samples": 60}), ("ballistic", None), ("drag", None))],
+}
+
+
+def _recipe_for(name):
+    """The recipes of a discovered class: by its full name, else by its class name alone when
+    that is unique among the recipes (a class that moved module keeps its recipe)."""
+    if name in RECIPES:
+        return RECIPES[name]
+    short = name.rsplit(".", 1)[1]
+    matches = [k for k in RECIPES if k.rsplit(".", 1)[1] == short]
+    return RECIPES[matches[0]] if len(matches) == 1 else None
+
+
+CASES = [(name, i) for name in sorted(DISCOVERED) if name not in NOT_ESTIMATORS
+         for i in range(len(_recipe_for(name) or [None]))]
+IDS = [f"{name.rsplit('.', 1)[1]}-{i}" for name, i in CASES]
+
+
+def _case(name, i):
+    recipes = _recipe_for(name)
+    if recipes is None:
+        pytest.fail(f"{name} has no recipe in RECIPES (test_estimator_contract.py)")
+    return recipes[i]
+
+
+def test_discovery_finds_the_estimators():
+    assert {"GaussianMixture", "SEDS", "LWPR", "FlightDynamics"} <= {n.rsplit(".", 1)[1] for n in DISCOVERED}
+
+
+@pytest.mark.parametrize("name", sorted(DISCOVERED))
+def test_every_estimator_has_a_recipe(name):
+    assert name in NOT_ESTIMATORS or _recipe_for(name) is not None, (
+        f"{name} has fit() but no recipe in RECIPES of tests/test_estimator_contract.py: add one")
+
+
+def test_every_recipe_names_an_exported_estimator():
+    shorts = {n.rsplit(".", 1)[1] for n in DISCOVERED}
+    stale = [k for k in RECIPES if k not in DISCOVERED and k.rsplit(".", 1)[1] not in shorts]
+    assert not stale, f"recipes for classes that are not exported (renamed or removed?): {stale}"
+
+
+# ---------------------------------------------------------------------- checks
+def _as_list(out):
+    if isinstance(out, tuple):
+        return [np.asarray(o) for o in out]
+    if all(hasattr(out, a) for a in ("_fields", "_asdict")):
+        return [np.asarray(o) for o in out]
+    return [np.asarray(out)]
+
+
+def _assert_same_outputs(a, b, what):
+    a, b = _as_list(a), _as_list(b)
+    assert len(a) == len(b), what
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y, err_msg=what)
+
+
+def _init_params(cls):
+    return [p for p in inspect.signature(cls.__init__).parameters.values()
+            if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+
+
+def _fitted(recipe):
+    args, kwargs = recipe.data()
+    return recipe.make().fit(*args, **kwargs)
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_is_a_base_estimator(name, i):
+    _case(name, i)
+    assert issubclass(DISCOVERED[name], BaseEstimator)
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_init_only_stores_its_arguments(name, i):
+    recipe = _case(name, i)
+    est = recipe.make()
+    cls = type(est)
+    params = _init_params(cls)
+    assert all(p.kind != p.VAR_POSITIONAL for p in inspect.signature(cls.__init__).parameters.values()), \
+        f"{cls.__name__}.__init__ takes *args: scikit-learn's get_params cannot see them"
+    assert set(vars(est)) == {p.name for p in params}, (
+        f"{cls.__name__}.__init__ sets {sorted(set(vars(est)) - {p.name for p in params})} "
+        f"and/or misses {sorted({p.name for p in params} - set(vars(est)))}: it must store exactly its arguments")
+    # defaults are stored as the same objects
+    for p in params:
+        if p.default is not p.empty and not isinstance(p.default, np.ndarray):
+            fresh = cls(**{q.name: getattr(est, q.name) for q in params if q.default is q.empty})
+            assert getattr(fresh, p.name) is p.default, f"{cls.__name__}.__init__ changes the default of {p.name}"
+    # given values are stored as the same objects (no copies, no conversion)
+    given = {p.name: getattr(est, p.name) for p in params}
+    again = cls(**given)
+    for k, v in given.items():
+        assert getattr(again, k) is v, f"{cls.__name__}.__init__ does not store {k} unchanged"
+    # no validation in __init__: an invalid value is accepted, and fit refuses it naming it
+    if recipe.invalid_param is not None:
+        key, value = recipe.invalid_param
+        bad = cls(**(given | {key: value}))
+        assert getattr(bad, key) is value
+        args, kwargs = recipe.data()
+        with pytest.raises((ValueError, TypeError), match=key):
+            bad.fit(*args, **kwargs)
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_get_set_params_and_clone(name, i):
+    recipe = _case(name, i)
+    est = recipe.make()
+    params = est.get_params(deep=False)
+    assert set(params) == {p.name for p in _init_params(type(est))}
+    assert est.set_params(**params) is est
+    assert all(est.get_params(deep=False)[k] is v for k, v in params.items())
+    # set_params changes what get_params reports, and nothing else
+    key = sorted(params)[-1]
+    marker = object()
+    est.set_params(**{key: marker})
+    assert est.get_params(deep=False)[key] is marker
+    est.set_params(**{key: params[key]})
+    # clone of a fitted estimator: unfitted, equal parameters
+    fitted = _fitted(recipe)
+    copy = clone(fitted)
+    assert type(copy) is type(fitted) and copy is not fitted
+    for k, v in fitted.get_params(deep=False).items():
+        w = copy.get_params(deep=False)[k]
+        if isinstance(v, BaseEstimator):
+            assert type(w) is type(v) and w.get_params(deep=False).keys() == v.get_params(deep=False).keys()
+        elif isinstance(v, np.ndarray):
+            np.testing.assert_array_equal(w, v)
+        else:
+            assert w == v or w is v, f"clone changed {k}: {v!r} -> {w!r}"
+    fitted_attrs = [a for a in vars(copy) if a.endswith("_") and not a.startswith("_")]
+    assert not fitted_attrs, f"clone is fitted ({fitted_attrs})"
+    with pytest.raises(NotFittedError):
+        recipe.query(copy)
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_fit_returns_self_and_sets_fitted_attributes(name, i):
+    recipe = _case(name, i)
+    est = recipe.make()
+    before = set(vars(est))
+    args, kwargs = recipe.data()
+    assert est.fit(*args, **kwargs) is est
+    added = set(vars(est)) - before
+    public = sorted(a for a in added if not a.startswith("_"))
+    assert public, f"{type(est).__name__}.fit sets no fitted attribute"
+    wrong = [a for a in public if not a.endswith("_")]
+    assert not wrong, f"{type(est).__name__}.fit sets attributes not ending in '_': {wrong}"
+    recipe.query(est)
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_not_fitted_error_before_fit(name, i):
+    recipe = _case(name, i)
+    with pytest.raises(NotFittedError):
+        recipe.query(recipe.make())
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_bad_input_to_fit_names_the_argument(name, i):
+    recipe = _case(name, i)
+    args, kwargs = recipe.data()
+    cases = recipe.bad(args, kwargs)
+    assert cases, "a recipe lists the bad inputs its fit must refuse"
+    for case in cases:
+        with pytest.raises(ValueError) as info:
+            recipe.make().fit(*case.args, **case.kwargs)
+        assert case.argument in str(info.value), (
+            f"{type(recipe.make()).__name__}.fit({case.what}) raised {info.value!r}, which does not name {case.argument!r}")
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_model_file_round_trip_is_bit_for_bit(name, i, tmp_path):
+    recipe = _case(name, i)
+    est = _fitted(recipe)
+    loaded = io.load(io.save(est, tmp_path / "model"))
+    assert type(loaded) is type(est)
+    _assert_same_outputs(recipe.query(loaded), recipe.query(est), f"{name}: query after load")
+    # the hyperparameters survive too (random_state aside: it only seeds a new fit, and a
+    # Generator cannot be stored; the fitted state it produced is what the file holds)
+    for p in _init_params(type(est)):
+        if p.name == "random_state":
+            continue
+        v, w = getattr(est, p.name), getattr(loaded, p.name)
+        if isinstance(v, np.ndarray):
+            np.testing.assert_array_equal(w, v, err_msg=f"{name}: parameter {p.name} after load")
+        elif not (hasattr(v, "fit") or callable(v)):  # nested models: checked through the query
+            assert w == v, f"{name}: parameter {p.name} is {w!r} after load, {v!r} before"
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_same_random_state_same_model(name, i, tmp_path):
+    recipe = _case(name, i)
+    np.random.seed(0)
+    random.seed(0)
+    first = recipe.query(_fitted(recipe))
+    # consume the global generators, then fit again: nothing may depend on them
+    np.random.seed(12345)
+    np.random.standard_normal(1000)
+    random.seed(54321)
+    random.random()
+    _assert_same_outputs(recipe.query(_fitted(recipe)), first, f"{name}: refit after consuming global RNGs")
