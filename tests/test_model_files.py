@@ -127,9 +127,24 @@ NEW_API = {
     ("DMP", "rollout"): _dmp_rollout,
 }
 
-#: (file, call key) -> absolute tolerance where the computation order legitimately changed
-#: (each with its reason); everything else must be bit for bit.
-TOLERANCE: dict[tuple[str, str], float] = {}
+#: (file, call key) -> tolerance, relative to the largest magnitude of the expected array
+#: (|new - old| <= tol * max|old|), where the computation order legitimately changed; each with
+#: its reason. Everything else must be bit for bit.
+_GTSAM_KEYS = 1e-12
+# Issue 11 item 6: the PMP's factor graph names x_t, u_t by gtsam.symbol_shorthand X(t), U(t)
+# instead of integers 2t, 2t + 1. The elimination ordering is the same (x_T, u_{T-1}, ..., x_0),
+# but gtsam sorts the keys inside each factor, and 'u' < 'x' puts u_t before x_t (before: x_t
+# before u_t), so the columns of every factor's QR are permuted: the same solve, rounded
+# differently (measured: gains 7e-16, controls 1.5e-13 of the largest entry).
+TOLERANCE: dict[tuple[str, str], float] = {
+    ("pmp_linear", "plan"): _GTSAM_KEYS,
+    ("pmp_linear", "plan_x1"): _GTSAM_KEYS,
+    ("pmp_linear", "policy"): _GTSAM_KEYS,
+    # iLQR: every iteration solves the same graph; the rounding difference does not grow
+    # beyond the linear case's (the iterations converge to tol=1e-6 on the cost, in the same
+    # number of steps)
+    ("pmp_pendulum", "plan"): _GTSAM_KEYS,
+}
 
 
 def _call(model, method, args, kwargs, returns):
@@ -175,7 +190,7 @@ def _check(name, model, expected, queries, calls=None):
             if tol is None:
                 np.testing.assert_array_equal(have, want, err_msg=msg)
             else:
-                np.testing.assert_allclose(have, want, rtol=0, atol=tol, err_msg=msg)
+                np.testing.assert_allclose(have, want, rtol=0, atol=tol * np.abs(want).max(), err_msg=msg)
 
 
 def _expected(name):
