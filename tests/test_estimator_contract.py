@@ -57,18 +57,18 @@ def _discover():
     for module in _public_modules():
         for name, cls in inspect.getmembers(module, inspect.isclass):
             if (cls.__module__ == module.__name__ and not name.startswith("_")
-                    and callable(getattr(cls, "fit", None)) and not inspect.isabstract(cls)):
+                    and callable(getattr(cls, "fit", None)) and not inspect.isabstract(cls)
+                    and not isinstance(inspect.getattr_static(cls, "fit"), classmethod)):
                 found[f"{cls.__module__}.{cls.__qualname__}"] = cls
     return found
 
 
 DISCOVERED = _discover()
 
-#: Public classes with ``fit`` that are not estimators, with the reason (keep it short).
-NOT_ESTIMATORS: dict[str, str] = {
-    "ds.flight.features.FeatureScaling": "its fit is a classmethod constructor (standardisation "
-                                         "constants of training data), not an estimator's fit",
-}
+#: Public classes with ``fit`` that are not estimators, with the reason (keep it empty). A class
+#: whose ``fit`` is a classmethod (an alternative constructor, e.g. scaling constants computed
+#: from data) is not an estimator and is not discovered.
+NOT_ESTIMATORS: dict[str, str] = {}
 
 
 # -------------------------------------------------------------------- recipes
@@ -483,10 +483,11 @@ def test_model_file_round_trip_is_bit_for_bit(name, i, tmp_path):
         if p.name == "random_state":
             continue
         v, w = getattr(est, p.name), getattr(loaded, p.name)
-        if isinstance(v, np.ndarray):
-            np.testing.assert_array_equal(w, v, err_msg=f"{name}: parameter {p.name} after load")
-        elif not (hasattr(v, "fit") or callable(v)):  # nested models: checked through the query
-            assert w == v, f"{name}: parameter {p.name} is {w!r} after load, {v!r} before"
+        if hasattr(v, "fit") or (callable(v) and not isinstance(v, type)):
+            continue  # nested models: checked through the query
+        same = (type(w) is type(v) and np.array_equal(w, v)) if isinstance(v, np.ndarray) or isinstance(w, np.ndarray) \
+            else w == v
+        assert same, f"{name}: parameter {p.name} is {w!r} after load, {v!r} before"
 
 
 @pytest.mark.parametrize("name, i", CASES, ids=IDS)

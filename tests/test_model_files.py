@@ -40,7 +40,9 @@ def _estimators():
         for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
             module = importlib.import_module(info.name)
             for name, cls in inspect.getmembers(module, inspect.isclass):
-                if cls.__module__ == info.name and not name.startswith("_") and callable(getattr(cls, "fit", None)):
+                # a classmethod fit is an alternative constructor, not an estimator's fit
+                if (cls.__module__ == info.name and not name.startswith("_") and callable(getattr(cls, "fit", None))
+                        and not isinstance(inspect.getattr_static(cls, "fit"), classmethod)):
                     yield f"{info.name}.{name}", cls
 
 
