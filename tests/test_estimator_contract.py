@@ -495,10 +495,34 @@ def test_same_random_state_same_model(name, i, tmp_path):
     recipe = _case(name, i)
     np.random.seed(0)
     random.seed(0)
-    first = recipe.query(_fitted(recipe))
-    # consume the global generators, then fit again: nothing may depend on them
+    a = _fitted(recipe)
+    # consume the global generators (and fit something else), then fit again: nothing may
+    # depend on them
     np.random.seed(12345)
     np.random.standard_normal(1000)
     random.seed(54321)
     random.random()
-    _assert_same_outputs(recipe.query(_fitted(recipe)), first, f"{name}: refit after consuming global RNGs")
+    _fitted(RECIPES["probmp.gmm.GaussianMixture"][0])
+    b = _fitted(recipe)
+    _assert_same_outputs(recipe.query(b), recipe.query(a), f"{name}: refit after consuming global RNGs")
+    # the whole fitted state, not only the query
+    (_, arrays_a), (_, arrays_b) = a.to_state(), b.to_state()
+    assert arrays_a.keys() == arrays_b.keys()
+    for key in arrays_a:
+        np.testing.assert_array_equal(arrays_b[key], arrays_a[key], err_msg=f"{name}: fitted array {key}")
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_online_learning_is_partial_fit_returning_self(name, i):
+    """Online learners have ``partial_fit(...) -> self``; no ``update``-style methods that
+    return predictions or flags (ARCHITECTURE.md, "Estimators")."""
+    recipe = _case(name, i)
+    cls = DISCOVERED[name]
+    old = [m for m in ("update", "update_batch", "add_correction") if callable(getattr(cls, m, None))]
+    assert not old, f"{cls.__name__} has {old}: online learning is partial_fit(...) -> self"
+    if callable(getattr(cls, "partial_fit", None)):
+        args, kwargs = recipe.data()
+        est = recipe.make()
+        assert est.partial_fit(*args, **kwargs) is est
+        assert est.partial_fit(*args, **kwargs) is est
+        recipe.query(est)
