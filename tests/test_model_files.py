@@ -133,6 +133,7 @@ NEW_API = {
 #: (|new - old| <= tol * max|old|), where the computation order legitimately changed; each with
 #: its reason. Everything else must be bit for bit.
 _GTSAM_KEYS = 1e-12
+_DRAG_FRAME = 1e-12
 # Issue 11 item 6: the PMP's factor graph names x_t, u_t by gtsam.symbol_shorthand X(t), U(t)
 # instead of integers 2t, 2t + 1. The elimination ordering is the same (x_T, u_{T-1}, ..., x_0),
 # but gtsam sorts the keys inside each factor, and 'u' < 'x' puts u_t before x_t (before: x_t
@@ -146,6 +147,11 @@ TOLERANCE: dict[tuple[str, str], float] = {
     # beyond the linear case's (the iterations converge to tol=1e-6 on the cost, in the same
     # number of steps)
     ("pmp_pendulum", "plan"): _GTSAM_KEYS,
+    # Issue 11 item 2: the drag baseline is a regressor like the learned ones, so it works in the
+    # object frame: p̈ = g + R (-k |Rᵀṗ| Rᵀṗ) instead of g - k |ṗ| ṗ (equal in exact arithmetic,
+    # R orthogonal; R and Rᵀṗ carry rounding). Measured: 4.4e-16 absolute, 2.6e-15 relative.
+    **{("flight_drag", key): _DRAG_FRAME for key in (
+        "trajectory", "trajectory_ab2", "trajectory_one", "trajectory_one_ab2", "acceleration", "linearize")},
 }
 
 
