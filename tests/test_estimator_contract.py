@@ -26,8 +26,12 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import os
 import pkgutil
 import random
+import subprocess
+import sys
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -488,6 +492,45 @@ def test_model_file_round_trip_is_bit_for_bit(name, i, tmp_path):
         same = (type(w) is type(v) and np.array_equal(w, v)) if isinstance(v, np.ndarray) or isinstance(w, np.ndarray) \
             else w == v
         assert same, f"{name}: parameter {p.name} is {w!r} after load, {v!r} before"
+
+
+def _fresh_process_queries(out_path):
+    """In a new interpreter, fit every recipe once (in CASES order) and store its query."""
+    arrays = {}
+    for (name, i), case_id in zip(CASES, IDS):
+        recipe = _case(name, i)
+        try:
+            outputs = _as_list(recipe.query(_fitted(recipe)))
+        except Exception:  # the in-process tests report it
+            continue
+        for k, a in enumerate(outputs):
+            arrays[f"{case_id}/{k}"] = a
+    np.savez(out_path, **arrays)
+
+
+@pytest.fixture(scope="module")
+def fresh_queries(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fresh") / "queries.npz"
+    here = Path(__file__).resolve()
+    code = (f"import sys; sys.path.insert(0, {str(here.parent)!r}); import {here.stem} as t; "
+            f"t._fresh_process_queries({str(out)!r})")
+    subprocess.run([sys.executable, "-c", code], check=True, env=os.environ.copy(), cwd=str(here.parents[1]))
+    with np.load(out, allow_pickle=False) as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+@pytest.mark.parametrize("name, i", CASES, ids=IDS)
+def test_same_model_as_in_a_fresh_process(name, i, fresh_queries):
+    """What ran before in this process (the other tests: cached solver problems, compiled
+    kernels, global RNGs) does not change a fit: the query equals that of a fresh interpreter."""
+    recipe = _case(name, i)
+    case_id = IDS[CASES.index((name, i))]
+    keys = sorted((k for k in fresh_queries if k.rsplit("/", 1)[0] == case_id), key=lambda k: int(k.rsplit("/", 1)[1]))
+    assert keys, f"{name}: the fresh process could not fit and query it"
+    here = _as_list(recipe.query(_fitted(recipe)))
+    assert len(here) == len(keys)
+    for a, k in zip(here, keys):
+        np.testing.assert_array_equal(a, fresh_queries[k], err_msg=f"{name}: fit in this process vs a fresh one")
 
 
 @pytest.mark.parametrize("name, i", CASES, ids=IDS)
