@@ -102,6 +102,13 @@ class Recipe:
     invalid_param: tuple | None = None
 
 
+def _cls(short):
+    """The exported estimator class of that name (wherever its module is)."""
+    found = [c for n, c in DISCOVERED.items() if n.rsplit(".", 1)[1] == short]
+    assert len(found) == 1, f"{len(found)} exported estimators are named {short}"
+    return found[0]
+
+
 def _nan(a, index=(0, 0)):
     a = np.array(a, dtype=float, copy=True)
     a[index] = np.nan
@@ -183,9 +190,8 @@ def _demos_bad(args, kwargs):
 
 
 def _gmr_base():
-    from ds.incremental import GMRDynamics
     X, V = _demos()
-    return GMRDynamics(n_components=2, random_state=0).fit(X, V)
+    return _cls("GMRDynamics")(n_components=2, random_state=0).fit(X, V)
 
 
 def _incremental_data():
@@ -223,8 +229,7 @@ def _flight_bad(args, kwargs):
 
 def _flight(regressor, options=None):
     def make():
-        from ds.flight import FlightDynamics
-        return FlightDynamics(regressor, options, max_samples=120, random_state=0)
+        return _cls("FlightDynamics")(regressor, options, max_samples=120, random_state=0)
     return Recipe(make, lambda: ((_throws(),), {}), _flight_query, _flight_bad, ("max_samples", 0))
 
 
@@ -237,8 +242,7 @@ def _flight_xy():
 
 def _flight_regressor(cls_name, invalid=None, **params):
     def make():
-        from ds.flight import regressors
-        return getattr(regressors, cls_name)(**params)
+        return _cls(cls_name)(**params)
     return Recipe(make, _flight_xy, lambda m: m.predict(_rows(9, 7, 6)), _xy_bad("X", "Y"), invalid)
 
 
@@ -250,38 +254,38 @@ def _seds_data():
 #: Class name -> its recipes (several where one class has variants that must all hold).
 RECIPES: dict[str, list[Recipe]] = {
     "probmp.gmm.GaussianMixture": [Recipe(
-        lambda: __import__("probmp.gmm", fromlist=["x"]).GaussianMixture(2, random_state=0),
+        lambda: _cls("GaussianMixture")(2, random_state=0),
         _gmm_data, lambda m: m.log_likelihood(_rows(5, 10, 3) + 2),
         lambda args, kw: [BadInput("NaN in X", "X", (_nan(args[0]),)),
                           BadInput("X 1-D", "X", (args[0][:, 0],)),
                           BadInput("X 3-D", "X", (args[0][:, :, None],))],
         ("n_components", 0))],
     "probmp.dynamics.LinearGaussianDynamics": [Recipe(
-        lambda: __import__("probmp.dynamics", fromlist=["x"]).LinearGaussianDynamics(alpha=1e-3),
+        lambda: _cls("LinearGaussianDynamics")(alpha=1e-3),
         _lin_data, lambda m: m.predict(_rows(5, 6, 2), _rows(6, 6, 1)), _dynamics_bad, ("alpha", -1.0))],
     "probmp.dynamics.LocallyLinearDynamics": [Recipe(
-        lambda: __import__("probmp.dynamics", fromlist=["x"]).LocallyLinearDynamics(n_components=2, random_state=0),
+        lambda: _cls("LocallyLinearDynamics")(n_components=2, random_state=0),
         _lin_data, lambda m: m.predict(_rows(5, 6, 2), _rows(6, 6, 1)), _dynamics_bad, ("n_components", 0))],
     "probmp.dmp.DMP": [Recipe(
-        lambda: __import__("probmp.dmp", fromlist=["x"]).DMP(2, n_weights_per_dim=6),
+        lambda: _cls("DMP")(2, n_weights_per_dim=6),
         _dmp_data, lambda m: m.rollout(goal=[1.0, 2.0]),
         lambda args, kw: [BadInput("NaN in Y", "Y", (_nan(args[0]), args[1])),
                           BadInput("Y 1-D", "Y", (args[0][:, 0], args[1])),
                           BadInput("t shorter than Y", "t", (args[0], args[1][:-1]))],
         ("n_weights_per_dim", 1))],
     "probmp.regression.esn.EchoStateNetwork": [Recipe(
-        lambda: __import__("probmp.regression.esn", fromlist=["x"]).EchoStateNetwork(n_reservoir=20, mode=mode, random_state=0),
+        lambda: _cls("EchoStateNetwork")(n_reservoir=20, mode=mode, random_state=0),
         _esn_data, lambda m: m.predict(_rows(2, 8, 2)), _xy_bad("X", "Y"), ("n_reservoir", 0))
         for mode in ("static", "sequence")],
     "probmp.regression.lwpr.LWPR": [Recipe(
-        lambda: __import__("probmp.regression.lwpr", fromlist=["x"]).LWPR(init_D=10.0, w_gen=0.2),
+        lambda: _cls("LWPR")(init_D=10.0, w_gen=0.2),
         _lwpr_data, lambda m: m.predict(np.random.default_rng(4).uniform(-1, 1, (10, 2))),
         _xy_bad("X", "Y"), ("init_D", -1.0))],
     "ds.incremental.GMRDynamics": [Recipe(
-        lambda: __import__("ds.incremental", fromlist=["x"]).GMRDynamics(n_components=2, random_state=0),
+        lambda: _cls("GMRDynamics")(n_components=2, random_state=0),
         lambda: (_demos(), {}), lambda m: m.predict(_rows(3, 10, 2, 0.5)), _demos_bad, ("n_components", 0))],
     "ds.incremental.IncrementalDS": [Recipe(
-        lambda: __import__("ds.incremental", fromlist=["x"]).IncrementalDS(_gmr_base(), target=np.zeros(2), kappa_xi=0.2),
+        lambda: _cls("IncrementalDS")(_gmr_base(), target=np.zeros(2), kappa_xi=0.2),
         _incremental_data, lambda m: m.predict(_rows(3, 10, 2, 0.5), context="plate"),
         lambda args, kw: [BadInput("NaN in X", "X", (_nan(args[0]), args[1]), kw),
                           BadInput("NaN in Xdot", "Xdot", (args[0], _nan(args[1])), kw),
@@ -289,9 +293,9 @@ RECIPES: dict[str, list[Recipe]] = {
                           BadInput("Xdot with fewer rows", "Xdot", (args[0], args[1][:-1]), kw)],
         ("tau", -1.0))],
     "ds.seds.SEDS": [Recipe(
-        lambda: __import__("ds.seds", fromlist=["x"]).SEDS(n_components=2, max_iter=15, random_state=0),
+        lambda: _cls("SEDS")(n_components=2, max_iter=15, random_state=0),
         _seds_data, lambda m: m.predict(_rows(3, 10, 2, 0.5)), _demos_bad, ("n_components", 0))],
-    "ds.flight.FlightDynamics": [_flight(r, o) for r, o in (
+    "ds.flight.model.FlightDynamics": [_flight(r, o) for r, o in (
         ("gmr", {"n_components": 2}), ("lwpr", {"max_samples": 60, "n_epochs": 1}), ("esn", {"n_reservoir": 20}),
         ("gpr", {"max_samples": 40}), ("svr", {"max_samples": 60}), ("ballistic", None), ("drag", None))],
     # the regressors of the flight models (ds.flight.regressors), physical laws included
