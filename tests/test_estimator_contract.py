@@ -518,7 +518,7 @@ def fresh_queries(tmp_path_factory):
     here = Path(__file__).resolve()
     code = (f"import sys; sys.path.insert(0, {str(here.parent)!r}); import {here.stem} as t; "
             f"t._fresh_process_queries({str(out)!r})")
-    subprocess.run([sys.executable, "-c", code], check=True, env=os.environ.copy(), cwd=str(here.parents[1]))
+    subprocess.run([sys.executable, "-c", code], check=True, env=os.environ.copy(), cwd=str(here.parents[1]), timeout=900)
     with np.load(out, allow_pickle=False) as npz:
         return {k: npz[k] for k in npz.files}
 
