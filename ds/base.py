@@ -14,12 +14,14 @@ A first-order dynamical system ξ̇ = f(ξ) with an attractor ξ* is a scikit-le
 :meth:`DynamicalSystem.rollout` is the one rollout loop of the package; it validates its
 arguments once and calls two hooks that a subclass may override:
 
-``_velocity(X, **predict_params)``
-    f at the (m, d) rows of an already validated X (default: :meth:`predict`). A class
-    with an unchecked fast path returns it here.
-``_step(X, dt, method, **predict_params)``
+``_field(**predict_params) -> field``
+    Called once per rollout: the velocity field as a callable on already validated (m, d)
+    rows, with the model's parameters validated here, once (default:
+    ``lambda X: self.predict(X, **predict_params)``). A class with an unchecked fast path
+    returns it, computing exactly what :meth:`predict` computes.
+``_step(X, dt, method, field)``
     One step of length dt (default: the reference rule ``STEP_RULES[method]`` applied to
-    ``_velocity``). :class:`ds.seds.SEDS` overrides it with its V-monotone substepping.
+    ``field``). :class:`ds.seds.SEDS` overrides it with its V-monotone substepping.
 
 The reference integrators are :func:`euler_step` (explicit Euler) and :func:`rk4_step`
 (classical Runge–Kutta); ``STEP_RULES`` maps the ``method`` names to them. Keyword
@@ -103,13 +105,13 @@ class DynamicalSystem(BaseEstimator, ABC):
         """The target ξ*, shape (d,)."""
 
     # ------------------------------------------------------------------ hooks
-    def _velocity(self, X, **predict_params):
-        """f at the rows of an already validated (m, d) array (default: :meth:`predict`)."""
-        return self.predict(X, **predict_params)
+    def _field(self, **predict_params):
+        """The field of a rollout, a callable on validated (m, d) rows (default: :meth:`predict`)."""
+        return lambda X: self.predict(X, **predict_params)
 
-    def _step(self, X, dt, method, **predict_params):
+    def _step(self, X, dt, method, field):
         """One rollout step of length dt from the (m, d) rows X by the rule ``method``."""
-        return STEP_RULES[method](lambda Z: self._velocity(Z, **predict_params), X, dt)
+        return STEP_RULES[method](field, X, dt)
 
     # ---------------------------------------------------------------- rollout
     def rollout(self, x0, dt, n_steps=1000, method=None, tol=0.0, **predict_params) -> np.ndarray:
@@ -158,11 +160,12 @@ class DynamicalSystem(BaseEstimator, ABC):
         if not isinstance(method, str) or method not in STEP_RULES:
             raise ValueError(f"method must be one of {sorted(STEP_RULES)}, got {method!r}")
         tol = check_positive(tol, "tol", strict=False)
+        field = self._field(**predict_params)
         path = [X]
         for _ in range(int(n_steps)):
             if tol > 0 and np.all(np.linalg.norm(X - target, axis=1) <= tol):
                 break
-            X = self._step(X, dt, method, **predict_params)
+            X = self._step(X, dt, method, field)
             path.append(X)
         out = np.stack(path, axis=1)
         return out[0] if single else out

@@ -103,20 +103,24 @@ class GMRDynamics(DynamicalSystem):
         self.target_ = np.mean([a[-1] for a in Xs], axis=0)
         return self
 
+    def _check_fitted(self):
+        if getattr(self, "gmm_", None) is None:    # the cheap test first: predict is called per step
+            check_fitted(self, "gmm_")
+
     def attractor(self) -> np.ndarray:
         """The mean end point of the demonstrations, shape (d,)."""
-        check_fitted(self, "gmm_")
+        self._check_fitted()
         return self.target_
 
     def predict(self, X):
         """Velocities ξ̇ = E[ξ̇ | ξ], X (n, d) -> (n, d)."""
-        check_fitted(self, "gmm_")
+        self._check_fitted()
         d = self.n_dims_
         X = check_points(X, d)
         return self.gmm_.regress(X, np.arange(d), np.arange(d, 2 * d))
 
     def to_state(self):
-        check_fitted(self, "gmm_")
+        self._check_fitted()
         entry, arrays = _io.pack(self.gmm_, "gmm")
         params = {"n_components": self.n_components, "reg_covar": self.reg_covar, "max_iter": self.max_iter,
                   "n_init": self.n_init, "gmm": entry}
@@ -325,27 +329,59 @@ class IncrementalDS(DynamicalSystem):
             Before the first ``fit``/``partial_fit``.
         """
         X = self._check_X(X, "X")
+        return self._correction_field(context)(X)
+
+    def _correction_field(self, context):
+        """l of ``context`` as a callable on validated rows (the checks done once, here)."""
         self._check_context(context, must_exist=False)
         if not hasattr(self, "correction_models_"):
             raise NotFittedError("this IncrementalDS has no trained correction yet: call fit or partial_fit "
                                  "first (context=None gives the base behaviour)")
-        if context not in self.corrections:
-            return np.zeros_like(X)
-        model = self.correction_models_[context]
+        model = self.correction_models_.get(context)
+        if model is None:
+            return np.zeros_like
         if self.fade_activation is None:
-            return model.predict(X)
+            return model.predict
         a = check_positive(self.fade_activation, "fade_activation")
-        L, w = model.predict(X, return_max_activation=True)
-        u = np.clip((w - 0.25 * a) / (0.75 * a), 0.0, 1.0)
-        return L * (u * u * (3.0 - 2.0 * u))
+
+        def faded(X):
+            L, w = model.predict(X, return_max_activation=True)
+            u = np.clip((w - 0.25 * a) / (0.75 * a), 0.0, 1.0)
+            return L * (u * u * (3.0 - 2.0 * u))
+
+        return faded
+
+    def _unstabilized_field(self, context, use_correction):
+        """f = g + l as a callable on validated rows."""
+        g = as_field(self.base, "base")
+        corrected = use_correction and context is not None
+        l_field = self._correction_field(context) if corrected else None
+
+        def field(X):
+            f = np.asarray(g(X), dtype=float).reshape(X.shape)
+            return f + l_field(X) if corrected else f
+
+        return field
 
     def unstabilized(self, X, context="default", use_correction=True):
         """f = g + l (without the command u), X (n, d) -> (n, d)."""
         X = self._check_X(X, "X")
-        f = self.base_velocity(X)
-        if use_correction and context is not None:
-            f = f + self.correction(X, context)
-        return f
+        return self._unstabilized_field(context, use_correction)(X)
+
+    def _field(self, context="default", use_correction=True, xi_dot=None):
+        """ξ̇ of Eq. 8 as a callable on validated rows, every parameter checked once (the
+        rollout's field; :meth:`predict` evaluates it)."""
+        target = self.attractor()
+        params = check_stabilizer_params(self.kappa_xi, self.kappa_xidot, self.sigma_xi, self.sigma_xidot,
+                                         self.tau)
+        f_field = self._unstabilized_field(context, use_correction)
+
+        def field(X):
+            f = f_field(X)
+            u, _ = stabilizing_command(X, f, target, **params, xi_dot=xi_dot)
+            return f + u
+
+        return field
 
     def predict(self, X, context="default", use_correction=True, xi_dot=None):
         """ξ̇ of Eq. 8.
@@ -364,20 +400,15 @@ class IncrementalDS(DynamicalSystem):
         -------
         ndarray (n, d)
         """
-        target = self.attractor()
-        params = check_stabilizer_params(self.kappa_xi, self.kappa_xidot, self.sigma_xi, self.sigma_xidot,
-                                         self.tau)
-        X = check_points(X, target.shape[0])
-        f = self.unstabilized(X, context, use_correction)
-        u, _ = stabilizing_command(X, f, target, **params, xi_dot=xi_dot)
-        return f + u
+        X = self._check_X(X, "X")
+        return self._field(context, use_correction, xi_dot)(X)
 
     __call__ = predict
 
     def lyapunov_derivative(self, X, context="default", use_correction=True):
         """V̇ = (ξ − ξ*)ᵀ ξ̇ for V = ½‖ξ − ξ*‖², shape (n,)."""
         X = self._check_X(X, "X")
-        return np.einsum("ij,ij->i", X - self.attractor(), self.predict(X, context, use_correction))
+        return np.einsum("ij,ij->i", X - self.attractor(), self._field(context, use_correction)(X))
 
     # ----------------------------------------------------------------- model io
     def to_state(self):

@@ -179,7 +179,8 @@ class SEDS(DynamicalSystem):
             raise TypeError(f"solver must be a string naming a cvxpy solver, got {type(self.solver).__name__}")
 
     def _check_fitted(self):
-        check_fitted(self, "A_")
+        if getattr(self, "A_", None) is None:      # the cheap test first: predict is called per step
+            check_fitted(self, "A_")
 
     def _check_points(self, X, name="X"):
         X = check_array(X, name)
@@ -391,14 +392,15 @@ class SEDS(DynamicalSystem):
         return np.einsum("nd,de,ne->n", X, self.P_, X)
 
     # ------------------------------------------------------- rollout hooks
-    def _velocity(self, X):
-        return self._f(X)
+    def _field(self):
+        self._check_fitted()
+        return self._f
 
     def _V(self, x):
         e = x - self.target_
         return np.einsum("nd,de,ne->n", e, self.P_, e)
 
-    def _step(self, x, dt, method):
+    def _step(self, x, dt, method, f):
         """One output step of length dt; steps that would increase V are redone with substeps.
 
         The exact flow decreases V = (ξ − ξ*)ᵀ P (ξ − ξ*) strictly, so a step that
@@ -407,7 +409,7 @@ class SEDS(DynamicalSystem):
         dt with 2, 4, …, up to ``_MAX_SUBSTEPS`` substeps until V decreases on every
         substep.
         """
-        rule, f, floor = STEP_RULES[method], self._f, self._V_floor
+        rule, floor = STEP_RULES[method], self._V_floor
         V0 = self._V(x)
         new = rule(f, x, dt)
         bad = (self._V(new) > V0) & (V0 > floor)

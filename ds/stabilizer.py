@@ -266,15 +266,23 @@ class Stabilized(DynamicalSystem):
         -------
         F : ndarray, shape (n, d)
         """
-        field = as_field(self.f)
-        target = self.attractor()
-        params = self._params()
-        X = check_points(X, target.shape[0])
-        fX = np.asarray(field(X), dtype=float).reshape(X.shape)
-        u, _ = stabilizing_command(X, fX, target, **params, xi_dot=xi_dot)
-        return fX + u
+        field = self._field(xi_dot)
+        return field(check_points(X, self.attractor().shape[0]))
 
     __call__ = predict
+
+    def _field(self, xi_dot=None):
+        """F on validated (n, d) rows, the parameters validated once (the rollout's field)."""
+        f = as_field(self.f)
+        target = self.attractor()
+        params = self._params()
+
+        def field(X):
+            fX = np.asarray(f(X), dtype=float).reshape(X.shape)
+            u, _ = stabilizing_command(X, fX, target, **params, xi_dot=xi_dot)
+            return fX + u
+
+        return field
 
     def lyapunov_derivative(self, X):
         """V̇ = (ξ − ξ*)ᵀ F(ξ) for V = ½‖ξ − ξ*‖², shape (n,)."""
