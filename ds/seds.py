@@ -448,7 +448,7 @@ class SEDS(DynamicalSystem):
         own = {k: params[k] for k in ("n_components", "objective", "lyapunov", "margin", "refine",
                                       "max_iter", "solver", "random_state")}
         model = cls(**own)
-        model._check_params()
+        cls._check_params(model)          # the class's own checks, on the instance built here
         model.weights_ = check_array(arrays["weights"], "weights", ndim=1)
         K = len(model.weights_)
         model.means_ = check_array(arrays["means"], "means", ndim=2)
@@ -462,7 +462,7 @@ class SEDS(DynamicalSystem):
         model.extent_ = float(params["extent_"])
         model.n_iter_ = int(params["n_iter_"])
         model.n_features_in_ = d
-        model._finalize()
+        cls._finalize(model)
         if not model.certificate() <= -model.margin_:
             raise ValueError("model file holds a SEDS model whose stability certificate fails")
         return model
