@@ -34,6 +34,7 @@ __all__ = [
     "stable_factors",
     "shift_to_margin",
     "solve_cvxpy",
+    "warm_up",
 ]
 
 logger = logging.getLogger(__name__)
@@ -205,6 +206,21 @@ def shift_to_margin(A, P, margin) -> np.ndarray:
     return A - 0.5 * viol[:, None, None] * np.linalg.inv(P)[None]
 
 
+def warm_up(problem, solver: str = "CLARABEL") -> None:
+    """Solve a newly built parametrised cvxpy problem once, discarding the result.
+
+    cvxpy's first solve of a parametrised problem can differ in the last digits (about
+    1e-11 relative, measured) from its re-solves with the same parameter values, which
+    all agree with each other whatever was solved in between. The cached problems of
+    this package are therefore solved once when they are built, so that a fit gives the
+    same numbers whatever ran before it in the process. Failures are left to the real solve.
+    """
+    try:
+        solve_cvxpy(problem, solver, what="warm-up solve")
+    except RuntimeError:
+        pass
+
+
 def solve_cvxpy(problem, solver: str = "CLARABEL", what: str = "convex program"):
     """Solve a cvxpy problem with ``solver``, retrying with SCS; raise if both fail.
 
@@ -261,7 +277,8 @@ def estimate_lyapunov(X, Xdot, target=None, tau: float = 0.1, min_eig: float = 1
     semidefinite constraint, solved with cvxpy (Clarabel, SCS as fallback). This is
     the convex counterpart of the P-estimation step of Figueroa & Billard (2018).
     Samples at the target or at rest are ignored. The cvxpy problem is built once per
-    (n, d) and re-solved with new data (pass a fixed number of samples to reuse it).
+    (n, d) and re-solved with new data (pass a fixed number of samples to reuse it); it is
+    solved once more when built (:func:`warm_up`), so that P does not depend on what ran before.
 
     Parameters
     ----------
@@ -306,7 +323,8 @@ def estimate_lyapunov(X, Xdot, target=None, tau: float = 0.1, min_eig: float = 1
     # x̂ᵀ P v̂ = <P, sym(x̂ v̂ᵀ)>, linear in the entries of P
     C = 0.5 * (xh[:, :, None] * vh[:, None, :] + vh[:, :, None] * xh[:, None, :]).reshape(len(xh), d * d)
     key = (len(xh), d)
-    if key not in _P_CACHE:
+    fresh = key not in _P_CACHE
+    if fresh:
         P = cp.Variable((d, d), symmetric=True)
         C_par = cp.Parameter((len(xh), d * d))
         tau_par = cp.Parameter(nonneg=True)
@@ -319,6 +337,8 @@ def estimate_lyapunov(X, Xdot, target=None, tau: float = 0.1, min_eig: float = 1
     C_par.value = C
     tau_par.value = tau
     eig_par.value = min_eig
+    if fresh:
+        warm_up(problem, solver)
     solve_cvxpy(problem, solver, what="Lyapunov-matrix estimation")
     Pv = 0.5 * (P.value + P.value.T)
     w, V = np.linalg.eigh(Pv)

@@ -124,3 +124,16 @@ def test_solve_cvxpy_raises_naming_the_program():
     ok = cp.Problem(cp.Minimize(cp.square(x - 2)))
     assert solve_cvxpy(ok, "NOT_A_SOLVER") == "SCS"       # unknown solver: falls back to SCS
     assert x.value == pytest.approx(2.0, abs=1e-4)
+
+
+def test_estimate_lyapunov_does_not_depend_on_what_ran_before():
+    # a sample count no other test uses: the cached cvxpy problem is built here
+    rng = np.random.default_rng(11)
+    n = 137
+    X1, X2 = rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
+    V1 = -X1 @ np.array([[1.0, 0.5], [-0.3, 1.0]]).T + 0.1 * rng.normal(size=(n, 2))
+    V2 = -X2 + 0.3 * rng.normal(size=(n, 2))
+    first = estimate_lyapunov(X1, V1)                   # the problem's first use
+    other = estimate_lyapunov(X2, V2)
+    np.testing.assert_array_equal(estimate_lyapunov(X1, V1), first)
+    np.testing.assert_array_equal(estimate_lyapunov(X2, V2), other)

@@ -212,9 +212,8 @@ def test_clone_and_params_follow_scikit_learn():
                       "refine": False, "max_iter": 100, "solver": "CLARABEL", "random_state": 5}
     fresh = clone(model)
     assert fresh.get_params() == params and not hasattr(fresh, "A_")
-    # the clone fits to the same model (same random_state; the first solve of a cached cvxpy
-    # problem in a process can differ from its re-solves in the last digits)
-    np.testing.assert_allclose(fresh.fit(X, V).A_, model.A_, rtol=1e-9, atol=1e-12)
+    # the clone fits to the same model (same random_state), bit for bit
+    np.testing.assert_array_equal(fresh.fit(X, V).A_, model.A_)
     assert model.set_params(n_components=2) is model and model.n_components == 2
     with pytest.raises(ValueError, match="n_component"):
         model.set_params(n_component=2)
