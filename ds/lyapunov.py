@@ -34,7 +34,6 @@ __all__ = [
     "stable_factors",
     "shift_to_margin",
     "solve_cvxpy",
-    "warm_up",
 ]
 
 logger = logging.getLogger(__name__)
@@ -206,23 +205,13 @@ def shift_to_margin(A, P, margin) -> np.ndarray:
     return A - 0.5 * viol[:, None, None] * np.linalg.inv(P)[None]
 
 
-def warm_up(problem, solver: str = "CLARABEL") -> None:
-    """Solve a newly built parametrised cvxpy problem once, discarding the result.
-
-    cvxpy's first solve of a parametrised problem can differ in the last digits (about
-    1e-11 relative, measured) from its re-solves with the same parameter values, which
-    all agree with each other whatever was solved in between. The cached problems of
-    this package are therefore solved once when they are built, so that a fit gives the
-    same numbers whatever ran before it in the process. Failures are left to the real solve.
-    """
-    try:
-        solve_cvxpy(problem, solver, what="warm-up solve")
-    except RuntimeError:
-        pass
-
-
 def solve_cvxpy(problem, solver: str = "CLARABEL", what: str = "convex program"):
     """Solve a cvxpy problem with ``solver``, retrying with SCS; raise if both fail.
+
+    Warm start is off (cvxpy's default is on): a re-solve of a cached parametrised problem
+    then gives what a fresh solve gives, whatever the problem was solved for before — with
+    warm start the result of a SEDS fit depended, up to ~1e-4 in the A_k, on the fits that
+    ran before it in the process.
 
     Parameters
     ----------
@@ -250,7 +239,7 @@ def solve_cvxpy(problem, solver: str = "CLARABEL", what: str = "convex program")
             kwargs = {"eps": 1e-7, "max_iters": 20000} if name == "SCS" else {}
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                problem.solve(solver=name, **kwargs)
+                problem.solve(solver=name, warm_start=False, **kwargs)
             for w in caught:       # e.g. "Solution may be inaccurate": the caller verifies the result
                 logger.info("%s: solver %s: %s", what, name, w.message)
         except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
@@ -277,8 +266,8 @@ def estimate_lyapunov(X, Xdot, target=None, tau: float = 0.1, min_eig: float = 1
     semidefinite constraint, solved with cvxpy (Clarabel, SCS as fallback). This is
     the convex counterpart of the P-estimation step of Figueroa & Billard (2018).
     Samples at the target or at rest are ignored. The cvxpy problem is built once per
-    (n, d) and re-solved with new data (pass a fixed number of samples to reuse it); it is
-    solved once more when built (:func:`warm_up`), so that P does not depend on what ran before.
+    (n, d) and re-solved with new data (pass a fixed number of samples to reuse it), without
+    warm start (:func:`solve_cvxpy`), so that P does not depend on what was solved before.
 
     Parameters
     ----------
@@ -323,8 +312,7 @@ def estimate_lyapunov(X, Xdot, target=None, tau: float = 0.1, min_eig: float = 1
     # x̂ᵀ P v̂ = <P, sym(x̂ v̂ᵀ)>, linear in the entries of P
     C = 0.5 * (xh[:, :, None] * vh[:, None, :] + vh[:, :, None] * xh[:, None, :]).reshape(len(xh), d * d)
     key = (len(xh), d)
-    fresh = key not in _P_CACHE
-    if fresh:
+    if key not in _P_CACHE:
         P = cp.Variable((d, d), symmetric=True)
         C_par = cp.Parameter((len(xh), d * d))
         tau_par = cp.Parameter(nonneg=True)
@@ -337,8 +325,6 @@ def estimate_lyapunov(X, Xdot, target=None, tau: float = 0.1, min_eig: float = 1
     C_par.value = C
     tau_par.value = tau
     eig_par.value = min_eig
-    if fresh:
-        warm_up(problem, solver)
     solve_cvxpy(problem, solver, what="Lyapunov-matrix estimation")
     Pv = 0.5 * (P.value + P.value.T)
     w, V = np.linalg.eigh(Pv)

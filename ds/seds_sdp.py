@@ -7,9 +7,9 @@ the A_k of ξ̇ = Σ_k h_k(ξ) A_k (ξ − ξ*) minimise
 
 a semidefinite program, linear in the stacked A_k. The regressor matrix is compressed
 once by a QR factorisation, so the program's size does not depend on the number of
-samples; the cvxpy problem is built once per (K, d) and re-solved with new parameters
-(solved once more when built, :func:`ds.lyapunov.warm_up`, so that the result does not
-depend on what was solved before).
+samples; the cvxpy problem is built once per (K, d) and re-solved with new parameters,
+without warm start (:func:`ds.lyapunov.solve_cvxpy`), so that the result does not depend
+on what was solved before.
 Clarabel solves it, SCS is the fallback (:func:`ds.lyapunov.solve_cvxpy`), and a
 failure of both raises. The returned A_k are verified against the margin.
 """
@@ -20,7 +20,7 @@ import logging
 
 import numpy as np
 
-from ds.lyapunov import lyapunov_margins, shift_to_margin, solve_cvxpy, warm_up
+from ds.lyapunov import lyapunov_margins, shift_to_margin, solve_cvxpy
 from ds.seds_mixture import MARGIN_SAFETY
 
 __all__ = ["solve_stable_systems"]
@@ -76,8 +76,7 @@ def solve_stable_systems(x, v, h, P, margin, solver, ridge=1e-6):
     Q, R = np.linalg.qr(Phi)
     c = Q.T @ y
     key = (K, d)
-    fresh = key not in _SDP_CACHE
-    if fresh:
+    if key not in _SDP_CACHE:
         a = cp.Variable(m)
         R_par = cp.Parameter((m, m))
         c_par = cp.Parameter(m)
@@ -96,8 +95,6 @@ def solve_stable_systems(x, v, h, P, margin, solver, ridge=1e-6):
     c_par.value = c / scale
     P_par.value = P
     margin_par.value = margin * MARGIN_SAFETY
-    if fresh:
-        warm_up(prob, solver)      # first solves differ in the last digits from re-solves
     what = f"SEDS A_k semidefinite program (K={K}, d={d})"
     errors = []
     for name in dict.fromkeys([solver.upper(), "SCS"]):

@@ -258,8 +258,11 @@ def test_save_load_round_trip_bit_for_bit(tmp_path):
 def test_deterministic_given_random_state():
     X, V, _ = _synthetic(2, seed=9)
     a = SEDS(n_components=3, random_state=42).fit(X, V)
+    # a fit on other data in between (the same cached convex programs, re-solved): no influence
+    SEDS(n_components=3, random_state=1).fit(*_synthetic(2, seed=10)[:2])
     b = SEDS(n_components=3, random_state=42).fit(X, V)
     np.testing.assert_array_equal(a.A_, b.A_)
+    np.testing.assert_array_equal(a.P_, b.P_)
 
 
 @pytest.mark.lasa
