@@ -28,7 +28,8 @@ refers to normalised inputs).
 
 Model files (state version 2) store every RF field by name, one array per field and
 output (``out0/c`` (R, n), ``out0/M`` (R, n, n), ...); version 1 (the packed rows of
-the in-memory layout) is upgraded by :meth:`LWPR.upgrade_state`.
+the in-memory layout) is upgraded by :meth:`LWPR.upgrade_state`. The module holds the
+estimator and both file layouts (version 1 frozen here), a little over 500 lines.
 """
 
 from __future__ import annotations
@@ -40,8 +41,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from probmp import io as _io
-from probmp.regression._lwpr_kernels import (CREATE, FIELDS, GROUPS, INIT_S2, PARAMS_KERNEL, PRUNE, field_offsets,
-                                             input_moments, layout, predict_output, update_output, views)
+from probmp.regression._lwpr_kernels import (CREATE, FIELDS, GROUPS, PARAMS_KERNEL, PRUNE, field_offsets, input_moments,
+                                             layout, new_row, predict_output, update_output, views)
 from probmp.validation import check_array, check_fitted, check_int, check_positive
 
 __all__ = ["LWPR"]
@@ -52,6 +53,8 @@ logger = logging.getLogger(__name__)
 # arrays of a model file, one per field and output, each with a leading axis over the RFs.
 # Projections j >= nreg are not in use (their statistics are zero, SSs2 and lam 1).
 _FIELD_SHAPES = {name: shape for _, shape, names in GROUPS for name in names}
+# the hyperparameters that may be arrays
+_ARRAY_PARAMS = ("init_D", "init_alpha", "norm_in", "norm_out")
 # fields that are integers or flags (stored as floats in the packed rows)
 _INT_FIELDS = {"nreg": np.int64, "trust": np.bool_}
 
@@ -80,14 +83,6 @@ def _v1_fields(rows, n):
             out[name] = rows[:, off:off + size].reshape((R,) + shp).copy()
             off += size
     return out
-
-
-def _as_float(x, name):
-    """np.asarray(x, dtype=float), or check_array's error naming the argument."""
-    try:
-        return np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        return check_array(x, name)
 
 
 @_io.register
@@ -230,7 +225,6 @@ class LWPR(BaseEstimator):
         self._n_data = 0
         self._mean_x = np.zeros(n)
         self._var_x = np.zeros(n)
-        self._ar = np.arange(n)
         self._n, self._n_out = n, int(n_out)
         lam_f = self.final_lambda * (1.0 - self.tau_lambda)
         self._prm = np.array([lam_f if name == "lam_f" else float(getattr(self, name))
@@ -326,7 +320,10 @@ class LWPR(BaseEstimator):
         -------
         self
         """
-        xa = _as_float(X, "X")
+        try:  # (the per-sample path is kept lean: one update costs ~10 µs)
+            xa = np.asarray(X, dtype=float)
+        except (TypeError, ValueError):
+            xa = check_array(X, "X")  # raises, naming X
         if xa.ndim != 1:
             if not hasattr(self, "_states"):
                 X2, Y2 = self._check_rows(xa, Y)
@@ -336,8 +333,11 @@ class LWPR(BaseEstimator):
             for i in range(X2.shape[0]):
                 self._update(X2[i], Y2[i])
             return self
-        # one sample: the per-sample path, kept lean (one update costs ~10 µs)
-        ya = _as_float(Y, "Y").reshape(-1)
+        # one sample
+        try:
+            ya = np.asarray(Y, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            ya = check_array(Y, "Y")  # raises, naming Y
         if not hasattr(self, "_states"):
             if xa.shape[0] < 1 or ya.shape[0] < 1 or np.ndim(Y) > 2 or (np.ndim(Y) == 2 and np.shape(Y)[0] != 1):
                 raise ValueError(f"X must have shape (n_features,) and Y (n_outputs,) for one sample, "
@@ -386,40 +386,18 @@ class LWPR(BaseEstimator):
     def _add_rf(self, o, x, y, template):
         """Append an RF centred at x (normalised units), with the metric of RF ``template``
         of output o, or the initial metric where ``template`` is −1."""
-        L = self._layout
         st = self._states[o]
         R = self._n_rfs[o]
         if R == st.shape[0]:
             st = np.concatenate([st, np.zeros_like(st)], axis=0)
             self._states[o] = st
-        row = np.zeros((1, self._n_state))
-        v = views(row, L)
-        n = self._n
         if template < 0:
-            nreg = 2 if n > 1 else 1
-            v["D"][0] = self._init_D
-            v["M"][0] = self._init_M
-            v["alpha"][0] = self._init_alpha
-            v["beta0"][0] = y
+            st[R] = new_row(self._layout, self._n_state, x, self._init_M, self._init_D, self._init_alpha, y,
+                            2 if self._n > 1 else 1, self.init_lambda, self._tri)
         else:
-            t = views(st[template:template + 1], L)
-            nreg = int(t["nreg"][0])
-            v["D"][0] = t["D"][0]
-            v["M"][0] = t["M"][0]
-            v["alpha"][0] = t["alpha"][0]
-            v["beta0"][0] = t["beta0"][0]
-        v["c"][0] = x
-        v["nreg"][0] = nreg
-        v["SSs2"][0] = 1.0  # dummy for projections not in use (keeps divisions finite)
-        v["lam"][0] = 1.0
-        v["SSs2"][0, :nreg] = INIT_S2
-        v["U"][0, self._ar[:nreg], self._ar[:nreg]] = 1.0
-        v["P"][0, self._ar[:nreg], self._ar[:nreg]] = 1.0
-        v["sum_w"][0, :nreg] = 1e-10
-        v["n_data"][0, :nreg] = 1e-10
-        v["lam"][0, :nreg] = self.init_lambda
-        v["b"][0] = np.log(v["alpha"][0] + 1e-10) * self._tri
-        st[R] = row[0]
+            t = views(st[template:template + 1], self._layout)
+            st[R] = new_row(self._layout, self._n_state, x, t["M"][0], t["D"][0], t["alpha"][0], t["beta0"][0],
+                            int(t["nreg"][0]), self.init_lambda, self._tri)
         self._n_rfs[o] = R + 1
 
     # -------------------------------------------------------------- prediction
@@ -474,12 +452,13 @@ class LWPR(BaseEstimator):
     def to_state(self):
         """The fitted model as ``(params, arrays)`` (state version 2).
 
-        ``params`` holds the scalar hyperparameters, ``n_features_in``, ``n_outputs``,
-        ``n_data`` and ``n_pruned`` (per output); ``arrays`` the array hyperparameters as
-        validated (``init_D`` (n, n), ``init_alpha`` (n, n), ``norm_in`` (n,), ``norm_out``
-        (n_out,)), the input moments ``mean_x``, ``var_x`` (n,), and every field of the R
-        receptive fields of output o as ``out{o}/<field>`` of shape (R,) + the field's
-        shape (``c`` (R, n), ``M`` (R, n, n), ``beta`` (R, n), ``U`` (R, n, n), ...).
+        ``params`` holds the hyperparameters as given (``init_D``, ``init_alpha``,
+        ``norm_in``, ``norm_out`` there when None, a number or a list; when an array, in
+        ``arrays`` as ``params/<name>``), ``n_features_in``, ``n_outputs``, ``n_data`` and
+        ``n_pruned`` (per output); ``arrays`` the input moments ``mean_x``, ``var_x`` (n,),
+        and every field of the R receptive fields of output o as ``out{o}/<field>`` of
+        shape (R,) + the field's shape (``c`` (R, n), ``M`` (R, n, n), ``beta`` (R, n),
+        ``U`` (R, n, n), ``nreg`` (R,) int, ``trust`` (R,) bool, ...).
         """
         check_fitted(self, "n_features_in_")
         params = {name: (v.item() if isinstance(v, np.generic) else v)
@@ -488,9 +467,15 @@ class LWPR(BaseEstimator):
         params["n_outputs"] = self._n_out
         params["n_pruned"] = [int(c) for c in self._n_pruned]
         params["n_data"] = int(self._n_data)
-        arrays = {"init_D": self._init_D, "init_alpha": np.where(self._tri > 0, self._init_alpha, 1.0),
-                  "norm_in": self._norm_in, "norm_out": self._norm_out,
-                  "mean_x": self._mean_x.copy(), "var_x": self._var_x.copy()}
+        arrays = {"mean_x": self._mean_x.copy(), "var_x": self._var_x.copy()}
+        for name in _ARRAY_PARAMS:
+            value = getattr(self, name)
+            if isinstance(value, np.ndarray):
+                arrays[f"params/{name}"] = value.copy()
+            elif isinstance(value, (list, tuple)):
+                params[name] = np.asarray(value, dtype=float).tolist()
+            else:  # None or a number
+                params[name] = value.item() if isinstance(value, np.generic) else value
         for o in range(self._n_out):
             v = views(self._states[o][: self._n_rfs[o]], self._layout)
             for name in FIELDS:
@@ -508,6 +493,8 @@ class LWPR(BaseEstimator):
         n_out = int(params.pop("n_out"))
         params["n_features_in"], params["n_outputs"] = n, n_out
         arrays = dict(arrays)
+        for name in _ARRAY_PARAMS:  # version 1 stored them validated, as arrays
+            arrays[f"params/{name}"] = arrays.pop(name)
         for o in range(n_out):
             rows = np.asarray(arrays.pop(f"rf{o}"), dtype=float)
             if rows.ndim != 2:
@@ -522,18 +509,23 @@ class LWPR(BaseEstimator):
         # files written before guard_metric existed used the library's rule
         kw = {name: params[name] for name in cls._PARAMS if name != "guard_metric"}
         kw["guard_metric"] = bool(params.get("guard_metric", False))
-        model = cls(init_D=arrays["init_D"], init_alpha=arrays["init_alpha"], norm_in=arrays["norm_in"],
-                    norm_out=arrays["norm_out"], **kw)
+        for name in _ARRAY_PARAMS:
+            kw[name] = np.array(arrays[f"params/{name}"]) if f"params/{name}" in arrays else params[name]
+        model = cls(**kw)
+        return cls._restore(model, params, arrays)
+
+    def _restore(self, params, arrays):
+        """Set up the model and fill it with the fitted state of :meth:`from_state`; returns self."""
         n, n_out = int(params["n_features_in"]), int(params["n_outputs"])
-        model._setup(n, n_out)
-        model._n_data = int(params["n_data"])
-        model._n_pruned = [int(c) for c in params["n_pruned"]]
-        model._mean_x = np.array(arrays["mean_x"], dtype=float)
-        model._var_x = np.array(arrays["var_x"], dtype=float)
+        self._setup(n, n_out)
+        self._n_data = int(params["n_data"])
+        self._n_pruned = [int(c) for c in params["n_pruned"]]
+        self._mean_x = np.array(arrays["mean_x"], dtype=float)
+        self._var_x = np.array(arrays["var_x"], dtype=float)
         for o in range(n_out):
             R = np.shape(arrays[f"out{o}/c"])[0]
-            st = np.zeros((max(16, R), model._n_state))
-            v = views(st[:R], model._layout)
+            st = np.zeros((max(16, R), self._n_state))
+            v = views(st[:R], self._layout)
             for name in FIELDS:
                 key = f"out{o}/{name}"
                 value = np.asarray(arrays[key])
@@ -541,6 +533,6 @@ class LWPR(BaseEstimator):
                 if value.shape != shape:
                     raise ValueError(f"LWPR state {key} has shape {value.shape}, expected {shape}")
                 v[name][...] = value
-            model._states[o] = st
-            model._n_rfs[o] = R
-        return model
+            self._states[o] = st
+            self._n_rfs[o] = R
+        return self
