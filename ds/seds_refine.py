@@ -32,7 +32,23 @@ MAX_PRECISION_FACTOR = 300.0
 
 # ----------------------------------------------------------------- refinement
 class Packer:
-    """Flat parameter vector <-> (α, μ, W, L, N[, V][, C]) of the refinement."""
+    """Flat parameter vector <-> (α, μ, W, L, N[, V][, C]) of the refinement.
+
+    Blocks, in order: ``alpha`` (K,) softmax logits of the priors; ``mu`` (K, d) means;
+    ``w`` the lower triangles of the precision factors W_k (log diagonal); ``L`` (K, d, d)
+    and ``N`` (the strict upper triangles of N_k) of :func:`ds.lyapunov.stable_matrices`;
+    with the likelihood objective ``v``, the precision factors V_k of the velocity noise;
+    with a learned Lyapunov matrix ``c``, its Cholesky factor C (P = C Cᵀ).
+
+    Parameters
+    ----------
+    K, d : int
+        Components and dimension.
+    with_noise : bool
+        Include the V_k (likelihood objective).
+    with_P : bool
+        Include C (learned P).
+    """
 
     def __init__(self, K, d, with_noise, with_P=False):
         self.K, self.d = K, d
