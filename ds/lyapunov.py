@@ -208,6 +208,11 @@ def shift_to_margin(A, P, margin) -> np.ndarray:
 def solve_cvxpy(problem, solver: str = "CLARABEL", what: str = "convex program"):
     """Solve a cvxpy problem with ``solver``, retrying with SCS; raise if both fail.
 
+    Warm start is off (cvxpy's default is on): a re-solve of a cached parametrised problem
+    then gives what a fresh solve gives, whatever the problem was solved for before — with
+    warm start the result of a SEDS fit depended, up to ~1e-4 in the A_k, on the fits that
+    ran before it in the process.
+
     Parameters
     ----------
     problem : cvxpy.Problem
@@ -234,7 +239,7 @@ def solve_cvxpy(problem, solver: str = "CLARABEL", what: str = "convex program")
             kwargs = {"eps": 1e-7, "max_iters": 20000} if name == "SCS" else {}
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                problem.solve(solver=name, **kwargs)
+                problem.solve(solver=name, warm_start=False, **kwargs)
             for w in caught:       # e.g. "Solution may be inaccurate": the caller verifies the result
                 logger.info("%s: solver %s: %s", what, name, w.message)
         except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
@@ -261,7 +266,8 @@ def estimate_lyapunov(X, Xdot, target=None, tau: float = 0.1, min_eig: float = 1
     semidefinite constraint, solved with cvxpy (Clarabel, SCS as fallback). This is
     the convex counterpart of the P-estimation step of Figueroa & Billard (2018).
     Samples at the target or at rest are ignored. The cvxpy problem is built once per
-    (n, d) and re-solved with new data (pass a fixed number of samples to reuse it).
+    (n, d) and re-solved with new data (pass a fixed number of samples to reuse it), without
+    warm start (:func:`solve_cvxpy`), so that P does not depend on what was solved before.
 
     Parameters
     ----------

@@ -179,7 +179,8 @@ class SEDS(DynamicalSystem):
             raise TypeError(f"solver must be a string naming a cvxpy solver, got {type(self.solver).__name__}")
 
     def _check_fitted(self):
-        check_fitted(self, "A_")
+        if getattr(self, "A_", None) is None:      # the cheap test first: predict is called per step
+            check_fitted(self, "A_")
 
     def _check_points(self, X, name="X"):
         X = check_array(X, name)
@@ -391,14 +392,15 @@ class SEDS(DynamicalSystem):
         return np.einsum("nd,de,ne->n", X, self.P_, X)
 
     # ------------------------------------------------------- rollout hooks
-    def _velocity(self, X):
-        return self._f(X)
+    def _field(self):
+        self._check_fitted()
+        return self._f
 
     def _V(self, x):
         e = x - self.target_
         return np.einsum("nd,de,ne->n", e, self.P_, e)
 
-    def _step(self, x, dt, method):
+    def _step(self, x, dt, method, f):
         """One output step of length dt; steps that would increase V are redone with substeps.
 
         The exact flow decreases V = (ξ − ξ*)ᵀ P (ξ − ξ*) strictly, so a step that
@@ -407,7 +409,7 @@ class SEDS(DynamicalSystem):
         dt with 2, 4, …, up to ``_MAX_SUBSTEPS`` substeps until V decreases on every
         substep.
         """
-        rule, f, floor = STEP_RULES[method], self._f, self._V_floor
+        rule, floor = STEP_RULES[method], self._V_floor
         V0 = self._V(x)
         new = rule(f, x, dt)
         bad = (self._V(new) > V0) & (V0 > floor)
@@ -446,7 +448,7 @@ class SEDS(DynamicalSystem):
         own = {k: params[k] for k in ("n_components", "objective", "lyapunov", "margin", "refine",
                                       "max_iter", "solver", "random_state")}
         model = cls(**own)
-        model._check_params()
+        cls._check_params(model)          # the class's own checks, on the instance built here
         model.weights_ = check_array(arrays["weights"], "weights", ndim=1)
         K = len(model.weights_)
         model.means_ = check_array(arrays["means"], "means", ndim=2)
@@ -460,7 +462,7 @@ class SEDS(DynamicalSystem):
         model.extent_ = float(params["extent_"])
         model.n_iter_ = int(params["n_iter_"])
         model.n_features_in_ = d
-        model._finalize()
+        cls._finalize(model)
         if not model.certificate() <= -model.margin_:
             raise ValueError("model file holds a SEDS model whose stability certificate fails")
         return model

@@ -7,7 +7,9 @@ the A_k of ξ̇ = Σ_k h_k(ξ) A_k (ξ − ξ*) minimise
 
 a semidefinite program, linear in the stacked A_k. The regressor matrix is compressed
 once by a QR factorisation, so the program's size does not depend on the number of
-samples; the cvxpy problem is built once per (K, d) and re-solved with new parameters.
+samples; the cvxpy problem is built once per (K, d) and re-solved with new parameters,
+without warm start (:func:`ds.lyapunov.solve_cvxpy`), so that the result does not depend
+on what was solved before.
 Clarabel solves it, SCS is the fallback (:func:`ds.lyapunov.solve_cvxpy`), and a
 failure of both raises. The returned A_k are verified against the margin.
 """

@@ -212,7 +212,7 @@ def test_clone_and_params_follow_scikit_learn():
                       "refine": False, "max_iter": 100, "solver": "CLARABEL", "random_state": 5}
     fresh = clone(model)
     assert fresh.get_params() == params and not hasattr(fresh, "A_")
-    # the clone fits to the same model (same random_state)
+    # the clone fits to the same model (same random_state), bit for bit
     np.testing.assert_array_equal(fresh.fit(X, V).A_, model.A_)
     assert model.set_params(n_components=2) is model and model.n_components == 2
     with pytest.raises(ValueError, match="n_component"):
@@ -258,8 +258,11 @@ def test_save_load_round_trip_bit_for_bit(tmp_path):
 def test_deterministic_given_random_state():
     X, V, _ = _synthetic(2, seed=9)
     a = SEDS(n_components=3, random_state=42).fit(X, V)
+    # a fit on other data in between (the same cached convex programs, re-solved): no influence
+    SEDS(n_components=3, random_state=1).fit(*_synthetic(2, seed=10)[:2])
     b = SEDS(n_components=3, random_state=42).fit(X, V)
     np.testing.assert_array_equal(a.A_, b.A_)
+    np.testing.assert_array_equal(a.P_, b.P_)
 
 
 @pytest.mark.lasa
