@@ -9,7 +9,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from probmp import io
-from probmp.validation import check_array, check_fitted, check_random_state
+from probmp.validation import check_array, check_fitted, check_int, check_random_state
 
 __all__ = ["FlightRegressor", "subsample"]
 
@@ -108,8 +108,9 @@ class FlightRegressor(BaseEstimator):
 
 
 def subsample(X, Y, max_samples, rng):
-    """At most ``max_samples`` random rows of (X, Y)."""
-    if len(X) > int(max_samples):
-        idx = rng.choice(len(X), int(max_samples), replace=False)
+    """At most ``max_samples`` random rows of (X, Y); ``max_samples`` a positive int."""
+    max_samples = check_int(max_samples, "max_samples", minimum=1)
+    if len(X) > max_samples:
+        idx = rng.choice(len(X), max_samples, replace=False)
         X, Y = X[idx], Y[idx]
     return X, Y
