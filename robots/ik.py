@@ -41,7 +41,7 @@ import numpy as np
 
 from probmp.validation import check_array, check_int, check_positive, check_random_state
 
-__all__ = ["solve", "solve_drake", "dls_velocity", "damped_pinv_solve", "damped_pinv_solve_svd", "damped_solve_xyz",
+__all__ = ["solve", "solve_batch", "solve_drake", "check_target", "IKError", "IKBatchInfo", "dls_velocity", "damped_pinv_solve", "damped_pinv_solve_svd", "damped_solve_xyz",
            "rotation_error", "IKInfo"]
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
@@ -227,10 +227,30 @@ def damped_solve_xyz(J: np.ndarray, x: float, y: float, z: float, lambda_max: fl
     return dq
 
 
+def _fast_vector(x, n):
+    """x itself when it is already a finite float64 vector (n,) (the check of a 1 kHz caller's
+    arrays, without copies); otherwise None and the caller runs the full check."""
+    if x.__class__ is np.ndarray and x.dtype == np.float64 and x.shape == (n,) and math.isfinite(x.sum()):
+        return x
+    return None
+
+
+def _fast_float(x, strict):
+    """x for a finite float > 0 (or >= 0 unless ``strict``) — 0.0 is returned as None, so
+    ``_fast_float(x) or check_positive(x)`` checks it in full; None otherwise."""
+    if x.__class__ is float and math.isfinite(x) and (x > 0.0 or (x == 0.0 and not strict)):
+        return x
+    return None
+
+
 def dls_velocity(robot, q, xdot, frame: str | None = None, orientation: bool = False, J=None,
                  lambda_max: float = 0.05, epsilon: float = 0.05, posture=None, null_gain: float = 0.0,
                  limit_velocity: bool = True) -> np.ndarray:
     """Joint velocities q̇ (n_q,) that realise a task-space velocity with damped least squares.
+
+    Without ``J`` the kinematics and the damped step run in one compiled kernel
+    (:func:`robots._chain_kernels.dls_velocity_step`, on :func:`robots.chain.chain_for`'s chain);
+    with ``J`` the step is :func:`damped_pinv_solve`'s. Both give the same q̇ to rounding.
 
     Parameters
     ----------
@@ -256,14 +276,25 @@ def dls_velocity(robot, q, xdot, frame: str | None = None, orientation: bool = F
     ndarray (n_q,)
         q̇ [rad/s].
     """
-    q = robot.check_q(q)
-    xdot = check_array(xdot, "xdot", shape=(6,) if orientation else (3,))
+    if _fast_vector(q, robot.n_q) is None:
+        q = robot.check_q(q, single=True)
+    if _fast_vector(xdot, 6 if orientation else 3) is None:
+        xdot = check_array(xdot, "xdot", shape=(6,) if orientation else (3,))
+    lambda_max = _fast_float(lambda_max, False) or check_positive(lambda_max, "lambda_max", strict=False)
+    epsilon = _fast_float(epsilon, True) or check_positive(epsilon, "epsilon")
+    null_gain = _fast_float(null_gain, False) or check_positive(null_gain, "null_gain", strict=False)
+    use_null = posture is not None and null_gain > 0
+    nv = null_gain * (robot.check_q(posture, "posture", single=True) - q) if use_null else None
     if J is None:
-        J = robot.jacobian(q, frame)
+        from robots import _chain_kernels as kern
+        from robots.chain import chain_for
+
+        chain = chain_for(robot, frame)
+        return kern.dls_velocity_step(*chain.arrays(), q, xdot, bool(orientation), lambda_max, epsilon,
+                                      q if nv is None else nv, use_null, 1.0 / robot.velocity_limits,
+                                      bool(limit_velocity))
+    J = check_array(J, "J", shape=(6, robot.n_q))
     Jt = J if orientation else J[3:]
-    nv = None
-    if posture is not None and null_gain > 0:
-        nv = null_gain * (np.asarray(posture, float) - q)
     qdot = damped_pinv_solve(Jt, xdot, lambda_max, epsilon, nv)
     if limit_velocity:
         ratio = np.max(np.abs(qdot) / robot.velocity_limits)
@@ -272,13 +303,74 @@ def dls_velocity(robot, q, xdot, frame: str | None = None, orientation: bool = F
     return qdot
 
 
-def _parse_target(target, orientation: bool):
+class IKError(ValueError):
+    """:func:`solve` or :func:`solve_batch` did not reach the target within the tolerances.
+
+    Attributes
+    ----------
+    q : ndarray (n_q,) or (m, n_q)
+        The best configuration(s) found (within the joint limits).
+    info : IKInfo or IKBatchInfo
+    """
+
+    def __init__(self, message: str, q=None, info=None):
+        super().__init__(message)
+        self.q = q
+        self.info = info
+
+
+@dataclass
+class IKBatchInfo:
+    """Outcome of :func:`solve_batch`, one entry per target (arrays (m,))."""
+
+    success: np.ndarray
+    pos_error: np.ndarray  # [m]
+    rot_error: np.ndarray  # [rad]
+    iterations: np.ndarray
+    restarts: np.ndarray
+
+
+def check_target(target, orientation: bool = True):
+    """Validate an IK target: a (4, 4) pose with a rotation block, or a (3,) position.
+
+    Parameters
+    ----------
+    target : array_like (4, 4) or (3,)
+    orientation : bool
+        Whether the orientation of a pose is to be matched.
+
+    Returns
+    -------
+    p : ndarray (3,)
+    R : ndarray (3, 3) or None
+    use_rot : bool
+
+    Raises
+    ------
+    ValueError
+        For NaN/inf, a wrong shape, a rotation block that is not orthonormal with determinant
+        +1 (to 1e-6), or a last row other than [0, 0, 0, 1].
+    """
     T = check_array(target, "target")
-    if T.shape == (4, 4):
-        return T[:3, 3].copy(), T[:3, :3].copy(), orientation
     if T.shape == (3,):
         return T.copy(), None, False
-    raise ValueError(f"target must be a (4, 4) pose or a (3,) position, got shape {T.shape}")
+    if T.shape != (4, 4):
+        raise ValueError(f"target must be a (4, 4) pose or a (3,) position, got shape {T.shape}")
+    R = T[:3, :3]
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
+        raise ValueError("target's rotation block (target[:3, :3]) must be a rotation matrix (orthonormal, "
+                         f"det +1), got {np.array2string(R, precision=4)}")
+    if np.abs(T[3] - [0.0, 0.0, 0.0, 1.0]).max() > 1e-12:
+        raise ValueError(f"target's last row must be [0, 0, 0, 1], got {T[3]}")
+    return T[:3, 3].copy(), R.copy(), bool(orientation)
+
+
+def _check_options(null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step, stall_iter):
+    return (check_positive(null_gain, "null_gain", strict=False), check_positive(tol_pos, "tol_pos"),
+            check_positive(tol_rot, "tol_rot"), check_int(max_iter, "max_iter", minimum=1, maximum=10**7),
+            check_int(restarts, "restarts", minimum=0, maximum=10**6),
+            check_positive(lambda_max, "lambda_max", strict=False), check_positive(epsilon, "epsilon"),
+            check_positive(max_step, "max_step"), check_int(stall_iter, "stall_iter", minimum=1, maximum=10**7))
 
 
 def solve(robot, target, q0=None, frame: str | None = None, orientation: bool = True, posture=None,
@@ -287,11 +379,16 @@ def solve(robot, target, q0=None, frame: str | None = None, orientation: bool = 
           stall_iter: int = 10, random_state=None, return_info: bool = False):
     """Solve inverse kinematics by damped least squares.
 
+    The iteration of :func:`robots.ik_reference.solve_reference` (the numpy reference), run in
+    the compiled kernel :func:`robots._chain_kernels.ik_attempt` on the chain's kinematics
+    (:func:`robots.chain.chain_for`): no Drake call per iteration.
+
     Parameters
     ----------
     robot : robots.plant.Robot
     target : array_like (4, 4) or (3,)
-        Desired pose of ``frame`` in the world, or a position only.
+        Desired pose of ``frame`` in the world (its rotation block a rotation matrix), or a
+        position only.
     q0 : array_like (n_q,), optional
         Initial configuration (default ``robot.home``); clipped into the limits.
     frame : str, optional
@@ -314,90 +411,163 @@ def solve(robot, target, q0=None, frame: str | None = None, orientation: bool = 
     stall_iter : int
         An attempt ends early when its error has not fallen by 1% for this many iterations.
     random_state : None, int or numpy Generator
-        For the restarts.
+        For the restarts (one draw of n_q uniforms per restart, only when one is needed).
     return_info : bool
+        Return ``(q, info)`` and do not raise when the target is not reached.
 
     Returns
     -------
     q : ndarray (n_q,)
-        Always within the joint limits (the best attempt if none converged).
+        Within the joint limits (the best attempt if none converged, with ``return_info``).
     info : IKInfo, only with ``return_info``
+
+    Raises
+    ------
+    IKError
+        (a ``ValueError``) when the target was not reached within ``tol_pos`` and ``tol_rot``
+        and ``return_info`` is False; its ``q`` and ``info`` hold the best attempt.
+    ValueError
+        For bad input (naming the argument).
     """
-    p_t, R_t, use_rot = _parse_target(target, orientation)
+    from robots import _chain_kernels as kern
+    from robots.chain import chain_for
+
+    p_t, R_t, use_rot = check_target(target, orientation)
     q = robot.home.copy() if q0 is None else robot.check_q(q0, "q0", single=True).copy()
-    frame = robot.frame_name(frame)
-    check_positive(tol_pos, "tol_pos")
-    check_positive(tol_rot, "tol_rot")
-    max_iter = check_int(max_iter, "max_iter", minimum=1)
-    restarts = check_int(restarts, "restarts", minimum=0)
+    chain = chain_for(robot, frame)
+    (null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step,
+     stall_iter) = _check_options(null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step,
+                                  stall_iter)
     lo, hi = robot.lower, robot.upper
     q = np.clip(q, lo, hi)
-    post = q.copy() if posture is None else robot.check_q(posture, "posture")
+    post = q.copy() if posture is None else robot.check_q(posture, "posture", single=True)
+    R_k = np.eye(3) if R_t is None else np.ascontiguousarray(R_t)
+    arrays = chain.arrays()
+    best_q, best_v = q.copy(), np.array([np.inf, np.inf, np.inf, 0.0])
     rng = None
-    best = (np.inf, q.copy(), np.inf, np.inf)
-    total = 0
     attempt = 0
+    ok = False
     for attempt in range(restarts + 1):
         if attempt > 0:
             if rng is None:
                 rng = check_random_state(random_state)
             q = rng.uniform(lo, hi)
-        attempt_best, since = np.inf, 0
-        for _ in range(max_iter):
-            total += 1
-            J, X = robot.jacobian(q, frame, return_pose=True)
-            e_p = p_t - X[:3, 3]
-            ep = math.sqrt(e_p @ e_p)
-            if use_rot:
-                e_r = rotation_error(R_t, X[:3, :3])
-                er = math.sqrt(e_r @ e_r)
-            else:
-                er = 0.0
-            score = ep + 0.1 * er
-            if score < best[0]:
-                best = (score, q.copy(), ep, er)
-            if ep < tol_pos and er < tol_rot:
-                break
-            # stagnation (a limit-bound local minimum): give up this attempt early
-            if score < 0.99 * attempt_best:
-                attempt_best, since = score, 0
-            else:
-                since += 1
-                if since >= stall_iter:
-                    break
-            if ep > 0.2:
-                e_p = e_p * (0.2 / ep)
-            if use_rot:
-                if er > 0.5:
-                    e_r = e_r * (0.5 / er)
-                e = np.concatenate([e_r, e_p])
-                Jt = J
-            else:
-                e = e_p
-                Jt = J[3:]
-            nv = null_gain * (post - q) if null_gain > 0 else None
-            free = np.ones(robot.n_q, bool)
-            for _clamp in range(3):
-                Jf = Jt * free
-                dq = damped_pinv_solve(Jf, e, lambda_max, epsilon, None if nv is None else nv * free,
-                                       scale=min(1.0, score / 0.02))
-                dq *= free
-                big = np.abs(dq).max()
-                if big > max_step:
-                    dq *= max_step / big
-                q_new = q + dq
-                out = ((q_new < lo) & (dq < 0)) | ((q_new > hi) & (dq > 0))
-                if not np.any(out & free):
-                    break
-                free &= ~out
-            q = np.clip(q_new, lo, hi)
-        if best[2] < tol_pos and best[3] < tol_rot:
+        ok = kern.ik_attempt(*arrays, p_t, R_k, use_rot, q, lo, hi, post, null_gain, tol_pos, tol_rot, max_iter,
+                             lambda_max, epsilon, max_step, stall_iter, best_q, best_v)
+        if ok:
             break
-    success = best[2] < tol_pos and best[3] < tol_rot
-    q_best = best[1]
+    info = IKInfo(bool(ok), float(best_v[1]), float(best_v[2]), int(best_v[3]), attempt)
     if return_info:
-        return q_best, IKInfo(bool(success), float(best[2]), float(best[3]), total, attempt)
-    return q_best
+        return best_q, info
+    if not ok:
+        raise IKError(f"IK did not reach the target {np.array2string(np.asarray(target, float), precision=4)} of "
+                      f"{robot.name}'s {robot.frame_name(frame)!r}: best position error {info.pos_error:.3g} m, "
+                      f"rotation error {info.rot_error:.3g} rad (tolerances {tol_pos:g} m, {tol_rot:g} rad) "
+                      f"after {attempt} restart(s); pass return_info=True to get the best configuration",
+                      best_q, info)
+    return best_q
+
+
+def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: bool = True, posture=None,
+                null_gain: float = 0.1, tol_pos: float = 1e-4, tol_rot: float = 1e-3, max_iter: int = 100,
+                restarts: int = 20, lambda_max: float = 0.05, epsilon: float = 0.05, max_step: float = 0.3,
+                stall_iter: int = 10, random_state=None, return_info: bool = False):
+    """Solve the IK of :func:`solve` for many targets at once, each converging on its own.
+
+    Every target runs the iteration of :func:`solve` (same arguments, same stopping rules) in
+    one compiled pass over all targets; targets that did not converge get their next attempt
+    from random configurations in the next pass (one draw (n_failed, n_q) per pass).
+
+    Parameters
+    ----------
+    robot : robots.plant.Robot
+    targets : array_like (m, 4, 4) or (m, 3)
+        Poses (rotation blocks rotation matrices) or positions of ``frame`` in the world.
+    q0 : array_like (n_q,) or (m, n_q), optional
+        Initial configuration(s) (default ``robot.home``), clipped into the limits.
+    posture : array_like (n_q,) or (m, n_q), optional
+        Null-space posture(s) (default the initial configurations).
+    frame, orientation, null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step, stall_iter
+        As :func:`solve`.
+    random_state : None, int or numpy Generator
+        For the restarts.
+    return_info : bool
+        Return ``(Q, info)`` and do not raise when some targets were not reached.
+
+    Returns
+    -------
+    Q : ndarray (m, n_q)
+    info : IKBatchInfo, only with ``return_info``
+
+    Raises
+    ------
+    IKError
+        When a target was not reached and ``return_info`` is False (the message names them).
+    """
+    from robots import _chain_kernels as kern
+    from robots.chain import chain_for
+
+    T = check_array(targets, "targets")
+    if T.ndim == 3 and T.shape[1:] == (4, 4):
+        checked = [check_target(t, orientation) for t in T]
+        P = np.ascontiguousarray(T[:, :3, 3])
+        Rs = np.ascontiguousarray(T[:, :3, :3])
+        use_rot = bool(orientation)
+    elif T.ndim == 2 and T.shape[1] == 3:
+        checked = None
+        P, Rs, use_rot = np.ascontiguousarray(T), np.broadcast_to(np.eye(3), (T.shape[0], 3, 3)).copy(), False
+    else:
+        raise ValueError(f"targets must have shape (m, 4, 4) or (m, 3), got {T.shape}")
+    del checked
+    m, n = P.shape[0], robot.n_q
+    if m == 0:
+        raise ValueError("targets must hold at least one target, got 0")
+    chain = chain_for(robot, frame)
+    (null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step,
+     stall_iter) = _check_options(null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step,
+                                  stall_iter)
+    lo, hi = robot.lower, robot.upper
+    Q0 = robot.home if q0 is None else robot.check_q(q0, "q0")
+    if Q0.ndim == 2 and Q0.shape[0] != m:
+        raise ValueError(f"q0 must have shape ({n},) or ({m}, {n}), got {Q0.shape}")
+    Q0 = np.ascontiguousarray(np.broadcast_to(np.clip(Q0, lo, hi), (m, n)))
+    if posture is None:
+        post = Q0
+    else:
+        post = robot.check_q(posture, "posture")
+        if post.ndim == 2 and post.shape[0] != m:
+            raise ValueError(f"posture must have shape ({n},) or ({m}, {n}), got {post.shape}")
+        post = np.ascontiguousarray(np.broadcast_to(post, (m, n)))
+    arrays = chain.arrays()
+    best_q = Q0.copy()
+    best_v = np.zeros((m, 4))
+    best_v[:, :3] = np.inf
+    success = np.zeros(m, bool)
+    n_restarts = np.zeros(m, int)
+    opts = (null_gain, tol_pos, tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter)
+    kern.ik_batch(*arrays, P, Rs, use_rot, Q0, lo, hi, post, *opts, best_q, best_v, success)
+    rng = None
+    for attempt in range(1, restarts + 1):
+        idx = np.flatnonzero(~success)
+        if idx.size == 0:
+            break
+        if rng is None:
+            rng = check_random_state(random_state)
+        starts = rng.uniform(lo, hi, size=(idx.size, n))
+        bq, bv, ok = best_q[idx], best_v[idx], np.zeros(idx.size, bool)
+        kern.ik_batch(*arrays, P[idx], Rs[idx], use_rot, starts, lo, hi, np.ascontiguousarray(post[idx]), *opts,
+                      bq, bv, ok)
+        best_q[idx], best_v[idx], success[idx], n_restarts[idx] = bq, bv, ok, attempt
+    info = IKBatchInfo(success.copy(), best_v[:, 1].copy(), best_v[:, 2].copy(), best_v[:, 3].astype(int),
+                       n_restarts)
+    if return_info:
+        return best_q, info
+    if not success.all():
+        bad = np.flatnonzero(~success)
+        raise IKError(f"IK did not reach {bad.size} of {m} targets of {robot.name}'s {robot.frame_name(frame)!r} "
+                      f"(indices {bad[:10].tolist()}{' ...' if bad.size > 10 else ''}; tolerances {tol_pos:g} m, "
+                      f"{tol_rot:g} rad); pass return_info=True to get the best configurations", best_q, info)
+    return best_q
 
 
 def solve_drake(robot, target, q0=None, frame: str | None = None, tol_pos: float = 1e-4,
