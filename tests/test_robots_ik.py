@@ -182,3 +182,138 @@ def test_public_closed_form_solve_equals_the_svd_reference(robot_map):
     J = robot_map["barrett_wam"].jacobian(robot_map["barrett_wam"].home)[3:]
     np.testing.assert_array_equal(damped_solve_xyz(J, 0.1, -0.2, 0.3), damped_pinv_solve(J, np.array([0.1, -0.2, 0.3])))
 
+
+
+# ---------------------------------------------------------------- compiled IK, batched IK, failures (issues 13, 14)
+@pytest.mark.parametrize("name", ["kuka_lwr4", "barrett_wam", "icub"])
+def test_compiled_solve_equals_the_numpy_reference(robot_map, name):
+    """robots.ik.solve (the compiled iteration) and robots.ik_reference.solve_reference (numpy, the SVD
+    step) take the same iterations and restarts to the same configurations, with and without the
+    orientation, on FK-sampled targets."""
+    from robots import ik
+    from robots.ik_reference import solve_reference
+
+    robot = robot_map[name]
+    targets = robot.fk(robot.random_configurations(25, random_state=50))
+    for i, target in enumerate(targets):
+        for tgt in (target, target[:3, 3]):
+            q, info = ik.solve(robot, tgt, random_state=i, return_info=True)
+            q_ref, info_ref = solve_reference(robot, tgt, random_state=i)
+            assert (info.iterations, info.restarts, info.success) == (info_ref.iterations, info_ref.restarts,
+                                                                      info_ref.success)
+            np.testing.assert_allclose(q, q_ref, rtol=0, atol=1e-7)
+            assert abs(info.pos_error - info_ref.pos_error) < 1e-9
+
+
+@pytest.mark.parametrize("name", ["kuka_lwr4", "barrett_wam", "icub"])
+def test_batched_solve_reaches_995_permille_and_equals_the_single_solve(robot_map, name):
+    """solve_batch on 1000 FK-sampled targets within the limits: >= 99.5% within 1 mm and 1 degree;
+    a target solved in its first attempt gets the configuration of solve, bit for bit."""
+    from robots import ik
+
+    robot = robot_map[name]
+    targets = robot.fk(robot.random_configurations(1000, random_state=51))
+    Q, info = ik.solve_batch(robot, targets, random_state=0, return_info=True)
+    assert Q.shape == (1000, robot.n_q) and info.success.shape == (1000,)
+    assert np.all(Q >= robot.lower) and np.all(Q <= robot.upper)
+    X = robot.fk(Q)
+    hits = 0
+    for Xm, target in zip(X, targets):
+        ep, er = np.linalg.norm(Xm[:3, 3] - target[:3, 3]), np.linalg.norm(ik.rotation_error(target[:3, :3], Xm[:3, :3]))
+        hits += ep < 1e-3 and er < np.deg2rad(1.0)
+    assert hits >= 995, f"{name}: {hits}/1000"
+    assert info.success.sum() >= 995
+    first = np.flatnonzero(info.restarts == 0)[:30]
+    assert first.size == 30
+    for i in first:
+        q, single = ik.solve(robot, targets[i], return_info=True)
+        np.testing.assert_array_equal(q, Q[i])
+        assert single.iterations == info.iterations[i]
+    # positions only, one start for all
+    Qp = ik.solve_batch(robot, targets[:20, :3, 3], q0=robot.home, random_state=1)
+    np.testing.assert_allclose(robot.fk(Qp)[:, :3, 3], targets[:20, :3, 3], atol=1e-4)
+
+
+def test_failed_solve_raises_unless_return_info(robot_map):
+    from robots import ik
+
+    robot = robot_map["kuka_lwr4"]
+    far = np.array([3.0, 0.0, 0.5])
+    with pytest.raises(ik.IKError, match=r"did not reach the target \[3") as exc:
+        ik.solve(robot, far, restarts=1, random_state=0)
+    assert isinstance(exc.value, ValueError) and not exc.value.info.success
+    assert np.all(exc.value.q >= robot.lower) and np.all(exc.value.q <= robot.upper)
+    q, info = ik.solve(robot, far, restarts=1, random_state=0, return_info=True)  # no raise
+    assert not info.success and info.pos_error > 1.0
+    np.testing.assert_array_equal(q, exc.value.q)
+    targets = np.stack([robot.fk(robot.home)[:3, 3], far])
+    with pytest.raises(ik.IKError, match="1 of 2 targets"):
+        ik.solve_batch(robot, targets, restarts=1, random_state=0)
+    Q, binfo = ik.solve_batch(robot, targets, restarts=1, random_state=0, return_info=True)
+    assert binfo.success.tolist() == [True, False]
+
+
+def test_invalid_rotation_targets_and_bad_input_are_refused(robot_map):
+    from robots import ik
+
+    robot = robot_map["kuka_lwr4"]
+    T = robot.fk(robot.home)
+    bad_rot = T.copy()
+    bad_rot[:3, :3] = 2 * np.eye(3)
+    mirror = T.copy()
+    mirror[:3, :3] = np.diag([1.0, 1.0, -1.0])
+    last_row = T.copy()
+    last_row[3, 0] = 1.0
+    for bad in (bad_rot, mirror):
+        with pytest.raises(ValueError, match="rotation matrix"):
+            ik.solve(robot, bad)
+        with pytest.raises(ValueError, match="rotation matrix"):
+            ik.solve_batch(robot, bad[None])
+    with pytest.raises(ValueError, match="last row"):
+        ik.solve(robot, last_row)
+    for kwargs, match in (({"tol_pos": 0.0}, "tol_pos"), ({"max_iter": 2.5}, "max_iter"), ({"restarts": -1}, "restarts"),
+                          ({"null_gain": np.nan}, "null_gain"), ({"max_step": -1.0}, "max_step"),
+                          ({"epsilon": 0.0}, "epsilon"), ({"stall_iter": 0}, "stall_iter"),
+                          ({"posture": np.zeros(3)}, "posture"), ({"q0": np.full(7, np.inf)}, "q0")):
+        with pytest.raises((ValueError, TypeError), match=match):
+            ik.solve(robot, T, **kwargs)
+        with pytest.raises((ValueError, TypeError), match=match):
+            ik.solve_batch(robot, T[None], **kwargs)
+    for bad, match in ((np.zeros((2, 3, 3)), "targets must have shape"), (np.zeros((0, 3)), "targets needs at least 1"),
+                       (np.full((2, 3), np.nan), "targets")):
+        with pytest.raises(ValueError, match=match):
+            ik.solve_batch(robot, bad)
+    with pytest.raises(ValueError, match="q0"):
+        ik.solve_batch(robot, T[None].repeat(3, 0), q0=np.zeros((2, 7)))
+    with pytest.raises(ValueError, match="frame"):
+        ik.solve_batch(robot, T[None], frame="nose")
+    for kwargs, match in (({"lambda_max": -1.0}, "lambda_max"), ({"epsilon": np.nan}, "epsilon"),
+                          ({"null_gain": -1.0}, "null_gain"), ({"J": np.zeros((3, 7))}, "J"),
+                          ({"posture": np.zeros(2), "null_gain": 1.0}, "posture")):
+        with pytest.raises((ValueError, TypeError), match=match):
+            ik.dls_velocity(robot, robot.home, np.zeros(3), **kwargs)
+    with pytest.raises(ValueError, match="q"):
+        ik.dls_velocity(robot, np.full(7, np.nan), np.zeros(3))
+
+
+@pytest.mark.parametrize("name", ["kuka_lwr4", "icub"])
+def test_compiled_velocity_step_equals_the_jacobian_path(robot_map, name):
+    """dls_velocity without J (one compiled kernel) equals its J path (Drake's Jacobian and
+    damped_pinv_solve), position and twist, with the null-space task, velocity limits and at a
+    singularity."""
+    from robots import ik
+
+    robot = robot_map[name]
+    rng = np.random.default_rng(52)
+    Q = np.vstack([robot.random_configurations(60, random_state=53), np.clip(np.zeros((1, robot.n_q)), robot.lower,
+                                                                             robot.upper)])
+    post = robot.home + 0.2
+    for q in Q:
+        J = robot.jacobian(q)
+        for orient, xd in ((False, rng.normal(size=3) * 0.1), (True, rng.normal(size=6) * 0.1)):
+            for kw in ({}, {"posture": post, "null_gain": 0.5}, {"limit_velocity": False, "lambda_max": 0.1}):
+                got = ik.dls_velocity(robot, q, xd, orientation=orient, **kw)
+                ref = ik.dls_velocity(robot, q, xd, orientation=orient, J=J, **kw)
+                if "posture" in kw and np.linalg.svd(J if orient else J[3:], compute_uv=False)[-1] < 1e-6:
+                    continue  # the null space of a rank-deficient J is decided by a threshold
+                np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9 * max(1.0, np.abs(ref).max()))

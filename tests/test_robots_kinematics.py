@@ -360,3 +360,95 @@ def test_wam_link_com_and_inertia_in_dh_frames_match_barrett_spec(arms):
         I_dh = R_i.T @ X_WB[:3, :3] @ I_B @ X_WB[:3, :3].T @ R_i
         xx, xy, xz, yy, yz, zz = spec["inertia"][i]
         np.testing.assert_allclose(I_dh, [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]], atol=1e-9)
+
+
+# ---------------------------------------------------------------- chains between two frames, compiled kernels
+_CHAIN_CASES = [("kuka_lwr4", None, None), ("barrett_wam", None, None), ("barrett_wam", "link_6", "link_2"),
+                ("icub", None, None), ("icub", "r_hand_dh_frame", "root_link"), ("icub", "r_hand", "chest"),
+                ("icub", "l_hand_dh_frame", "root_link")]
+
+
+@pytest.mark.parametrize("name, tip, base", _CHAIN_CASES)
+def test_chain_between_two_frames_equals_drakes_relative_transform_and_jacobian(arms, icub, name, tip, base):
+    """robots.chain.chain_for(robot, tip, base): pose and Jacobian of the tip in the base frame equal
+    Drake's CalcRelativeTransform and CalcJacobianSpatialVelocity (A = E = base) to 1e-12, from the
+    compiled kernel and from the numpy reference, on random configurations within the limits."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from robots.chain import chain_for
+
+    robot = icub if name == "icub" else arms[name]
+    chain = chain_for(robot, tip, base)
+    assert chain_for(robot, tip, base) is chain  # read once
+    plant, ctx = robot.plant, robot.plant.CreateDefaultContext()
+    F_tip = plant.GetFrameByName(robot.frame_name(tip), robot.model_instance)
+    F_base = plant.world_frame() if base is None else plant.GetFrameByName(base, robot.model_instance)
+    Q = robot.random_configurations(300, random_state=31)
+    J, T = chain.fk_jacobian(Q, robot.n_q)
+    J_ref, T_ref = chain.jacobian(Q, robot.n_q)
+    np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-13)  # kernel == numpy reference
+    np.testing.assert_allclose(T, T_ref, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(chain.fk_batch(Q, robot.n_q), T, rtol=0, atol=1e-15)
+    for q, Jm, Tm in zip(Q, J, T):
+        plant.SetPositions(ctx, q)
+        X = plant.CalcRelativeTransform(ctx, F_base, F_tip).GetAsMatrix4()
+        Jd = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, F_tip, np.zeros(3), F_base, F_base)
+        np.testing.assert_allclose(Tm, X, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(Jm, Jd, rtol=0, atol=1e-12)
+    if name == "icub" and base == "root_link" and tip.startswith("r_"):
+        assert sorted(chain.q_index) == [0, 1, 2, 6, 7, 8, 9, 10, 11, 12]  # torso + right arm
+    if base == "link_2":
+        assert sorted(chain.q_index) == [2, 3, 4, 5]
+
+
+def test_compiled_kernel_equals_the_numpy_reference_on_a_random_chain():
+    """The kernels on a hand-made chain with general (non-z) axes, consecutive joints and a joint
+    off the chain agree with KinematicChain.evaluate / jacobian."""
+    from robots.chain import KinematicChain, rotations_about_axis
+
+    rng = np.random.default_rng(41)
+    ops = []
+    for i, qi in enumerate([3, 0, 4, 1]):
+        C = np.eye(4)
+        a = rng.normal(size=3)
+        C[:3, :3] = rotations_about_axis(a / np.linalg.norm(a), rng.normal(size=1))[0]
+        C[:3, 3] = rng.normal(size=3)
+        if i != 2:  # joints 1 and 2 follow each other directly
+            ops.append(("const", C))
+        axis = np.array([0.0, 0.0, -1.0]) if i == 0 else rng.normal(size=3)
+        ops.append(("rot", qi, axis / np.linalg.norm(axis)))
+    ops.append(("const", np.eye(4)))
+    chain = KinematicChain(ops)
+    Q = rng.uniform(-4, 4, (500, 6))
+    J, T = chain.fk_jacobian(Q, 6)
+    J_ref, T_ref = chain.jacobian(Q, 6)
+    np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(T, T_ref, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(J[:, :, [2, 5]], 0.0)
+    pre, axes, qidx, post = chain.arrays()
+    assert pre.shape == (4, 4) and axes.shape == (4, 3) and qidx.tolist() == [3, 0, 4, 1] and post.shape == (4, 4, 4)
+
+
+def test_chain_bad_input(arms, icub):
+    from robots.chain import KinematicChain, chain_for
+
+    robot = arms["barrett_wam"]
+    chain = chain_for(robot)
+    for bad, match in ((np.zeros((3, 6)), "Q must have shape"), (np.full((2, 7), np.nan), "finite"),
+                       (np.zeros((2, 2, 7)), "Q must have shape")):
+        with pytest.raises(ValueError, match=match):
+            chain.fk_jacobian(bad, 7)
+        with pytest.raises(ValueError, match=match):
+            chain.fk_batch(bad, 7)
+    with pytest.raises(ValueError, match="frame must be one of"):
+        chain_for(robot, "nose")
+    with pytest.raises(ValueError, match="frame must be one of"):
+        chain_for(robot, "ee", base="nose")
+    with pytest.raises(ValueError, match="not on the path"):
+        chain_for(robot, "link_2", base="link_6")  # the base is not an ancestor of the tip
+    with pytest.raises(ValueError, match="not on the path"):
+        chain_for(icub, "r_hand", base="l_hand")
+    with pytest.raises(ValueError, match="tip must name a frame"):
+        KinematicChain.from_plant(robot.plant, "no_such_frame")
+    with pytest.raises(TypeError, match="tip must be a frame name"):
+        KinematicChain.from_plant(robot.plant, 3)
