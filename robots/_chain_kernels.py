@@ -11,9 +11,9 @@ axes in their frames; ``qidx`` (k,) their configuration indices; ``post`` (k, 4,
 transform after each joint's rotation (up to the next joint or the chain's end).
 
 The damped step: A = J Jᵀ (r × r, r = 6 or 3 rows). When A − ε² I has a Cholesky factor every
-σ² > ε² and λ = 0; otherwise the eigenvalues of A (cyclic Jacobi) give σ_min² and the damping
+σ² > ε² and λ = 0; otherwise Newton's method on det(A − μI) gives σ_min² and the damping
 λ² = scale (1 − σ_min²/ε²) λ_max², and Δq = Jᵀ (A + λ² I)⁻¹ e — the SVD formula
-Σ σ_i/(σ_i² + λ²) v_i u_iᵀ e written with A. The null-space projection of a vector n is
+Σ σ_i/(σ_i² + λ²) v_i u_iᵀ e written with A. The null-space projection of a vector n is (eigenvectors by cyclic Jacobi where A is rank-deficient)
 n − Σ_{σ_i² > 1e-18} Jᵀ u_i u_iᵀ J n / σ_i² (= n − Jᵀ A⁻¹ J n for a full-rank A).
 IK targets of a batch are independent: :func:`ik_batch` runs them in parallel threads (numba
 ``prange``), each target's iteration the same as alone.
@@ -223,6 +223,35 @@ def _jacobi_eigh(A, w, V, B, want_vectors):
 
 
 @njit(**_OPTS)
+def _smallest_eigenvalue(A, L):
+    """Smallest eigenvalue of the symmetric positive semi-definite A by Newton's method on
+    det(A − μ I) from μ = 0: μ ← μ + 1 / tr((A − μ I)⁻¹) (each step at most the distance to the
+    smallest eigenvalue, so μ rises to it from below; tr from the Cholesky factor, ‖L⁻¹‖_F²).
+    0 when A has no Cholesky factor (singular to rounding)."""
+    r = A.shape[0]
+    mu = 0.0
+    x = np.empty(r)
+    for _it in range(100):
+        if not _cholesky(A, -mu, L):
+            break  # μ reached the eigenvalue to rounding
+        tr = 0.0
+        for j in range(r):  # column j of L⁻¹
+            x[j] = 1.0 / L[j, j]
+            tr += x[j] * x[j]
+            for i in range(j + 1, r):
+                s = 0.0
+                for k in range(j, i):
+                    s += L[i, k] * x[k]
+                x[i] = -s / L[i, i]
+                tr += x[i] * x[i]
+        step = 1.0 / tr
+        mu += step
+        if step <= 1e-15 * mu:
+            break
+    return mu
+
+
+@njit(**_OPTS)
 def _pinv_accumulate(J, V, w, b, sign, dq, t_r):
     """dq += sign Σ_{w_k > 1e-18} Jᵀ v_k (v_kᵀ b) / w_k (the pseudo-inverse over the kept eigenpairs)."""
     r, n = J.shape
@@ -260,14 +289,8 @@ def damped_step(J, e, lambda_max, epsilon, nv, use_nv, scale, dq, work):
         lam2 = 0.0
         emin = eps2
     else:
-        _jacobi_eigh(A, w, V, B, False)
+        emin = _smallest_eigenvalue(A, L)
         have_eig = True
-        emin = w[0]
-        for i in range(1, r):
-            if w[i] < emin:
-                emin = w[i]
-        if emin < 0.0:
-            emin = 0.0
         lam2 = scale * (1.0 - emin / eps2) * lambda_max * lambda_max
     for c in range(n):
         dq[c] = 0.0
@@ -482,3 +505,25 @@ def dls_velocity_step(pre, axes, qidx, post, q, xdot, orientation, lambda_max, e
             for c in range(n):
                 dq[c] /= ratio
     return dq
+
+
+@njit(**_OPTS)
+def pose_status(T):
+    """0 for a finite pose T (4, 4) with a rotation block (orthonormal to 1e-6, det > 0) and last
+    row [0, 0, 0, 1] (to 1e-12); 1 non-finite, 2 not a rotation, 3 a bad last row."""
+    for i in range(4):
+        for j in range(4):
+            if not math.isfinite(T[i, j]):
+                return 1
+    for i in range(3):
+        for j in range(3):
+            s = T[0, i] * T[0, j] + T[1, i] * T[1, j] + T[2, i] * T[2, j]
+            if abs(s - (1.0 if i == j else 0.0)) > 1e-6:
+                return 2
+    det = (T[0, 0] * (T[1, 1] * T[2, 2] - T[1, 2] * T[2, 1]) - T[0, 1] * (T[1, 0] * T[2, 2] - T[1, 2] * T[2, 0])
+           + T[0, 2] * (T[1, 0] * T[2, 1] - T[1, 1] * T[2, 0]))
+    if det < 0:
+        return 2
+    if abs(T[3, 0]) > 1e-12 or abs(T[3, 1]) > 1e-12 or abs(T[3, 2]) > 1e-12 or abs(T[3, 3] - 1.0) > 1e-12:
+        return 3
+    return 0

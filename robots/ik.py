@@ -351,6 +351,11 @@ def check_target(target, orientation: bool = True):
         For NaN/inf, a wrong shape, a rotation block that is not orthonormal with determinant
         +1 (to 1e-6), or a last row other than [0, 0, 0, 1].
     """
+    if target.__class__ is np.ndarray and target.dtype == np.float64 and target.shape == (4, 4):
+        from robots._chain_kernels import pose_status
+
+        if pose_status(target) == 0:  # the checks below, compiled
+            return target[:3, 3].copy(), np.ascontiguousarray(target[:3, :3]), bool(orientation)
     T = check_array(target, "target")
     if T.shape == (3,):
         return T.copy(), None, False
@@ -365,7 +370,17 @@ def check_target(target, orientation: bool = True):
     return T[:3, 3].copy(), R.copy(), bool(orientation)
 
 
+def _fast_int(x, lo, hi):
+    return x.__class__ is int and lo <= x <= hi
+
+
 def _check_options(null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step, stall_iter):
+    if (_fast_float(tol_pos, True) and _fast_float(tol_rot, True) and _fast_float(epsilon, True)
+            and _fast_float(max_step, True) and null_gain.__class__ is float and math.isfinite(null_gain)
+            and null_gain >= 0.0 and lambda_max.__class__ is float and math.isfinite(lambda_max)
+            and lambda_max >= 0.0 and _fast_int(max_iter, 1, 10**7) and _fast_int(restarts, 0, 10**6)
+            and _fast_int(stall_iter, 1, 10**7)):  # the checks below for Python numbers, cheaper
+        return null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step, stall_iter
     return (check_positive(null_gain, "null_gain", strict=False), check_positive(tol_pos, "tol_pos"),
             check_positive(tol_rot, "tol_rot"), check_int(max_iter, "max_iter", minimum=1, maximum=10**7),
             check_int(restarts, "restarts", minimum=0, maximum=10**6),
