@@ -7,7 +7,8 @@ torso and the right arm (10 joints). Measured, on the same targets in the same p
 
 * ours, single target: ``robots.ik.solve`` from ``robot.home`` (its compiled iteration),
   interleaved target by target with the C++ peer;
-* ours, batched: ``robots.ik.solve_batch`` on all targets at once (median of 3 runs);
+* ours, batched: ``robots.ik.solve_batch`` on all targets at once (median of 3 runs; serial,
+  and with ``parallel=True`` on numba's threads, the same configurations);
 * the peers (when roboticstoolbox-python is installed — an optional peer, ``pip install
   roboticstoolbox-python``): its C++ ``ETS.ik_LM`` and its Python ``ETS.ikine_LM``
   (defaults: 30 iterations × 100 searches, tol 1e-6, joint limits on), from the same home
@@ -192,6 +193,13 @@ def main(argv=None) -> None:
             b_wall.append(time.perf_counter() - t0)
             b_cpu.append(time.process_time() - c0)
         b_ok = sum(hit(robot, q, t) for q, t in zip(Qb, T[:nb]))
+        ik.solve_batch(robot, T[:2], random_state=0, parallel=True)
+        bp_wall = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            Qp = ik.solve_batch(robot, T[:nb], random_state=args.seed, return_info=True, parallel=True)[0]
+            bp_wall.append(time.perf_counter() - t0)
+        assert np.array_equal(Qp, Qb)
         # kinematics: FK + Jacobian of 10^4 configurations; one velocity-level DLS step
         Q4 = robot.random_configurations(10_000, random_state=args.seed + 1)
         chain.fk_jacobian(Q4[:2], robot.n_q)
@@ -230,7 +238,8 @@ def main(argv=None) -> None:
                "mean_ms": 1e3 * float(np.mean(times)), "median_cpu_ms": med(cpu),
                "median_iterations": float(np.median(iters)), "within_limits": in_limits,
                "batch_n": nb, "batch_1000_ms": med(b_wall), "batch_1000_cpu_ms": med(b_cpu),
-               "batch_runs_ms": [1e3 * t for t in b_wall], "batch_success": b_ok / nb,
+               "batch_runs_ms": [1e3 * t for t in b_wall],
+               "batch_1000_parallel_ms": med(bp_wall), "batch_success": b_ok / nb,
                "fk_jacobian_1e4_ms": 1e3 * min(fk_wall), "fk_jacobian_1e4_cpu_ms": 1e3 * min(fk_cpu),
                "fk_jacobian_1e4_numpy_ms": 1e3 * fk_ref,
                "dls_step_us": 1e3 * med(dls), "dls_step_drake_jacobian_us": 1e3 * med(dls_drake),
@@ -262,7 +271,7 @@ def main(argv=None) -> None:
               f"{r['dls_step_us']:7.1f} | {r['drake_median_ms']:8.2f}")
     for r in rows:
         print(f"{r['robot']}: missed {r['n_missed']}/{r['n']} single-target; batch cpu {r['batch_1000_cpu_ms']:.1f} ms "
-              f"(runs {', '.join(f'{t:.1f}' for t in r['batch_runs_ms'])} ms); FK+J 1e4 cpu "
+              f"(runs {', '.join(f'{t:.1f}' for t in r['batch_runs_ms'])} ms; parallel threads {r['batch_1000_parallel_ms']:.1f} ms); FK+J 1e4 cpu "
               f"{r['fk_jacobian_1e4_cpu_ms']:.2f} ms (numpy reference {r['fk_jacobian_1e4_numpy_ms']:.1f} ms); "
               f"DLS step with Drake's Jacobian {r['dls_step_drake_jacobian_us']:.1f} us; median cpu ratio vs peer "
               f"{r.get('speedup_vs_peer_cpu', float('nan')):.2f}")

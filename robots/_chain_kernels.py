@@ -478,6 +478,17 @@ def ik_batch(pre, axes, qidx, post, P_t, R_t, use_rot, starts, lo, hi, posture, 
 
 
 @njit(**_OPTS)
+def ik_batch_serial(pre, axes, qidx, post, P_t, R_t, use_rot, starts, lo, hi, posture, null_gain, tol_pos, tol_rot,
+             max_iter, lambda_max, epsilon, max_step, stall_iter, best_q, best_v, success):
+    """One attempt for each of m targets (P_t (m, 3), R_t (m, 3, 3)) from starts (m, n), postures (m, n);
+    best_q (m, n), best_v (m, 4) and success (m,) as :func:`ik_attempt`'s, updated in place."""
+    for m in range(P_t.shape[0]):
+        success[m] = ik_attempt(pre, axes, qidx, post, P_t[m], R_t[m], use_rot, starts[m], lo, hi, posture[m],
+                                null_gain, tol_pos, tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter,
+                                best_q[m], best_v[m])
+
+
+@njit(**_OPTS)
 def dls_velocity_step(pre, axes, qidx, post, q, xdot, orientation, lambda_max, epsilon, nv, use_nv, inv_vlim,
                       limit_velocity):
     """Joint velocities (n,) of :func:`robots.ik.dls_velocity` at q (n,) for the task velocity xdot
@@ -527,3 +538,35 @@ def pose_status(T):
     if abs(T[3, 0]) > 1e-12 or abs(T[3, 1]) > 1e-12 or abs(T[3, 2]) > 1e-12 or abs(T[3, 3] - 1.0) > 1e-12:
         return 3
     return 0
+
+
+@njit(**_OPTS)
+def fk_jacobian_one(pre, axes, qidx, post, q, J, T):
+    """Jacobian J (6, n) (rows [ω; v]) and pose T (4, 4) of the chain's end at one configuration q (n,),
+    into the given arrays (the 1 kHz loop of :mod:`robots.sim`)."""
+    k = axes.shape[0]
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    ax_w = np.empty((k, 3))
+    org_w = np.empty((k, 3))
+    _chain_pass(pre, axes, qidx, post, q, R, p, ax_w, org_w, True)
+    for i in range(3):
+        for j in range(3):
+            T[i, j] = R[i, j]
+        T[i, 3] = p[i]
+        T[3, i] = 0.0
+    T[3, 3] = 1.0
+    J[:, :] = 0.0
+    _fill_jacobian(qidx, p, ax_w, org_w, J)
+
+
+@njit(**_OPTS)
+def damped_velocity(J6, e, orientation, lambda_max, epsilon, nv, use_nv):
+    """The damped step dq (n,) for the translational rows of J6 (6, n) (or all six with
+    ``orientation``) and the task vector e ((3,) or (6,)), null-space vector nv when ``use_nv``."""
+    n = J6.shape[1]
+    r = 6 if orientation else 3
+    Jt = J6[6 - r:].copy()
+    dq = np.empty(n)
+    damped_step(Jt, e, lambda_max, epsilon, nv, use_nv, 1.0, dq, np.empty((5, r, r)))
+    return dq

@@ -486,7 +486,7 @@ def solve(robot, target, q0=None, frame: str | None = None, orientation: bool = 
 def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: bool = True, posture=None,
                 null_gain: float = 0.1, tol_pos: float = 1e-4, tol_rot: float = 1e-3, max_iter: int = 100,
                 restarts: int = 20, lambda_max: float = 0.05, epsilon: float = 0.05, max_step: float = 0.3,
-                stall_iter: int = 10, random_state=None, return_info: bool = False):
+                stall_iter: int = 10, random_state=None, return_info: bool = False, parallel: bool = False):
     """Solve the IK of :func:`solve` for many targets at once, each converging on its own.
 
     Every target runs the iteration of :func:`solve` (same arguments, same stopping rules) in
@@ -508,6 +508,9 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
         For the restarts.
     return_info : bool
         Return ``(Q, info)`` and do not raise when some targets were not reached.
+    parallel : bool
+        Spread the targets over numba's threads (the same results; faster on idle cores, slower
+        on an overloaded machine).
 
     Returns
     -------
@@ -560,7 +563,8 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
     success = np.zeros(m, bool)
     n_restarts = np.zeros(m, int)
     opts = (null_gain, tol_pos, tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter)
-    kern.ik_batch(*arrays, P, Rs, use_rot, Q0, lo, hi, post, *opts, best_q, best_v, success)
+    batch = kern.ik_batch if parallel else kern.ik_batch_serial
+    batch(*arrays, P, Rs, use_rot, Q0, lo, hi, post, *opts, best_q, best_v, success)
     rng = None
     for attempt in range(1, restarts + 1):
         idx = np.flatnonzero(~success)
@@ -570,7 +574,7 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
             rng = check_random_state(random_state)
         starts = rng.uniform(lo, hi, size=(idx.size, n))
         bq, bv, ok = best_q[idx], best_v[idx], np.zeros(idx.size, bool)
-        kern.ik_batch(*arrays, P[idx], Rs[idx], use_rot, starts, lo, hi, np.ascontiguousarray(post[idx]), *opts,
+        batch(*arrays, P[idx], Rs[idx], use_rot, starts, lo, hi, np.ascontiguousarray(post[idx]), *opts,
                       bq, bv, ok)
         best_q[idx], best_v[idx], success[idx], n_restarts[idx] = bq, bv, ok, attempt
     info = IKBatchInfo(success.copy(), best_v[:, 1].copy(), best_v[:, 2].copy(), best_v[:, 3].astype(int),

@@ -12,7 +12,8 @@ Loop (all at ``dt`` = 1 ms by default):
 1. a discrete Python system reads the measured joint state (q, q̇) of the plant, computes the
    end-effector position ξ = fk(q) and the task velocity ξ̇ = f(ξ) of the dynamical system
    (optionally an angular velocity for the orientation), maps it to joint velocities with
-   damped least squares (as :func:`robots.ik.dls_velocity`, with an optional null-space
+   damped least squares (as :func:`robots.ik.dls_velocity`; kinematics and damped step are the
+   compiled kernels of :mod:`robots.chain` on the chain read once from the plant, with an optional null-space
    posture task, velocity limits by uniform scaling), and integrates the joint reference q_d ← clip(q_d + dt·q̇_d, limits);
 2. inverse dynamics (kp = 400, kd = 40 by default, Drake's ``InverseDynamics`` on the model's own
    continuous plant) turns (q_d, q̇_d) into joint torques τ = M(q)(kp e + kd ė) + C(q, q̇) − τ_g(q):
@@ -115,41 +116,29 @@ def linear_ds(target, gain: float = 3.0):
 
 def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation, orientation_gain,
                        time_varying, lambda_max, max_speed, plant=None, model_instance=None):
-    from pydrake.multibody.tree import JacobianWrtVariable
     from pydrake.systems.framework import BasicVector, LeafSystem
 
-    from robots.ik import damped_pinv_solve, damped_solve_xyz, rotation_error
+    from robots.ik import rotation_error
 
     n = robot.n_q
     inv_vlim = (1.0 / robot.velocity_limits).tolist()
     lo, hi = robot.lower.tolist(), robot.upper.tolist()
     R_hold = robot.fk(q0, frame)[:3, :3] if orientation == "hold" else None
-    # frame and shapes were validated once at build time: unchecked kinematics, Drake calls pre-bound.
-    # In a context bound by `bind_context` (simulate does) the kinematics are evaluated on the diagram's own
-    # plant context, whose state is the x the input port reads: no SetPositions on a second context,
-    # and the position kinematics are a cache entry of the plant context (the same model: the same
-    # numbers as the robot's own plant, bit for bit). Elsewhere the robot's own plant is used.
-    kin = robot.kinematics_function(frame, spatial=orientation is not None)
-    if plant is not None:
-        f_p, W_p, kV, z31 = (plant.GetBodyByName(frame, model_instance).body_frame(), plant.world_frame(),
-                             JacobianWrtVariable.kV, np.zeros((3, 1)))
-        if orientation is None:
-            jac_p, points_p = plant.CalcJacobianTranslationalVelocity, plant.CalcPointsPositions
+    # frame and shapes were validated once at build time. The kinematics and the damped step are the
+    # compiled kernels of robots.chain / robots.ik (robots._chain_kernels) on the chain read once from the
+    # robot's plant (robots.chain.chain_for), at the measured q of the input port: no Drake call per step
+    # (the same model as the diagram's plant; equal to Drake's kinematics to rounding, see the tests)
+    from robots import _chain_kernels as kern
+    from robots.chain import chain_for
 
-            def kin_plant(pc):
-                # the frame's origin by CalcPointsPositions: the numbers of CalcPoseInWorld(pc).translation()
-                # (X_WF · 0 + p_WF), without a RigidTransform object
-                return jac_p(pc, kV, f_p, z31, W_p, W_p), points_p(pc, f_p, z31, W_p)[:, 0]
-        else:
-            jac_p, pose_p = plant.CalcJacobianSpatialVelocity, f_p.CalcPoseInWorld
-
-            def kin_plant(pc):
-                return jac_p(pc, kV, f_p, z31, W_p, W_p), pose_p(pc).GetAsMatrix4()
+    chain_arrays = chain_for(robot, frame).arrays()
+    fk_jac, damped_velocity = kern.fk_jacobian_one, kern.damped_velocity
+    J6, P = np.zeros((6, n)), np.eye(4)
     posture = np.asarray(posture, float)
     use_null = null_gain > 0
     position_only = orientation is None
     hold = orientation == "hold"
-    concatenate, asarray, ndarray, float64 = np.concatenate, np.asarray, np.ndarray, np.dtype(float)
+    concatenate, asarray, array, ndarray, float64 = np.concatenate, np.asarray, np.array, np.ndarray, np.dtype(float)
     pack_state = struct.Struct(f"{2 * n}d").pack_into  # native doubles: [q_d, q̇_d] into the state vector
     # |ξ̇| > max_speed is decided on numpy's dot product, as always; the Python sum of squares (within a
     # few ulps of it) only skips that call when the speed is clearly below the limit
@@ -177,13 +166,15 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
             self._bound = (None, None)
 
         def bind_context(self, root_context):
-            """Evaluate the kinematics on the diagram's plant context when updating in this root context.
+            """Remember the Simulator's root context this controller runs in (None forgets it).
+
+            The controller's kinematics are the compiled chain's at the measured q either way
+            (the trajectory does not depend on the binding); :func:`simulate` binds and unbinds.
 
             Parameters
             ----------
             root_context : pydrake Context or None
-                The root context of the Simulator that runs the diagram; None unbinds (the
-                controller then evaluates the robot's own plant at the measured q).
+                The root context of the Simulator that runs the diagram; None unbinds.
             """
             if plant is not None and root_context is not None:
                 self._bound = (self.GetMyContextFromRoot(root_context), plant.GetMyContextFromRoot(root_context))
@@ -194,15 +185,9 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
             # Drake starts a discrete update from a copy of the current discrete state: this view of
             # the one group is [q_d, q̇_d] now and receives the new values
             xv = discrete_state.get_mutable_value(0)
-            mine, plant_context = self._bound
-            if context is mine:
-                J, P = kin_plant(plant_context)
-                # the measured q (the input port) is needed by the posture task only
-                q = self._eval_state(context)[:n] if use_null else None
-            else:  # the robot's own kinematics at the measured q
-                q = self._eval_state(context)[:n]
-                J, P = kin(q)
-            p = P if position_only else P[:3, 3]
+            q = self._eval_state(context)[:n]
+            fk_jac(*chain_arrays, q, J6, P)
+            p = P[:3, 3].copy()
             pdot = None
             r = ds(step_time(context), p[None]) if time_varying else ds(p[None])
             if r.__class__ is ndarray and r.dtype is float64 and r.shape == (1, 3):
@@ -216,15 +201,15 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
                 sp = sqrt(pdot.dot(pdot))
                 if sp > max_speed:
                     x, y, z = (pdot * (max_speed / sp)).tolist()
-            nv = null_gain * (posture - q) if use_null else None
-            if position_only:  # J is (3, n_q), n_q >= 3: the closed form damped_pinv_solve uses
-                qdot = damped_solve_xyz(J, x, y, z, lambda_max, 0.05, nv, 1.0)
+            nv = null_gain * (posture - q) if use_null else q
+            if position_only:
+                qdot = damped_velocity(J6, array((x, y, z)), False, lambda_max, 0.05, nv, use_null)
             else:
                 if hold:
                     w = orientation_gain * rotation_error(R_hold, P[:3, :3])
                 else:
-                    w = asarray(orientation(step_time(context), P), float).reshape(3)
-                qdot = damped_pinv_solve(J, concatenate([w, [x, y, z]]), lambda_max, 0.05, nv)
+                    w = asarray(orientation(step_time(context), P.copy()), float).reshape(3)
+                qdot = damped_velocity(J6, concatenate([w, [x, y, z]]), True, lambda_max, 0.05, nv, use_null)
             # velocity limit by uniform scaling, q_d <- clip(q_d + dt q̇_d, limits), q̇_d = Δq_d / dt: on
             # Python floats (the same IEEE operations as numpy's; at 1 kHz, between Drake's steps, cheaper
             # than a dozen small numpy calls for n <= 20)
@@ -334,9 +319,8 @@ def build_diagram(robot, ds, q0=None, frame=None, dt: float = 1e-3, kp: float = 
         system, discrete state [q_d, q̇_d] (2 n_q,)), ``logger`` (VectorLogSink of the plant
         state), ``model_instance``, ``q0`` (n_q,) and ``frame`` (validated name).
         :func:`simulate` binds the controller to its simulator's root context
-        (``controller.bind_context(root_context)``), in which it reads the kinematics from the
-        diagram's plant context; in any other context it evaluates them on the robot's own
-        plant (the same numbers, a little slower).
+        (``controller.bind_context(root_context)``); the controller computes its kinematics
+        from the measured state with the compiled chain, bound or not (the same numbers).
     """
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.systems.framework import DiagramBuilder

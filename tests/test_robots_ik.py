@@ -231,6 +231,8 @@ def test_batched_solve_reaches_995_permille_and_equals_the_single_solve(robot_ma
         assert single.iterations == info.iterations[i]
     # positions only, one start for all
     Qp = ik.solve_batch(robot, targets[:20, :3, 3], q0=robot.home, random_state=1)
+    np.testing.assert_array_equal(ik.solve_batch(robot, targets[:20, :3, 3], q0=robot.home, random_state=1,
+                                                 parallel=True), Qp)
     np.testing.assert_allclose(robot.fk(Qp)[:, :3, 3], targets[:20, :3, 3], atol=1e-4)
 
 
