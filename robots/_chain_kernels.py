@@ -1,4 +1,7 @@
-"""Compiled (numba) kernels of :mod:`robots.chain` and :mod:`robots.ik`.
+"""Compiled (numba) kernels of :mod:`robots.chain`, :mod:`robots.ik` and :mod:`robots.sim`.
+
+(Longer than ~500 lines: the kinematics, the damped step and the IK iteration share their
+scalar helpers, and a kernel calls only kernels of its own module.)
 
 The numpy references they are tested against: :meth:`robots.chain.KinematicChain.evaluate` /
 :meth:`~robots.chain.KinematicChain.jacobian` (forward kinematics and the geometric Jacobian),
@@ -96,6 +99,21 @@ def _fill_jacobian(qidx, p, ax_w, org_w, J):
 
 
 @njit(**_OPTS)
+def _set_jacobian(qidx, p, ax_w, org_w, J):
+    """The columns of the chain's joints of J (6, n): [a; a × (p − o)] (each joint once on a chain)."""
+    for jt in range(qidx.shape[0]):
+        c = qidx[jt]
+        a0, a1, a2 = ax_w[jt, 0], ax_w[jt, 1], ax_w[jt, 2]
+        d0, d1, d2 = p[0] - org_w[jt, 0], p[1] - org_w[jt, 1], p[2] - org_w[jt, 2]
+        J[0, c] = a0
+        J[1, c] = a1
+        J[2, c] = a2
+        J[3, c] = a1 * d2 - a2 * d1
+        J[4, c] = a2 * d0 - a0 * d2
+        J[5, c] = a0 * d1 - a1 * d0
+
+
+@njit(**_OPTS)
 def fk_batch(pre, axes, qidx, post, Q, T):
     """Poses T (m, 4, 4) of the chain's end for configurations Q (m, n)."""
     k = axes.shape[0]
@@ -121,6 +139,9 @@ def fk_jacobian_batch(pre, axes, qidx, post, Q, T, J):
     ax_w = np.empty((k, 3))
     org_w = np.empty((k, 3))
     n = Q.shape[1]
+    on_chain = np.zeros(n, np.bool_)
+    for jt in range(k):
+        on_chain[qidx[jt]] = True
     for m in range(Q.shape[0]):
         _chain_pass(pre, axes, qidx, post, Q[m], R, p, ax_w, org_w, True)
         for i in range(3):
@@ -130,10 +151,11 @@ def fk_jacobian_batch(pre, axes, qidx, post, Q, T, J):
             T[m, 3, i] = 0.0
         T[m, 3, 3] = 1.0
         Jm = J[m]
-        for r in range(6):
-            for c in range(n):
-                Jm[r, c] = 0.0
-        _fill_jacobian(qidx, p, ax_w, org_w, Jm)
+        for c in range(n):
+            if not on_chain[c]:
+                for r in range(6):
+                    Jm[r, c] = 0.0
+        _set_jacobian(qidx, p, ax_w, org_w, Jm)
 
 
 # ---------------------------------------------------------------------------------- damped step

@@ -22,6 +22,17 @@ the joint limits) restarts from a uniformly random configuration (``restarts``).
 
 :func:`dls_velocity` is the same damped inverse for velocity control.
 
+Implementation
+--------------
+The kinematics are the chain's, read once from the Drake plant (:func:`robots.chain.chain_for`),
+and the iteration runs in the compiled kernel :func:`robots._chain_kernels.ik_attempt`, no Drake
+call per iteration; :func:`robots.ik_reference.solve_reference` is the same iteration in numpy
+(the tests compare them). :func:`solve_batch` solves many targets at once, each converging on
+its own. :func:`solve` raises :class:`IKError` (a ``ValueError``) when the target is not reached,
+unless ``return_info=True``. Drake's ``InverseKinematics`` (:func:`solve_drake`) is the verifier.
+This module is longer than ~500 lines because it keeps the single-target, batched and velocity
+forms of the one method, and the damped solves they share, in one place.
+
 Damped solves
 -------------
 :func:`damped_pinv_solve_svd` is the formula above, by the SVD, for any (k, n) Jacobian: the
