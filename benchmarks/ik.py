@@ -225,6 +225,11 @@ def main(argv=None) -> None:
                 t2 = time.perf_counter()
                 dls.append(t1 - t0)
                 dls_drake.append(t2 - t1)
+        c0 = time.process_time()
+        for _ in range(10):
+            for q in qs:
+                ik.dls_velocity(robot, q, xd)
+        dls_cpu = (time.process_time() - c0) / (10 * len(qs))
         # Drake's InverseKinematics
         d_times, d_ok = [], 0
         for target in T[: args.n_drake]:
@@ -242,7 +247,7 @@ def main(argv=None) -> None:
                "batch_1000_parallel_ms": med(bp_wall), "batch_success": b_ok / nb,
                "fk_jacobian_1e4_ms": 1e3 * min(fk_wall), "fk_jacobian_1e4_cpu_ms": 1e3 * min(fk_cpu),
                "fk_jacobian_1e4_numpy_ms": 1e3 * fk_ref,
-               "dls_step_us": 1e3 * med(dls), "dls_step_drake_jacobian_us": 1e3 * med(dls_drake),
+               "dls_step_us": 1e3 * med(dls), "dls_step_cpu_us": 1e6 * dls_cpu, "dls_step_drake_jacobian_us": 1e3 * med(dls_drake),
                "drake_n": args.n_drake, "drake_success": d_ok / max(args.n_drake, 1), "drake_median_ms": med(d_times),
                "peer_model": peer_note}
         row["speedup_vs_drake"] = row["drake_median_ms"] / row["median_ms"]
@@ -273,7 +278,7 @@ def main(argv=None) -> None:
         print(f"{r['robot']}: missed {r['n_missed']}/{r['n']} single-target; batch cpu {r['batch_1000_cpu_ms']:.1f} ms "
               f"(runs {', '.join(f'{t:.1f}' for t in r['batch_runs_ms'])} ms; parallel threads {r['batch_1000_parallel_ms']:.1f} ms); FK+J 1e4 cpu "
               f"{r['fk_jacobian_1e4_cpu_ms']:.2f} ms (numpy reference {r['fk_jacobian_1e4_numpy_ms']:.1f} ms); "
-              f"DLS step with Drake's Jacobian {r['dls_step_drake_jacobian_us']:.1f} us; median cpu ratio vs peer "
+              f"DLS step cpu {r['dls_step_cpu_us']:.1f} us, with Drake's Jacobian {r['dls_step_drake_jacobian_us']:.1f} us; median cpu ratio vs peer "
               f"{r.get('speedup_vs_peer_cpu', float('nan')):.2f}")
     if old is not None:
         for r in rows:
