@@ -50,11 +50,13 @@ def fill_step_blocks(A0, R, nWq, F, b, Wz, y):
 
 
 @numba.njit(cache=True)
-def gate_and_solve(b, d0, R, d, x_bar, gate):
-    """The step's squared Mahalanobis distance ``max(0, b @ b - d0 @ d0 - d @ d)``
-    and, if it is within ``gate``, the updated mean ``x_bar + solve_triangular(R, d)``
-    (back substitution, ``R`` upper triangular). Returns ``(distance, x_new, status)``: status 1 updated,
-    0 gated out (``x_new`` is ``x̄``), -1 singular ``R``."""
+def gate_and_solve(b, d0, R, d, x_bar, gate, scale=1.0):
+    """The step's squared Mahalanobis distance ``scale**2 * max(0, b @ b - d0 @ d0 - d @ d)``
+    and, if it is within ``gate``, the updated mean ``x_bar + scale * solve_triangular(R, d)``
+    (back substitution, ``R`` upper triangular). ``scale`` is the power of two by which the
+    innovation behind ``b`` was divided (1 unless it was huge); a distance that is NaN (an
+    elimination that overflowed) or overflows is ``inf``, never 0. Returns
+    ``(distance, x_new, status)``: status 1 updated, 0 gated out (``x_new`` is ``x̄``), -1 singular ``R``."""
     m = 0.0
     for v in b:
         m += v * v
@@ -62,7 +64,11 @@ def gate_and_solve(b, d0, R, d, x_bar, gate):
         m -= v * v
     for v in d:
         m -= v * v
+    if m != m:
+        m = np.inf
     m = max(0.0, m)
+    if scale != 1.0 and m > 0.0:
+        m = m * scale * scale
     x_new = x_bar.copy()
     if m > gate:
         return m, x_new, 0
@@ -76,5 +82,5 @@ def gate_and_solve(b, d0, R, d, x_bar, gate):
             s -= R[i, j] * delta[j]
         delta[i] = s / R[i, i]
     for i in range(n):
-        x_new[i] += delta[i]
+        x_new[i] += delta[i] if scale == 1.0 else scale * delta[i]
     return m, x_new, 1

@@ -50,9 +50,30 @@ from scipy.linalg import solve_triangular
 from scipy.stats import chi2
 
 from ._filtering_kernels import all_finite, fill_step_blocks, gate_and_solve
-from probmp.validation import check_array, check_positive, check_spd
+from probmp.validation import MAX_STEPS, check_array, check_float, check_output, check_positive, check_spd
 
 __all__ = ["FactorGraphEKF"]
+
+_BIG = 2.0 ** 400  # innovations larger than this are scaled by a power of two before whitening
+
+
+def _scaled(y):
+    """(y / s, s) with s a power of two (exact) making max|y / s| < 2 when max|y| > 2**400;
+    (y, 1.0) otherwise, and (y, inf) for an innovation that overflowed to inf."""
+    peak = float(np.max(np.abs(y))) if y.size else 0.0
+    if peak <= _BIG:
+        return y, 1.0
+    if peak == np.inf:
+        return y, np.inf
+    s = math.ldexp(1.0, math.frexp(peak)[1] - 1)  # max|y / s| in [1, 2)
+    return y / s, s
+
+
+def _unscale(distance, s):
+    """s² · distance without NaN: an overflow gives inf."""
+    if s == 1.0 or distance <= 0.0:
+        return distance
+    return distance * s * s
 
 
 def _gtsam():
@@ -193,18 +214,29 @@ class FactorGraphEKF:
         x0 : array_like (n,)
         P0 : array_like (n, n), SPD
         t0 : float
+            Finite.
+
+        Raises
+        ------
+        ValueError, TypeError
+            On a bad argument; the filter is then left as it was.
         """
         n = self.n_state
-        self.x_ = check_array(x0, "x0", shape=(n,)).copy()
+        x0 = check_array(x0, "x0", shape=(n,)).copy()
         P0 = check_spd(P0, "P0")
         if P0.shape != (n, n):
             raise ValueError(f"P0 must have shape ({n}, {n}), got {P0.shape}")
+        t0 = check_float(t0, "t0")
         if self.backend == "gtsam":
             # P0 = L Lᵀ  ->  P0⁻¹ = L⁻ᵀ L⁻¹: R = L⁻¹ is a valid (lower) square root; make it upper
-            self.sqrt_information_ = np.linalg.cholesky(np.linalg.inv(P0)).T
+            R0 = np.linalg.cholesky(np.linalg.inv(P0)).T
+            if not np.all(np.isfinite(R0)):
+                raise ValueError("P0 is too badly conditioned: its square-root information is not finite")
+            self.sqrt_information_ = R0
         else:
             self._P = P0.copy()
-        self.t_ = float(t0)
+        self.x_ = x0
+        self.t_ = t0
         self.n_rejected_ = 0
         self.mahalanobis_ = np.nan
         return self
@@ -246,17 +278,38 @@ class FactorGraphEKF:
         -------
         bool
             True if the measurement was fused, False if it was missing or gated out.
+
+        Raises
+        ------
+        ValueError, TypeError
+            On a bad argument or a model/measurement callable returning a wrong shape or
+            non-finite values; the filter is then left exactly as it was.
+
+        Notes
+        -----
+        The gate compares the squared Mahalanobis distance with the chi-square quantile
+        in the same way in both backends, also for measurements far out (1e160–1e300):
+        an innovation larger than 2**400 is scaled by a power of two before it is
+        whitened (exact), and a distance that overflows is ``inf``, never 0.
         """
         self._check_initialized()
-        dt = float(t) - self.t_
+        t = check_float(t, "t")
+        dt = t - self.t_
         if not math.isfinite(dt) or dt < 0:
             raise ValueError(f"t must be finite and >= the current time {self.t_}, got {t!r}")
         zz = None
         if z is not None:
-            zz = np.asarray(z, dtype=float)
+            if isinstance(z, (str, bytes)):
+                raise TypeError(f"z must be a numeric array (m,) or None, got {type(z).__name__}")
+            try:
+                zz = np.asarray(z, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise TypeError(f"z must be a numeric array (m,) or None, got {type(z).__name__}") from exc
             if zz.shape != (self.n_measurement,):
                 raise ValueError(f"z must have shape ({self.n_measurement},), got {zz.shape}")
-            if not math.isfinite(zz.sum()):
+            if np.isinf(zz).any():
+                raise ValueError("z contains inf (a dropped frame is None or NaN)")
+            if not math.isfinite(zz.sum()) and np.isnan(zz).any():
                 zz = None
         if dt > 0:
             x_bar, F = self._linearize(self.x_, dt)
@@ -270,39 +323,62 @@ class FactorGraphEKF:
             Wq = self._whitened_Q(dt)
         else:
             x_bar, F, Wq = self.x_, None, None
-        self.t_ = float(t)
+        innovation = None if zz is None else self._innovation(x_bar, zz)
         if self.backend == "numpy":
-            return self._step_numpy(x_bar, F, dt, zz)
-        return self._step_gtsam(x_bar, F, Wq, zz)
+            state = self._step_numpy(x_bar, F, dt, innovation)
+        else:
+            state = self._step_gtsam(x_bar, F, Wq, innovation)
+        x_new, square_root, mahalanobis, accepted = state
+        if self._normalize is not None:
+            x_new = check_output(self._normalize(x_new), "normalize", (self.n_state,))
+        # commit: nothing above changed the filter
+        if self.backend == "numpy":
+            self._P = square_root
+        else:
+            self.sqrt_information_ = square_root
+        self.x_ = x_new
+        self.t_ = t
+        self.mahalanobis_ = mahalanobis
+        if innovation is not None and not accepted:
+            self.n_rejected_ += 1
+        return accepted
 
     def _innovation(self, x_bar, zz):
+        """(y / s, H, s): the innovation scaled by a power of two s (1 unless |y| > 2**400)."""
+        m, n = self.n_measurement, self.n_state
         z_pred = self._h(x_bar)
-        y = self._residual(zz, z_pred) if self._residual is not None else zz - z_pred
-        return y, self._H(x_bar)
+        if self._H_const is None:
+            z_pred = check_output(z_pred, "measurement_function", (m,))
+            H = check_output(self._H(x_bar), "measurement_jacobian", (m, n))
+        else:
+            H = self._H_const
+        if self._residual is not None:
+            y = np.asarray(self._residual(zz, z_pred), dtype=float)
+            if y.shape != (m,):
+                raise ValueError(f"residual returned shape {y.shape}, expected ({m},)")
+            if np.isnan(y).any():
+                raise ValueError("residual returned NaN")
+        else:
+            y = zz - z_pred
+        return _scaled(y) + (H,)
 
-    def _reject(self) -> None:
-        self.n_rejected_ += 1
-
-    def _step_numpy(self, x_bar, F, dt, zz) -> bool:
+    def _step_numpy(self, x_bar, F, dt, innovation):
         P = self._P if F is None else F @ self._P @ F.T + self._Qc * dt
-        accepted = False
-        self.mahalanobis_ = np.nan
-        if zz is not None:
-            y, H = self._innovation(x_bar, zz)
-            HP = H @ P
-            S = HP @ H.T + self._Rz
-            sol = np.linalg.solve(S, np.column_stack([y, HP]))  # S⁻¹ [y, H P̄]
-            self.mahalanobis_ = float(y @ sol[:, 0])
-            if self.mahalanobis_ <= self._gate:
-                x_bar = x_bar + HP.T @ sol[:, 0]
-                P = P - HP.T @ sol[:, 1:]
-                P = 0.5 * (P + P.T)
-                accepted = True
-            else:
-                self._reject()
-        self._P = P
-        self.x_ = self._normalize(x_bar) if self._normalize is not None else x_bar
-        return accepted
+        if innovation is None:
+            return x_bar, P, np.nan, False
+        y, s, H = innovation
+        if s == np.inf:  # the innovation overflowed: infinitely far
+            return x_bar, P, np.inf, False
+        HP = H @ P
+        S = HP @ H.T + self._Rz
+        sol = np.linalg.solve(S, np.column_stack([y, HP]))  # S⁻¹ [y, H P̄]
+        mahalanobis = _unscale(float(y @ sol[:, 0]), s)
+        if mahalanobis <= self._gate:
+            gain_y = HP.T @ sol[:, 0]
+            x_new = x_bar + (gain_y if s == 1.0 else s * gain_y)
+            P = P - HP.T @ sol[:, 1:]
+            return x_new, 0.5 * (P + P.T), mahalanobis, True
+        return x_bar, P, mahalanobis, False
 
     def _eliminate(self, R, F, Wq, measured):
         """Eliminate the step's graph; return (R_{k+1}, d_{k+1}, d_k).
@@ -335,16 +411,14 @@ class FactorGraphEKF:
         Rd = bayes_net.at(1).augmentedJacobian()
         return np.ascontiguousarray(Rd[:, :n]), Rd[:, n], Rd0[:, -1]
 
-    def _step_gtsam(self, x_bar, F, Wq, zz) -> bool:
+    def _step_gtsam(self, x_bar, F, Wq, innovation):
         R = self.sqrt_information_
         n = self.n_state
-        self.mahalanobis_ = np.nan
-        measured = zz is not None
+        measured = innovation is not None and innovation[1] != np.inf
         if measured:
-            y, H = self._innovation(x_bar, zz)
+            y, s, H = innovation
             if self._H_const is None:
                 np.matmul(self._Wz, H, out=self._A1[2 * n:])
-            y = np.asarray(y, dtype=float)
             b = self._b[2 * n:]
         else:
             y = b = self._b[:0]
@@ -353,23 +427,19 @@ class FactorGraphEKF:
         elif measured:
             np.matmul(self._Wz, y, out=b)
         if not measured:
-            self.sqrt_information_ = self._eliminate(R, F, Wq, False)[0]
-            self.x_ = self._normalize(x_bar) if self._normalize is not None else x_bar
-            return False
+            R_prior = self._eliminate(R, F, Wq, False)[0]
+            if innovation is None:
+                return x_bar, R_prior, np.nan, False
+            return x_bar, R_prior, np.inf, False  # an innovation that overflowed: infinitely far
         R_new, d_new, d0 = self._eliminate(R, F, Wq, True)
         # least-squares residual of the step's graph = yᵀ S⁻¹ y (only the measurement
         # factor has a right-hand side): ‖b‖² - ‖d_k‖² - ‖d_{k+1}‖²
-        self.mahalanobis_, x_new, status = gate_and_solve(b, d0, R_new, d_new, x_bar, self._gate)
+        mahalanobis, x_new, status = gate_and_solve(b, d0, R_new, d_new, x_bar, self._gate, s)
         if status < 0:
             raise np.linalg.LinAlgError("singular square-root information")
         if status == 0:
-            self._reject()
-            self.sqrt_information_ = self._eliminate(R, F, Wq, False)[0]
-            self.x_ = self._normalize(x_bar) if self._normalize is not None else x_bar
-            return False
-        self.sqrt_information_ = R_new
-        self.x_ = self._normalize(x_new) if self._normalize is not None else x_new
-        return True
+            return x_bar, self._eliminate(R, F, Wq, False)[0], mahalanobis, False
+        return x_new, R_new, mahalanobis, True
 
     # -------------------------------------------------------------- predict
     def predict(self, horizon: float, dt: float, return_cov: bool = False):
@@ -392,18 +462,22 @@ class FactorGraphEKF:
         self._check_initialized()
         horizon = check_positive(horizon, "horizon", strict=False)
         dt = check_positive(dt, "dt")
-        n_steps = int(np.ceil(horizon / dt - 1e-9))
-        xs = np.empty((n_steps + 1, self.n_state))
+        steps = np.ceil(horizon / dt - 1e-9)
+        if not steps <= MAX_STEPS:
+            raise ValueError(f"horizon / dt must be at most {MAX_STEPS} steps, got horizon={horizon!r}, dt={dt!r}")
+        n_steps = int(steps)
+        n = self.n_state
+        xs = np.empty((n_steps + 1, n))
         xs[0] = self.x_
         Ps = None
         if return_cov:
-            Ps = np.empty((n_steps + 1, self.n_state, self.n_state))
+            Ps = np.empty((n_steps + 1, n, n))
             Ps[0] = self.P_
         for i in range(n_steps):
             if return_cov:
-                F = np.asarray(self._jac(xs[i], dt), dtype=float)
+                F = check_output(self._jac(xs[i], dt), "jacobian", (n, n))
                 Ps[i + 1] = F @ Ps[i] @ F.T + self._Qc * dt
-            x = np.asarray(self._f(xs[i], dt), dtype=float)
-            xs[i + 1] = self._normalize(x) if self._normalize is not None else x
+            x = check_output(self._f(xs[i], dt), "f", (n,))
+            xs[i + 1] = check_output(self._normalize(x), "normalize", (n,)) if self._normalize is not None else x
         t = self.t_ + dt * np.arange(n_steps + 1)
         return (t, xs, Ps) if return_cov else (t, xs)

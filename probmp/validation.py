@@ -11,7 +11,20 @@ from collections.abc import Sequence
 import numpy as np
 
 __all__ = ["check_array", "check_demos", "check_fitted", "check_int", "check_positive", "check_spd",
-           "check_random_state"]
+           "check_random_state", "check_float", "check_output", "MAX_ELEMENTS", "MAX_STEPS"]
+
+#: Largest number of array entries an entry point allocates from a count it is given
+#: (8 GB of float64): a larger request is refused with a ``ValueError`` naming the count
+#: rather than failing with ``MemoryError`` (or after hours).
+MAX_ELEMENTS = 10**9
+
+#: Largest number of time steps of a rollout, plan or prediction.
+MAX_STEPS = 10**7
+
+
+def _refuse_text(x, name: str) -> None:
+    if isinstance(x, (str, bytes)):
+        raise TypeError(f"{name} must be numeric, got a {type(x).__name__} {x!r:.40}")
 
 
 def check_array(x, name: str, ndim: int | None = None, shape: tuple | None = None,
@@ -34,10 +47,17 @@ def check_array(x, name: str, ndim: int | None = None, shape: tuple | None = Non
     positive : bool
         Require every entry to be > 0.
     """
+    _refuse_text(x, name)
     try:
-        arr = np.asarray(x, dtype=float)
+        raw = np.asarray(x)
+        if raw.dtype.kind in "USVc":
+            raise TypeError(f"dtype {raw.dtype}")
+        if raw.dtype.kind == "O" and any(isinstance(v, (str, bytes)) for v in raw.ravel()[:1000]):
+            raise TypeError("strings")
+        arr = np.asarray(raw, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a numeric array, got {type(x).__name__}") from exc
+        raise TypeError(f"{name} must be a numeric array, got {type(x).__name__}"
+                        f"{' of dtype ' + str(np.asarray(x).dtype) if isinstance(x, np.ndarray) else ''}") from exc
     if ndim is not None and arr.ndim != ndim:
         raise ValueError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
     if shape is not None:
@@ -103,8 +123,48 @@ def check_int(value, name: str, minimum: int | None = None, maximum: int | None 
     return int(value)
 
 
+def check_float(value, name: str, minimum: float | None = None, maximum: float | None = None) -> float:
+    """Return ``value`` as a finite float, optionally within [minimum, maximum].
+
+    Raises ``TypeError`` for a non-number (a string included) and ``ValueError`` for
+    NaN, inf or a value out of range.
+    """
+    _refuse_text(value, name)
+    if np.ndim(value) != 0:
+        raise TypeError(f"{name} must be a number, got an array of shape {np.shape(value)}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}") from exc
+    if not np.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if minimum is not None and v < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+    if maximum is not None and v > maximum:
+        raise ValueError(f"{name} must be <= {maximum}, got {value!r}")
+    return v
+
+
+def check_output(value, name: str, shape: tuple) -> np.ndarray:
+    """Check what a user's callable ``name`` returned: a finite float array of ``shape``.
+
+    Raises ``ValueError`` saying that the callable returned the wrong shape or
+    non-finite values (and ``TypeError`` for a non-numeric result).
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must return a numeric array, got {type(value).__name__}") from exc
+    if arr.shape != tuple(shape):
+        raise ValueError(f"{name} returned shape {arr.shape}, expected {tuple(shape)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} returned NaN or inf")
+    return arr
+
+
 def check_positive(value, name: str, strict: bool = True) -> float:
     """Return ``value`` as a float, checking that it is finite and positive."""
+    _refuse_text(value, name)
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
