@@ -25,7 +25,7 @@ from sklearn.base import BaseEstimator
 from sklearn.exceptions import NotFittedError
 
 from probmp.io import register
-from probmp.validation import check_array, check_random_state
+from probmp.validation import MAX_ELEMENTS, check_array, check_float, check_int, check_positive, check_random_state
 
 __all__ = ["GaussianMixture", "Ellipses", "ConditionalTerms"]
 
@@ -81,6 +81,30 @@ class ConditionalTerms(NamedTuple):
     maps: np.ndarray
     log_norms: np.ndarray
     covariances: np.ndarray
+
+
+def _far_projection(X: np.ndarray, center: np.ndarray, transform: np.ndarray):
+    """``(x − c) @ transform`` for far rows without overflow, as a log distance and a product.
+
+    Each row is divided by ``p = max(|x|, |c|)`` before the difference and the product,
+    so nothing overflows on the way. Returns ``(log_sq, proj)``: ``log_sq`` (r,) is
+    ``log ‖((x − c) @ transform)[:d]‖²`` with ``d = len(c)`` (the whitened part) and
+    ``proj`` (r, n_cols) the product itself, ``inf`` only where its true value is not
+    representable.
+    """
+    p = np.maximum(np.max(np.abs(X), axis=1), np.max(np.abs(center)))
+    p = np.where(p > 0, p, 1.0)
+    ratio = X / p[:, None] - center / p[:, None]
+    unit = ratio @ transform
+    z = unit[:, :len(center)]
+    with np.errstate(divide="ignore", over="ignore"):
+        log_sq = 2.0 * np.log(p) + np.log(np.einsum("ri,ri->r", z, z))
+        return log_sq, unit * p[:, None]
+
+
+def _nearest(log_sq: np.ndarray, log_weights: np.ndarray) -> np.ndarray:
+    """Index (r,) of the component of least log squared distance among those of positive weight."""
+    return np.argmin(np.where(np.isneginf(log_weights)[None, :], np.inf, log_sq), axis=1)
 
 
 def _cholesky(cov: np.ndarray) -> np.ndarray:
@@ -166,13 +190,19 @@ class GaussianMixture(BaseEstimator):
         from sklearn.mixture import GaussianMixture as _SkGMM
 
         X = check_array(X, "X", ndim=2)
-        if not isinstance(self.n_components, (int, np.integer)) or self.n_components < 1:
+        if X.shape[1] == 0:
+            raise ValueError("X must have at least one feature (column), got shape (n, 0)")
+        if isinstance(self.n_components, (bool, np.bool_)) or not isinstance(self.n_components, (int, np.integer)) \
+                or self.n_components < 1:
             raise ValueError(f"n_components must be a positive integer, got {self.n_components!r}")
+        check_int(self.max_iter, "max_iter", minimum=1)
+        check_int(self.n_init, "n_init", minimum=1)
+        check_float(self.tol, "tol", minimum=0.0)
         if self.n_components > len(X):
             raise ValueError(f"n_components={self.n_components} is larger than the number of samples ({len(X)})")
         if self.covariance_type not in _COVARIANCE_TYPES:
             raise ValueError(f"covariance_type must be one of {_COVARIANCE_TYPES}, got {self.covariance_type!r}")
-        if not np.isfinite(self.reg_covar) or self.reg_covar < 0:
+        if isinstance(self.reg_covar, (str, bytes)) or not np.isfinite(self.reg_covar) or self.reg_covar < 0:
             raise ValueError(f"reg_covar must be >= 0, got {self.reg_covar!r}")
         rng = check_random_state(self.random_state)
         sk = _SkGMM(n_components=int(self.n_components), covariance_type=self.covariance_type,
@@ -180,6 +210,9 @@ class GaussianMixture(BaseEstimator):
                     n_init=self.n_init, init_params="kmeans",
                     random_state=int(rng.integers(2**31 - 1)))
         sk.fit(X)
+        if not all(np.all(np.isfinite(a)) for a in (sk.weights_, sk.means_, sk.covariances_)):
+            raise ValueError("X: EM produced non-finite parameters (values too large or too spread "
+                             f"for float64: max |X| = {np.max(np.abs(X)):.3g}); rescale X")
         K, D = sk.means_.shape
         if self.covariance_type == "full":
             covs = sk.covariances_
@@ -253,13 +286,35 @@ class GaussianMixture(BaseEstimator):
 
     # --------------------------------------------------------------- densities
     def _weighted_log_densities(self, X) -> np.ndarray:
-        """log π_k + log N(x_i; μ_k, Σ_k) for every sample and component -> (n, K)."""
+        """log π_k + log N(x_i; μ_k, Σ_k) for every sample and component -> (n, K).
+
+        An entry whose squared Mahalanobis distance exceeds the float range is -inf.
+        """
         out = np.empty((len(X), len(self.means_)))
         for k, (mean, chol) in enumerate(zip(self.means_, self._chol)):
-            z = solve_triangular(chol, (X - mean).T, lower=True, check_finite=False)
-            out[:, k] = -0.5 * np.einsum("ij,ij->j", z, z) - np.log(np.diag(chol)).sum()
+            with np.errstate(over="ignore", invalid="ignore"):
+                z = solve_triangular(chol, (X - mean).T, lower=True, check_finite=False)
+                sq = np.einsum("ij,ij->j", z, z)
+            out[:, k] = -0.5 * np.where(np.isnan(sq), np.inf, sq) - np.log(np.diag(chol)).sum()
         with np.errstate(divide="ignore"):
             return out + np.log(self.weights_) - 0.5 * X.shape[1] * _LOG_2PI
+
+    def _far_responsibilities(self, X, log_p) -> np.ndarray:
+        """Responsibilities (n, K) from log weights ``log_p``; a query whose distances to
+        every component overflowed belongs wholly to its nearest component (in the
+        Mahalanobis sense), the exact limit of the responsibilities far out."""
+        peak = log_p.max(axis=1, keepdims=True)
+        lost = ~np.isfinite(peak[:, 0])
+        if not lost.any():
+            return np.exp(log_p - logsumexp(log_p, axis=1, keepdims=True))
+        h = np.zeros_like(log_p)
+        kept = ~lost
+        h[kept] = np.exp(log_p[kept] - logsumexp(log_p[kept], axis=1, keepdims=True))
+        rows = X[lost]
+        log_sq = np.column_stack([_far_projection(rows, mean, np.linalg.inv(chol).T)[0]
+                                  for mean, chol in zip(self.means_, self._chol)])
+        h[np.flatnonzero(lost), _nearest(log_sq, np.log(np.where(self.weights_ > 0, self.weights_, 0) + 0.0))] = 1.0
+        return h
 
     def log_likelihood(self, X) -> np.ndarray:
         """Log density log p(x) of each sample.
@@ -290,8 +345,8 @@ class GaussianMixture(BaseEstimator):
         """
         self._check_fitted()
         X = self._check_X(X, self.n_features_in_)
-        log_p = self._weighted_log_densities(X)
-        return np.exp(log_p - logsumexp(log_p, axis=1, keepdims=True))
+        with np.errstate(divide="ignore"):
+            return self._far_responsibilities(X, self._weighted_log_densities(X))
 
     # ------------------------------------------------------ marginals, conditionals
     def marginal(self, idx) -> "GaussianMixture":
@@ -401,10 +456,19 @@ class GaussianMixture(BaseEstimator):
         mean, h, means_k, cond_cov = self._gmr(X, in_idx, out_idx)
         if not return_cov:
             return mean
+        # Σ_k h_k (Σ_k^{y|x} + (m_k − m)(m_k − m)ᵀ): the spread about the mean, not the
+        # difference of second moments (which cancels catastrophically for far queries)
         cov = np.einsum("nk,kij->nij", h, cond_cov)
         for k in range(h.shape[1]):
-            cov += h[:, k, None, None] * (means_k[:, k, :, None] * means_k[:, k, None, :])
-        return mean, cov - mean[:, :, None] * mean[:, None, :]
+            hk = h[:, k]
+            used = hk > 0
+            if not used.any():
+                continue
+            with np.errstate(invalid="ignore"):
+                dev = means_k[:, k] - mean
+            dev = np.where(used[:, None] & (means_k[:, k] != mean), dev, 0.0)
+            cov += hk[:, None, None] * (dev[:, :, None] * dev[:, None, :])
+        return mean, cov
 
     def _gmr(self, X, in_idx, out_idx):
         """GMR core, vectorised over components and samples.
@@ -414,16 +478,47 @@ class GaussianMixture(BaseEstimator):
         """
         mu_in, _, mu_out, maps, log_norm, cond_cov = self._regression_terms(in_idx, out_idx)
         d_in = X.shape[1]
-        proj = np.matmul(X[None] - mu_in[:, None], maps)  # (K, n, d_in + d_out)
-        z = proj[..., :d_in]
-        log_p = log_norm[:, None] - 0.5 * np.einsum("kni,kni->kn", z, z)
+        with np.errstate(over="ignore", invalid="ignore"):
+            proj = np.matmul(X[None] - mu_in[:, None], maps)  # (K, n, d_in + d_out)
+            z = proj[..., :d_in]
+            log_p = log_norm[:, None] - 0.5 * np.einsum("kni,kni->kn", z, z)
         means_k = proj[..., d_in:]
         means_k += mu_out[:, None]
-        log_p -= log_p.max(axis=0)
+        peak = log_p.max(axis=0)
+        lost = ~np.isfinite(peak)  # every distance overflowed (or is NaN): a far query
+        if lost.any():
+            log_p[:, lost] = -np.inf
+            peak[lost] = 0.0
+        log_p -= peak
         h = np.exp(log_p, out=log_p)
+        if lost.any():
+            self._far_gmr(X, lost, mu_in, mu_out, maps, log_norm, h, means_k)
         h /= h.sum(axis=0)
-        mean = np.einsum("kn,kno->no", h, means_k)
+        if np.all(np.isfinite(means_k)):
+            mean = np.einsum("kn,kno->no", h, means_k)
+        else:  # a component of zero responsibility may be infinitely far: 0 · inf is 0 here
+            mean = np.einsum("kn,kno->no", h, np.where(h[..., None] > 0, means_k, 0.0))
         return mean, h.T, means_k.transpose(1, 0, 2), cond_cov
+
+    @staticmethod
+    def _far_gmr(X, lost, mu_in, mu_out, maps, log_norm, h, means_k) -> None:
+        """GMR at far queries (``lost``), in place on ``h`` (K, n) and ``means_k`` (K, n, d_out).
+
+        Where every squared distance overflows the float range, the responsibilities'
+        exact limit is all weight on the nearest component (least Mahalanobis
+        distance), and the prediction is its conditional mean μ_k^y + W_k (x − μ_k^x),
+        computed with the query scaled first so that a representable answer is returned.
+        """
+        d_in = X.shape[1]
+        rows = X[lost]
+        cols = np.flatnonzero(lost)
+        log_sq = np.empty((len(rows), len(mu_in)))
+        for k in range(len(mu_in)):
+            log_sq[:, k], unit = _far_projection(rows, mu_in[k], maps[k])
+            means_k[k, cols] = unit[:, d_in:] + mu_out[k]
+        nearest = _nearest(log_sq, log_norm)
+        h[:, cols] = 0.0
+        h[nearest, cols] = 1.0
 
     # ---------------------------------------------------------------- sampling
     def sample(self, n_samples: int, random_state=None) -> np.ndarray:
@@ -439,8 +534,9 @@ class GaussianMixture(BaseEstimator):
         ndarray (n_samples, D)
         """
         self._check_fitted()
-        if not isinstance(n_samples, (int, np.integer)) or n_samples < 0:
+        if isinstance(n_samples, (bool, np.bool_)) or not isinstance(n_samples, (int, np.integer)) or n_samples < 0:
             raise ValueError(f"n_samples must be a non-negative integer, got {n_samples!r}")
+        check_int(n_samples, "n_samples", minimum=0, maximum=MAX_ELEMENTS // max(1, self.n_features_in_))
         rng = check_random_state(random_state)
         labels = rng.choice(len(self.weights_), size=n_samples, p=self.weights_)
         z = rng.standard_normal((n_samples, self.n_features_in_))
@@ -461,8 +557,7 @@ class GaussianMixture(BaseEstimator):
         idx = _check_indices(idx, self.n_features_in_, "idx")
         if len(idx) != 2:
             raise ValueError(f"idx must name exactly two dimensions, got {idx.tolist()}")
-        if not np.isfinite(n_std) or n_std <= 0:
-            raise ValueError(f"n_std must be > 0, got {n_std!r}")
+        n_std = check_positive(n_std, "n_std")
         cov = self.covariances_[:, idx[:, None], idx]
         eigval, eigvec = np.linalg.eigh(cov)  # ascending
         major = eigvec[:, :, 1]

@@ -35,7 +35,7 @@ from .factorgraph import LinearQuadraticProblem, ViaPointCost
 from .feedback import LinearFeedbackPolicy, check_control_limits
 from .inference import QuadraticCost, iterative_plan
 from .linalg import check_indices, eig_psd
-from .validation import check_array, check_int, check_positive, check_spd
+from .validation import MAX_STEPS, check_array, check_int, check_positive, check_spd
 
 __all__ = ["ViaPoint", "PlanningMovementPrimitive"]
 
@@ -131,7 +131,8 @@ class PlanningMovementPrimitive(BaseEstimator):
         if not isinstance(d, LinearGaussianDynamics) and not hasattr(d, "linearize"):
             raise TypeError(f"nonlinear dynamics {type(d).__name__} must provide linearize(X, U)")
         dt = check_positive(self.dt, "dt")
-        horizon = check_int(self.horizon, "horizon (the number of steps T, e.g. int(round(duration / dt)))", minimum=1)
+        horizon = check_int(self.horizon, "horizon (the number of steps T, e.g. int(round(duration / dt)))", minimum=1,
+                            maximum=MAX_STEPS)
         n, m = int(d.n_states_), int(d.n_controls_)
         check_int(self.max_iter, "max_iter", minimum=1)
         check_positive(self.tol, "tol", strict=False)
@@ -206,14 +207,20 @@ class PlanningMovementPrimitive(BaseEstimator):
         return QuadraticCost(R=R, Q=spec.Q, via_points=self._via_costs(spec))
 
     # ---- planning --------------------------------------------------------------------------
-    def plan(self, x0, x0_cov=None):
+    def plan(self, x0, x0_cov=None, u_init=None):
         """Plan from the initial state x0 by inference in the PMP's graphical model.
+
+        The plan depends only on the parameters and the arguments: nothing of an earlier
+        plan is reused (pass ``u_init`` to warm-start the iterative planner explicitly).
 
         Parameters
         ----------
         x0 : array (n,)
         x0_cov : array (n, n), optional
             Prior covariance of x_0 in the graph (linear dynamics only).
+        u_init : array (T, m), optional
+            Initial controls of the iterative planner (nonlinear dynamics only); zeros
+            by default.
 
         Returns
         -------
@@ -225,14 +232,15 @@ class PlanningMovementPrimitive(BaseEstimator):
         d = self.dynamics
         T = spec.horizon
         if isinstance(d, LinearGaussianDynamics):
+            if u_init is not None:
+                raise ValueError("u_init (a warm start of the iterative planner) is for nonlinear dynamics only")
             problem = LinearQuadraticProblem(d.A_, d.B_, a=d.a_, noise_cov=d.noise_cov_, Q=cost.Q, R=cost.R,
                                              x0=x0, x0_cov=x0_cov, via_points=cost.via_points, horizon=T)
             plan = solve(problem, self.process_noise_in_graph)
         else:
             if x0_cov is not None:
                 raise ValueError("x0_cov (a prior on x_0 in the graph) is supported for linear dynamics only")
-            prev = getattr(self, "plan_", None)
-            u_init = prev.controls if prev is not None and prev.controls.shape == (T, spec.m) else np.zeros((T, spec.m))
+            u_init = np.zeros((T, spec.m)) if u_init is None else check_array(u_init, "u_init", shape=(T, spec.m))
             plan = iterative_plan(d, cost, x0, T, u_init=u_init, max_iter=self.max_iter,
                                   tol=self.tol, process_noise_in_graph=self.process_noise_in_graph,
                                   noise_cov=getattr(d, "noise_cov_", None))
@@ -341,6 +349,13 @@ class PlanningMovementPrimitive(BaseEstimator):
         vias = [dict(time=v.time, target=np.array(v.target, float), precision=np.array(v.precision, float),
                      indices=v.indices) for v in spec.via_points]
         R = np.array(spec.R, float)
+        with np.errstate(over="ignore"):
+            self._apply_theta(theta, layout, spec, vias, R)
+        return self
+
+    def _apply_theta(self, theta, layout, spec, vias, R):
+        """Write θ into the via points and control cost; on a bad θ (an exponent that
+        overflows, a non-positive precision) raise and leave the primitive as it was."""
         for value, (name, i, kind, j) in zip(theta, layout):
             if kind == "time":
                 vias[i]["time"] = float(np.clip(value, spec.dt, spec.horizon * spec.dt))
@@ -361,11 +376,18 @@ class PlanningMovementPrimitive(BaseEstimator):
                     R = np.array(np.exp(value))
                 else:
                     R = R * np.exp(value)
+        saved = {name: self.__dict__[name] for name in ("via_points", "control_cost", "_spec_cache", "plan_")
+                 if name in self.__dict__}
         self.via_points = [ViaPoint(v["time"], v["target"], v["precision"] if v["precision"].ndim else float(v["precision"]), v["indices"]) for v in vias]
         self.control_cost = float(R) if R.ndim == 0 else R
-        self._spec()
+        try:
+            self._spec()
+        except (ValueError, TypeError) as exc:
+            for name in ("via_points", "control_cost", "_spec_cache", "plan_"):
+                self.__dict__.pop(name, None)
+            self.__dict__.update(saved)
+            raise ValueError(f"theta gives an invalid primitive ({exc}); the primitive is unchanged") from exc
         self.plan_ = None
-        return self
 
     def with_theta(self, theta):
         """A copy of this primitive with the parameters ``theta`` (this one is unchanged).
