@@ -456,18 +456,27 @@ class GaussianMixture(BaseEstimator):
         mean, h, means_k, cond_cov = self._gmr(X, in_idx, out_idx)
         if not return_cov:
             return mean
-        # Σ_k h_k (Σ_k^{y|x} + (m_k − m)(m_k − m)ᵀ): the spread about the mean, not the
-        # difference of second moments (which cancels catastrophically for far queries)
         cov = np.einsum("nk,kij->nij", h, cond_cov)
+        within = np.einsum("nii->n", cov)
+        with np.errstate(over="ignore", invalid="ignore"):
+            second = np.max(np.where(h[:, :, None] > 0, means_k, 0.0) ** 2, axis=(1, 2))
+            # the difference of second moments loses the digits of the spread where the means
+            # are far larger than it (far queries): there, Σ_k h_k (m_k − m)(m_k − m)ᵀ instead
+            spread = ~(second <= 1e8 * within)
+        keep = ~spread
+        second_moments = cov[keep].copy()
         for k in range(h.shape[1]):
-            hk = h[:, k]
-            used = hk > 0
-            if not used.any():
+            mk = means_k[keep, k]
+            second_moments += h[keep, k, None, None] * (mk[:, :, None] * mk[:, None, :])
+        cov[keep] = second_moments - mean[keep, :, None] * mean[keep, None, :]
+        for k in range(h.shape[1]):
+            rows = spread & (h[:, k] > 0)
+            if not rows.any():
                 continue
             with np.errstate(invalid="ignore"):
-                dev = means_k[:, k] - mean
-            dev = np.where(used[:, None] & (means_k[:, k] != mean), dev, 0.0)
-            cov += hk[:, None, None] * (dev[:, :, None] * dev[:, None, :])
+                dev = means_k[rows, k] - mean[rows]
+            dev = np.where(means_k[rows, k] != mean[rows], dev, 0.0)
+            cov[rows] += h[rows, k, None, None] * (dev[:, :, None] * dev[:, None, :])
         return mean, cov
 
     def _gmr(self, X, in_idx, out_idx):

@@ -48,7 +48,9 @@ import importlib
 import json
 import os
 import tempfile
+import threading
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -119,13 +121,34 @@ def pack(model, prefix: str) -> tuple[dict, dict[str, np.ndarray]]:
     return entry, {f"{prefix}/{key}": np.asarray(value) for key, value in arrays.items()}
 
 
+_UNPACKING = threading.local()  # the stack of (full prefix, names claimed by nested models) of unpack
+
+
+def _check_finite(arrays: dict, names, allowed, full_prefix: str, cls: type) -> None:
+    for name in names:
+        value = arrays[name]
+        if value.dtype.kind in "fc" and name not in allowed and not np.all(np.isfinite(value)):
+            raise ValueError(f"model file: array {full_prefix + name!r} holds NaN or inf, which "
+                             f"{cls.__name__} does not allow (declared in its nonfinite_arrays)")
+
+
 def unpack(entry: dict, arrays: dict[str, np.ndarray], prefix: str):
-    """Rebuild a model stored with :func:`pack` under ``prefix``."""
+    """Rebuild a model stored with :func:`pack` under ``prefix``.
+
+    Every float array must be finite unless the class names it in its class attribute
+    ``nonfinite_arrays`` (a tuple of array names of its own state, default empty):
+    a ``ValueError`` names the array otherwise. The arrays of a nested model are
+    checked by the nested :func:`unpack` against that model's class.
+    """
     if not isinstance(entry, dict) or "class" not in entry or "params" not in entry:
         raise ValueError(f"model file: nested model {prefix!r} has a malformed entry")
     cls = _lookup(entry["class"])
     start = f"{prefix}/"
     own = {key[len(start):]: value for key, value in arrays.items() if key.startswith(start)}
+    stack = _UNPACKING.__dict__.setdefault("stack", [])
+    if stack:
+        stack[-1][1].update(start + key for key in own)  # the parent's names of this model's arrays
+    full_prefix = (stack[-1][0] if stack else "") + start
     params = entry["params"]
     stored, current = entry.get("version", 1), getattr(cls, "state_version", 1)
     if isinstance(stored, bool) or not isinstance(stored, int) or not 1 <= stored <= current:
@@ -133,7 +156,17 @@ def unpack(entry: dict, arrays: dict[str, np.ndarray], prefix: str):
                          f"(this probmp reads versions 1 to {current})")
     for version in range(stored, current):
         params, own = cls.upgrade_state(version, params, own)
-    return cls.from_state(params, own)
+    allowed = frozenset(getattr(cls, "nonfinite_arrays", ()))
+    # own arrays first (a name with "/" may belong to a nested model: checked by it, or after)
+    _check_finite(own, [name for name in own if "/" not in name], allowed, full_prefix, cls)
+    claimed: set = set()
+    stack.append((full_prefix, claimed))
+    try:
+        model = cls.from_state(params, own)
+    finally:
+        stack.pop()
+    _check_finite(own, [name for name in own if "/" in name and name not in claimed], allowed, full_prefix, cls)
+    return model
 
 
 def _digest(header: dict, arrays: dict[str, np.ndarray]) -> str:
@@ -186,23 +219,68 @@ def save(model, path: str | os.PathLike) -> Path:
     return path
 
 
+def _describe(head: bytes) -> str:
+    """What a file that is not a zip archive looks like, from its first bytes."""
+    if head.startswith(b"\x93NUMPY"):
+        return "a single .npy array"
+    if head[:1] == b"\x80":
+        return "a pickle file"
+    try:
+        text = head.decode("utf-8")
+    except UnicodeDecodeError:
+        return "not an .npz archive (unrecognised binary content)"
+    if all(ch.isprintable() or ch.isspace() for ch in text):
+        return "a plain text file"
+    return "not an .npz archive (unrecognised binary content)"
+
+
+def _check_members(path: Path) -> None:
+    """Refuse, with the reason, a file that is not an intact .npz archive of numeric arrays."""
+    with open(path, "rb") as fh:
+        head = fh.read(512)
+    if not head:
+        raise ValueError(f"{path}: empty file, not a probmp model file (an .npz archive)")
+    if not head.startswith(b"PK"):
+        raise ValueError(f"{path}: {_describe(head)}, not a probmp model file (an .npz archive)")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for member in zf.infolist():
+                if not member.filename.endswith(".npy"):
+                    raise ValueError(f"{path}: member {member.filename!r} is not a numpy array: not a probmp model file")
+                with zf.open(member) as fh:
+                    try:
+                        version = np.lib.format.read_magic(fh)
+                        _, _, dtype = (np.lib.format.read_array_header_1_0(fh) if version == (1, 0)
+                                       else np.lib.format.read_array_header_2_0(fh))
+                    except ValueError as exc:
+                        raise ValueError(f"{path}: member {member.filename!r} is not a valid numpy array ({exc})") from exc
+                if dtype.hasobject:
+                    raise ValueError(f"{path}: array {member.filename[:-4]!r} holds pickled Python objects, "
+                                     "which probmp never loads")
+            damaged = zf.testzip()
+            if damaged is not None:
+                raise ValueError(f"{path}: member {damaged!r} is damaged (CRC mismatch)")
+    except (zipfile.BadZipFile, EOFError, zlib.error, OSError) as exc:
+        raise ValueError(f"{path}: truncated or damaged .npz archive ({type(exc).__name__}: {exc})") from exc
+
+
 def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
+    _check_members(path)
     try:
         with np.load(path, allow_pickle=False) as npz:
             if _HEADER not in npz.files:
-                raise ValueError(f"{path}: not a probmp model file (no {_HEADER} member)")
+                raise ValueError(f"{path}: not a probmp model file (an .npz archive without the {_HEADER} "
+                                 "member that probmp.io.save writes)")
             raw = npz[_HEADER]
             arrays = {name: npz[name] for name in npz.files if name != _HEADER}
     except ValueError as exc:
-        if "pickle" in str(exc).lower():
-            raise ValueError(f"{path}: holds pickled objects, which probmp never loads") from exc
         if "probmp" in str(exc):
             raise
         raise ValueError(f"{path}: unreadable model file ({exc})") from exc
-    except (zipfile.BadZipFile, OSError, EOFError, KeyError) as exc:
-        raise ValueError(f"{path}: corrupt or truncated model file ({exc})") from exc
+    except (zipfile.BadZipFile, OSError, EOFError, KeyError, zlib.error) as exc:
+        raise ValueError(f"{path}: truncated or damaged .npz archive ({exc})") from exc
     if raw.dtype != np.uint8 or raw.ndim != 1:
-        raise ValueError(f"{path}: malformed header member")
+        raise ValueError(f"{path}: malformed header member (expected JSON bytes, got {raw.dtype} of shape {raw.shape})")
     try:
         header = json.loads(raw.tobytes().decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
@@ -218,8 +296,12 @@ def load(path: str | os.PathLike):
     Raises
     ------
     ValueError
-        If the file is missing, not a probmp model file, of an unknown version,
-        truncated, tampered with, or names a class that is not a probmp model.
+        Saying what is wrong: the file is missing, empty, plain text, a pickle or a
+        single .npy rather than an .npz archive, a truncated or damaged archive, an
+        .npz without probmp's header, of an unknown format or version, tampered with
+        (checksum), holds pickled object arrays, holds NaN or inf in an array its class
+        does not allow them in (naming the array), or names a class that is not a
+        probmp model.
     """
     path = Path(path)
     if not path.is_file():

@@ -71,6 +71,7 @@ class FlightDynamics(BaseEstimator):
 
     #: 1: the layout of commit 84c22ba (string-special-cased baselines); 2: a nested regressor
     state_version = 2
+    nonfinite_arrays = ("u_low", "u_high")  # the clip bounds of an unbounded input are ±inf (probmp.io.load)
 
     def __init__(self, regressor="gmr", regressor_options=None, window=13, polyorder=4,
                  max_samples=8000, random_state=None):
