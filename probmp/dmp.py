@@ -53,7 +53,7 @@ from sklearn.base import BaseEstimator
 from sklearn.exceptions import NotFittedError
 
 from probmp.io import register
-from probmp.validation import check_array, check_int, check_positive
+from probmp.validation import MAX_ELEMENTS, MAX_STEPS, check_array, check_float, check_int, check_positive
 
 __all__ = ["DMP"]
 
@@ -172,7 +172,7 @@ class DMP(BaseEstimator):
         x : ndarray (...)
         """
         self._check_fitted()
-        return np.exp(-self._alpha_x * np.asarray(t, dtype=float) / self.execution_time_)
+        return np.exp(-self._alpha_x * check_array(t, "t") / self.execution_time_)
 
     def features(self, t):
         """Normalised, phase-weighted basis :math:`x \\psi_i(x) / \\sum_j \\psi_j(x)`.
@@ -268,7 +268,11 @@ class DMP(BaseEstimator):
             F = F / amplitude
         Phi = self._features(x, tau)                               # (n_steps, n_w)
         gram = Phi.T @ Phi + float(self.regularization) * np.eye(Phi.shape[1])
-        self.weights_ = np.ascontiguousarray((np.linalg.pinv(gram) @ Phi.T @ F).T)  # (n_dims, n_w)
+        weights = np.ascontiguousarray((np.linalg.pinv(gram) @ Phi.T @ F).T)  # (n_dims, n_w)
+        if not np.all(np.isfinite(weights)):
+            raise ValueError("Y: the forcing-term weights are not finite (positions or their derivatives "
+                             "too large for float64, or t too finely spaced); rescale Y")
+        self.weights_ = weights
         self.y0_, self.goal_, self.execution_time_ = y0, goal, tau
         return self
 
@@ -348,9 +352,7 @@ class DMP(BaseEstimator):
         y_next, yd_next : ndarray, same shape as the batch
         """
         self._check_fitted()
-        t = float(t)
-        if not np.isfinite(t):
-            raise ValueError("t must be finite")
+        t = check_float(t, "t")
         g, s, w, batched = self._batch(goal, y0, weights)
         y = check_array(y, "y")
         yd = check_array(yd, "yd")
@@ -391,13 +393,16 @@ class DMP(BaseEstimator):
         """
         self._check_fitted()
         g, s, w, batched = self._batch(goal, y0, weights)
-        if n_steps is None:
-            n_steps = int(round(self.execution_time_ / float(self.dt))) + 1
-        n_steps = check_int(n_steps, "n_steps", minimum=1)
-        t_start = float(t_start)
-        if not np.isfinite(t_start):
-            raise ValueError("t_start must be finite")
         n = g.shape[0]
+        limit = min(MAX_STEPS, MAX_ELEMENTS // (3 * n * self.n_dims))
+        if n_steps is None:
+            ratio = self.execution_time_ / float(self.dt)
+            if not ratio <= limit:
+                raise ValueError(f"dt: execution_time_ / dt = {ratio:.3g} steps is more than a rollout allows "
+                                 f"({limit}); pass n_steps or a larger dt")
+            n_steps = int(round(ratio)) + 1
+        n_steps = check_int(n_steps, "n_steps", minimum=1, maximum=limit)
+        t_start = check_float(t_start, "t_start")
         t = t_start + np.arange(n_steps) * float(self.dt)
         Y = np.empty((n, n_steps, self.n_dims))
         Yd = np.empty_like(Y)

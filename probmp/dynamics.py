@@ -23,6 +23,8 @@ at about 510 lines, is kept whole: the two models share the query and training c
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.exceptions import NotFittedError
@@ -180,10 +182,15 @@ class LinearGaussianDynamics(BaseEstimator):
         return model
 
     def _set(self, A, B, a, W):
+        """Set the fitted matrices, all checked first (a failure leaves the model as it was)."""
+        if not all(np.all(np.isfinite(M)) for M in (A, B, a, W)):
+            raise ValueError("X, U, Xnext: the least-squares fit is not finite (values too large for float64?); rescale the data")
+        W = 0.5 * (W + W.T)
+        noise_sqrt = psd_factor(W, "noise_cov")
         self.A_, self.B_, self.a_ = A, B, a
-        self.noise_cov_ = 0.5 * (W + W.T)
+        self.noise_cov_ = W
         self.n_states_, self.n_controls_ = B.shape
-        self._noise_sqrt = psd_factor(self.noise_cov_, "noise_cov")
+        self._noise_sqrt = noise_sqrt
 
     def _check_fitted(self):
         if getattr(self, "A_", None) is None:
@@ -346,29 +353,38 @@ class LocallyLinearDynamics(BaseEstimator):
         gmm = GaussianMixture(n_components=self.n_components, covariance_type=self.covariance_type,
                               reg_covar=self.reg_covar, max_iter=self.max_iter, tol=self.tol,
                               n_init=self.n_init, random_state=self.random_state)
+        if not (np.all(np.isfinite(center)) and np.all(np.isfinite(scale))):
+            raise ValueError("X, U, Xnext: their mean or spread is not finite (values too large for float64); rescale the data")
         gmm.fit((D - center) / scale)
-        self._set(gmm, center, scale, X.shape[1], U.shape[1], None)
-        resid = Xnext - self.predict(X, U)
+        trial = copy.copy(self)  # fitted on a copy, so that a failure leaves this model as it was
+        trial._set(gmm, center, scale, X.shape[1], U.shape[1], None)
+        resid = Xnext - trial.predict(X, U)
         dof = max(len(X) - 1, 1)
-        self.noise_cov_ = resid.T @ resid / dof
+        noise_cov = resid.T @ resid / dof
+        if not np.all(np.isfinite(noise_cov)):
+            raise ValueError("X, U, Xnext: the residual covariance is not finite; rescale the data")
+        self._set(gmm, center, scale, X.shape[1], U.shape[1], noise_cov)
         return self
 
     def _set(self, gmm, center, scale, n, m, noise_cov):
+        """Set the fitted state, everything derived first (a failure leaves the model as it was)."""
+        d = n + m
+        inputs, outputs = np.arange(d), np.arange(d, d + n)
+        # the per-component GMR terms of p(y | z), the same (cached) ones GaussianMixture.regress
+        # uses: maps[k] = [L_k⁻ᵀ | W_kᵀ] with L_k L_kᵀ = Σ_k^zz and W_k = Σ_k^yz (Σ_k^zz)⁻¹
+        terms = gmm.conditional_terms(inputs, outputs)
+        maps, cond = terms.maps, terms.covariances
+        Linv_T = maps[:, :, :d]
+        cond_sqrt = psd_factor(cond, "the conditional covariances of the mixture")
+        gmm_in = gmm.marginal(inputs)
         self.gmm_, self.center_, self.scale_ = gmm, center, scale
         self.n_states_, self.n_controls_ = n, m
         self.noise_cov_ = noise_cov
-        d = n + m
-        self._in = np.arange(d)
-        self._out = np.arange(d, d + n)
-        # the per-component GMR terms of p(y | z), the same (cached) ones GaussianMixture.regress
-        # uses: maps[k] = [L_k⁻ᵀ | W_kᵀ] with L_k L_kᵀ = Σ_k^zz and W_k = Σ_k^yz (Σ_k^zz)⁻¹
-        terms = gmm.conditional_terms(self._in, self._out)
-        maps, cond = terms.maps, terms.covariances
-        Linv_T = maps[:, :, :d]
+        self._in, self._out = inputs, outputs
         self._Szz_inv = Linv_T @ np.swapaxes(Linv_T, 1, 2)          # (K, d, d)
         self._W = np.swapaxes(maps[:, :, d:], 1, 2)                 # (K, n, d)
-        self._cond_sqrt = psd_factor(cond, "the conditional covariances of the mixture")
-        self._gmm_in = gmm.marginal(self._in)
+        self._cond_sqrt = cond_sqrt
+        self._gmm_in = gmm_in
 
     def _check_fitted(self):
         check_fitted(self, "gmm_")

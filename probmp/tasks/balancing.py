@@ -42,9 +42,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from probmp.validation import check_array, check_int, check_positive, check_random_state
+from probmp.validation import MAX_STEPS, check_array, check_int, check_positive, check_random_state
 
-from .episode_checks import check_rollout, initial_states, per_episode, policy_output
+from .episode_checks import check_episodes, check_n_steps, check_rollout, initial_states, per_episode, policy_output
 
 __all__ = ["BalancingTask", "BalancingRollouts"]
 
@@ -141,6 +141,7 @@ class BalancingTask:
         self._tau_max = check_array(self.torque_limits, "torque_limits", shape=(k,), positive=True)
         check_positive(self.gravity, "gravity", strict=False)
         dt = check_positive(self.dt, "dt")
+        check_n_steps(check_positive(self.duration, "duration"), dt)
         n = check_positive(self.duration, "duration") / dt
         if abs(n - round(n)) > 1e-6 or round(n) < 1:
             raise ValueError(f"duration must be a multiple of dt, got duration={self.duration!r}, dt={self.dt!r}")
@@ -312,7 +313,7 @@ class BalancingTask:
         onset : ndarray (n_episodes,)
             Push onsets in seconds.
         """
-        n_episodes = check_int(n_episodes, "n_episodes", minimum=1)
+        n_episodes = check_episodes(n_episodes, 2)
         rng = check_random_state(random_state)
         lo, hi = check_array(self.push_range if push_range is None else push_range, "push_range", shape=(2,))
         if lo < 0 or hi < lo:
@@ -342,7 +343,7 @@ class BalancingTask:
         -------
         BalancingRollouts
         """
-        n_episodes = check_rollout(policy, n_episodes)
+        n_episodes = check_rollout(policy, n_episodes, 2 * (self.n_steps + 1) * self.state_dim)
         rng = check_random_state(random_state)
         F, t_push = self.sample_pushes(n_episodes, rng)
         if push_force is not None:
@@ -436,8 +437,8 @@ class BalancingTask:
         U : ndarray (N, n_links)
         Xnext : ndarray (N, n)
         """
-        n_episodes = check_int(n_episodes, "n_episodes", minimum=1)
-        n_steps = check_int(n_steps, "n_steps", minimum=1)
+        n_steps = check_int(n_steps, "n_steps", minimum=1, maximum=MAX_STEPS)
+        n_episodes = check_episodes(n_episodes, 4 * (n_steps + 1) * self.state_dim)
         rng = check_random_state(random_state)
         if torque_std is None:
             std = self._tau_max / 40

@@ -8,16 +8,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from probmp.validation import check_array, check_int
+from probmp.validation import MAX_ELEMENTS, MAX_STEPS, check_array, check_int
 
-__all__ = ["check_rollout", "initial_states", "policy_output", "per_episode"]
+__all__ = ["check_rollout", "check_episodes", "check_n_steps", "initial_states", "policy_output", "per_episode"]
 
 
-def check_rollout(policy, n_episodes) -> int:
-    """Check a rollout's ``policy`` (callable) and ``n_episodes`` (positive int); return n_episodes."""
+def check_episodes(n_episodes, size: int = 1, name: str = "n_episodes") -> int:
+    """``n_episodes`` as a positive int, at most what fits :data:`probmp.validation.MAX_ELEMENTS`
+    when each episode holds ``size`` numbers."""
+    return check_int(n_episodes, name, minimum=1, maximum=max(1, MAX_ELEMENTS // max(1, int(size))))
+
+
+def check_rollout(policy, n_episodes, size: int = 1) -> int:
+    """Check a rollout's ``policy`` (callable) and ``n_episodes`` (positive int, bounded as in
+    :func:`check_episodes` for episodes of ``size`` numbers); return n_episodes."""
     if not callable(policy):
         raise TypeError(f"policy must be callable, got {type(policy).__name__}")
-    return check_int(n_episodes, "n_episodes", minimum=1)
+    return check_episodes(n_episodes, size)
+
+
+def check_n_steps(duration: float, dt: float) -> None:
+    """Refuse a ``duration / dt`` of more than :data:`probmp.validation.MAX_STEPS` steps."""
+    if not duration / dt <= MAX_STEPS:
+        raise ValueError(f"duration / dt must be at most {MAX_STEPS} steps, got duration={duration!r}, dt={dt!r}")
 
 
 def initial_states(x0, default, n_episodes: int, n: int) -> np.ndarray:

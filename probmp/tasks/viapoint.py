@@ -47,7 +47,7 @@ import numpy as np
 
 from probmp.validation import check_array, check_int, check_positive, check_random_state
 
-from .episode_checks import check_rollout, initial_states, policy_output
+from .episode_checks import check_episodes, check_n_steps, check_rollout, initial_states, policy_output
 
 __all__ = ["ViaPointTask", "ViaPointRollouts"]
 
@@ -111,6 +111,7 @@ class ViaPointTask:
     def _validate(self):
         dt = check_positive(self.dt, "dt")
         duration = check_positive(self.duration, "duration")
+        check_n_steps(duration, dt)
         n = duration / dt
         if abs(n - round(n)) > 1e-6 or round(n) < 2:
             raise ValueError(f"duration must be a multiple (>= 2) of dt, got duration={self.duration!r}, dt={self.dt!r}")
@@ -200,7 +201,7 @@ class ViaPointTask:
         -------
         ndarray (n_episodes, n)
         """
-        x = np.zeros((check_int(n_episodes, "n_episodes", minimum=1), self.state_dim))
+        x = np.zeros((check_episodes(n_episodes, self.state_dim), self.state_dim))
         x[:, :self.n_dims] = self._start
         return x
 
@@ -263,7 +264,7 @@ class ViaPointTask:
         -------
         ViaPointRollouts
         """
-        n_episodes = check_rollout(policy, n_episodes)
+        n_episodes = check_rollout(policy, n_episodes, 2 * (self.n_steps + 1) * self.state_dim)
         rng = check_random_state(random_state)
         n, d, T, dt = self.state_dim, self.n_dims, self.n_steps, float(self.dt)
         x = initial_states(x0, self.initial_state(n_episodes), n_episodes, n)
@@ -305,7 +306,7 @@ class ViaPointTask:
         U : ndarray (n_episodes * T, d)
         Xnext : ndarray (n_episodes * T, n)
         """
-        n_episodes = check_int(n_episodes, "n_episodes", minimum=1)
+        n_episodes = check_episodes(n_episodes, 4 * (self.n_steps + 1) * self.state_dim)
         rng = check_random_state(random_state)
         if control_std is None:
             control_std = max(1.0, 2.0 * float(self.noise_std))
