@@ -49,7 +49,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .linalg import broadcast_time, check_indices, eig_psd, linear_rows, sqrt_psd
-from .validation import check_array, check_int, check_spd
+from .validation import MAX_STEPS, check_array, check_int, check_spd
 
 __all__ = ["ViaPointCost", "LinearQuadraticProblem", "WhitenedGraph", "state_key", "control_key",
            "elimination_ordering"]
@@ -211,7 +211,7 @@ class LinearQuadraticProblem:
                 T = arr.shape[0]
         if T is None:
             raise ValueError("horizon is required when A and B are time-invariant")
-        T = check_int(T, "horizon", minimum=1)
+        T = check_int(T, "horizon", minimum=1, maximum=MAX_STEPS)
         if R is None:
             raise ValueError("R (the control-cost Hessian) is required")
         self.n_states, self.n_controls, self.horizon = n, m, T
@@ -245,7 +245,7 @@ class LinearQuadraticProblem:
         idx = check_indices(via.indices, self.n_states, f"via_points[{i}].indices")
         k = idx.size
         target = check_array(via.target, f"via_points[{i}].target", shape=(k,))
-        P = np.asarray(via.precision, dtype=float)
+        P = check_array(via.precision, f"via_points[{i}].precision", finite=False)
         if P.ndim == 0:
             P = np.full(k, float(P))
         if P.ndim == 1:

@@ -12,7 +12,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from . import io
-from .validation import check_array, check_int, check_positive, check_random_state
+from .validation import check_array, check_int, check_output, check_positive, check_random_state
 
 __all__ = ["LinearFeedbackPolicy", "BatchedFeedbackPolicy", "check_control_limits"]
 
@@ -108,7 +108,7 @@ class LinearFeedbackPolicy(BaseEstimator):
         K, k, _, lim, KT = self._checked()
         T, _, n = K.shape
         t_index = check_int(t_index, "t_index", minimum=0, maximum=T - 1)
-        X = np.asarray(X, dtype=float)
+        X = check_array(X, "X")
         if X.shape[-1:] != (n,) or X.ndim > 2:
             raise ValueError(f"X must have shape (N, {n}) or ({n},), got {X.shape}")
         U = X @ KT[t_index] + k[t_index]
@@ -149,6 +149,7 @@ class LinearFeedbackPolicy(BaseEstimator):
         for t in range(T):
             U = self(t, X)
             X = dynamics.sample(X, U, rng) if noise else dynamics.predict(X, U)
+            X = check_output(X, f"dynamics.{step}", (n_episodes, self.n_states))
             controls[:, t] = U
             states[:, t + 1] = X
         return states, controls
@@ -237,7 +238,9 @@ class BatchedFeedbackPolicy:
         """
         c, T, m, n = self.gains.shape
         t_index = check_int(t_index, "t_index", minimum=0, maximum=T - 1)
-        X = np.asarray(X, dtype=float)
+        # states are not checked for finiteness here: a diverging candidate's episodes carry
+        # inf/NaN to the task, which gives them an infinite cost (policy search's rule)
+        X = check_array(X, "X", finite=False)
         if X.shape != (c * self.repeat, n):
             raise ValueError(f"X must have shape ({c * self.repeat}, {n}), got {X.shape}")
         Xc = X.reshape(c, self.repeat, n)

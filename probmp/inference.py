@@ -34,7 +34,7 @@ import numpy as np
 
 from .elimination import Plan, solve
 from .factorgraph import LinearQuadraticProblem, ViaPointCost
-from .validation import check_array, check_int, check_positive
+from .validation import MAX_STEPS, check_array, check_int, check_output, check_positive
 
 __all__ = ["QuadraticCost", "iterative_plan", "rollout_mean", "finite_difference_jacobians"]
 
@@ -163,9 +163,17 @@ class _Model:
 
     def jacobians(self, X, U):
         if self.linearize is not None:
-            A, B, a = self.linearize(X, U)
-            return np.asarray(A, float), np.asarray(B, float), np.asarray(a, float)
-        return finite_difference_jacobians(self.predict, X, U, self.fd_eps)
+            out = self.linearize(X, U)
+            if not isinstance(out, tuple) or len(out) != 3:
+                raise ValueError("dynamics.linearize must return a tuple (A, B, a)")
+            N, n, m = len(X), self.n, self.m
+            return (check_output(out[0], "dynamics.linearize's A", (N, n, n)),
+                    check_output(out[1], "dynamics.linearize's B", (N, n, m)),
+                    check_output(out[2], "dynamics.linearize's a", (N, n)))
+        A, B, a = finite_difference_jacobians(self.predict, X, U, self.fd_eps)
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.all(np.isfinite(a))):
+            raise ValueError("dynamics (predict) returned NaN or inf near the trajectory: its finite-difference Jacobians are not finite")
+        return A, B, a
 
 
 def finite_difference_jacobians(f, X, U, eps=1e-6):
@@ -253,7 +261,10 @@ def _rollout(predict, x0, U, gains=None, ref_states=None):
     for t in range(T):
         if gains is not None:
             U[t] = U[t] + gains[t] @ (X[t] - ref_states[t])
-        X[t + 1] = np.asarray(predict(X[t][None], U[t][None]), float)[0]
+        x_next = np.asarray(predict(X[t][None], U[t][None]), float)
+        if x_next.shape != (1, len(x0)):
+            raise ValueError(f"dynamics (predict) returned shape {x_next.shape} for one query, expected (1, {len(x0)})")
+        X[t + 1] = x_next[0]  # may be non-finite: a diverging trial trajectory is rejected by its cost
     return X, U
 
 
@@ -298,7 +309,7 @@ def iterative_plan(dynamics, cost, x0, T, u_init=None, max_iter=50, tol=1e-6, da
     """
     x0 = check_array(x0, "x0", ndim=1)
     n = x0.size
-    T = check_int(T, "T", minimum=1)
+    T = check_int(T, "T", minimum=1, maximum=MAX_STEPS)
     max_iter = check_int(max_iter, "max_iter", minimum=1)
     tol = check_positive(tol, "tol", strict=False)
     mu = check_positive(damping, "damping", strict=False)

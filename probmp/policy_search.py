@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from probmp.validation import check_array, check_int, check_positive, check_random_state
+from probmp.validation import MAX_ELEMENTS, check_array, check_int, check_positive, check_random_state
 
 __all__ = ["PolicySearch", "PolicySearchResult"]
 
@@ -106,14 +106,14 @@ class PolicySearch:
         n = x0.shape[0]
         if n < 2:
             raise ValueError(f"x0 must have at least 2 parameters (CMA-ES needs dimension >= 2), got {n}")
-        sigma = np.asarray(self.sigma0, dtype=float)
+        sigma = check_array(self.sigma0, "sigma0", positive=True)
         if sigma.ndim == 0:
             sigma = np.full(n, check_positive(float(sigma), "sigma0"))
         sigma = check_array(sigma, "sigma0", shape=(n,), positive=True)
         popsize = self.popsize
         if popsize is None:
             popsize = 4 + int(3 * math.log(max(n, 1)))
-        popsize = check_int(popsize, "popsize", minimum=2)
+        popsize = check_int(popsize, "popsize", minimum=2, maximum=MAX_ELEMENTS // n)
         for name in ("max_episodes", "episodes_per_candidate"):
             check_int(getattr(self, name), name, minimum=1)
         if self.max_episodes < popsize * self.episodes_per_candidate:
@@ -168,8 +168,8 @@ class PolicySearch:
             costs = np.asarray(self.objective(thetas, int(self.episodes_per_candidate), rollout_rng), dtype=float)
             if costs.shape != (popsize,):
                 raise ValueError(f"objective must return {popsize} costs (one per candidate), got shape {costs.shape}")
-            if np.any(np.isnan(costs)):
-                raise ValueError("objective returned NaN costs")
+            if np.any(np.isnan(costs)) or np.any(costs == -np.inf):
+                raise ValueError("objective returned NaN costs (or -inf)")
             used += per_gen
             i = int(np.argmin(costs))
             if costs[i] < best_cost:
