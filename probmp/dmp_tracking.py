@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from probmp.dmp import DMP
-from probmp.validation import check_array, check_fitted, check_int
+from probmp.validation import MAX_STEPS, check_array, check_fitted, check_int
 
 __all__ = ["TrackingPolicy", "DMPTrackingParameters"]
 
@@ -104,7 +104,7 @@ class DMPTrackingParameters:
         if not isinstance(dmp, DMP):
             raise TypeError(f"dmp must be a DMP, got {type(dmp).__name__}")
         check_fitted(dmp, "weights_")
-        n_steps = check_int(n_steps, "n_steps", minimum=1)
+        n_steps = check_int(n_steps, "n_steps", minimum=1, maximum=MAX_STEPS)
         if not isinstance(feedforward, (bool, np.bool_)):
             raise TypeError(f"feedforward must be a bool, got {type(feedforward).__name__}")
         self.dmp = dmp

@@ -29,6 +29,8 @@ and variance profile, the pendulum's push sweep).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
@@ -38,7 +40,7 @@ from probmp.dmp_tracking import DMPTrackingParameters
 from probmp.feedback import BatchedFeedbackPolicy
 from probmp.pmp import PlanningMovementPrimitive
 from probmp.policy_search import PolicySearch, PolicySearchResult
-from probmp.validation import check_array, check_int
+from probmp.validation import check_array, check_int, check_positive
 
 __all__ = ["ComparisonSettings", "PMPSearchSpace", "DMPSearchSpace", "LearnedPrimitives", "episode_objective",
            "learn_both", "kind_bounds", "kind_sigma"]
@@ -91,15 +93,31 @@ class ComparisonSettings:
 
 def kind_sigma(kinds, sigma) -> np.ndarray:
     """CMA-ES step sizes (p,) from the kinds of the entries and a table ``{kind: step}``."""
+    kinds = _check_kinds(kinds)
+    if not isinstance(sigma, Mapping):
+        raise TypeError(f"sigma must be a mapping {{kind: step size}}, got {type(sigma).__name__}")
     missing = sorted(set(kinds) - set(sigma))
     if missing:
         raise ValueError(f"sigma has no step size for the kinds {missing}")
-    return np.array([float(sigma[k]) for k in kinds])
+    return np.array([check_positive(sigma[k], f"sigma[{k!r}]") for k in kinds])
+
+
+def _check_kinds(kinds) -> list:
+    if isinstance(kinds, (str, bytes)) or not isinstance(kinds, Iterable):
+        raise TypeError(f"kinds must be a sequence of str, got {type(kinds).__name__}")
+    kinds = list(kinds)
+    if not all(isinstance(k, str) for k in kinds):
+        raise TypeError("kinds must be a sequence of str")
+    return kinds
 
 
 def kind_bounds(kinds, dt, duration):
     """CMA-ES box (lower, upper), each (p,): times in [dt, duration], log-weights in [-30, 30], else free."""
-    box = {"time": (float(dt), float(duration)), "log": (-30.0, 30.0), "target": (-np.inf, np.inf)}
+    kinds = _check_kinds(kinds)
+    dt, duration = check_positive(dt, "dt"), check_positive(duration, "duration")
+    if dt >= duration:
+        raise ValueError(f"dt must be below duration, got dt={dt!r}, duration={duration!r}")
+    box = {"time": (dt, duration), "log": (-30.0, 30.0), "target": (-np.inf, np.inf)}
     if not set(kinds) <= set(box):
         raise ValueError(f"no box for the kinds {sorted(set(kinds) - set(box))}")
     return np.array([box[k][0] for k in kinds]), np.array([box[k][1] for k in kinds])
