@@ -474,3 +474,38 @@ def test_load_says_what_is_wrong_with_a_file(tmp_path):
     with pytest.raises(ValueError) as info:
         io.load(tmp_path / "damaged.npz")
     assert "pickled" not in str(info.value)
+
+
+# --------------------------------------------------------------------------- determinism
+
+
+def test_policy_search_depends_only_on_its_seed_not_on_the_global_random_state():
+    from probmp.policy_search import PolicySearch
+
+    def objective(thetas, n, rng):
+        return (thetas ** 2).sum(1) + 0.1 * rng.standard_normal(len(thetas))
+
+    results = []
+    for seed in (1, 2):
+        np.random.seed(seed)
+        np.random.random(7 * seed)
+        results.append(PolicySearch(objective, [1.0, 2.0, 3.0], 0.5, max_episodes=200, random_state=0,
+                                    bounds=([-5.0] * 3, [5.0] * 3)).run())
+    np.testing.assert_array_equal(results[0].params, results[1].params)
+    np.testing.assert_array_equal(results[0].costs, results[1].costs)
+
+
+def test_policy_search_refuses_bad_settings_naming_them():
+    from probmp.policy_search import PolicySearch
+
+    def objective(thetas, n, rng):
+        return np.zeros(len(thetas))
+
+    for kwargs, name, err in ((dict(sigma0="0.5"), "sigma0", TypeError), (dict(sigma0=np.nan), "sigma0", ValueError),
+                              (dict(popsize=2**62), "popsize", ValueError), (dict(popsize=2.5), "popsize", TypeError),
+                              (dict(max_episodes=1e300), "max_episodes", TypeError)):
+        args = {"objective": objective, "x0": [0.0, 0.0], "sigma0": 1.0, **kwargs}
+        with pytest.raises(err, match=name):
+            PolicySearch(**args).run()
+    with pytest.raises(ValueError, match="NaN costs"):
+        PolicySearch(lambda th, n, rng: np.full(len(th), np.nan), [0.0, 0.0], 1.0, max_episodes=100).run()
