@@ -83,9 +83,24 @@ def quat_conjugate(q):
 
 
 def quat_normalize(q):
-    """Unit quaternion(s) (..., 4)."""
+    """Unit quaternion(s) (..., 4).
+
+    A zero quaternion has no direction: ``ValueError`` naming ``q``. The norm is taken of
+    ``q / max|q|`` where ``q`` is so large that its square overflows. NaN entries propagate.
+    """
+    if isinstance(q, (str, bytes)):
+        raise TypeError(f"q must be a numeric array (..., 4), got {type(q).__name__}")
     q = np.asarray(q, dtype=float)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    if q.ndim == 0 or q.shape[-1] != 4:
+        raise ValueError(f"q must have shape (..., 4), got {q.shape}")
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(n == 0.0):
+        raise ValueError("q holds a zero quaternion, which has no direction to normalize")
+    if np.any(np.isinf(n)):
+        peak = np.max(np.abs(q), axis=-1, keepdims=True)
+        with np.errstate(invalid="ignore"):
+            n = np.where(np.isinf(n), peak * np.linalg.norm(q / np.where(peak > 0, peak, 1.0), axis=-1, keepdims=True), n)
+    return q / n
 
 
 def quat_exp(v):
@@ -137,7 +152,12 @@ def rotate(q, v):
 # ------------------------------------------------------- scalar fast paths
 def quat_normalize_scalar(q):
     """:func:`quat_normalize` of one quaternion given as 4 floats -> tuple of 4 floats."""
-    n = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+    if not sq > 0.0 or sq == math.inf:
+        if sq == 0.0:
+            raise ValueError("q is a zero quaternion, which has no direction to normalize")
+        return tuple(quat_normalize(np.array(q, dtype=float)).tolist())  # overflow or NaN: the batched rule
+    n = 1.0 / math.sqrt(sq)
     return q[0] * n, q[1] * n, q[2] * n, q[3] * n
 
 

@@ -509,3 +509,21 @@ def test_policy_search_refuses_bad_settings_naming_them():
             PolicySearch(**args).run()
     with pytest.raises(ValueError, match="NaN costs"):
         PolicySearch(lambda th, n, rng: np.full(len(th), np.nan), [0.0, 0.0], 1.0, max_episodes=100).run()
+
+
+def test_quat_normalize_refuses_zero_and_survives_huge_quaternions():
+    from probmp.rotations import quat_normalize, quat_normalize_scalar
+
+    with pytest.raises(ValueError, match="q holds a zero quaternion"):
+        quat_normalize([[1.0, 0, 0, 0], [0.0, 0, 0, 0]])
+    with pytest.raises(ValueError, match="q is a zero quaternion"):
+        quat_normalize_scalar((0.0, 0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., 4\)"):
+        quat_normalize([1.0, 0.0, 0.0])
+    with pytest.raises(TypeError, match="q"):
+        quat_normalize("abcd")
+    s = np.sqrt(0.5)
+    np.testing.assert_allclose(quat_normalize([1e300, 1e300, 0.0, 0.0]), [s, s, 0, 0], rtol=1e-15)
+    np.testing.assert_allclose(quat_normalize_scalar((1e300, -1e300, 0.0, 0.0)), (s, -s, 0, 0), rtol=1e-15)
+    q = np.random.default_rng(0).normal(size=(5, 4))
+    np.testing.assert_array_equal(quat_normalize(q), q / np.linalg.norm(q, axis=-1, keepdims=True))
