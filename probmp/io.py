@@ -37,6 +37,14 @@ that class's ``upgrade_state`` before ``from_state`` sees it, and a class that m
 another module is found under its old name through :data:`MOVED_CLASSES`. Files of the
 first file format (version 1, before per-class versions) hold version 1 of every class.
 
+Every float array of a file must be finite: a class whose state may hold NaN or inf in
+some arrays names them in its class attribute ``nonfinite_arrays`` (e.g. the ±inf clip
+bounds of ``ds.flight.model.FlightDynamics``), and :func:`load` refuses any other
+non-finite array with a ``ValueError`` naming it. A file that is not an intact probmp
+archive is refused with what is wrong (empty, plain text, a pickle, a single ``.npy``,
+truncated or damaged, no probmp header, pickled object arrays) — "pickled" is said only
+of a file that holds pickled objects.
+
 Models that contain other models (a stabilised DS around a SEDS model, say) store
 them with :func:`pack` and rebuild them with :func:`unpack`.
 """

@@ -527,3 +527,26 @@ def test_quat_normalize_refuses_zero_and_survives_huge_quaternions():
     np.testing.assert_allclose(quat_normalize_scalar((1e300, -1e300, 0.0, 0.0)), (s, -s, 0, 0), rtol=1e-15)
     q = np.random.default_rng(0).normal(size=(5, 4))
     np.testing.assert_array_equal(quat_normalize(q), q / np.linalg.norm(q, axis=-1, keepdims=True))
+
+
+@pytest.mark.parametrize("kind", ["linear_dynamics", "lwpr"])
+def test_load_refuses_the_issues_non_finite_files(tmp_path, kind):
+    """LWPR and LinearGaussianDynamics files with a valid checksum but a NaN array loaded
+    silently and predicted NaN."""
+    X, U, Xn = _transitions()
+    if kind == "lwpr":
+        from probmp.regression.lwpr import LWPR
+
+        model = LWPR().fit(X, Xn)
+    else:
+        model = LinearGaussianDynamics().fit(X, U, Xn)
+    path = io.save(model, tmp_path / kind)
+    with np.load(path) as npz:
+        name = next(k for k in npz.files if k != "__header__" and npz[k].dtype.kind == "f" and npz[k].size)
+
+    def poison(arrays):
+        arrays[name] = np.full_like(arrays[name], np.nan)
+
+    with pytest.raises(ValueError, match=f"'{name}' holds NaN or inf"):
+        io.load(_rewrite(path, tmp_path / "bad.npz", poison))
+    assert type(io.load(path)) is type(model)
