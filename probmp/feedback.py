@@ -12,7 +12,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from . import io
-from .validation import check_array, check_int, check_output, check_positive, check_random_state
+from .validation import MAX_ELEMENTS, check_array, check_int, check_output, check_positive, check_random_state
 
 __all__ = ["LinearFeedbackPolicy", "BatchedFeedbackPolicy", "check_control_limits"]
 
@@ -133,7 +133,8 @@ class LinearFeedbackPolicy(BaseEstimator):
         states : array (n_episodes, T+1, n)
         controls : array (n_episodes, T, m)
         """
-        n_episodes = check_int(n_episodes, "n_episodes", minimum=1)
+        n_episodes = check_int(n_episodes, "n_episodes", minimum=1,
+                               maximum=max(1, MAX_ELEMENTS // ((self.horizon + 1) * (self.n_states + self.n_controls))))
         step = "sample" if noise else "predict"
         if not callable(getattr(dynamics, step, None)):
             raise TypeError(f"dynamics must have a {step}(X, U{', random_state' if noise else ''}) method, got {type(dynamics).__name__}")

@@ -63,22 +63,40 @@ def rotation_coefficients() -> np.ndarray:
     return B
 
 
+def _checked(x, name: str, size: int) -> np.ndarray:
+    """``x`` as a float array (..., size); TypeError for non-numbers, ValueError for a wrong
+    last axis, naming ``name``. Values are not checked: NaN propagates (these maps run inside
+    integrators, whose callers check the states)."""
+    if isinstance(x, (str, bytes)) or x is None:
+        raise TypeError(f"{name} must be a numeric array (..., {size}), got {type(x).__name__}")
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a numeric array (..., {size}), got {type(x).__name__}") from exc
+    if arr.ndim == 0 or arr.shape[-1] != size:
+        raise ValueError(f"{name} must have shape (..., {size}), got {arr.shape}")
+    return arr
+
+
 _HAMILTON = hamilton_coefficients().reshape(16, 4)
 _ROTATION = rotation_coefficients().reshape(16, 9)
 
 
 def quat_multiply(a, b):
     """Hamilton product ``a ⊗ b`` of quaternions (..., 4)."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    shape = np.broadcast_shapes(a.shape, b.shape)
+    a = _checked(a, "a", 4)
+    b = _checked(b, "b", 4)
+    try:
+        shape = np.broadcast_shapes(a.shape, b.shape)
+    except ValueError as exc:
+        raise ValueError(f"a and b must broadcast, got shapes {a.shape} and {b.shape}") from exc
     outer = (a[..., :, None] * b[..., None, :]).reshape(shape[:-1] + (16,))
     return outer @ _HAMILTON
 
 
 def quat_conjugate(q):
     """Conjugate (the inverse of a unit quaternion), (..., 4)."""
-    q = np.asarray(q, dtype=float)
+    q = _checked(q, "q", 4)
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
@@ -88,11 +106,7 @@ def quat_normalize(q):
     A zero quaternion has no direction: ``ValueError`` naming ``q``. The norm is taken of
     ``q / max|q|`` where ``q`` is so large that its square overflows. NaN entries propagate.
     """
-    if isinstance(q, (str, bytes)):
-        raise TypeError(f"q must be a numeric array (..., 4), got {type(q).__name__}")
-    q = np.asarray(q, dtype=float)
-    if q.ndim == 0 or q.shape[-1] != 4:
-        raise ValueError(f"q must have shape (..., 4), got {q.shape}")
+    q = _checked(q, "q", 4)
     n = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(n == 0.0):
         raise ValueError("q holds a zero quaternion, which has no direction to normalize")
@@ -106,7 +120,7 @@ def quat_normalize(q):
 def quat_exp(v):
     """Unit quaternions (..., 4) ``exp((0, v / 2))`` of rotation vectors ``v`` (..., 3),
     i.e. the rotation by angle ``|v|`` about ``v / |v|``."""
-    v = np.asarray(v, dtype=float)
+    v = _checked(v, "v", 3)
     angle = np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
     k = np.sin(0.5 * angle)
     # sin(angle / 2) / angle, 1/2 at angle = 0 (error < 1e-17 below 1e-8)
@@ -120,7 +134,7 @@ quat_from_rotvec = quat_exp
 
 def quat_log(q):
     """Rotation vectors (..., 3) of unit quaternions (..., 4) (angle in [0, π])."""
-    q = np.asarray(q, dtype=float)
+    q = _checked(q, "q", 4)
     q = np.where(q[..., :1] < 0, -q, q)
     w = np.clip(q[..., :1], -1.0, 1.0)
     vec = q[..., 1:]
@@ -133,20 +147,29 @@ def quat_log(q):
 
 def quat_angle(a, b):
     """Geodesic angle (radians, in [0, π]) between unit quaternions (..., 4)."""
-    dot = np.abs(np.sum(np.asarray(a) * np.asarray(b), axis=-1))
+    a, b = _checked(a, "a", 4), _checked(b, "b", 4)
+    try:
+        dot = np.abs(np.sum(a * b, axis=-1))
+    except ValueError as exc:
+        raise ValueError(f"a and b must broadcast, got shapes {a.shape} and {b.shape}") from exc
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
 
 
 def quat_to_matrix(q):
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4)."""
-    q = np.asarray(q, dtype=float)
+    q = _checked(q, "q", 4)
     outer = (q[..., :, None] * q[..., None, :]).reshape(q.shape[:-1] + (16,))
     return (outer @ _ROTATION).reshape(q.shape[:-1] + (3, 3))
 
 
 def rotate(q, v):
     """Vectors v (..., 3) rotated by unit quaternions q (..., 4): ``R(q) v``."""
-    return np.einsum("...ij,...j->...i", quat_to_matrix(q), v)
+    R = quat_to_matrix(q)
+    v = _checked(v, "v", 3)
+    try:
+        return np.einsum("...ij,...j->...i", R, v)
+    except ValueError as exc:
+        raise ValueError(f"q and v must broadcast, got shapes {np.shape(q)} and {v.shape}") from exc
 
 
 # ------------------------------------------------------- scalar fast paths

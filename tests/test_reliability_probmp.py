@@ -550,3 +550,19 @@ def test_load_refuses_the_issues_non_finite_files(tmp_path, kind):
     with pytest.raises(ValueError, match=f"'{name}' holds NaN or inf"):
         io.load(_rewrite(path, tmp_path / "bad.npz", poison))
     assert type(io.load(path)) is type(model)
+
+
+def test_rotations_and_random_states_name_bad_arguments():
+    from probmp import rotations as rot
+    from probmp.validation import check_random_state
+
+    for f, arg, name in ((rot.quat_multiply, ([1.0, 0, 0], [1.0, 0, 0, 0]), "a"),
+                         (rot.quat_multiply, ([1.0, 0, 0, 0], "abcd"), "b"),
+                         (rot.quat_exp, (np.nan,), "v"), (rot.quat_log, ([[1.0, 0.0]],), "q"),
+                         (rot.quat_to_matrix, ((),), "q"), (rot.rotate, ([1.0, 0, 0, 0], [1.0]), "v"),
+                         (rot.quat_angle, (None, [1.0, 0, 0, 0]), "a"), (rot.quat_conjugate, ("q",), "q")):
+        with pytest.raises((TypeError, ValueError), match=name):
+            f(*arg)
+    for bad, err in ((-1, ValueError), (True, TypeError), ("1", TypeError), (1.5, TypeError)):
+        with pytest.raises(err, match="random_state"):
+            check_random_state(bad)
