@@ -12,6 +12,13 @@ log-sum-exp, marginals, conditionals and GMR
 vectorised over query points. A covariance that is numerically singular on the
 conditioning dimensions is regularised by the smallest diagonal jitter that makes
 its Cholesky factorisation succeed, so regression never divides by zero.
+
+Far queries (squared Mahalanobis distances beyond the float range, e.g. coordinates near
+1e300) take a second, scaled path: the query is divided by its magnitude before the
+difference and the product, and all weight goes to the nearest component — the exact limit
+of the responsibilities — so GMR returns that component's conditional mean instead of
+NaN. That path is why this module runs past the ~500 lines of ARCHITECTURE.md: it shares
+the per-component terms and caches of the ordinary one.
 """
 
 from __future__ import annotations
