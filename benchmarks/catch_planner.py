@@ -1,0 +1,221 @@
+"""Catch planner (issue 16): the IK-free catchable decision against IK ground truth, its speed,
+its convergence over tracker updates, and the reachable-space mixture vs its size.
+
+Per robot (the iCub's right arm with the torso, whose joints the library's IK moves too; the
+KUKA LWR 4+) and object (hammer, racket, the two bottles, the ball): throws from
+:func:`robots.catch_planner.throws_toward` aimed at the bounding box of the babbled hand positions,
+released 3 m in front of the robot; 50 candidate catch times from 0.33 s to the end of the
+simulated flight (ground truth trajectory, the same candidates for both methods), ``now`` =
+0.3 s and a time to reach of 0.2 s. Ground truth: :class:`robots.catch_planner.IKCatchSearch`
+(DLS IK at 8 demonstrated grasps per candidate time, warm-started from the nearest babbled
+pose) finds a reachable grasp, or the IK reaches the planner's pose and that pose lies in the
+teacher's grasp region (a witness). ``ik_success``: among throws the planner calls catchable,
+the fraction whose planned pose the IK reaches within 1 cm and 10° (inside the joint limits)
+and which lies in the grasp region. Timings: the planner's median over 5 repetitions per
+throw (wall clock and CPU time of this process), the IK search's wall clock, both per throw on
+the same candidates in this run; ``speedup_vs_ik`` = median IK time / median planner time.
+
+Usage: ``python benchmarks/catch_planner.py [--throws N] [--json PATH] [--plot PATH]``
+(``PROBMP_QUICK=1``: 6 throws per object, smaller babbling).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from probmp import quick_mode
+from robots.catch_planner import CatchPlanner, IKCatchSearch, throws_toward
+from robots.workspace import (GRASP_OBJECTS, GraspableSpace, ReachableSpace, babble, grasp_demonstrations,
+                              in_grasp_region, outside_poses, poses_to_features)
+
+ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": ("arm", np.array([1.0, 0.0, 0.0]))}
+NOW, TIME_TO_REACH, N_CANDIDATES = 0.3, 0.2, 50
+SIZES = (5, 10, 15, 22, 30)
+
+
+def candidates(throw):
+    sel = np.unique(np.linspace(np.searchsorted(throw.t, NOW + 0.03), len(throw.t) - 1, N_CANDIDATES).astype(int))
+    return throw.t[sel], throw.state[sel]
+
+
+def size_table(robot, chain, n_samples, X_out, rng_seed=0):
+    rows = []
+    _, X_bic = babble(robot, chain, n_samples, random_state=99)
+    Z_bic = poses_to_features(X_bic)
+    for K in SIZES:
+        rs = ReachableSpace(robot, chain, n_components=K, n_samples=n_samples, random_state=rng_seed).fit()
+        D = 9
+        n_params = (K - 1) + K * D + K * D * (D + 1) / 2
+        bic = float(-2.0 * rs.gmm_.log_likelihood(Z_bic).sum() + n_params * np.log(len(Z_bic)))
+        rows.append({"n_components": K, "heldout_log_likelihood": rs.holdout_log_likelihood_,
+                     "false_accept": float(rs.contains(X_out).mean()), "bic": bic})
+    return rows
+
+
+def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp):
+    gs = GraspableSpace(obj, keep=keep_grasp, random_state=0).fit()
+    planner = CatchPlanner(rs, gs)
+    grasps = grasp_demonstrations(obj, 8, random_state=1000 + seed)
+    search = IKCatchSearch(rob, grasps, Qb, Xb, reach_positions=Xdense, restarts=1, max_iter=50)
+    lo, hi = Xdense.min(0), Xdense.max(0)
+    c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    throws = throws_toward(obj, n_throws, c - h, c + h, ROBOTS[robot_name][1], random_state=seed)
+    dec, truth, reach_ok, t_plan, t_cpu, t_ik, ik_only, region = [], [], [], [], [], [], [], []
+    for th in throws:
+        t, s = candidates(th)
+        wall, cpu = [], []
+        for _ in range(5):
+            w0, c0 = time.perf_counter(), time.process_time()
+            plan = planner.plan(t, s, now=NOW, time_to_reach=TIME_TO_REACH)
+            wall.append(time.perf_counter() - w0)
+            cpu.append(time.process_time() - c0)
+        t_plan.append(np.median(wall))
+        t_cpu.append(np.median(cpu))
+        w0 = time.perf_counter()
+        res = search.search(t, s, now=NOW, time_to_reach=TIME_TO_REACH)
+        t_ik.append(time.perf_counter() - w0)
+        witness = None
+        if plan.catchable:
+            _, info = search.reach(plan.hand_pose)
+            X_obj = np.eye(4)
+            from robots.catch_planner import quaternions_to_matrices
+            X_obj[:3, :3] = quaternions_to_matrices(s[plan.index:plan.index + 1, 3:7])[0]
+            X_obj[:3, 3] = s[plan.index, :3]
+            in_region = bool(in_grasp_region(obj, np.linalg.inv(X_obj) @ plan.hand_pose)[0])
+            witness = bool(info.success) and in_region
+            reach_ok.append(witness)
+            ik_only.append(bool(info.success))
+            region.append(in_region)
+        dec.append(plan.catchable)
+        truth.append(res.catchable or bool(witness))
+    dec, truth = np.array(dec), np.array(truth)
+    tp = int((dec & truth).sum())
+    out = {"n_throws": int(n_throws), "n_catchable": int(truth.sum()), "n_decided_catchable": int(dec.sum()),
+           "precision": tp / dec.sum() if dec.sum() else float("nan"),
+           "recall": tp / truth.sum() if truth.sum() else float("nan"),
+           "ik_success": float(np.mean(reach_ok)) if reach_ok else float("nan"),
+           "ik_reached": float(np.mean(ik_only)) if ik_only else float("nan"),
+           "in_grasp_region": float(np.mean(region)) if region else float("nan"),
+           "decision_ms_median": 1e3 * float(np.median(t_plan)),
+           "decision_cpu_ms_median": 1e3 * float(np.median(t_cpu)),
+           "ik_ms_median": 1e3 * float(np.median(t_ik)),
+           "speedup_vs_ik": float(np.median(t_ik) / np.median(t_plan))}
+    return out
+
+
+def convergence(rs, plot_path):
+    """Plan at every tracker update of one hammer throw toward the iCub (drag flight model)."""
+    from ds.flight import FlightDynamics, FlightTracker
+    from robots.throws import MocapSensor, make_dataset
+
+    _, train = make_dataset("hammer", 4, duration=1.0, random_state=5)
+    model = FlightDynamics("drag").fit(train)
+    gs = GraspableSpace("hammer", random_state=0).fit()
+    planner = CatchPlanner(rs, gs)
+    _, Xd = babble("icub", "right_arm_torso", 20000, random_state=4)
+    P = Xd[:, :3, 3]
+    c, h = 0.5 * (P.min(0) + P.max(0)), 0.25 * (P.max(0) - P.min(0))
+    for seed in range(40):
+        th = throws_toward("hammer", 1, c - h, c + h, ROBOTS["icub"][1], random_state=seed)[0]
+        tt, ss = candidates(th)
+        if planner.plan(tt, ss, now=NOW, time_to_reach=TIME_TO_REACH).catchable:
+            break
+    meas = MocapSensor().measure(th)
+    tracker = FlightTracker(model)
+    end = th.t[-1]
+    rows = []
+    for k, t_k in enumerate(meas.t):
+        tracker.update(meas.z[k], t_k)
+        if not tracker.initialized or t_k > end - TIME_TO_REACH - 0.05 or k % 3:
+            continue
+        times, states = tracker.predict(end - t_k, dt=(end - t_k) / (N_CANDIDATES - 1))
+        plan = planner.plan(times[1:], states[1:], now=t_k, time_to_reach=TIME_TO_REACH)
+        rows.append((t_k, plan.time, *plan.hand_pose[:3, 3], plan.score, plan.catchable))
+    rows = np.array(rows, float)
+    final = rows[-1, 2:5]
+    print("\nconvergence of the chosen catch over tracker updates (one hammer throw, iCub, drag model):")
+    print("  update t [s] | catch t [s] | hand position [m]        | |Δ to last| [cm] | score  | catchable")
+    for r in rows:
+        print(f"  {r[0]:12.3f} | {r[1]:11.3f} | {r[2]:7.3f} {r[3]:7.3f} {r[4]:7.3f} | "
+              f"{100 * np.linalg.norm(r[2:5] - final):16.1f} | {r[5]:6.1f} | {bool(r[6])}")
+    if plot_path:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(1, 2, figsize=(9, 3.2))
+        ax[0].plot(rows[:, 0], rows[:, 1], "o-")
+        ax[0].set_xlabel("tracker update time [s]")
+        ax[0].set_ylabel("chosen catch time [s]")
+        ax[1].semilogy(rows[:, 0], 100 * np.linalg.norm(rows[:, 2:5] - final, axis=1) + 1e-2, "o-")
+        ax[1].set_xlabel("tracker update time [s]")
+        ax[1].set_ylabel("|hand position − final| [cm]")
+        fig.tight_layout()
+        fig.savefig(plot_path, dpi=120)
+        print(f"  plot: {plot_path}")
+    return [{"t_update": float(r[0]), "t_catch": float(r[1]), "hand_position": r[2:5].tolist(),
+             "score": float(r[5]), "catchable": bool(r[6])} for r in rows]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--throws", type=int, default=None, help="throws per object (default 200; quick: 6)")
+    parser.add_argument("--objects", nargs="*", default=list(GRASP_OBJECTS))
+    parser.add_argument("--robots", nargs="*", default=list(ROBOTS))
+    parser.add_argument("--no-sizes", action="store_true", help="skip the 5..30 Gaussians table")
+    parser.add_argument("--keep-reach", type=float, default=0.85,
+                        help="decision threshold: held-out reachable poses it keeps (default 0.85)")
+    parser.add_argument("--keep-grasp", type=float, default=0.95,
+                        help="decision threshold: held-out demonstrated grasps it keeps (default 0.95)")
+    parser.add_argument("--json", metavar="PATH")
+    parser.add_argument("--plot", metavar="PATH", default="catch_convergence.png")
+    args = parser.parse_args(argv)
+    quick = quick_mode()
+    n_throws = args.throws or (6 if quick else 200)
+    n_babble = 8000 if quick else 20000
+    results = {"settings": {"throws_per_object": n_throws, "candidate_times": N_CANDIDATES, "now": NOW,
+                            "time_to_reach": TIME_TO_REACH, "babbling": n_babble,
+                            "keep_reach": args.keep_reach, "keep_grasp": args.keep_grasp}}
+    from robots.plant import load
+
+    for robot_name in args.robots:
+        chain = ROBOTS[robot_name][0]
+        rob = load(robot_name)
+        rs = ReachableSpace(robot_name, chain, n_samples=n_babble, keep=args.keep_reach, random_state=0).fit()
+        Qb, Xb = babble(robot_name, chain, 20000, random_state=3)
+        _, Xd = babble(robot_name, chain, 100000 if not quick else 40000, random_state=4)
+        Xdense = Xd[:, :3, 3]
+        print(f"\n== {robot_name} ({chain}): reachable space, {rs.n_components} Gaussians, threshold {rs.threshold_:.2f}")
+        res = {}
+        if not args.no_sizes:
+            X_out = outside_poses(Xdense, 2000, random_state=7)
+            table = size_table(robot_name, chain, n_babble, X_out)
+            best = min(table, key=lambda r: r["bic"])["n_components"]
+            print(f"  BIC's choice among {SIZES}: {best} (default 10)")
+            print("  K  | held-out mean log-lik | false-accept (outside) | BIC")
+            for r in table:
+                print(f"  {r['n_components']:2d} | {r['heldout_log_likelihood']:21.2f} | {r['false_accept']:22.3f} | {r['bic']:.4g}")
+            res["sizes"] = table
+            res["bic_choice"] = best
+        print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | decision ms (cpu) | IK ms | speedup")
+        for i, obj in enumerate(args.objects):
+            r = run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed=100 + i, keep_grasp=args.keep_grasp)
+            res[obj] = r
+            print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
+                  f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['decision_ms_median']:6.3f} ({r['decision_cpu_ms_median']:.3f}) | "
+                  f"{r['ik_ms_median']:7.0f} | {r['speedup_vs_ik']:.0f}x", flush=True)
+        results[robot_name] = res
+        if robot_name == "icub" and args.plot:
+            results["convergence"] = convergence(rs, args.plot)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(results, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

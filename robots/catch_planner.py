@@ -1,0 +1,463 @@
+"""Catch configuration without inverse kinematics: the reachable × graspable likelihood along a flight.
+
+Report Sec. 1.2.2 (Kim, Shukla & Billard, T-RO 2014). Given a predicted trajectory of the
+object (its point of interest p_t and orientation R_t at candidate times t), a hand pose with
+features z (:mod:`robots.workspace`) scores
+
+    s_t(z) = log p_R(z) + log p_G(A_tᵀ (z − b_t)),   A_t = diag(R_t, R_t, R_t), b_t = (p_t, 0, 0),
+
+the reachable-space density of the pose plus the graspable-space density of the same pose in
+the object's frame at t (A_t is orthogonal, so the transformed graspable components are the
+Gaussians N(A_t μ_j + b_t, A_t Σ_j A_tᵀ) — closed form). :meth:`CatchPlanner.plan` finds the
+best pose per candidate time in two vectorised stages, without IK and without a generic
+optimiser:
+
+1. **seeds**, for all candidate times at once: every graspable component mean carried to the
+   world at t (A_t μ_j + b_t; its graspable term is precomputed, its reachable term is one
+   batched evaluation of the T·K_g seeds); the best seed of each time scores it;
+2. **refinement** of the ``n_refine`` best times by ``n_iter`` fixed-point (mean-shift) steps
+   of the product of the two mixtures, z ← (Σ_k γ_k Λ_k)⁻¹ Σ_k γ_k Λ_k μ_k over the reachable
+   components and the transformed graspable ones (γ the responsibilities of z in each
+   mixture; the step never decreases s_t before the projection), each step followed by the
+   Gram–Schmidt projection back onto poses (the seed is kept where the projected steps did not
+   improve it).
+
+The best refined pose is the catch; the object is **catchable** when that pose passes both
+spaces' calibrated thresholds and its time is reachable in time: candidate times t with
+t − now < ``time_to_reach`` (seconds, or a function of the object's position at t, a
+placeholder for the arm's DS of the next issue) are excluded before anything is evaluated.
+
+:class:`IKCatchSearch` is the baseline: damped-least-squares IK (:func:`robots.ik.solve`) at
+demonstrated grasp poses carried along the same candidate times — the ground truth of the
+decision and the reference for its speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from probmp.io import pack, register, unpack
+from probmp.validation import check_array, check_fitted, check_int
+from robots.workspace import GraspableSpace, ReachableSpace, check_poses, features_to_poses, poses_to_features
+
+__all__ = ["CatchPlan", "CatchPlanner", "IKCatchSearch", "IKCatchResult", "quaternions_to_matrices", "throws_toward"]
+
+_LOG_2PI = np.log(2.0 * np.pi)
+
+
+def quaternions_to_matrices(q) -> np.ndarray:
+    """Unit quaternions (n, 4) ``(w, x, y, z)`` -> rotation matrices (n, 3, 3) (not validated)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    R = np.empty((len(q), 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - w * z)
+    R[:, 0, 2] = 2 * (x * z + w * y)
+    R[:, 1, 0] = 2 * (x * y + w * z)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - w * x)
+    R[:, 2, 0] = 2 * (x * z - w * y)
+    R[:, 2, 1] = 2 * (y * z + w * x)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+@dataclass
+class CatchPlan:
+    """Outcome of :meth:`CatchPlanner.plan`.
+
+    Attributes
+    ----------
+    catchable : bool
+    index : int
+        Index of the catch in ``times`` (−1 when no candidate time is feasible).
+    time : float
+    hand_pose : ndarray (4, 4)
+        The hand pose in the world (NaN when no candidate time is feasible).
+    score : float
+        log p_R + log p_G of the pose (−inf when no candidate is feasible).
+    reach_log_likelihood, grasp_log_likelihood : float
+    candidate_scores : ndarray (T,)
+        The best seed score per candidate time (−inf where excluded by the time to reach).
+    """
+
+    catchable: bool
+    index: int
+    time: float
+    hand_pose: np.ndarray
+    score: float
+    reach_log_likelihood: float
+    grasp_log_likelihood: float
+    candidate_scores: np.ndarray
+
+
+class _Mixture:
+    """Whitened Gaussians of a fitted mixture over the 9 pose features (precomputed once)."""
+
+    def __init__(self, gmm):
+        self.means = np.ascontiguousarray(gmm.means_)
+        L = np.linalg.cholesky(gmm.covariances_)
+        Linv = np.linalg.inv(L)
+        self.white_T = np.ascontiguousarray(np.transpose(Linv, (0, 2, 1)))  # (K, 9, 9): d @ Linvᵀ
+        self.precisions = np.einsum("kji,kjl->kil", Linv, Linv)
+        self.prec_means = np.einsum("kij,kj->ki", self.precisions, self.means)
+        self.log_c = np.log(gmm.weights_) - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 4.5 * _LOG_2PI
+
+    def log_terms(self, Z):
+        """(N, 9) -> (N, K) log π_k N(z; μ_k, Σ_k)."""
+        d = Z[None] - self.means[:, None]
+        w = np.matmul(d, self.white_T)
+        w *= w
+        return (self.log_c[:, None] - 0.5 * w.sum(2)).T
+
+    def log_density(self, Z):
+        t = self.log_terms(Z)
+        m = t.max(1)
+        return m + np.log(np.exp(t - m[:, None]).sum(1))
+
+    def responsibilities(self, Z):
+        t = self.log_terms(Z)
+        m = t.max(1)
+        e = np.exp(t - m[:, None])
+        s = e.sum(1)
+        return e / s[:, None], m + np.log(s)
+
+
+@register
+class CatchPlanner:
+    """Best catch along a predicted object trajectory from a reachable and a graspable space.
+
+    Parameters
+    ----------
+    reachable : robots.workspace.ReachableSpace
+        Fitted.
+    graspable : robots.workspace.GraspableSpace
+        Fitted, for the thrown object.
+    n_refine : int
+        Candidate times refined after the seeding stage.
+    n_iter : int
+        Fixed-point steps of the refinement.
+
+    Notes
+    -----
+    Not an estimator (nothing to fit): it combines two fitted models; the module docstring
+    gives the method.
+    """
+
+    def __init__(self, reachable, graspable, n_refine: int = 3, n_iter: int = 2):
+        if not isinstance(reachable, ReachableSpace):
+            raise TypeError(f"reachable must be a ReachableSpace, got {type(reachable).__name__}")
+        if not isinstance(graspable, GraspableSpace):
+            raise TypeError(f"graspable must be a GraspableSpace, got {type(graspable).__name__}")
+        check_fitted(reachable, "gmm_")
+        check_fitted(graspable, "gmm_")
+        self.reachable = reachable
+        self.graspable = graspable
+        self.n_refine = check_int(n_refine, "n_refine", minimum=1)
+        self.n_iter = check_int(n_iter, "n_iter", minimum=0)
+        self._r = _Mixture(reachable.gmm_)
+        self._g = _Mixture(graspable.gmm_)
+        self._g_at_own = self._g.log_density(self._g.means)
+        self._g_means_rows = self._g.means.reshape(-1, 3, 3)  # rows p, R e_x, R e_y
+
+    # ------------------------------------------------------------ input checks
+    @staticmethod
+    def _check_inputs(times, object_poses, now, time_to_reach):
+        t = np.asarray(times, dtype=float)
+        if t.ndim != 1 or t.size == 0:
+            raise ValueError(f"times must be a non-empty 1-D array, got shape {t.shape}")
+        if not np.isfinite(t).all():
+            raise ValueError("times contains NaN or inf")
+        if t.size > 1 and not (np.diff(t) > 0).all():
+            raise ValueError("times must be strictly increasing")
+        X = np.asarray(object_poses, dtype=float)
+        if X.shape == (t.size, 4, 4):
+            if not np.isfinite(X).all():
+                raise ValueError("object_poses contains NaN or inf")
+            R, p = check_poses(X, "object_poses", tol=1e-4)[:, :3, :3], X[:, :3, 3]
+        elif X.ndim == 2 and X.shape[0] == t.size and X.shape[1] >= 7:
+            if not np.isfinite(X[:, :7]).all():
+                raise ValueError("object_poses contains NaN or inf")
+            q = X[:, 3:7]
+            n = np.sqrt(np.einsum("ij,ij->i", q, q))
+            if np.abs(n - 1.0).max() > 1e-3:
+                raise ValueError("object_poses: orientations must be unit quaternions (|q| = 1 within 1e-3)")
+            R, p = quaternions_to_matrices(q / n[:, None]), X[:, :3]
+        else:
+            raise ValueError(f"object_poses must be ({t.size}, 4, 4) poses or ({t.size}, >=7) states "
+                             f"(position, quaternion w x y z, ...), got shape {X.shape}")
+        now = float(now)
+        if not np.isfinite(now):
+            raise ValueError("now must be finite")
+        if callable(time_to_reach):
+            ttr = np.asarray(time_to_reach(p), dtype=float)
+            if ttr.shape != t.shape or not np.isfinite(ttr).all():
+                raise ValueError(f"time_to_reach(positions) must return {t.shape} finite seconds, got {ttr.shape}")
+        else:
+            ttr = float(time_to_reach)
+            if not np.isfinite(ttr) or ttr < 0:
+                raise ValueError(f"time_to_reach must be a number >= 0 or a callable, got {time_to_reach!r}")
+        return t, R, p, (t - now) >= ttr
+
+    # ------------------------------------------------------------ the planner
+    def plan(self, times, object_poses, now: float = 0.0, time_to_reach=0.0) -> CatchPlan:
+        """Best catch (time, hand pose, score) along a predicted trajectory, and whether it is catchable.
+
+        Parameters
+        ----------
+        times : array_like (T,)
+            Candidate catch times, strictly increasing [s].
+        object_poses : array_like (T, 4, 4) or (T, >=7)
+            The object's predicted pose at each time: homogeneous poses of its frame (origin at
+            the point of interest), or flight states whose first 7 columns are the position and
+            the unit quaternion (w, x, y, z) (:mod:`ds.flight.features`, e.g. a
+            ``FlightDynamics.rollout``).
+        now : float
+            Current time [s].
+        time_to_reach : float or callable
+            Seconds the arm needs to get there: a number, or ``f(positions (T, 3)) -> (T,)``;
+            candidate times t with t − now < time_to_reach are excluded.
+
+        Returns
+        -------
+        CatchPlan
+        """
+        t, R, p, feasible = self._check_inputs(times, object_poses, now, time_to_reach)
+        scores = np.full(t.size, -np.inf)
+        idx = np.flatnonzero(feasible)
+        if idx.size == 0:
+            nan = np.full((4, 4), np.nan)
+            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
+        R, p = R[idx], p[idx]
+        n, Kg = idx.size, len(self._g.means)
+        # stage 1: seeds (the graspable means carried to the world at every candidate time)
+        A = np.einsum("tij,kmj->tkmi", R, self._g_means_rows)
+        A[:, :, 0] += p[:, None]
+        ZA = A.reshape(n * Kg, 9)
+        sA = self._r.log_density(ZA).reshape(n, Kg) + self._g_at_own
+        jA = sA.argmax(1)
+        scores[idx] = sA[np.arange(n), jA]
+        # stage 2: refine the best times
+        m = min(self.n_refine, n)
+        top = np.argsort(-scores[idx], kind="stable")[:m]
+        Z = ZA.reshape(n, Kg, 9)[top, jA[top]]
+        Rm, pm = R[top], p[top]
+        Z, lr, lg = self._refine(Z, Rm, pm)
+        total = lr + lg
+        ok = (lr >= self.reachable.threshold_) & (lg >= self.graspable.threshold_)
+        pick = int(np.argmax(np.where(ok, total, -np.inf))) if ok.any() else int(np.argmax(total))
+        k = int(idx[top[pick]])
+        pose = features_to_poses(Z[pick:pick + 1])[0]
+        return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick]),
+                         float(lg[pick]), scores)
+
+    def _to_object(self, Z, R, p):
+        rows = Z.reshape(-1, 3, 3).copy()
+        rows[:, 0] -= p
+        return np.einsum("mji,mrj->mri", R, rows).reshape(-1, 9)
+
+    def _refine(self, Z, R, p):
+        """Mean-shift steps of the product density at times with object frames (R, p); projected."""
+        r, g = self._r, self._g
+        m = len(Z)
+        Z0 = Z = poses_to_features(features_to_poses(Z))
+        for _ in range(self.n_iter):
+            gr, _ = r.responsibilities(Z)
+            gg, _ = g.responsibilities(self._to_object(Z, R, p))
+            H = np.einsum("mk,kij->mij", gr, r.precisions)
+            h = gr @ r.prec_means
+            Hg = np.einsum("mk,kij->mij", gg, g.precisions).reshape(m, 3, 3, 3, 3)
+            hg = (gg @ g.prec_means).reshape(m, 3, 3)
+            Hw = np.einsum("mxi,maibj,myj->maxby", R, Hg, R).reshape(m, 9, 9)
+            b = np.zeros((m, 9))
+            b[:, :3] = p
+            hw = np.einsum("mxi,mai->max", R, hg).reshape(m, 9) + np.einsum("mij,mj->mi", Hw, b)
+            Z_new = np.linalg.solve(H + Hw, (h + hw)[..., None])[..., 0]
+            Z = poses_to_features(features_to_poses(Z_new))
+        # keep the seed where the projected steps did not improve it
+        Zb = np.concatenate([Z0, Z])
+        Rb, pb = np.concatenate([R, R]), np.concatenate([p, p])
+        lr = r.log_density(Zb)
+        lg = g.log_density(self._to_object(Zb, Rb, pb))
+        better = (lr[m:] + lg[m:]) >= (lr[:m] + lg[:m])
+        pick = np.where(better, np.arange(m, 2 * m), np.arange(m))
+        return Zb[pick], lr[pick], lg[pick]
+
+    # ------------------------------------------------------------ model files
+    def to_state(self):
+        er, ar = pack(self.reachable, "reachable")
+        eg, ag = pack(self.graspable, "graspable")
+        return {"reachable": er, "graspable": eg, "n_refine": self.n_refine, "n_iter": self.n_iter}, ar | ag
+
+    @classmethod
+    def from_state(cls, params, arrays):
+        return cls(unpack(params["reachable"], arrays, "reachable"), unpack(params["graspable"], arrays, "graspable"),
+                   n_refine=params["n_refine"], n_iter=params["n_iter"])
+
+
+@dataclass
+class IKCatchResult:
+    """Outcome of :meth:`IKCatchSearch.search`.
+
+    Attributes
+    ----------
+    catchable : bool
+    index : int
+        Index in ``times`` of the first reachable grasp (−1 if none).
+    time : float
+    hand_pose : ndarray (4, 4) or None
+    q : ndarray (n_q,) or None
+    n_solves : int
+        IK problems solved.
+    """
+
+    catchable: bool
+    index: int
+    time: float
+    hand_pose: np.ndarray | None
+    q: np.ndarray | None
+    n_solves: int
+
+
+class IKCatchSearch:
+    """IK-in-the-loop baseline: DLS IK at demonstrated grasps along the candidate times.
+
+    For each feasible candidate time in order and each grasp pose G (hand in the object frame),
+    the target X_t G is handed to :func:`robots.ik.solve` (``return_info=True``; a target
+    whose position is farther than ``reach_margin`` from every babbled hand position is skipped); the first success (``info.success``: within ``tol_pos``, ``tol_rot``, inside the joint
+    limits) makes the object catchable.
+
+    Parameters
+    ----------
+    robot : robots.plant.Robot
+    grasps : array_like (G, 4, 4)
+        Hand poses in the object frame (demonstrations).
+    seed_configurations, seed_poses : array_like (m, n_q), (m, 4, 4), optional
+        A babbling: each IK starts from the configuration whose pose is nearest the target
+        (in the pose features); default ``robot.home``.
+    reach_positions : array_like (m, 3), optional
+        Hand positions of a dense babbling: a target farther than ``reach_margin`` from all of
+        them is skipped without IK (no configuration reaches it).
+    reach_margin : float
+        [m]
+    tol_pos, tol_rot : float
+        IK success [m], [rad].
+    restarts, max_iter : int
+        Of :func:`robots.ik.solve`.
+    random_state : None, int or Generator
+    """
+
+    def __init__(self, robot, grasps, seed_configurations=None, seed_poses=None, reach_positions=None,
+                 reach_margin=0.03, tol_pos=0.01, tol_rot=np.deg2rad(10.0), restarts=2, max_iter=60,
+                 random_state=0):
+        from scipy.spatial import cKDTree
+
+        self.robot = robot
+        self.grasps = check_poses(grasps, "grasps", tol=1e-4)
+        self.tree = None
+        if seed_configurations is not None:
+            self.seed_q = robot.check_q(seed_configurations, "seed_configurations")
+            self.tree = cKDTree(poses_to_features(check_poses(seed_poses, "seed_poses", tol=1e-4)))
+        self.reach_tree = None
+        if reach_positions is not None:
+            self.reach_tree = cKDTree(check_array(reach_positions, "reach_positions", shape=(None, 3)))
+        self.reach_margin = float(reach_margin)
+        self.tol_pos, self.tol_rot = float(tol_pos), float(tol_rot)
+        self.restarts, self.max_iter = int(restarts), int(max_iter)
+        self.random_state = random_state
+
+    def reach(self, target):
+        """IK towards one world pose (4, 4): ``(q, info)`` of :func:`robots.ik.solve`."""
+        from robots import ik
+
+        q0 = None
+        if self.tree is not None:
+            _, j = self.tree.query(poses_to_features(target[None])[0])
+            q0 = self.seed_q[j]
+        return ik.solve(self.robot, target, q0=q0, tol_pos=self.tol_pos, tol_rot=self.tol_rot,
+                        restarts=self.restarts, max_iter=self.max_iter, random_state=self.random_state,
+                        return_info=True)
+
+    def search(self, times, object_poses, now: float = 0.0, time_to_reach=0.0) -> IKCatchResult:
+        """The first (time, grasp) the IK reaches, over the same candidates as :meth:`CatchPlanner.plan`.
+
+        Parameters
+        ----------
+        times, object_poses, now, time_to_reach
+            As :meth:`CatchPlanner.plan`.
+
+        Returns
+        -------
+        IKCatchResult
+        """
+        t, R, p, feasible = CatchPlanner._check_inputs(times, object_poses, now, time_to_reach)
+        n_solves = 0
+        for k in np.flatnonzero(feasible):
+            X = np.eye(4)
+            X[:3, :3], X[:3, 3] = R[k], p[k]
+            targets = X @ self.grasps
+            if self.reach_tree is not None:
+                d, _ = self.reach_tree.query(targets[:, :3, 3], distance_upper_bound=self.reach_margin)
+                targets = targets[np.isfinite(d)]
+            for target in targets:
+                q, info = self.reach(target)
+                n_solves += 1
+                if info.success:
+                    return IKCatchResult(True, int(k), float(t[k]), target, q, n_solves)
+        return IKCatchResult(False, -1, float("nan"), None, None, n_solves)
+
+
+def throws_toward(obj: str, n: int, aim_low, aim_high, front, distance: float = 3.0,
+                  flight_time=(0.7, 0.9), rate: float = 120.0, random_state=None):
+    """Throws of :mod:`robots.throws` aimed at a box around a robot from ``distance`` in front of it.
+
+    Each throw aims (ballistically, before drag) its centre of mass at a point uniform in the
+    box [aim_low, aim_high], released ``distance`` metres away along ``front`` (horizontal)
+    at the same height, with a flight time uniform in ``flight_time``, a uniformly random
+    orientation and the object's spin range; it is simulated (drag, rotation) for the flight
+    time plus 0.15 s.
+
+    Parameters
+    ----------
+    obj : str
+        An object of :data:`robots.throws.OBJECTS`.
+    n : int
+    aim_low, aim_high : array_like (3,)
+    front : array_like (3,)
+        Direction from the robot to the thrower.
+    distance : float
+        [m]
+    flight_time : (float, float)
+        [s]
+    rate : float
+        Samples per second [Hz].
+    random_state : None, int or Generator
+
+    Returns
+    -------
+    list of robots.throws.Throw
+    """
+    from probmp.validation import check_random_state
+    from robots.throws import OBJECTS, simulate_throws
+
+    if obj not in OBJECTS:
+        raise ValueError(f"obj must be one of {sorted(OBJECTS)}, got {obj!r}")
+    n = check_int(n, "n", minimum=1)
+    lo, hi = check_array(aim_low, "aim_low", shape=(3,)), check_array(aim_high, "aim_high", shape=(3,))
+    d = check_array(front, "front", shape=(3,))
+    d = d / np.linalg.norm(d)
+    rng = check_random_state(random_state)
+    aim = rng.uniform(lo, hi, (n, 3))
+    T = rng.uniform(flight_time[0], flight_time[1], n)
+    start = aim + float(distance) * d
+    g = np.array([0.0, 0.0, -9.81])
+    v = (aim - start - 0.5 * g * T[:, None] ** 2) / T[:, None]
+    q = rng.standard_normal((n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    axis = rng.standard_normal((n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    w = axis * rng.uniform(*OBJECTS[obj].omega_range, (n, 1))
+    x0 = np.concatenate([start, v, q, w], 1)
+    duration = float(flight_time[1]) + 0.15
+    return simulate_throws(obj, n, duration=duration, rate=rate, initial_state=x0, random_state=rng)

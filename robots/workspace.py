@@ -1,0 +1,642 @@
+"""Reachable space of an arm and graspable space of an object as Gaussian mixtures over hand poses.
+
+Report Sec. 1.2.2 (Figs. 6 and 7; Kim, Shukla & Billard, "Catching objects in flight",
+IEEE T-RO 2014): instead of solving inverse kinematics, the robot keeps a density of the
+hand poses it can reach (learned by motor babbling) and, per object, a density of the hand
+poses that grasp it (learned from demonstrations on the static object, in the object's frame).
+:mod:`robots.catch_planner` combines them along a predicted flight.
+
+Pose representation
+-------------------
+A hand pose (position p, rotation R) enters the mixtures as the 9-vector
+
+    z = (p, R e_x, R e_y)        (position, the first two columns of R)
+
+— the "6D" rotation representation (Zhou et al., CVPR 2019). It is **continuous** and
+**one-to-one** on SO(3) (the third column is R e_x × R e_y, so nothing is lost), unlike a
+quaternion, whose two signs q and −q are the same rotation (a mixture on raw quaternions splits
+every cluster of orientations between two antipodal copies, or meets a sign flip inside one
+cluster), and unlike rotation vectors or Euler angles, which jump at ±π. Euclidean distance in
+it is a smooth function of the rotation angle (‖ΔR e_x‖² + ‖ΔR e_y‖² ≤ ‖ΔR‖²_F = 4(1 − cos θ)
+for a rotation by θ), and rotating the frame the pose is written in acts on it linearly:
+with A = diag(R_o, R_o, R_o), z_world = A z_object + (p_o, 0, 0) — which makes the graspable
+space of a flying object a mixture with closed-form transformed components
+(:mod:`robots.catch_planner`). A point of R⁹ maps back to a pose by Gram–Schmidt
+(:func:`features_to_poses`).
+
+Grasp demonstrations (the teacher, never seen by the learner)
+-------------------------------------------------------------
+:func:`grasp_demonstrations` simulates what kinesthetic teaching on the static object gives:
+a teacher places the robot's hand frame (approach axis = the hand frame's z, the closing
+direction of the fingers its y) at grasp poses in the object frame of :mod:`robots.throws`
+(origin at the object's point of interest, axes of the object; handle and bottle axis = z):
+
+* **hammer** and **racket** (handle along z): a point on the handle axis at height
+  s ~ U(s_lo, s_hi) (hammer −0.10..0.06 m, racket −0.12..0.08 m around the point of interest),
+  approach from the side at azimuth φ ~ N(0, 35°) clipped to ±80° about the handle (the
+  hammer's claw and the racket's face are avoided), the fingers closing around the handle
+  (hand x along the handle), hand frame 3.5 cm from the axis (palm thickness + handle radius);
+* **bottle_empty**, **bottle_half** (axis z): the body below the neck, s ~ U(−0.17, −0.04) m
+  (point of interest at the neck), azimuth φ ~ U(−π, π) (the bottle is round), 4.5 cm from the
+  axis;
+* **ball**: approach direction uniform on the sphere, roll about it uniform, hand frame 5 cm
+  from the centre;
+
+and human-like variability on top: the hand's x tilted off the axis by N(0, 6°), a roll about
+the approach axis N(0, 8°), the distance ±N(0, 5 mm) and a position jitter N(0, 3 mm) per axis.
+:func:`in_grasp_region` tests a pose against the same region (the benchmark's check of a
+planned pose); the mixtures only ever see the sampled poses.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+from probmp.gmm import GaussianMixture
+from probmp.io import register
+from probmp.validation import check_array, check_fitted, check_int, check_random_state
+
+__all__ = ["CHAINS", "GRASP_OBJECTS", "poses_to_features", "features_to_poses", "check_poses",
+           "babble", "bic_scores", "grasp_demonstrations", "in_grasp_region", "outside_poses",
+           "ReachableSpace", "GraspableSpace"]
+
+#: (robot, chain) -> the joints the babbling moves (the others stay at ``robot.home``).
+CHAINS = {
+    ("icub", "right_arm"): ("r_shoulder_pitch", "r_shoulder_roll", "r_shoulder_yaw", "r_elbow",
+                            "r_wrist_prosup", "r_wrist_pitch", "r_wrist_yaw"),
+    ("icub", "right_arm_torso"): ("torso_pitch", "torso_roll", "torso_yaw", "r_shoulder_pitch",
+                                  "r_shoulder_roll", "r_shoulder_yaw", "r_elbow", "r_wrist_prosup",
+                                  "r_wrist_pitch", "r_wrist_yaw"),
+    ("kuka_lwr4", "arm"): ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6", "joint_7"),
+}
+#: The objects of :mod:`robots.throws` that have a grasp teacher.
+GRASP_OBJECTS = ("hammer", "racket", "bottle_empty", "bottle_half", "ball")
+
+_DEG = np.pi / 180.0
+# teacher: (kind, s_lo, s_hi, distance) of each object's graspable region
+_TEACHER = {
+    "hammer": ("handle", -0.10, 0.06, 0.035),
+    "racket": ("handle", -0.12, 0.08, 0.035),
+    "bottle_empty": ("body", -0.17, -0.04, 0.045),
+    "bottle_half": ("body", -0.17, -0.04, 0.045),
+    "ball": ("sphere", 0.0, 0.0, 0.05),
+}
+
+
+@functools.lru_cache(maxsize=4)
+def _load_robot(name: str):
+    from robots.plant import load
+
+    return load(name)
+
+
+# ---------------------------------------------------------------- representation
+def check_poses(poses, name: str = "poses", tol: float = 1e-6) -> np.ndarray:
+    """Validate homogeneous poses (n, 4, 4) (or one (4, 4)): finite, rotation blocks orthonormal.
+
+    Parameters
+    ----------
+    poses : array_like (n, 4, 4) or (4, 4)
+    name : str
+        The argument's name in error messages.
+    tol : float
+        Largest |RᵀR − I| entry and |det R − 1| accepted.
+
+    Returns
+    -------
+    ndarray (n, 4, 4)
+    """
+    P = check_array(poses, name)
+    if P.ndim == 2:
+        P = P[None]
+    if P.ndim != 3 or P.shape[1:] != (4, 4) or len(P) == 0:
+        raise ValueError(f"{name} must have shape (n, 4, 4) or (4, 4), got {np.shape(poses)}")
+    R = P[:, :3, :3]
+    err = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max()
+    if err > tol or np.abs(np.linalg.det(R) - 1.0).max() > tol:
+        raise ValueError(f"{name}: rotation blocks are not orthonormal (unit orientations required)")
+    return P
+
+
+def poses_to_features(poses) -> np.ndarray:
+    """Hand poses (n, 4, 4) -> features (n, 9) = (p, R e_x, R e_y) (not validated).
+
+    Parameters
+    ----------
+    poses : ndarray (n, 4, 4)
+
+    Returns
+    -------
+    ndarray (n, 9)
+    """
+    P = np.asarray(poses, float)
+    return np.concatenate([P[:, :3, 3], P[:, :3, 0], P[:, :3, 1]], axis=1)
+
+
+def features_to_poses(Z) -> np.ndarray:
+    """Features (n, 9) -> poses (n, 4, 4), the rotation by Gram–Schmidt of (R e_x, R e_y).
+
+    Parameters
+    ----------
+    Z : ndarray (n, 9)
+
+    Returns
+    -------
+    ndarray (n, 4, 4)
+    """
+    Z = np.asarray(Z, float)
+    a = Z[:, 3:6] / np.linalg.norm(Z[:, 3:6], axis=1, keepdims=True)
+    b = Z[:, 6:9] - np.sum(a * Z[:, 6:9], axis=1, keepdims=True) * a
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    T = np.zeros((len(Z), 4, 4))
+    T[:, :3, 0], T[:, :3, 1] = a, b
+    T[:, 0, 2] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    T[:, 1, 2] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    T[:, 2, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    T[:, :3, 3] = Z[:, :3]
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def _rotations(n, rng):
+    q = rng.standard_normal((n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+
+
+def _axis_angle(axis, angle):
+    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    K = np.zeros(axis.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -axis[..., 2], axis[..., 1], -axis[..., 0]
+    K = K - np.swapaxes(K, -1, -2)
+    s, c = np.sin(angle)[..., None, None], np.cos(angle)[..., None, None]
+    return np.eye(3) + s * K + (1 - c) * (K @ K)
+
+
+# ---------------------------------------------------------------- babbling
+def babble(robot, chain: str, n_samples: int, random_state=None):
+    """Motor babbling: joints of ``chain`` uniform within their limits, the others at home.
+
+    Parameters
+    ----------
+    robot : str or robots.plant.Robot
+        ``"icub"`` or ``"kuka_lwr4"`` (or a loaded robot of that name).
+    chain : str
+        A chain of :data:`CHAINS` for that robot.
+    n_samples : int
+    random_state : None, int or Generator
+
+    Returns
+    -------
+    Q : ndarray (n_samples, n_q)
+        Configurations.
+    poses : ndarray (n_samples, 4, 4)
+        Hand poses (the robot's default frame) by batched forward kinematics.
+    """
+    rob = _load_robot(robot) if isinstance(robot, str) else robot
+    if (rob.name, chain) not in CHAINS:
+        raise ValueError(f"chain must be one of {[c for r, c in CHAINS if r == rob.name]} for {rob.name}, got {chain!r}")
+    n_samples = check_int(n_samples, "n_samples", minimum=1)
+    rng = check_random_state(random_state)
+    idx = [rob.joint_names.index(j) for j in CHAINS[(rob.name, chain)]]
+    Q = np.tile(rob.home, (n_samples, 1))
+    Q[:, idx] = rng.uniform(rob.lower[idx], rob.upper[idx], size=(n_samples, len(idx)))
+    return Q, rob.fk(Q)
+
+
+def bic_scores(Z, candidates, covariance_type: str = "full", reg_covar: float = 1e-4, random_state=None) -> dict:
+    """Bayesian information criterion of mixtures of each size in ``candidates`` on features Z.
+
+    BIC = −2 Σ log p(z_i) + n_params log n, n_params = (K − 1) + K D + K D (D + 1) / 2.
+
+    Parameters
+    ----------
+    Z : array_like (n, D)
+    candidates : sequence of int
+    covariance_type, reg_covar, random_state
+        As :class:`probmp.gmm.GaussianMixture`.
+
+    Returns
+    -------
+    dict
+        K -> BIC (the best K is ``min(scores, key=scores.get)``).
+    """
+    Z = check_array(Z, "Z", ndim=2)
+    n, D = Z.shape
+    out = {}
+    for K in candidates:
+        K = check_int(K, "candidates", minimum=1)
+        gmm = GaussianMixture(K, covariance_type=covariance_type, reg_covar=reg_covar, max_iter=200,
+                              random_state=random_state).fit(Z)
+        n_params = (K - 1) + K * D + K * D * (D + 1) / 2
+        out[K] = float(-2.0 * gmm.log_likelihood(Z).sum() + n_params * np.log(n))
+    return out
+
+
+def outside_poses(positions, n: int, margin: float = 0.05, random_state=None) -> np.ndarray:
+    """Poses truly outside a workspace: uniform positions in the reached box enlarged by 30%,
+    kept when farther than ``margin`` from every reached position, with uniform orientations.
+
+    Parameters
+    ----------
+    positions : array_like (m, 3)
+        Reached hand positions (a dense babbling).
+    n : int
+    margin : float
+        [m]
+    random_state : None, int or Generator
+
+    Returns
+    -------
+    ndarray (n, 4, 4)
+    """
+    from scipy.spatial import cKDTree
+
+    X = check_array(positions, "positions", shape=(None, 3))
+    n = check_int(n, "n", minimum=1)
+    rng = check_random_state(random_state)
+    lo, hi = X.min(0), X.max(0)
+    c, h = 0.5 * (lo + hi), 0.65 * (hi - lo)
+    tree = cKDTree(X)
+    kept = []
+    while sum(len(k) for k in kept) < n:
+        P = rng.uniform(c - h, c + h, size=(4 * n, 3))
+        d, _ = tree.query(P)
+        kept.append(P[d > margin])
+    P = np.concatenate(kept)[:n]
+    T = np.zeros((n, 4, 4))
+    T[:, :3, :3] = _rotations(n, rng)
+    T[:, :3, 3] = P
+    T[:, 3, 3] = 1.0
+    return T
+
+
+# ---------------------------------------------------------------- grasp teacher
+def grasp_demonstrations(obj: str, n: int, random_state=None) -> np.ndarray:
+    """Simulated grasp demonstrations on the static object: hand poses in the object frame.
+
+    The teacher model is in the module docstring.
+
+    Parameters
+    ----------
+    obj : str
+        One of :data:`GRASP_OBJECTS`.
+    n : int
+    random_state : None, int or Generator
+
+    Returns
+    -------
+    ndarray (n, 4, 4)
+        Hand poses in the object frame (hand -> object).
+    """
+    if obj not in _TEACHER:
+        raise ValueError(f"obj must be one of {GRASP_OBJECTS}, got {obj!r}")
+    n = check_int(n, "n", minimum=1)
+    rng = check_random_state(random_state)
+    kind, s_lo, s_hi, dist = _TEACHER[obj]
+    dist = dist + 0.005 * rng.standard_normal(n)
+    if kind == "sphere":
+        approach = rng.standard_normal((n, 3))
+        approach /= np.linalg.norm(approach, axis=1, keepdims=True)
+        helper = rng.standard_normal((n, 3))
+        x = np.cross(helper, approach)
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+        centre = np.zeros((n, 3))
+    else:
+        if kind == "handle":
+            phi = np.clip(35 * _DEG * rng.standard_normal(n), -80 * _DEG, 80 * _DEG)
+        else:
+            phi = rng.uniform(-np.pi, np.pi, n)
+        s = rng.uniform(s_lo, s_hi, n)
+        radial = np.stack([np.cos(phi), np.sin(phi), np.zeros(n)], 1)
+        approach = -radial  # towards the axis
+        x = np.tile([0.0, 0.0, 1.0], (n, 1))
+        # tilt the hand's x off the axis (about the radial direction)
+        x = np.einsum("nij,nj->ni", _axis_angle(radial, 6 * _DEG * rng.standard_normal(n)), x)
+        approach = approach - np.sum(approach * x, 1, keepdims=True) * x
+        approach /= np.linalg.norm(approach, axis=1, keepdims=True)
+        centre = np.stack([np.zeros(n), np.zeros(n), s], 1)
+    # roll about the approach axis
+    x = np.einsum("nij,nj->ni", _axis_angle(approach, 8 * _DEG * rng.standard_normal(n)), x)
+    x -= np.sum(x * approach, 1, keepdims=True) * approach
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(approach, x)
+    T = np.zeros((n, 4, 4))
+    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2] = x, y, approach
+    T[:, :3, 3] = centre - dist[:, None] * approach + 0.003 * rng.standard_normal((n, 3))
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def in_grasp_region(obj: str, poses, tol_pos: float = 0.015, tol_rot: float = 20 * _DEG) -> np.ndarray:
+    """Whether hand poses in the object frame lie in the teacher's grasp region (with tolerances).
+
+    The region of the module docstring without its variability: the hand's approach axis
+    within ``tol_rot`` of pointing at the axis (centre) from its distance, the hand's x within
+    ``tol_rot`` of the handle axis (not for the ball), the position within ``tol_pos`` of the
+    region.
+
+    Parameters
+    ----------
+    obj : str
+    poses : array_like (n, 4, 4) or (4, 4)
+        Hand poses in the object frame.
+    tol_pos, tol_rot : float
+        [m], [rad]
+
+    Returns
+    -------
+    ndarray (n,) of bool
+    """
+    if obj not in _TEACHER:
+        raise ValueError(f"obj must be one of {GRASP_OBJECTS}, got {obj!r}")
+    P = check_poses(poses, "poses", tol=1e-4)
+    kind, s_lo, s_hi, dist = _TEACHER[obj]
+    p, x, a = P[:, :3, 3], P[:, :3, 0], P[:, :3, 2]
+    if kind == "sphere":
+        d = np.linalg.norm(p, axis=1)
+        ok = np.abs(d - dist) < tol_pos
+        cos = np.sum(-p * a, 1) / np.maximum(d, 1e-9)
+        return ok & (cos > np.cos(tol_rot))
+    s = p[:, 2]
+    r = np.linalg.norm(p[:, :2], axis=1)
+    ok = (s > s_lo - tol_pos) & (s < s_hi + tol_pos) & (np.abs(r - dist) < tol_pos)
+    radial = np.column_stack([p[:, :2], np.zeros(len(p))]) / np.maximum(r, 1e-9)[:, None]
+    ok &= np.sum(-radial * a, 1) > np.cos(tol_rot)
+    ok &= x[:, 2] > np.cos(tol_rot)
+    if kind == "handle":
+        phi = np.arctan2(p[:, 1], p[:, 0])
+        ok &= np.abs(phi) < 80 * _DEG + tol_rot
+    return ok
+
+
+# ---------------------------------------------------------------- the two spaces
+class _PoseMixture(BaseEstimator):
+    """Shared fitting, queries and model-file state of the two pose mixtures."""
+
+    def _fit_features(self, Z, rng):
+        check_int(self.n_components, "n_components", minimum=1)
+        if not 0.0 < self.holdout < 0.9:
+            raise ValueError(f"holdout must be in (0, 0.9), got {self.holdout!r}")
+        if not 0.5 <= self.keep < 1.0:
+            raise ValueError(f"keep must be in [0.5, 1), got {self.keep!r}")
+        perm = rng.permutation(len(Z))
+        n_hold = max(1, int(round(self.holdout * len(Z))))
+        hold, train = Z[perm[:n_hold]], Z[perm[n_hold:]]
+        if len(train) < self.n_components:
+            raise ValueError(f"n_components={self.n_components} is larger than the training poses ({len(train)})")
+        self.gmm_ = GaussianMixture(self.n_components, covariance_type=self.covariance_type,
+                                    reg_covar=self.reg_covar, max_iter=self.max_iter,
+                                    random_state=rng).fit(train)
+        ll = self.gmm_.log_likelihood(hold)
+        self.threshold_ = float(np.quantile(ll, 1.0 - self.keep))
+        self.holdout_log_likelihood_ = float(ll.mean())
+        self.n_train_ = int(len(train))
+        return self
+
+    def _features(self, poses, name="poses"):
+        check_fitted(self, "gmm_")
+        return poses_to_features(check_poses(poses, name, tol=1e-4))
+
+    def log_likelihood(self, poses) -> np.ndarray:
+        """Log density of hand poses under the mixture (on the features z).
+
+        Parameters
+        ----------
+        poses : array_like (n, 4, 4) or (4, 4)
+
+        Returns
+        -------
+        ndarray (n,)
+        """
+        Z = self._features(poses)
+        return self.gmm_.log_likelihood(Z)
+
+    def contains(self, poses) -> np.ndarray:
+        """Whether each pose's log density reaches :attr:`threshold_`.
+
+        Parameters
+        ----------
+        poses : array_like (n, 4, 4) or (4, 4)
+
+        Returns
+        -------
+        ndarray (n,) of bool
+        """
+        return self.log_likelihood(poses) >= self.threshold_
+
+    def _state(self, extra):
+        check_fitted(self, "gmm_")
+        seed = self.random_state if isinstance(self.random_state, (int, type(None))) else None
+        params = {k: getattr(self, k) for k in self.get_params(deep=False) if k != "random_state"}
+        params["random_state"] = seed
+        params |= {"threshold": self.threshold_, "holdout_log_likelihood": self.holdout_log_likelihood_,
+                   "n_train": self.n_train_} | extra
+        g = self.gmm_
+        return params, {"weights": g.weights_, "means": g.means_, "covariances": g.covariances_}
+
+    @classmethod
+    def _from(cls, params, arrays, names):
+        params = dict(params)
+        fitted = {k: params.pop(k) for k in ["threshold", "holdout_log_likelihood", "n_train"] + names}
+        model = cls(**params)
+        model.gmm_ = GaussianMixture.from_parameters(arrays["weights"], arrays["means"], arrays["covariances"])
+        model.threshold_ = float(fitted.pop("threshold"))
+        model.holdout_log_likelihood_ = float(fitted.pop("holdout_log_likelihood"))
+        model.n_train_ = int(fitted.pop("n_train"))
+        for k, v in fitted.items():
+            setattr(model, k + "_", v)
+        return model
+
+
+@register
+class ReachableSpace(_PoseMixture):
+    """Gaussian mixture of the hand poses an arm reaches, learned by motor babbling (Fig. 6).
+
+    Parameters
+    ----------
+    robot : {"icub", "kuka_lwr4"}
+    chain : str
+        A chain of :data:`CHAINS`: ``"right_arm"`` or ``"right_arm_torso"`` (iCub), ``"arm"`` (LWR).
+    n_components : int
+        Gaussians of the mixture (10 as in Fig. 6; :func:`bic_scores` gives BIC's choice).
+    n_samples : int
+        Babbled configurations when ``fit`` is given no poses.
+    holdout : float in (0, 0.9)
+        Fraction of the poses held out to calibrate :attr:`threshold_`.
+    keep : float in [0.5, 1)
+        The threshold keeps this fraction of the held-out (reachable) poses.
+    covariance_type, reg_covar, max_iter
+        As :class:`probmp.gmm.GaussianMixture`.
+    random_state : None, int or Generator
+
+    Attributes
+    ----------
+    gmm_ : probmp.gmm.GaussianMixture
+        The mixture over z = (p, R e_x, R e_y) (9,) (module docstring).
+    threshold_ : float
+        Log-density level of reachability (the held-out (1 − keep)-quantile).
+    holdout_log_likelihood_ : float
+        Mean log density of the held-out poses.
+    n_train_ : int
+    frame_ : str
+        The hand frame of the poses.
+    """
+
+    def __init__(self, robot="icub", chain="right_arm", n_components=10, n_samples=20000, holdout=0.2,
+                 keep=0.99, covariance_type="full", reg_covar=1e-4, max_iter=200, random_state=None):
+        self.robot = robot
+        self.chain = chain
+        self.n_components = n_components
+        self.n_samples = n_samples
+        self.holdout = holdout
+        self.keep = keep
+        self.covariance_type = covariance_type
+        self.reg_covar = reg_covar
+        self.max_iter = max_iter
+        self.random_state = random_state
+
+    def fit(self, X=None) -> "ReachableSpace":
+        """Learn the mixture from hand poses, by default from a fresh motor babbling.
+
+        Parameters
+        ----------
+        X : array_like (n, 4, 4), optional
+            Reached hand poses in the robot's world frame; None: :func:`babble` ``n_samples``
+            configurations of ``chain`` (uniform in the joint limits) and take their poses.
+
+        Returns
+        -------
+        self
+        """
+        if (self.robot, self.chain) not in CHAINS:
+            raise ValueError(f"robot and chain must be one of {sorted(CHAINS)}, got {(self.robot, self.chain)!r}")
+        rng = check_random_state(self.random_state)
+        if X is None:
+            check_int(self.n_samples, "n_samples", minimum=10)
+            _, X = babble(self.robot, self.chain, self.n_samples, random_state=rng)
+        X = check_poses(X, "X", tol=1e-4)
+        self.frame_ = _load_robot(self.robot).default_frame if self.robot in ("icub", "kuka_lwr4") else ""
+        return self._fit_features(poses_to_features(X), rng)
+
+    def orientation_given_position(self, position) -> GaussianMixture:
+        """p(R e_x, R e_y | p): the mixture over the 6 orientation features at one position (GMR).
+
+        Parameters
+        ----------
+        position : array_like (3,)
+
+        Returns
+        -------
+        probmp.gmm.GaussianMixture
+            Over 6 dimensions.
+        """
+        check_fitted(self, "gmm_")
+        x = check_array(position, "position", shape=(3,))
+        return self.gmm_.condition([0, 1, 2], x)
+
+    def mean_orientation(self, positions) -> np.ndarray:
+        """The GMR orientation E[(R e_x, R e_y) | p], made a rotation (Gram–Schmidt), per position.
+
+        Parameters
+        ----------
+        positions : array_like (n, 3)
+
+        Returns
+        -------
+        ndarray (n, 3, 3)
+        """
+        check_fitted(self, "gmm_")
+        P = check_array(positions, "positions", shape=(None, 3))
+        mean = self.gmm_.regress(P, [0, 1, 2])
+        return features_to_poses(np.concatenate([P, mean], 1))[:, :3, :3]
+
+    def position_log_likelihood(self, positions) -> np.ndarray:
+        """Log density of the position marginal (any orientation).
+
+        Parameters
+        ----------
+        positions : array_like (n, 3)
+
+        Returns
+        -------
+        ndarray (n,)
+        """
+        check_fitted(self, "gmm_")
+        return self.gmm_.marginal([0, 1, 2]).log_likelihood(check_array(positions, "positions", shape=(None, 3)))
+
+    def to_state(self):
+        return self._state({"frame": self.frame_})
+
+    @classmethod
+    def from_state(cls, params, arrays):
+        return cls._from(params, arrays, ["frame"])
+
+
+@register
+class GraspableSpace(_PoseMixture):
+    """Gaussian mixture of the hand poses that grasp one object, in the object's frame (Fig. 7).
+
+    Parameters
+    ----------
+    obj : str
+        One of :data:`GRASP_OBJECTS` (the objects of :mod:`robots.throws`).
+    n_components : int
+    n_demos : int
+        Simulated grasp demonstrations (:func:`grasp_demonstrations`) when ``fit`` is given none.
+    holdout, keep, covariance_type, reg_covar, max_iter, random_state
+        As :class:`ReachableSpace`.
+
+    Attributes
+    ----------
+    gmm_ : probmp.gmm.GaussianMixture
+        Over the hand's features z (9,) in the object frame.
+    threshold_, holdout_log_likelihood_, n_train_
+        As :class:`ReachableSpace`.
+    """
+
+    def __init__(self, obj="hammer", n_components=12, n_demos=3000, holdout=0.2, keep=0.99,
+                 covariance_type="full", reg_covar=1e-4, max_iter=200, random_state=None):
+        self.obj = obj
+        self.n_components = n_components
+        self.n_demos = n_demos
+        self.holdout = holdout
+        self.keep = keep
+        self.covariance_type = covariance_type
+        self.reg_covar = reg_covar
+        self.max_iter = max_iter
+        self.random_state = random_state
+
+    def fit(self, X=None) -> "GraspableSpace":
+        """Learn the mixture from demonstrated grasps (hand poses in the object frame).
+
+        Parameters
+        ----------
+        X : array_like (n, 4, 4), optional
+            Demonstrated hand poses in the object frame; None: ``n_demos`` simulated ones.
+
+        Returns
+        -------
+        self
+        """
+        if self.obj not in GRASP_OBJECTS:
+            raise ValueError(f"obj must be one of {GRASP_OBJECTS}, got {self.obj!r}")
+        rng = check_random_state(self.random_state)
+        if X is None:
+            check_int(self.n_demos, "n_demos", minimum=10)
+            X = grasp_demonstrations(self.obj, self.n_demos, random_state=rng)
+        X = check_poses(X, "X", tol=1e-4)
+        return self._fit_features(poses_to_features(X), rng)
+
+    def to_state(self):
+        return self._state({})
+
+    @classmethod
+    def from_state(cls, params, arrays):
+        return cls._from(params, arrays, [])

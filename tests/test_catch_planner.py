@@ -1,0 +1,152 @@
+"""robots.catch_planner: the IK-free catch search, its input checks, model files, the IK baseline."""
+
+import numpy as np
+import pytest
+
+from probmp import io
+from robots.catch_planner import CatchPlanner, IKCatchSearch, quaternions_to_matrices, throws_toward
+from robots.workspace import GraspableSpace, ReachableSpace, babble, grasp_demonstrations
+
+
+@pytest.fixture(scope="module")
+def planner():
+    rs = ReachableSpace("icub", "right_arm_torso", n_components=10, n_samples=6000, random_state=0).fit()
+    gs = GraspableSpace("hammer", n_demos=1500, random_state=0).fit()
+    return CatchPlanner(rs, gs)
+
+
+@pytest.fixture(scope="module")
+def workspace_box():
+    _, X = babble("icub", "right_arm_torso", 20000, random_state=4)
+    P = X[:, :3, 3]
+    return P.min(0), P.max(0)
+
+
+def _object_at_best_grasp(planner, seed=0):
+    """An object trajectory whose pose at t = 0.5 puts a demonstrated grasp at a reached pose."""
+    _, X = babble("icub", "right_arm_torso", 500, random_state=seed)
+    hand = X[np.argmax(planner.reachable.log_likelihood(X))]
+    G = grasp_demonstrations("hammer", 1, random_state=seed)[0]
+    obj = hand @ np.linalg.inv(G)  # object pose that puts the hand at `hand`
+    t = np.linspace(0.35, 0.9, 50)
+    poses = np.tile(obj, (50, 1, 1))
+    poses[:, :3, 3] += np.outer(t - 0.5, [-4.0, 0.0, 0.5])  # passing by along x
+    return t, poses, hand
+
+
+def test_plan_finds_the_pose_where_the_object_passes_through_the_workspace(planner):
+    t, poses, hand = _object_at_best_grasp(planner)
+    plan = planner.plan(t, poses, now=0.3, time_to_reach=0.05)
+    assert plan.catchable
+    assert abs(plan.time - 0.5) < 0.03
+    assert np.linalg.norm(plan.hand_pose[:3, 3] - hand[:3, 3]) < 0.05
+    np.testing.assert_allclose(plan.hand_pose[:3, :3] @ plan.hand_pose[:3, :3].T, np.eye(3), atol=1e-12)
+    assert plan.score == pytest.approx(plan.reach_log_likelihood + plan.grasp_log_likelihood)
+    # the seeding stage already ranks the times around 0.5 s first
+    assert abs(t[np.argmax(plan.candidate_scores)] - 0.5) < 0.05
+
+
+def test_time_to_reach_excludes_candidates(planner):
+    t, poses, _ = _object_at_best_grasp(planner)
+    late = planner.plan(t, poses, now=0.3, time_to_reach=0.4)
+    assert late.time >= 0.7 - 1e-12 and np.all(np.isneginf(late.candidate_scores[t - 0.3 < 0.4]))
+    assert not late.catchable  # by then the object has left the workspace
+    none = planner.plan(t, poses, now=0.3, time_to_reach=5.0)
+    assert not none.catchable and none.index == -1
+    f = planner.plan(t, poses, now=0.3, time_to_reach=lambda p: np.full(len(p), 0.05))
+    assert f.catchable
+
+
+def test_object_far_away_is_not_catchable(planner):
+    t, poses, _ = _object_at_best_grasp(planner)
+    far = poses.copy()
+    far[:, :3, 3] += [0.0, 0.0, 2.0]
+    assert not planner.plan(t, far, now=0.3).catchable
+
+
+def test_states_and_poses_give_the_same_plan(planner):
+    t, poses, _ = _object_at_best_grasp(planner)
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(poses[:, :3, :3]).as_quat()[:, [3, 0, 1, 2]]
+    q[::2] *= -1  # the sign of a quaternion does not matter
+    states = np.concatenate([poses[:, :3, 3], q, np.zeros((50, 6))], 1)
+    a, b = planner.plan(t, poses, 0.3), planner.plan(t, states, 0.3)
+    assert a.index == b.index
+    np.testing.assert_allclose(a.hand_pose, b.hand_pose, atol=1e-9)
+    np.testing.assert_allclose(quaternions_to_matrices(q), poses[:, :3, :3], atol=1e-12)
+
+
+def test_bad_input_names_the_argument(planner):
+    t, poses, _ = _object_at_best_grasp(planner)
+    with pytest.raises(ValueError, match="times"):
+        planner.plan(t[::-1], poses)
+    with pytest.raises(ValueError, match="times"):
+        planner.plan([], poses[:0])
+    with pytest.raises(ValueError, match="object_poses"):
+        planner.plan(t, poses[:-1])
+    bad = poses.copy()
+    bad[3, 0, 3] = np.nan
+    with pytest.raises(ValueError, match="object_poses"):
+        planner.plan(t, bad)
+    states = np.zeros((50, 13))
+    states[:, 3] = 2.0  # non-unit quaternions
+    with pytest.raises(ValueError, match="object_poses"):
+        planner.plan(t, states)
+    with pytest.raises(ValueError, match="time_to_reach"):
+        planner.plan(t, poses, time_to_reach=-1.0)
+    with pytest.raises(ValueError, match="now"):
+        planner.plan(t, poses, now=np.nan)
+    with pytest.raises(TypeError, match="graspable"):
+        CatchPlanner(planner.reachable, planner.reachable)
+
+
+def test_model_file_round_trip(planner, tmp_path):
+    t, poses, _ = _object_at_best_grasp(planner, seed=1)
+    loaded = io.load(io.save(planner, tmp_path / "planner"))
+    a, b = planner.plan(t, poses, 0.3), loaded.plan(t, poses, 0.3)
+    assert a.catchable == b.catchable and a.index == b.index
+    np.testing.assert_array_equal(a.hand_pose, b.hand_pose)
+
+
+def test_planner_agrees_with_ik_on_throws(planner, workspace_box):
+    from robots.plant import load
+
+    lo, hi = workspace_box
+    c, h = 0.5 * (lo + hi), 0.3 * (hi - lo)
+    throws = throws_toward("hammer", 6, c - h, c + h, [-1.0, 0.0, 0.0], random_state=3)
+    rob = load("icub")
+    Qb, Xb = babble(rob, "right_arm_torso", 5000, random_state=3)
+    search = IKCatchSearch(rob, grasp_demonstrations("hammer", 4, random_state=1), Qb, Xb, restarts=1, max_iter=50)
+    reached = 0
+    n_catchable = 0
+    for th in throws:
+        idx = np.linspace(40, len(th.t) - 1, 50).astype(int)
+        plan = planner.plan(th.t[idx], th.state[idx], now=0.3, time_to_reach=0.2)
+        if plan.catchable:
+            n_catchable += 1
+            _, info = search.reach(plan.hand_pose)
+            reached += info.success
+    assert n_catchable >= 3  # aimed at the middle of the workspace
+    assert reached >= n_catchable - 1
+
+
+def test_ik_search_reports_failure_without_raising(planner):
+    from robots.plant import load
+
+    rob = load("icub")
+    t, poses, _ = _object_at_best_grasp(planner)
+    far = poses.copy()
+    far[:, :3, 3] += [0.0, 0.0, 3.0]
+    search = IKCatchSearch(rob, grasp_demonstrations("hammer", 1, random_state=0), restarts=0, max_iter=10)
+    res = search.search(t[:3], far[:3])
+    assert not res.catchable and res.n_solves == 3
+
+
+def test_throws_toward_aims_at_the_box():
+    th = throws_toward("ball", 5, [0.0, 0.0, 0.5], [0.1, 0.1, 0.6], [1.0, 0.0, 0.0], flight_time=(0.8, 0.8), random_state=0)
+    assert len(th) == 5
+    x0 = th[0].position[0]
+    assert 2.8 < x0[0] < 3.2
+    with pytest.raises(ValueError, match="obj"):
+        throws_toward("anvil", 1, [0, 0, 0], [1, 1, 1], [1, 0, 0])

@@ -1,0 +1,135 @@
+"""robots.workspace: pose features, babbling, the reachable and graspable mixtures."""
+
+import numpy as np
+import pytest
+from sklearn.exceptions import NotFittedError
+
+from probmp import io
+from robots.workspace import (GRASP_OBJECTS, GraspableSpace, ReachableSpace, babble, bic_scores, check_poses,
+                              features_to_poses, grasp_demonstrations, in_grasp_region, outside_poses,
+                              poses_to_features)
+
+
+@pytest.fixture(scope="module")
+def icub_space():
+    return ReachableSpace("icub", "right_arm", n_components=10, n_samples=6000, random_state=0).fit()
+
+
+def _random_poses(n, seed=0):
+    rng = np.random.default_rng(seed)
+    q = rng.standard_normal((n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    from robots.catch_planner import quaternions_to_matrices
+
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = quaternions_to_matrices(q)
+    T[:, :3, 3] = rng.standard_normal((n, 3))
+    return T, q
+
+
+def test_features_round_trip_and_sign_free():
+    T, q = _random_poses(50)
+    np.testing.assert_allclose(features_to_poses(poses_to_features(T)), T, atol=1e-12)
+    # q and -q are one rotation: one feature vector (a raw quaternion would give two)
+    from robots.catch_planner import quaternions_to_matrices
+
+    np.testing.assert_allclose(quaternions_to_matrices(-q), quaternions_to_matrices(q), atol=1e-15)
+
+
+def test_check_poses_refuses_bad_input():
+    T, _ = _random_poses(3)
+    with pytest.raises(ValueError, match="poses"):
+        check_poses(T[:, :3])
+    bad = T.copy()
+    bad[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="poses"):
+        check_poses(bad)
+    scaled = T.copy()
+    scaled[:, :3, :3] *= 1.1
+    with pytest.raises(ValueError, match="orthonormal"):
+        check_poses(scaled)
+
+
+def test_babble_keeps_other_joints_at_home():
+    from robots.plant import load
+
+    rob = load("icub")
+    Q, X = babble(rob, "right_arm", 200, random_state=0)
+    moved = [rob.joint_names.index(j) for j in ("r_shoulder_pitch", "r_wrist_yaw")]
+    still = [rob.joint_names.index(j) for j in ("torso_pitch", "l_elbow")]
+    assert np.all(Q[:, still] == rob.home[still])
+    assert np.all((Q[:, moved] >= rob.lower[moved]) & (Q[:, moved] <= rob.upper[moved]))
+    assert Q[:, moved].std(0).min() > 0.1
+    np.testing.assert_allclose(X, rob.fk(Q))
+    with pytest.raises(ValueError, match="chain"):
+        babble(rob, "left_leg", 10)
+
+
+def test_reachable_space_separates_reached_from_outside(icub_space):
+    _, X = babble("icub", "right_arm", 40000, random_state=11)
+    held = X[:3000]
+    keep = icub_space.contains(held).mean()
+    assert 0.97 <= keep <= 1.0  # calibrated to keep 99% of reachable poses
+    out = outside_poses(X[:, :3, 3], 1000, random_state=1)
+    assert icub_space.contains(out).mean() < 0.15
+    assert icub_space.log_likelihood(held).mean() > icub_space.log_likelihood(out).mean() + 20
+
+
+def test_orientation_given_position_is_the_gmr_of_reached_poses(icub_space):
+    _, X = babble("icub", "right_arm", 20000, random_state=12)
+    p = X[:, :3, 3]
+    target = p[0]
+    near = np.linalg.norm(p - target, axis=1) < 0.03
+    cond = icub_space.orientation_given_position(target)
+    assert cond.n_features_in_ == 6
+    # reached orientations near that position are likelier under the conditional than random ones
+    Zn = poses_to_features(X[near])[:, 3:]
+    Tr, _ = _random_poses(500, seed=3)
+    Zr = poses_to_features(Tr)[:, 3:]
+    assert cond.log_likelihood(Zn).mean() > cond.log_likelihood(Zr).mean() + 2
+    R = icub_space.mean_orientation(target[None])
+    np.testing.assert_allclose(R[0] @ R[0].T, np.eye(3), atol=1e-12)
+    with pytest.raises(ValueError, match="position"):
+        icub_space.orientation_given_position([0.0, 0.0])
+
+
+def test_bic_prefers_the_true_number_of_clusters():
+    rng = np.random.default_rng(0)
+    Z = np.vstack([rng.normal(c, 0.1, size=(300, 3)) for c in (0.0, 3.0, 6.0)])
+    scores = bic_scores(Z, [1, 3, 8], random_state=0)
+    assert min(scores, key=scores.get) == 3
+
+
+@pytest.mark.parametrize("obj", GRASP_OBJECTS)
+def test_graspable_space_per_object(obj):
+    gs = GraspableSpace(obj, n_demos=1500, random_state=0).fit()
+    demos = grasp_demonstrations(obj, 400, random_state=9)
+    assert in_grasp_region(obj, demos, tol_rot=np.deg2rad(30)).mean() > 0.9
+    assert gs.contains(demos).mean() > 0.95
+    # hand poses 10 cm off the region are not graspable
+    off = demos.copy()
+    off[:, :3, 3] += np.array([0.0, 0.1, 0.1]) if obj != "ball" else off[:, :3, 3] * 2.0
+    assert gs.contains(off).mean() < 0.1
+    assert not in_grasp_region(obj, off).any()
+
+
+def test_not_fitted_and_bad_parameters():
+    with pytest.raises(NotFittedError):
+        ReachableSpace().log_likelihood(np.eye(4))
+    with pytest.raises(ValueError, match="chain"):
+        ReachableSpace("icub", "tail").fit()
+    with pytest.raises(ValueError, match="obj"):
+        GraspableSpace("anvil").fit()
+    with pytest.raises(ValueError, match="keep"):
+        GraspableSpace("ball", keep=1.5).fit()
+
+
+def test_model_files_round_trip(icub_space, tmp_path):
+    _, X = babble("icub", "right_arm", 100, random_state=2)
+    loaded = io.load(io.save(icub_space, tmp_path / "reach"))
+    np.testing.assert_array_equal(loaded.log_likelihood(X), icub_space.log_likelihood(X))
+    assert loaded.threshold_ == icub_space.threshold_ and loaded.frame_ == icub_space.frame_
+    gs = GraspableSpace("hammer", n_demos=500, random_state=0).fit()
+    g2 = io.load(io.save(gs, tmp_path / "grasp"))
+    D = grasp_demonstrations("hammer", 20, random_state=1)
+    np.testing.assert_array_equal(g2.log_likelihood(D), gs.log_likelihood(D))
