@@ -108,12 +108,14 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
 
 
 def convergence(rs, plot_path):
-    """Plan at every tracker update of one hammer throw toward the iCub (drag flight model)."""
+    """Plan at every third tracker update (40 Hz of the 120 Hz frames) of one hammer throw toward the iCub."""
     from ds.flight import FlightDynamics, FlightTracker
     from robots.throws import MocapSensor, make_dataset
 
-    _, train = make_dataset("hammer", 4, duration=1.0, random_state=5)
-    model = FlightDynamics("drag").fit(train)
+    # a learned model: the grasp point is 15 cm off the spinning hammer's centre of mass, so
+    # the physical (ballistic, drag) point models miss its cycloid by ~0.9 m over 1 s
+    _, train = make_dataset("hammer", 20, duration=1.0, random_state=5)
+    model = FlightDynamics("esn", {"n_reservoir": 100}, random_state=0).fit(train)
     gs = GraspableSpace("hammer", random_state=0).fit()
     planner = CatchPlanner(rs, gs)
     _, Xd = babble("icub", "right_arm_torso", 20000, random_state=4)
@@ -137,7 +139,7 @@ def convergence(rs, plot_path):
         rows.append((t_k, plan.time, *plan.hand_pose[:3, 3], plan.score, plan.catchable))
     rows = np.array(rows, float)
     final = rows[-1, 2:5]
-    print("\nconvergence of the chosen catch over tracker updates (one hammer throw, iCub, drag model):")
+    print("\nconvergence of the chosen catch over tracker updates (one hammer throw, iCub, ESN flight model):")
     print("  update t [s] | catch t [s] | hand position [m]        | |Δ to last| [cm] | score  | catchable")
     for r in rows:
         print(f"  {r[0]:12.3f} | {r[1]:11.3f} | {r[2]:7.3f} {r[3]:7.3f} {r[4]:7.3f} | "

@@ -10,8 +10,8 @@ from robots.workspace import GraspableSpace, ReachableSpace, babble, grasp_demon
 
 @pytest.fixture(scope="module")
 def planner():
-    rs = ReachableSpace("icub", "right_arm_torso", n_components=10, n_samples=6000, random_state=0).fit()
-    gs = GraspableSpace("hammer", n_demos=1500, random_state=0).fit()
+    rs = ReachableSpace("icub", "right_arm_torso", n_components=10, n_samples=6000, keep=0.85, random_state=0).fit()
+    gs = GraspableSpace("hammer", n_demos=1500, keep=0.95, random_state=0).fit()
     return CatchPlanner(rs, gs)
 
 

@@ -1,0 +1,103 @@
+"""Fig. 6: the reachable space of the iCub's right arm learned by motor babbling (report Sec. 1.2.2).
+
+(a) babbled hand positions; (b–d) log-likelihood contours of the position marginal of the
+10-Gaussian mixture in three slices through the workspace (the reachability threshold's
+position-marginal level dashed); (e) the orientation at the fixed hand position
+[−0.2, 0.2, 0.45] m (Fig. 6g's): density of the hand's x axis R e_x (azimuth, elevation) under
+the GMR conditional p(R e_x, R e_y | p), with the babbled orientations within 4 cm of that
+position. Prints the mixture's size, BIC's choice among 5–30 Gaussians, the held-out
+log-likelihood and the calibrated threshold.
+
+Usage: ``python figures/fig06_reachable.py [--out DIR] [--torso]`` (``PROBMP_QUICK=1``: smaller babbling).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from probmp import quick_mode
+from robots.workspace import ReachableSpace, babble, bic_scores, poses_to_features
+
+POSITION = np.array([-0.2, 0.2, 0.45])
+
+
+def sphere_grid(n_az=90, n_el=45):
+    az = np.linspace(-np.pi, np.pi, n_az)
+    el = np.linspace(-np.pi / 2, np.pi / 2, n_el)
+    A, E = np.meshgrid(az, el)
+    U = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], -1)
+    return A, E, U
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default="probmp-figures")
+    parser.add_argument("--torso", action="store_true", help="the right arm with the torso")
+    args = parser.parse_args(argv)
+    quick = quick_mode()
+    chain = "right_arm_torso" if args.torso else "right_arm"
+    n = 8000 if quick else 20000
+    rs = ReachableSpace("icub", chain, n_components=10, n_samples=n, random_state=0).fit()
+    _, X = babble("icub", chain, n, random_state=1)
+    P = X[:, :3, 3]
+    bic = bic_scores(poses_to_features(X), (5, 10, 15, 22, 30) if not quick else (5, 10, 15), random_state=0)
+    best = min(bic, key=bic.get)
+    print(f"iCub {chain}: {rs.n_components} Gaussians (BIC's choice among {sorted(bic)}: {best}); "
+          f"held-out mean log-likelihood {rs.holdout_log_likelihood_:.2f}, threshold {rs.threshold_:.2f} "
+          f"(keeps {rs.keep:.0%} of held-out babbling)")
+    pos = rs.gmm_.marginal([0, 1, 2])
+    level = np.quantile(pos.log_likelihood(P), 0.01)
+    print(f"position {POSITION.tolist()}: position log-density {pos.log_likelihood(POSITION[None])[0]:.2f} "
+          f"(1% quantile of babbled positions {level:.2f})")
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(15, 3.4))
+    ax = fig.add_subplot(1, 5, 1, projection="3d")
+    ax.scatter(*P[:3000].T, s=1, alpha=0.3)
+    ax.set_title("(a) babbled hand positions")
+    c = np.median(P, 0)
+    lo, hi = P.min(0) - 0.05, P.max(0) + 0.05
+    names = "xyz"
+    for k, (i, j, fixed) in enumerate([(0, 1, 2), (0, 2, 1), (1, 2, 0)]):
+        a = fig.add_subplot(1, 5, k + 2)
+        g1, g2 = np.meshgrid(np.linspace(lo[i], hi[i], 80), np.linspace(lo[j], hi[j], 80))
+        Q = np.tile(c, (g1.size, 1))
+        Q[:, i], Q[:, j] = g1.ravel(), g2.ravel()
+        L = pos.log_likelihood(Q).reshape(g1.shape)
+        cs = a.contourf(g1, g2, np.maximum(L, level - 10), levels=15, cmap="viridis")
+        a.contour(g1, g2, L, levels=[level], colors="w", linestyles="--")
+        near = np.abs(P[:, fixed] - c[fixed]) < 0.02
+        a.scatter(P[near, i], P[near, j], s=1, c="k", alpha=0.3)
+        a.set_xlabel(f"{names[i]} [m]")
+        a.set_ylabel(f"{names[j]} [m]")
+        a.set_title(f"({'bcd'[k]}) {names[fixed]} = {c[fixed]:.2f} m")
+        fig.colorbar(cs, ax=a, shrink=0.8)
+    a = fig.add_subplot(1, 5, 5)
+    A, E, U = sphere_grid()
+    cond = rs.orientation_given_position(POSITION).marginal([0, 1, 2])
+    L = cond.log_likelihood(U.reshape(-1, 3)).reshape(A.shape)
+    a.contourf(np.rad2deg(A), np.rad2deg(E), np.maximum(L, L.max() - 15), levels=15, cmap="magma")
+    near = np.linalg.norm(P - POSITION, axis=1) < 0.04
+    ex = X[near, :3, 0]
+    a.scatter(np.rad2deg(np.arctan2(ex[:, 1], ex[:, 0])), np.rad2deg(np.arcsin(np.clip(ex[:, 2], -1, 1))), s=4, c="c")
+    a.set_xlabel("azimuth of R e_x [deg]")
+    a.set_ylabel("elevation [deg]")
+    a.set_title(f"(e) orientation at p = {POSITION.tolist()}")
+    print(f"babbled poses within 4 cm of that position: {int(near.sum())}")
+    fig.tight_layout()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "fig06_reachable.png"
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
