@@ -56,7 +56,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from probmp.gmm import GaussianMixture
-from probmp.io import register
+from probmp.io import pack, register, unpack
 from probmp.validation import check_array, check_fitted, check_int, check_random_state
 
 __all__ = ["CHAINS", "GRASP_OBJECTS", "poses_to_features", "features_to_poses", "check_poses",
@@ -438,15 +438,19 @@ class _PoseMixture(BaseEstimator):
         params["random_state"] = seed
         params |= {"threshold": self.threshold_, "holdout_log_likelihood": self.holdout_log_likelihood_,
                    "n_train": self.n_train_} | extra
-        g = self.gmm_
-        return params, {"weights": g.weights_, "means": g.means_, "covariances": g.covariances_}
+        entry, arrays = pack(self.gmm_, "gmm")
+        params["gmm"] = entry
+        return params, arrays
 
     @classmethod
     def _from(cls, params, arrays, names):
         params = dict(params)
         fitted = {k: params.pop(k) for k in ["threshold", "holdout_log_likelihood", "n_train"] + names}
+        gmm = unpack(params.pop("gmm"), arrays, "gmm")
+        if not isinstance(gmm, GaussianMixture) or gmm.n_features_in_ != 9:
+            raise ValueError("model file: the mixture must be a GaussianMixture over the 9 pose features")
         model = cls(**params)
-        model.gmm_ = GaussianMixture.from_parameters(arrays["weights"], arrays["means"], arrays["covariances"])
+        model.gmm_ = gmm
         model.threshold_ = float(fitted.pop("threshold"))
         model.holdout_log_likelihood_ = float(fitted.pop("holdout_log_likelihood"))
         model.n_train_ = int(fitted.pop("n_train"))

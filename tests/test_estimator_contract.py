@@ -251,6 +251,25 @@ def _seds_data():
     return (X, V), {}
 
 
+# -- robots.workspace (issue 16)
+def _hand_poses(seed=0, n=120):
+    """Hand poses (n, 4, 4) with orientations spread around two clusters (no robot needed)."""
+    from robots.workspace import features_to_poses
+
+    rng = np.random.default_rng(seed)
+    Z = np.concatenate([rng.normal(0.0, 0.1, (n, 3)), rng.normal([1.0, 0, 0, 0, 1.0, 0], 0.2, (n, 6))], 1)
+    Z[n // 2:, :3] += 0.5
+    return features_to_poses(Z)
+
+
+def _poses_bad(args, kwargs):
+    X = args[0]
+    scaled = X.copy()
+    scaled[:, :3, :3] *= 1.2
+    return [BadInput("NaN in X", "X", (_nan(X, (0, 0, 3)),)), BadInput("X (n, 4)", "X", (X[:, 0],)),
+            BadInput("non-unit orientations", "X", (scaled,))]
+
+
 #: Class name -> its recipes (several where one class has variants that must all hold).
 RECIPES: dict[str, list[Recipe]] = {
     "probmp.gmm.GaussianMixture": [Recipe(
@@ -306,6 +325,14 @@ RECIPES: dict[str, list[Recipe]] = {
     "ds.flight.regressors.ESNRegressor": [_flight_regressor("ESNRegressor", ("n_reservoir", 0), n_reservoir=20, random_state=0)],
     "ds.flight.regressors.BallisticRegressor": [_flight_regressor("BallisticRegressor")],
     "ds.flight.regressors.DragRegressor": [_flight_regressor("DragRegressor")],
+    "robots.workspace.ReachableSpace": [Recipe(
+        lambda: _cls("ReachableSpace")("icub", "right_arm", n_components=2, random_state=0),
+        lambda: ((_hand_poses(),), {}), lambda m: m.log_likelihood(_hand_poses(seed=3, n=10)),
+        _poses_bad, ("n_components", 0))],
+    "robots.workspace.GraspableSpace": [Recipe(
+        lambda: _cls("GraspableSpace")("hammer", n_components=2, random_state=0),
+        lambda: ((_hand_poses(seed=1),), {}), lambda m: m.log_likelihood(_hand_poses(seed=4, n=10)),
+        _poses_bad, ("keep", 2.0))],
 }
 
 
