@@ -170,6 +170,7 @@ def main(argv=None):
     parser.add_argument("--objects", nargs="*", default=list(GRASP_OBJECTS))
     parser.add_argument("--robots", nargs="*", default=list(ROBOTS))
     parser.add_argument("--no-sizes", action="store_true", help="skip the 5..30 Gaussians table")
+    parser.add_argument("--components", type=int, default=10, help="Gaussians of the reachable space (default 10)")
     parser.add_argument("--keep-reach", type=float, default=0.85,
                         help="decision threshold: held-out reachable poses it keeps (default 0.85)")
     parser.add_argument("--keep-grasp", type=float, default=0.95,
@@ -182,13 +183,14 @@ def main(argv=None):
     n_babble = 8000 if quick else 20000
     results = {"settings": {"throws_per_object": n_throws, "candidate_times": N_CANDIDATES, "now": NOW,
                             "time_to_reach": TIME_TO_REACH, "babbling": n_babble,
-                            "keep_reach": args.keep_reach, "keep_grasp": args.keep_grasp}}
+                            "keep_reach": args.keep_reach, "reachable_components": args.components, "keep_grasp": args.keep_grasp}}
     from robots.plant import load
 
     for robot_name in args.robots:
         chain = ROBOTS[robot_name][0]
         rob = load(robot_name)
-        rs = ReachableSpace(robot_name, chain, n_samples=n_babble, keep=args.keep_reach, random_state=0).fit()
+        rs = ReachableSpace(robot_name, chain, n_components=args.components, n_samples=n_babble,
+                            keep=args.keep_reach, random_state=0).fit()
         Qb, Xb = babble(robot_name, chain, 20000, random_state=3)
         _, Xd = babble(robot_name, chain, 100000 if not quick else 40000, random_state=4)
         Xdense = Xd[:, :3, 3]
