@@ -8,7 +8,8 @@ released 3 m in front of the robot; 50 candidate catch times from 0.33 s to the 
 simulated flight (ground truth trajectory, the same candidates for both methods), ``now`` =
 0.3 s and a time to reach of 0.2 s. Ground truth: :class:`robots.catch_planner.IKCatchSearch`
 (DLS IK at 8 demonstrated grasps per candidate time, warm-started from the nearest babbled
-pose) finds a reachable grasp, or the IK reaches the planner's pose and that pose lies in the
+pose, 1 restart, 50 iterations) finds a reachable grasp, or the IK (4 restarts, 100
+iterations) reaches the planner's pose and that pose lies in the
 teacher's grasp region (a witness). ``ik_success``: among throws the planner calls catchable,
 the fraction whose planned pose the IK reaches within 1 cm and 10° (inside the joint limits)
 and which lies in the grasp region. Timings: the planner's median over 5 repetitions per
@@ -56,11 +57,12 @@ def size_table(robot, chain, n_samples, X_out, rng_seed=0):
     return rows
 
 
-def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp):
+def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp, verify_restarts):
     gs = GraspableSpace(obj, keep=keep_grasp, random_state=0).fit()
     planner = CatchPlanner(rs, gs)
     grasps = grasp_demonstrations(obj, 8, random_state=1000 + seed)
     search = IKCatchSearch(rob, grasps, Qb, Xb, reach_positions=Xdense, restarts=1, max_iter=50)
+    verify = IKCatchSearch(rob, grasps, Qb, Xb, restarts=verify_restarts, max_iter=100)
     lo, hi = Xdense.min(0), Xdense.max(0)
     c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
     throws = throws_toward(obj, n_throws, c - h, c + h, ROBOTS[robot_name][1], random_state=seed)
@@ -80,7 +82,7 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
         t_ik.append(time.perf_counter() - w0)
         witness = None
         if plan.catchable:
-            _, info = search.reach(plan.hand_pose)
+            _, info = verify.reach(plan.hand_pose)
             X_obj = np.eye(4)
             from robots.catch_planner import quaternions_to_matrices
             X_obj[:3, :3] = quaternions_to_matrices(s[plan.index:plan.index + 1, 3:7])[0]
@@ -132,18 +134,26 @@ def convergence(rs, plot_path):
     rows = []
     for k, t_k in enumerate(meas.t):
         tracker.update(meas.z[k], t_k)
-        if not tracker.initialized or t_k > end - TIME_TO_REACH - 0.05 or k % 3:
+        if not tracker.initialized or k % 3:
             continue
+        # the same decision on the true trajectory: what a perfect prediction would choose now
+        sel = th.t > t_k + 1e-9
+        idx = np.flatnonzero(sel)[np.unique(np.linspace(0, sel.sum() - 1, N_CANDIDATES).astype(int))]
+        ref = planner.plan(th.t[idx], th.state[idx], now=t_k, time_to_reach=TIME_TO_REACH)
+        if not ref.catchable:
+            break  # the catch can no longer be reached in time
         times, states = tracker.predict(end - t_k, dt=(end - t_k) / (N_CANDIDATES - 1))
         plan = planner.plan(times[1:], states[1:], now=t_k, time_to_reach=TIME_TO_REACH)
-        rows.append((t_k, plan.time, *plan.hand_pose[:3, 3], plan.score, plan.catchable))
+        d_rot = np.degrees(np.arccos(np.clip((np.trace(plan.hand_pose[:3, :3].T @ ref.hand_pose[:3, :3]) - 1) / 2, -1, 1)))
+        rows.append((t_k, plan.time, *plan.hand_pose[:3, 3], plan.score, plan.catchable, ref.time,
+                     np.linalg.norm(plan.hand_pose[:3, 3] - ref.hand_pose[:3, 3]), d_rot))
     rows = np.array(rows, float)
-    final = rows[-1, 2:5]
-    print("\nconvergence of the chosen catch over tracker updates (one hammer throw, iCub, ESN flight model):")
-    print("  update t [s] | catch t [s] | hand position [m]        | |Δ to last| [cm] | score  | catchable")
+    print("\nconvergence of the chosen catch over tracker updates (one hammer throw, iCub, ESN flight model;")
+    print("every 3rd 120 Hz frame; reference = the planner on the true trajectory at the same update):")
+    print("  update t [s] | catch t [s] (ref) | hand position [m]        | Δpos [cm] | Δrot [deg] | score  | catchable")
     for r in rows:
-        print(f"  {r[0]:12.3f} | {r[1]:11.3f} | {r[2]:7.3f} {r[3]:7.3f} {r[4]:7.3f} | "
-              f"{100 * np.linalg.norm(r[2:5] - final):16.1f} | {r[5]:6.1f} | {bool(r[6])}")
+        print(f"  {r[0]:12.3f} | {r[1]:6.3f} ({r[7]:6.3f}) | {r[2]:7.3f} {r[3]:7.3f} {r[4]:7.3f} | "
+              f"{100 * r[8]:9.1f} | {r[9]:10.1f} | {r[5]:6.1f} | {bool(r[6])}")
     if plot_path:
         import matplotlib
 
@@ -151,17 +161,20 @@ def convergence(rs, plot_path):
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(1, 2, figsize=(9, 3.2))
-        ax[0].plot(rows[:, 0], rows[:, 1], "o-")
+        ax[0].plot(rows[:, 0], rows[:, 1], "o-", label="planned on the prediction")
+        ax[0].plot(rows[:, 0], rows[:, 7], "k--", label="planned on the true flight")
         ax[0].set_xlabel("tracker update time [s]")
         ax[0].set_ylabel("chosen catch time [s]")
-        ax[1].semilogy(rows[:, 0], 100 * np.linalg.norm(rows[:, 2:5] - final, axis=1) + 1e-2, "o-")
+        ax[0].legend(fontsize=7)
+        ax[1].semilogy(rows[:, 0], 100 * rows[:, 8] + 1e-2, "o-")
         ax[1].set_xlabel("tracker update time [s]")
-        ax[1].set_ylabel("|hand position − final| [cm]")
+        ax[1].set_ylabel("|hand position − reference| [cm]")
         fig.tight_layout()
         fig.savefig(plot_path, dpi=120)
         print(f"  plot: {plot_path}")
     return [{"t_update": float(r[0]), "t_catch": float(r[1]), "hand_position": r[2:5].tolist(),
-             "score": float(r[5]), "catchable": bool(r[6])} for r in rows]
+             "score": float(r[5]), "catchable": bool(r[6]), "t_catch_reference": float(r[7]),
+             "position_error_m": float(r[8]), "rotation_error_deg": float(r[9])} for r in rows]
 
 
 def main(argv=None):
@@ -175,6 +188,8 @@ def main(argv=None):
                         help="decision threshold: held-out reachable poses it keeps (default 0.85)")
     parser.add_argument("--keep-grasp", type=float, default=0.95,
                         help="decision threshold: held-out demonstrated grasps it keeps (default 0.95)")
+    parser.add_argument("--verify-restarts", type=int, default=4,
+                        help="restarts of the IK that checks the planner's pose (100 iterations each; default 4)")
     parser.add_argument("--json", metavar="PATH")
     parser.add_argument("--plot", metavar="PATH", default="catch_convergence.png")
     args = parser.parse_args(argv)
@@ -208,7 +223,8 @@ def main(argv=None):
             res["bic_choice"] = best
         print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | decision ms (cpu) | IK ms | speedup")
         for i, obj in enumerate(args.objects):
-            r = run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed=100 + i, keep_grasp=args.keep_grasp)
+            r = run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed=100 + i, keep_grasp=args.keep_grasp,
+                           verify_restarts=args.verify_restarts)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
                   f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['decision_ms_median']:6.3f} ({r['decision_cpu_ms_median']:.3f}) | "

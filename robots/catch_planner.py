@@ -99,17 +99,25 @@ class _Mixture:
         self.means = np.ascontiguousarray(gmm.means_)
         L = np.linalg.cholesky(gmm.covariances_)
         Linv = np.linalg.inv(L)
-        self.white_T = np.ascontiguousarray(np.transpose(Linv, (0, 2, 1)))  # (K, 9, 9): d @ Linvᵀ
+        K = len(Linv)
+        # all whitening maps stacked: L_k⁻¹ (z − μ_k) = (z @ Wᵀ)_k − L_k⁻¹ μ_k, one GEMM for all k
+        self.white_stack_T = np.ascontiguousarray(Linv.reshape(K * 9, 9).T)  # (9, K·9)
+        self.white_offsets = np.einsum("kij,kj->ki", Linv, self.means).reshape(K * 9)
+        # −½ × the block sums of the squared whitened coordinates, as one more GEMM (a numpy
+        # reduction over a short last axis is several times slower)
+        self.block_sum = np.kron(np.eye(K), np.full((9, 1), -0.5))  # (K·9, K)
         self.precisions = np.einsum("kji,kjl->kil", Linv, Linv)
         self.prec_means = np.einsum("kij,kj->ki", self.precisions, self.means)
         self.log_c = np.log(gmm.weights_) - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 4.5 * _LOG_2PI
 
     def log_terms(self, Z):
         """(N, 9) -> (N, K) log π_k N(z; μ_k, Σ_k)."""
-        d = Z[None] - self.means[:, None]
-        w = np.matmul(d, self.white_T)
+        w = Z @ self.white_stack_T
+        w -= self.white_offsets
         w *= w
-        return (self.log_c[:, None] - 0.5 * w.sum(2)).T
+        out = w @ self.block_sum
+        out += self.log_c
+        return out
 
     def log_density(self, Z):
         t = self.log_terms(Z)
