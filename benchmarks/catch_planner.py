@@ -130,20 +130,24 @@ def convergence(rs, plot_path):
             break
     meas = MocapSensor().measure(th)
     tracker = FlightTracker(model)
+    rate = 1.0 / (th.t[1] - th.t[0])
+    cand = np.unique(np.linspace(np.searchsorted(th.t, NOW + 0.03), len(th.t) - 1, N_CANDIDATES).astype(int))
     end = th.t[-1]
     rows = []
     for k, t_k in enumerate(meas.t):
         tracker.update(meas.z[k], t_k)
         if not tracker.initialized or k % 3:
             continue
-        # the same decision on the true trajectory: what a perfect prediction would choose now
-        sel = th.t > t_k + 1e-9
-        idx = np.flatnonzero(sel)[np.unique(np.linspace(0, sel.sum() - 1, N_CANDIDATES).astype(int))]
-        ref = planner.plan(th.t[idx], th.state[idx], now=t_k, time_to_reach=TIME_TO_REACH)
+        # fixed candidate times (those of the benchmark) still ahead; the prediction on the
+        # same 120 Hz grid; the reference is the same decision on the true flight
+        future = cand[th.t[cand] > t_k + 1e-9]
+        if future.size < 2:
+            break
+        ref = planner.plan(th.t[future], th.state[future], now=t_k, time_to_reach=TIME_TO_REACH)
         if not ref.catchable:
             break  # the catch can no longer be reached in time
-        times, states = tracker.predict(end - t_k, dt=(end - t_k) / (N_CANDIDATES - 1))
-        plan = planner.plan(times[1:], states[1:], now=t_k, time_to_reach=TIME_TO_REACH)
+        _, states = tracker.predict(th.t[future[-1]] - t_k, dt=1.0 / rate)
+        plan = planner.plan(th.t[future], states[future - k], now=t_k, time_to_reach=TIME_TO_REACH)
         d_rot = np.degrees(np.arccos(np.clip((np.trace(plan.hand_pose[:3, :3].T @ ref.hand_pose[:3, :3]) - 1) / 2, -1, 1)))
         rows.append((t_k, plan.time, *plan.hand_pose[:3, 3], plan.score, plan.catchable, ref.time,
                      np.linalg.norm(plan.hand_pose[:3, 3] - ref.hand_pose[:3, 3]), d_rot))
@@ -190,6 +194,7 @@ def main(argv=None):
                         help="decision threshold: held-out demonstrated grasps it keeps (default 0.95)")
     parser.add_argument("--verify-restarts", type=int, default=4,
                         help="restarts of the IK that checks the planner's pose (100 iterations each; default 4)")
+    parser.add_argument("--convergence-only", action="store_true", help="only the tracker-update run (iCub)")
     parser.add_argument("--json", metavar="PATH")
     parser.add_argument("--plot", metavar="PATH", default="catch_convergence.png")
     args = parser.parse_args(argv)
@@ -201,6 +206,11 @@ def main(argv=None):
                             "keep_reach": args.keep_reach, "reachable_components": args.components, "keep_grasp": args.keep_grasp}}
     from robots.plant import load
 
+    if args.convergence_only:
+        rs = ReachableSpace("icub", ROBOTS["icub"][0], n_components=args.components, n_samples=n_babble,
+                            keep=args.keep_reach, random_state=0).fit()
+        results["convergence"] = convergence(rs, args.plot)
+        args.robots = []
     for robot_name in args.robots:
         chain = ROBOTS[robot_name][0]
         rob = load(robot_name)
