@@ -46,6 +46,11 @@ and human-like variability on top: the hand's x tilted off the axis by N(0, 6°)
 the approach axis N(0, 8°), the distance ±N(0, 5 mm) and a position jitter N(0, 3 mm) per axis.
 :func:`in_grasp_region` tests a pose against the same region (the benchmark's check of a
 planned pose); the mixtures only ever see the sampled poses.
+
+The module is over ~500 lines (ARCHITECTURE.md) because the pose representation, the babbling,
+the grasp teacher and the two mixtures are one concept: the two spaces share the representation
+and its checks, and the teacher's region is the ground truth the benchmark checks planned poses
+against; splitting the teacher off is the natural cut if the module grows.
 """
 
 from __future__ import annotations
