@@ -165,3 +165,63 @@ def test_estimator_protocol():
     assert esn.set_params(ridge=1e-3) is esn and esn.ridge == 1e-3
     with pytest.raises(ValueError, match="ridge"):
         esn.set_params(ridge=-1.0).fit(X, Y)
+
+
+def test_step_and_readout_refuse_bad_input():
+    """Issue 13: ``step`` refuses a NaN input; state and input shapes are checked."""
+    rng = np.random.default_rng(6)
+    u = rng.standard_normal((40, 2))
+    esn = EchoStateNetwork(n_reservoir=15, random_state=0).fit(u, u[:, :1])
+    h = np.zeros((1, 15))
+    for bad_u in (np.array([[np.nan, 0.0]]), np.array([[np.inf, 0.0]])):
+        with pytest.raises(ValueError, match="u"):
+            esn.step(h, bad_u)
+        with pytest.raises(ValueError, match="u"):
+            esn.readout(h, bad_u)
+    with pytest.raises(ValueError, match="state"):
+        esn.step(np.full((1, 15), np.nan), u[:1])
+    with pytest.raises(ValueError, match="state"):
+        esn.step(np.zeros((1, 14)), u[:1])
+    with pytest.raises(ValueError, match="u"):
+        esn.step(h, np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="row"):
+        esn.step(np.zeros((2, 15)), u[:3])
+    with pytest.raises(TypeError, match="u"):
+        esn.step(h, [["a", "b"]])
+    with pytest.raises(NotFittedError):
+        EchoStateNetwork().step(h, u[:1])
+    # single rows as 1-D arrays still work
+    np.testing.assert_array_equal(esn.step(h[0], u[0]), esn.step(h, u[:1]))
+
+
+@pytest.mark.parametrize("mode", ["static", "sequence"])
+def test_failed_fit_changes_nothing(mode):
+    """Issue 13: a fit that raises leaves the fitted network exactly as it was."""
+    rng = np.random.default_rng(8)
+    X = rng.standard_normal((40, 2))
+    esn = EchoStateNetwork(n_reservoir=12, mode=mode, random_state=1).fit(X, np.tanh(X))
+    before = {k: (np.array(v, copy=True) if isinstance(v, np.ndarray) else v) for k, v in vars(esn).items()}
+    params = esn.get_params()
+    for args in ((np.full_like(X, np.nan), X), (X, X[:-1]), (X[:, :, None], X)):
+        with pytest.raises(ValueError):
+            esn.fit(*args)
+    esn.set_params(leak_rate=2.0)
+    with pytest.raises(ValueError, match="leak_rate"):
+        esn.fit(X, X)
+    esn.set_params(leak_rate=params["leak_rate"])
+    assert esn.get_params() == params
+    assert set(vars(esn)) == set(before)
+    for k, v in before.items():
+        if isinstance(v, np.ndarray):
+            np.testing.assert_array_equal(vars(esn)[k], v)
+    np.testing.assert_array_equal(esn.predict(X), EchoStateNetwork(n_reservoir=12, mode=mode, random_state=1).fit(X, np.tanh(X)).predict(X))
+
+
+def test_transform_and_jacobian_refuse_bad_input():
+    X = np.random.default_rng(9).standard_normal((30, 2))
+    esn = EchoStateNetwork(n_reservoir=10, mode="static", random_state=0).fit(X, X)
+    for method in (esn.transform, esn.predict, esn.jacobian):
+        with pytest.raises(ValueError, match="X"):
+            method(np.full((3, 2), np.nan))
+        with pytest.raises(ValueError, match="feature"):
+            method(np.zeros((3, 4)))

@@ -638,3 +638,38 @@ def test_version_1_files_load_and_predict_the_same(v1_files, name, tmp_path):
     _assert_same_model(model, again)
     model.partial_fit(expected["X"], expected["Yrest"])
     np.testing.assert_array_equal(model.predict(expected["G"]), expected["after"])
+
+
+def test_failed_calls_change_nothing():
+    """Issue 13: fit, partial_fit and predict that raise leave a fitted model exactly as it was."""
+    rng = np.random.default_rng(21)
+    X = rng.uniform(-1, 1, (80, 2))
+    Y = np.sin(2 * X[:, :1]) + 0.3 * X[:, 1:]
+    model = LWPR(init_D=10.0, w_gen=0.2).fit(X, Y)
+    params = model.get_params()
+    state = model.to_state()
+    pred = model.predict(X)
+    bad_calls = [
+        lambda: model.fit(np.full_like(X, np.nan), Y), lambda: model.fit(X, Y[:-1]),
+        lambda: model.fit(X, Y, n_epochs=-1), lambda: model.fit(X, Y, n_epochs=2.5),
+        lambda: model.partial_fit(np.r_[X[:5], [[np.nan, 0.0]]], np.r_[Y[:5], [[0.0]]]),
+        lambda: model.partial_fit(X[:3, :1], Y[:3]), lambda: model.partial_fit(X[0], [np.nan]),
+        lambda: model.partial_fit([np.inf, 0.0], [1.0]), lambda: model.partial_fit(X[0], [1.0, 2.0]),
+        lambda: model.predict(np.full((2, 2), np.nan)), lambda: model.predict(np.zeros((2, 3))),
+        lambda: model.receptive_fields(output=1),
+    ]
+    for call in bad_calls:
+        with pytest.raises((ValueError, TypeError)):
+            call()
+    for name, value in (("init_D", -1.0), ("w_gen", 0.0), ("kernel", "box"), ("init_lambda", 1.5),
+                        ("norm_in", [1.0, -1.0])):
+        model.set_params(**{name: value})
+        with pytest.raises((ValueError, TypeError), match=name):
+            model.fit(X, Y)
+        model.set_params(**{name: params[name]})
+    assert model.get_params() == params
+    after = model.to_state()
+    assert after[0] == state[0] and set(after[1]) == set(state[1])
+    for k, v in state[1].items():
+        np.testing.assert_array_equal(after[1][k], v)
+    np.testing.assert_array_equal(model.predict(X), pred)

@@ -36,6 +36,8 @@ from probmp import io
 from probmp.validation import check_array, check_fitted, check_int, check_positive, check_random_state
 
 from ._esn_kernels import row_stride, static_eval
+from .readout import ridge_solve
+from .static_reservoir import sparse_recurrent
 
 __all__ = ["EchoStateNetwork"]
 
@@ -127,10 +129,7 @@ class EchoStateNetwork(BaseEstimator):
         rng = check_random_state(self.random_state)
         N = int(self.n_reservoir)
         self.W_in_ = self.input_scaling * rng.uniform(-1.0, 1.0, size=(n_in, N))
-        mask = rng.random((N, N)) < self.density
-        W = np.where(mask, rng.standard_normal((N, N)), 0.0)
-        radius = np.max(np.abs(np.linalg.eigvals(W))) if N > 1 else abs(W[0, 0])
-        self.W_ = W * (self.spectral_radius / radius) if radius > 0 else W
+        self.W_ = sparse_recurrent(rng, N, self.density, self.spectral_radius)
         self.b_ = self.bias_scaling * rng.uniform(-1.0, 1.0, size=N)
 
     def _scale_in(self, X):
@@ -150,7 +149,21 @@ class EchoStateNetwork(BaseEstimator):
         ndarray (n, n_reservoir)
         """
         self._check_fitted()
-        return self._step(state, self._scale_in(np.asarray(u, dtype=float)) @ self.W_in_ + self.b_)
+        state, u = self._check_state_input(state, u)
+        return self._step(state, self._scale_in(u) @ self.W_in_ + self.b_)
+
+    def _check_state_input(self, state, u):
+        """state (n, N) and u (n, n_features) (or 1-D single rows) as checked 2-D arrays."""
+        N = self.W_.shape[0]
+        state = np.atleast_2d(check_array(state, "state"))
+        u = np.atleast_2d(check_array(u, "u"))
+        if state.ndim != 2 or state.shape[1] != N:
+            raise ValueError(f"state must have shape (n, {N}), got {np.shape(state)}")
+        if u.ndim != 2 or u.shape[1] != self.n_features_in_:
+            raise ValueError(f"u must have shape (n, {self.n_features_in_}), got {np.shape(u)}")
+        if u.shape[0] != state.shape[0]:
+            raise ValueError(f"u has {u.shape[0]} row(s), state has {state.shape[0]}")
+        return state, u
 
     def _step(self, state, drive):
         a = self.leak_rate
@@ -201,8 +214,9 @@ class EchoStateNetwork(BaseEstimator):
     def readout(self, state, u):
         """Outputs (n, n_outputs) of reservoir states (n, N) and inputs (n, n_features)."""
         self._check_fitted()
-        U = self._scale_in(np.atleast_2d(np.asarray(u, dtype=float)))
-        return self._design(U, np.atleast_2d(state)) @ self.W_out_ * self.y_scale_ + self.y_mean_
+        state, u = self._check_state_input(state, u)
+        U = self._scale_in(u)
+        return self._design(U, state) @ self.W_out_ * self.y_scale_ + self.y_mean_
 
     # ----------------------------------------------------------- estimator
     def fit(self, X, Y):
@@ -217,6 +231,15 @@ class EchoStateNetwork(BaseEstimator):
         -------
         self
         """
+        saved = dict(self.__dict__)
+        try:
+            return self._fit(X, Y)
+        except BaseException:  # a failed fit changes nothing
+            self.__dict__.clear()
+            self.__dict__.update(saved)
+            raise
+
+    def _fit(self, X, Y):
         self._check_params()
         seqs, single = self._as_sequences(X, "X", min_rows=1)
         n_in = seqs[0].shape[1]
@@ -254,9 +277,7 @@ class EchoStateNetwork(BaseEstimator):
             outs.append(((t - self.y_mean_) / self.y_scale_)[keep])
         Phi = np.vstack(rows)
         T = np.vstack(outs)
-        A = Phi.T @ Phi
-        A[np.diag_indices_from(A)] += self.ridge * len(Phi)
-        self.W_out_ = np.linalg.solve(A, Phi.T @ T)
+        self.W_out_ = ridge_solve(Phi, T, self.ridge * len(Phi))
         return self
 
     def _check_fitted(self) -> None:
