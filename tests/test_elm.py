@@ -193,8 +193,8 @@ def test_static_reservoir_settling():
     U = (X[:20] - m.x_mean_) / m.x_scale_
     H1 = np.tanh(m.gain_ * (U @ m.W_in_ + m.c_ + H @ m.W_) + m.bias_)
     assert np.max(np.abs(H1 - H)) < 1e-9
-    # each input stops on its own: a prediction does not depend on its batch
-    np.testing.assert_array_equal(m.predict(X[:5]), m.predict(X[:50])[:5])
+    # each input stops on its own: a prediction does not depend on its batch (BLAS rounding aside)
+    np.testing.assert_allclose(m.predict(X[:5]), m.predict(X[:50])[:5], rtol=0, atol=1e-12)
     # a fixed number of steps differs from the converged state
     m2 = clone(m).set_params(n_steps=2, tol=0.0).fit(X, Y)
     assert np.max(np.abs(m2.transform(X[:20]) - H)) > 1e-3

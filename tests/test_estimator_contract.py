@@ -277,6 +277,14 @@ RECIPES: dict[str, list[Recipe]] = {
         lambda: _cls("EchoStateNetwork")(n_reservoir=20, mode=mode, random_state=0),
         _esn_data, lambda m: m.predict(_rows(2, 8, 2)), _xy_bad("X", "Y"), ("n_reservoir", 0))
         for mode in ("static", "sequence")],
+    "probmp.regression.elm.ELM": [Recipe(
+        lambda act=act, ip=ip: _cls("ELM")(n_hidden=20, activation=act, ip=ip, random_state=0),
+        _esn_data, lambda m: m.predict(_rows(2, 8, 2)), _xy_bad("X", "Y"), ("n_hidden", 0))
+        for act, ip in (("tanh", None), ("logistic", "batch"), ("tanh", "online"))],
+    "probmp.regression.static_reservoir.StaticReservoir": [Recipe(
+        lambda ip=ip, tol=tol: _cls("StaticReservoir")(n_hidden=20, ip=ip, tol=tol, random_state=0),
+        _esn_data, lambda m: m.predict(_rows(2, 8, 2)), _xy_bad("X", "Y"), ("spectral_radius", -1.0))
+        for ip, tol in ((None, 0.0), ("batch", 1e-6), ("online", 0.0))],
     "probmp.regression.lwpr.LWPR": [Recipe(
         lambda: _cls("LWPR")(init_D=10.0, w_gen=0.2),
         _lwpr_data, lambda m: m.predict(np.random.default_rng(4).uniform(-1, 1, (10, 2))),

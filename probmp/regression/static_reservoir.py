@@ -24,12 +24,11 @@ of each unit's final synaptic sums.
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
 
 from probmp import io
 from probmp.validation import check_int, check_positive
 
-from .elm import RandomFeatureRegressor
+from ._random_features import RandomFeatureRegressor
 from .plasticity import BATCH_IP_REFINE, activate, activation_derivative, default_target, ip_batch, ip_step
 
 __all__ = ["StaticReservoir", "sparse_recurrent"]
@@ -111,6 +110,20 @@ class StaticReservoir(RandomFeatureRegressor):
         self.ip_epochs = ip_epochs
         self.random_state = random_state
 
+    def fit(self, X, Y):
+        """Draw the hidden layer, adapt it by IP (if ``ip``), fit the readout.
+
+        Parameters
+        ----------
+        X : array_like (n_samples, n_features), n_samples >= 2
+        Y : array_like (n_samples, n_outputs) or (n_samples,)
+
+        Returns
+        -------
+        self
+        """
+        return self._fit_features(X, Y)
+
     def _check_params(self) -> None:
         super()._check_params()
         check_positive(self.spectral_radius, "spectral_radius", strict=False)
@@ -136,11 +149,12 @@ class StaticReservoir(RandomFeatureRegressor):
         h = np.zeros((n, N))
         S = drive
         J = np.zeros((n, U.shape[1], N)) if jacobian else None
-        active = np.arange(n)
-        Wt = sparse.csr_array(W.T) if np.count_nonzero(W) < 0.3 * W.size else None   # hs @ W = (Wᵀ hsᵀ)ᵀ
+        every = tol == 0
+        active = slice(None) if every else np.arange(n)
         for _ in range(int(self.n_steps)):
-            hs = h[active]
-            s = drive[active] + (hs @ W if Wt is None else (Wt @ hs.T).T)
+            hs = h if every else h[active]
+            s = hs @ W
+            s += drive if every else drive[active]
             h_new = activate(gain * s + bias, self.activation)
             if jacobian:
                 D = activation_derivative(h_new, self.activation) * gain
@@ -148,12 +162,14 @@ class StaticReservoir(RandomFeatureRegressor):
             if return_sums:
                 S = S.copy() if S is drive else S
                 S[active] = s
+            if every:
+                h = h_new
+                continue
             h[active] = h_new
-            if tol > 0:
-                still = np.max(np.abs(h_new - hs), axis=1) > tol
-                active = active[still]
-                if active.size == 0:
-                    break
+            still = np.max(np.abs(h_new - hs), axis=1) > tol
+            active = active[still]
+            if active.size == 0:
+                break
         if return_sums:
             return h, S
         return (h, J) if jacobian else h
