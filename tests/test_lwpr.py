@@ -656,7 +656,8 @@ def test_failed_calls_change_nothing():
         lambda: model.partial_fit(X[:3, :1], Y[:3]), lambda: model.partial_fit(X[0], [np.nan]),
         lambda: model.partial_fit([np.inf, 0.0], [1.0]), lambda: model.partial_fit(X[0], [1.0, 2.0]),
         lambda: model.predict(np.full((2, 2), np.nan)), lambda: model.predict(np.zeros((2, 3))),
-        lambda: model.receptive_fields(output=1),
+        lambda: model.receptive_fields(output=1), lambda: model.receptive_fields(output=0.5),
+        lambda: model.predict(X, return_std="yes"), lambda: model.predict(X, return_max_activation=1),
     ]
     for call in bad_calls:
         with pytest.raises((ValueError, TypeError)):

@@ -422,6 +422,9 @@ class LWPR(BaseEstimator):
         max_activation : ndarray, shape (n, n_outputs_), only with ``return_max_activation``
         """
         check_fitted(self, "n_features_in_")
+        for name, flag in (("return_std", return_std), ("return_max_activation", return_max_activation)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise TypeError(f"{name} must be True or False, got {flag!r}")
         X = check_array(X, "X")
         if X.ndim == 1:
             X = X[None, :]
