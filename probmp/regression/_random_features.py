@@ -120,7 +120,7 @@ class RandomFeatureRegressor(BaseEstimator, ABC):
         if self.ip is not None:
             weights["gain"], weights["bias"] = self._plasticity(U, weights, rng)
         H = self._hidden(U, weights)
-        coef, intercept, alpha = centered_ridge(H, Y, self.ridge, self.solver)
+        coef, intercept, alpha = centered_ridge(H, Y, self.ridge, self.solver, overwrite=True)
         if not (np.all(np.isfinite(coef)) and np.all(np.isfinite(intercept))):
             raise ValueError("X: the hidden states or the readout are not finite (inputs or weights too large)")
         # assign only once everything succeeded (a failed fit changes nothing)

@@ -21,6 +21,8 @@ prediction, the Jacobian's chain rule and model files.
 
 from __future__ import annotations
 
+import numpy as np
+
 from probmp import io
 
 from ._random_features import RandomFeatureRegressor
@@ -102,12 +104,21 @@ class ELM(RandomFeatureRegressor):
                          self.ip_learning_rate, self.ip_epochs, rng)
 
     def _hidden(self, U, weights, jacobian=False):
-        S = U @ weights["W_in"]
-        S += weights["c"]
-        S *= weights["gain"]
-        S += weights["bias"]
+        W_in, c, gain, bias = weights["W_in"], weights["c"], weights["gain"], weights["bias"]
+        plain = not jacobian and np.all(gain == 1.0) and not np.any(bias)
+        if plain:  # fold c into the bias and skip the unit gain; blocks of rows stay in cache
+            H = np.empty((U.shape[0], W_in.shape[1]))
+            for i in range(0, U.shape[0], 2048):
+                S = U[i:i + 2048] @ W_in
+                S += c
+                H[i:i + 2048] = activate(S, self.activation)
+            return H
+        S = U @ W_in
+        S += c
+        S *= gain
+        S += bias
         H = activate(S, self.activation)
         if not jacobian:
             return H
-        D = activation_derivative(H, self.activation) * weights["gain"]          # (n, N)
-        return H, D[:, None, :] * weights["W_in"][None, :, :]
+        D = activation_derivative(H, self.activation) * gain          # (n, N)
+        return H, D[:, None, :] * W_in[None, :, :]

@@ -97,7 +97,7 @@ def gcv_ridge(H, Y, alphas=None, gram=None):
     return float(alphas[int(np.argmin(scores))]), scores
 
 
-def centered_ridge(H, Y, ridge="gcv", solver="cholesky"):
+def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False):
     """Ridge readout with an unpenalised intercept, as scikit-learn's ``Ridge``.
 
     Parameters
@@ -106,6 +106,8 @@ def centered_ridge(H, Y, ridge="gcv", solver="cholesky"):
     Y : ndarray (n, n_out)
     ridge : float or "gcv"
     solver : {"cholesky", "svd"}
+    overwrite : bool
+        Centre ``H`` in place (saves a copy; ``H`` is changed).
 
     Returns
     -------
@@ -116,7 +118,9 @@ def centered_ridge(H, Y, ridge="gcv", solver="cholesky"):
     """
     h_mean = H.mean(axis=0)
     y_mean = Y.mean(axis=0)
-    Hc = H - h_mean
+    Hc = H if overwrite else H - h_mean
+    if overwrite:
+        Hc -= h_mean
     Yc = Y - y_mean
     if solver == "svd":
         alpha = gcv_ridge(Hc, Yc)[0] if isinstance(ridge, str) else float(ridge)
