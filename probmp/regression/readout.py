@@ -52,15 +52,19 @@ def ridge_solve(H, Y, alpha, solver="cholesky"):
     return _spd_solve(G, H.T @ Y)
 
 
-def _spd_solve(G, B):
-    """``G⁻¹ B`` by Cholesky; least squares where ``G`` is only semi-definite."""
+def _spd_solve(G, B, eig=None, alpha=0.0):
+    """``G⁻¹ B`` by Cholesky; where ``G`` is numerically only semi-definite, through the
+    eigendecomposition ``eig = (s², V)`` of ``G − alpha I`` if given, else least squares."""
     try:
         return sla.cho_solve(sla.cho_factor(G, check_finite=False), B, check_finite=False)
     except np.linalg.LinAlgError:
+        if eig is not None:
+            s2, V = eig
+            return V @ ((V.T @ B) / (s2 + alpha)[:, None])
         return np.linalg.lstsq(G, B, rcond=None)[0]
 
 
-def gcv_ridge(H, Y, alphas=None, gram=None):
+def gcv_ridge(H, Y, alphas=None, gram=None, return_eig=False):
     """The ridge penalty of ``alphas`` minimising the GCV score, and the scores.
 
     Parameters
@@ -71,17 +75,20 @@ def gcv_ridge(H, Y, alphas=None, gram=None):
         Candidate penalties (> 0); :data:`GCV_GRID` by default.
     gram : tuple (HᵀH, HᵀY), optional
         Precomputed products.
+    return_eig : bool
+        Also return the eigendecomposition ``(s², V)`` of ``HᵀH``.
 
     Returns
     -------
     alpha : float
     scores : ndarray (k,)
         GCV score of each candidate (summed over outputs).
+    eig : tuple (ndarray (N,), ndarray (N, N)), only with ``return_eig``
     """
     alphas = GCV_GRID if alphas is None else np.asarray(alphas, dtype=float)
     n = H.shape[0]
     G, HtY = (H.T @ H, H.T @ Y) if gram is None else gram
-    s2, V = np.linalg.eigh(G)
+    s2, V = sla.eigh(G, driver="evd", check_finite=False)
     s2 = np.clip(s2, 0.0, None)
     P = V.T @ HtY                            # = S Uᵀ Y
     keep = s2 > s2.max() * 1e-14 if s2.max() > 0 else np.zeros_like(s2, dtype=bool)
@@ -94,7 +101,8 @@ def gcv_ridge(H, Y, alphas=None, gram=None):
     resid = np.maximum(total - captured + (shrink ** 2) @ per_dir, 0.0)
     dof = np.sum(1.0 - shrink, axis=1)
     scores = n * resid / np.maximum(n - dof, 1e-12) ** 2
-    return float(alphas[int(np.argmin(scores))]), scores
+    best = float(alphas[int(np.argmin(scores))])
+    return (best, scores, (s2, V)) if return_eig else (best, scores)
 
 
 def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False):
@@ -128,7 +136,11 @@ def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False):
     else:
         G = Hc.T @ Hc
         HtY = Hc.T @ Yc
-        alpha = gcv_ridge(Hc, Yc, gram=(G, HtY))[0] if isinstance(ridge, str) else float(ridge)
+        eig = None
+        if isinstance(ridge, str):
+            alpha, _, eig = gcv_ridge(Hc, Yc, gram=(G, HtY), return_eig=True)
+        else:
+            alpha = float(ridge)
         G[np.diag_indices_from(G)] += alpha
-        coef = _spd_solve(G, HtY)
+        coef = _spd_solve(G, HtY, eig, alpha)
     return coef, y_mean - h_mean @ coef, alpha
