@@ -38,6 +38,8 @@ _EXPORTS = {
     "FactorGraphEKF": "probmp.filtering",
     "LWPR": "probmp.regression",
     "EchoStateNetwork": "probmp.regression",
+    "ELM": "probmp.regression",
+    "StaticReservoir": "probmp.regression",
 }
 
 __all__ = sorted(_EXPORTS) + ["io", "quick_mode"]

@@ -293,7 +293,7 @@ RECIPES: dict[str, list[Recipe]] = {
                           BadInput("t shorter than Y", "t", (args[0], args[1][:-1]))],
         ("n_weights_per_dim", 1))],
     "probmp.regression.esn.EchoStateNetwork": [Recipe(
-        lambda: _cls("EchoStateNetwork")(n_reservoir=20, mode=mode, random_state=0),
+        lambda mode=mode: _cls("EchoStateNetwork")(n_reservoir=20, mode=mode, random_state=0),
         _esn_data, lambda m: m.predict(_rows(2, 8, 2)), _xy_bad("X", "Y"), ("n_reservoir", 0))
         for mode in ("static", "sequence")],
     "probmp.regression.elm.ELM": [Recipe(
