@@ -39,6 +39,8 @@ __all__ = ["GRAVITY", "AIR_DENSITY", "ObjectSpec", "OBJECTS", "Throw", "Measurem
            "simulate_throws", "make_dataset"]
 
 AIR_DENSITY = 1.2  # kg / m^3
+#: upper bound on frames x substeps x throws of one ``simulate_throws`` call (a sane size)
+MAX_STEPS = 5e8
 
 
 # --------------------------------------------------------------------- objects
@@ -80,6 +82,22 @@ class ObjectSpec:
     drag_torque: float = 0.0
     slosh_damping: float = 0.0
     omega_range: tuple = (0.0, 10.0)
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise TypeError(f"name must be a non-empty str, got {self.name!r}")
+        check_positive(self.mass, "mass")
+        check_array(self.principal_inertia, "principal_inertia", shape=(3,), positive=True)
+        for name in ("principal_rotation", "grasp_offset"):
+            check_array(getattr(self, name), name, shape=(3,))
+        area = check_array(self.drag_area, "drag_area", shape=(3,))
+        if np.any(area < 0):
+            raise ValueError(f"drag_area must be >= 0, got {self.drag_area!r}")
+        check_positive(self.drag_torque, "drag_torque", strict=False)
+        check_positive(self.slosh_damping, "slosh_damping", strict=False)
+        spin = check_array(self.omega_range, "omega_range", shape=(2,))
+        if spin[0] < 0 or spin[1] < spin[0]:
+            raise ValueError(f"omega_range must be (low, high) with 0 <= low <= high, got {self.omega_range!r}")
 
     @property
     def inertia(self) -> np.ndarray:
@@ -165,6 +183,13 @@ class Throw:
     omega: np.ndarray
     com: np.ndarray
 
+    def __post_init__(self):
+        if not isinstance(self.obj, str):
+            raise TypeError(f"obj must be a str, got {type(self.obj).__name__}")
+        t = check_array(self.t, "t", ndim=1)
+        for name, width in (("position", 3), ("quaternion", 4), ("velocity", 3), ("omega", 3), ("com", 3)):
+            check_array(getattr(self, name), name, shape=(len(t), width))
+
     @property
     def state(self) -> np.ndarray:
         """Flight state (T, 13): grasp point, quaternion, grasp-point velocity, omega."""
@@ -207,10 +232,18 @@ def simulate_throws(obj, n_throws: int = 1, duration: float = 1.1, rate: float =
         x0 = _random_initial_states(spec, n_throws, rng)
     else:
         x0 = check_array(initial_state, "initial_state", shape=(n_throws, 13)).copy()
-        x0[:, 6:10] = quat_normalize(x0[:, 6:10])
+        norms = np.linalg.norm(x0[:, 6:10], axis=1)
+        if np.any(norms < 1e-9):
+            bad = int(np.argmin(norms))
+            raise ValueError(f"initial_state[:, 6:10] must be non-zero quaternions, got norm {norms[bad]:.3g} in row {bad}")
+        x0[:, 6:10] = x0[:, 6:10] / norms[:, None]
+    n_frames = np.floor(duration * rate + 1e-9) + 1
+    if n_frames * substeps * n_throws > MAX_STEPS:
+        raise ValueError(f"duration * rate * substeps * n_throws must be <= {MAX_STEPS:.0e} integration steps, "
+                         f"got duration={duration!r}, rate={rate!r}, substeps={substeps}, n_throws={n_throws}")
     I = spec.inertia
     I_inv = np.linalg.inv(I)
-    n_out = int(np.floor(duration * rate + 1e-9)) + 1
+    n_out = int(n_frames)
     h = 1.0 / (rate * substeps)
     out = np.empty((n_out, n_throws, 13))
     x = x0
@@ -272,6 +305,16 @@ class Measurements:
     valid: np.ndarray
     outlier: np.ndarray
 
+    def __post_init__(self):
+        t = check_array(self.t, "t", ndim=1)
+        # dropped frames are NaN: only the shapes and flags are checked
+        check_array(self.position, "position", shape=(len(t), 3), finite=False)
+        check_array(self.quaternion, "quaternion", shape=(len(t), 4), finite=False)
+        for name in ("valid", "outlier"):
+            flags = np.asarray(getattr(self, name))
+            if flags.dtype != bool or flags.shape != (len(t),):
+                raise ValueError(f"{name} must be a bool array of shape ({len(t)},), got {flags.dtype} {flags.shape}")
+
     @property
     def z(self) -> np.ndarray:
         """Measurement vectors (T, 7): position and quaternion."""
@@ -311,6 +354,23 @@ class MocapSensor:
     random_state: object = None
     _rng: np.random.Generator = field(default=None, init=False, repr=False)
 
+    def __post_init__(self):
+        self.check()
+
+    def check(self) -> None:
+        """Check the sensor's settings (raises ``ValueError``/``TypeError`` naming the field)."""
+        check_positive(self.rate, "rate")
+        check_positive(self.noise_position, "noise_position", strict=False)
+        check_positive(self.noise_rotation, "noise_rotation", strict=False)
+        check_positive(self.outlier_scale, "outlier_scale", strict=False)
+        for name in ("drop_rate", "outlier_rate"):
+            value = check_positive(getattr(self, name), name, strict=False)
+            if not value < 1.0:
+                raise ValueError(f"{name} must be in [0, 1), got {getattr(self, name)!r}")
+        if not (self.random_state is None or isinstance(self.random_state, (int, np.integer, np.random.Generator))) \
+                or isinstance(self.random_state, (bool, np.bool_)):
+            raise TypeError(f"random_state must be None, an int or a numpy Generator, got {type(self.random_state).__name__}")
+
     def _generator(self) -> np.random.Generator:
         if self._rng is None:
             self._rng = check_random_state(self.random_state)
@@ -320,14 +380,7 @@ class MocapSensor:
         """Measure one throw (frames at ``rate``, subsampled from the throw's samples)."""
         if not isinstance(throw, Throw):
             raise TypeError(f"throw must be a Throw, got {type(throw).__name__}")
-        check_positive(self.rate, "rate")
-        check_positive(self.noise_position, "noise_position", strict=False)
-        check_positive(self.noise_rotation, "noise_rotation", strict=False)
-        check_positive(self.outlier_scale, "outlier_scale", strict=False)
-        for name in ("drop_rate", "outlier_rate"):
-            value = getattr(self, name)
-            if not 0.0 <= value < 1.0:
-                raise ValueError(f"{name} must be in [0, 1), got {value!r}")
+        self.check()  # fields may have been changed since construction
         rng = self._generator()
         if len(throw.t) < 2:
             raise ValueError("throw must have at least 2 samples")
@@ -385,7 +438,7 @@ def make_dataset(obj, n_throws: int, duration: float = 1.1, sensor: MocapSensor 
     sensor = MocapSensor() if sensor is None else sensor
     if not isinstance(sensor, MocapSensor):
         raise TypeError(f"sensor must be a MocapSensor, got {type(sensor).__name__}")
-    sim_rate = sensor.rate if sim_rate is None else sim_rate
+    sim_rate = sensor.rate if sim_rate is None else check_positive(sim_rate, "sim_rate")
     throws = simulate_throws(obj, n_throws, duration=duration, rate=sim_rate, random_state=rng)
     own = MocapSensor(sensor.rate, sensor.noise_position, sensor.noise_rotation, sensor.drop_rate,
                       sensor.outlier_rate, sensor.outlier_scale, rng)

@@ -109,6 +109,72 @@ def test_bad_input():
         MocapSensor().measure(np.zeros(3))
 
 
+def test_zero_quaternion_refused_not_nan():
+    """Issue 13: a zero quaternion in initial_state raised nothing and gave NaN positions."""
+    x0 = np.zeros((2, 13))
+    x0[:, 2] = 1.5
+    x0[:, 6] = 1.0
+    x0[1, 6:10] = 0.0
+    with pytest.raises(ValueError, match=r"initial_state\[:, 6:10\].*row 1"):
+        simulate_throws("ball", 2, duration=0.2, initial_state=x0)
+    x0[1, 6:10] = (0.0, 2.0, 0.0, 0.0)  # not unit: normalised, finite
+    throws = simulate_throws("ball", 2, duration=0.2, initial_state=x0)
+    assert all(np.all(np.isfinite(th.position)) for th in throws)
+    np.testing.assert_allclose(throws[1].quaternion[0], [0.0, 1.0, 0.0, 0.0])
+
+
+def test_sizes_bounded_and_types_checked():
+    with pytest.raises(ValueError, match="duration"):
+        simulate_throws("ball", 1, duration=1e300)
+    with pytest.raises(TypeError, match="n_throws"):
+        simulate_throws("ball", 2.0)
+    with pytest.raises(TypeError, match="substeps"):
+        simulate_throws("ball", 1, substeps=True)
+    with pytest.raises(ValueError, match="rate"):
+        simulate_throws("ball", 1, rate=float("nan"))
+    with pytest.raises(ValueError, match="sim_rate"):
+        make_dataset("ball", 1, sim_rate=-5.0)
+    with pytest.raises(TypeError, match="sensor"):
+        make_dataset("ball", 1, sensor="mocap")
+
+
+def test_sensor_and_specs_checked_at_construction():
+    with pytest.raises(ValueError, match="outlier_rate"):
+        MocapSensor(outlier_rate=-0.1)
+    with pytest.raises(TypeError, match="noise_position"):
+        MocapSensor(noise_position="1mm")
+    with pytest.raises(ValueError, match="rate"):
+        MocapSensor(rate=0.0)
+    with pytest.raises(ValueError, match="mass"):
+        dataclasses.replace(OBJECTS["ball"], mass=0.0)
+    with pytest.raises(ValueError, match="principal_inertia"):
+        dataclasses.replace(OBJECTS["ball"], principal_inertia=(1.0, -1.0, 1.0))
+    with pytest.raises(ValueError, match="drag_area"):
+        dataclasses.replace(OBJECTS["ball"], drag_area=(1.0, 1.0))
+    with pytest.raises(ValueError, match="omega_range"):
+        dataclasses.replace(OBJECTS["ball"], omega_range=(5.0, 1.0))
+    th = simulate_throws("ball", 1, duration=0.2, rate=100)[0]
+    with pytest.raises(ValueError, match="quaternion"):
+        dataclasses.replace(th, quaternion=th.quaternion[:-1])
+    with pytest.raises(ValueError, match="position"):
+        dataclasses.replace(th, position=np.full_like(th.position, np.nan))
+    m = MocapSensor(rate=100).measure(th)
+    with pytest.raises(ValueError, match="valid"):
+        dataclasses.replace(m, valid=m.valid.astype(int))
+
+
+def test_failed_measure_leaves_sensor_unchanged():
+    """A sensor whose field was set to a bad value after construction refuses to measure and
+    draws no random numbers: fixing the field gives the same frames as a fresh sensor."""
+    th = simulate_throws("ball", 1, duration=0.2, rate=100, random_state=0)[0]
+    sensor = MocapSensor(rate=100, random_state=3)
+    sensor.drop_rate = 2.0
+    with pytest.raises(ValueError, match="drop_rate"):
+        sensor.measure(th)
+    sensor.drop_rate = 0.0
+    np.testing.assert_array_equal(sensor.measure(th).position, MocapSensor(rate=100, random_state=3).measure(th).position)
+
+
 def test_module_imports_without_drake():
     """robots.throws is numpy only: importing it (and robots) loads no Drake module."""
     import subprocess
