@@ -48,7 +48,7 @@ import logging
 import numpy as np
 
 from ds.incremental import GMRDynamics, IncrementalDS
-from probmp.validation import check_array, check_random_state
+from probmp.validation import check_array, check_int, check_positive, check_random_state
 from robots.placing_scene import Scene, bezier_path, teacher_velocity
 
 __all__ = ["Scene", "bezier_path", "plate_demonstrations", "fit_base", "make_model", "teacher_velocity",
@@ -80,6 +80,12 @@ def plate_demonstrations(scene, n_demos=7, mode="drake", robot=None, duration=3.
     starts : ndarray (n_demos, 3)
     """
     _check_mode(mode)
+    _check_scene(scene)
+    n_demos = check_int(n_demos, "n_demos", minimum=1, maximum=MAX_EPISODES)
+    duration = check_positive(duration, "duration")
+    settle = check_positive(settle, "settle", strict=False)
+    record_period = check_positive(record_period, "record_period")
+    _check_steps(duration + settle, record_period, "record_period")
     rng = check_random_state(random_state)
     starts = scene.starts(n_demos, rng)
     X, V = [], []
@@ -116,6 +122,7 @@ def fit_base(X, Xdot, n_components=7, random_state=0):
     ds.incremental.GMRDynamics
         Fitted.
     """
+    n_components = check_int(n_components, "n_components", minimum=1)
     return GMRDynamics(n_components=n_components, reg_covar=1e-6, max_iter=300, n_init=2,
                        random_state=random_state).fit(X, Xdot)
 
@@ -146,15 +153,61 @@ def make_model(base, target=None):
         With the stabilizer parameters :data:`STABILIZER` and the LWPR corrections of
         :data:`LWPR_PARAMS` (fading out below activation 0.3); no correction trained yet.
     """
+    if not callable(base) and not callable(getattr(base, "predict", None)):
+        raise TypeError(f"base must be a callable f(X) or a fitted DS with predict, got {type(base).__name__}")
+    if target is not None:
+        target = check_array(target, "target", shape=(3,))
     lw = dict(LWPR_PARAMS)
     lw["norm_in"] = np.asarray(lw["norm_in"], dtype=float)
     lw["norm_out"] = np.asarray(lw["norm_out"], dtype=float)
     return IncrementalDS(base, target=target, lwpr_params=lw, fade_activation=0.3, **STABILIZER)
 
 
+#: upper bounds of one call's sizes (sane sizes, not limits of the method)
+MAX_EPISODES = 10_000
+MAX_STEPS = 10_000_000
+
+
 def _check_mode(mode):
-    if mode not in ("drake", "task"):
+    if not isinstance(mode, str) or mode not in ("drake", "task"):
         raise ValueError(f"mode must be 'drake' or 'task', got {mode!r}")
+
+
+def _check_scene(scene):
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a robots.placing_scene.Scene, got {type(scene).__name__}")
+
+
+def _check_model(model):
+    if not isinstance(model, IncrementalDS):
+        raise TypeError(f"model must be a ds.incremental.IncrementalDS (see make_model), got {type(model).__name__}")
+
+
+def _check_context(context, allow_none):
+    if context is None and allow_none:
+        return
+    if not isinstance(context, str):
+        raise TypeError(f"context must be a str{' or None' if allow_none else ''}, got {type(context).__name__}")
+
+
+def _check_steps(duration, period, name):
+    n = duration / period
+    if n > MAX_STEPS:
+        raise ValueError(f"duration / {name} must be <= {MAX_STEPS} steps, got {n:.3g}")
+    return n
+
+
+def _check_episode_args(model, starts, mode, duration, control_period):
+    """Validate what every episode needs before the first one runs (a failed call trains nothing)."""
+    _check_mode(mode)
+    starts = check_array(starts, "starts", shape=(None, 3))
+    if len(starts) > MAX_EPISODES:
+        raise ValueError(f"starts must have <= {MAX_EPISODES} rows, got {len(starts)}")
+    duration = check_positive(duration, "duration")
+    control_period = check_positive(control_period, "control_period")
+    _check_steps(duration, control_period, "control_period")
+    _check_model(model)
+    return starts, duration, control_period
 
 
 def _robot(robot):
@@ -249,8 +302,9 @@ def teach_bucket(model, scene, starts, mode="drake", robot=None, duration=6.0, c
     X, V : ndarray (m, 3)
         The teaching samples (position, imposed velocity) used to train the correction.
     """
-    _check_mode(mode)
-    starts = check_array(starts, "starts", shape=(None, 3))
+    starts, duration, control_period = _check_episode_args(model, starts, mode, duration, control_period)
+    _check_scene(scene)
+    _check_context(context, allow_none=False)
     trajs, Xs, Vs = [], [], []
     for x0 in starts:
         traj, X, V = _run(model, context, x0, duration, mode, robot, scene, True, control_period)
@@ -282,8 +336,8 @@ def reproduce(model, starts, context=None, mode="drake", robot=None, duration=6.
     list of ndarray (n, 3)
         End-effector trajectories, one per start.
     """
-    _check_mode(mode)
-    starts = check_array(starts, "starts", shape=(None, 3))
+    starts, duration, control_period = _check_episode_args(model, starts, mode, duration, control_period)
+    _check_context(context, allow_none=True)
     if mode == "task":  # all starts at once: the same explicit Euler steps as _run, vectorised
         traj = model.rollout(starts, dt=control_period, n_steps=int(round(duration / control_period)),
                              context=context, use_correction=context is not None)
@@ -325,6 +379,14 @@ def run_experiment(mode="drake", n_demos=7, n_teach=8, n_test=10, duration=8.0, 
     """
     _check_mode(mode)
     scene = Scene() if scene is None else scene
+    _check_scene(scene)
+    n_demos = check_int(n_demos, "n_demos", minimum=1, maximum=MAX_EPISODES)
+    n_teach = check_int(n_teach, "n_teach", minimum=1, maximum=MAX_EPISODES)
+    n_test = check_int(n_test, "n_test", minimum=1, maximum=MAX_EPISODES)
+    duration = check_positive(duration, "duration")
+    _check_steps(duration, 0.01, "control_period")
+    if not isinstance(teach, (bool, np.bool_)):
+        raise TypeError(f"teach must be a bool, got {type(teach).__name__}")
     rng = check_random_state(random_state)
     if mode == "drake":
         robot = _robot(robot)
@@ -388,7 +450,9 @@ def experiment_settings(name: str, quick: bool = False) -> dict:
         installed and ``"task"`` otherwise; the quick "bucket" run is ``"task"`` (it finishes
         within a minute).
     """
-    if name not in EXPERIMENTS:
+    if not isinstance(quick, (bool, np.bool_)):
+        raise TypeError(f"quick must be a bool, got {type(quick).__name__}")
+    if not isinstance(name, str) or name not in EXPERIMENTS:
         raise ValueError(f"name must be one of {sorted(EXPERIMENTS)}, got {name!r}")
     out = dict(EXPERIMENTS[name])
     if quick:

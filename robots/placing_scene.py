@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from probmp.validation import check_array, check_positive, check_random_state
+from probmp.validation import check_array, check_int, check_positive, check_random_state
 
 __all__ = ["Scene", "bezier_path", "teacher_velocity"]
 
@@ -76,6 +76,32 @@ class Scene:
     teacher_speed: float = 0.2
     teacher_strength: float = 0.8
 
+    #: upper bound on the number of start points drawn at once (a sane size)
+    MAX_STARTS = 1_000_000
+
+    def __post_init__(self):
+        for name in ("target", "start_centre", "via"):
+            setattr(self, name, check_array(getattr(self, name), name, shape=(3,)).copy())
+        self.start_halfwidth = check_array(self.start_halfwidth, "start_halfwidth", shape=(3,)).copy()
+        if np.any(self.start_halfwidth < 0):
+            raise ValueError(f"start_halfwidth must be >= 0, got {self.start_halfwidth}")
+        for name in ("via_noise", "clearance"):
+            check_positive(getattr(self, name), name, strict=False)
+        for name in ("bucket_radius", "rim_height", "wall_margin", "reach_tol", "entry_height",
+                     "teach_radius", "teach_ramp", "teacher_speed"):
+            check_positive(getattr(self, name), name)
+        if not 0.0 <= check_positive(self.teacher_strength, "teacher_strength", strict=False) <= 1.0:
+            raise ValueError(f"teacher_strength must be in [0, 1], got {self.teacher_strength!r}")
+
+    def _points(self, X, name="X"):
+        X = check_array(X, name, min_rows=0)
+        if X.ndim == 0 or X.shape[-1] != 3:
+            raise ValueError(f"{name} must have shape (..., 3), got {X.shape}")
+        return X
+
+    def _trajectory(self, traj):
+        return check_array(traj, "traj", shape=(None, 3))
+
     def starts(self, n, random_state=None):
         """Start points drawn uniformly in the start box.
 
@@ -88,8 +114,9 @@ class Scene:
         -------
         ndarray (n, 3)
         """
+        n = check_int(n, "n", minimum=0, maximum=self.MAX_STARTS)
         rng = check_random_state(random_state)
-        return self.start_centre + rng.uniform(-1, 1, (int(n), 3)) * self.start_halfwidth
+        return self.start_centre + rng.uniform(-1, 1, (n, 3)) * self.start_halfwidth
 
     def teaching_starts(self, n, random_state=None):
         """Teaching start points: the four corners of the box's x-y extent (at random heights)
@@ -104,6 +131,7 @@ class Scene:
         -------
         ndarray (n, 3)
         """
+        n = check_int(n, "n", minimum=0, maximum=self.MAX_STARTS)
         rng = check_random_state(random_state)
         starts = self.starts(n, rng)
         corners = np.array([[-1, -1], [1, 1], [-1, 1], [1, -1]], dtype=float)
@@ -122,7 +150,7 @@ class Scene:
         -------
         ndarray (...)
         """
-        X = np.asarray(X, dtype=float)
+        X = self._points(X)
         return np.linalg.norm(X[..., :2] - self.target[:2], axis=-1)
 
     def in_wall_zone(self, X):
@@ -136,8 +164,9 @@ class Scene:
         -------
         ndarray of bool (...)
         """
+        X = self._points(X)
         d = self.horizontal_distance(X)
-        z = np.asarray(X, dtype=float)[..., 2] - self.target[2]
+        z = X[..., 2] - self.target[2]
         return (d >= self.bucket_radius) & (d <= self.bucket_radius + self.wall_margin) & (
             z < self.rim_height + self.clearance)
 
@@ -152,7 +181,7 @@ class Scene:
         -------
         bool
         """
-        return bool(np.linalg.norm(np.asarray(traj)[-1] - self.target) < self.reach_tol)
+        return bool(np.linalg.norm(self._trajectory(traj)[-1] - self.target) < self.reach_tol)
 
     def ends_in_bucket(self, traj):
         """Whether a trajectory enters the bucket from above and ends at its bottom.
@@ -165,6 +194,7 @@ class Scene:
         -------
         bool
         """
+        traj = self._trajectory(traj)
         return self.reaches_target(traj) and not bool(np.any(self.in_wall_zone(traj)))
 
 
@@ -225,7 +255,11 @@ def teacher_velocity(scene, X):
         How strongly the teacher pushes at X (0 far from the bucket, ``teacher_strength``
         within ``teach_radius`` of its axis).
     """
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a Scene, got {type(scene).__name__}")
     X = np.atleast_2d(check_array(X, "X"))
+    if X.ndim != 2 or X.shape[1] != 3:
+        raise ValueError(f"X must have shape (n, 3) or (3,), got {np.shape(X)}")
     entry = scene.target + np.array([0.0, 0.0, scene.entry_height])
 
     def towards(p, lift=1.0, slow=0.05):

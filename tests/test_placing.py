@@ -141,3 +141,74 @@ def test_drake_closed_loop_smoke():
     model = placing.make_model(base, sc.target)
     traj = placing.reproduce(model, starts[:1], None, mode="drake", robot=robot, duration=2.5)[0]
     assert np.linalg.norm(traj[-1] - sc.target) < np.linalg.norm(traj[0] - sc.target) - 0.2
+
+
+def test_scene_and_entry_points_validate_their_input():
+    with pytest.raises(ValueError, match="target"):
+        Scene(target=np.array([0.6, np.nan, 0.1]))
+    with pytest.raises(ValueError, match="start_halfwidth"):
+        Scene(start_halfwidth=np.array([0.05, -0.06, 0.04]))
+    with pytest.raises(ValueError, match="bucket_radius"):
+        Scene(bucket_radius=0.0)
+    with pytest.raises(ValueError, match="teacher_strength"):
+        Scene(teacher_strength=1.5)
+    sc = Scene()
+    with pytest.raises(TypeError, match="n"):
+        sc.starts(2.5)
+    with pytest.raises(TypeError, match="n"):
+        sc.teaching_starts(True)
+    with pytest.raises(ValueError, match="n"):
+        sc.starts(10**12)
+    with pytest.raises(ValueError, match="X"):
+        sc.horizontal_distance(np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="X"):
+        sc.in_wall_zone([np.inf, 0.0, 0.0])
+    with pytest.raises(ValueError, match="traj"):
+        sc.ends_in_bucket(np.zeros((0, 3)))
+    with pytest.raises(TypeError, match="scene"):
+        placing.teacher_velocity("scene", np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="X"):
+        placing.teacher_velocity(sc, np.zeros((2, 4)))
+    with pytest.raises(TypeError, match="n_demos"):
+        placing.plate_demonstrations(sc, n_demos=2.0, mode="task")
+    with pytest.raises(ValueError, match="record_period"):
+        placing.plate_demonstrations(sc, n_demos=1, mode="task", record_period=1e-12)
+    with pytest.raises(TypeError, match="scene"):
+        placing.plate_demonstrations(None, mode="task")
+    with pytest.raises(TypeError, match="n_components"):
+        placing.fit_base(np.zeros((10, 3)), np.zeros((10, 3)), n_components="7")
+    with pytest.raises(TypeError, match="base"):
+        placing.make_model(3.0)
+    with pytest.raises(ValueError, match="target"):
+        placing.make_model(lambda X: -X, target=np.zeros(2))
+    with pytest.raises(TypeError, match="n_test"):
+        placing.run_experiment(mode="task", n_test=None)
+    with pytest.raises(TypeError, match="teach"):
+        placing.run_experiment(mode="task", teach="yes")
+    with pytest.raises(ValueError, match="duration"):
+        placing.run_experiment(mode="task", duration=float("inf"))
+    with pytest.raises(ValueError, match="name"):
+        placing.experiment_settings(["plate"])
+    with pytest.raises(TypeError, match="quick"):
+        placing.experiment_settings("plate", quick=1)
+
+
+def test_failed_teaching_or_reproduction_changes_nothing(task_experiment):
+    """Arguments are checked before the first episode: a refused call trains no correction."""
+    model = placing.make_model(task_experiment["base"], target=task_experiment["scene"].target)
+    sc = task_experiment["scene"]
+    starts = sc.starts(2, random_state=1)
+    before = model.predict(starts, None)
+    for call, match, exc in (
+            (lambda: placing.teach_bucket(model, sc, starts, mode="task", duration=-1.0), "duration", ValueError),
+            (lambda: placing.teach_bucket(model, sc, starts, mode="task", context=3), "context", TypeError),
+            (lambda: placing.teach_bucket(model, "scene", starts, mode="task"), "scene", TypeError),
+            (lambda: placing.teach_bucket(model, sc, starts, mode="task", control_period=0.0), "control_period", ValueError),
+            (lambda: placing.teach_bucket(model, sc, np.vstack([starts, [np.nan] * 3]), mode="task"), "starts", ValueError),
+            (lambda: placing.reproduce(model, starts, context=["bucket"], mode="task"), "context", TypeError),
+            (lambda: placing.reproduce("model", starts, mode="task"), "model", TypeError),
+            (lambda: placing.reproduce(model, starts, mode="task", duration=1e300), "control_period", ValueError)):
+        with pytest.raises(exc, match=match):
+            call()
+        assert list(model.corrections) == []
+    np.testing.assert_array_equal(model.predict(starts, None), before)
