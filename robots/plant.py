@@ -34,7 +34,7 @@ import logging
 
 import numpy as np
 
-from probmp.validation import check_array
+from probmp.validation import check_array, check_int, check_positive, check_random_state
 from robots.chain import KinematicChain
 
 __all__ = ["Robot", "load", "ROBOT_NAMES"]
@@ -104,6 +104,9 @@ class Robot:
     """
 
     def __init__(self, name: str, urdf: str, default_frame: str, home=None):
+        for arg, value in (("name", name), ("urdf", urdf), ("default_frame", default_frame)):
+            if not isinstance(value, str) or not value:
+                raise TypeError(f"{arg} must be a non-empty str, got {value!r}")
         mbp, parsing, _ = _pydrake()
         self.name = name
         self._urdf = urdf
@@ -252,6 +255,11 @@ class Robot:
         ValueError
             Naming ``name``: wrong shape, NaN or infinite entries, outside the limits.
         """
+        if not isinstance(name, str):
+            raise TypeError(f"name must be a str, got {type(name).__name__}")
+        _check_flag(check_limits, "check_limits")
+        _check_flag(single, "single")
+        tol = check_positive(tol, "tol", strict=False)
         q = check_array(q, name)
         if single and q.shape != (self.n_q,):
             raise ValueError(f"{name} must have shape ({self.n_q},) for {self.name}, got {q.shape}")
@@ -367,6 +375,7 @@ class Robot:
             translational rows of :meth:`jacobian_one` and the frame's position, or with
             ``spatial`` ``(J (6, n_q), X (4, 4))`` as :meth:`jacobian_one` (the same numbers).
         """
+        _check_flag(spatial, "spatial")
         plant, ctx, W, kV = self.plant, self._context, self._world_frame, self._kV
         f = self._drake_frame(self.frame_name(frame))
         set_q, pose = plant.SetPositions, f.CalcPoseInWorld
@@ -421,6 +430,7 @@ class Robot:
         J : ndarray (6, n_q) or (m, 6, n_q)
         X : ndarray (4, 4) or (m, 4, 4), only with ``return_pose``
         """
+        _check_flag(return_pose, "return_pose")
         q = self.check_q(q, check_limits=check_limits)
         frame = self.frame_name(frame)
         if q.ndim == 1:
@@ -479,7 +489,7 @@ class Robot:
         -------
         ndarray (n_q,)
         """
-        q = self.check_q(q)
+        q = self.check_q(q, single=True)
         v = check_array(v, "v", shape=(self.n_q,))
         self._set_state(q, v)
         return self.plant.CalcBiasTerm(self._context) - self.plant.CalcGravityGeneralizedForces(self._context)
@@ -519,7 +529,8 @@ class Robot:
         -------
         ndarray (n_u,)
         """
-        return self._B.T @ np.asarray(tau, float)
+        tau = check_array(tau, "tau", shape=(self.n_q,))
+        return self._B.T @ tau
 
     def random_configurations(self, n: int, random_state=None, margin: float = 0.0) -> np.ndarray:
         """Uniform joint samples within the limits.
@@ -535,15 +546,26 @@ class Robot:
         -------
         ndarray (n, n_q)
         """
-        from probmp.validation import check_random_state
-
+        n = check_int(n, "n", minimum=0, maximum=MAX_CONFIGURATIONS)
+        margin = check_positive(margin, "margin", strict=False)
+        if margin >= 0.5:
+            raise ValueError(f"margin must be in [0, 0.5), got {margin!r}")
         rng = check_random_state(random_state)
         lo = self.lower + margin * (self.upper - self.lower)
         hi = self.upper - margin * (self.upper - self.lower)
-        return rng.uniform(lo, hi, size=(int(n), self.n_q))
+        return rng.uniform(lo, hi, size=(n, self.n_q))
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, n_q={self.n_q}, default_frame={self.default_frame!r})"
+
+
+#: upper bound on the configurations :meth:`Robot.random_configurations` draws at once
+MAX_CONFIGURATIONS = 10_000_000
+
+
+def _check_flag(value, name: str) -> None:
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be a bool, got {value!r} ({type(value).__name__})")
 
 
 _HOME = {
@@ -567,6 +589,6 @@ def load(name: str) -> Robot:
     -------
     Robot
     """
-    if name not in ROBOT_NAMES:
+    if not isinstance(name, str) or name not in ROBOT_NAMES:
         raise ValueError(f"name must be one of {ROBOT_NAMES}, got {name!r}")
     return Robot(name, _urdf_text(name), _DEFAULT_FRAME[name], home=_HOME[name])

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from probmp.validation import check_array, check_int, check_positive, check_random_state
+from robots.plant import Robot
 
 __all__ = ["Demonstration", "Babbling", "kinesthetic_teaching", "waypoint_path", "motor_babbling"]
 
@@ -66,6 +67,14 @@ class Demonstration:
     x_path: np.ndarray
     force: np.ndarray
 
+    def __post_init__(self):
+        n = len(check_array(self.t, "t", ndim=1))
+        q = check_array(self.q, "q", ndim=2)
+        shapes = {"q": (n, None), "qdot": (n, q.shape[1]), "q_true": (n, q.shape[1]), "x": (n, 3), "xdot": (n, 3),
+                  "x_true": (n, 3), "X_true": (n, 4, 4), "x_path": (n, 3), "force": (n, 3)}
+        for name, shape in shapes.items():
+            check_array(getattr(self, name), name, shape=shape)
+
 
 @dataclass
 class Babbling:
@@ -74,6 +83,21 @@ class Babbling:
     q: np.ndarray
     X: np.ndarray
     x: np.ndarray
+
+    def __post_init__(self):
+        n = len(check_array(self.q, "q", ndim=2))
+        check_array(self.X, "X", shape=(n, 4, 4))
+        check_array(self.x, "x", shape=(n, 3))
+
+
+#: upper bounds of one call's sizes (sane sizes, not limits of the methods)
+MAX_SAMPLES = 10_000_000
+MAX_STEPS = 100_000_000
+
+
+def _check_robot(robot) -> None:
+    if not isinstance(robot, Robot):
+        raise TypeError(f"robot must be a robots.plant.Robot (robots.load(name)), got {type(robot).__name__}")
 
 
 def waypoint_path(waypoints, duration: float):
@@ -231,6 +255,21 @@ def kinesthetic_teaching(robot, path, duration: float, q0=None, frame: str | Non
     -------
     Demonstration
     """
+    _check_robot(robot)
+    duration = check_positive(duration, "duration")
+    for name, val in (("stiffness", stiffness), ("damping", damping), ("record_period", record_period), ("dt", dt)):
+        check_positive(val, name)
+    for name, val in (("noise_q", noise_q), ("noise_x", noise_x), ("posture_stiffness", posture_stiffness),
+                      ("posture_damping", posture_damping), ("joint_damping", joint_damping), ("settle", settle)):
+        check_positive(val, name, strict=False)
+    for name, period in (("dt", dt), ("record_period", record_period)):
+        if (duration + settle) / period > MAX_STEPS:
+            raise ValueError(f"(duration + settle) / {name} must be <= {MAX_STEPS} steps, got {(duration + settle) / period:.3g}")
+    rng = check_random_state(random_state)
+    frame = robot.frame_name(frame)
+    if not callable(path) and not isinstance(path, (list, tuple, np.ndarray)):
+        raise TypeError(f"path must be a callable t -> (3,) or waypoints (m, 3), got {type(path).__name__}")
+
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
@@ -238,14 +277,6 @@ def kinesthetic_teaching(robot, path, duration: float, q0=None, frame: str | Non
 
     from robots import ik
 
-    check_positive(duration, "duration")
-    for name, val in (("stiffness", stiffness), ("damping", damping), ("record_period", record_period), ("dt", dt)):
-        check_positive(val, name)
-    for name, val in (("noise_q", noise_q), ("noise_x", noise_x), ("posture_stiffness", posture_stiffness),
-                      ("posture_damping", posture_damping), ("joint_damping", joint_damping), ("settle", settle)):
-        check_positive(val, name, strict=False)
-    rng = check_random_state(random_state)
-    frame = robot.frame_name(frame)
     if callable(path):
         path_fn = path
         path_vel = getattr(path, "velocity", None)
@@ -317,8 +348,9 @@ def motor_babbling(robot, n_samples: int, frame: str | None = None, margin: floa
     -------
     Babbling
     """
-    n_samples = check_int(n_samples, "n_samples", minimum=1)
-    if not 0.0 <= margin < 0.5:
+    _check_robot(robot)
+    n_samples = check_int(n_samples, "n_samples", minimum=1, maximum=MAX_SAMPLES)
+    if not check_positive(margin, "margin", strict=False) < 0.5:
         raise ValueError(f"margin must be in [0, 0.5), got {margin}")
     frame = robot.frame_name(frame)
     q = robot.random_configurations(int(n_samples), random_state=random_state, margin=margin)

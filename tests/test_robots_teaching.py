@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.robots
+# tests marked ``robots`` need drake; the checks of arguments run before any drake import
+
 
 
 @pytest.fixture(scope="module")
@@ -31,6 +32,7 @@ def demos(wam, waypoints):
     return low, high
 
 
+@pytest.mark.robots
 def test_teacher_guides_the_end_effector_along_the_path(demos, waypoints):
     demo = demos[0]
     n = demo.t.shape[0]
@@ -47,12 +49,14 @@ def test_teacher_guides_the_end_effector_along_the_path(demos, waypoints):
     assert np.mean(np.sum(demo.force * v_path, axis=1)) > 0
 
 
+@pytest.mark.robots
 def test_redundancy_resolution_changes_the_joints_not_the_path(demos):
     low, high = demos
     assert np.linalg.norm(low.x_true - high.x_true, axis=1).max() < 0.03
     assert np.abs(high.q_true[-1, 2] - low.q_true[-1, 2]) > 0.2
 
 
+@pytest.mark.robots
 def test_sensor_noise_is_gaussian_with_the_given_scale_and_reproducible(wam, waypoints, demos):
     from robots import teaching
 
@@ -69,6 +73,7 @@ def test_sensor_noise_is_gaussian_with_the_given_scale_and_reproducible(wam, way
     np.testing.assert_array_equal(again.q_true, other.q_true)
 
 
+@pytest.mark.robots
 def test_waypoint_path_is_minimum_jerk_and_starts_and_ends_at_rest(waypoints):
     from robots.teaching import waypoint_path
 
@@ -96,6 +101,7 @@ def test_waypoint_path_is_minimum_jerk_and_starts_and_ends_at_rest(waypoints):
     assert d.max() < 1e-9
 
 
+@pytest.mark.robots
 @pytest.mark.parametrize("name", ["kuka_lwr4", "barrett_wam", "icub"])
 def test_motor_babbling_samples_reachable_poses_within_limits(name):
     import robots
@@ -122,6 +128,7 @@ def test_motor_babbling_samples_reachable_poses_within_limits(name):
     assert np.all(with_margin.q >= lo)
 
 
+@pytest.mark.robots
 def test_teaching_and_babbling_bad_input(wam, waypoints):
     from robots import teaching
 
@@ -141,3 +148,60 @@ def test_teaching_and_babbling_bad_input(wam, waypoints):
     q[3] = 10.0
     with pytest.raises(ValueError, match="limits"):
         teaching.kinesthetic_teaching(wam, waypoints, 1.0, q0=q)
+
+
+def test_arguments_checked_before_drake_is_needed():
+    """The arguments are validated before Drake is imported, so these run without it."""
+    from robots import teaching
+
+    with pytest.raises(TypeError, match="robot"):
+        teaching.kinesthetic_teaching("barrett_wam", np.zeros((2, 3)), 1.0)
+    with pytest.raises(TypeError, match="robot"):
+        teaching.motor_babbling(None, 10)
+    with pytest.raises(ValueError, match="duration"):
+        teaching.waypoint_path([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]], float("nan"))
+    with pytest.raises(ValueError, match="waypoints"):
+        teaching.waypoint_path([[0.0, 0.0, 0.0]], 1.0)
+    with pytest.raises(ValueError, match="waypoints"):
+        teaching.waypoint_path([[0.0, 0.0, 0.0], [np.inf, 0.0, 0.0]], 1.0)
+    with pytest.raises(TypeError, match="waypoints"):
+        teaching.waypoint_path("abc", 1.0)
+
+
+def test_records_check_their_shapes():
+    from robots.teaching import Babbling, Demonstration
+
+    n, nq = 5, 7
+    good = dict(t=np.arange(n) * 0.01, q=np.zeros((n, nq)), qdot=np.zeros((n, nq)), x=np.zeros((n, 3)),
+                xdot=np.zeros((n, 3)), q_true=np.zeros((n, nq)), x_true=np.zeros((n, 3)),
+                X_true=np.tile(np.eye(4), (n, 1, 1)), x_path=np.zeros((n, 3)), force=np.zeros((n, 3)))
+    Demonstration(**good)
+    with pytest.raises(ValueError, match="qdot"):
+        Demonstration(**{**good, "qdot": np.zeros((n, nq + 1))})
+    with pytest.raises(ValueError, match="X_true"):
+        Demonstration(**{**good, "X_true": np.zeros((n, 3, 3))})
+    with pytest.raises(ValueError, match="force"):
+        Demonstration(**{**good, "force": np.full((n, 3), np.nan)})
+    Babbling(q=np.zeros((n, nq)), X=np.tile(np.eye(4), (n, 1, 1)), x=np.zeros((n, 3)))
+    with pytest.raises(ValueError, match="x"):
+        Babbling(q=np.zeros((n, nq)), X=np.tile(np.eye(4), (n, 1, 1)), x=np.zeros((n - 1, 3)))
+
+
+@pytest.mark.robots
+def test_more_bad_input_with_a_robot(wam, waypoints):
+    from robots import teaching
+
+    with pytest.raises(ValueError, match="margin"):
+        teaching.motor_babbling(wam, 10, margin=0.5)
+    with pytest.raises(ValueError, match="margin"):
+        teaching.motor_babbling(wam, 10, margin=float("nan"))
+    with pytest.raises(ValueError, match="n_samples"):
+        teaching.motor_babbling(wam, 10**12)
+    with pytest.raises(TypeError, match="n_samples"):
+        teaching.motor_babbling(wam, 10.0)
+    with pytest.raises(TypeError, match="path"):
+        teaching.kinesthetic_teaching(wam, 3.0, 1.0)
+    with pytest.raises(ValueError, match="dt"):
+        teaching.kinesthetic_teaching(wam, waypoints, 1e6, dt=1e-3)
+    with pytest.raises(ValueError, match="path"):
+        teaching.kinesthetic_teaching(wam, lambda t: np.zeros(2), 1.0)
