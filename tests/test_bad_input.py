@@ -1,0 +1,843 @@
+"""Property-based bad-input tests: every exported class and function refuses bad input (issue 13).
+
+:func:`exports` walks ``probmp``, ``ds`` and ``robots`` and every public module below them and
+lists each class and function named in an ``__all__`` (constants aside). :data:`CASES` maps each
+export, by its defining module and qualified name, to cases: a call with one argument made bad
+by a hypothesis strategy — NaN/inf, a wrong shape or ndim, empty or single samples, strings,
+bools or floats for ints, zero, negative or huge sizes, an unfitted model — and the error it
+must raise: ``ValueError`` or ``TypeError`` whose message names the argument
+(``sklearn.exceptions.NotFittedError`` for an unfitted model). :data:`NO_INPUT` lists the
+exports that take no input at all, each with the reason. :func:`test_every_export_has_a_case`
+fails for an export in neither, so a new export needs a case.
+
+Cases that need Drake are marked ``robots``; small fitted models are built once per process
+(:func:`functools.cache`). Hypothesis runs few examples per case (``MAX_EXAMPLES``): the module
+runs in well under a minute.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import signal
+import importlib
+import inspect
+import pkgutil
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+from sklearn.exceptions import NotFittedError
+
+import ds
+import probmp
+import robots
+
+MAX_EXAMPLES = 10
+#: seconds one call may take: a bad size that is not refused must not hang the suite
+CALL_LIMIT = 10
+BAD = (ValueError, TypeError)
+
+
+# ------------------------------------------------------------------ the exports
+def _public_modules():
+    for pkg in (probmp, ds, robots):
+        yield pkg
+        for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
+            if any(part.startswith("_") for part in info.name.split(".")):
+                continue  # private modules (compiled kernels) are not the public API
+            yield importlib.import_module(info.name)
+
+
+def exports() -> dict[str, list[str]]:
+    """``"module.qualname"`` of every exported class and function -> the names it is exported as."""
+    found: dict[str, list[str]] = {}
+    for module in _public_modules():
+        for name in getattr(module, "__all__", ()):
+            obj = getattr(module, name)
+            if not callable(obj) or inspect.ismodule(obj):
+                continue  # constants, tables, modules
+            key = f"{getattr(obj, '__module__', module.__name__)}.{getattr(obj, '__qualname__', name)}"
+            found.setdefault(key, []).append(f"{module.__name__}.{name}")
+    return found
+
+
+# ------------------------------------------------------------------ strategies
+def nonfinite(*shape):
+    """Float arrays of ``shape`` with at least one NaN, inf or -inf."""
+    n = int(np.prod(shape))
+    return st.tuples(hnp.arrays(float, shape, elements=st.floats(-2, 2)), st.integers(0, max(n - 1, 0)),
+                     st.sampled_from([np.nan, np.inf, -np.inf])).map(_poison)
+
+
+def _poison(t):
+    a, i, v = t
+    a = a.copy()
+    a.flat[i] = v
+    return a
+
+
+def finite(*shape):
+    return hnp.arrays(float, shape, elements=st.floats(-2, 2))
+
+
+def wrong_shape(*good):
+    """Float arrays whose shape differs from ``good`` (other ndim, or another size on an axis)."""
+    good = tuple(good)
+    shapes = st.lists(st.integers(0, 4), min_size=0, max_size=3).map(tuple).filter(lambda s: s != good)
+    return shapes.flatmap(lambda s: hnp.arrays(float, s, elements=st.floats(-2, 2)))
+
+
+def bad_count(minimum=1, huge=True):
+    """Not a count >= ``minimum``: strings, bools, non-integral floats, too small (or huge) ints."""
+    options = [st.text(min_size=1, max_size=3), st.booleans(), st.none(),
+               st.floats(0.1, 50.0).filter(lambda v: v != int(v)), st.integers(-10**6, minimum - 1)]
+    if huge:
+        options.append(st.sampled_from([2**62, 10**18]))
+    return st.one_of(options)
+
+
+def bad_positive(strict=True):
+    """Not a finite number > 0 (>= 0): negative (zero), NaN, inf, strings."""
+    neg = st.floats(max_value=0.0 if strict else -1e-3, allow_nan=False, allow_infinity=False)
+    return st.one_of(neg, st.sampled_from([np.nan, np.inf, -np.inf]), st.text(min_size=1, max_size=4),
+                     st.none())
+
+
+def nonfinite_scalar():
+    return st.sampled_from([np.nan, np.inf, -np.inf])
+
+
+def strings():
+    return st.text(min_size=1, max_size=6).filter(lambda s: s.strip() != "")
+
+
+def not_callable():
+    return st.one_of(st.integers(), st.text(max_size=4), st.none())
+
+
+# ------------------------------------------------------------------ cases
+@dataclass
+class Case:
+    """``call(**drawn)`` must raise ``exc`` whose message contains ``arg``."""
+    arg: str | None
+    call: Callable
+    strategies: dict = field(default_factory=dict)
+    exc: tuple = BAD
+    robots: bool = False
+
+
+def C(arg, call, exc=BAD, robots=False, **strategies):
+    return Case(arg, call, strategies, exc if isinstance(exc, tuple) else (exc,), robots)
+
+
+def unfitted(call, robots=False):
+    """``call()`` on an unfitted model raises NotFittedError."""
+    return Case(None, call, {}, (NotFittedError,), robots)
+
+
+# small models, built once
+@functools.cache
+def lin_dynamics():
+    from probmp.dynamics import LinearGaussianDynamics
+    return LinearGaussianDynamics.from_matrices(np.array([[1.0, 0.01], [0.0, 1.0]]), np.array([[0.0], [0.01]]),
+                                                noise_cov=1e-4 * np.eye(2))
+
+
+@functools.cache
+def viapoint_task():
+    from probmp.tasks import ViaPointTask
+    return ViaPointTask()
+
+
+@functools.cache
+def balancing_task():
+    from probmp.tasks import BalancingTask
+    return BalancingTask()
+
+
+@functools.cache
+def viapoint_pmp():
+    from probmp.experiments.viapoint import optimal_pmp
+    return optimal_pmp(viapoint_task())
+
+
+@functools.cache
+def gmm():
+    from probmp.gmm import GaussianMixture
+    rng = np.random.default_rng(0)
+    return GaussianMixture(2, random_state=0).fit(np.vstack([rng.normal(c, 1.0, (30, 3)) for c in (0.0, 4.0)]))
+
+
+@functools.cache
+def lwpr():
+    from probmp.regression import LWPR
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (60, 2))
+    return LWPR(init_D=5.0).fit(X, np.sin(X[:, :1]))
+
+
+@functools.cache
+def esn():
+    from probmp.regression import EchoStateNetwork
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((40, 2))
+    return EchoStateNetwork(n_reservoir=20, random_state=0).fit(X, np.tanh(X))
+
+
+@functools.cache
+def demos2d():
+    """Three 2-D demonstrations ending at the origin, their velocities."""
+    t = np.linspace(0, 1, 30)[:, None]
+    X = [(1 - t) ** 2 * np.array([[a, 1.0]]) for a in (1.0, 0.5, -0.5)]
+    V = [np.gradient(x, t[:, 0], axis=0) for x in X]
+    return X, V
+
+
+@functools.cache
+def seds():
+    from ds.seds import SEDS
+    X, V = demos2d()
+    return SEDS(n_components=2, refine=False, random_state=0).fit(X, V)
+
+
+@functools.cache
+def gmr_dynamics():
+    from ds.incremental import GMRDynamics
+    X, V = demos2d()
+    return GMRDynamics(n_components=2, random_state=0).fit(X, V)
+
+
+@functools.cache
+def throws_and_frames():
+    from robots.throws import make_dataset
+    return make_dataset("ball", 2, duration=0.3, random_state=0)
+
+
+@functools.cache
+def flight_model():
+    from ds.flight import FlightDynamics
+    return FlightDynamics("ballistic").fit(throws_and_frames()[0])
+
+
+@functools.cache
+def wam():
+    return robots.load("barrett_wam")
+
+
+def _lin_field(X):
+    return -np.asarray(X)
+
+
+class _Linear(ds.DynamicalSystem):
+    """ẋ = -x: the smallest DynamicalSystem."""
+
+    def predict(self, X):
+        return -np.asarray(X, dtype=float)
+
+    def attractor(self):
+        return np.zeros(2)
+
+
+def _flight_state():
+    th = throws_and_frames()[0][0]
+    return th.state[0]
+
+
+def _call_method(obj_factory, method, *args, **kwargs):
+    return getattr(obj_factory(), method)(*args, **kwargs)
+
+
+Q = np.array([1.0, 0.0, 0.0, 0.0])
+
+CASES: dict[str, list[Case]] = {
+    # ============================================================== probmp
+    "probmp.cli.embedded_default_note": [C("stdout", lambda stdout: probmp.cli.embedded_default_note(stdout),
+                                          stdout=st.one_of(st.integers(), st.none(), st.lists(st.text())))],
+    "probmp.cli.find_figure_scripts": [
+        C("folder", lambda folder: probmp.cli.find_figure_scripts(folder),
+          folder=strings().map(lambda s: Path("/nonexistent-probmp") / s)),
+        C("only", lambda only: probmp.cli.find_figure_scripts(Path(__file__).parents[1] / "figures", only=only),
+          only=st.lists(st.just("no_such_figure_zz"), min_size=1, max_size=2))],
+    "probmp.cli.main": [C("argv", lambda argv: probmp.cli.main(argv), argv=st.one_of(st.integers(), strings()))],
+    "probmp.dmp.DMP": [
+        C("Y", lambda Y: probmp.DMP(n_dims=2).fit(Y), Y=nonfinite(20, 2)),
+        C("n_weights_per_dim", lambda k: probmp.DMP(n_dims=1, n_weights_per_dim=k).fit(np.linspace(0, 1, 20)[:, None]),
+          k=bad_count(1, huge=False)),
+        C("n_steps", lambda n: probmp.DMP(n_dims=1).fit(np.linspace(0, 1, 20)[:, None]).rollout(n_steps=n),
+          n=bad_count(1)),
+        unfitted(lambda: probmp.DMP(n_dims=1).rollout())],
+    "probmp.dmp_tracking.DMPTrackingParameters": [
+        C("dmp", lambda d: probmp.dmp_tracking.DMPTrackingParameters(d, 10), d=not_callable()),
+        C("n_steps", lambda n: probmp.dmp_tracking.DMPTrackingParameters(
+            probmp.DMP(n_dims=1).fit(np.linspace(0, 1, 20)[:, None]), n), n=bad_count(1))],
+    "probmp.dmp_tracking.TrackingPolicy": [
+        C("Y", lambda Y: probmp.TrackingPolicy(Y, np.zeros((10, 1))), Y=nonfinite(10, 1)),
+        C("kp", lambda kp: probmp.TrackingPolicy(np.zeros((10, 1)), np.zeros((10, 1)), kp=kp), kp=nonfinite_scalar())],
+    "probmp.dynamics.LinearGaussianDynamics": [
+        C("X", lambda X: probmp.LinearGaussianDynamics().fit(X, np.zeros((10, 1)), np.zeros((10, 2))), X=nonfinite(10, 2)),
+        C("U", lambda U: lin_dynamics().predict(np.zeros((3, 2)), U), U=wrong_shape(3, 1)),
+        C("alpha", lambda a: probmp.LinearGaussianDynamics(alpha=a).fit(np.ones((10, 2)), np.ones((10, 1)), np.ones((10, 2))),
+          a=bad_positive(strict=False)),
+        unfitted(lambda: probmp.LinearGaussianDynamics().predict(np.zeros((1, 2)), np.zeros((1, 1))))],
+    "probmp.dynamics.LocallyLinearDynamics": [
+        C("X", lambda X: probmp.LocallyLinearDynamics(2).fit(X, np.zeros((20, 1)), np.zeros((20, 2))), X=nonfinite(20, 2)),
+        C("n_components", lambda k: probmp.LocallyLinearDynamics(k).fit(np.random.default_rng(0).random((20, 2)),
+                                                                           np.zeros((20, 1)), np.zeros((20, 2))),
+          k=bad_count(1, huge=False)),
+        unfitted(lambda: probmp.LocallyLinearDynamics().predict(np.zeros((1, 2)), np.zeros((1, 1))))],
+    "probmp.dynamics.transitions": [C("states", lambda s: probmp.dynamics.transitions(s, np.zeros((5, 4, 1))),
+                                      s=nonfinite(5, 5, 2))],
+    "probmp.elimination.Plan": [C("states", lambda s: probmp.Plan(s, np.zeros((10, 1)), np.zeros((10, 1, 2)), np.zeros((10, 1))),
+                                  s=nonfinite(11, 2))],
+    "probmp.elimination.closed_loop_moments": [
+        C("A", lambda A: probmp.elimination.closed_loop_moments(A, np.zeros((2, 1)), np.zeros(2), np.eye(2),
+                                                               np.zeros((5, 1, 2)), np.zeros((5, 1)), np.zeros(2)),
+          A=nonfinite(2, 2))],
+    "probmp.elimination.posterior_covariances": [
+        C("T", lambda T: probmp.elimination.posterior_covariances(None, T, 2, 1), T=bad_count(1))],
+    "probmp.elimination.riccati": [C("problem", lambda p: probmp.elimination.riccati(p), p=not_callable())],
+    "probmp.elimination.solve": [C("problem", lambda p: probmp.solve(p), p=not_callable())],
+    "probmp.experiments.balancing.BalancingDMP": [C("task", lambda t: probmp.experiments.BalancingDMP(t), t=not_callable())],
+    "probmp.experiments.balancing.BalancingPMP": [
+        C("dynamics", lambda d: probmp.experiments.BalancingPMP(balancing_task(), d), d=not_callable())],
+    "probmp.experiments.balancing.BalancingSettings": [
+        C("max_episodes", lambda n: probmp.experiments.BalancingSettings(max_episodes=n), n=bad_count(1))],
+    "probmp.experiments.balancing.evaluate": [C("learned", lambda x: probmp.experiments.balancing.evaluate(x), x=not_callable())],
+    "probmp.experiments.balancing.learn_balancing": [C("task", lambda t: probmp.experiments.learn_balancing(t), t=not_callable())],
+    "probmp.experiments.balancing.learn_dynamics": [
+        C("n_episodes", lambda n: probmp.experiments.balancing.learn_dynamics(balancing_task(), n), n=bad_count(1))],
+    "probmp.experiments.balancing.objective": [C("task", lambda t: probmp.experiments.balancing.objective(t, None), t=not_callable())],
+    "probmp.experiments.balancing.push_sweep": [
+        C("strengths", lambda s: probmp.experiments.push_sweep(balancing_task(), lambda: None, s, n_episodes=2),
+          s=nonfinite(3))],
+    "probmp.experiments.comparison.ComparisonSettings": [
+        C("max_episodes", lambda n: probmp.experiments.ComparisonSettings(max_episodes=n), n=bad_count(1))],
+    "probmp.experiments.comparison.DMPSearchSpace": [
+        C("tracking", lambda t: probmp.experiments.DMPSearchSpace(t, np.zeros(3), 0.1), t=not_callable())],
+    "probmp.experiments.comparison.LearnedPrimitives": [
+        C("n_explore", lambda n: probmp.experiments.LearnedPrimitives(None, None, None, None, None, n), n=bad_count(0))],
+    "probmp.experiments.comparison.PMPSearchSpace": [
+        C("x0", lambda x0: probmp.experiments.PMPSearchSpace(viapoint_pmp(), x0, 0.1), x0=nonfinite(2)),
+        C("sigma", lambda s: probmp.experiments.PMPSearchSpace(viapoint_pmp(), np.zeros(2), s), s=bad_positive())],
+    "probmp.experiments.comparison.episode_objective": [
+        C("simulate", lambda s: probmp.experiments.episode_objective(None, s), s=not_callable())],
+    "probmp.experiments.comparison.kind_bounds": [
+        C("kinds", lambda k: probmp.experiments.comparison.kind_bounds(k, 0.01, 1.0), k=st.lists(strings(), min_size=1)
+          .filter(lambda ks: any(k not in ("time", "target", "precision", "log_precision", "weight", "goal", "gain") for k in ks)))],
+    "probmp.experiments.comparison.kind_sigma": [
+        C("sigma", lambda s: probmp.experiments.comparison.kind_sigma(["target"], s), s=nonfinite_scalar())],
+    "probmp.experiments.comparison.learn_both": [
+        C("task", lambda t: probmp.experiments.learn_both(t, None, None, None, None, 1, (0, 1)), t=not_callable())],
+    "probmp.experiments.viapoint.ViaPointDMP": [C("task", lambda t: probmp.experiments.ViaPointDMP(t), t=not_callable())],
+    "probmp.experiments.viapoint.ViaPointPMP": [
+        C("dynamics", lambda d: probmp.experiments.ViaPointPMP(viapoint_task(), d), d=not_callable())],
+    "probmp.experiments.viapoint.ViaPointSettings": [
+        C("max_episodes", lambda n: probmp.experiments.ViaPointSettings(max_episodes=n), n=bad_count(1))],
+    "probmp.experiments.viapoint.evaluate": [C("learned", lambda x: probmp.experiments.viapoint.evaluate(x), x=not_callable())],
+    "probmp.experiments.viapoint.learn_dynamics": [
+        C("n_episodes", lambda n: probmp.experiments.viapoint.learn_dynamics(viapoint_task(), n), n=bad_count(1))],
+    "probmp.experiments.viapoint.learn_primitives": [C("task", lambda t: probmp.experiments.learn_primitives(t), t=not_callable())],
+    "probmp.experiments.viapoint.objective": [C("task", lambda t: probmp.experiments.viapoint.objective(t, None), t=not_callable())],
+    "probmp.experiments.viapoint.optimal_pmp": [C("task", lambda t: probmp.experiments.optimal_pmp(t), t=not_callable())],
+    "probmp.experiments.viapoint.variance_profile": [
+        C("positions", lambda p: probmp.experiments.variance_profile(p, 5), p=nonfinite(10, 20)),
+        C("via_step", lambda k: probmp.experiments.variance_profile(np.zeros((10, 20)), k), k=bad_count(0))],
+    "probmp.factorgraph.LinearQuadraticProblem": [
+        C("A", lambda A: probmp.LinearQuadraticProblem(A, np.zeros((2, 1)), x0=np.zeros(2), horizon=5), A=nonfinite(2, 2)),
+        C("horizon", lambda h: probmp.LinearQuadraticProblem(np.eye(2), np.zeros((2, 1)), x0=np.zeros(2), horizon=h),
+          h=bad_count(1))],
+    "probmp.factorgraph.ViaPointCost": [
+        C("step", lambda s: probmp.ViaPointCost(s, np.zeros(2), 1.0), s=bad_count(0, huge=False)),
+        C("target", lambda t: probmp.ViaPointCost(3, t, 1.0), t=nonfinite(2))],
+    "probmp.factorgraph.WhitenedGraph": [
+        C("energy_scale", lambda e: probmp.factorgraph.WhitenedGraph(None, np.eye(1), e), e=bad_positive())],
+    "probmp.factorgraph.control_key": [C("t", lambda t: probmp.factorgraph.control_key(t), t=bad_count(0, huge=False))],
+    "probmp.factorgraph.elimination_ordering": [C("T", lambda T: probmp.factorgraph.elimination_ordering(T), T=bad_count(1))],
+    "probmp.factorgraph.state_key": [C("t", lambda t: probmp.factorgraph.state_key(t), t=bad_count(0, huge=False))],
+    "probmp.feedback.BatchedFeedbackPolicy": [
+        C("gains", lambda K: probmp.BatchedFeedbackPolicy(K, np.zeros((5, 3, 1))), K=nonfinite(5, 3, 1, 2))],
+    "probmp.feedback.LinearFeedbackPolicy": [
+        C("gains", lambda K: probmp.LinearFeedbackPolicy(K, np.zeros((5, 1)), 0.01), K=nonfinite(5, 1, 2)),
+        C("dt", lambda dt: probmp.LinearFeedbackPolicy(np.zeros((5, 1, 2)), np.zeros((5, 1)), dt), dt=bad_positive())],
+    "probmp.feedback.check_control_limits": [
+        C("control_limits", lambda c: probmp.feedback.check_control_limits(c, 1), c=nonfinite(2))],
+    "probmp.filtering.FactorGraphEKF": [
+        C("t0", lambda t0: probmp.FactorGraphEKF(lambda x, dt: x, np.eye(2), np.eye(2), backend="numpy")
+          .initialize(np.zeros(2), np.eye(2), t0=t0), t0=nonfinite_scalar()),
+        C("x0", lambda x0: probmp.FactorGraphEKF(lambda x, dt: x, np.eye(2), np.eye(2), backend="numpy")
+          .initialize(x0, np.eye(2)), x0=nonfinite(2)),
+        C("process_noise", lambda Qn: probmp.FactorGraphEKF(lambda x, dt: x, Qn, np.eye(2), backend="numpy")
+          .initialize(np.zeros(2), np.eye(2)), Qn=nonfinite(2, 2))],
+    "probmp.gmm.ConditionalTerms": [
+        C("input_means", lambda m: probmp.ConditionalTerms(m, np.ones((2, 1, 1)), np.zeros((2, 1)), np.zeros((2, 1, 1)),
+                                                          np.zeros(2), np.ones((2, 1, 1))), m=nonfinite(2, 1))],
+    "probmp.gmm.Ellipses": [C("widths", lambda w: probmp.gmm.Ellipses(np.zeros((2, 2)), w, np.ones(2), np.zeros(2)),
+                              w=nonfinite(2))],
+    "probmp.gmm.GaussianMixture": [
+        C("X", lambda X: probmp.GaussianMixture(2).fit(X), X=nonfinite(20, 2)),
+        C("n_samples", lambda n: gmm().sample(n), n=bad_count(1)),
+        C("X", lambda X: gmm().regress(X, [0]), X=nonfinite(4, 1)),
+        C("in_idx", lambda i: gmm().regress(np.zeros((2, 1)), [i]), i=st.sampled_from([3, -4, 10**9])),
+        unfitted(lambda: probmp.GaussianMixture(2).log_likelihood(np.zeros((1, 2))))],
+    "probmp.inference.QuadraticCost": [C("R", lambda R: probmp.QuadraticCost(R), R=nonfinite(1, 1))],
+    "probmp.inference.finite_difference_jacobians": [
+        C("X", lambda X: probmp.inference.finite_difference_jacobians(lambda x, u: x, X, np.zeros((3, 1))), X=nonfinite(3, 2))],
+    "probmp.inference.iterative_plan": [
+        C("x0", lambda x0: probmp.iterative_plan(lin_dynamics(), probmp.QuadraticCost(np.eye(1)), x0, 5), x0=nonfinite(2)),
+        C("T", lambda T: probmp.iterative_plan(lin_dynamics(), probmp.QuadraticCost(np.eye(1)), np.zeros(2), T), T=bad_count(1))],
+    "probmp.inference.rollout_mean": [
+        C("x0", lambda x0: probmp.inference.rollout_mean(lin_dynamics(), x0, np.zeros((5, 1))), x0=nonfinite(2))],
+    "probmp.io.load": [
+        C("path", lambda p: probmp.io.load(p), p=strings().map(lambda s: "/nonexistent-probmp/" + s + ".npz"),
+          exc=(ValueError, TypeError, FileNotFoundError)),
+        C("path", lambda p: probmp.io.load(p), p=st.one_of(st.integers(), st.none()))],
+    "probmp.io.pack": [C("model", lambda m: probmp.io.pack(m, "m"), m=st.one_of(st.integers(), st.text(), st.none()))],
+    "probmp.io.register": [C("cls", lambda c: probmp.io.register(c), c=st.one_of(st.integers(), st.text(), st.none()))],
+    "probmp.io.save": [C("model", lambda m: probmp.io.save(m, "/tmp/probmp-bad-input.npz"), m=st.one_of(st.integers(), st.text()))],
+    "probmp.io.unpack": [C("entry", lambda e: probmp.io.unpack(e, {}, "m"), e=st.one_of(st.integers(), st.text(), st.none()))],
+    "probmp.linalg.broadcast_time": [
+        C("myx", lambda x: probmp.linalg.broadcast_time(x, "myx", 5, (2,)), x=st.one_of(nonfinite(2), wrong_shape(2).filter(
+            lambda a: a.shape not in ((2,), (5, 2), (1, 2), ()))))],
+    "probmp.linalg.check_indices": [C("myidx", lambda i: probmp.linalg.check_indices(i, 3, "myidx"),
+                                      i=st.one_of(st.lists(st.integers(3, 100), min_size=1), st.just([0, 0]), st.just([1.5])))],
+    "probmp.linalg.eig_psd": [C("myM", lambda M: probmp.linalg.eig_psd(M, "myM"), M=st.one_of(nonfinite(2, 2), wrong_shape(2, 2)))],
+    "probmp.linalg.linear_rows": [C("myrows", lambda s: probmp.linalg.linear_rows(s, np.eye(2), np.ones(2), np.ones(2), "myrows"),
+                                    s=nonfinite(2))],
+    "probmp.linalg.psd_factor": [C("myC", lambda M: probmp.linalg.psd_factor(M, "myC"), M=st.one_of(nonfinite(2, 2), wrong_shape(2, 2)))],
+    "probmp.linalg.sqrt_psd": [C("myM", lambda M: probmp.linalg.sqrt_psd(M, "myM"), M=st.one_of(nonfinite(2, 2), wrong_shape(2, 2)))],
+    "probmp.pmp.PlanningMovementPrimitive": [
+        C("dt", lambda dt: probmp.PlanningMovementPrimitive(lin_dynamics(), [], 1.0, dt, 10).plan(np.zeros(2)), dt=bad_positive()),
+        C("horizon", lambda h: probmp.PlanningMovementPrimitive(lin_dynamics(), [], 1.0, 0.01, h).plan(np.zeros(2)),
+          h=bad_count(1)),
+        C("x0", lambda x0: viapoint_pmp().plan(x0), x0=st.one_of(nonfinite(2), wrong_shape(2))),
+        C("theta", lambda th: viapoint_pmp().with_theta(th), th=st.sampled_from([np.nan, np.inf]).map(
+            lambda v: np.where(np.arange(len(viapoint_pmp().get_theta())) == 0, v, viapoint_pmp().get_theta())))],
+    "probmp.pmp.ViaPoint": [C("time", lambda t: probmp.ViaPoint(t, [0.0], 1.0), t=nonfinite_scalar()),
+                            C("precision", lambda p: probmp.ViaPoint(0.3, [0.0], p), p=st.sampled_from([-1.0, np.nan, np.inf]))],
+    "probmp.policy_search.PolicySearch": [
+        C("x0", lambda x0: probmp.PolicySearch(lambda th: 0.0, x0, 0.1, max_episodes=10).run(), x0=nonfinite(2)),
+        C("sigma0", lambda s: probmp.PolicySearch(lambda th: 0.0, np.zeros(2), s, max_episodes=10).run(), s=bad_positive()),
+        C("max_episodes", lambda n: probmp.PolicySearch(lambda th: 0.0, np.zeros(2), 0.1, max_episodes=n).run(),
+          n=bad_count(1, huge=False))],
+    "probmp.policy_search.PolicySearchResult": [
+        C("n_episodes", lambda n: probmp.policy_search.PolicySearchResult(np.zeros(2), np.zeros(2), 0.0, np.zeros((1, 2)),
+                                                                          np.zeros(1), n, 1), n=bad_count(0))],
+    "probmp.regression.esn.EchoStateNetwork": [
+        C("X", lambda X: probmp.EchoStateNetwork(n_reservoir=10).fit(X, np.zeros((20, 1))), X=nonfinite(20, 2)),
+        C("u", lambda u: esn().step(np.zeros(20), u), u=st.one_of(nonfinite(2), wrong_shape(2))),
+        C("n_reservoir", lambda n: probmp.EchoStateNetwork(n_reservoir=n).fit(np.zeros((20, 2)), np.zeros((20, 1))),
+          n=bad_count(1)),
+        unfitted(lambda: probmp.EchoStateNetwork().predict(np.zeros((2, 2))))],
+    "probmp.regression.lwpr.LWPR": [
+        C("n_epochs", lambda n: probmp.LWPR().fit(np.zeros((5, 1)), np.zeros((5, 1)), n_epochs=n), n=bad_count(1)),
+        C("X", lambda X: lwpr().predict(X), X=st.one_of(nonfinite(3, 2), wrong_shape(3, 2).filter(lambda a: a.shape[-1:] != (2,)))),
+        C("Y", lambda Y: probmp.LWPR().partial_fit(np.zeros(2), Y), Y=nonfinite(1)),
+        unfitted(lambda: probmp.LWPR().predict(np.zeros((2, 2))))],
+    "probmp.regression.lwpr_reference.ReceptiveField": [
+        C("c", lambda c: probmp.regression.lwpr_reference.ReceptiveField(
+            c, *[np.zeros(1)] * 5, 1.0, 2, *[np.zeros(1)] * 8), c=nonfinite(2))],
+    "probmp.regression.lwpr_reference.ReferenceLWPR": [
+        C("init_D", lambda D: probmp.regression.lwpr_reference.ReferenceLWPR(D, np.ones((1, 1)), np.ones(1), np.ones(1)),
+          D=nonfinite(1, 1))],
+    "probmp.regression.lwpr_reference.new_model": [
+        C("n_in", lambda n: probmp.regression.lwpr_reference.new_model(n, 1), n=bad_count(1))],
+    "probmp.regression.lwpr_reference.predict": [
+        C("X", lambda X: probmp.regression.lwpr_reference.predict(probmp.regression.lwpr_reference.new_model(2, 1), X),
+          X=nonfinite(3, 2))],
+    "probmp.regression.lwpr_reference.update": [
+        C("x", lambda x: probmp.regression.lwpr_reference.update(probmp.regression.lwpr_reference.new_model(2, 1), x, np.zeros(1)),
+          x=st.one_of(nonfinite(2), wrong_shape(2)))],
+    "probmp.rotations.quat_angle": [C("a", lambda a: probmp.rotations.quat_angle(a, Q), a=st.one_of(nonfinite(4), wrong_shape(4)))],
+    "probmp.rotations.quat_conjugate": [C("q", lambda q: probmp.rotations.quat_conjugate(q), q=wrong_shape(4).filter(lambda a: a.shape[-1:] != (4,)))],
+    "probmp.rotations.quat_exp": [C("v", lambda v: probmp.rotations.quat_exp(v), v=st.one_of(nonfinite(3), wrong_shape(3).filter(lambda a: a.shape[-1:] != (3,))))],
+    "probmp.rotations.quat_log": [C("q", lambda q: probmp.rotations.quat_log(q), q=st.one_of(nonfinite(4), st.just(np.zeros(4))))],
+    "probmp.rotations.quat_multiply": [C("b", lambda b: probmp.rotations.quat_multiply(Q, b), b=st.one_of(nonfinite(4), wrong_shape(4).filter(lambda a: a.shape[-1:] != (4,))))],
+    "probmp.rotations.quat_multiply_exp_scalar": [
+        C("a", lambda a: probmp.rotations.quat_multiply_exp_scalar(Q, a, 0.0, 0.0), a=st.one_of(nonfinite_scalar(), strings()))],
+    "probmp.rotations.quat_normalize": [C("q", lambda q: probmp.rotations.quat_normalize(q),
+                                          q=st.one_of(st.just(np.zeros(4)), st.just(np.zeros((3, 4))), nonfinite(4)))],
+    "probmp.rotations.quat_normalize_scalar": [C("q", lambda q: probmp.rotations.quat_normalize_scalar(q),
+                                                 q=st.one_of(st.just(np.zeros(4)), nonfinite(4)))],
+    "probmp.rotations.quat_to_matrix": [C("q", lambda q: probmp.rotations.quat_to_matrix(q),
+                                          q=st.one_of(nonfinite(4), st.just(np.zeros(4)), wrong_shape(4).filter(lambda a: a.shape[-1:] != (4,))))],
+    "probmp.rotations.quat_to_matrix_scalar": [
+        C("qw", lambda w: probmp.rotations.quat_to_matrix_scalar(w, 0.0, 0.0, 0.0), w=st.one_of(nonfinite_scalar(), strings()))],
+    "probmp.rotations.rotate": [C("v", lambda v: probmp.rotations.rotate(Q, v), v=st.one_of(nonfinite(3), wrong_shape(3).filter(lambda a: a.shape[-1:] != (3,))))],
+    "probmp.tasks.balancing.BalancingRollouts": [
+        C("states", lambda s: probmp.tasks.BalancingRollouts(s, *[np.zeros(2)] * 7), s=nonfinite(2, 3, 8))],
+    "probmp.tasks.balancing.BalancingTask": [
+        C("dt", lambda dt: probmp.tasks.BalancingTask(dt=dt), dt=bad_positive()),
+        C("n_episodes", lambda n: balancing_task().rollout(lambda t, x: np.zeros((len(x), 4)), n), n=bad_count(1))],
+    "probmp.tasks.episode_checks.check_rollout": [
+        C("policy", lambda p: probmp.tasks.episode_checks.check_rollout(p, 1), p=not_callable()),
+        C("n_episodes", lambda n: probmp.tasks.episode_checks.check_rollout(lambda t, x: x, n), n=bad_count(1))],
+    "probmp.tasks.episode_checks.initial_states": [
+        C("x0", lambda x0: probmp.tasks.episode_checks.initial_states(x0, np.zeros(2), 3, 2), x0=nonfinite(2))],
+    "probmp.tasks.episode_checks.per_episode": [
+        C("myvalue", lambda v: probmp.tasks.episode_checks.per_episode(v, "myvalue", 3), v=st.one_of(nonfinite(3), wrong_shape(3).filter(
+            lambda a: a.shape not in ((), (1,), (3,)))))],
+    "probmp.tasks.episode_checks.policy_output": [
+        C("policy", lambda out: probmp.tasks.episode_checks.policy_output(lambda t, x: out, 0, np.zeros((2, 2)), 1),
+          out=st.one_of(nonfinite(2, 1), wrong_shape(2, 1)))],
+    "probmp.tasks.viapoint.ViaPointRollouts": [
+        C("positions", lambda p: probmp.tasks.ViaPointRollouts(p, np.zeros((2, 5)), np.zeros((2, 4)), np.zeros(2), np.zeros(5)),
+          p=nonfinite(2, 5))],
+    "probmp.tasks.viapoint.ViaPointTask": [
+        C("dt", lambda dt: probmp.tasks.ViaPointTask(dt=dt), dt=bad_positive()),
+        C("n_episodes", lambda n: viapoint_task().rollout(lambda t, x: np.zeros((len(x), 1)), n), n=bad_count(1))],
+    "probmp.validation.check_array": [C("myarg", lambda x: probmp.validation.check_array(x, "myarg"),
+                                        x=st.one_of(nonfinite(3), strings(), st.just(np.zeros(0))))],
+    "probmp.validation.check_demos": [C("mydemos", lambda d: probmp.validation.check_demos(d, "mydemos"),
+                                        d=st.one_of(st.just([]), nonfinite(5, 2).map(lambda a: [a]), st.just([np.zeros((1, 2))])))],
+    "probmp.validation.check_fitted": [unfitted(lambda: probmp.validation.check_fitted(probmp.GaussianMixture(), "means_"))],
+    "probmp.validation.check_int": [C("myint", lambda v: probmp.validation.check_int(v, "myint", minimum=1), v=bad_count(1, huge=False))],
+    "probmp.validation.check_positive": [C("mypos", lambda v: probmp.validation.check_positive(v, "mypos"), v=bad_positive())],
+    "probmp.validation.check_random_state": [
+        C("random_state", lambda r: probmp.validation.check_random_state(r), r=st.one_of(strings(), st.floats(), st.booleans()))],
+    "probmp.validation.check_spd": [C("myS", lambda S: probmp.validation.check_spd(S, "myS"),
+                                      S=st.one_of(nonfinite(2, 2), st.just(-np.eye(2)), st.just(np.array([[1.0, 2.0], [0.0, 1.0]]))))],
+    # ============================================================== ds
+    "ds.base.DynamicalSystem": [
+        C("x0", lambda x0: _Linear().rollout(x0, 0.01, 5), x0=st.one_of(nonfinite(2), wrong_shape(2).filter(lambda a: a.shape[-1:] != (2,)))),
+        C("dt", lambda dt: _Linear().rollout(np.ones(2), dt, 5), dt=bad_positive()),
+        C("n_steps", lambda n: _Linear().rollout(np.ones(2), 0.01, n), n=bad_count(1)),
+        C("method", lambda m: _Linear().rollout(np.ones(2), 0.01, 5, method=m), m=strings().filter(lambda s: s not in ("euler", "rk4")))],
+    "ds.base.euler_step": [C("X", lambda X: ds.base.euler_step(_lin_field, X, 0.01), X=nonfinite(3, 2)),
+                           C("dt", lambda dt: ds.base.euler_step(_lin_field, np.ones((3, 2)), dt), dt=bad_positive())],
+    "ds.base.rk4_step": [C("X", lambda X: ds.base.rk4_step(_lin_field, X, 0.01), X=nonfinite(3, 2)),
+                         C("dt", lambda dt: ds.base.rk4_step(_lin_field, np.ones((3, 2)), dt), dt=bad_positive())],
+    "ds.datasets.embedded.embedded_names": [C("kind", lambda k: ds.datasets.embedded_names(k), k=strings().filter(lambda s: s not in ("all", "single", "multi")))],
+    "ds.datasets.embedded.generate_demonstration": [
+        C("rng", lambda r: ds.datasets.embedded.generate_demonstration(ds.datasets.embedded_names()[0], r), r=st.one_of(strings(), st.integers()))],
+    "ds.datasets.embedded.load_embedded": [C("name", lambda n: ds.load_embedded(n), n=st.one_of(strings().map(lambda s: "zz" + s), st.integers()))],
+    "ds.datasets.handwriting.HandwritingData": [C("source", lambda s: ds.datasets.HandwritingData(s), s=strings().filter(lambda s: s not in ("lasa", "embedded")))],
+    "ds.datasets.handwriting.handwriting_data": [C("require_lasa", lambda r: ds.handwriting_data(require_lasa=r), r=st.one_of(strings(), st.integers(2, 9)))],
+    "ds.datasets.lasa.LasaShape": [C("dt", lambda dt: ds.datasets.LasaShape("x", [np.zeros((5, 2))], [np.zeros((5, 2))], [np.zeros((5, 2))],
+                                                                        [np.arange(5.0)], dt, (0.1,), np.zeros(2)), dt=bad_positive())],
+    "ds.datasets.lasa.find_lasa_file": [C("name", lambda n: ds.datasets.find_lasa_file(n, download=False),
+                                          n=st.one_of(strings().map(lambda s: "zz" + s), st.integers()))],
+    "ds.datasets.lasa.lasa_names": [C("kind", lambda k: ds.datasets.lasa_names(k), k=strings().filter(lambda s: s not in ("all", "single", "multi")))],
+    "ds.datasets.lasa.load_lasa": [C("name", lambda n: ds.load_lasa(n, download=False), n=st.one_of(strings().map(lambda s: "zz" + s), st.integers()))],
+    "ds.flight.derivatives.estimate_derivatives": [
+        C("position", lambda p: ds.flight.estimate_derivatives(np.arange(30) / 120, p, np.tile(Q, (30, 1))), p=st.one_of(nonfinite(30, 3), wrong_shape(30, 3))),
+        C("window", lambda w: ds.flight.estimate_derivatives(np.arange(30) / 120, np.zeros((30, 3)), np.tile(Q, (30, 1)), window=w),
+          w=st.one_of(bad_count(1), st.sampled_from([2, 4, 1001])))],
+    "ds.flight.evaluation.evaluate_predictions": [
+        C("horizons", lambda h: ds.flight.evaluate_predictions({"ballistic": flight_model()}, flight_model(), *throws_and_frames(),
+                                                               horizons=h), h=st.one_of(nonfinite(2), st.just((-0.1,))))],
+    "ds.flight.experiment.fit_models": [C("models", lambda m: ds.flight.experiment.fit_models(throws_and_frames()[0], models=m),
+                                          m=st.lists(strings().map(lambda s: "zz" + s), min_size=1, max_size=2))],
+    "ds.flight.experiment.n_throws": [C("quick", lambda q: ds.flight.experiment.n_throws(q), q=st.one_of(strings(), st.integers(2, 9), st.none()))],
+    "ds.flight.experiment.regressor_options": [C("quick", lambda q: ds.flight.experiment.regressor_options(q), q=st.one_of(strings(), st.integers(2, 9), st.none()))],
+    "ds.flight.features.FeatureScaling": [
+        C("U", lambda U: ds.flight.features.FeatureScaling.fit(U, np.zeros((10, 6))), U=nonfinite(10, 6)),
+        C("u_scale", lambda s: ds.flight.features.FeatureScaling(np.zeros(6), s, np.zeros(6), np.ones(6), np.zeros(6), np.ones(6)),
+          s=st.one_of(nonfinite(6), st.just(np.zeros(6)), wrong_shape(6)))],
+    "ds.flight.features.object_frame_inputs": [
+        C("q", lambda q: ds.flight.features.object_frame_inputs(q, np.zeros((2, 3)), np.zeros((2, 3))), q=st.one_of(nonfinite(2, 4), wrong_shape(2, 4)))],
+    "ds.flight.features.object_frame_targets": [
+        C("R", lambda R: ds.flight.features.object_frame_targets(R, np.zeros((2, 6))), R=st.one_of(nonfinite(2, 3, 3), wrong_shape(2, 3, 3)))],
+    "ds.flight.integration.Integrator": [C("reference", lambda r: ds.flight.integration.Integrator(r, lambda *a: None), r=not_callable())],
+    "ds.flight.integration.integrate_ab2": [
+        C("x0", lambda x: ds.flight.integration.integrate_ab2(lambda s: np.zeros(6), x, 0.01, 5), x=st.one_of(nonfinite(13), wrong_shape(13))),
+        C("n_steps", lambda n: ds.flight.integration.integrate_ab2(lambda s: np.zeros(6), _flight_state(), 0.01, n), n=bad_count(1))],
+    "ds.flight.integration.integrate_ab2_scalar": [
+        C("dt", lambda dt: ds.flight.integration.integrate_ab2_scalar(lambda s: np.zeros(6), _flight_state(), dt, 5), dt=bad_positive())],
+    "ds.flight.integration.integrate_midpoint": [
+        C("dt", lambda dt: ds.flight.integration.integrate_midpoint(lambda s: np.zeros(6), _flight_state(), dt, 5), dt=bad_positive())],
+    "ds.flight.integration.integrate_midpoint_scalar": [
+        C("n_steps", lambda n: ds.flight.integration.integrate_midpoint_scalar(lambda s: np.zeros(6), _flight_state(), 0.01, n), n=bad_count(1))],
+    "ds.flight.integration.midpoint_step": [
+        C("dt", lambda dt: ds.flight.integration.midpoint_step(lambda s: np.zeros(6), _flight_state(), dt), dt=bad_positive())],
+    "ds.flight.integration.symplectic_euler_step": [
+        C("x", lambda x: ds.flight.integration.symplectic_euler_step(lambda s: np.zeros(6), x, 0.01), x=st.one_of(nonfinite(13), wrong_shape(13)))],
+    "ds.flight.linearization.euler_linearization": [
+        C("dt", lambda dt: ds.flight.linearization.euler_linearization(_flight_state(), dt, np.zeros(6), np.zeros((6, 13))), dt=bad_positive())],
+    "ds.flight.linearization.model_input": [
+        C("x", lambda x: ds.flight.linearization.model_input(x, np.zeros(6), np.eye(6)), x=st.one_of(nonfinite(13), wrong_shape(13)))],
+    "ds.flight.linearization.model_linearization": [
+        C("dt", lambda dt: ds.flight.linearization.model_linearization(_flight_state(), dt, np.zeros(6), np.zeros((6, 6)), np.zeros(6), np.eye(6)),
+          dt=bad_positive())],
+    "ds.flight.linearization.normalize_quaternion": [
+        C("x", lambda x: ds.flight.linearization.normalize_quaternion(x), x=st.one_of(wrong_shape(13), st.just(np.zeros(13))))],
+    "ds.flight.linearization.pose_residual": [
+        C("z", lambda z: ds.flight.linearization.pose_residual(z, np.r_[np.zeros(3), Q]), z=st.one_of(nonfinite(7), wrong_shape(7)))],
+    "ds.flight.model.FlightDynamics": [
+        C("dt", lambda dt: flight_model().linearize(_flight_state(), dt), dt=bad_positive()),
+        C("dt", lambda dt: flight_model().transition(_flight_state(), dt), dt=bad_positive()),
+        C("state", lambda s: flight_model().transition(s, 0.01), s=st.one_of(nonfinite(13), wrong_shape(13))),
+        C("throws", lambda t: ds.FlightDynamics("ballistic").fit(t), t=st.one_of(st.just([]), st.integers(), st.lists(st.text(), min_size=1))),
+        unfitted(lambda: ds.FlightDynamics("ballistic").transition(np.r_[np.zeros(3), Q, np.zeros(6)], 0.01))],
+    "ds.flight.regressors.make_regressor": [C("regressor", lambda r: ds.flight.regressors.make_regressor(r), r=st.one_of(strings().map(lambda s: "zz" + s), st.integers()))],
+    "ds.flight.regressors.base.FlightRegressor": [unfitted(lambda: ds.flight.regressors.BallisticRegressor().predict(np.zeros((1, 6))))],
+    "ds.flight.regressors.base.subsample": [
+        C("max_samples", lambda m: ds.flight.regressors.base.subsample(np.zeros((10, 2)), np.zeros((10, 1)), m, np.random.default_rng(0)),
+          m=bad_count(1, huge=False))],
+    "ds.flight.regressors.learned.ESNRegressor": [
+        C("X", lambda X: ds.flight.regressors.ESNRegressor(n_reservoir=10).fit(X, np.zeros((20, 6))), X=nonfinite(20, 6)),
+        unfitted(lambda: ds.flight.regressors.ESNRegressor().predict(np.zeros((1, 6))))],
+    "ds.flight.regressors.learned.GMRRegressor": [
+        C("X", lambda X: ds.flight.regressors.GMRRegressor(n_components=2).fit(X, np.zeros((20, 6))), X=nonfinite(20, 6)),
+        unfitted(lambda: ds.flight.regressors.GMRRegressor().predict(np.zeros((1, 6))))],
+    "ds.flight.regressors.learned.GPRRegressor": [
+        C("Y", lambda Y: ds.flight.regressors.GPRRegressor().fit(np.zeros((20, 6)), Y), Y=nonfinite(20, 6)),
+        unfitted(lambda: ds.flight.regressors.GPRRegressor().predict(np.zeros((1, 6))))],
+    "ds.flight.regressors.learned.LWPRRegressor": [
+        C("X", lambda X: ds.flight.regressors.LWPRRegressor().fit(X, np.zeros((20, 6))), X=nonfinite(20, 6)),
+        unfitted(lambda: ds.flight.regressors.LWPRRegressor().predict(np.zeros((1, 6))))],
+    "ds.flight.regressors.learned.SVRRegressor": [
+        C("X", lambda X: ds.flight.regressors.SVRRegressor().fit(X, np.zeros((20, 6))), X=nonfinite(20, 6)),
+        unfitted(lambda: ds.flight.regressors.SVRRegressor().predict(np.zeros((1, 6))))],
+    "ds.flight.regressors.physical.BallisticRegressor": [
+        C("X", lambda X: ds.flight.regressors.BallisticRegressor().fit(X, np.zeros((20, 6))), X=st.one_of(nonfinite(20, 6), wrong_shape(20, 6)))],
+    "ds.flight.regressors.physical.DragRegressor": [
+        C("X", lambda X: ds.flight.regressors.DragRegressor().fit(X, np.zeros((20, 6))), X=st.one_of(nonfinite(20, 6), wrong_shape(20, 6))),
+        unfitted(lambda: ds.flight.regressors.DragRegressor().predict(np.zeros((1, 6))))],
+    "ds.flight.tracker.FlightTracker": [
+        C("model", lambda m: ds.FlightTracker(m), m=not_callable()),
+        C("z", lambda z: ds.FlightTracker(flight_model(), backend="numpy").update(z, 0.0), z=st.one_of(wrong_shape(7), st.just(np.r_[np.zeros(3), np.zeros(4)]))),
+        C("t", lambda t: ds.FlightTracker(flight_model(), backend="numpy").update(np.r_[np.zeros(3), Q], t), t=nonfinite_scalar())],
+    "ds.incremental.GMRDynamics": [
+        C("X", lambda X: ds.GMRDynamics(2).fit(X, np.zeros((20, 2))), X=nonfinite(20, 2)),
+        C("X", lambda X: gmr_dynamics().predict(X), X=st.one_of(nonfinite(3, 2), wrong_shape(3, 2).filter(lambda a: a.shape[-1:] != (2,)))),
+        unfitted(lambda: ds.GMRDynamics().predict(np.zeros((1, 2))))],
+    "ds.incremental.IncrementalDS": [
+        C("base", lambda b: ds.IncrementalDS(b, target=np.zeros(2)).predict(np.ones((1, 2))), b=st.one_of(st.integers(), st.text())),
+        C("X", lambda X: ds.IncrementalDS(gmr_dynamics()).partial_fit(X, np.zeros((3, 2))), X=nonfinite(3, 2)),
+        C("context", lambda c: ds.IncrementalDS(gmr_dynamics()).fit(np.ones((3, 2)), np.zeros((3, 2)), context=c),
+          c=st.one_of(st.lists(st.text()), st.dictionaries(st.text(), st.integers())))],
+    "ds.lyapunov.certificate": [C("A", lambda A: ds.lyapunov.certificate(A), A=st.one_of(nonfinite(2, 2), wrong_shape(2, 2).filter(lambda a: a.ndim < 2 or a.shape[-1] != a.shape[-2])))],
+    "ds.lyapunov.estimate_lyapunov": [C("X", lambda X: ds.lyapunov.estimate_lyapunov(X, np.zeros((10, 2))), X=nonfinite(10, 2))],
+    "ds.lyapunov.lyapunov_derivative": [C("X", lambda X: ds.lyapunov.lyapunov_derivative(_lin_field, X), X=nonfinite(3, 2))],
+    "ds.lyapunov.lyapunov_margins": [C("A", lambda A: ds.lyapunov.lyapunov_margins(A), A=nonfinite(2, 2, 2))],
+    "ds.lyapunov.shift_to_margin": [C("margin", lambda m: ds.lyapunov.shift_to_margin(-np.eye(2)[None], np.eye(2), m), m=bad_positive(strict=False))],
+    "ds.lyapunov.solve_cvxpy": [C("problem", lambda p: ds.lyapunov.solve_cvxpy(p), p=not_callable())],
+    "ds.lyapunov.stable_factors": [C("margin", lambda m: ds.lyapunov.stable_factors(-np.eye(2)[None], np.eye(2), m), m=bad_positive(strict=False))],
+    "ds.lyapunov.stable_matrices": [C("margin", lambda m: ds.lyapunov.stable_matrices(np.eye(2)[None], np.zeros((1, 2, 2)), np.eye(2), m),
+                                      m=bad_positive(strict=False))],
+    "ds.metrics.direction_error": [C("predicted", lambda p: ds.metrics.direction_error(p, np.ones((3, 2))), p=st.one_of(nonfinite(3, 2), wrong_shape(3, 2)))],
+    "ds.metrics.dtw_distance": [C("a", lambda a: ds.metrics.dtw_distance(a, np.ones((3, 2))), a=st.one_of(nonfinite(3, 2), wrong_shape(3, 2).filter(lambda a: a.ndim != 2 or a.shape[1] != 2 or a.shape[0] == 0)))],
+    "ds.metrics.final_point_error": [C("target", lambda t: ds.metrics.final_point_error(np.ones((3, 2)), t), t=st.one_of(nonfinite(2), wrong_shape(2)))],
+    "ds.metrics.flight_errors": [C("truth", lambda t: ds.metrics.flight_errors(np.r_[np.zeros(3), Q][None], t), t=st.one_of(nonfinite(1, 7), wrong_shape(1, 7)))],
+    "ds.metrics.swept_error_area": [C("n_points", lambda n: ds.metrics.swept_error_area(np.ones((3, 2)), np.ones((3, 2)), n), n=bad_count(2))],
+    "ds.metrics.velocity_rmse": [C("observed", lambda o: ds.metrics.velocity_rmse(np.ones((3, 2)), o), o=st.one_of(nonfinite(3, 2), wrong_shape(3, 2)))],
+    "ds.plotting.demo_extent": [C("demos", lambda d: ds.plotting.demo_extent(d), d=st.one_of(st.just([]), nonfinite(5, 2).map(lambda a: [a]))),
+                                C("margin", lambda m: ds.plotting.demo_extent([np.ones((5, 2))], m), m=bad_positive(strict=False))],
+    "ds.plotting.plot_demos_vs_reproductions": [C("demos", lambda d: ds.plotting.plot_demos_vs_reproductions(d, [np.ones((5, 2))]),
+                                                  d=st.one_of(st.just([]), nonfinite(5, 2).map(lambda a: [a])))],
+    "ds.plotting.plot_gmm_ellipses": [C("gmm", lambda g: ds.plotting.plot_gmm_ellipses(g), g=not_callable())],
+    "ds.plotting.streamplot": [C("extent", lambda e: ds.plotting.streamplot(_lin_field, e), e=st.one_of(nonfinite(4), wrong_shape(4), st.just(np.array([1.0, 0.0, 0.0, 1.0])))),
+                               C("n_grid", lambda n: ds.plotting.streamplot(_lin_field, (-1, 1, -1, 1), n_grid=n), n=bad_count(2))],
+    "ds.seds.SEDS": [
+        C("X", lambda X: ds.SEDS(2, refine=False).fit([X], [np.zeros((10, 2))]), X=nonfinite(10, 2)),
+        C("n_components", lambda k: ds.SEDS(k, refine=False).fit(*demos2d()), k=bad_count(1)),
+        C("X", lambda X: seds().predict(X), X=st.one_of(nonfinite(3, 2), wrong_shape(3, 2).filter(lambda a: a.shape[-1:] != (2,)))),
+        unfitted(lambda: ds.SEDS().predict(np.zeros((1, 2))))],
+    "ds.seds_mixture.log_gaussian": [C("x", lambda x: ds.seds_mixture.log_gaussian(x, np.zeros((1, 2)), np.eye(2)[None]), x=nonfinite(3, 2))],
+    "ds.seds_mixture.precision_factors": [C("cov", lambda c: ds.seds_mixture.precision_factors(c), c=st.one_of(nonfinite(1, 2, 2), st.just(-np.eye(2)[None])))],
+    "ds.seds_mixture.residual_covariances": [C("x", lambda x: ds.seds_mixture.residual_covariances(x, np.zeros((3, 2)), np.ones((3, 1)), -np.eye(2)[None], 1e-6),
+                                               x=nonfinite(3, 2))],
+    "ds.seds_mixture.responsibilities": [C("x", lambda x: ds.seds_mixture.responsibilities(x, np.zeros(1), np.zeros((1, 2)), np.eye(2)[None]), x=nonfinite(3, 2))],
+    "ds.seds_refine.Packer": [C("K", lambda K: ds.seds_refine.Packer(K, 2, False), K=bad_count(1))],
+    "ds.seds_refine.refine": [C("max_iter", lambda m: ds.seds_refine.refine(np.ones((3, 2)), -np.ones((3, 2)), np.eye(2), 0.05, np.ones(1), np.zeros((1, 2)),
+                                                                         np.eye(2)[None], -np.eye(2)[None], None, "mse", False, m), m=bad_count(0))],
+    "ds.seds_refine.refine_objective": [C("theta", lambda t: ds.seds_refine.refine_objective(t, ds.seds_refine.Packer(1, 2, False), np.ones((2, 3)),
+                                                                                           -np.ones((2, 3)), np.eye(2), 0.05, "mse"), t=nonfinite(3))],
+    "ds.seds_sdp.solve_stable_systems": [C("x", lambda x: ds.seds_sdp.solve_stable_systems(x, np.zeros((3, 2)), np.ones((3, 1)), np.eye(2), 0.05, "CLARABEL"),
+                                           x=nonfinite(3, 2))],
+    "ds.stabilizer.Stabilized": [
+        C("f", lambda f: ds.Stabilized(f, np.zeros(2)).predict(np.ones((1, 2))), f=st.one_of(st.integers(), st.text())),
+        C("target", lambda t: ds.Stabilized(_lin_field, t).predict(np.ones((1, 2))), t=nonfinite(2)),
+        C("kappa_xi", lambda k: ds.Stabilized(_lin_field, np.zeros(2), kappa_xi=k).predict(np.ones((1, 2))), k=bad_positive(strict=False)),
+        C("f", lambda out: ds.Stabilized(lambda X: out, np.zeros(2)).predict(np.ones((3, 2))), out=st.one_of(nonfinite(3, 2), wrong_shape(3, 2)))],
+    "ds.stabilizer.activation": [C("alpha", lambda a: ds.activation(a, 10.0), a=nonfinite(3)),
+                                 C("tau", lambda t: ds.activation(np.zeros(3), t), t=bad_positive())],
+    "ds.stabilizer.as_field": [C("myf", lambda f: ds.stabilizer.as_field(f, "myf"), f=not_callable())],
+    "ds.stabilizer.check_points": [C("myX", lambda X: ds.stabilizer.check_points(X, 2, "myX"), X=st.one_of(nonfinite(3, 2), wrong_shape(3, 2).filter(lambda a: a.shape[-1:] != (2,))))],
+    "ds.stabilizer.check_stabilizer_params": [C("sigma_xi", lambda s: ds.stabilizer.check_stabilizer_params(0.1, 0.1, s, 1.0, 10.0), s=bad_positive())],
+    "ds.stabilizer.stabilizing_command": [
+        C("fX", lambda fX: ds.stabilizing_command(np.ones((3, 2)), fX, np.zeros(2), 0.1, 0.1, 1.0, 1.0, 10.0), fX=st.one_of(nonfinite(3, 2), wrong_shape(3, 2)))],
+    # ============================================================== robots
+    "robots.chain.KinematicChain": [C("ops", lambda o: robots.chain.KinematicChain(o), o=st.one_of(st.integers(), st.lists(st.integers(), min_size=1))),
+                                    C("Q", lambda q: wam()._chain(wam().default_frame).evaluate(q), robots=True, q=st.one_of(nonfinite(2, 7), wrong_shape(2, 7)))],
+    "robots.chain.rotations_about_axis": [C("axis", lambda a: robots.chain.rotations_about_axis(a, np.zeros(3)), a=st.one_of(nonfinite(3), wrong_shape(3), st.just(np.zeros(3))))],
+    "robots.dh.DHTable": [C("d", lambda d: robots.dh.DHTable((0.0, 0.0), d, (0.0, 0.0), (0.0, 0.0)), d=st.one_of(st.just((0.0,)), st.just((np.nan, 0.0)), st.just(("a", "b"))))],
+    "robots.dh.dh_fk": [C("table", lambda t: robots.dh.dh_fk(t, np.zeros(7)), t=st.one_of(strings().map(lambda s: "zz" + s), st.integers())),
+                        C("q", lambda q: robots.dh.dh_fk("kuka_lwr4", q), q=st.one_of(nonfinite(7), wrong_shape(7)))],
+    "robots.dh.dh_link_transform": [C("theta", lambda t: robots.dh.dh_link_transform(t, 0.1, 0.1, 0.0), t=st.one_of(nonfinite(3), strings()))],
+    "robots.icub.adjacent_pairs": [C("max_joints", lambda m: robots.icub.adjacent_pairs(None, None, m), m=bad_count(1, huge=False))],
+    "robots.icub.icub_urdf": [C("model", lambda m: robots.icub.icub_urdf(m), m=st.one_of(strings().map(lambda s: "zz" + s), st.integers()))],
+    "robots.ik.IKInfo": [C("iterations", lambda n: robots.ik.IKInfo(True, 0.0, 0.0, n, 0), n=bad_count(0))],
+    "robots.ik.damped_pinv_solve": [C("J", lambda J: robots.ik.damped_pinv_solve(J, np.zeros(6)), J=st.one_of(nonfinite(6, 7), wrong_shape(6, 7)))],
+    "robots.ik.damped_pinv_solve_svd": [C("e", lambda e: robots.ik.damped_pinv_solve_svd(np.ones((6, 7)), e), e=st.one_of(nonfinite(6), wrong_shape(6)))],
+    "robots.ik.damped_solve_xyz": [C("x", lambda x: robots.ik.damped_solve_xyz(np.ones((3, 7)), x, 0.0, 0.0), x=st.one_of(nonfinite_scalar(), strings()))],
+    "robots.ik.dls_velocity": [C("xdot", lambda v: robots.ik.dls_velocity(wam(), wam().home, v), robots=True, v=st.one_of(nonfinite(3), wrong_shape(3)))],
+    "robots.ik.rotation_error": [C("R", lambda R: robots.ik.rotation_error(np.eye(3), R), R=st.one_of(nonfinite(3, 3), wrong_shape(3, 3)))],
+    "robots.ik.solve": [C("target", lambda t: robots.ik.solve(wam(), t), robots=True,
+                          t=st.one_of(nonfinite(3), wrong_shape(3).filter(lambda a: a.shape not in ((4, 4), (3,))), st.just(2 * np.eye(4))))],
+    "robots.ik.solve_drake": [C("target", lambda t: robots.ik.solve_drake(wam(), t), robots=True, t=st.one_of(nonfinite(3), wrong_shape(3).filter(lambda a: a.shape not in ((4, 4), (3,)))))],
+    "robots.placing.experiment_settings": [C("name", lambda n: robots.placing.experiment_settings(n), n=st.one_of(strings().map(lambda s: "zz" + s), st.integers(), st.lists(st.text()))),
+                                           C("quick", lambda q: robots.placing.experiment_settings("plate", q), q=st.one_of(strings(), st.integers(), st.none()))],
+    "robots.placing.fit_base": [C("X", lambda X: robots.placing.fit_base([X], [np.zeros((10, 3))], n_components=2), X=nonfinite(10, 3)),
+                                C("n_components", lambda k: robots.placing.fit_base([np.ones((10, 3))], [np.zeros((10, 3))], k), k=bad_count(1, huge=False))],
+    "robots.placing.make_model": [C("base", lambda b: robots.placing.make_model(b), b=st.one_of(st.integers(), st.floats())),
+                                  C("target", lambda t: robots.placing.make_model(_lin_field, t), t=st.one_of(nonfinite(3), wrong_shape(3)))],
+    "robots.placing.plate_demonstrations": [
+        C("scene", lambda s: robots.placing.plate_demonstrations(s, mode="task"), s=not_callable()),
+        C("n_demos", lambda n: robots.placing.plate_demonstrations(robots.placing.Scene(), n, mode="task"), n=bad_count(1)),
+        C("record_period", lambda p: robots.placing.plate_demonstrations(robots.placing.Scene(), 1, mode="task", record_period=p), p=bad_positive())],
+    "robots.placing.reproduce": [
+        C("model", lambda m: robots.placing.reproduce(m, np.zeros((1, 3)), mode="task"), m=not_callable()),
+        C("starts", lambda s: robots.placing.reproduce(None, s, mode="task"), s=st.one_of(nonfinite(2, 3), wrong_shape(2, 3).filter(lambda a: a.ndim != 2 or a.shape[1] != 3 or len(a) == 0))),
+        C("duration", lambda d: robots.placing.reproduce(robots.placing.make_model(_lin_field, np.zeros(3)), np.zeros((1, 3)), mode="task", duration=d), d=bad_positive())],
+    "robots.placing.run_experiment": [
+        C("mode", lambda m: robots.placing.run_experiment(mode=m), m=st.one_of(strings().filter(lambda s: s not in ("drake", "task")), st.integers())),
+        C("n_test", lambda n: robots.placing.run_experiment(mode="task", n_test=n), n=bad_count(1)),
+        C("duration", lambda d: robots.placing.run_experiment(mode="task", duration=d), d=bad_positive())],
+    "robots.placing.teach_bucket": [
+        C("scene", lambda s: robots.placing.teach_bucket(robots.placing.make_model(_lin_field, np.zeros(3)), s, np.zeros((1, 3)), mode="task"), s=not_callable()),
+        C("context", lambda c: robots.placing.teach_bucket(robots.placing.make_model(_lin_field, np.zeros(3)), robots.placing.Scene(), np.zeros((1, 3)),
+                                                           mode="task", context=c), c=st.one_of(st.integers(), st.none(), st.lists(st.text()))),
+        C("control_period", lambda p: robots.placing.teach_bucket(robots.placing.make_model(_lin_field, np.zeros(3)), robots.placing.Scene(),
+                                                                  np.zeros((1, 3)), mode="task", control_period=p), p=bad_positive())],
+    "robots.placing_scene.Scene": [
+        C("target", lambda t: robots.placing.Scene(target=t), t=st.one_of(nonfinite(3), wrong_shape(3))),
+        C("bucket_radius", lambda r: robots.placing.Scene(bucket_radius=r), r=bad_positive()),
+        C("n", lambda n: robots.placing.Scene().starts(n), n=bad_count(0)),
+        C("X", lambda X: robots.placing.Scene().in_wall_zone(X), X=st.one_of(nonfinite(2, 3), wrong_shape(2, 3).filter(lambda a: a.ndim == 0 or a.shape[-1] != 3))),
+        C("traj", lambda T: robots.placing.Scene().ends_in_bucket(T), T=st.one_of(nonfinite(4, 3), wrong_shape(4, 3).filter(lambda a: a.ndim != 2 or a.shape[1] != 3 or len(a) == 0)))],
+    "robots.placing_scene.bezier_path": [C("via", lambda v: robots.placing.bezier_path(np.zeros(3), v, np.ones(3), 1.0), v=st.one_of(nonfinite(3), wrong_shape(3))),
+                                         C("duration", lambda d: robots.placing.bezier_path(np.zeros(3), np.ones(3), np.ones(3), d), d=bad_positive())],
+    "robots.placing_scene.teacher_velocity": [C("X", lambda X: robots.placing.teacher_velocity(robots.placing.Scene(), X),
+                                                X=st.one_of(nonfinite(2, 3), wrong_shape(2, 3).filter(lambda a: a.ndim > 2 or a.shape[-1:] != (3,) or a.size == 0))),
+                                              C("scene", lambda s: robots.placing.teacher_velocity(s, np.zeros((1, 3))), s=not_callable())],
+    "robots.plant.Robot": [
+        C("name", lambda n: robots.Robot(n, "<robot/>", "ee"), n=st.one_of(st.integers(), st.none(), st.just(""))),
+        C("q", lambda q: wam().fk(q), robots=True, q=st.one_of(nonfinite(7), wrong_shape(7).filter(lambda a: a.shape[-1:] != (7,) or a.ndim > 2), strings())),
+        C("frame", lambda f: wam().jacobian(wam().home, frame=f), robots=True, f=st.one_of(strings().map(lambda s: "zz" + s), st.integers())),
+        C("q", lambda q: wam().bias_torques(q, np.zeros(7)), robots=True, q=st.one_of(nonfinite(7), st.just(np.zeros((2, 7))))),
+        C("tau", lambda t: wam().actuation_from_torques(t), robots=True, t=st.one_of(nonfinite(7), wrong_shape(7))),
+        C("n", lambda n: wam().random_configurations(n), robots=True, n=bad_count(0)),
+        C("margin", lambda m: wam().random_configurations(3, margin=m), robots=True, m=st.one_of(bad_positive(strict=False), st.floats(0.5, 10))),
+        C("check_limits", lambda c: wam().fk(wam().home, check_limits=c), robots=True, c=st.one_of(strings(), st.integers(2, 5)))],
+    "robots.plant.load": [C("name", lambda n: robots.load(n), n=st.one_of(strings().map(lambda s: "zz" + s), st.integers(), st.lists(st.text())))],
+    "robots.render.cylinders": [C("robot", lambda r: robots.render.cylinders(r), r=not_callable())],
+    "robots.render.draw": [C("q", lambda q: robots.render.draw(wam(), q), robots=True, q=st.one_of(nonfinite(7), wrong_shape(7)))],
+    "robots.sim.SimResult": [C("t", lambda t: robots.sim.SimResult(t, *[np.zeros((2, 7))] * 2, np.zeros((2, 4, 4)), *[np.zeros((2, 3))] * 2, 0.0, 1.0),
+                               t=st.one_of(nonfinite(2), wrong_shape(2)))],
+    "robots.sim.add_inverse_dynamics": [C("kp", lambda kp: robots.sim.add_inverse_dynamics(None, wam(), kp, 10.0, None, None), robots=True, kp=bad_positive())],
+    "robots.sim.build_diagram": [C("dt", lambda dt: robots.sim.build_diagram(wam(), robots.sim.linear_ds(np.zeros(3)), dt=dt), robots=True, dt=bad_positive())],
+    "robots.sim.linear_ds": [C("target", lambda t: robots.sim.linear_ds(t), t=st.one_of(nonfinite(3), wrong_shape(3))),
+                             C("gain", lambda g: robots.sim.linear_ds(np.zeros(3), g), g=bad_positive())],
+    "robots.sim.simulate": [C("duration", lambda d: robots.sim.simulate(wam(), robots.sim.linear_ds(np.zeros(3)), d), robots=True, d=bad_positive())],
+    "robots.teaching.Babbling": [C("X", lambda X: robots.teaching.Babbling(np.zeros((2, 7)), X, np.zeros((2, 3))), X=st.one_of(nonfinite(2, 4, 4), wrong_shape(2, 4, 4)))],
+    "robots.teaching.Demonstration": [C("t", lambda t: robots.teaching.Demonstration(t, *[np.zeros((2, 7))] * 2, *[np.zeros((2, 3))] * 2, np.zeros((2, 7)),
+                                                                                     np.zeros((2, 3)), np.zeros((2, 4, 4)), *[np.zeros((2, 3))] * 2),
+                                        t=st.one_of(nonfinite(2), wrong_shape(2)))],
+    "robots.teaching.kinesthetic_teaching": [
+        C("robot", lambda r: robots.teaching.kinesthetic_teaching(r, np.zeros((2, 3)), 1.0), r=not_callable()),
+        C("duration", lambda d: robots.teaching.kinesthetic_teaching(wam(), np.array([[0.6, 0.0, 0.3], [0.7, 0.0, 0.3]]), d), robots=True, d=bad_positive())],
+    "robots.teaching.motor_babbling": [
+        C("robot", lambda r: robots.teaching.motor_babbling(r, 10), r=not_callable()),
+        C("n_samples", lambda n: robots.teaching.motor_babbling(wam(), n), robots=True, n=bad_count(1)),
+        C("margin", lambda m: robots.teaching.motor_babbling(wam(), 5, margin=m), robots=True, m=st.one_of(bad_positive(strict=False), st.floats(0.5, 10)))],
+    "robots.teaching.waypoint_path": [C("waypoints", lambda w: robots.teaching.waypoint_path(w, 1.0), w=st.one_of(nonfinite(3, 3), wrong_shape(3, 3).filter(lambda a: a.ndim != 2 or a.shape[1] != 3 or len(a) < 2))),
+                                      C("duration", lambda d: robots.teaching.waypoint_path(np.eye(3), d), d=bad_positive())],
+    "robots.throws.Measurements": [C("valid", lambda v: robots.throws.Measurements(np.zeros(2), np.zeros((2, 3)), np.zeros((2, 4)), v, np.zeros(2, bool)),
+                                     v=st.one_of(wrong_shape(2), st.just(np.ones(2))))],
+    "robots.throws.MocapSensor": [C("drop_rate", lambda r: robots.throws.MocapSensor(drop_rate=r), r=st.one_of(bad_positive(strict=False), st.floats(1.0, 10.0))),
+                                  C("throw", lambda t: robots.throws.MocapSensor().measure(t), t=not_callable())],
+    "robots.throws.ObjectSpec": [C("mass", lambda m: robots.throws.ObjectSpec("x", m, (1.0, 1.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), m=bad_positive())],
+    "robots.throws.Throw": [C("position", lambda p: robots.throws.Throw("ball", np.zeros(2), p, np.tile(Q, (2, 1)), *[np.zeros((2, 3))] * 3),
+                              p=st.one_of(nonfinite(2, 3), wrong_shape(2, 3)))],
+    "robots.throws.make_dataset": [C("n_throws", lambda n: robots.throws.make_dataset("ball", n, duration=0.1), n=bad_count(1)),
+                                   C("sensor", lambda s: robots.throws.make_dataset("ball", 1, duration=0.1, sensor=s), s=not_callable())],
+    "robots.throws.simulate_throws": [
+        C("initial_state", lambda q: robots.throws.simulate_throws("ball", 1, duration=0.1, initial_state=np.r_[0.0, 0, 1.5, 3, 0, 2, q, 0, 0, 0][None]),
+          q=st.one_of(st.just(np.zeros(4)), nonfinite(4))),
+        C("duration", lambda d: robots.throws.simulate_throws("ball", 1, duration=d), d=st.one_of(bad_positive(), st.just(1e300))),
+        C("n_throws", lambda n: robots.throws.simulate_throws("ball", n, duration=0.1), n=bad_count(1)),
+        C("obj", lambda o: robots.throws.simulate_throws(o), o=st.one_of(strings().map(lambda s: "zz" + s), st.integers()))],
+}
+
+#: exports that take no input: nothing to refuse (the reason for each)
+NO_INPUT = {
+    "probmp.quick_mode": "no arguments (reads PROBMP_QUICK, where any value is meaningful)",
+    "ds.datasets.handwriting.data_required": "no arguments (reads an environment flag)",
+    "ds.datasets.handwriting.LasaDataRequiredError": "an exception class: raised, not called with user input",
+    "probmp.rotations.hamilton_coefficients": "no arguments (a constant table)",
+    "probmp.rotations.rotation_coefficients": "no arguments (a constant table)",
+}
+
+
+# ------------------------------------------------------------------ tests
+def test_every_export_has_a_case():
+    found = exports()
+    missing = sorted(set(found) - set(CASES) - set(NO_INPUT))
+    assert not missing, f"exports without a bad-input case in tests/test_bad_input.py: {missing}"
+    stale = sorted((set(CASES) | set(NO_INPUT)) - set(found))
+    assert not stale, f"cases for names that are not exported (renamed or removed?): {stale}"
+    assert not set(CASES) & set(NO_INPUT)
+    assert all(CASES[name] for name in CASES)
+
+
+def _params():
+    for name in sorted(CASES):
+        for i, case in enumerate(CASES[name]):
+            marks = [pytest.mark.robots] if case.robots else []
+            yield pytest.param(name, i, id=f"{name}[{i}]", marks=marks)
+
+
+class CallTimeout(Exception):
+    """A call ran past CALL_LIMIT (e.g. a huge size that was not refused)."""
+
+
+@contextlib.contextmanager
+def _time_limit(seconds):
+    def _raise(signum, frame):
+        raise CallTimeout(f"the call ran past {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, _raise)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _names_argument(message: str, arg: str) -> bool:
+    return re.search(r"(?<![A-Za-z0-9_])" + re.escape(arg) + r"(?![A-Za-z0-9_])", message) is not None
+
+
+@pytest.mark.parametrize("name, index", list(_params()))
+@settings(max_examples=MAX_EXAMPLES, deadline=None, database=None, phases=(Phase.explicit, Phase.generate),
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large])
+@given(data=st.data())
+def test_bad_input_is_refused_naming_the_argument(name, index, data):
+    import warnings
+
+    case = CASES[name][index]
+    kwargs = {key: data.draw(strategy, label=key) for key, strategy in case.strategies.items()}
+    with warnings.catch_warnings(), _time_limit(CALL_LIMIT):
+        warnings.simplefilter("ignore")
+        try:
+            result = case.call(**kwargs)
+        except case.exc as err:
+            if case.arg is not None:
+                assert _names_argument(str(err), case.arg), (
+                    f"{name}: {type(err).__name__} does not name {case.arg!r}: {err}")
+            else:
+                assert "fit" in str(err), f"{name}: NotFittedError should say to fit first: {err}"
+            return
+        except Exception as err:  # noqa: BLE001 - the wrong kind of error is the failure reported
+            raise AssertionError(f"{name}: {case.arg!r} bad -> {type(err).__name__}: {err} "
+                                 f"(expected {'/'.join(e.__name__ for e in case.exc)})") from err
+    raise AssertionError(f"{name}: accepted a bad {case.arg!r} ({kwargs!r:.300}) and returned {result!r:.200}")
