@@ -227,6 +227,10 @@ def simulate_throws(obj, n_throws: int = 1, duration: float = 1.1, rate: float =
     duration = check_positive(duration, "duration")
     rate = check_positive(rate, "rate")
     substeps = check_int(substeps, "substeps", minimum=1)
+    n_frames = np.floor(duration * rate + 1e-9) + 1
+    if n_frames * substeps * n_throws > MAX_STEPS:
+        raise ValueError(f"duration * rate * substeps * n_throws must be <= {MAX_STEPS:.0e} integration steps, "
+                         f"got duration={duration!r}, rate={rate!r}, substeps={substeps}, n_throws={n_throws}")
     rng = check_random_state(random_state)
     if initial_state is None:
         x0 = _random_initial_states(spec, n_throws, rng)
@@ -237,10 +241,6 @@ def simulate_throws(obj, n_throws: int = 1, duration: float = 1.1, rate: float =
             bad = int(np.argmin(norms))
             raise ValueError(f"initial_state[:, 6:10] must be non-zero quaternions, got norm {norms[bad]:.3g} in row {bad}")
         x0[:, 6:10] = x0[:, 6:10] / norms[:, None]
-    n_frames = np.floor(duration * rate + 1e-9) + 1
-    if n_frames * substeps * n_throws > MAX_STEPS:
-        raise ValueError(f"duration * rate * substeps * n_throws must be <= {MAX_STEPS:.0e} integration steps, "
-                         f"got duration={duration!r}, rate={rate!r}, substeps={substeps}, n_throws={n_throws}")
     I = spec.inertia
     I_inv = np.linalg.inv(I)
     n_out = int(n_frames)

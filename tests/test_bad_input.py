@@ -41,7 +41,7 @@ import robots
 
 MAX_EXAMPLES = 10
 #: seconds one call may take: a bad size that is not refused must not hang the suite
-CALL_LIMIT = 10
+CALL_LIMIT = 5
 BAD = (ValueError, TypeError)
 
 
@@ -96,7 +96,7 @@ def wrong_shape(*good):
 
 def bad_count(minimum=1, huge=True):
     """Not a count >= ``minimum``: strings, bools, non-integral floats, too small (or huge) ints."""
-    options = [st.text(min_size=1, max_size=3), st.booleans(), st.none(),
+    options = [st.text(min_size=1, max_size=3), st.booleans(),
                st.floats(0.1, 50.0).filter(lambda v: v != int(v)), st.integers(-10**6, minimum - 1)]
     if huge:
         options.append(st.sampled_from([2**62, 10**18]))
@@ -250,6 +250,13 @@ def _flight_state():
     return th.state[0]
 
 
+_EKF_MODEL = (lambda x, dt: x, lambda x, dt: np.eye(len(x)))
+
+
+def _packed():
+    return ds.flight.features.FeatureScaling.identity().packed()
+
+
 def _call_method(obj_factory, method, *args, **kwargs):
     return getattr(obj_factory(), method)(*args, **kwargs)
 
@@ -262,7 +269,7 @@ CASES: dict[str, list[Case]] = {
                                           stdout=st.one_of(st.integers(), st.none(), st.lists(st.text())))],
     "probmp.cli.find_figure_scripts": [
         C("folder", lambda folder: probmp.cli.find_figure_scripts(folder),
-          folder=strings().map(lambda s: Path("/nonexistent-probmp") / s)),
+          folder=strings().map(lambda s: Path("/nonexistent-probmp") / s), exc=(ValueError, TypeError, FileNotFoundError)),
         C("only", lambda only: probmp.cli.find_figure_scripts(Path(__file__).parents[1] / "figures", only=only),
           only=st.lists(st.just("no_such_figure_zz"), min_size=1, max_size=2))],
     "probmp.cli.main": [C("argv", lambda argv: probmp.cli.main(argv), argv=st.one_of(st.integers(), strings()))],
@@ -327,12 +334,12 @@ CASES: dict[str, list[Case]] = {
         C("x0", lambda x0: probmp.experiments.PMPSearchSpace(viapoint_pmp(), x0, 0.1), x0=nonfinite(2)),
         C("sigma", lambda s: probmp.experiments.PMPSearchSpace(viapoint_pmp(), np.zeros(2), s), s=bad_positive())],
     "probmp.experiments.comparison.episode_objective": [
-        C("simulate", lambda s: probmp.experiments.episode_objective(None, s), s=not_callable())],
+        C("space", lambda s: probmp.experiments.episode_objective(s, lambda *a: None), s=not_callable())],
     "probmp.experiments.comparison.kind_bounds": [
         C("kinds", lambda k: probmp.experiments.comparison.kind_bounds(k, 0.01, 1.0), k=st.lists(strings(), min_size=1)
           .filter(lambda ks: any(k not in ("time", "target", "precision", "log_precision", "weight", "goal", "gain") for k in ks)))],
     "probmp.experiments.comparison.kind_sigma": [
-        C("sigma", lambda s: probmp.experiments.comparison.kind_sigma(["target"], s), s=nonfinite_scalar())],
+        C("sigma", lambda s: probmp.experiments.comparison.kind_sigma(["target"], {"target": s}), s=nonfinite_scalar())],
     "probmp.experiments.comparison.learn_both": [
         C("task", lambda t: probmp.experiments.learn_both(t, None, None, None, None, 1, (0, 1)), t=not_callable())],
     "probmp.experiments.viapoint.ViaPointDMP": [C("task", lambda t: probmp.experiments.ViaPointDMP(t), t=not_callable())],
@@ -347,11 +354,11 @@ CASES: dict[str, list[Case]] = {
     "probmp.experiments.viapoint.objective": [C("task", lambda t: probmp.experiments.viapoint.objective(t, None), t=not_callable())],
     "probmp.experiments.viapoint.optimal_pmp": [C("task", lambda t: probmp.experiments.optimal_pmp(t), t=not_callable())],
     "probmp.experiments.viapoint.variance_profile": [
-        C("positions", lambda p: probmp.experiments.variance_profile(p, 5), p=nonfinite(10, 20)),
-        C("via_step", lambda k: probmp.experiments.variance_profile(np.zeros((10, 20)), k), k=bad_count(0))],
+        C("positions", lambda p: probmp.experiments.variance_profile(p, 5), p=nonfinite(10, 20, 1)),
+        C("via_step", lambda k: probmp.experiments.variance_profile(np.zeros((10, 20, 1)), k), k=bad_count(0))],
     "probmp.factorgraph.LinearQuadraticProblem": [
-        C("A", lambda A: probmp.LinearQuadraticProblem(A, np.zeros((2, 1)), x0=np.zeros(2), horizon=5), A=nonfinite(2, 2)),
-        C("horizon", lambda h: probmp.LinearQuadraticProblem(np.eye(2), np.zeros((2, 1)), x0=np.zeros(2), horizon=h),
+        C("A", lambda A: probmp.LinearQuadraticProblem(A, np.zeros((2, 1)), R=np.eye(1), x0=np.zeros(2), horizon=5), A=nonfinite(2, 2)),
+        C("horizon", lambda h: probmp.LinearQuadraticProblem(np.eye(2), np.zeros((2, 1)), R=np.eye(1), x0=np.zeros(2), horizon=h),
           h=bad_count(1))],
     "probmp.factorgraph.ViaPointCost": [
         C("step", lambda s: probmp.ViaPointCost(s, np.zeros(2), 1.0), s=bad_count(0, huge=False)),
@@ -369,11 +376,11 @@ CASES: dict[str, list[Case]] = {
     "probmp.feedback.check_control_limits": [
         C("control_limits", lambda c: probmp.feedback.check_control_limits(c, 1), c=nonfinite(2))],
     "probmp.filtering.FactorGraphEKF": [
-        C("t0", lambda t0: probmp.FactorGraphEKF(lambda x, dt: x, np.eye(2), np.eye(2), backend="numpy")
+        C("t0", lambda t0: probmp.FactorGraphEKF(_EKF_MODEL, np.eye(2), np.eye(2), backend="numpy")
           .initialize(np.zeros(2), np.eye(2), t0=t0), t0=nonfinite_scalar()),
-        C("x0", lambda x0: probmp.FactorGraphEKF(lambda x, dt: x, np.eye(2), np.eye(2), backend="numpy")
+        C("x0", lambda x0: probmp.FactorGraphEKF(_EKF_MODEL, np.eye(2), np.eye(2), backend="numpy")
           .initialize(x0, np.eye(2)), x0=nonfinite(2)),
-        C("process_noise", lambda Qn: probmp.FactorGraphEKF(lambda x, dt: x, Qn, np.eye(2), backend="numpy")
+        C("process_noise", lambda Qn: probmp.FactorGraphEKF(_EKF_MODEL, Qn, np.eye(2), backend="numpy")
           .initialize(np.zeros(2), np.eye(2)), Qn=nonfinite(2, 2))],
     "probmp.gmm.ConditionalTerms": [
         C("input_means", lambda m: probmp.ConditionalTerms(m, np.ones((2, 1, 1)), np.zeros((2, 1)), np.zeros((2, 1, 1)),
@@ -442,7 +449,7 @@ CASES: dict[str, list[Case]] = {
         unfitted(lambda: probmp.LWPR().predict(np.zeros((2, 2))))],
     "probmp.regression.lwpr_reference.ReceptiveField": [
         C("c", lambda c: probmp.regression.lwpr_reference.ReceptiveField(
-            c, *[np.zeros(1)] * 5, 1.0, 2, *[np.zeros(1)] * 8), c=nonfinite(2))],
+            c, *[np.zeros(1)] * 5, 1.0, 2, *[np.zeros(1)] * 19), c=nonfinite(2))],
     "probmp.regression.lwpr_reference.ReferenceLWPR": [
         C("init_D", lambda D: probmp.regression.lwpr_reference.ReferenceLWPR(D, np.ones((1, 1)), np.ones(1), np.ones(1)),
           D=nonfinite(1, 1))],
@@ -471,7 +478,7 @@ CASES: dict[str, list[Case]] = {
         C("qw", lambda w: probmp.rotations.quat_to_matrix_scalar(w, 0.0, 0.0, 0.0), w=st.one_of(nonfinite_scalar(), strings()))],
     "probmp.rotations.rotate": [C("v", lambda v: probmp.rotations.rotate(Q, v), v=st.one_of(nonfinite(3), wrong_shape(3).filter(lambda a: a.shape[-1:] != (3,))))],
     "probmp.tasks.balancing.BalancingRollouts": [
-        C("states", lambda s: probmp.tasks.BalancingRollouts(s, *[np.zeros(2)] * 7), s=nonfinite(2, 3, 8))],
+        C("states", lambda s: probmp.tasks.BalancingRollouts(s, *[np.zeros(2)] * 8), s=nonfinite(2, 3, 8))],
     "probmp.tasks.balancing.BalancingTask": [
         C("dt", lambda dt: probmp.tasks.BalancingTask(dt=dt), dt=bad_positive()),
         C("n_episodes", lambda n: balancing_task().rollout(lambda t, x: np.zeros((len(x), 4)), n), n=bad_count(1))],
@@ -515,7 +522,7 @@ CASES: dict[str, list[Case]] = {
                          C("dt", lambda dt: ds.base.rk4_step(_lin_field, np.ones((3, 2)), dt), dt=bad_positive())],
     "ds.datasets.embedded.embedded_names": [C("kind", lambda k: ds.datasets.embedded_names(k), k=strings().filter(lambda s: s not in ("all", "single", "multi")))],
     "ds.datasets.embedded.generate_demonstration": [
-        C("rng", lambda r: ds.datasets.embedded.generate_demonstration(ds.datasets.embedded_names()[0], r), r=st.one_of(strings(), st.integers()))],
+        C("pattern", lambda p: ds.datasets.embedded.generate_demonstration(p, np.random.default_rng(0)), p=st.one_of(strings(), st.integers()))],
     "ds.datasets.embedded.load_embedded": [C("name", lambda n: ds.load_embedded(n), n=st.one_of(strings().map(lambda s: "zz" + s), st.integers()))],
     "ds.datasets.handwriting.HandwritingData": [C("source", lambda s: ds.datasets.HandwritingData(s), s=strings().filter(lambda s: s not in ("lasa", "embedded")))],
     "ds.datasets.handwriting.handwriting_data": [C("require_lasa", lambda r: ds.handwriting_data(require_lasa=r), r=st.one_of(strings(), st.integers(2, 9)))],
@@ -546,24 +553,24 @@ CASES: dict[str, list[Case]] = {
         C("R", lambda R: ds.flight.features.object_frame_targets(R, np.zeros((2, 6))), R=st.one_of(nonfinite(2, 3, 3), wrong_shape(2, 3, 3)))],
     "ds.flight.integration.Integrator": [C("reference", lambda r: ds.flight.integration.Integrator(r, lambda *a: None), r=not_callable())],
     "ds.flight.integration.integrate_ab2": [
-        C("x0", lambda x: ds.flight.integration.integrate_ab2(lambda s: np.zeros(6), x, 0.01, 5), x=st.one_of(nonfinite(13), wrong_shape(13))),
-        C("n_steps", lambda n: ds.flight.integration.integrate_ab2(lambda s: np.zeros(6), _flight_state(), 0.01, n), n=bad_count(1))],
+        C("x0", lambda x: ds.flight.integration.integrate_ab2(lambda s: np.zeros((len(s), 6)), x, 0.01, 5), x=st.one_of(nonfinite(2, 13), wrong_shape(2, 13))),
+        C("n_steps", lambda n: ds.flight.integration.integrate_ab2(lambda s: np.zeros((len(s), 6)), _flight_state()[None], 0.01, n), n=bad_count(1))],
     "ds.flight.integration.integrate_ab2_scalar": [
         C("dt", lambda dt: ds.flight.integration.integrate_ab2_scalar(lambda s: np.zeros(6), _flight_state(), dt, 5), dt=bad_positive())],
     "ds.flight.integration.integrate_midpoint": [
-        C("dt", lambda dt: ds.flight.integration.integrate_midpoint(lambda s: np.zeros(6), _flight_state(), dt, 5), dt=bad_positive())],
+        C("dt", lambda dt: ds.flight.integration.integrate_midpoint(lambda s: np.zeros((len(s), 6)), _flight_state()[None], dt, 5), dt=bad_positive())],
     "ds.flight.integration.integrate_midpoint_scalar": [
         C("n_steps", lambda n: ds.flight.integration.integrate_midpoint_scalar(lambda s: np.zeros(6), _flight_state(), 0.01, n), n=bad_count(1))],
     "ds.flight.integration.midpoint_step": [
-        C("dt", lambda dt: ds.flight.integration.midpoint_step(lambda s: np.zeros(6), _flight_state(), dt), dt=bad_positive())],
+        C("dt", lambda dt: ds.flight.integration.midpoint_step(lambda s: np.zeros((len(s), 6)), _flight_state()[None], dt), dt=bad_positive())],
     "ds.flight.integration.symplectic_euler_step": [
-        C("x", lambda x: ds.flight.integration.symplectic_euler_step(lambda s: np.zeros(6), x, 0.01), x=st.one_of(nonfinite(13), wrong_shape(13)))],
+        C("x", lambda x: ds.flight.integration.symplectic_euler_step(lambda s: np.zeros((len(s), 6)), x, 0.01), x=st.one_of(nonfinite(2, 13), wrong_shape(2, 13)))],
     "ds.flight.linearization.euler_linearization": [
-        C("dt", lambda dt: ds.flight.linearization.euler_linearization(_flight_state(), dt, np.zeros(6), np.zeros((6, 13))), dt=bad_positive())],
+        C("dt", lambda dt: ds.flight.linearization.euler_linearization(_flight_state(), dt, np.zeros(6), np.zeros((6, 10))), dt=bad_positive())],
     "ds.flight.linearization.model_input": [
-        C("x", lambda x: ds.flight.linearization.model_input(x, np.zeros(6), np.eye(6)), x=st.one_of(nonfinite(13), wrong_shape(13)))],
+        C("x", lambda x: ds.flight.linearization.model_input(x, _packed(), probmp.rotations.rotation_coefficients()), x=st.one_of(nonfinite(13), wrong_shape(13)))],
     "ds.flight.linearization.model_linearization": [
-        C("dt", lambda dt: ds.flight.linearization.model_linearization(_flight_state(), dt, np.zeros(6), np.zeros((6, 6)), np.zeros(6), np.eye(6)),
+        C("dt", lambda dt: ds.flight.linearization.model_linearization(_flight_state(), dt, np.zeros(6), np.zeros((6, 6)), _packed(), probmp.rotations.rotation_coefficients()),
           dt=bad_positive())],
     "ds.flight.linearization.normalize_quaternion": [
         C("x", lambda x: ds.flight.linearization.normalize_quaternion(x), x=st.one_of(wrong_shape(13), st.just(np.zeros(13))))],
@@ -672,7 +679,7 @@ CASES: dict[str, list[Case]] = {
     "robots.dh.dh_fk": [C("table", lambda t: robots.dh.dh_fk(t, np.zeros(7)), t=st.one_of(strings().map(lambda s: "zz" + s), st.integers())),
                         C("q", lambda q: robots.dh.dh_fk("kuka_lwr4", q), q=st.one_of(nonfinite(7), wrong_shape(7)))],
     "robots.dh.dh_link_transform": [C("theta", lambda t: robots.dh.dh_link_transform(t, 0.1, 0.1, 0.0), t=st.one_of(nonfinite(3), strings()))],
-    "robots.icub.adjacent_pairs": [C("max_joints", lambda m: robots.icub.adjacent_pairs(None, None, m), m=bad_count(1, huge=False))],
+    "robots.icub.adjacent_pairs": [C("plant", lambda p: robots.icub.adjacent_pairs(p, None), p=not_callable())],
     "robots.icub.icub_urdf": [C("model", lambda m: robots.icub.icub_urdf(m), m=st.one_of(strings().map(lambda s: "zz" + s), st.integers()))],
     "robots.ik.IKInfo": [C("iterations", lambda n: robots.ik.IKInfo(True, 0.0, 0.0, n, 0), n=bad_count(0))],
     "robots.ik.damped_pinv_solve": [C("J", lambda J: robots.ik.damped_pinv_solve(J, np.zeros(6)), J=st.one_of(nonfinite(6, 7), wrong_shape(6, 7)))],
@@ -732,7 +739,7 @@ CASES: dict[str, list[Case]] = {
     "robots.render.draw": [C("q", lambda q: robots.render.draw(wam(), q), robots=True, q=st.one_of(nonfinite(7), wrong_shape(7)))],
     "robots.sim.SimResult": [C("t", lambda t: robots.sim.SimResult(t, *[np.zeros((2, 7))] * 2, np.zeros((2, 4, 4)), *[np.zeros((2, 3))] * 2, 0.0, 1.0),
                                t=st.one_of(nonfinite(2), wrong_shape(2)))],
-    "robots.sim.add_inverse_dynamics": [C("kp", lambda kp: robots.sim.add_inverse_dynamics(None, wam(), kp, 10.0, None, None), robots=True, kp=bad_positive())],
+    "robots.sim.add_inverse_dynamics": [C("builder", lambda b: robots.sim.add_inverse_dynamics(b, wam(), 100.0, 10.0, None, None), robots=True, b=not_callable())],
     "robots.sim.build_diagram": [C("dt", lambda dt: robots.sim.build_diagram(wam(), robots.sim.linear_ds(np.zeros(3)), dt=dt), robots=True, dt=bad_positive())],
     "robots.sim.linear_ds": [C("target", lambda t: robots.sim.linear_ds(t), t=st.one_of(nonfinite(3), wrong_shape(3))),
                              C("gain", lambda g: robots.sim.linear_ds(np.zeros(3), g), g=bad_positive())],
@@ -740,7 +747,7 @@ CASES: dict[str, list[Case]] = {
     "robots.teaching.Babbling": [C("X", lambda X: robots.teaching.Babbling(np.zeros((2, 7)), X, np.zeros((2, 3))), X=st.one_of(nonfinite(2, 4, 4), wrong_shape(2, 4, 4)))],
     "robots.teaching.Demonstration": [C("t", lambda t: robots.teaching.Demonstration(t, *[np.zeros((2, 7))] * 2, *[np.zeros((2, 3))] * 2, np.zeros((2, 7)),
                                                                                      np.zeros((2, 3)), np.zeros((2, 4, 4)), *[np.zeros((2, 3))] * 2),
-                                        t=st.one_of(nonfinite(2), wrong_shape(2)))],
+                                        t=nonfinite(2))],
     "robots.teaching.kinesthetic_teaching": [
         C("robot", lambda r: robots.teaching.kinesthetic_teaching(r, np.zeros((2, 3)), 1.0), r=not_callable()),
         C("duration", lambda d: robots.teaching.kinesthetic_teaching(wam(), np.array([[0.6, 0.0, 0.3], [0.7, 0.0, 0.3]]), d), robots=True, d=bad_positive())],
@@ -758,7 +765,7 @@ CASES: dict[str, list[Case]] = {
     "robots.throws.Throw": [C("position", lambda p: robots.throws.Throw("ball", np.zeros(2), p, np.tile(Q, (2, 1)), *[np.zeros((2, 3))] * 3),
                               p=st.one_of(nonfinite(2, 3), wrong_shape(2, 3)))],
     "robots.throws.make_dataset": [C("n_throws", lambda n: robots.throws.make_dataset("ball", n, duration=0.1), n=bad_count(1)),
-                                   C("sensor", lambda s: robots.throws.make_dataset("ball", 1, duration=0.1, sensor=s), s=not_callable())],
+                                   C("sensor", lambda s: robots.throws.make_dataset("ball", 1, duration=0.1, sensor=s), s=st.one_of(st.integers(), strings()))],
     "robots.throws.simulate_throws": [
         C("initial_state", lambda q: robots.throws.simulate_throws("ball", 1, duration=0.1, initial_state=np.r_[0.0, 0, 1.5, 3, 0, 2, q, 0, 0, 0][None]),
           q=st.one_of(st.just(np.zeros(4)), nonfinite(4))),

@@ -128,6 +128,8 @@ def test_sizes_bounded_and_types_checked():
         simulate_throws("ball", 1, duration=1e300)
     with pytest.raises(TypeError, match="n_throws"):
         simulate_throws("ball", 2.0)
+    with pytest.raises(ValueError, match="n_throws"):
+        simulate_throws("ball", 2**62)
     with pytest.raises(TypeError, match="substeps"):
         simulate_throws("ball", 1, substeps=True)
     with pytest.raises(ValueError, match="rate"):
