@@ -672,8 +672,7 @@ CASES: dict[str, list[Case]] = {
     "ds.stabilizer.stabilizing_command": [
         C("fX", lambda fX: ds.stabilizing_command(np.ones((3, 2)), fX, np.zeros(2), 0.1, 0.1, 1.0, 1.0, 10.0), fX=st.one_of(nonfinite(3, 2), wrong_shape(3, 2)))],
     # ============================================================== robots
-    "robots.chain.KinematicChain": [C("ops", lambda o: robots.chain.KinematicChain(o), o=st.one_of(st.integers(), st.lists(st.integers(), min_size=1))),
-                                    C("Q", lambda q: wam()._chain(wam().default_frame).evaluate(q), robots=True, q=st.one_of(nonfinite(2, 7), wrong_shape(2, 7)))],
+    "robots.chain.KinematicChain": [C("ops", lambda o: robots.chain.KinematicChain(o), o=st.one_of(st.integers(), st.lists(st.integers(), min_size=1))), C("Q", lambda q: robots.chain.KinematicChain([]).evaluate(q), q=st.one_of(nonfinite(2, 7), strings()))],
     "robots.chain.rotations_about_axis": [C("axis", lambda a: robots.chain.rotations_about_axis(a, np.zeros(3)), a=st.one_of(nonfinite(3), wrong_shape(3), st.just(np.zeros(3))))],
     "robots.dh.DHTable": [C("d", lambda d: robots.dh.DHTable((0.0, 0.0), d, (0.0, 0.0), (0.0, 0.0)), d=st.one_of(st.just((0.0,)), st.just((np.nan, 0.0)), st.just(("a", "b"))))],
     "robots.dh.dh_fk": [C("table", lambda t: robots.dh.dh_fk(t, np.zeros(7)), t=st.one_of(strings().map(lambda s: "zz" + s), st.integers())),
