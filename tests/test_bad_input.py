@@ -389,7 +389,7 @@ CASES: dict[str, list[Case]] = {
                               w=nonfinite(2))],
     "probmp.gmm.GaussianMixture": [
         C("X", lambda X: probmp.GaussianMixture(2).fit(X), X=nonfinite(20, 2)),
-        C("n_samples", lambda n: gmm().sample(n), n=bad_count(1)),
+        C("n_samples", lambda n: gmm().sample(n), n=bad_count(0)),
         C("X", lambda X: gmm().regress(X, [0]), X=nonfinite(4, 1)),
         C("in_idx", lambda i: gmm().regress(np.zeros((2, 1)), [i]), i=st.sampled_from([3, -4, 10**9])),
         unfitted(lambda: probmp.GaussianMixture(2).log_likelihood(np.zeros((1, 2))))],
@@ -514,7 +514,7 @@ CASES: dict[str, list[Case]] = {
     "ds.base.DynamicalSystem": [
         C("x0", lambda x0: _Linear().rollout(x0, 0.01, 5), x0=st.one_of(nonfinite(2), wrong_shape(2).filter(lambda a: a.shape[-1:] != (2,)))),
         C("dt", lambda dt: _Linear().rollout(np.ones(2), dt, 5), dt=bad_positive()),
-        C("n_steps", lambda n: _Linear().rollout(np.ones(2), 0.01, n), n=bad_count(1)),
+        C("n_steps", lambda n: _Linear().rollout(np.ones(2), 0.01, n), n=bad_count(0)),
         C("method", lambda m: _Linear().rollout(np.ones(2), 0.01, 5, method=m), m=strings().filter(lambda s: s not in ("euler", "rk4")))],
     "ds.base.euler_step": [C("X", lambda X: ds.base.euler_step(_lin_field, X, 0.01), X=nonfinite(3, 2)),
                            C("dt", lambda dt: ds.base.euler_step(_lin_field, np.ones((3, 2)), dt), dt=bad_positive())],
