@@ -68,6 +68,10 @@ def exports() -> dict[str, list[str]]:
     return found
 
 
+#: every public module, imported here so that the cases reach them as attributes of the packages
+PUBLIC_MODULES = list(_public_modules())
+
+
 # ------------------------------------------------------------------ strategies
 def nonfinite(*shape):
     """Float arrays of ``shape`` with at least one NaN, inf or -inf."""
@@ -251,6 +255,15 @@ def _flight_state():
 
 
 _EKF_MODEL = (lambda x, dt: x, lambda x, dt: np.eye(len(x)))
+
+
+def _acc_batch(q, v, w, *flags):
+    """Zero accelerations (p̈, ω̇) of states given as (q, v, w) rows."""
+    return np.zeros((len(q), 3)), np.zeros((len(q), 3))
+
+
+def _acc_scalar(q, v, w):
+    return (0.0,) * 6
 
 
 def _packed():
@@ -553,18 +566,18 @@ CASES: dict[str, list[Case]] = {
         C("R", lambda R: ds.flight.features.object_frame_targets(R, np.zeros((2, 6))), R=st.one_of(nonfinite(2, 3, 3), wrong_shape(2, 3, 3)))],
     "ds.flight.integration.Integrator": [C("reference", lambda r: ds.flight.integration.Integrator(r, lambda *a: None), r=not_callable())],
     "ds.flight.integration.integrate_ab2": [
-        C("x0", lambda x: ds.flight.integration.integrate_ab2(lambda s: np.zeros((len(s), 6)), x, 0.01, 5), x=st.one_of(nonfinite(2, 13), wrong_shape(2, 13))),
-        C("n_steps", lambda n: ds.flight.integration.integrate_ab2(lambda s: np.zeros((len(s), 6)), _flight_state()[None], 0.01, n), n=bad_count(1))],
+        C("x0", lambda x: ds.flight.integration.integrate_ab2(_acc_batch, x, 0.01, 5), x=st.one_of(nonfinite(2, 13), wrong_shape(2, 13))),
+        C("n_steps", lambda n: ds.flight.integration.integrate_ab2(_acc_batch, _flight_state()[None], 0.01, n), n=bad_count(1))],
     "ds.flight.integration.integrate_ab2_scalar": [
-        C("dt", lambda dt: ds.flight.integration.integrate_ab2_scalar(lambda s: np.zeros(6), _flight_state(), dt, 5), dt=bad_positive())],
+        C("dt", lambda dt: ds.flight.integration.integrate_ab2_scalar(_acc_scalar, _flight_state(), dt, 5), dt=bad_positive())],
     "ds.flight.integration.integrate_midpoint": [
-        C("dt", lambda dt: ds.flight.integration.integrate_midpoint(lambda s: np.zeros((len(s), 6)), _flight_state()[None], dt, 5), dt=bad_positive())],
+        C("dt", lambda dt: ds.flight.integration.integrate_midpoint(_acc_batch, _flight_state()[None], dt, 5), dt=bad_positive())],
     "ds.flight.integration.integrate_midpoint_scalar": [
-        C("n_steps", lambda n: ds.flight.integration.integrate_midpoint_scalar(lambda s: np.zeros(6), _flight_state(), 0.01, n), n=bad_count(1))],
+        C("n_steps", lambda n: ds.flight.integration.integrate_midpoint_scalar(_acc_scalar, _flight_state(), 0.01, n), n=bad_count(1))],
     "ds.flight.integration.midpoint_step": [
-        C("dt", lambda dt: ds.flight.integration.midpoint_step(lambda s: np.zeros((len(s), 6)), _flight_state()[None], dt), dt=bad_positive())],
+        C("dt", lambda dt: ds.flight.integration.midpoint_step(_acc_batch, _flight_state()[None], dt), dt=bad_positive())],
     "ds.flight.integration.symplectic_euler_step": [
-        C("x", lambda x: ds.flight.integration.symplectic_euler_step(lambda s: np.zeros((len(s), 6)), x, 0.01), x=st.one_of(nonfinite(2, 13), wrong_shape(2, 13)))],
+        C("x", lambda x: ds.flight.integration.symplectic_euler_step(_acc_batch, x, 0.01), x=st.one_of(nonfinite(2, 13), wrong_shape(2, 13)))],
     "ds.flight.linearization.euler_linearization": [
         C("dt", lambda dt: ds.flight.linearization.euler_linearization(_flight_state(), dt, np.zeros(6), np.zeros((6, 10))), dt=bad_positive())],
     "ds.flight.linearization.model_input": [
