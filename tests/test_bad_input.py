@@ -38,6 +38,12 @@ from sklearn.exceptions import NotFittedError
 import ds
 import probmp
 import robots
+import ds.scaled  # noqa: F401
+import probmp.regression.elm  # noqa: F401
+import probmp.regression.plasticity  # noqa: F401
+import probmp.regression.readout  # noqa: F401
+import probmp.regression.static_reservoir  # noqa: F401
+import robots.ik_reference  # noqa: F401
 
 MAX_EXAMPLES = 10
 #: seconds one call may take: a bad size that is not refused must not hang the suite
@@ -794,6 +800,64 @@ NO_INPUT = {
     "probmp.rotations.hamilton_coefficients": "no arguments (a constant table)",
     "probmp.rotations.rotation_coefficients": "no arguments (a constant table)",
 }
+
+
+# ------------------------------------------------------------------ exports of the wave-2 branches
+# (rel-ds: ds.scaled, stabilizer.evaluate_field; learners: ELM, plasticity, readout, static reservoir;
+# rel-probmp: check_float, check_output, episode checks; kinematics: chain_for, solve_batch, ...)
+CASES.update({
+    "ds.scaled.pow2_scale": [C("arrays", lambda a: ds.scaled.pow2_scale(a), a=st.one_of(nonfinite(3), strings()))],
+    "ds.scaled.row_norms": [C("X", lambda X: ds.scaled.row_norms(X), X=st.one_of(nonfinite(3, 2), strings()))],
+    "ds.scaled.row_scales": [C("X", lambda X: ds.scaled.row_scales(X), X=st.one_of(nonfinite(3, 2), strings()))],
+    "ds.scaled.unit_rows": [C("X", lambda X: ds.scaled.unit_rows(X), X=st.one_of(nonfinite(3, 2), strings()))],
+    "ds.stabilizer.evaluate_field": [C("myf", lambda out: ds.stabilizer.evaluate_field(lambda X: out, np.ones((3, 2)), "myf"),
+                                       out=st.one_of(nonfinite(3, 2), wrong_shape(3, 2)))],
+    "probmp.regression.elm.ELM": [
+        C("X", lambda X: probmp.regression.elm.ELM(n_hidden=10).fit(X, np.zeros((20, 1))), X=nonfinite(20, 2)),
+        C("n_hidden", lambda n: probmp.regression.elm.ELM(n_hidden=n).fit(np.zeros((20, 2)), np.zeros((20, 1))), n=bad_count(1)),
+        unfitted(lambda: probmp.regression.elm.ELM().predict(np.zeros((2, 2))))],
+    "probmp.regression.plasticity.activate": [C("activation", lambda a: probmp.regression.plasticity.activate(np.zeros(3), a),
+                                                a=strings().filter(lambda s: s not in ("tanh", "logistic")))],
+    "probmp.regression.plasticity.activation_derivative": [
+        C("activation", lambda a: probmp.regression.plasticity.activation_derivative(np.zeros(3), a), a=strings().filter(lambda s: s not in ("tanh", "logistic")))],
+    "probmp.regression.plasticity.default_target": [C("std", lambda v: probmp.regression.plasticity.default_target("tanh", 0.0, v), v=bad_positive())],
+    "probmp.regression.plasticity.ip_batch": [C("S", lambda S: probmp.regression.plasticity.ip_batch(S, "tanh"), S=nonfinite(20, 3))],
+    "probmp.regression.plasticity.ip_online": [
+        C("learning_rate", lambda r: probmp.regression.plasticity.ip_online(np.zeros((20, 3)), np.ones(3), np.zeros(3), "tanh", learning_rate=r),
+          r=bad_positive())],
+    "probmp.regression.plasticity.ip_step": [
+        C("activation", lambda a: probmp.regression.plasticity.ip_step(np.zeros(3), np.zeros(3), np.ones(3), np.zeros(3), a, 0.0, 0.2, 1e-3),
+          a=strings().filter(lambda s: s not in ("tanh", "logistic")))],
+    "probmp.regression.plasticity.target_moments": [C("std", lambda v: probmp.regression.plasticity.target_moments("tanh", 0.0, v), v=bad_positive())],
+    "probmp.regression.plasticity.target_quantiles": [C("p", lambda p: probmp.regression.plasticity.target_quantiles(p, "tanh", 0.0, 0.2),
+                                                        p=st.one_of(nonfinite(3), st.just(np.array([0.0, 0.5, 1.0]))))],
+    "probmp.regression.readout.centered_ridge": [C("H", lambda H: probmp.regression.readout.centered_ridge(H, np.zeros((10, 1))), H=nonfinite(10, 3))],
+    "probmp.regression.readout.gcv_ridge": [C("H", lambda H: probmp.regression.readout.gcv_ridge(H, np.zeros((10, 1))), H=nonfinite(10, 3))],
+    "probmp.regression.readout.ridge_solve": [C("alpha", lambda a: probmp.regression.readout.ridge_solve(np.ones((10, 3)), np.zeros((10, 1)), a),
+                                                a=bad_positive(strict=False))],
+    "probmp.regression.static_reservoir.StaticReservoir": [
+        C("X", lambda X: probmp.regression.static_reservoir.StaticReservoir(n_hidden=10).fit(X, np.zeros((20, 1))), X=nonfinite(20, 2)),
+        C("n_steps", lambda n: probmp.regression.static_reservoir.StaticReservoir(n_hidden=10, n_steps=n).fit(np.zeros((20, 2)), np.zeros((20, 1))),
+          n=bad_count(1)),
+        unfitted(lambda: probmp.regression.static_reservoir.StaticReservoir().predict(np.zeros((2, 2))))],
+    "probmp.regression.static_reservoir.sparse_recurrent": [
+        C("density", lambda d: probmp.regression.static_reservoir.sparse_recurrent(np.random.default_rng(0), 10, d, 0.9),
+          d=st.one_of(bad_positive(), st.floats(1.01, 10)))],
+    "probmp.tasks.episode_checks.check_episodes": [C("n_episodes", lambda n: probmp.tasks.episode_checks.check_episodes(n), n=bad_count(1))],
+    "probmp.tasks.episode_checks.check_n_steps": [C("dt", lambda dt: probmp.tasks.episode_checks.check_n_steps(1.0, dt), dt=st.one_of(bad_positive(), st.just(1e-300)))],
+    "probmp.validation.check_float": [C("myfloat", lambda v: probmp.validation.check_float(v, "myfloat", minimum=0.0),
+                                        v=st.one_of(nonfinite_scalar(), strings(), st.floats(max_value=-1e-3, allow_nan=False, allow_infinity=False)))],
+    "probmp.validation.check_output": [C("myf", lambda v: probmp.validation.check_output(v, "myf", (3, 2)), v=st.one_of(nonfinite(3, 2), wrong_shape(3, 2)))],
+    "robots.chain.chain_for": [C("robot", lambda r: robots.chain.chain_for(r), r=not_callable()),
+                               C("frame", lambda f: robots.chain.chain_for(wam(), f), robots=True, f=strings().map(lambda s: "zz" + s))],
+    "robots.ik.IKBatchInfo": [C("success", lambda s: robots.ik.IKBatchInfo(s, np.zeros(2), np.zeros(2), np.zeros(2, int), np.zeros(2, int)),
+                                s=st.one_of(wrong_shape(2), strings()))],
+    "robots.ik.check_target": [C("target", lambda t: robots.ik.check_target(t), t=st.one_of(nonfinite(3), st.just(2 * np.eye(4)),
+                                                                                      wrong_shape(3).filter(lambda a: a.shape not in ((3,), (4, 4)))))],
+    "robots.ik.solve_batch": [C("targets", lambda t: robots.ik.solve_batch(wam(), t), robots=True, t=st.one_of(nonfinite(2, 3), st.just(np.zeros((0, 3)))))],
+    "robots.ik_reference.solve_reference": [C("target", lambda t: robots.ik_reference.solve_reference(wam(), t), robots=True, t=nonfinite(3))],
+})
+NO_INPUT["robots.ik.IKError"] = "an exception class: raised by solve/solve_batch, not called with user input"
 
 
 # ------------------------------------------------------------------ tests
