@@ -38,7 +38,7 @@ from sklearn.base import BaseEstimator
 
 from probmp.validation import check_array, check_positive
 
-__all__ = ["DynamicalSystem", "euler_step", "rk4_step", "STEP_RULES"]
+__all__ = ["DynamicalSystem", "euler_step", "rk4_step", "STEP_RULES", "MAX_ROLLOUT_VALUES"]
 
 
 def euler_step(f, X, dt):
@@ -80,6 +80,9 @@ def rk4_step(f, X, dt):
     k4 = f(X + dt * k3)
     return X + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
+
+#: Largest number of values (steps + 1) x points x d that one rollout may return (2 GiB of floats).
+MAX_ROLLOUT_VALUES = 2**28
 
 #: The integration rules of :meth:`DynamicalSystem.rollout`, by ``method`` name.
 STEP_RULES = {"euler": euler_step, "rk4": rk4_step}
@@ -156,6 +159,9 @@ class DynamicalSystem(BaseEstimator, ABC):
         dt = check_positive(dt, "dt")
         if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
             raise ValueError(f"n_steps must be a non-negative integer, got {n_steps!r}")
+        if (int(n_steps) + 1) * X.size > MAX_ROLLOUT_VALUES:
+            raise ValueError(f"n_steps={n_steps} is too large: the paths of {X.shape[0]} start point(s) would hold "
+                             f"{(int(n_steps) + 1) * X.size:.3g} values, more than {MAX_ROLLOUT_VALUES:.3g}")
         method = self.rollout_method if method is None else method
         if not isinstance(method, str) or method not in STEP_RULES:
             raise ValueError(f"method must be one of {sorted(STEP_RULES)}, got {method!r}")

@@ -30,7 +30,7 @@ import numpy as np
 from sklearn.exceptions import NotFittedError
 
 from ds.base import DynamicalSystem
-from ds.stabilizer import as_field, check_points, check_stabilizer_params, stabilizing_command
+from ds.stabilizer import as_field, check_points, evaluate_field, check_stabilizer_params, stabilizing_command
 from probmp import io as _io
 from probmp.gmm import GaussianMixture
 from probmp.regression.lwpr import LWPR
@@ -318,7 +318,7 @@ class IncrementalDS(DynamicalSystem):
     def base_velocity(self, X):
         """g(ξ), X (n, d) -> (n, d)."""
         X = self._check_X(X, "X")
-        return np.asarray(as_field(self.base, "base")(X), dtype=float).reshape(X.shape)
+        return evaluate_field(as_field(self.base, "base"), X, "base")
 
     def correction(self, X, context="default"):
         """l(ξ) of ``context`` (zeros for a context without data), X (n, d) -> (n, d).
@@ -358,7 +358,7 @@ class IncrementalDS(DynamicalSystem):
         l_field = self._correction_field(context) if corrected else None
 
         def field(X):
-            f = np.asarray(g(X), dtype=float).reshape(X.shape)
+            f = evaluate_field(g, X, "base")
             return f + l_field(X) if corrected else f
 
         return field

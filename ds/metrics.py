@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ds.scaled import pow2_scale, row_scales
 from probmp.rotations import quat_angle, quat_normalize
 from probmp.validation import check_array, check_int, check_positive
 
@@ -76,7 +77,8 @@ def velocity_rmse(predicted, observed) -> float:
     float
     """
     p, o = _paired(predicted, observed)
-    return float(np.mean(np.sqrt(np.mean((p - o) ** 2, axis=1))))
+    s = pow2_scale(p, o)        # scale before squaring (exact: a power of two)
+    return float(np.mean(np.sqrt(np.mean((p / s - o / s) ** 2, axis=1)))) * s
 
 
 def direction_error(predicted, observed, zero_tol: float = 0.0) -> float:
@@ -110,11 +112,16 @@ def direction_error(predicted, observed, zero_tol: float = 0.0) -> float:
     """
     p, o = _paired(predicted, observed)
     zero_tol = check_positive(zero_tol, "zero_tol", strict=False)
-    np_, no = np.linalg.norm(p, axis=1), np.linalg.norm(o, axis=1)
+    # each row scaled by a power of two before squaring (ds.scaled): exact, and the cosine
+    # never squares an unscaled entry
+    sp, so = row_scales(p), row_scales(o)
+    P, O = p / sp[:, None], o / so[:, None]
+    nP, nO = np.linalg.norm(P, axis=1), np.linalg.norm(O, axis=1)
+    np_, no = sp * nP, so * nO
     zp, zo = np_ <= zero_tol, no <= zero_tol
     ok = ~(zp | zo)
     cos = np.empty(len(p))
-    cos[ok] = np.einsum("ij,ij->i", p[ok], o[ok]) / (np_[ok] * no[ok])
+    cos[ok] = np.einsum("ij,ij->i", P[ok], O[ok]) / (nP[ok] * nO[ok])
     cos = np.clip(cos, -1.0, 1.0)
     cos[zp & zo] = 1.0
     cos[zp ^ zo] = 0.0
@@ -161,6 +168,8 @@ def dtw_distance(a, b, normalize: bool = False) -> float:
     if a.shape[1] != b.shape[1]:
         raise ValueError(f"a and b must have the same number of dimensions, got {a.shape[1]} and {b.shape[1]}")
     n, m = len(a), len(b)
+    scale = pow2_scale(a, b)       # the costs in scaled units (exact: a power of two)
+    a, b = a / scale, b / scale
     # prev2[k] / prev1[k] hold D[k-1, s-k-1] on the anti-diagonals s-2 and s-1 (index 0 is
     # the virtual row -1); D[-1, -1] = 0 starts the recursion, every other border is inf.
     inf = np.inf
@@ -184,7 +193,7 @@ def dtw_distance(a, b, normalize: bool = False) -> float:
             len2, len1 = len1, cur_len
         prev2, prev1 = prev1, cur
     total = float(prev1[n])
-    return total / float(len1[n]) if normalize else total
+    return (total / float(len1[n])) * scale if normalize else total * scale
 
 
 def _resample(x: np.ndarray, n_points: int) -> np.ndarray:
@@ -243,15 +252,16 @@ def swept_error_area(a, b, n_points: int | None = None) -> float:
     if n_points is None:
         n_points = max(len(a), len(b))
     n_points = check_int(n_points, "n_points", minimum=2)
-    x = _resample(a, n_points)
-    y = _resample(b, n_points)
+    scale = pow2_scale(a, b)       # areas in scaled units, times scale² at the end
+    x = _resample(a / scale, n_points)
+    y = _resample(b / scale, n_points)
     p1, p2, p3, p4 = x[:-1], x[1:], y[1:], y[:-1]
     if x.shape[1] == 2:
         quad = np.stack((p1, p2, p3, p4), axis=1)  # (T-1, 4, 2)
         xs, ys = quad[..., 0], quad[..., 1]
         signed = 0.5 * np.sum(xs * np.roll(ys, -1, axis=1) - np.roll(xs, -1, axis=1) * ys, axis=1)
-        return float(np.sum(np.abs(signed)))
-    return float(np.sum(_triangle_area(p1, p2, p3) + _triangle_area(p1, p3, p4)))
+        return float(np.sum(np.abs(signed))) * scale * scale
+    return float(np.sum(_triangle_area(p1, p2, p3) + _triangle_area(p1, p3, p4))) * scale * scale
 
 
 def _triangle_area(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -280,7 +290,8 @@ def final_point_error(trajectory, target) -> float:
     """
     x = _trajectory(trajectory, "trajectory")
     t = check_array(target, "target", ndim=1, shape=(x.shape[1],))
-    return float(np.linalg.norm(x[-1] - t))
+    s = pow2_scale(x[-1], t)
+    return float(np.linalg.norm(x[-1] / s - t / s)) * s
 
 
 def flight_errors(predicted, truth):

@@ -275,9 +275,9 @@ class SEDS(DynamicalSystem):
         A = solve_stable_systems(x, v, h, P, margin, self.solver)
         noise = residual_covariances(x, v, h, A, 1e-4)
         # 4. refinement
-        self.n_iter_ = 0
+        n_iter = 0
         if self.refine and self.max_iter > 0 and K * d > 0:
-            weights, means, W, A, noise, P, self.n_iter_ = refine(
+            weights, means, W, A, noise, P, n_iter = refine(
                 x, v, P, margin, weights, means, W, A, noise, self.objective,
                 learn_P=self.lyapunov == "learned" and d > 1, max_iter=self.max_iter)
         if self.objective == "mse" or not self.refine:
@@ -291,23 +291,22 @@ class SEDS(DynamicalSystem):
         lam_min = np.linalg.eigvalsh(noise)[:, 0]
         noise = noise + np.clip(1e-8 * out_scale - lam_min, 0.0, None)[:, None, None] * np.eye(d)
 
-        # back to the data's units
+        # back to the data's units; the model changes only once everything succeeded
+        # (a fit that raises leaves an earlier fit untouched)
         rate = s_v / s_x
-        self.weights_ = weights / weights.sum()
-        self.means_ = s_x * means + target
-        self.covariances_ = s_x**2 * covs
-        self.A_ = rate * A
-        self.P_ = P
-        self.target_ = np.asarray(target, dtype=float)
-        self.noise_ = s_v**2 * noise
-        self.margin_ = margin * rate
-        self.extent_ = extent
-        self.n_features_in_ = d
-        self._finalize()
-        worst = self.certificate()
-        if not worst <= -self.margin_:
+        fitted = {"weights_": weights / weights.sum(), "means_": s_x * means + target,
+                  "covariances_": s_x**2 * covs, "A_": rate * A, "P_": P,
+                  "target_": np.asarray(target, dtype=float), "noise_": s_v**2 * noise,
+                  "margin_": margin * rate, "extent_": extent, "n_features_in_": d, "n_iter_": n_iter}
+        worst = _certificate(fitted["A_"], fitted["P_"])
+        if not worst <= -fitted["margin_"]:
             raise RuntimeError(f"SEDS fit produced a model whose certificate {worst:.3g} fails the required "
-                               f"margin {-self.margin_:.3g}; refusing to return an uncertified model")
+                               f"margin {-fitted['margin_']:.3g}; refusing to return an uncertified model")
+        candidate = SEDS.__new__(type(self))
+        candidate.__dict__.update(fitted)
+        candidate._finalize()                  # derived quantities, computed before self changes
+        fitted.update({k: v for k, v in candidate.__dict__.items() if k not in fitted})
+        self.__dict__.update(fitted)
         self.fit_time_ = time.perf_counter() - t0
         logger.debug("SEDS fit: K=%d d=%d n=%d certificate=%.3g time=%.3fs", K, d, len(x), worst, self.fit_time_)
         return self
@@ -383,7 +382,13 @@ class SEDS(DynamicalSystem):
     def _f(self, X):
         h = responsibilities(X, self._log_weights, self.means_, self._W)        # (n, K)
         y = self.A_ @ (X - self.target_).T                                     # (K, d, n)
-        return (h.T[:, None, :] * y).sum(axis=0).T
+        out = (h.T[:, None, :] * y).sum(axis=0).T
+        if not np.isfinite(out).all():
+            # far from the data a component with h_k = 0 may overflow (0 · inf): only the
+            # components that carry weight enter the sum
+            with np.errstate(invalid="ignore", over="ignore"):
+                out = np.where(h.T[:, None, :] > 0, h.T[:, None, :] * y, 0.0).sum(axis=0).T
+        return out
 
     def lyapunov_function(self, X) -> np.ndarray:
         """V(ξ) = (ξ − ξ*)ᵀ P (ξ − ξ*) for (n, d) points -> (n,)."""

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ds.scaled import pow2_scale, row_scales
+
 __all__ = ["LOG_2PI", "MARGIN_SAFETY", "precision_factors", "log_gaussian", "responsibilities",
            "residual_covariances"]
 
@@ -75,11 +77,31 @@ def responsibilities(x, log_weights, means, W):
     h : ndarray (n, K)
         Rows sum to 1.
     """
-    ll = log_gaussian(x, means, W) + log_weights
+    with np.errstate(over="ignore", invalid="ignore"):
+        ll = log_gaussian(x, means, W) + log_weights
+    far = ~np.isfinite(ll).any(axis=1) | np.isnan(ll).any(axis=1)
+    if np.any(far):          # squared distances overflowed: recompute those rows in scaled form
+        ll[far] = _far_log_terms(x[far], log_weights, means, W)
     ll -= ll.max(axis=1, keepdims=True)
     h = np.exp(ll)
     h /= h.sum(axis=1, keepdims=True)
     return h
+
+
+def _far_log_terms(x, log_weights, means, W):
+    """log π_k N(x_i; μ_k, Σ_k) up to a per-row constant, for rows whose squared
+    Mahalanobis distances overflow: the differences are computed after scaling each row
+    (and the means) by a power of two s_i, and the quadratic forms relative to the row's
+    smallest one, −½ s_i² (q_ik − min_k q_ik), never square an unscaled coordinate."""
+    s = np.maximum(row_scales(x), pow2_scale(means))                     # (n,)
+    delta = (x / s[:, None]).T[None] - means[:, :, None] / s[None, None, :]  # (K, d, n)
+    z = np.swapaxes(W, 1, 2) @ delta
+    q = (z * z).sum(axis=1).T                                            # (n, K), scaled units
+    q -= q.min(axis=1, keepdims=True)
+    logdet = np.log(np.diagonal(W, axis1=1, axis2=2)).sum(axis=1)
+    with np.errstate(over="ignore"):
+        quad = s[:, None] * (s[:, None] * q)                             # inf where it overflows
+    return logdet + log_weights - 0.5 * quad
 
 
 def residual_covariances(x, v, h, A, reg):

@@ -53,9 +53,11 @@ from __future__ import annotations
 import numpy as np
 
 from ds.base import DynamicalSystem
+from ds.scaled import row_norms, unit_rows
 from probmp.validation import check_array, check_positive
 
-__all__ = ["activation", "stabilizing_command", "Stabilized", "as_field", "check_stabilizer_params", "check_points"]
+__all__ = ["activation", "stabilizing_command", "Stabilized", "as_field", "evaluate_field",
+           "check_stabilizer_params", "check_points"]
 
 
 def activation(alpha, tau):
@@ -100,6 +102,48 @@ def as_field(f, name="f"):
     if callable(f):
         return f
     raise TypeError(f"{name} must be a callable or a fitted model with .predict, got {type(f).__name__}")
+
+
+def evaluate_field(f, X, name="f"):
+    """Evaluate a user's field on validated rows and check what it returned.
+
+    Parameters
+    ----------
+    f : callable
+        The field (e.g. from :func:`as_field`).
+    X : ndarray (n, d)
+        Validated positions.
+    name : str
+        Name of the callable in error messages.
+
+    Returns
+    -------
+    ndarray (n, d)
+        ``f(X)`` as floats.
+
+    Raises
+    ------
+    ValueError
+        If ``f(X)`` does not have the shape (n, d) (one point's (d,) is accepted for n = 1)
+        or holds NaN or inf; the message says what ``f`` returned.
+    TypeError
+        If ``f(X)`` is not numeric.
+    """
+    out = f(X)
+    try:
+        fX = np.asarray(out, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must return a numeric array of shape {X.shape}, got {type(out).__name__}") from exc
+    if fX.shape != X.shape:
+        if X.shape[0] == 1 and fX.shape == X.shape[1:]:
+            fX = fX[None]
+        else:
+            raise ValueError(f"{name} must return an array of shape {X.shape} (one velocity per row of X), "
+                             f"got shape {fX.shape}")
+    if not np.isfinite(fX).all():
+        raise ValueError(f"{name} returned non-finite values (NaN or inf) at {int(np.sum(~np.isfinite(fX).all(axis=1)))} "
+                         f"of {X.shape[0]} points")
+    return fX
 
 
 def check_stabilizer_params(kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau):
@@ -163,15 +207,15 @@ def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xi
     """
     fX = check_array(fX, "fX", shape=X.shape)
     xi_dot = fX if xi_dot is None else check_array(xi_dot, "xi_dot", shape=X.shape)
+    # the geometry in normalised form (ds.scaled): the unit vector and the distances never
+    # square an unscaled coordinate, so the command survives coordinates near 1e±300
     diff = X - target
-    r = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-    at_target = r == 0.0
-    safe_r = np.where(at_target, 1.0, r)
-    xbar = diff / safe_r[:, None]
+    xbar, r = unit_rows(diff)
+    at_target = ~np.any(diff != 0.0, axis=1)
     alpha = np.einsum("ij,ij->i", xbar, fX)
     alpha[at_target] = 0.0
-    speed_f = np.sqrt(np.einsum("ij,ij->i", fX, fX))
-    speed = np.sqrt(np.einsum("ij,ij->i", xi_dot, xi_dot))
+    speed_f = row_norms(fX)
+    speed = speed_f if xi_dot is fX else row_norms(xi_dot)
     rho = (kappa_xi * np.exp(-sigma_xi * r)
            + kappa_xidot * (1.0 - np.exp(-sigma_xidot * speed)) * np.exp(-sigma_xidot * speed_f))
     phi = activation(alpha, tau)
@@ -278,7 +322,7 @@ class Stabilized(DynamicalSystem):
         params = self._params()
 
         def field(X):
-            fX = np.asarray(f(X), dtype=float).reshape(X.shape)
+            fX = evaluate_field(f, X, "f")
             u, _ = stabilizing_command(X, fX, target, **params, xi_dot=xi_dot)
             return fX + u
 

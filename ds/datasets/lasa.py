@@ -38,6 +38,8 @@ import functools
 import io
 import logging
 import os
+import struct
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -223,9 +225,11 @@ def find_lasa_file(name: str, download: bool = True) -> Path:
 
 
 @functools.lru_cache(maxsize=64)
-def _parse(folder: str, name: str) -> tuple:
-    """Parse ``folder/name.mat`` into read-only arrays (cached)."""
+def _parse(folder: str, name: str, stamp: tuple = ()) -> tuple:
+    """Parse ``folder/name.mat`` into read-only arrays (cached; ``stamp``, the file's
+    modification time and size, keys the cache so that a replaced file is read again)."""
     from scipy.io import loadmat
+    from scipy.io.matlab import MatReadError
 
     path = Path(folder) / f"{name}.mat"
     try:
@@ -250,8 +254,13 @@ def _parse(folder: str, name: str) -> tuple:
             times.append(t)
             dts.append(dt_i)
         dt = float(np.asarray(mat["dt"], dtype=float).squeeze())
-    except (KeyError, IndexError, TypeError, ValueError, NotImplementedError) as exc:
-        raise ValueError(f"{path} is not a LASA shape file: {exc}") from exc
+    except (FileNotFoundError, PermissionError):
+        raise
+    except (KeyError, IndexError, TypeError, ValueError, NotImplementedError, MatReadError, zlib.error,
+            EOFError, OverflowError, struct.error, UnicodeDecodeError, AttributeError, OSError) as exc:
+        # a damaged file (truncated, corrupted compression, not a MATLAB file) is reported as such
+        raise ValueError(f"{path} is not a readable LASA shape file (damaged or not a MATLAB .mat file): "
+                         f"{type(exc).__name__}: {exc}") from exc
     if n_demos == 0:
         raise ValueError(f"{path} holds no demonstrations")
     for arr in pos + vel + acc + times:
@@ -294,7 +303,8 @@ def load_lasa(name: str, download: bool = True) -> LasaShape:
     if not isinstance(name, str) or name not in valid:
         raise ValueError(f"name must be one of the LASA shapes {valid}, got {name!r}")
     path = find_lasa_file(name, download)
-    pos, vel, acc, times, dt, dts, target = _parse(str(path.parent.resolve()), name)
+    st = path.stat()
+    pos, vel, acc, times, dt, dts, target = _parse(str(path.parent.resolve()), name, (st.st_mtime_ns, st.st_size))
     return LasaShape(
         name=name,
         positions=[p.copy() for p in pos],

@@ -16,6 +16,7 @@ import time
 import numpy as np
 from sklearn.base import BaseEstimator, clone
 
+from ds.base import MAX_ROLLOUT_VALUES
 from ds.flight._kernels import model_input, model_linearization
 from ds.flight.derivatives import estimate_derivatives
 from ds.flight.features import (GRAVITY, Q, ROTATION_COEFFICIENTS, STATE_DIM, V, W, FeatureScaling,
@@ -29,6 +30,18 @@ from probmp.validation import check_array, check_fitted, check_int, check_positi
 __all__ = ["FlightDynamics"]
 
 _B = ROTATION_COEFFICIENTS
+
+
+def _check_dt(dt) -> float:
+    """dt as a float, finite and > 0 (the filter-interface methods' time step)."""
+    if isinstance(dt, np.ndarray) and dt.ndim == 0:
+        dt = dt[()]
+    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, (int, float, np.integer, np.floating)):
+        raise TypeError(f"dt must be a real number (seconds), got {type(dt).__name__}")
+    dt = float(dt)
+    if not (0.0 < dt < math.inf):
+        raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+    return dt
 
 
 @io.register
@@ -247,10 +260,10 @@ class FlightDynamics(BaseEstimator):
         self._check_fitted()
         x, single = self._check_state(x0, "x0")
         dt = check_positive(dt, "dt")
-        n_steps = check_int(n_steps, "n_steps", minimum=0)
-        if method not in INTEGRATORS:
+        n_steps = check_int(n_steps, "n_steps", minimum=0, maximum=MAX_ROLLOUT_VALUES // (STATE_DIM * len(x)) - 1)
+        if not isinstance(method, str) or method not in INTEGRATORS:
             raise ValueError(f"method must be one of {sorted(INTEGRATORS)}, got {method!r}")
-        if tol != 0:
+        if isinstance(tol, str) or not np.isscalar(tol) or tol != 0:
             raise ValueError(f"tol must be 0 for flight dynamics (no attractor to stop at), got {tol!r}")
         rule = INTEGRATORS[method]
         if len(x) == 1:
@@ -262,10 +275,11 @@ class FlightDynamics(BaseEstimator):
     def transition(self, state, dt: float):
         """The state (13,) or states (n, 13) ``dt`` seconds later, for the EKF: one
         symplectic Euler step (quaternion not renormalised). Use :meth:`rollout` to predict."""
-        x = np.asarray(state, dtype=float)
-        if x.ndim == 2:
-            return symplectic_euler_step(self._acc_parts, x, float(dt))
-        return symplectic_euler_step(self._acc_parts, x[None], float(dt))[0]
+        self._check_fitted()
+        x, single = self._check_state(state)
+        dt = _check_dt(dt)
+        out = symplectic_euler_step(self._acc_parts, x, dt)
+        return out[0] if single else out
 
     # Protocol of probmp.filtering.FactorGraphEKF
     f = transition
@@ -273,9 +287,12 @@ class FlightDynamics(BaseEstimator):
     def transition_jacobian(self, state, dt: float, eps: float = 1e-6):
         """Jacobian (13, 13) of :meth:`transition` by central differences (one batch of
         26 states): the reference for the analytic :meth:`jacobian`."""
-        x = np.asarray(state, dtype=float)
+        self._check_fitted()
+        x = check_array(state, "state", shape=(STATE_DIM,))
+        dt = _check_dt(dt)
+        eps = check_positive(eps, "eps")
         E = eps * np.eye(STATE_DIM)
-        y = self.transition(np.concatenate([x + E, x - E]), float(dt))
+        y = self.transition(np.concatenate([x + E, x - E]), dt)
         return ((y[:STATE_DIM] - y[STATE_DIM:]) / (2 * eps)).T
 
     def linearize(self, state, dt: float):
@@ -295,16 +312,24 @@ class FlightDynamics(BaseEstimator):
         x_next : ndarray (13,)
         F : ndarray (13, 13)
         """
-        x = np.asarray(state, dtype=float)
-        if x.shape != (STATE_DIM,):
-            raise ValueError(f"state must have shape (13,), got {x.shape}")
         try:
             c = self._consts
-        except AttributeError:  # (no check on the per-step path of a fitted model)
+        except AttributeError:  # (no fitted check on the per-step path of a fitted model)
             self._check_fitted()
             raise
+        try:
+            x = np.asarray(state, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise TypeError(f"state must be a numeric array (13,), got {type(state).__name__}") from exc
+        if x.shape != (STATE_DIM,):
+            raise ValueError(f"state must have shape (13,), got {x.shape}")
+        if not math.isfinite(x.sum()):
+            raise ValueError("state must be finite, got NaN or inf")
+        if x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6] < 1e-12:
+            raise ValueError("state holds a zero quaternion")
+        dt = _check_dt(dt)
         yn, Jn = self.regressor_.predict_with_jacobian_one(model_input(x, c, _B))
-        return model_linearization(x, float(dt), yn, Jn, c, _B)
+        return model_linearization(x, dt, yn, Jn, c, _B)
 
     def jacobian(self, state, dt: float):
         """Analytic Jacobian (13, 13) of :meth:`transition` (see :meth:`linearize`)."""

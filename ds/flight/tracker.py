@@ -93,10 +93,19 @@ class FlightTracker:
 
         Returns True if the frame was fused.
         """
-        z = np.asarray(z, dtype=float)
-        if z.shape != (7,):
-            raise ValueError(f"z must have shape (7,) (position, quaternion), got {z.shape}")
-        valid = math.isfinite(z.sum())
+        z = check_array(z, "z", shape=(7,), finite=False)
+        if np.isinf(z).any():
+            raise ValueError("z holds inf (a dropped frame is NaN, a measured one finite)")
+        if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)):
+            raise TypeError(f"t must be a real number (seconds), got {type(t).__name__}")
+        if not math.isfinite(t):
+            raise ValueError(f"t must be finite, got {t!r}")
+        t = float(t)
+        valid = not np.isnan(z).any()
+        if valid and z[3:] @ z[3:] < 1e-12:
+            raise ValueError("z holds a zero quaternion (a measured frame needs a unit quaternion, a dropped one NaN)")
+        if self.initialized and t < self.ekf.t_:
+            raise ValueError(f"t must be >= the time of the last frame {self.ekf.t_}, got {t!r}")
         if not self.initialized:
             if not valid:
                 return False
@@ -147,7 +156,11 @@ class FlightTracker:
         :meth:`ds.flight.model.FlightDynamics.rollout` over ``ceil(horizon / dt)`` steps,
         with the absolute times ``t``."""
         horizon = check_positive(horizon, "horizon", strict=False)
-        n_steps = int(np.ceil(horizon / check_positive(dt, "dt") - 1e-9))
+        dt = check_positive(dt, "dt")
+        n = np.ceil(horizon / dt - 1e-9)
+        if not n <= 10**7:
+            raise ValueError(f"horizon / dt must be at most 1e7 steps, got horizon={horizon!r}, dt={dt!r}")
+        n_steps = int(n)
         return self.ekf.t_ + dt * np.arange(n_steps + 1), self.model.rollout(self.state_, dt, n_steps)
 
     def track(self, t, z):
