@@ -172,6 +172,9 @@ class DynamicalSystem(BaseEstimator, ABC):
             if tol > 0 and np.all(np.linalg.norm(X - target, axis=1) <= tol):
                 break
             X = self._step(X, dt, method, field)
+            if not np.isfinite(X).all():
+                raise ValueError(f"the rollout left the representable range (NaN or inf) after {len(path)} "
+                                 f"step(s) of dt={dt!r}: the step is too large for the field (or the field diverges)")
             path.append(X)
         out = np.stack(path, axis=1)
         return out[0] if single else out

@@ -34,7 +34,7 @@ from ds.stabilizer import as_field, check_points, evaluate_field, check_stabiliz
 from probmp import io as _io
 from probmp.gmm import GaussianMixture
 from probmp.regression.lwpr import LWPR
-from probmp.validation import check_array, check_demos, check_fitted, check_positive
+from probmp.validation import check_array, check_demos, check_fitted, check_int, check_positive
 
 __all__ = ["GMRDynamics", "IncrementalDS"]
 
@@ -96,6 +96,10 @@ class GMRDynamics(DynamicalSystem):
         if len(Xs) != len(Vs) or any(a.shape != b.shape for a, b in zip(Xs, Vs)):
             raise ValueError("X and Xdot must hold the same number of samples in the same shapes")
         data = np.concatenate([np.hstack([a, b]) for a, b in zip(Xs, Vs)])
+        check_int(self.n_components, "n_components", minimum=1, maximum=len(data))
+        check_int(self.max_iter, "max_iter", minimum=1, maximum=10**6)
+        check_int(self.n_init, "n_init", minimum=1, maximum=1000)
+        check_positive(self.reg_covar, "reg_covar", strict=False)
         self.gmm_ = GaussianMixture(n_components=self.n_components, reg_covar=self.reg_covar,
                                     max_iter=self.max_iter, n_init=self.n_init,
                                     random_state=self.random_state).fit(data)

@@ -77,6 +77,7 @@ logger = logging.getLogger(__name__)
 
 _END_TOL = 1e-2          # demos "end at a common point" within this fraction of the data extent
 _MAX_SUBSTEPS = 1024     # finest subdivision of a rollout step along which V would increase
+_MAX_MARGIN = 1e3        # a larger relative margin only makes the convex program ill-conditioned
 _P_SAMPLES = 600         # at most about this many samples enter the Lyapunov-matrix estimation
 
 
@@ -172,7 +173,8 @@ class SEDS(DynamicalSystem):
             raise ValueError(f"objective must be 'mse' or 'likelihood', got {self.objective!r}")
         if self.lyapunov not in ("learned", "identity"):
             raise ValueError(f"lyapunov must be 'learned' or 'identity', got {self.lyapunov!r}")
-        check_positive(self.margin, "margin")
+        if check_positive(self.margin, "margin") > _MAX_MARGIN:
+            raise ValueError(f"margin must be <= {_MAX_MARGIN:g} (relative to the data's rate), got {self.margin!r}")
         if not isinstance(self.max_iter, (int, np.integer)) or self.max_iter < 0:
             raise ValueError(f"max_iter must be a non-negative integer, got {self.max_iter!r}")
         if not isinstance(self.solver, str):

@@ -188,7 +188,7 @@ def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xi
     Parameters
     ----------
     X : ndarray, shape (n, d)
-        Positions ξ (validated, e.g. by :func:`check_points`).
+        Positions ξ.
     fX : array_like, shape (n, d)
         Values f(ξ).
     target : ndarray, shape (d,)
@@ -205,6 +205,8 @@ def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xi
     alpha : ndarray, shape (n,)
         α of Eq. 5 (0 at the target).
     """
+    X = check_array(X, "X", ndim=2)
+    target = check_array(target, "target", shape=(X.shape[1],))
     fX = check_array(fX, "fX", shape=X.shape)
     xi_dot = fX if xi_dot is None else check_array(xi_dot, "xi_dot", shape=X.shape)
     # the geometry in normalised form (ds.scaled): the unit vector and the distances never

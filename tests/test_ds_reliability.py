@@ -439,3 +439,53 @@ def test_stabilized_rollout_from_far_away_does_not_escape():
     r = np.linalg.norm(path / 1e300, axis=1)
     assert np.all(np.isfinite(path))
     assert np.all(np.diff(r) <= 1e-14 * r[:-1])
+
+
+def test_stabilizing_command_validates_its_arrays():
+    from ds import stabilizing_command
+
+    P = np.ones((3, 2))
+    for bad, name in [(np.nan, "X"), ("ab", "X"), (np.ones(2), "X")]:
+        with pytest.raises((ValueError, TypeError), match=name):
+            stabilizing_command(bad, P, np.zeros(2), 0.1, 0.1, 1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="target"):
+        stabilizing_command(P, P, np.zeros(3), 0.1, 0.1, 1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="fX"):
+        stabilizing_command(P, P * np.nan, np.zeros(2), 0.1, 0.1, 1.0, 1.0, 1.0)
+
+
+def test_a_diverging_rollout_is_refused_not_returned_as_inf():
+    ds = Stabilized(lambda X: -X, target=[0.0, 0.0])
+    with pytest.raises(ValueError, match="rollout left the representable range"):
+        ds.rollout([1.0, 1.0], 1e300, 5)
+
+
+def test_seds_margin_has_a_sane_upper_bound(seds):
+    _, X, V = seds
+    with pytest.raises(ValueError, match="margin"):
+        SEDS(n_components=2, margin=1e300, refine=False).fit(X, V)
+
+
+def test_gmr_dynamics_refuses_absurd_counts():
+    from ds import GMRDynamics
+
+    X = [np.linspace([5.0, 5.0], [0.0, 0.0], 30)]
+    V = [np.gradient(X[0], axis=0)]
+    for name, value, err in [("n_init", 2**62, ValueError), ("n_init", 2.5, TypeError), ("max_iter", 0, ValueError),
+                             ("n_components", 10**6, ValueError), ("reg_covar", np.nan, ValueError)]:
+        with pytest.raises(err, match=name):
+            GMRDynamics(**{name: value}).fit(X, V)
+
+
+def test_flight_bad_sizes_and_noise(flight):
+    model, _ = flight
+    with pytest.raises(ValueError, match="rollout left the representable range"):
+        model.rollout(_flight_state(), 1e300, 3)
+    with pytest.raises(ValueError, match="eps"):
+        model.transition_jacobian(_flight_state(), 0.01, eps=1e300)
+    with pytest.raises(ValueError, match="noise_position"):
+        FlightTracker(model, noise_position=1e300)
+    with pytest.raises((ValueError, TypeError), match="max_rejections"):
+        FlightTracker(model, max_rejections=np.inf)
+    with pytest.raises(ValueError, match="two valid frames"):
+        FlightTracker(model).predict(0.5)

@@ -259,7 +259,7 @@ def _parse(folder: str, name: str, stamp: tuple = ()) -> tuple:
     except (KeyError, IndexError, TypeError, ValueError, NotImplementedError, MatReadError, zlib.error,
             EOFError, OverflowError, struct.error, UnicodeDecodeError, AttributeError, OSError) as exc:
         # a damaged file (truncated, corrupted compression, not a MATLAB file) is reported as such
-        raise ValueError(f"{path} is not a readable LASA shape file (damaged or not a MATLAB .mat file): "
+        raise ValueError(f"{path} is not a LASA shape file (damaged, truncated or not a MATLAB .mat file): "
                          f"{type(exc).__name__}: {exc}") from exc
     if n_demos == 0:
         raise ValueError(f"{path} holds no demonstrations")

@@ -266,10 +266,21 @@ class FlightDynamics(BaseEstimator):
         if isinstance(tol, str) or not np.isscalar(tol) or tol != 0:
             raise ValueError(f"tol must be 0 for flight dynamics (no attractor to stop at), got {tol!r}")
         rule = INTEGRATORS[method]
-        if len(x) == 1:
-            out = rule.scalar(self._acc_floats, x[0], dt, n_steps)
-            return out if single else out[None]
-        return rule.reference(self._acc_parts, x, dt, n_steps)
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                if len(x) == 1:
+                    out = rule.scalar(self._acc_floats, x[0], dt, n_steps)
+                else:
+                    out = rule.reference(self._acc_parts, x, dt, n_steps)
+        except (ValueError, OverflowError, ZeroDivisionError) as exc:   # math on overflowed floats
+            out = np.array([np.nan])
+            cause = exc
+        else:
+            cause = None
+        if not np.isfinite(out).all():
+            raise ValueError(f"the rollout left the representable range (NaN or inf) with dt={dt!r}, "
+                             f"n_steps={n_steps}: the step or the horizon is too large") from cause
+        return out if (single or len(x) > 1) else out[None]
 
     # -------------------------------------------------- filter interface
     def transition(self, state, dt: float):
@@ -291,6 +302,8 @@ class FlightDynamics(BaseEstimator):
         x = check_array(state, "state", shape=(STATE_DIM,))
         dt = _check_dt(dt)
         eps = check_positive(eps, "eps")
+        if eps > 1e-1:
+            raise ValueError(f"eps must be a small step, <= 0.1, got {eps!r}")
         E = eps * np.eye(STATE_DIM)
         y = self.transition(np.concatenate([x + E, x - E]), dt)
         return ((y[:STATE_DIM] - y[STATE_DIM:]) / (2 * eps)).T

@@ -12,7 +12,16 @@ from ds.flight.features import STATE_DIM
 from ds.flight.model import FlightDynamics
 from probmp.filtering import FactorGraphEKF
 from probmp.rotations import quat_conjugate, quat_log, quat_multiply
-from probmp.validation import check_array, check_fitted, check_positive
+from probmp.validation import check_array, check_fitted, check_int, check_positive
+
+_MAX_NOISE = 1e6        # standard deviations above this (metres, radians, per second²) are not a sensor
+
+
+def _check_noise(value, name):
+    v = check_positive(value, name)
+    if v > _MAX_NOISE:
+        raise ValueError(f"{name} must be <= {_MAX_NOISE:g}, got {value!r}")
+    return v
 
 __all__ = ["FlightTracker"]
 
@@ -71,14 +80,13 @@ class FlightTracker:
             raise TypeError(f"linearization must be a callable linearization(x, dt) -> (x_next, F), "
                             f"got {type(linearization).__name__}")
         self.model = model
-        sp = check_positive(noise_position, "noise_position")
-        sr = check_positive(noise_rotation, "noise_rotation")
-        sa = check_positive(acceleration_noise, "acceleration_noise")
-        sw = check_positive(angular_acceleration_noise, "angular_acceleration_noise")
+        sp, sr, sa, sw = (_check_noise(v, name) for v, name in (
+            (noise_position, "noise_position"), (noise_rotation, "noise_rotation"),
+            (acceleration_noise, "acceleration_noise"), (angular_acceleration_noise, "angular_acceleration_noise")))
         Qc = np.diag(np.concatenate([np.full(3, 1e-6), np.full(4, 1e-6), np.full(3, sa ** 2), np.full(3, sw ** 2)]))
         Rz = np.diag(np.concatenate([np.full(3, sp ** 2), np.full(4, (0.5 * sr) ** 2)]))
         self._P0 = np.diag(np.concatenate([np.full(3, 4 * sp ** 2), np.full(4, sr ** 2), np.full(3, 0.3 ** 2), np.full(3, 3.0 ** 2)]))
-        self.max_rejections = int(max_rejections)
+        self.max_rejections = check_int(max_rejections, "max_rejections", minimum=1)
         transition = model if linearization is None else _Linearized(model.transition, linearization)
         self.ekf = FactorGraphEKF(transition, Qc, Rz, measurement_matrix=np.eye(7, STATE_DIM),
                                   gate_probability=gate_probability, residual=pose_residual,
@@ -161,7 +169,8 @@ class FlightTracker:
         if not n <= 10**7:
             raise ValueError(f"horizon / dt must be at most 1e7 steps, got horizon={horizon!r}, dt={dt!r}")
         n_steps = int(n)
-        return self.ekf.t_ + dt * np.arange(n_steps + 1), self.model.rollout(self.state_, dt, n_steps)
+        state = self.state_     # (refuses before two valid frames)
+        return self.ekf.t_ + dt * np.arange(n_steps + 1), self.model.rollout(state, dt, n_steps)
 
     def track(self, t, z):
         """Run over frames; return the estimates (T, 13) (NaN before initialisation).
