@@ -84,8 +84,8 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
         if plan.catchable:
             _, info = verify.reach(plan.hand_pose)
             X_obj = np.eye(4)
-            from robots.catch_planner import quaternions_to_matrices
-            X_obj[:3, :3] = quaternions_to_matrices(s[plan.index:plan.index + 1, 3:7])[0]
+            from probmp.rotations import quat_to_matrix
+            X_obj[:3, :3] = quat_to_matrix(s[plan.index:plan.index + 1, 3:7])[0]
             X_obj[:3, 3] = s[plan.index, :3]
             in_region = bool(in_grasp_region(obj, np.linalg.inv(X_obj) @ plan.hand_pose)[0])
             witness = bool(info.success) and in_region

@@ -39,28 +39,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from probmp.io import pack, register, unpack
+from probmp.rotations import quat_to_matrix
 from probmp.validation import check_array, check_fitted, check_int
 from robots.workspace import GraspableSpace, ReachableSpace, check_poses, features_to_poses, poses_to_features
 
-__all__ = ["CatchPlan", "CatchPlanner", "IKCatchSearch", "IKCatchResult", "quaternions_to_matrices", "throws_toward"]
+__all__ = ["CatchPlan", "CatchPlanner", "IKCatchSearch", "IKCatchResult", "throws_toward"]
 
 _LOG_2PI = np.log(2.0 * np.pi)
-
-
-def quaternions_to_matrices(q) -> np.ndarray:
-    """Unit quaternions (n, 4) ``(w, x, y, z)`` -> rotation matrices (n, 3, 3) (not validated)."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    R = np.empty((len(q), 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - w * z)
-    R[:, 0, 2] = 2 * (x * z + w * y)
-    R[:, 1, 0] = 2 * (x * y + w * z)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - w * x)
-    R[:, 2, 0] = 2 * (x * z - w * y)
-    R[:, 2, 1] = 2 * (y * z + w * x)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
 
 
 @dataclass
@@ -191,7 +176,7 @@ class CatchPlanner:
             n = np.sqrt(np.einsum("ij,ij->i", q, q))
             if np.abs(n - 1.0).max() > 1e-3:
                 raise ValueError("object_poses: orientations must be unit quaternions (|q| = 1 within 1e-3)")
-            R, p = quaternions_to_matrices(q / n[:, None]), X[:, :3]
+            R, p = quat_to_matrix(q / n[:, None]), X[:, :3]
         else:
             raise ValueError(f"object_poses must be ({t.size}, 4, 4) poses or ({t.size}, >=7) states "
                              f"(position, quaternion w x y z, ...), got shape {X.shape}")

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from probmp import io
-from robots.catch_planner import CatchPlanner, IKCatchSearch, quaternions_to_matrices, throws_toward
+from probmp.rotations import quat_to_matrix
+from robots.catch_planner import CatchPlanner, IKCatchSearch, throws_toward
 from robots.workspace import GraspableSpace, ReachableSpace, babble, grasp_demonstrations
 
 
@@ -74,7 +75,7 @@ def test_states_and_poses_give_the_same_plan(planner):
     a, b = planner.plan(t, poses, 0.3), planner.plan(t, states, 0.3)
     assert a.index == b.index
     np.testing.assert_allclose(a.hand_pose, b.hand_pose, atol=1e-9)
-    np.testing.assert_allclose(quaternions_to_matrices(q), poses[:, :3, :3], atol=1e-12)
+    np.testing.assert_allclose(quat_to_matrix(q), poses[:, :3, :3], atol=1e-12)
 
 
 def test_bad_input_names_the_argument(planner):

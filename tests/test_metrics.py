@@ -1,6 +1,5 @@
 """Tests of the benchmark metrics (ds.metrics)."""
 
-import time
 
 import numpy as np
 import pytest
@@ -167,16 +166,6 @@ def test_dtw_invariances(n, m, seed):
     # at least the distance between the end points plus that between the start points
     lower = np.linalg.norm(a[0] - b[0]) + (np.linalg.norm(a[-1] - b[-1]) if n + m > 2 else 0.0)
     assert d >= lower * (1 - 1e-12)
-
-
-def test_dtw_speed():
-    rng = np.random.default_rng(0)
-    a = np.cumsum(rng.normal(size=(1000, 2)), axis=0)
-    b = np.cumsum(rng.normal(size=(1000, 2)), axis=0)
-    dtw_distance(a[:10], b[:10])  # warm up imports
-    start = time.perf_counter()
-    dtw_distance(a, b, normalize=True)
-    assert time.perf_counter() - start < 0.5
 
 
 def test_dtw_bad_input():

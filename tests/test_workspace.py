@@ -19,10 +19,10 @@ def _random_poses(n, seed=0):
     rng = np.random.default_rng(seed)
     q = rng.standard_normal((n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    from robots.catch_planner import quaternions_to_matrices
+    from probmp.rotations import quat_to_matrix
 
     T = np.tile(np.eye(4), (n, 1, 1))
-    T[:, :3, :3] = quaternions_to_matrices(q)
+    T[:, :3, :3] = quat_to_matrix(q)
     T[:, :3, 3] = rng.standard_normal((n, 3))
     return T, q
 
@@ -31,9 +31,9 @@ def test_features_round_trip_and_sign_free():
     T, q = _random_poses(50)
     np.testing.assert_allclose(features_to_poses(poses_to_features(T)), T, atol=1e-12)
     # q and -q are one rotation: one feature vector (a raw quaternion would give two)
-    from robots.catch_planner import quaternions_to_matrices
+    from probmp.rotations import quat_to_matrix
 
-    np.testing.assert_allclose(quaternions_to_matrices(-q), quaternions_to_matrices(q), atol=1e-15)
+    np.testing.assert_allclose(quat_to_matrix(-q), quat_to_matrix(q), atol=1e-15)
 
 
 def test_check_poses_refuses_bad_input():
