@@ -97,6 +97,8 @@ def main(argv=None):
     path = out / "fig06_reachable.png"
     fig.savefig(path, dpi=110)
     print(f"wrote {path}")
+    print(f"fig06_reachable: iCub {chain}, {rs.n_components} Gaussians (BIC: {best}), held-out log-likelihood "
+          f"{rs.holdout_log_likelihood_:.2f}, threshold {rs.threshold_:.2f}")
 
 
 if __name__ == "__main__":

@@ -71,6 +71,8 @@ def main(argv=None):
     path = out / f"fig07_graspable{'' if args.obj == 'hammer' else '_' + args.obj}.png"
     fig.savefig(path, dpi=110)
     print(f"wrote {path}")
+    print(f"fig07_graspable: {args.obj}, {gs.n_components} Gaussians, held-out log-likelihood "
+          f"{gs.holdout_log_likelihood_:.2f}, fresh demonstrations kept {keep:.3f}")
 
 
 if __name__ == "__main__":
