@@ -299,8 +299,10 @@ def test_rollout_refuses_absurd_sizes():
 
 @settings(max_examples=60, deadline=None)
 @given(arrays(np.float64, (5, 3), elements=st.floats(-1, 1, allow_subnormal=False).filter(
-    lambda v: v == 0 or abs(v) > 1e-100)), st.sampled_from([1e-300, 1e-200, 1.0, 1e200, 1e300]))
+    lambda v: v == 0 or abs(v) > 1e-4)), st.sampled_from([1e-300, 1e-200, 1.0, 1e200, 1e300]))
 def test_row_norms_at_any_scale(X, scale):
+    # entries above 1e-4 in magnitude: scaled by 1e-300 they stay normal numbers (an entry of
+    # 1e-100 underflowed to 0, so the unscaled reference said the row was not zero)
     n = row_norms(X * scale)
     ref = np.sqrt(np.einsum("ij,ij->i", X, X))
     np.testing.assert_allclose(n, ref * scale, rtol=1e-13, atol=0)
