@@ -879,6 +879,8 @@ CASES.update({
     "robots.workspace.in_grasp_region": [C("poses", lambda P: robots.workspace.in_grasp_region("hammer", P), P=nonfinite(2, 4, 4))],
     "robots.workspace.outside_poses": [C("positions", lambda X: robots.workspace.outside_poses(X, 5), X=nonfinite(10, 3))],
 })
+CASES["ds.datasets.lasa.names_of_kind"] = [C("kind", lambda k: ds.datasets.lasa.names_of_kind(k, ["a"], ["b"]),
+                                                k=strings().filter(lambda s: s not in ("all", "single", "multi")))]
 NO_INPUT["robots.catch_planner.CatchPlan"] = "a result record returned by CatchPlanner.plan, not built from user input"
 NO_INPUT["robots.catch_planner.IKCatchResult"] = "a result record returned by IKCatchSearch.search, not built from user input"
 NO_INPUT["robots.ik.IKError"] = "an exception class: raised by solve/solve_batch, not called with user input"

@@ -57,7 +57,7 @@ import functools
 
 import numpy as np
 
-from ds.datasets.lasa import LasaShape
+from ds.datasets.lasa import LasaShape, names_of_kind
 
 __all__ = ["embedded_names", "load_embedded", "generate_demonstration", "EMBEDDED_SINGLE_NAMES", "EMBEDDED_MULTI_NAMES",
            "N_DEMOS", "N_STEPS", "SEED"]
@@ -111,13 +111,7 @@ def embedded_names(kind: str = "all") -> list[str]:
     -------
     list of str
     """
-    if kind == "single":
-        return list(EMBEDDED_SINGLE_NAMES)
-    if kind == "multi":
-        return list(EMBEDDED_MULTI_NAMES)
-    if kind == "all":
-        return list(EMBEDDED_SINGLE_NAMES) + list(EMBEDDED_MULTI_NAMES)
-    raise ValueError(f"kind must be 'all', 'single' or 'multi', got {kind!r}")
+    return names_of_kind(kind, EMBEDDED_SINGLE_NAMES, EMBEDDED_MULTI_NAMES)
 
 
 def _arc_length_path(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["LasaShape", "load_lasa", "lasa_names", "find_lasa_file", "ENV_VAR", "DOWNLOAD_ENV_VAR", "SINGLE_PATTERN_NAMES", "MULTI_PATTERN_NAMES"]
+__all__ = ["LasaShape", "load_lasa", "lasa_names", "names_of_kind", "find_lasa_file", "ENV_VAR", "DOWNLOAD_ENV_VAR", "SINGLE_PATTERN_NAMES", "MULTI_PATTERN_NAMES"]
 
 logger = logging.getLogger(__name__)
 
@@ -126,12 +126,28 @@ def lasa_names(kind: str = "all") -> list[str]:
     -------
     list of str
     """
+    return names_of_kind(kind, SINGLE_PATTERN_NAMES, MULTI_PATTERN_NAMES)
+
+
+def names_of_kind(kind: str, single, multi) -> list[str]:
+    """The names of a dataset's shapes of one kind (shared by the LASA and embedded sets).
+
+    Parameters
+    ----------
+    kind : {"all", "single", "multi"}
+    single, multi : sequence of str
+        The single-pattern and the multi-pattern shape names.
+
+    Returns
+    -------
+    list of str
+    """
     if kind == "single":
-        return list(SINGLE_PATTERN_NAMES)
+        return list(single)
     if kind == "multi":
-        return list(MULTI_PATTERN_NAMES)
+        return list(multi)
     if kind == "all":
-        return list(SINGLE_PATTERN_NAMES) + list(MULTI_PATTERN_NAMES)
+        return list(single) + list(multi)
     raise ValueError(f"kind must be 'all', 'single' or 'multi', got {kind!r}")
 
 
