@@ -11,7 +11,7 @@ exports that take no input at all, each with the reason. :func:`test_every_expor
 fails for an export in neither, so a new export needs a case.
 
 Cases that need Drake are marked ``robots``; small fitted models are built once per process
-(:func:`functools.cache`). Hypothesis runs few examples per case (``MAX_EXAMPLES``): the module
+(:func:`fixture`, outside the call's time limit). Hypothesis runs few examples per case (``MAX_EXAMPLES``): the module
 runs in well under a minute.
 """
 
@@ -154,40 +154,59 @@ def unfitted(call, robots=False):
     return Case(None, call, {}, (NotFittedError,), robots)
 
 
+def fixture(build):
+    """A cached model for the cases, built outside the call's time limit.
+
+    The limit is meant for the call under test; a first build (a fit, a numba
+    compile on a cold cache) pauses the alarm and restarts it afterwards.
+    """
+    cached = functools.cache(build)
+
+    @functools.wraps(build)
+    def get():
+        remaining = signal.alarm(0)
+        try:
+            return cached()
+        finally:
+            if remaining:
+                signal.alarm(remaining)
+    return get
+
+
 # small models, built once
-@functools.cache
+@fixture
 def lin_dynamics():
     from probmp.dynamics import LinearGaussianDynamics
     return LinearGaussianDynamics.from_matrices(np.array([[1.0, 0.01], [0.0, 1.0]]), np.array([[0.0], [0.01]]),
                                                 noise_cov=1e-4 * np.eye(2))
 
 
-@functools.cache
+@fixture
 def viapoint_task():
     from probmp.tasks import ViaPointTask
     return ViaPointTask()
 
 
-@functools.cache
+@fixture
 def balancing_task():
     from probmp.tasks import BalancingTask
     return BalancingTask()
 
 
-@functools.cache
+@fixture
 def viapoint_pmp():
     from probmp.experiments.viapoint import optimal_pmp
     return optimal_pmp(viapoint_task())
 
 
-@functools.cache
+@fixture
 def gmm():
     from probmp.gmm import GaussianMixture
     rng = np.random.default_rng(0)
     return GaussianMixture(2, random_state=0).fit(np.vstack([rng.normal(c, 1.0, (30, 3)) for c in (0.0, 4.0)]))
 
 
-@functools.cache
+@fixture
 def lwpr():
     from probmp.regression import LWPR
     rng = np.random.default_rng(0)
@@ -195,7 +214,7 @@ def lwpr():
     return LWPR(init_D=5.0).fit(X, np.sin(X[:, :1]))
 
 
-@functools.cache
+@fixture
 def esn():
     from probmp.regression import EchoStateNetwork
     rng = np.random.default_rng(0)
@@ -203,7 +222,7 @@ def esn():
     return EchoStateNetwork(n_reservoir=20, random_state=0).fit(X, np.tanh(X))
 
 
-@functools.cache
+@fixture
 def demos2d():
     """Three 2-D demonstrations ending at the origin, their velocities."""
     t = np.linspace(0, 1, 30)[:, None]
@@ -212,33 +231,33 @@ def demos2d():
     return X, V
 
 
-@functools.cache
+@fixture
 def seds():
     from ds.seds import SEDS
     X, V = demos2d()
     return SEDS(n_components=2, refine=False, random_state=0).fit(X, V)
 
 
-@functools.cache
+@fixture
 def gmr_dynamics():
     from ds.incremental import GMRDynamics
     X, V = demos2d()
     return GMRDynamics(n_components=2, random_state=0).fit(X, V)
 
 
-@functools.cache
+@fixture
 def throws_and_frames():
     from robots.throws import make_dataset
     return make_dataset("ball", 2, duration=0.3, random_state=0)
 
 
-@functools.cache
+@fixture
 def flight_model():
     from ds.flight import FlightDynamics
     return FlightDynamics("ballistic").fit(throws_and_frames()[0])
 
 
-@functools.cache
+@fixture
 def wam():
     return robots.load("barrett_wam")
 
