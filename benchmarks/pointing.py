@@ -1,0 +1,187 @@
+"""Pointing without depth on the iCub (issue 19): Mappings 1 and 2 against the calibrated pipeline.
+
+Protocol (:mod:`robots.pointing` describes the scene, the tutor and the errors):
+
+* **Split**, per seed: teaching set = the jittered 8 × 6 grid of each of the 5 depth layers
+  (240 positions before the tutor drops the ones it cannot point at); held-out test set = 40
+  positions per layer drawn uniformly over each layer's rectangle (the first layer included),
+  both with 0.5 px pixel noise and new draws per seed. 10 seeds (quick mode: 2).
+* **Learners** (:func:`robots.pointing.learner`, 100 hidden units, ridge by GCV):
+  MLP, ELM, ELM+IP, static RC, static RC+IP, each on Mapping 1 (pixels -> 7 joints; the
+  executed pointing-direction error in degrees), Mapping 2 (pixels -> gesture hand position;
+  mm), and Mappings 3 + learned 4 (calibrated triangulation -> the same learners on the 3-D
+  position -> joints (``mapping34b_learned``) or hand (``mapping34a_learned``)).
+  ``table[mapping][learner]`` = median over seeds of the per-seed median test error.
+* **Calibrated pipeline** (no learning): triangulation with the true camera model, then the
+  tutor's posture by IK (4b) or the gesture rule (4a); ``miscalibrated``: the same with the
+  model's vergence off by 1° and its focal lengths 2 % long.
+* **IP sweep** (seed 0): hidden size {25, 50, 100, 200, 400} × ridge {1e-10, 1e-8, 1e-6, 1e-4,
+  1e-2, 1} for ELM vs ELM+IP and static RC vs static RC+IP on Mapping 1; spread = standard
+  deviation of the median error over the 30 settings; ``ip_spread_ratio`` = the two pairs'
+  mean of spread(with IP) / spread(without), each pair's ratio beside it.
+* **Adaptation** (seed 0, the best Mapping-1 learner): a 12 cm stick in the hand (the pointer
+  becomes its tip and axis), and a changed camera (the vergence 3° larger): the old mapping's
+  error, then relearning from a new teaching set of 4 × 3 positions per layer; ``relearn_s``
+  = the fit time of the relearned stick mapping (the tutor's demonstrations not included).
+* **Out of view**: objects far to the side are projected; ``look_and_point`` reports them
+  and points at none.
+
+Usage: ``OPENBLAS_NUM_THREADS=1 python benchmarks/pointing.py [--seeds 0 1 ...] [--json PATH]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+
+import numpy as np
+
+from probmp import quick_mode
+from robots.pointing import LEARNERS, PointingScene, Stick, learner, object_positions
+
+SWEEP_HIDDEN = (25, 50, 100, 200, 400)
+SWEEP_RIDGE = (1e-10, 1e-8, 1e-6, 1e-4, 1e-2, 1.0)
+IP_PAIRS = (("ELM", "ELM+IP"), ("static RC", "static RC+IP"))
+
+
+def split(scene, seed, n_lateral=8, n_height=6, n_test=40):
+    rng = np.random.default_rng(seed)
+    P, L = object_positions("train", n_lateral, n_height, random_state=rng)
+    train = scene.teach(P, L, random_state=rng)
+    P, L = object_positions("test", n_per_layer=n_test, random_state=rng)
+    test = scene.teach(P, L, random_state=rng)
+    return train, test
+
+
+def errors(scene, model_1, model_2, test, X_test=None):
+    X = test.pixels if X_test is None else X_test
+    e1 = scene.pointing_error_deg(model_1.predict(X), test.objects)
+    e2 = 1000 * np.linalg.norm(model_2.predict(X) - test.hand, axis=1)
+    return e1, e2
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seeds", type=int, nargs="+")
+    parser.add_argument("--json", metavar="PATH")
+    args = parser.parse_args(argv)
+    quick = quick_mode()
+    seeds = args.seeds if args.seeds else list(range(2 if quick else 10))
+    warnings.filterwarnings("ignore", message=".*lbfgs failed to converge.*")
+    t_start = time.perf_counter()
+    scene = PointingScene()
+    table = {m: {name: [] for name in LEARNERS} for m in ("mapping1", "mapping2", "mapping34b_learned",
+                                                          "mapping34a_learned")}
+    first = {name: [] for name in LEARNERS}
+    cal = {"mapping34b_deg": [], "mapping34a_mm": [], "mapping34b_first_deg": []}
+    miscal = {k: [] for k in cal}
+    wrong = scene.eyes.perturbed(np.deg2rad(1.0), 1.02)
+    sizes = []
+    for seed in seeds:
+        train, test = split(scene, seed)
+        sizes.append((len(train), train.dropped, len(test), test.dropped))
+        Xc_train = scene.eyes.triangulate(train.pixels)
+        Xc_test = scene.eyes.triangulate(test.pixels)
+        for name in LEARNERS:
+            m1 = learner(name, random_state=seed).fit(train.pixels, train.joints)
+            m2 = learner(name, random_state=seed).fit(train.pixels, train.hand)
+            e1, e2 = errors(scene, m1, m2, test)
+            table["mapping1"][name].append(np.median(e1))
+            table["mapping2"][name].append(np.median(e2))
+            first[name].append(np.median(e1[test.layer == 0]))
+            m3 = learner(name, random_state=seed).fit(Xc_train, train.joints)
+            m4 = learner(name, random_state=seed).fit(Xc_train, train.hand)
+            e3, e4 = errors(scene, m3, m4, test, Xc_test)
+            table["mapping34b_learned"][name].append(np.median(e3))
+            table["mapping34a_learned"][name].append(np.median(e4))
+        for out, eyes in ((cal, scene.eyes), (miscal, wrong)):
+            q, _ = scene.calibrated_pointing(test.pixels, eyes)
+            e = scene.pointing_error_deg(q, test.objects)
+            out["mapping34b_deg"].append(np.median(e))
+            out["mapping34b_first_deg"].append(np.median(e[test.layer == 0]))
+            h = scene.calibrated_gesture(test.pixels, eyes)
+            out["mapping34a_mm"].append(1000 * np.median(np.linalg.norm(h - test.hand, axis=1)))
+        print(f"seed {seed}: teaching {len(train)} (dropped {train.dropped}), test {len(test)} "
+              f"(dropped {test.dropped}); M1 ELM {table['mapping1']['ELM'][-1]:.2f} deg, "
+              f"M2 ELM {table['mapping2']['ELM'][-1]:.2f} mm ({time.perf_counter() - t_start:.0f} s)", flush=True)
+    med = {m: {name: float(np.median(v)) for name, v in row.items()} for m, row in table.items()}
+    best1 = min(LEARNERS, key=lambda n: med["mapping1"][n])
+    best2 = min(LEARNERS, key=lambda n: med["mapping2"][n])
+    print("\nmedian over seeds of the per-seed median test error (first layer: Mapping 1 on layer 0)")
+    print(f"{'learner':<14}{'M1 [deg]':>10}{'M1 first':>10}{'M2 [mm]':>10}{'3+4b [deg]':>12}{'3+4a [mm]':>11}")
+    for name in LEARNERS:
+        print(f"{name:<14}{med['mapping1'][name]:>10.2f}{np.median(first[name]):>10.2f}{med['mapping2'][name]:>10.2f}"
+              f"{med['mapping34b_learned'][name]:>12.2f}{med['mapping34a_learned'][name]:>11.2f}")
+    calibrated = {k: float(np.median(v)) for k, v in cal.items()}
+    miscalibrated = {k: float(np.median(v)) for k, v in miscal.items()}
+    print(f"calibrated 3+4 (triangulation + IK / gesture rule): {calibrated}")
+    print(f"miscalibrated (vergence +1 deg, focal +2 %):        {miscalibrated}")
+    print(f"best Mapping 1: {best1} {med['mapping1'][best1]:.2f} deg (target <= 3); "
+          f"best Mapping 2: {best2} {med['mapping2'][best2]:.2f} mm (target <= 10)")
+
+    # ---------------------------------------------------------------- IP sweep
+    train, test = split(scene, seeds[0])
+    hidden = SWEEP_HIDDEN[:3] if quick else SWEEP_HIDDEN
+    sweep, ratios = {}, {}
+    for pair in IP_PAIRS:
+        for name in pair:
+            sweep[name] = [[float(np.median(scene.pointing_error_deg(
+                learner(name, h, r, random_state=seeds[0]).fit(train.pixels, train.joints).predict(test.pixels),
+                test.objects))) for r in SWEEP_RIDGE] for h in hidden]
+        ratios[pair[1]] = float(np.std(sweep[pair[1]]) / np.std(sweep[pair[0]]))
+    ip_spread_ratio = float(np.mean(list(ratios.values())))
+    for name, E in sweep.items():
+        E = np.asarray(E)
+        print(f"sweep {name:<13} spread (std) {E.std():.3f} deg, min {E.min():.2f}, max {E.max():.2f}")
+    print(f"ip_spread_ratio {ip_spread_ratio:.3f} (target <= 0.5); per pair {ratios}")
+
+    # ---------------------------------------------------------------- adaptation
+    old = learner(best1, random_state=seeds[0]).fit(train.pixels, train.joints)
+    adapt = {}
+    small = dict(n_lateral=4, n_height=3)
+    for what, new_scene in (("stick", PointingScene(scene.robot, scene.eyes, stick=Stick())),
+                            ("camera", PointingScene(scene.robot, scene.eyes.perturbed(np.deg2rad(3.0))))):
+        new_train, new_test = split(new_scene, seeds[0] + 1000, **small)
+        old_err = float(np.median(new_scene.pointing_error_deg(old.predict(new_test.pixels), new_test.objects)))
+        t0 = time.perf_counter()
+        new = learner(best1, random_state=seeds[0]).fit(new_train.pixels, new_train.joints)
+        fit_s = time.perf_counter() - t0
+        new_err = float(np.median(new_scene.pointing_error_deg(new.predict(new_test.pixels), new_test.objects)))
+        adapt[what] = {"old_deg": old_err, "relearned_deg": new_err, "relearn_s": fit_s, "n_teach": len(new_train)}
+        print(f"adaptation {what}: old mapping {old_err:.2f} deg -> relearned from {len(new_train)} demonstrations "
+              f"{new_err:.2f} deg, relearning took {fit_s:.3f} s")
+
+    # ---------------------------------------------------------------- out of view
+    far_side = np.array([[-0.4, 0.9, 0.05], [-0.4, -0.8, 0.0], [0.3, 0.1, 0.0]])
+    objs = np.r_[test.objects[:3], far_side]
+    q, visible = scene.look_and_point(old.predict, objs, random_state=0)
+    n_reported = int((~visible).sum())
+    print(f"out of view: {n_reported} of {len(far_side)} objects outside both views reported (NaN joints: "
+          f"{int(np.isnan(q).any(axis=1).sum())}); in view pointed at: {int(visible.sum())}")
+
+    results = {
+        "seeds": seeds, "quick": quick, "teaching_sizes": sizes,
+        "mapping1_deg_median": med["mapping1"][best1], "mapping1_best": best1,
+        "mapping1_first_layer_deg": {n: float(np.median(v)) for n, v in first.items()},
+        "mapping2_mm_median": med["mapping2"][best2], "mapping2_best": best2,
+        "table": med, "table_per_seed": {m: {n: [float(x) for x in v] for n, v in row.items()} for m, row in table.items()},
+        "calibrated": calibrated, "miscalibrated": miscalibrated,
+        "ip_spread_ratio": ip_spread_ratio, "ip_spread_ratios": ratios,
+        "ip_sweep": {"hidden": list(hidden), "ridge": list(SWEEP_RIDGE), "median_deg": sweep},
+        "adaptation": adapt, "relearn_s": adapt["stick"]["relearn_s"],
+        "out_of_view_reported": n_reported, "out_of_view_total": len(far_side),
+        "wall_s": time.perf_counter() - t_start,
+    }
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(results, fh, indent=1)
+    print(f"pointing: M1 {best1} {med['mapping1'][best1]:.2f} deg, M2 {best2} {med['mapping2'][best2]:.2f} mm, "
+          f"calibrated {calibrated['mapping34b_deg']:.2f} deg / miscalibrated {miscalibrated['mapping34b_deg']:.2f} deg, "
+          f"IP spread ratio {ip_spread_ratio:.2f}, relearn {adapt['stick']['relearn_s']:.3f} s")
+    return results
+
+
+if __name__ == "__main__":
+    main()
