@@ -24,8 +24,10 @@ link  joint           a [m]    d [m]     α      offset
 (``d`` of link 6 is +0.034 for the right eye, −0.034 for the left.) As in iKin's gaze
 controller (``iKinGazeCtrl``, ``controller.cpp``), the left eye's pan is version + vergence/2
 and the right eye's version − vergence/2. The joint signs of iKin and of the URDF agree:
-``tests/test_cameras.py`` checks that the neck-yaw frame of this chain keeps a constant pose
-(within 3 mm) in the URDF's ``head`` frame over random torso and neck configurations.
+``tests/test_cameras.py`` checks that the neck-yaw frame of this chain keeps a constant
+orientation in the URDF's ``head`` frame over random torso and neck configurations, and a
+position constant within 1 cm (iKin's and icub-models' link lengths differ by millimetres: up
+to 7 mm over the joint ranges).
 
 The eye frame is a camera frame: z along the optical axis, x to the right of the image, y
 down. A world point X in the eye frame ``(x, y, z)`` (z > 0 in front) projects to normalised
@@ -106,12 +108,13 @@ class CameraIntrinsics:
             check_float(getattr(self, name), name, minimum=1e-9)
         for name in ("cx", "cy", "k1", "k2"):
             check_float(getattr(self, name), name)
-        r2 = self.max_radius() ** 2
-        if 1 + 3 * self.k1 * r2 + 5 * self.k2 * r2 ** 2 <= 0:
+        r2 = np.linspace(0.0, self.max_radius() ** 2, 200)
+        if np.any(1 + 3 * self.k1 * r2 + 5 * self.k2 * r2 ** 2 <= 0):  # d(r (1 + k1 r² + k2 r⁴))/dr
             raise ValueError(f"k1, k2 = {self.k1}, {self.k2}: the distortion folds over inside the image")
 
     def max_radius(self) -> float:
-        """Largest normalised radius inside the image (at a corner) [dimensionless]."""
+        """1.5 × the normalised radius of the image's farthest corner: the radius up to which the
+        distortion must be invertible (monotonic) [dimensionless]."""
         dx = max(self.cx, self.width - self.cx) / self.fx
         dy = max(self.cy, self.height - self.cy) / self.fy
         return float(np.hypot(dx, dy)) * 1.5

@@ -58,8 +58,8 @@ from probmp.validation import check_array, check_float, check_int, check_random_
 from robots.cameras import StereoEyes
 
 __all__ = ["LAYER_DEPTHS", "LATERAL_RANGE", "HEIGHT_RANGE", "HEAD_POSTURE", "PREFERRED_ARM",
-           "FIRST_LAYER_APPROACH", "EGOSPHERE_RADIUS", "ARM_JOINTS", "Stick", "TeachingSet", "PointingScene",
-           "object_positions", "angle_between_deg", "learner", "LEARNERS"]
+           "FIRST_LAYER_APPROACH", "EGOSPHERE_RADIUS", "ARM_JOINTS", "TUTOR_TOLERANCE_DEG", "MIN_CLEARANCE",
+           "Stick", "TeachingSet", "PointingScene", "object_positions", "learner", "LEARNERS"]
 
 LAYER_DEPTHS = (0.25, 0.35, 0.45, 0.55, 0.65)
 LATERAL_RANGE = (-0.02, 0.22)
@@ -223,11 +223,6 @@ class PointingScene:
     """
 
     def __init__(self, robot=None, eyes=None, stick=None, noise=0.5):
-        if robot is None:
-            import robots
-
-            robot = robots.load("icub")
-        self.robot = robot
         if eyes is None:
             eyes = StereoEyes(**HEAD_POSTURE)
         if not isinstance(eyes, StereoEyes):
@@ -236,6 +231,13 @@ class PointingScene:
             raise TypeError(f"stick must be a Stick or None, got {type(stick).__name__}")
         self.eyes, self.stick = eyes, stick
         self.noise = check_float(noise, "noise", minimum=0.0)
+        if robot is None:
+            import robots
+
+            robot = robots.load("icub")
+        if not hasattr(robot, "joint_names") or "r_hand_dh_frame" not in getattr(robot, "frames", ()):
+            raise TypeError(f"robot must be the iCub (robots.load('icub')), got {robot!r:.60}")
+        self.robot = robot
         names = list(robot.joint_names)
         self.arm_index = np.array([names.index(n) for n in ARM_JOINTS])
         q = np.asarray(robot.home, float).copy()
@@ -499,7 +501,8 @@ def learner(name, n_hidden=100, ridge="gcv", random_state=None):
     if name not in LEARNERS:
         raise ValueError(f"name must be one of {LEARNERS}, got {name!r}")
     n_hidden = check_int(n_hidden, "n_hidden", minimum=1, maximum=100000)
-    from probmp.regression import ELM, StaticReservoir
+    from probmp.regression.elm import ELM
+    from probmp.regression.static_reservoir import StaticReservoir
 
     if name == "MLP":
         from sklearn.compose import TransformedTargetRegressor
