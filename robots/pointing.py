@@ -9,37 +9,36 @@ The eye cameras are :class:`robots.cameras.StereoEyes` at that head posture.
 **Objects** (a ball's centre) lie in :data:`LAYER_DEPTHS` depth layers in front of the robot
 (root frame: x backwards, y to the right, z up; a layer at depth d is the plane x = −d, each
 position jittered by up to ±1 cm in depth), with y in :data:`LATERAL_RANGE` and z in
-:data:`HEIGHT_RANGE`. The first layer (0.20 m) is close to the body.
+:data:`HEIGHT_RANGE`. The first layer (0.25 m) is close to the body, within the arm's reach.
 
 **The pointer** is the index finger: the ray from the palm (origin of ``r_hand_dh_frame``)
 along the hand frame's x axis (within 9° of the forearm axis at a straight wrist). With a
 :class:`Stick` in the hand the pointer is the stick: its tip is the ray's origin and its axis
 the ray's direction.
 
-**The simulated tutor** (kinesthetic teaching, the learners never see these rules) places the
-pointer for an object ``p`` as a person would guide the robot's arm:
+**The simulated tutor** (kinesthetic teaching; the learners never see these rules) guides the
+arm as a person would, for each ball position ``p``:
 
-* *exact pointing*, far layers (depth ≥ 0.25 m): the arm reaches toward the object: the
-  pointer's origin at distance ``reach`` (0.24 m for the finger, 0.30 m with the stick) from
-  the shoulder ``s`` (origin of ``r_shoulder_3``) on the line from ``s`` to ``p``, the pointer's
-  axis along that line (so the ray passes through ``p``);
-* *exact pointing, first layer* (depth < 0.25 m; the report: objects close to the body need a
-  different posture): reaching out along the shoulder–object line would push the hand into
-  the ball, so the tutor points *down at it from above*: the pointer's origin 0.12 m from
-  ``p`` along :data:`FIRST_LAYER_APPROACH` (up, to the right and toward the body), the axis
-  from there to ``p``;
-* the remaining two degrees of freedom (roll about the pointer and elbow swivel) follow the
-  tutor's preferred posture :data:`PREFERRED_ARM` (elbow down and out, palm turned down):
-  the pointing posture is the one nearest to it (weighted joint distance) that meets the
-  pointer constraints, found by damped least squares with a null-space pull toward it;
+* *exact pointing*: the pointer's ray passes through ``p`` (two constraints on the seven
+  joints); the other five degrees of freedom follow the tutor's preferred posture: the
+  configuration nearest to it (joint distance weighted by :data:`POSTURE_WEIGHT`, wrist
+  deviations costing most) that meets the constraint, found by damped least squares with a
+  null-space pull toward it (:meth:`PointingScene.solve_pointing`, started from the preferred
+  posture). The preference changes with the layer, as in the report: for far layers
+  (depth ≥ 0.30 m) :data:`PREFERRED_ARM` ``["far"]`` (upper arm forward, forearm toward the
+  volume); for the **first layer**, close to the body, ``["first"]`` (elbow lifted out to the
+  side, hand turned in and down toward the ball) — reaching forward there would put the hand
+  at or past the ball;
 * *gesturing* (approximate pointing, Fig. 11b): the hand goes to the point of the
-  *egosphere* (the sphere of radius :data:`EGOSPHERE_RADIUS` about the shoulder) closest to the
-  line of sight from the eyes' midpoint to ``p`` (where the line pierces the sphere: the
-  piercing point farther along the line); for the first layer, 0.10 m above the ball along
-  :data:`FIRST_LAYER_APPROACH` instead.
+  *egosphere* — the sphere of radius :data:`EGOSPHERE_RADIUS` about the shoulder ``s`` (the
+  origin of ``r_shoulder_3`` with the arm at the far preferred posture) — closest to the line of
+  sight from the eyes' midpoint to ``p`` (where the line pierces the sphere: the piercing point
+  farther along the line); for the first layer, 0.10 m from the ball along
+  :data:`FIRST_LAYER_APPROACH` (up, to the right and toward the body) instead.
 
-A configuration the tutor cannot reach within the joint limits (pointer position error
-> 2 mm or axis error > 0.5°) is dropped from the teaching set and counted.
+A demonstration whose ray misses the ball by more than :data:`TUTOR_TOLERANCE_DEG` (the
+joint limits stop the tutor), whose pointer comes closer than :data:`MIN_CLEARANCE` to the
+ball, or whose ball is out of view is dropped from the teaching set and counted.
 
 **Errors.** Mapping 1 (pixels → 7 joints) is executed on the iCub's forward kinematics and
 scored by the *pointing-direction error*: the angle between the executed pointer ray and the
@@ -58,8 +57,8 @@ from probmp.validation import check_array, check_float, check_int, check_random_
 from robots.cameras import StereoEyes
 
 __all__ = ["LAYER_DEPTHS", "LATERAL_RANGE", "HEIGHT_RANGE", "HEAD_POSTURE", "PREFERRED_ARM",
-           "FIRST_LAYER_APPROACH", "EGOSPHERE_RADIUS", "ARM_JOINTS", "TUTOR_TOLERANCE_DEG", "MIN_CLEARANCE",
-           "Stick", "TeachingSet", "PointingScene", "object_positions", "learner", "LEARNERS"]
+           "FIRST_LAYER_APPROACH", "EGOSPHERE_RADIUS", "ARM_JOINTS", "POSTURE_WEIGHT", "TUTOR_TOLERANCE_DEG",
+           "MIN_CLEARANCE", "Stick", "TeachingSet", "PointingScene", "object_positions", "learner", "LEARNERS"]
 
 LAYER_DEPTHS = (0.25, 0.35, 0.45, 0.55, 0.65)
 LATERAL_RANGE = (-0.02, 0.22)
@@ -76,7 +75,7 @@ ARM_JOINTS = ("r_shoulder_pitch", "r_shoulder_roll", "r_shoulder_yaw", "r_elbow"
 PREFERRED_ARM = {"far": (-0.22, 1.0, 0.1, 1.63, -0.16, 0.06, -0.3),
                  "first": (-0.26, 1.98, 1.4, 1.39, 0.44, -1.12, -0.3)}
 #: weights of the tutor's joint distance to the preferred posture
-_POSTURE_WEIGHT = np.array([1.0, 1.0, 1.0, 0.5, 2.0, 3.0, 3.0])
+POSTURE_WEIGHT = np.array([1.0, 1.0, 1.0, 0.5, 2.0, 3.0, 3.0])
 FIRST_LAYER_APPROACH = tuple(np.array([0.45, 0.25, 0.85]) / np.linalg.norm([0.45, 0.25, 0.85]))
 EGOSPHERE_RADIUS = 0.20
 _GESTURE_FIRST_OFFSET = 0.10
@@ -216,7 +215,7 @@ class PointingScene:
     Attributes
     ----------
     q_fixed : ndarray (n_q,)
-        The robot configuration with the arm at :data:`PREFERRED_ARM`.
+        The robot configuration: torso and neck of the eyes, the arm at ``PREFERRED_ARM["far"]``.
     arm_index : ndarray (7,) int
         Positions of :data:`ARM_JOINTS` in the robot's joint vector.
     shoulder, eye_midpoint : ndarray (3,)
@@ -300,7 +299,7 @@ class PointingScene:
 
     # ------------------------------------------------------------------ the tutor
     def is_first_layer(self, objects) -> np.ndarray:
-        """Whether objects ``(n, 3)`` are in the first layer (depth < 0.25 m), ``(n,)`` bool."""
+        """Whether objects ``(n, 3)`` are in the first layer (depth < 0.30 m), ``(n,)`` bool."""
         P = check_array(objects, "objects", ndim=2, shape=(None, 3))
         return -P[:, 0] < FIRST_LAYER_MAX_DEPTH
 
@@ -329,7 +328,7 @@ class PointingScene:
 
         Damped least squares on the two constraints of a ray through ``p`` (the components of
         the unit vector from the pointer's origin to ``p`` perpendicular to the pointer's axis)
-        with a null-space pull toward ``posture`` in the metric of :data:`_POSTURE_WEIGHT`,
+        with a null-space pull toward ``posture`` in the metric of :data:`POSTURE_WEIGHT`,
         clipped to the joint limits, all rows at once, started from ``posture``.
 
         Parameters
@@ -350,7 +349,7 @@ class PointingScene:
         n_iter = check_int(n_iter, "n_iter", minimum=1, maximum=100000)
         off, ax_h = self._pointer_in_hand()
         q = np.clip(pref, self.lower, self.upper)
-        Winv = 1.0 / _POSTURE_WEIGHT
+        Winv = 1.0 / POSTURE_WEIGHT
         lam2 = 1e-4
         b1 = np.cross(ax_h, [0.0, 1.0, 0.0] if abs(ax_h[1]) < 0.9 else [1.0, 0.0, 0.0])
         b1 /= np.linalg.norm(b1)
