@@ -156,7 +156,7 @@ def main(argv=None):
     # ---------------------------------------------------------------- out of view
     far_side = np.array([[-0.4, 0.9, 0.05], [-0.4, -0.8, 0.0], [0.3, 0.1, 0.0]])
     objs = np.r_[test.objects[:3], far_side]
-    q, visible = scene.look_and_point(old.predict, objs, random_state=0)
+    q, visible = scene.look_and_point(old, objs, random_state=0)
     n_reported = int((~visible).sum())
     print(f"out of view: {n_reported} of {len(far_side)} objects outside both views reported (NaN joints: "
           f"{int(np.isnan(q).any(axis=1).sum())}); in view pointed at: {int(visible.sum())}")

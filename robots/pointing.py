@@ -445,13 +445,40 @@ class PointingScene:
         return self.gesture_targets(eyes.triangulate(pixels))
 
     # ------------------------------------------------------------------ the robot points
-    def look_and_point(self, predict_joints, objects, random_state=None):
-        """Look at objects, point at those both eyes see with a learned Mapping 1.
+    def point(self, model, pixels) -> np.ndarray:
+        """Mapping 1 on validated pixels: a fitted pixels -> joints model's arm configurations.
 
         Parameters
         ----------
-        predict_joints : callable
-            Pixels ``(m, 4)`` -> arm joints ``(m, 7)`` (e.g. a fitted learner's ``predict``).
+        model : fitted regressor with ``predict``
+            Trained on rows ``(i_L, j_L, i_R, j_R)`` -> :data:`ARM_JOINTS`.
+        pixels : array_like (n, 4)
+            Inside both images and finite (:meth:`robots.cameras.StereoEyes.check_pixels`).
+
+        Returns
+        -------
+        joints : ndarray (n, 7)
+
+        Raises
+        ------
+        ValueError
+            For pixels outside the images, NaN or inf, or a wrong shape.
+        """
+        if not callable(getattr(model, "predict", None)):
+            raise TypeError(f"model must have a predict method, got {type(model).__name__}")
+        P = self.eyes.check_pixels(pixels)
+        Q = np.asarray(model.predict(P), float).reshape(len(P), -1)
+        if Q.shape[1] != 7:
+            raise ValueError(f"model must predict 7 arm joints per row, got {Q.shape[1]}")
+        return Q
+
+    def look_and_point(self, model, objects, random_state=None):
+        """Look at objects, point at those both eyes see with a learned Mapping 1 (:meth:`point`).
+
+        Parameters
+        ----------
+        model : fitted regressor with ``predict``
+            Pixels ``(m, 4)`` -> arm joints ``(m, 7)``.
         objects : array_like (n, 3)
         random_state : None, int or Generator
             For the pixel noise.
@@ -463,12 +490,12 @@ class PointingScene:
         visible : ndarray (n,) bool
         """
         P = check_array(objects, "objects", ndim=2, shape=(None, 3))
-        if not callable(predict_joints):
-            raise TypeError("predict_joints must be callable")
+        if not callable(getattr(model, "predict", None)):
+            raise TypeError(f"model must have a predict method, got {type(model).__name__}")
         pix, vis = self.eyes.project(P, self.noise, random_state)
         out = np.full((len(P), 7), np.nan)
         if vis.any():
-            out[vis] = np.asarray(predict_joints(self.eyes.check_pixels(pix[vis])), float).reshape(-1, 7)
+            out[vis] = self.point(model, pix[vis])
         return out, vis
 
 

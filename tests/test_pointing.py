@@ -93,15 +93,25 @@ def test_out_of_view_objects_are_reported_not_pointed_at(scene, data):
     train, test = data
     model = learner("ELM", random_state=0).fit(train.pixels, train.joints)
     objs = np.r_[test.objects[:2], [[-0.4, 0.9, 0.05], [0.3, 0.1, 0.0]]]
-    q, visible = scene.look_and_point(model.predict, objs)
+    q, visible = scene.look_and_point(model, objs)
     assert visible.tolist() == [True, True, False, False]
     assert np.isnan(q[2:]).all() and np.isfinite(q[:2]).all()
 
 
 @pytest.mark.parametrize("bad", [np.array([[330.0, 100, 100, 100]]), np.array([[100.0, np.nan, 100, 100]]),
                                  np.zeros((2, 5)), np.zeros(4)])
-def test_bad_pixels_raise(scene, bad):
-    with pytest.raises(ValueError, match="pixels"):
-        scene.eyes.check_pixels(bad)
-    with pytest.raises(ValueError, match="pixels"):
-        scene.calibrated_pointing(bad)
+def test_bad_pixels_raise(scene, data, bad):
+    model = _fitted_elm(data)
+    for call in (scene.eyes.check_pixels, scene.calibrated_pointing, lambda P: scene.point(model, P)):
+        with pytest.raises(ValueError, match="pixels"):
+            call(bad)
+
+
+_MODELS = {}
+
+
+def _fitted_elm(data):
+    if "elm" not in _MODELS:
+        train, _ = data
+        _MODELS["elm"] = learner("ELM", random_state=0).fit(train.pixels, train.joints)
+    return _MODELS["elm"]
