@@ -906,14 +906,16 @@ NO_INPUT["robots.ik.IKError"] = "an exception class: raised by solve/solve_batch
 CASES.update({  # robots.cameras, robots.pointing (issue 19)
     "robots.cameras.CameraIntrinsics": [C("fx", lambda v: robots.cameras.CameraIntrinsics(fx=v), v=bad_positive())],
     "robots.cameras.eye_pose": [C("torso", lambda X: robots.cameras.eye_pose(X, np.zeros(3)), X=nonfinite(3)),
-                                C("eye", lambda e: robots.cameras.eye_pose(np.zeros(3), np.zeros(3), eye=e), e=strings())],
+                                C("eye", lambda e: robots.cameras.eye_pose(np.zeros(3), np.zeros(3), eye=e),
+                                  e=strings().filter(lambda e: e not in ("left", "right")))],
     "robots.cameras.StereoEyes": [C("neck", lambda X: robots.cameras.StereoEyes(neck=X), X=st.one_of(nonfinite(3), wrong_shape(3))),
                                   C("pixels", lambda P: robots.cameras.StereoEyes().triangulate(P), P=nonfinite(2, 4))],
     "robots.pointing.Stick": [C("length", lambda v: robots.pointing.Stick(length=v), v=bad_positive(strict=False))],
     "robots.pointing.PointingScene": [C("noise", lambda v: robots.pointing.PointingScene(noise=v), v=bad_positive(strict=False))],
     "robots.pointing.object_positions": [C("n_per_layer", lambda n: robots.pointing.object_positions("test", n_per_layer=n),
                                            n=bad_count(1))],
-    "robots.pointing.learner": [C("name", lambda s: robots.pointing.learner(s), s=strings())],
+    "robots.pointing.learner": [C("name", lambda s: robots.pointing.learner(s),
+                                  s=strings().filter(lambda s: s not in robots.pointing.LEARNERS))],
 })
 NO_INPUT["robots.pointing.TeachingSet"] = "a result record returned by PointingScene.teach, not built from user input"
 
