@@ -36,6 +36,9 @@ arm as a person would, for each ball position ``p``:
   farther along the line); for the first layer, 0.10 m from the ball along
   :data:`FIRST_LAYER_APPROACH` (up, to the right and toward the body) instead.
 
+(The module runs past the usual 500 lines because scene, tutor, execution and the pipeline
+share one state — the robot, the eyes and the pointer — and are one concept: the experiment.)
+
 A demonstration whose ray misses the ball by more than :data:`TUTOR_TOLERANCE_DEG` (the
 joint limits stop the tutor), whose pointer comes closer than :data:`MIN_CLEARANCE` to the
 ball, or whose ball is out of view is dropped from the teaching set and counted.
@@ -48,7 +51,6 @@ by the distance between its hand position and the tutor's gesture target.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -548,9 +550,3 @@ def learner(name, n_hidden=100, ridge="gcv", random_state=None):
         return StaticReservoir(n_hidden, n_steps=10, ridge=ridge, random_state=random_state)
     return StaticReservoir(n_hidden, n_steps=10, ip="batch", ridge=ridge, random_state=random_state)
 
-
-def timed_fit(model, X, Y):
-    """Fit ``model`` and return ``(model, seconds)`` (wall time of the fit)."""
-    t0 = time.perf_counter()
-    model.fit(X, Y)
-    return model, time.perf_counter() - t0
