@@ -65,6 +65,14 @@ class StudySettings:
     stride: int = 20
     min_distance: float = 0.05
 
+    def __post_init__(self):
+        for name in ("teach_seconds", "relearn_seconds", "path_seconds"):
+            setattr(self, name, check_positive(getattr(self, name), name))
+        self.n_heldout = check_int(self.n_heldout, "n_heldout", minimum=0, maximum=100_000)
+        self.n_taught = check_int(self.n_taught, "n_taught", minimum=0, maximum=100_000)
+        self.stride = check_int(self.stride, "stride", minimum=1, maximum=10_000)
+        self.min_distance = check_positive(self.min_distance, "min_distance", strict=False)
+
 
 def study_settings(quick: bool) -> StudySettings:
     """The full settings, or the small ones of CI (``quick``).
@@ -141,6 +149,10 @@ def split_paths(scene: RedundancyScene, exploration, settings: StudySettings, ra
     t : ndarray (k,)
     paths : dict
     """
+    if not isinstance(scene, RedundancyScene):
+        raise TypeError(f"scene must be a RedundancyScene, got {type(scene).__name__}")
+    if not isinstance(settings, StudySettings):
+        raise TypeError(f"settings must be a StudySettings, got {type(settings).__name__}")
     rng = check_random_state(random_state)
     avoid = exploration.x_true[::10]
     out = {"taught": [], "heldout": []}
@@ -254,6 +266,8 @@ def summarize(results, methods=None) -> dict:
     -------
     dict
     """
+    if not isinstance(results, (list, tuple)) or not all(isinstance(r, PathResult) for r in results):
+        raise TypeError("results must be a list of PathResult (run_paths)")
     methods = list(dict.fromkeys(r.method for r in results)) if methods is None else list(methods)
     out = {}
     for m in methods:

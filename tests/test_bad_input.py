@@ -902,6 +902,40 @@ CASES["ds.datasets.lasa.names_of_kind"] = [C("kind", lambda k: ds.datasets.lasa.
                                                 k=strings().filter(lambda s: s not in ("all", "single", "multi")))]
 NO_INPUT["robots.catch_planner.CatchPlan"] = "a result record returned by CatchPlanner.plan, not built from user input"
 NO_INPUT["robots.catch_planner.IKCatchResult"] = "a result record returned by IKCatchSearch.search, not built from user input"
+CASES.update((lambda lwr, scene: {  # robots.redundancy, robots.redundancy_scene, robots.redundancy_study (issue 18)
+    "robots.redundancy.explore": [C("duration", lambda d: robots.redundancy.explore(lwr(), scene(), duration=d), robots=True, d=bad_positive())],
+    "robots.redundancy.execute": [C("x_des", lambda X: robots.redundancy.execute(lwr(), np.arange(5) * 0.01, X, np.zeros((5, 7))), robots=True,
+                                    X=st.one_of(nonfinite(5, 3), st.just(np.tile([3.0, 0.0, 0.3], (5, 1)))))],
+    "robots.redundancy.check_path": [C("x_des", lambda X: robots.redundancy.check_path(lwr(), X), robots=True,
+                                       X=st.one_of(nonfinite(5, 3), wrong_shape(5, 3).filter(lambda a: a.ndim != 2 or a.shape[1] != 3 or len(a) < 2)))],
+    "robots.redundancy.learned_reference": [C("x_des", lambda X: robots.redundancy.learned_reference(lwr(), None, X), robots=True, X=nonfinite(5, 3))],
+    "robots.redundancy.dls_reference": [C("x_des", lambda X: robots.redundancy.dls_reference(lwr(), np.arange(5) * 0.01, X), robots=True, X=nonfinite(5, 3))],
+    "robots.redundancy.make_learner": [C("name", lambda n: robots.redundancy.make_learner(n), n=strings().filter(lambda s: s not in robots.redundancy.LEARNERS))],
+    "robots.redundancy_scene.RedundancyScene": [C("obstacle_size", lambda v: robots.redundancy_scene.RedundancyScene(
+        [0.0, 0.0, 1.0], v, [0.0, 1.0, 0.0], scene().taught, scene().heldout), v=st.one_of(nonfinite(3), wrong_shape(3)))],
+    "robots.redundancy_scene.Clearance": [C("robot", lambda r: robots.redundancy_scene.Clearance(r, scene()), r=not_callable())],
+    "robots.redundancy_scene.teacher_posture": [C("X", lambda X: robots.redundancy_scene.teacher_posture(lwr(), scene(), X), robots=True, X=nonfinite(4, 3))],
+    "robots.redundancy_scene.arm_geometry": [C("robot", lambda r: robots.redundancy_scene.arm_geometry(r), r=not_callable())],
+    "robots.redundancy_scene.sample_paths": [C("n", lambda n: robots.redundancy_scene.sample_paths(scene().heldout[0], n), n=bad_count(1))],
+    "robots.redundancy_study.StudySettings": [C("stride", lambda v: robots.redundancy_study.StudySettings(stride=v), v=bad_count(1))],
+    "robots.redundancy_study.study_settings": [C("quick", lambda q: robots.redundancy_study.study_settings(q), q=st.one_of(st.integers(), strings()))],
+    "robots.redundancy_study.training_set": [C("stride", lambda v: robots.redundancy_study.training_set(None, v), v=bad_count(1))],
+    "robots.redundancy_study.fit_learners": [C("X", lambda X: robots.redundancy_study.fit_learners(X, np.zeros((20, 7)), ("elm",)), X=nonfinite(20, 3))],
+    "robots.redundancy_study.split_paths": [C("scene", lambda v: robots.redundancy_study.split_paths(v, None, robots.redundancy_study.StudySettings()),
+                                              v=not_callable())],
+    "robots.redundancy_study.run_paths": [C("methods", lambda m: robots.redundancy_study.run_paths(lwr(), scene(), {}, None, {}, methods=[m]), robots=True,
+                                            m=strings().filter(lambda s: s not in robots.redundancy_study.METHODS))],
+    "robots.redundancy_study.summarize": [C("results", lambda r: robots.redundancy_study.summarize(r), r=not_callable())],
+    "robots.redundancy_study.teach_and_learn": [C("teach_seconds", lambda v: robots.redundancy_study.teach_and_learn(lwr(), scene(), v, 10), robots=True,
+                                                  v=bad_positive())],
+})(fixture(lambda: robots.load("kuka_lwr4")), fixture(lambda: robots.redundancy_scene.default_scene())))
+NO_INPUT.update({  # issue 18
+    "robots.redundancy.Exploration": "a result record returned by robots.redundancy.explore, not built from user input",
+    "robots.redundancy.Execution": "a result record returned by robots.redundancy.execute, not built from user input",
+    "robots.redundancy_study.PathResult": "a result record returned by robots.redundancy_study.run_paths, not built from user input",
+    "robots.redundancy_scene.default_scene": "no arguments (the default work cell)",
+    "robots.redundancy_scene.reconfigured_scene": "no arguments (the work cell after the obstacle moved)",
+})
 NO_INPUT["robots.ik.IKError"] = "an exception class: raised by solve/solve_batch, not called with user input"
 
 
