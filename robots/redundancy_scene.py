@@ -32,6 +32,7 @@ from every teaching sample (the split is checked against the recorded data, not 
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -166,6 +167,9 @@ def reconfigured_scene() -> RedundancyScene:
                            name="wall")
 
 
+_GEOMETRY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # robot -> its arm geometry
+
+
 def arm_geometry(robot) -> dict:
     """Shoulder position, upper-arm and forearm lengths and flange offset of the LWR (from its model).
 
@@ -180,11 +184,15 @@ def arm_geometry(robot) -> dict:
         ``shoulder`` (3,), ``upper_arm``, ``forearm``, ``flange_offset`` [m].
     """
     _check_lwr(robot)
-    q = robot.home
-    P = {f: robot.fk(q, f)[:3, 3] for f in (SHOULDER, ELBOW, WRIST, FLANGE)}
-    return {"shoulder": P[SHOULDER], "upper_arm": float(np.linalg.norm(P[ELBOW] - P[SHOULDER])),
-            "forearm": float(np.linalg.norm(P[WRIST] - P[ELBOW])),
-            "flange_offset": float(np.linalg.norm(P[FLANGE] - P[WRIST]))}
+    geo = _GEOMETRY.get(robot)
+    if geo is None:
+        q = robot.home
+        P = {f: robot.fk(q, f)[:3, 3] for f in (SHOULDER, ELBOW, WRIST, FLANGE)}
+        geo = _GEOMETRY[robot] = {"shoulder": P[SHOULDER], "upper_arm": float(np.linalg.norm(P[ELBOW] - P[SHOULDER])),
+                                  "forearm": float(np.linalg.norm(P[WRIST] - P[ELBOW])),
+                                  "flange_offset": float(np.linalg.norm(P[FLANGE] - P[WRIST]))}
+        geo["shoulder"].flags.writeable = False
+    return dict(geo)
 
 
 def _check_lwr(robot):

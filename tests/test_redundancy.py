@@ -162,3 +162,34 @@ def test_bad_input_is_refused_or_saturated(lwr, scene):
 
     Q = red.learned_reference(lwr, Wild(), P)  # a documented saturation: clipped to the joint limits
     np.testing.assert_array_equal(Q, np.broadcast_to(lwr.upper, Q.shape))
+
+
+def test_sample_paths_stay_in_the_box_and_keep_away_from_the_teaching_samples(scene):
+    box = scene.heldout[0]
+    t, paths = rs.sample_paths(box, 6, duration=1.0, dt=0.01, random_state=8)
+    assert [k for k, _ in paths] == ["line", "circle", "random"] * 2 and len(t) == 101
+    for kind, P in paths:
+        assert P.shape == (101, 3)
+        slack = 1e-9 if kind != "circle" else 0.01  # a circle may bulge out of a thin box by its radius' projection
+        assert np.all(P >= box[0] - slack) and np.all(P <= box[1] + slack)
+        np.testing.assert_allclose(np.linalg.norm(np.diff(P[[0, 1]], axis=0)), 0.0, atol=1e-4)  # starts at rest
+    near = np.array([[box[0, 0], 0.5 * (box[0, 1] + box[1, 1]), box[0, 2]]])
+    _, far = rs.sample_paths(box, 3, duration=1.0, avoid=near, min_distance=0.05, random_state=9)
+    assert all(np.linalg.norm(P - near, axis=1).min() >= 0.05 for _, P in far)
+    with pytest.raises(ValueError, match="min_distance"):
+        rs.sample_paths(box, 1, avoid=np.array([box.mean(0)]), min_distance=1.0, random_state=0)
+
+
+def test_relearning_after_the_obstacle_moved_keeps_the_new_constraint(lwr):
+    old, new = rs.default_scene(), rs.reconfigured_scene()
+    X = _points(new.taught, 100, 10)
+    models = {}
+    for name, sc in (("stale", old), ("relearned", new)):
+        Q, _ = rs.teacher_posture(lwr, sc, X)
+        models[name] = red.make_learner("reservoir", random_state=0).fit(X, Q)
+    Xh = _points(new.heldout, 40, 11)
+    wall = rs.Clearance(lwr, new)
+    stale = wall.clearance(red.learned_reference(lwr, models["stale"], Xh))
+    relearned = wall.clearance(red.learned_reference(lwr, models["relearned"], Xh))
+    assert np.mean(stale < 0) > 0.2  # the old resolution swings the elbow into the new wall
+    assert relearned.min() > 0
