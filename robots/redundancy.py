@@ -43,6 +43,10 @@ Bad input: paths with NaN or of the wrong shape raise ``ValueError`` naming the 
 path that leaves the reachable sphere of the wrist (x_des farther from the shoulder than the
 stretched arm) raises ``ValueError`` naming ``x_des`` (:func:`check_path`); learned postures
 are clipped to the joint limits (a documented saturation).
+
+The module is longer than ~500 lines because it holds both Drake diagrams of the experiment
+(the exploration and the three loops) with the baselines that feed the same loops; about a third
+of it is docstrings.
 """
 
 from __future__ import annotations
@@ -53,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from probmp.validation import check_array, check_int, check_positive, check_random_state
+from probmp.validation import check_array, check_positive, check_random_state
 from robots.redundancy_scene import ELBOW, FLANGE, WRIST, RedundancyScene, arm_geometry, teacher_posture
 
 __all__ = ["Exploration", "Execution", "explore", "execute", "check_path", "learned_reference", "dls_reference",
@@ -129,7 +133,13 @@ def _random_path(rng, box, duration, knot_period):
     K = lo + (hi - lo) * rng.uniform(0.05, 0.95, size=(n, 3))
     spline = CubicSpline(np.linspace(0.0, duration, n), K, bc_type="clamped")
     d1 = spline.derivative()
-    return (lambda t: np.clip(spline(min(t, duration)), lo, hi)), (lambda t: d1(min(t, duration)) if t < duration else np.zeros(3)), K[0]
+    def path(t):
+        return np.clip(spline(min(t, duration)), lo, hi)
+
+    def velocity(t):
+        return d1(t) if t < duration else np.zeros(3)
+
+    return path, velocity, K[0]
 
 
 def _exploration_diagram(robot, scene, geo, path, path_vel, duration, x0, dt, K_t, D_t, K_r, D_r, D_j, lag, K_h, D_h, K_e, D_e):
@@ -616,8 +626,10 @@ def execute(robot, t, x_des, q_des, dt: float = 1e-3, cartesian_gain: float = 30
         raise ValueError(f"q_des must have shape ({len(X)}, {robot.n_q}), got {Qd.shape}")
     dt = check_positive(dt, "dt")
     K_c = check_positive(cartesian_gain, "cartesian_gain")
-    K_q = np.array([2000.0] * 4 + [600.0] * 3) if joint_stiffness is None else check_array(joint_stiffness, "joint_stiffness", shape=(robot.n_q,), positive=True)
-    D_q = np.array([60.0] * 4 + [20.0] * 3) if joint_damping is None else check_array(joint_damping, "joint_damping", shape=(robot.n_q,), positive=True)
+    K_q = (np.array([2000.0] * 4 + [600.0] * 3) if joint_stiffness is None
+           else check_array(joint_stiffness, "joint_stiffness", shape=(robot.n_q,), positive=True))
+    D_q = (np.array([60.0] * 4 + [20.0] * 3) if joint_damping is None
+           else check_array(joint_damping, "joint_damping", shape=(robot.n_q,), positive=True))
     Qdd = np.gradient(Qd, t, axis=0)
     kin = robot.kinematics_function(FLANGE)
     dq0 = np.zeros(robot.n_q)
