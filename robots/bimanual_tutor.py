@@ -25,8 +25,8 @@ The tutor's model, written down (``random_state`` draws every random number):
   ``"sequence"`` — two discrete motions (lift and carry by Δ₁, then put down by Δ₂) separated by
   a pause at rest.
 * **Human-like variability** per demonstration: every amplitude ×(1 + 0.08 ε), durations and
-  periods ×(1 + 0.08 ε), α + 0.04 ε, pause + 0.1 ε s, the start point shifted by 4 mm ε, and a
-  tremor: per axis, the sum of three sinusoids of 1–4 Hz with random phases, 0.5 mm each (ε
+  periods ×(1 + 0.08 ε), α + 0.04 ε, pause + 0.1 ε s (at least 0.4 s), the start point shifted by 4 mm ε, and a
+  tremor: per axis, the sum of three sinusoids of 0.5–1.5 Hz with random phases, 0.2 mm each (ε
   standard normal).
 * **Redundancy resolution** (the tutor's way of holding the arms, which the learner must pick
   up): each arm's configuration solves the hand pose by damped least squares
@@ -188,13 +188,13 @@ class Tutor:
         if p["kind"] == "sequence":
             segs.append(("delta2", p["duration"] * jit()))
         d = np.zeros((len(t), 3))
-        start, pause = 0.0, p.get("pause", 0.0) + 0.1 * rng.standard_normal() * (p["kind"] == "sequence")
+        start, pause = 0.0, max(p.get("pause", 0.0) + 0.1 * rng.standard_normal(), 0.4)
         for key, T in segs:
             delta = scale * np.array(p[key]) * [jit(), jit(), jit()]
             tau = np.clip((t - start) / T, 0.0, 1.0)
             d += delta * np.stack([_mj(tau ** 1.3), _mj(tau ** 1.3), _mj(tau ** 0.75)], axis=1)
-            start += T + max(pause, 0.2)
-        return d, start - max(pause, 0.2)
+            start += T + pause
+        return d, start - pause
 
     def _hand_poses(self, p, rng, scale):
         """Noise-free hand poses (dict arm -> (n, 4, 4)), the time grid and the total duration."""
@@ -208,9 +208,9 @@ class Tutor:
         d, _ = self._guide_path(p, t, rng, scale)
         alpha = p["follow"] + 0.04 * rng.standard_normal()
         start = 0.004 * rng.standard_normal(3)
-        f = rng.uniform(1.0, 4.0, (3, 3))
+        f = rng.uniform(0.5, 1.5, (3, 3))
         ph = rng.uniform(0, 2 * np.pi, (3, 3))
-        tremor = 5e-4 * np.sum(np.sin(2 * np.pi * f[None] * t[:, None, None] + ph[None]), axis=2)
+        tremor = 2e-4 * np.sum(np.sin(2 * np.pi * f[None] * t[:, None, None] + ph[None]), axis=2)
         Tg0, To0 = self.grasp[guide], self.grasp[other]
         p_g = Tg0[:3, 3] + start + d + tremor
         u0 = To0[:3, 3] - Tg0[:3, 3]
