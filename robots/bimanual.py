@@ -31,7 +31,7 @@ autocorrelation test of :func:`periodicity` (a peak of the overlap-normalised au
 r(τ) ≥ :data:`PERIODIC_R` after its first zero crossing, with the positions returning,
 median ‖p(t + τ) − p(t)‖ ≤ :data:`PERIODIC_RETURN` × the motion's extent); otherwise it is
 cut into discrete motions at rests (speed below :data:`REST_FRACTION` of its peak for at least
-:data:`REST_MIN` s).
+:data:`REST_MIN` s; :func:`segments`).
 
 **Holistic architecture** (:class:`HolisticArchitecture`): one ELM from the modulated g straight
 to (q_r, q_l), trained on the same demonstrations.
@@ -56,7 +56,7 @@ from scipy.spatial.transform import Rotation
 from probmp.validation import check_array, check_float, check_positive
 from robots.dual_arm import ARMS, DualArm, Stick, check_arm
 
-__all__ = ["PERIODIC_R", "PERIODIC_RETURN", "REST_FRACTION", "REST_MIN", "Analysis", "Modulation", "Skill",
+__all__ = ["PERIODIC_R", "PERIODIC_RETURN", "REST_FRACTION", "REST_MIN", "SEGMENT_MIN", "Analysis", "Modulation", "Skill",
            "SeparatedArchitecture", "HolisticArchitecture", "Execution", "Sequencer", "analyse", "periodicity",
            "segments", "learn_skill", "learn_redundancy", "RedundancyResolution", "evaluate_execution"]
 
@@ -64,6 +64,7 @@ PERIODIC_R = 0.7          # autocorrelation peak needed for "periodic"
 PERIODIC_RETURN = 0.3     # ... with positions returning within this fraction of the extent
 REST_FRACTION = 0.15     # speed below this fraction of the peak is rest
 REST_MIN = 0.2            # [s] shortest rest that separates two discrete motions
+SEGMENT_MIN = 0.25        # a motion moves at least this fraction of the largest motion's displacement
 _SMOOTH = 9               # Savitzky-Golay window (samples) of positions and velocities
 _REST_WINDOW = 15         # ... of the speed that finds the rests
 
@@ -114,7 +115,9 @@ def segments(p, dt):
     """Discrete motions of positions p (n, 3): index ranges [start, end) cut at the rests.
 
     Rest: the speed (Savitzky-Golay, 15 samples, cubic) below :data:`REST_FRACTION` of its peak. A run of motion is a segment;
-    runs separated by a rest shorter than :data:`REST_MIN` are one segment. Each segment reaches
+    runs separated by a rest shorter than :data:`REST_MIN` are one segment; a segment shorter than
+    :data:`REST_MIN` or whose end-to-end displacement is below :data:`SEGMENT_MIN` of the largest
+    segment's (a burst of sensor noise at rest) is dropped. Each segment reaches
     back and forward to the middle of the rests around it (to the ends of the recording at the
     ends).
     """
@@ -129,6 +132,10 @@ def segments(p, dt):
         else:
             merged.append([s, e])
     merged = [r for r in merged if (r[1] - r[0]) * dt >= REST_MIN]
+    # a run that hardly moves (a burst of sensor noise or tremor at rest) is not a motion
+    ps = _smooth(p, dt, 0, _REST_WINDOW)
+    disp = [np.linalg.norm(ps[min(e, len(p) - 1)] - ps[s]) for s, e in merged]
+    merged = [r for r, dd in zip(merged, disp) if dd >= SEGMENT_MIN * max(disp)]
     out = []
     for i, (s, e) in enumerate(merged):
         lo = 0 if i == 0 else (merged[i - 1][1] + s) // 2
@@ -491,6 +498,10 @@ class SeparatedArchitecture:
             The commanded hand poses.
         g : ndarray (n, 3)
             The modulated guide positions.
+        commanded : dict arm -> (n, 7)
+            The joints the architecture commands before the controller's clipping into the limits
+            (the DLS output, within the limits by construction; without DLS steps, the learned
+            map's output).
 
         Raises
         ------
@@ -512,7 +523,7 @@ class SeparatedArchitecture:
                                      f"{np.degrees(re[i]):.1f} deg at g = {np.round(g[i], 3)})")
             else:
                 Q[arm] = q0
-        return Q, raw, T_cmd, g
+        return Q, raw, T_cmd, g, (Q if self.refine_iter > 0 else raw)
 
 
 class HolisticArchitecture:
@@ -541,12 +552,13 @@ class HolisticArchitecture:
         return cls(arms, maps)
 
     def joints(self, skill, xi, modulation, check_reach: bool = True):
-        """As :meth:`SeparatedArchitecture.joints` (no reach check: the map has no task target)."""
+        """As :meth:`SeparatedArchitecture.joints` (no reach check: the map has no task target);
+        ``commanded`` is the map's unclipped output."""
         T_cmd, g = skill.expand(xi, modulation)
         out = self.maps[skill.name].predict(g)
         raw = {"right": out[:, :7], "left": out[:, 7:]}
         Q = {a: np.clip(raw[a], self.arms.lower[a], self.arms.upper[a]) for a in ARMS}
-        return Q, raw, T_cmd, g
+        return Q, raw, T_cmd, g, raw
 
 
 # --------------------------------------------------------------- execution
@@ -563,8 +575,9 @@ class Execution:
         Filtered modulation rows (:meth:`Modulation.vector`).
     item : ndarray (n,) of int
         Index of the running sequence item.
-    Q, raw, T_cmd : dict arm -> arrays
-        Commanded joints, the architecture's raw output, the commanded hand poses.
+    Q, raw, commanded, T_cmd : dict arm -> arrays
+        Executed joints (clipped into the limits), the learned map's output, the architecture's
+        command before clipping, the commanded hand poses.
     g : ndarray (n, 3)
         Commanded (modulated) guide positions.
     guide : ndarray (n,) of str
@@ -578,6 +591,7 @@ class Execution:
     item: np.ndarray
     Q: dict
     raw: dict
+    commanded: dict
     T_cmd: dict
     g: np.ndarray
     guide: np.ndarray
@@ -726,18 +740,19 @@ class Sequencer:
         names = np.array(rows_skill)
         Q = {a: np.zeros((len(T), 7)) for a in ARMS}
         raw = {a: np.zeros((len(T), 7)) for a in ARMS}
+        cmd = {a: np.zeros((len(T), 7)) for a in ARMS}
         T_cmd = {a: np.zeros((len(T), 4, 4)) for a in ARMS}
         G = np.zeros((len(T), 3))
         guide = np.empty(len(T), dtype=object)
         for k in range(len(items)):
             sel = ITEM == k
             sk = self.skills[items[k][0]]
-            q, r, tc, g = architecture.joints(sk, XI[sel], M[sel], check_reach=check_reach)
+            q, r, tc, g, c = architecture.joints(sk, XI[sel], M[sel], check_reach=check_reach)
             for a in ARMS:
-                Q[a][sel], raw[a][sel], T_cmd[a][sel] = q[a], r[a], tc[a]
+                Q[a][sel], raw[a][sel], T_cmd[a][sel], cmd[a][sel] = q[a], r[a], tc[a], c[a]
             G[sel] = g
             guide[sel] = sk.guide
-        return Execution(T, XI, M, ITEM, Q, raw, T_cmd, G, guide, switches)
+        return Execution(T, XI, M, ITEM, Q, raw, cmd, T_cmd, G, guide, switches)
 
     @staticmethod
     def _modulate(skill, xi, m):
@@ -756,7 +771,8 @@ def evaluate_execution(execution: Execution, arms: DualArm, stick: Stick) -> dic
     dict
         ``tool_error_mm`` (n,) distance errors, ``tool_angle_deg`` (n,), ``guide_error_mm`` (n,) —
         the guiding hand's executed position against the modulated skill —,
-        ``joint_limit_violations`` (of the architecture's raw output), ``max_velocity_jump``
+        ``joint_limit_violations`` (joint values of the architecture's command outside the limits),
+        ``learned_map_violations`` (of the learned map's output), ``max_velocity_jump``
         (largest change of a joint velocity between consecutive control steps [rad/s]) and
         ``max_joint_velocity`` [rad/s].
     """
@@ -767,6 +783,7 @@ def evaluate_execution(execution: Execution, arms: DualArm, stick: Stick) -> dic
     qd = np.concatenate([np.diff(execution.Q[a], axis=0) / dt for a in ARMS], axis=1)
     return {"tool_error_mm": dist * 1e3, "tool_angle_deg": np.degrees(ang),
             "guide_error_mm": np.linalg.norm(p_guide - execution.g, axis=1) * 1e3,
-            "joint_limit_violations": int(sum(arms.limit_violations(a, execution.raw[a]) for a in ARMS)),
+            "joint_limit_violations": int(sum(arms.limit_violations(a, execution.commanded[a]) for a in ARMS)),
+            "learned_map_violations": int(sum(arms.limit_violations(a, execution.raw[a]) for a in ARMS)),
             "max_velocity_jump": float(np.max(np.abs(np.diff(qd, axis=0)))) if len(qd) > 1 else 0.0,
             "max_joint_velocity": float(np.max(np.abs(qd))) if len(qd) else 0.0}

@@ -256,7 +256,7 @@ class Tutor:
             for arm, T in poses.items():
                 rise = T[:, 2, 3] - self.grasp[arm][2, 3]
                 post = GRASP_POSTURE + np.outer(rise, _POSTURE_GAIN) + yaw * np.eye(7)[2]
-                Q[arm], pe, re = self.arms.ik(arm, T, GRASP_POSTURE, posture=post, n_iter=80)
+                Q[arm], pe, re = self.arms.ik(arm, T, GRASP_POSTURE, posture=post, n_iter=30)
                 ok &= bool(np.max(pe) < 5e-4 and np.max(re) < 5e-4)
             if ok:
                 break

@@ -114,7 +114,7 @@ class DualArm:
            rot_weight: float = 0.3, damping: float = 0.01, max_step: float = 0.2):
         """Batched damped-least-squares IK of one arm (position and orientation of its hand).
 
-        Iterates, for all m targets at once, Δq = J_wᵀ(J_w J_wᵀ + λ² I)⁻¹ e_w + (I − J_w⁺J_w) k (q_p − q),
+        Iterates, for all m targets at once, Δq = J_wᵀA⁻¹ e_w + (I − J_wᵀA⁻¹J_w) k (q_p − q), A = J_w J_wᵀ + λ² I,
         with e the [rotation; position] error (rotation rows weighted by ``rot_weight`` [m/rad]),
         the step scaled to at most ``max_step`` rad per joint, and q clipped into the limits.
 
@@ -153,20 +153,19 @@ class DualArm:
         max_step = check_positive(max_step, "max_step")
         lo, hi, idx, chain = self.lower[arm], self.upper[arm], self.index[arm], self._chains[arm]
         R_t, p_t = T_t[:, :3, :3], T_t[:, :3, 3]
-        eye6, eye7 = np.eye(6), np.eye(7)
+        eye6 = np.eye(6)
         for _ in range(n_iter):
             J, T = chain.fk_jacobian(self._full(arm, Q), self.robot.n_q)
             Jw = J[:, :, idx]
             Jw[:, :3] *= w
-            R = T[:, :3, :3]
-            e_rot = 0.5 * np.sum(np.cross(np.swapaxes(R, 1, 2), np.swapaxes(R_t, 1, 2)), axis=1)
+            E = R_t @ np.swapaxes(T[:, :3, :3], 1, 2)        # e_rot = ½ vee(E − Eᵀ) = ½ Σ_i r_i × r_t,i
+            e_rot = 0.5 * np.stack([E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0], E[:, 1, 0] - E[:, 0, 1]], axis=1)
             e = np.concatenate([w * e_rot, p_t - T[:, :3, 3]], axis=1)
-            A = Jw @ np.swapaxes(Jw, 1, 2) + lam2 * eye6
             JT = np.swapaxes(Jw, 1, 2)
-            dq = (JT @ np.linalg.solve(A, e[:, :, None]))[:, :, 0]
-            if null_gain > 0:
-                N = eye7 - JT @ np.linalg.solve(A, Jw)
-                dq += (N @ (null_gain * (post - Q))[:, :, None])[:, :, 0]
+            A = Jw @ JT + lam2 * eye6
+            # Jwᵀ A⁻¹ e + (I − Jwᵀ A⁻¹ Jw) z = z + Jwᵀ A⁻¹ (e − Jw z): one solve
+            z = null_gain * (post - Q)
+            dq = z + (JT @ np.linalg.solve(A, (e - (Jw @ z[:, :, None])[:, :, 0])[:, :, None]))[:, :, 0]
             big = np.max(np.abs(dq), axis=1, keepdims=True)
             dq *= np.minimum(1.0, max_step / np.maximum(big, 1e-300))
             Q = np.clip(Q + dq, lo, hi)
