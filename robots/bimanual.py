@@ -39,7 +39,10 @@ to (q_r, q_l), trained on the same demonstrations.
 **Execution** (:class:`Sequencer`): skills unroll in skill coordinates under the modulation; a
 modulation signal is followed through a first-order filter (time constant ``tau_mod``), so a new
 placement mid-skill moves the skill without a jump; each skill starts and a periodic skill stops
-through a minimum-jerk speed gate of ``ramp`` s, so transitions are smooth; discrete skills end
+through a minimum-jerk speed gate of ``ramp`` s, and at a switch between two skills the hand
+poses blend over ``ramp`` s from where the previous skill left them to the new skill's expansion
+(:func:`blend_poses`; the next skill starts from the point where its guiding hand is), so
+transitions are smooth; discrete skills end
 when within ``tol`` of their target, periodic ones after ``n_cycles`` or on an external signal.
 The executed joint motion is checked kinematically against the stick
 (:meth:`robots.dual_arm.Stick.errors`); :func:`simulate_in_plant` tracks it on the Drake iCub.
@@ -58,7 +61,8 @@ from robots.dual_arm import ARMS, DualArm, Stick, check_arm
 
 __all__ = ["PERIODIC_R", "PERIODIC_RETURN", "REST_FRACTION", "REST_MIN", "SEGMENT_MIN", "Analysis", "Modulation", "Skill",
            "SeparatedArchitecture", "HolisticArchitecture", "Execution", "Sequencer", "analyse", "periodicity",
-           "segments", "learn_skill", "learn_redundancy", "RedundancyResolution", "evaluate_execution"]
+           "segments", "learn_skill", "learn_redundancy", "RedundancyResolution", "evaluate_execution", "blend_poses",
+           "simulate_in_plant"]
 
 PERIODIC_R = 0.7          # autocorrelation peak needed for "periodic"
 PERIODIC_RETURN = 0.3     # ... with positions returning within this fraction of the extent
@@ -485,8 +489,11 @@ class SeparatedArchitecture:
     def __init__(self, arms, redundancy, refine_iter: int = 30, reach_tol=(2e-3, 2e-2)):
         self.arms, self.redundancy, self.refine_iter, self.reach_tol = arms, redundancy, int(refine_iter), reach_tol
 
-    def joints(self, skill, xi, modulation, check_reach: bool = True):
+    def joints(self, skill, xi, modulation, check_reach: bool = True, blend=None):
         """Joint trajectories for skill states ξ (n, 3) under modulation rows (n, 6).
+
+        ``blend`` = (T_from, b): hand poses (dict arm -> (4, 4)) where the previous skill left the
+        hands and weights b (n,) ∈ [0, 1] of this skill's poses (:func:`blend_poses`).
 
         Returns
         -------
@@ -509,6 +516,8 @@ class SeparatedArchitecture:
             When ``check_reach`` and a commanded hand pose is out of the arms' reach.
         """
         T_cmd, g = skill.expand(xi, modulation)
+        if blend is not None:
+            T_cmd = {a: blend_poses(blend[0][a], T_cmd[a], blend[1]) for a in ARMS}
         Q, raw = {}, {}
         for arm in ARMS:
             raw[arm] = self.redundancy.predict(arm, T_cmd[arm])
@@ -551,10 +560,12 @@ class HolisticArchitecture:
             maps[name] = ELM(n_hidden=n_hidden, random_state=random_state).fit(X, Y)
         return cls(arms, maps)
 
-    def joints(self, skill, xi, modulation, check_reach: bool = True):
+    def joints(self, skill, xi, modulation, check_reach: bool = True, blend=None):
         """As :meth:`SeparatedArchitecture.joints` (no reach check: the map has no task target);
         ``commanded`` is the map's unclipped output."""
         T_cmd, g = skill.expand(xi, modulation)
+        if blend is not None:
+            T_cmd = {a: blend_poses(blend[0][a], T_cmd[a], blend[1]) for a in ARMS}
         out = self.maps[skill.name].predict(g)
         raw = {"right": out[:, :7], "left": out[:, 7:]}
         Q = {a: np.clip(raw[a], self.arms.lower[a], self.arms.upper[a]) for a in ARMS}
@@ -596,6 +607,22 @@ class Execution:
     g: np.ndarray
     guide: np.ndarray
     switches: list
+
+
+def blend_poses(T_from, T_to, b):
+    """Poses from T_from (4, 4) towards T_to (n, 4, 4) with weights b (n,) of T_to.
+
+    T = T_to · Exp((1 − b) Log(T_to⁻¹ T_from)) on the rotation (rotation vector) and the position
+    (linear): b = 1 gives T_to, b = 0 gives T_from.
+    """
+    T_to = check_array(T_to, "T_to", ndim=3)
+    b = np.clip(check_array(b, "b", shape=(len(T_to),)), 0.0, 1.0)
+    rel = np.linalg.solve(T_to, np.broadcast_to(T_from, T_to.shape))
+    rv = Rotation.from_matrix(rel[:, :3, :3]).as_rotvec() * (1.0 - b)[:, None]
+    T = T_to.copy()
+    T[:, :3, :3] = T_to[:, :3, :3] @ Rotation.from_rotvec(rv).as_matrix()
+    T[:, :3, 3] = b[:, None] * T_to[:, :3, 3] + (1.0 - b)[:, None] * np.asarray(T_from)[:3, 3]
+    return T
 
 
 def _gate(t, ramp):
@@ -674,6 +701,7 @@ class Sequencer:
         skill = self.skills[name]
         xi = skill.start.copy()
         rows_t, rows_xi, rows_m, rows_item, rows_skill, switches = [], [], [], [], [], [0.0]
+        starts = [None]             # per item: the hand poses the previous item ended with, and when
         t, k_item, k_seg, t_seg, stopping, t_stop, cycles, last_phase = 0.0, 0, 0, 0.0, False, 0.0, 0.0, None
         while True:
             rows_t.append(t), rows_xi.append(xi.copy()), rows_m.append(m.copy()), rows_item.append(k_item)
@@ -725,12 +753,14 @@ class Sequencer:
                     rows_t.append(t), rows_xi.append(xi.copy()), rows_m.append(m.copy()), rows_item.append(k_item)
                     rows_skill.append(name)
                     break
-                # next item: keep the task-space point, re-express it in the new skill's coordinates
-                g = self._modulate(skill, xi, m)
+                # next item: start from the grasp point of the next skill's guiding hand, where the
+                # current skill holds it, re-expressed in the next skill's coordinates
+                hands, _ = skill.expand(xi[None], m[None])
+                starts.append(({a: T[0] for a, T in hands.items()}, t))
                 k_item += 1
                 name, target_mod = items[k_item]
                 skill = self.skills[name]
-                xi = self._unmodulate(skill, g, m)
+                xi = self._unmodulate(skill, hands[skill.guide][0, :3, 3], m)
                 k_seg, t_seg, stopping, cycles, last_phase = 0, t, False, 0.0, None
                 switches.append(t)
         T = np.array(rows_t)
@@ -747,16 +777,15 @@ class Sequencer:
         for k in range(len(items)):
             sel = ITEM == k
             sk = self.skills[items[k][0]]
-            q, r, tc, g, c = architecture.joints(sk, XI[sel], M[sel], check_reach=check_reach)
+            blend = None
+            if starts[k] is not None:
+                blend = (starts[k][0], _gate(T[sel] - starts[k][1], ramp))
+            q, r, tc, g, c = architecture.joints(sk, XI[sel], M[sel], check_reach=check_reach, blend=blend)
             for a in ARMS:
                 Q[a][sel], raw[a][sel], T_cmd[a][sel], cmd[a][sel] = q[a], r[a], tc[a], c[a]
             G[sel] = g
             guide[sel] = sk.guide
         return Execution(T, XI, M, ITEM, Q, raw, cmd, T_cmd, G, guide, switches)
-
-    @staticmethod
-    def _modulate(skill, xi, m):
-        return skill.origin + m[1:4] + _rz(m[4])[0] @ (np.exp(m[5]) * (xi - skill.origin))
 
     @staticmethod
     def _unmodulate(skill, g, m):
@@ -787,3 +816,55 @@ def evaluate_execution(execution: Execution, arms: DualArm, stick: Stick) -> dic
             "learned_map_violations": int(sum(arms.limit_violations(a, execution.raw[a]) for a in ARMS)),
             "max_velocity_jump": float(np.max(np.abs(np.diff(qd, axis=0)))) if len(qd) > 1 else 0.0,
             "max_joint_velocity": float(np.max(np.abs(qd))) if len(qd) else 0.0}
+
+
+def simulate_in_plant(execution: Execution, arms: DualArm, dt: float = 1e-3, kp: float = 400.0):
+    """Track the executed joint motion on the Drake iCub (discrete plant at 1/dt Hz).
+
+    The commanded joints of both arms (torso and head at ``robot.home``) become a C²-continuous
+    cubic spline of [q_d, q̇_d]; inverse dynamics with kp, kd = 2√kp
+    (:func:`robots.sim.add_inverse_dynamics`) drives the plant. The stick's mass is not modelled:
+    its constraint is checked on the simulated motion (:func:`evaluate_execution` on the
+    result).
+
+    Returns
+    -------
+    Execution
+        A copy of ``execution`` with ``Q`` replaced by the plant's joint angles at its sample times.
+    """
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from robots.sim import add_inverse_dynamics
+
+    if not isinstance(execution, Execution):
+        raise TypeError(f"execution must be an Execution, got {type(execution).__name__}")
+    check_positive(dt, "dt")
+    robot = arms.robot
+    n = robot.n_q
+    Qf = np.tile(arms.base, (len(execution.t), 1))
+    for a in ARMS:
+        Qf[:, arms.index[a]] = execution.Q[a]
+    traj = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(execution.t, Qf.T, np.zeros((n, 1)),
+                                                                     np.zeros((n, 1)))
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(MultibodyPlant(dt))
+    robot.add_to_plant(plant)
+    plant.Finalize()
+    src = builder.AddSystem(TrajectorySource(traj, output_derivative_order=1))
+    tau = add_inverse_dynamics(builder, robot, kp, 2.0 * np.sqrt(kp), plant.get_state_output_port(),
+                               src.get_output_port())
+    builder.Connect(tau, plant.get_actuation_input_port())
+    log = LogVectorOutput(plant.get_state_output_port(), builder, dt)
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(ctx), Qf[0])
+    sim.AdvanceTo(float(execution.t[-1]))
+    data = log.FindLog(ctx)
+    times, X = data.sample_times(), data.data()[:n].T
+    Qs = np.stack([np.interp(execution.t, times, X[:, j]) for j in range(n)], axis=1)
+    return replace(execution, Q={a: Qs[:, arms.index[a]] for a in ARMS})
