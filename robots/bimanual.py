@@ -56,7 +56,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation
 
-from probmp.validation import check_array, check_float, check_positive
+from probmp.validation import check_array, check_float, check_int, check_positive
 from robots.dual_arm import ARMS, DualArm, Stick, check_arm
 
 __all__ = ["PERIODIC_R", "PERIODIC_RETURN", "REST_FRACTION", "REST_MIN", "SEGMENT_MIN", "Analysis", "Modulation", "Skill",
@@ -98,6 +98,10 @@ def periodicity(p, dt):
     return_ratio : float
         Median ‖p(t + τ) − p(t)‖ at that lag over the extent of p (the largest per-axis range).
     """
+    p = check_array(p, "p", ndim=2)
+    dt = check_positive(dt, "dt")
+    if p.shape[1] != 3 or len(p) < 8:
+        raise ValueError(f"p must have shape (n, 3) with n >= 8, got {p.shape}")
     v = _smooth(p, dt, 1)
     n = len(v)
     lags = np.arange(1, n // 2)
@@ -125,6 +129,10 @@ def segments(p, dt):
     back and forward to the middle of the rests around it (to the ends of the recording at the
     ends).
     """
+    p = check_array(p, "p", ndim=2)
+    dt = check_positive(dt, "dt")
+    if p.shape[1] != 3 or len(p) < 8:
+        raise ValueError(f"p must have shape (n, 3) with n >= 8, got {p.shape}")
     speed = np.linalg.norm(_smooth(p, dt, 1, _REST_WINDOW), axis=1)
     moving = speed > REST_FRACTION * speed.max()
     edges = np.flatnonzero(np.diff(np.r_[0, moving.astype(int), 0]))
@@ -179,6 +187,11 @@ class Analysis:
     dt: float
 
 
+def _check_arms(arms):
+    if not isinstance(arms, DualArm):
+        raise TypeError(f"arms must be a robots.dual_arm.DualArm, got {type(arms).__name__}")
+
+
 def _check_demo(demo):
     for name in ("t", "q_right", "q_left"):
         if not hasattr(demo, name):
@@ -207,6 +220,7 @@ def analyse(demo, arms: DualArm) -> Analysis:
     -------
     Analysis
     """
+    _check_arms(arms)
     dt = _check_demo(demo)
     T = {"right": arms.fk("right", demo.q_right), "left": arms.fk("left", demo.q_left)}
     var = {a: float(np.trace(np.cov(T[a][:, :3, 3].T))) for a in ARMS}
@@ -368,6 +382,7 @@ def learn_skill(demos, arms: DualArm, name: str = "skill", n_components: int = 3
 
     if not isinstance(demos, (list, tuple)) or len(demos) < 1:
         raise ValueError(f"demos must be a non-empty list of demonstrations, got {type(demos).__name__}")
+    _check_arms(arms)
     an = [analyse(d, arms) for d in demos]
     guides = {a.guide for a in an}
     kinds = {(a.periodic, len(a.segments)) for a in an}
@@ -457,6 +472,7 @@ def learn_redundancy(demos, arms: DualArm, n_hidden: int = 150, random_state=0) 
 
     if not isinstance(demos, (list, tuple)) or len(demos) < 1:
         raise ValueError("demos must be a non-empty list of demonstrations")
+    _check_arms(arms)
     for d in demos:
         _check_demo(d)
     maps, R_ref = {}, {}
@@ -487,7 +503,16 @@ class SeparatedArchitecture:
     name = "separated"
 
     def __init__(self, arms, redundancy, refine_iter: int = 30, reach_tol=(2e-3, 2e-2)):
-        self.arms, self.redundancy, self.refine_iter, self.reach_tol = arms, redundancy, int(refine_iter), reach_tol
+        _check_arms(arms)
+        if not isinstance(redundancy, RedundancyResolution):
+            raise TypeError(f"redundancy must be a RedundancyResolution (learn_redundancy), got "
+                            f"{type(redundancy).__name__}")
+        self.arms, self.redundancy = arms, redundancy
+        self.refine_iter = check_int(refine_iter, "refine_iter", minimum=0, maximum=100_000)
+        tol = check_array(reach_tol, "reach_tol", shape=(2,))
+        if np.any(tol <= 0):
+            raise ValueError(f"reach_tol must be two positive tolerances, got {reach_tol!r}")
+        self.reach_tol = (float(tol[0]), float(tol[1]))
 
     def joints(self, skill, xi, modulation, check_reach: bool = True, blend=None):
         """Joint trajectories for skill states ξ (n, 3) under modulation rows (n, 6).
@@ -545,6 +570,9 @@ class HolisticArchitecture:
     name = "holistic"
 
     def __init__(self, arms, maps):
+        _check_arms(arms)
+        if not isinstance(maps, dict) or not maps:
+            raise TypeError("maps must be a non-empty dict skill name -> fitted regressor")
         self.arms, self.maps = arms, maps
 
     @classmethod
@@ -552,6 +580,8 @@ class HolisticArchitecture:
         """One ELM per skill from the same demonstrations (dict skill name -> list of demos)."""
         from probmp.regression.elm import ELM
 
+        if not isinstance(skills_demos, dict) or not skills_demos:
+            raise ValueError("skills_demos must be a non-empty dict skill name -> list of demonstrations")
         maps = {}
         for name, demos in skills_demos.items():
             an = [analyse(d, arms) for d in demos]
@@ -616,6 +646,9 @@ def blend_poses(T_from, T_to, b):
     (linear): b = 1 gives T_to, b = 0 gives T_from.
     """
     T_to = check_array(T_to, "T_to", ndim=3)
+    T_from = check_array(T_from, "T_from", shape=(4, 4))
+    if T_to.shape[1:] != (4, 4):
+        raise ValueError(f"T_to must have shape (n, 4, 4), got {T_to.shape}")
     b = np.clip(check_array(b, "b", shape=(len(T_to),)), 0.0, 1.0)
     rel = np.linalg.solve(T_to, np.broadcast_to(T_from, T_to.shape))
     rv = Rotation.from_matrix(rel[:, :3, :3]).as_rotvec() * (1.0 - b)[:, None]
@@ -724,7 +757,7 @@ class Sequencer:
             prim = skill.primitives[k_seg]
             gate = _gate(t - t_seg, ramp) * (1.0 - _gate(t - t_stop, ramp) if stopping else 1.0)
             k = gate * m[0]
-            f = prim._field()
+            f = prim.predict
             x = xi[None]
             k1 = f(x)
             k2 = f(x + 0.5 * dt * k * k1)
@@ -805,6 +838,11 @@ def evaluate_execution(execution: Execution, arms: DualArm, stick: Stick) -> dic
         (largest change of a joint velocity between consecutive control steps [rad/s]) and
         ``max_joint_velocity`` [rad/s].
     """
+    if not isinstance(execution, Execution):
+        raise TypeError(f"execution must be an Execution (Sequencer.run), got {type(execution).__name__}")
+    _check_arms(arms)
+    if not isinstance(stick, Stick):
+        raise TypeError(f"stick must be a robots.dual_arm.Stick, got {type(stick).__name__}")
     T = {a: arms.fk(a, execution.Q[a]) for a in ARMS}
     dist, ang = stick.errors(T["right"], T["left"])
     p_guide = np.where((execution.guide == "right")[:, None], T["right"][:, :3, 3], T["left"][:, :3, 3])
@@ -843,6 +881,8 @@ def simulate_in_plant(execution: Execution, arms: DualArm, dt: float = 1e-3, kp:
     if not isinstance(execution, Execution):
         raise TypeError(f"execution must be an Execution, got {type(execution).__name__}")
     check_positive(dt, "dt")
+    check_positive(kp, "kp")
+    _check_arms(arms)
     robot = arms.robot
     n = robot.n_q
     Qf = np.tile(arms.base, (len(execution.t), 1))

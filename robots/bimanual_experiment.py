@@ -23,11 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from probmp.validation import check_random_state
+from probmp.validation import check_int, check_random_state
 from robots.bimanual import (HolisticArchitecture, Modulation, SeparatedArchitecture, Sequencer, analyse,
                              evaluate_execution, learn_redundancy, learn_skill)
 from robots.bimanual_tutor import GRASP_POSTURE, Tutor, default_skill, random_skill
-from robots.dual_arm import ARMS
+from robots.dual_arm import ARMS, DualArm
 
 __all__ = ["TAUGHT", "teach_and_learn", "draw_placement", "reachable", "detection_study", "placement_study"]
 
@@ -44,7 +44,10 @@ def teach_and_learn(n_demos: int = 4, random_state=0, refine: bool = True, tutor
     ``redundancy``, ``separated``, ``open_loop`` (the separated architecture without the DLS
     steps), ``holistic``, ``sequencer``
     """
+    n_demos = check_int(n_demos, "n_demos", minimum=1, maximum=100)
     rng = check_random_state(random_state)
+    if tutor is not None and not isinstance(tutor, Tutor):
+        raise TypeError(f"tutor must be a robots.bimanual_tutor.Tutor, got {type(tutor).__name__}")
     tutor = Tutor() if tutor is None else tutor
     arms = tutor.arms
     demos = {name: tutor.teach(dict(default_skill(kind, guide), name=name), n_demos, rng)
@@ -58,7 +61,9 @@ def teach_and_learn(n_demos: int = 4, random_state=0, refine: bool = True, tutor
 
 
 def draw_placement(rng) -> Modulation:
-    """One new placement and speed from the ranges of the module docstring."""
+    """One new placement and speed from the ranges of the module docstring (rng: a Generator)."""
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
     direction = rng.standard_normal(3)
     shift = direction / np.linalg.norm(direction) * rng.uniform(0.01, 0.025)
     angle = np.radians(rng.uniform(2.0, 6.0)) * rng.choice([-1.0, 1.0])
@@ -69,6 +74,10 @@ def draw_placement(rng) -> Modulation:
 
 def reachable(arms, T_cmd: dict, tol=(1e-3, 1e-2)) -> bool:
     """Whether DLS from the grasp posture reaches every commanded hand pose (the oracle)."""
+    if not isinstance(arms, DualArm):
+        raise TypeError(f"arms must be a robots.dual_arm.DualArm, got {type(arms).__name__}")
+    if not isinstance(T_cmd, dict) or set(T_cmd) != set(ARMS):
+        raise ValueError("T_cmd must be a dict arm -> (n, 4, 4) hand poses for both arms")
     for arm in ARMS:
         _, pe, re = arms.ik(arm, T_cmd[arm], GRASP_POSTURE, n_iter=80)
         if np.max(pe) > tol[0] or np.max(re) > tol[1]:
@@ -84,6 +93,9 @@ def detection_study(tutor, n_random: int = 20, taught=None, random_state=1) -> d
     dict with ``taught`` and ``random`` lists of per-demonstration rows and ``accuracy`` (the
     fraction of all demonstrations with guide, periodicity and segment count all correct)
     """
+    if not isinstance(tutor, Tutor):
+        raise TypeError(f"tutor must be a robots.bimanual_tutor.Tutor, got {type(tutor).__name__}")
+    n_random = check_int(n_random, "n_random", minimum=0, maximum=10_000)
     rng = check_random_state(random_state)
     rows = {"taught": [], "random": []}
 
@@ -98,7 +110,7 @@ def detection_study(tutor, n_random: int = 20, taught=None, random_state=1) -> d
 
     for d in taught or []:
         rows["taught"].append(row(d))
-    for _ in range(int(n_random)):
+    for _ in range(n_random):
         rows["random"].append(row(tutor.demonstrate(random_skill(rng), rng)))
     allrows = rows["taught"] + rows["random"]
     rows["accuracy"] = float(np.mean([r["correct"] for r in allrows])) if allrows else float("nan")
@@ -118,6 +130,9 @@ def placement_study(setup: dict, n_placements: int = 20, random_state=2, max_dra
     ``reach_failures`` (placements where the separated architecture's own reach check failed;
     their numbers are still recorded, without the check)
     """
+    if not isinstance(setup, dict) or not {"sequencer", "arms", "tutor", "skills"} <= set(setup):
+        raise ValueError("setup must be the dict of teach_and_learn")
+    n_placements = check_int(n_placements, "n_placements", minimum=1, maximum=10_000)
     rng = check_random_state(random_state)
     seq, arms, stick = setup["sequencer"], setup["arms"], setup["tutor"].stick
     names = list(setup["skills"])

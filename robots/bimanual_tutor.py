@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from probmp.validation import check_positive, check_random_state
+from probmp.validation import check_int, check_positive, check_random_state
 from robots.dual_arm import ARMS, DualArm, Stick, check_arm
 
 __all__ = ["GRASP_POSTURE", "SKILL_KINDS", "BimanualDemo", "Tutor", "default_skill", "random_skill"]
@@ -161,11 +161,13 @@ class Tutor:
     """
 
     def __init__(self, arms=None, dt: float = 0.02, noise_q: float = 3e-4):
-        self.arms = DualArm() if arms is None else arms
-        if not isinstance(self.arms, DualArm):
-            raise TypeError(f"arms must be a robots.dual_arm.DualArm, got {type(arms).__name__}")
         self.dt = check_positive(dt, "dt")
+        if self.dt > 0.1:
+            raise ValueError(f"dt must be at most 0.1 s (a recording), got {dt!r}")
         self.noise_q = check_positive(noise_q, "noise_q", strict=False)
+        if arms is not None and not isinstance(arms, DualArm):
+            raise TypeError(f"arms must be a robots.dual_arm.DualArm, got {type(arms).__name__}")
+        self.arms = DualArm() if arms is None else arms
         self.grasp = {a: self.arms.fk(a, GRASP_POSTURE)[0] for a in ARMS}
         self.stick = Stick.grasped(self.grasp["right"], self.grasp["left"])
 
@@ -271,5 +273,6 @@ class Tutor:
 
     def teach(self, params: dict, n_demos: int = 4, random_state=None) -> list:
         """``n_demos`` demonstrations of one skill (independent draws of the variability)."""
+        n_demos = check_int(n_demos, "n_demos", minimum=1, maximum=1000)
         rng = check_random_state(random_state)
-        return [self.demonstrate(params, rng) for _ in range(int(n_demos))]
+        return [self.demonstrate(params, rng) for _ in range(n_demos)]

@@ -40,7 +40,9 @@ _ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wris
 
 def rotation_angle(R) -> np.ndarray:
     """The angle [rad] of rotation matrices R (..., 3, 3), in [0, π]."""
-    R = np.asarray(R, dtype=float)
+    R = check_array(R, "R")
+    if R.ndim < 2 or R.shape[-2:] != (3, 3):
+        raise ValueError(f"R must have shape (..., 3, 3), got {R.shape}")
     w = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
     cos = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
     return np.arctan2(0.5 * np.linalg.norm(w, axis=-1), cos)
@@ -188,6 +190,13 @@ class Stick:
     """
 
     grip: np.ndarray
+
+    def __post_init__(self):
+        G = check_array(self.grip, "grip", shape=(4, 4))
+        R = G[:3, :3]
+        if not (np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0 and np.allclose(G[3], [0, 0, 0, 1])):
+            raise ValueError("grip must be a homogeneous transform (4, 4) with a rotation block")
+        object.__setattr__(self, "grip", G.copy())
 
     @property
     def length(self) -> float:
