@@ -26,6 +26,7 @@ _EXPORTS = {
     "load_lasa": "ds.datasets",
     "load_embedded": "ds.datasets",
     "handwriting_data": "ds.datasets",
+    "LimitCycleDS": "ds.limit_cycle",
 }
 
 __all__ = sorted(_EXPORTS)

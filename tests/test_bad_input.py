@@ -903,6 +903,45 @@ CASES["ds.datasets.lasa.names_of_kind"] = [C("kind", lambda k: ds.datasets.lasa.
 NO_INPUT["robots.catch_planner.CatchPlan"] = "a result record returned by CatchPlanner.plan, not built from user input"
 NO_INPUT["robots.catch_planner.IKCatchResult"] = "a result record returned by IKCatchSearch.search, not built from user input"
 NO_INPUT["robots.ik.IKError"] = "an exception class: raised by solve/solve_batch, not called with user input"
+CASES.update((lambda arms: {  # robots.dual_arm, robots.bimanual*, ds.limit_cycle (issue 20)
+    "robots.dual_arm.DualArm": [C("robot", lambda r: robots.dual_arm.DualArm(r), r=st.one_of(st.integers(), strings()))],
+    "robots.dual_arm.Stick": [C("grip", lambda G: robots.dual_arm.Stick(G), G=st.one_of(nonfinite(4, 4), wrong_shape(4, 4), st.just(2 * np.eye(4))))],
+    "robots.dual_arm.rotation_angle": [C("R", lambda R: robots.dual_arm.rotation_angle(R),
+                                         R=st.one_of(nonfinite(3, 3), wrong_shape(3, 3).filter(lambda a: a.shape[-2:] != (3, 3))))],
+    "ds.limit_cycle.LimitCycleDS": [C("X", lambda X: ds.limit_cycle.LimitCycleDS().fit(X, np.ones((40, 3))), X=nonfinite(40, 3)),
+                                    C("n_harmonics", lambda n: ds.limit_cycle.LimitCycleDS(n_harmonics=n).fit(np.ones((40, 3)), np.ones((40, 3))),
+                                      n=bad_count(0)),
+                                    unfitted(lambda: ds.limit_cycle.LimitCycleDS().predict(np.zeros((2, 3))))],
+    "robots.bimanual.periodicity": [C("p", lambda p: robots.bimanual.periodicity(p, 0.02), p=st.one_of(nonfinite(20, 3), wrong_shape(20, 3)))],
+    "robots.bimanual.segments": [C("p", lambda p: robots.bimanual.segments(p, 0.02), p=st.one_of(nonfinite(20, 3), wrong_shape(20, 3)))],
+    "robots.bimanual.analyse": [C("demo", lambda d: robots.bimanual.analyse(d, arms()), robots=True, d=st.one_of(st.integers(), strings()))],
+    "robots.bimanual.Modulation": [C("speed", lambda v: robots.bimanual.Modulation(speed=v), v=bad_positive()),
+                                   C("shift", lambda d: robots.bimanual.Modulation(shift=d), d=st.one_of(nonfinite(3), wrong_shape(3)))],
+    "robots.bimanual.Sequencer": [C("skills", lambda k: robots.bimanual.Sequencer(k), k=not_callable())],
+    "robots.bimanual.SeparatedArchitecture": [C("arms", lambda a: robots.bimanual.SeparatedArchitecture(a, None), a=not_callable())],
+    "robots.bimanual.HolisticArchitecture": [C("arms", lambda a: robots.bimanual.HolisticArchitecture(a, {}), a=not_callable())],
+    "robots.bimanual.learn_skill": [C("demos", lambda d: robots.bimanual.learn_skill(d, None), d=st.sampled_from([[], (), None, 3]))],
+    "robots.bimanual.learn_redundancy": [C("demos", lambda d: robots.bimanual.learn_redundancy(d, None), d=st.sampled_from([[], (), None, 3]))],
+    "robots.bimanual.evaluate_execution": [C("execution", lambda e: robots.bimanual.evaluate_execution(e, None, None), e=not_callable())],
+    "robots.bimanual.blend_poses": [C("T_to", lambda T: robots.bimanual.blend_poses(np.eye(4), T, np.ones(2)), T=nonfinite(2, 4, 4))],
+    "robots.bimanual.simulate_in_plant": [C("execution", lambda e: robots.bimanual.simulate_in_plant(e, None), e=not_callable())],
+    "robots.bimanual_tutor.Tutor": [C("dt", lambda v: robots.bimanual_tutor.Tutor(dt=v), v=bad_positive())],
+    "robots.bimanual_tutor.default_skill": [C("kind", lambda k: robots.bimanual_tutor.default_skill(k),
+                                              k=strings().filter(lambda s: s not in robots.bimanual_tutor.SKILL_KINDS))],
+    "robots.bimanual_tutor.random_skill": [C("random_state", lambda r: robots.bimanual_tutor.random_skill(r), r=st.sampled_from([-1, "a", 1.5]))],
+    "robots.bimanual_experiment.teach_and_learn": [C("n_demos", lambda n: robots.bimanual_experiment.teach_and_learn(n), n=bad_count(1))],
+    "robots.bimanual_experiment.draw_placement": [C("rng", lambda r: robots.bimanual_experiment.draw_placement(r), r=not_callable())],
+    "robots.bimanual_experiment.reachable": [C("arms", lambda a: robots.bimanual_experiment.reachable(a, {}), a=not_callable())],
+    "robots.bimanual_experiment.detection_study": [C("tutor", lambda t: robots.bimanual_experiment.detection_study(t), t=not_callable())],
+    "robots.bimanual_experiment.placement_study": [C("setup", lambda k: robots.bimanual_experiment.placement_study(k), k=not_callable())],
+})(fixture(lambda: robots.dual_arm.DualArm())))
+NO_INPUT.update({  # issue 20: result records, built by the learning phase and the sequencer
+    "robots.bimanual.Analysis": "a result record returned by analyse, not built from user input",
+    "robots.bimanual.Skill": "a result record returned by learn_skill, not built from user input",
+    "robots.bimanual.Execution": "a result record returned by Sequencer.run, not built from user input",
+    "robots.bimanual.RedundancyResolution": "a result record returned by learn_redundancy, not built from user input",
+    "robots.bimanual_tutor.BimanualDemo": "a result record returned by Tutor.demonstrate, not built from user input",
+})
 
 
 # ------------------------------------------------------------------ tests

@@ -344,6 +344,22 @@ RECIPES: dict[str, list[Recipe]] = {
 }
 
 
+# -- ds.limit_cycle (issue 20)
+def _limit_cycle_data():
+    t = np.arange(0.0, 6.0, 0.02)
+    X = np.c_[0.05 * np.cos(3 * t), 0.03 * np.sin(3 * t), 0.005 * np.sin(6 * t)]
+    return (X, np.gradient(X, t, axis=0)), {}
+
+
+RECIPES["ds.limit_cycle.LimitCycleDS"] = [Recipe(
+    lambda: _cls("LimitCycleDS")(n_harmonics=3),
+    _limit_cycle_data, lambda m: m.predict(_rows(3, 10, 3, 0.03)),
+    lambda args, kw: [BadInput("NaN in X", "X", (_nan(args[0]), args[1])),
+                      BadInput("X 1-D", "X", (args[0][:, 0], args[1])),
+                      BadInput("Xdot with fewer rows", "Xdot", (args[0], args[1][:-1]))],
+    ("gain", -1.0))]
+
+
 def _recipe_for(name):
     """The recipes of a discovered class: by its full name, else by its class name alone when
     that is unique among the recipes (a class that moved module keeps its recipe)."""
