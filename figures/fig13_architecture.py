@@ -6,7 +6,10 @@ demonstration per skill (a new demonstration by the tutor, not used for learning
 
 * primitive: mean distance of the held-out guide path to the primitive's reproduction from the
   held-out start (discrete), or to the learned cycle (periodic) [mm];
-* expansion: the other hand's position predicted from the held-out guide pose [mm];
+* expansion: the other hand's position predicted from the held-out guide pose [mm] (it includes
+  the tutor's variation of the stick's turn between demonstrations: the follow fraction α varies
+  by ±0.04, which turns a 0.31 m stick by a degree or so; the hands' relative pose, the tool
+  constraint, is what the expansion keeps: see the right panel);
 * modulation: an analytic transform (exact);
 * redundancy resolution: FK(q̂(p)) against p for the held-out hand poses (the learned map alone)
   [mm], after the DLS steps [mm], and the joint distance of the result to the tutor's
@@ -96,14 +99,14 @@ def main(argv=None):
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 6.2), gridspec_kw={"width_ratios": [1.35, 1]})
     ax.set_xlim(0, 10)
-    ax.set_ylim(0, 10)
+    ax.set_ylim(-0.3, 10)
     ax.axis("off")
     boxes = [(9.0, "Sequencer layer", "selects skills; switches on completion or an external signal;\n"
               "modulation signals filtered (critically damped), speed gates at starts/stops"),
              (7.3, "Movement primitive of g (guiding hand)", f"SEDS per discrete motion, stable limit cycle if periodic\n"
               f"held-out path error {lev['primitive']:.2f} mm"),
              (5.6, "Task expansion g → (p_l, p_r)", f"ELM, in the guiding hand's frame\nheld-out other-hand error "
-              f"{lev['expansion']:.2f} mm"),
+              f"{lev['expansion']:.2f} mm (with the tutor's variation between demonstrations)"),
              (3.9, "Modulation: speed, shift, rotation, scale", "analytic transform of g and of both hands (exact)"),
              (2.2, "Redundancy resolution p → q (per arm)", f"learned map alone {lev['learned_map']:.2f} mm; with DLS "
               f"{lev['dls']:.3f} mm;\njoint distance to the tutor's choice {lev['joint_choice']:.3f} rad"),
