@@ -38,7 +38,8 @@ import time
 import numpy as np
 
 from probmp import quick_mode
-from robots.bimanual import Modulation, evaluate_execution, simulate_in_plant
+from robots.bimanual import Modulation
+from robots.bimanual_execution import evaluate_execution, simulate_in_plant
 from robots.bimanual_experiment import detection_study, placement_study, teach_and_learn
 
 JUMP_BOUND = 0.5

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from probmp import quick_mode
-from robots.bimanual import Modulation, evaluate_execution
+from robots.bimanual import Modulation
+from robots.bimanual_execution import evaluate_execution
 from robots.bimanual_experiment import teach_and_learn
 
 #: one reachable new placement per skill (checked by the reach oracle in the benchmark's ranges)

@@ -32,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from probmp import quick_mode
-from robots.bimanual import Modulation, evaluate_execution
+from robots.bimanual import Modulation
+from robots.bimanual_execution import evaluate_execution
 from robots.bimanual_experiment import TAUGHT, teach_and_learn
 from robots.bimanual_tutor import default_skill
 

@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 
 from probmp.validation import check_int, check_random_state
-from robots.bimanual import (HolisticArchitecture, Modulation, SeparatedArchitecture, Sequencer, analyse,
-                             evaluate_execution, learn_redundancy, learn_skill)
+from robots.bimanual import Modulation, analyse, learn_redundancy, learn_skill
+from robots.bimanual_execution import HolisticArchitecture, SeparatedArchitecture, Sequencer, evaluate_execution
 from robots.bimanual_tutor import GRASP_POSTURE, Tutor, default_skill, random_skill
 from robots.dual_arm import ARMS, DualArm
 

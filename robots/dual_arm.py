@@ -55,6 +55,13 @@ def check_arm(arm) -> str:
     return arm
 
 
+def check_arms(arms):
+    """``arms`` must be a :class:`DualArm`."""
+    if not isinstance(arms, DualArm):
+        raise TypeError(f"arms must be a robots.dual_arm.DualArm, got {type(arms).__name__}")
+    return arms
+
+
 class DualArm:
     """The iCub's arms with the torso and head held at ``robot.home``.
 

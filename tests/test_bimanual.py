@@ -1,4 +1,4 @@
-"""robots.bimanual: the learning phase, the separated and holistic architectures, the sequencer.
+"""robots.bimanual, robots.bimanual_execution: the learning phase, the separated and holistic architectures, the sequencer.
 
 One small setup (3 demonstrations per skill, SEDS without refinement) serves every test.
 """
@@ -6,8 +6,8 @@ One small setup (3 demonstrations per skill, SEDS without refinement) serves eve
 import numpy as np
 import pytest
 
-from robots.bimanual import (PERIODIC_R, Modulation, Sequencer, analyse, blend_poses, evaluate_execution,
-                             periodicity, segments, simulate_in_plant)
+from robots.bimanual import PERIODIC_R, Modulation, analyse, periodicity, segments
+from robots.bimanual_execution import Sequencer, blend_poses, evaluate_execution, simulate_in_plant
 from robots.bimanual_experiment import TAUGHT, reachable, teach_and_learn
 from robots.dual_arm import Stick
 
