@@ -32,6 +32,14 @@ def test_detection_is_right_on_every_taught_demonstration(setup):
     assert len(setup["skills"]["lift_and_place"].primitives) == 2
 
 
+def test_detection_is_right_on_skills_drawn_with_other_parameters(setup):
+    from robots.bimanual_experiment import detection_study
+
+    det = detection_study(setup["tutor"], n_random=3, random_state=5)
+    assert [r["correct"] for r in det["random"]] == [True] * 3, det["random"]
+    assert len({r["kind"] for r in det["random"]}) >= 2        # the draws cover more than one kind
+
+
 def test_the_periodicity_test_separates_a_cycle_from_a_reach():
     t = np.arange(0, 6, 0.02)
     cycle = np.c_[0.03 * np.cos(4 * t), 0.03 * np.sin(4 * t), 0 * t]
