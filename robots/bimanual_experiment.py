@@ -152,8 +152,10 @@ def placement_study(setup: dict, n_placements: int = 20, random_state=2, max_dra
         for key in ("separated", "open_loop", "holistic"):
             try:
                 ex = seq.run([(name, mod)], setup[key])
+                row["separated_reach_ok"] = row.get("separated_reach_ok", True)
             except ValueError:
                 failures += key == "separated"
+                row["separated_reach_ok"] = False
                 ex = seq.run([(name, mod)], setup[key], check_reach=False)
             ev = evaluate_execution(ex, arms, stick)
             row[key] = {"tool_error_mm": float(np.median(ev["tool_error_mm"])),
