@@ -25,6 +25,18 @@ hand), 4 demonstrations each; the learning phase sees the joint recordings only.
   joint-velocity change per 20 ms step against the bound 0.5 rad/s, with and without the
   modulation filter; the tool-constraint error of the plant's motion.
 
+Measured (full settings, one BLAS thread): detection 12/12 taught and 20/20 further
+demonstrations (autocorrelation peak ≥ 0.90 for every periodic one, ≤ 0.0 for every other one,
+threshold 0.7); over 20 new placements (6 draws refused by the oracle; in 1 placement the
+separated architecture's own reach check flagged a few samples, max 1.9 mm) the median
+tool-constraint error is 0.06 mm separated (max over placements 1.0 mm; angle 0.04°), 6.5 mm
+for its learned maps without the DLS steps, 29.2 mm holistic (max 116 mm; angle 24°) — 450×;
+the guide's error 0.02 mm against 7.7 mm; joint-limit violations 0 against 16292 joint values
+of the holistic command; at the demonstrated placement the holistic map is close (0.7 mm). The
+sequence: largest joint-velocity change 0.13 rad/s per step with the filtered new placement
+(3.9 rad/s unfiltered), in the plant 0.14 rad/s, tool error 0.06 mm median (1.1 mm max),
+tracking error 0.009 rad.
+
 Usage: ``python benchmarks/bimanual.py [--json PATH]`` (``PROBMP_QUICK=1``: 3 demonstrations per
 skill, no SEDS refinement, 6 placements, 6 further demonstrations).
 """
