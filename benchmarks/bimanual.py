@@ -148,6 +148,27 @@ def main(argv=None):
           f"{s['max_velocity_jump_unfiltered']:.3f}); plant ({time.time() - t0:.1f} s): tool "
           f"{s['plant_tool_error_mm_median']:.2f} mm median, {s['plant_tool_error_mm_max']:.2f} max, tracking "
           f"{track:.4f} rad, velocity change {s['plant_max_velocity_jump']:.3f} rad/s")
+    # two different skills: stir (periodic, left hand guides) then lift (discrete, right hand), the
+    # lift placed 8 mm lower (the lift from the stir's end reaches the edge of the arms' reach)
+    two = [("stir", Modulation()), ("lift", Modulation(shift=(0.0, 0.0, -0.008)))]
+    try:
+        ex2 = seq.run(two, setup["separated"])
+        reach_ok = True
+    except ValueError:
+        ex2, reach_ok = seq.run(two, setup["separated"], check_reach=False), False
+    ev2 = evaluate_execution(ex2, arms, stick)
+    ev2s = evaluate_execution(simulate_in_plant(ex2, arms), arms, stick)
+    out["sequence_stir_lift"] = {"switches_s": ex2.switches, "reach_ok": reach_ok,
+                                 "max_velocity_jump": ev2["max_velocity_jump"],
+                                 "tool_error_mm_median": float(np.median(ev2["tool_error_mm"])),
+                                 "tool_error_mm_max": float(np.max(ev2["tool_error_mm"])),
+                                 "plant_tool_error_mm_median": float(np.median(ev2s["tool_error_mm"])),
+                                 "plant_max_velocity_jump": ev2s["max_velocity_jump"]}
+    s2 = out["sequence_stir_lift"]
+    print(f"sequence stir -> lift (switch at {ex2.switches[1]:.2f} s, reach check {'passed' if reach_ok else 'FAILED'}): "
+          f"velocity change {s2['max_velocity_jump']:.3f} rad/s, tool {s2['tool_error_mm_median']:.2f} mm median, "
+          f"{s2['tool_error_mm_max']:.2f} max; plant tool {s2['plant_tool_error_mm_median']:.2f} mm, velocity change "
+          f"{s2['plant_max_velocity_jump']:.3f} rad/s")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

@@ -58,7 +58,9 @@ class SeparatedArchitecture:
         """Joint trajectories for skill states ξ (n, 3) under modulation rows (n, 6).
 
         ``blend`` = (T_from, b): hand poses (dict arm -> (4, 4)) where the previous skill left the
-        hands and weights b (n,) ∈ [0, 1] of this skill's poses (:func:`blend_poses`).
+        hands and weights b (n,) ∈ [0, 1] of this skill's poses: the guiding hand's pose and the
+        other hand's pose relative to it blend separately (:func:`blend_poses`), so the hands'
+        relative pose — the stick — moves only between the two skills' (nearly equal) grips.
 
         Returns
         -------
@@ -82,7 +84,7 @@ class SeparatedArchitecture:
         """
         T_cmd, g = skill.expand(xi, modulation)
         if blend is not None:
-            T_cmd = {a: blend_poses(blend[0][a], T_cmd[a], blend[1]) for a in ARMS}
+            T_cmd = _blend_rigid(blend[0], T_cmd, skill.guide, blend[1])
         Q, raw = {}, {}
         for arm in ARMS:
             raw[arm] = self.redundancy.predict(arm, T_cmd[arm])
@@ -135,7 +137,7 @@ class HolisticArchitecture:
         ``commanded`` is the map's unclipped output."""
         T_cmd, g = skill.expand(xi, modulation)
         if blend is not None:
-            T_cmd = {a: blend_poses(blend[0][a], T_cmd[a], blend[1]) for a in ARMS}
+            T_cmd = _blend_rigid(blend[0], T_cmd, skill.guide, blend[1])
         out = self.maps[skill.name].predict(g)
         raw = {"right": out[:, :7], "left": out[:, 7:]}
         Q = {a: np.clip(raw[a], self.arms.lower[a], self.arms.upper[a]) for a in ARMS}
@@ -196,6 +198,14 @@ def blend_poses(T_from, T_to, b):
     T[:, :3, :3] = T_to[:, :3, :3] @ Rotation.from_rotvec(rv).as_matrix()
     T[:, :3, 3] = b[:, None] * T_to[:, :3, 3] + (1.0 - b)[:, None] * np.asarray(T_from)[:3, 3]
     return T
+
+
+def _blend_rigid(T_from, T_cmd, guide, b):
+    """Blend the guiding hand's poses and the other hand's pose relative to it (:func:`blend_poses`)."""
+    other = "left" if guide == "right" else "right"
+    T_g = blend_poses(T_from[guide], T_cmd[guide], b)
+    rel = blend_poses(np.linalg.solve(T_from[guide], T_from[other]), np.linalg.solve(T_cmd[guide], T_cmd[other]), b)
+    return {guide: T_g, other: T_g @ rel}
 
 
 def _gate(t, ramp):
@@ -311,7 +321,9 @@ class Sequencer:
                 if last_phase is not None:
                     cycles += ((ph - last_phase + np.pi) % (2 * np.pi) - np.pi) / (2 * np.pi)
                 last_phase = ph
-                if cycles >= self.n_cycles and not stopping:
+                # the stop gate turns half a ramp's worth of phase more: begin it early so that the
+                # skill comes to rest where it started (a following skill starts from there)
+                if cycles >= self.n_cycles - 0.5 * ramp * m[0] / prim.period_ and not stopping:
                     stopping, t_stop = True, t
                 done = stopping and t - t_stop >= ramp
             else:
