@@ -20,22 +20,24 @@ hand), 4 demonstrations each; the learning phase sees the joint recordings only.
   the architecture's command outside the limits, summed over the placements (the holistic
   command is its ELM output; the separated one comes from the limit-clipped DLS).
   The demonstrated placement (no modulation) is reported too.
-* **Sequence**: ``lift_and_place`` (two primitives) with a new placement signalled at t = 1 s,
+* **Sequences**: ``lift_and_place`` (two primitives) with a new placement signalled at t = 1 s,
   executed by the sequencer and tracked on the Drake iCub (1 kHz, inverse dynamics); the largest
   joint-velocity change per 20 ms step against the bound 0.5 rad/s, with and without the
-  modulation filter; the tool-constraint error of the plant's motion.
+  modulation filter; the tool-constraint error of the plant's motion. Then two different skills,
+  ``stir`` → ``lift`` (lift placed 8 mm lower), switching when the stir's cycles are done.
 
 Measured (full settings, one BLAS thread): detection 12/12 taught and 20/20 further
 demonstrations (autocorrelation peak ≥ 0.90 for every periodic one, ≤ 0.0 for every other one,
 threshold 0.7); over 20 new placements (6 draws refused by the oracle; in 1 placement the
-separated architecture's own reach check flagged a few samples, max 1.9 mm) the median
-tool-constraint error is 0.06 mm separated (max over placements 1.0 mm; angle 0.04°), 6.5 mm
-for its learned maps without the DLS steps, 29.2 mm holistic (max 116 mm; angle 24°) — 450×;
-the guide's error 0.02 mm against 7.7 mm; joint-limit violations 0 against 16292 joint values
-of the holistic command; at the demonstrated placement the holistic map is close (0.7 mm). The
+separated architecture's own reach check flagged a few samples) the median tool-constraint
+error is 0.06 mm separated (max over placements 1.0 mm; angle 0.04°), 6.4 mm for its learned
+maps without the DLS steps, 29.9 mm holistic (max 116 mm; angle 24°) — 460×; the guide's error
+0.02 mm against 7.7 mm; joint-limit violations 0 against 16240 joint values of the holistic
+command; at the demonstrated placement the holistic map is close (0.7 mm). The lift_and_place
 sequence: largest joint-velocity change 0.13 rad/s per step with the filtered new placement
 (3.9 rad/s unfiltered), in the plant 0.14 rad/s, tool error 0.06 mm median (1.1 mm max),
-tracking error 0.009 rad.
+tracking error 0.009 rad. stir → lift: 0.32 rad/s, tool error 0.06 mm median, 2.1 mm max
+(plant 0.11 mm, 0.29 rad/s).
 
 Usage: ``python benchmarks/bimanual.py [--json PATH]`` (``PROBMP_QUICK=1``: 3 demonstrations per
 skill, no SEDS refinement, 6 placements, 6 further demonstrations).
