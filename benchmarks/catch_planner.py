@@ -53,7 +53,8 @@ def size_table(robot, chain, n_samples, X_out, rng_seed=0):
         n_params = (K - 1) + K * D + K * D * (D + 1) / 2
         bic = float(-2.0 * rs.gmm_.log_likelihood(Z_bic).sum() + n_params * np.log(len(Z_bic)))
         rows.append({"n_components": K, "heldout_log_likelihood": rs.holdout_log_likelihood_,
-                     "false_accept": float(rs.contains(X_out).mean()), "bic": bic})
+                     "false_accept": float(rs.contains(X_out).mean()),
+                     "false_accept_pose_only": float((rs.log_likelihood(X_out) >= rs.threshold_).mean()), "bic": bic})
     return rows
 
 
@@ -187,9 +188,12 @@ def main(argv=None):
     parser.add_argument("--objects", nargs="*", default=list(GRASP_OBJECTS))
     parser.add_argument("--robots", nargs="*", default=list(ROBOTS))
     parser.add_argument("--no-sizes", action="store_true", help="skip the 5..30 Gaussians table")
-    parser.add_argument("--components", type=int, default=10, help="Gaussians of the reachable space (default 10)")
-    parser.add_argument("--keep-reach", type=float, default=0.85,
-                        help="decision threshold: held-out reachable poses it keeps (default 0.85)")
+    parser.add_argument("--components", type=int, default=22,
+                        help="Gaussians of the reachable space's 9-D mixture (default 22, the published LWR size)")
+    parser.add_argument("--wrist-components", type=int, default=20,
+                        help="Gaussians of the reachable space's wrist-centre mixture (default 20)")
+    parser.add_argument("--keep-reach", type=float, default=0.9,
+                        help="decision thresholds: held-out reachable poses (and wrist centres) they keep (default 0.9)")
     parser.add_argument("--keep-grasp", type=float, default=0.95,
                         help="decision threshold: held-out demonstrated grasps it keeps (default 0.95)")
     parser.add_argument("--verify-restarts", type=int, default=4,
@@ -203,32 +207,35 @@ def main(argv=None):
     n_babble = 8000 if quick else 20000
     results = {"settings": {"throws_per_object": n_throws, "candidate_times": N_CANDIDATES, "now": NOW,
                             "time_to_reach": TIME_TO_REACH, "babbling": n_babble,
-                            "keep_reach": args.keep_reach, "reachable_components": args.components, "keep_grasp": args.keep_grasp}}
+                            "keep_reach": args.keep_reach, "reachable_components": args.components,
+                            "wrist_components": args.wrist_components, "keep_grasp": args.keep_grasp}}
     from robots.plant import load
 
     if args.convergence_only:
         rs = ReachableSpace("icub", ROBOTS["icub"][0], n_components=args.components, n_samples=n_babble,
-                            keep=args.keep_reach, random_state=0).fit()
+                            keep=args.keep_reach, wrist_components=args.wrist_components, random_state=0).fit()
         results["convergence"] = convergence(rs, args.plot)
         args.robots = []
     for robot_name in args.robots:
         chain = ROBOTS[robot_name][0]
         rob = load(robot_name)
         rs = ReachableSpace(robot_name, chain, n_components=args.components, n_samples=n_babble,
-                            keep=args.keep_reach, random_state=0).fit()
+                            keep=args.keep_reach, wrist_components=args.wrist_components, random_state=0).fit()
         Qb, Xb = babble(robot_name, chain, 20000, random_state=3)
         _, Xd = babble(robot_name, chain, 100000 if not quick else 40000, random_state=4)
         Xdense = Xd[:, :3, 3]
-        print(f"\n== {robot_name} ({chain}): reachable space, {rs.n_components} Gaussians, threshold {rs.threshold_:.2f}")
+        print(f"\n== {robot_name} ({chain}): reachable space, {rs.n_components} Gaussians (threshold {rs.threshold_:.2f}), "
+              f"wrist centre {rs.wrist_components} Gaussians (threshold {rs.wrist_threshold_:.2f})")
         res = {}
         if not args.no_sizes:
             X_out = outside_poses(Xdense, 2000, random_state=7)
             table = size_table(robot_name, chain, n_babble, X_out)
             best = min(table, key=lambda r: r["bic"])["n_components"]
             print(f"  BIC's choice among {SIZES}: {best} (default 10)")
-            print("  K  | held-out mean log-lik | false-accept (outside) | BIC")
+            print("  K  | held-out mean log-lik | false-accept (outside): pose + wrist (pose only) | BIC")
             for r in table:
-                print(f"  {r['n_components']:2d} | {r['heldout_log_likelihood']:21.2f} | {r['false_accept']:22.3f} | {r['bic']:.4g}")
+                print(f"  {r['n_components']:2d} | {r['heldout_log_likelihood']:21.2f} | {r['false_accept']:30.3f} "
+                      f"({r['false_accept_pose_only']:.3f}) | {r['bic']:.4g}")
             res["sizes"] = table
             res["bic_choice"] = best
         print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | decision ms (cpu) | IK ms | speedup")

@@ -4,28 +4,34 @@ Report Sec. 1.2.2 (Kim, Shukla & Billard, T-RO 2014). Given a predicted trajecto
 object (its point of interest p_t and orientation R_t at candidate times t), a hand pose with
 features z (:mod:`robots.workspace`) scores
 
-    s_t(z) = log p_R(z) + log p_G(A_tᵀ (z − b_t)),   A_t = diag(R_t, R_t, R_t), b_t = (p_t, 0, 0),
+    s_t(z) = log p_R(z) + log p_W(w(z)) + log p_G(A_tᵀ (z − b_t)),
+    A_t = diag(R_t, R_t, R_t), b_t = (p_t, 0, 0),
 
-the reachable-space density of the pose plus the graspable-space density of the same pose in
+the reachable-space density of the pose, the density of its wrist centre w = p + R c (the
+second mixture of :class:`robots.workspace.ReachableSpace`, which carries most of the
+reachability near the workspace's edge), and the graspable-space density of the same pose in
 the object's frame at t (A_t is orthogonal, so the transformed graspable components are the
 Gaussians N(A_t μ_j + b_t, A_t Σ_j A_tᵀ) — closed form). :meth:`CatchPlanner.plan` finds the
 best pose per candidate time in two vectorised stages, without IK and without a generic
 optimiser:
 
-1. **seeds**, for all candidate times at once: every graspable component mean carried to the
-   world at t (A_t μ_j + b_t; its graspable term is precomputed, its reachable term is one
-   batched evaluation of the T·K_g seeds); the best seed of each time scores it;
+1. **seeds**, for all candidate times at once: every graspable component mean, made a pose
+   in the object frame once, carried to the world at t (rotation and wrist centre by one
+   batched product; its graspable term is precomputed); the wrist term of all T·K_g seeds and
+   the 9-D term of the ``n_seeds`` best of each time are batched evaluations; the best seed
+   of each time scores it;
 2. **refinement** of the ``n_refine`` best times by ``n_iter`` fixed-point (mean-shift) steps
-   of the product of the two mixtures, z ← (Σ_k γ_k Λ_k)⁻¹ Σ_k γ_k Λ_k μ_k over the reachable
-   components and the transformed graspable ones (γ the responsibilities of z in each
-   mixture; the step never decreases s_t before the projection), each step followed by the
-   Gram–Schmidt projection back onto poses (the seed is kept where the projected steps did not
-   improve it).
+   of the product of the three mixtures, z ← (Σ_k γ_k Λ_k)⁻¹ Σ_k γ_k Λ_k μ_k over the
+   reachable components, the wrist components (linear in z once the approach axis is frozen
+   for the step) and the transformed graspable ones (γ the responsibilities), each step
+   followed by the Gram–Schmidt projection back onto poses (the seed is kept where the
+   projected steps did not improve it).
 
-The best refined pose is the catch; the object is **catchable** when that pose passes both
-spaces' calibrated thresholds and its time is reachable in time: candidate times t with
-t − now < ``time_to_reach`` (seconds, or a function of the object's position at t, a
-placeholder for the arm's DS of the next issue) are excluded before anything is evaluated.
+The best refined pose is the catch; the object is **catchable** when that pose passes the
+three calibrated thresholds (pose, wrist centre, grasp) and its time is reachable in time:
+candidate times t with t − now < ``time_to_reach`` (seconds, or a function of the object's
+position at t, a placeholder for the arm's DS of the next issue) are excluded before anything
+is evaluated.
 
 :class:`IKCatchSearch` is the baseline: damped-least-squares IK (:func:`robots.ik.solve`) at
 demonstrated grasp poses carried along the same candidate times — the ground truth of the
@@ -61,10 +67,14 @@ class CatchPlan:
     hand_pose : ndarray (4, 4)
         The hand pose in the world (NaN when no candidate time is feasible).
     score : float
-        log p_R + log p_G of the pose (−inf when no candidate is feasible).
-    reach_log_likelihood, grasp_log_likelihood : float
+        log p_R + log p_W + log p_G of the pose (−inf when no candidate is feasible).
+    reach_log_likelihood : float
+        log p_R + log p_W: the reachable space's 9-D and wrist-centre log densities.
+    grasp_log_likelihood : float
     candidate_scores : ndarray (T,)
         The best seed score per candidate time (−inf where excluded by the time to reach).
+    wrist_log_likelihood : float
+        log p_W alone.
     """
 
     catchable: bool
@@ -75,28 +85,30 @@ class CatchPlan:
     reach_log_likelihood: float
     grasp_log_likelihood: float
     candidate_scores: np.ndarray
+    wrist_log_likelihood: float = float("nan")
 
 
 class _Mixture:
-    """Whitened Gaussians of a fitted mixture over the 9 pose features (precomputed once)."""
+    """Whitened Gaussians of a fitted mixture over d features (precomputed once)."""
 
     def __init__(self, gmm):
         self.means = np.ascontiguousarray(gmm.means_)
+        K, d = self.means.shape
         L = np.linalg.cholesky(gmm.covariances_)
         Linv = np.linalg.inv(L)
-        K = len(Linv)
         # all whitening maps stacked: L_k⁻¹ (z − μ_k) = (z @ Wᵀ)_k − L_k⁻¹ μ_k, one GEMM for all k
-        self.white_stack_T = np.ascontiguousarray(Linv.reshape(K * 9, 9).T)  # (9, K·9)
-        self.white_offsets = np.einsum("kij,kj->ki", Linv, self.means).reshape(K * 9)
+        self.white_stack_T = np.ascontiguousarray(Linv.reshape(K * d, d).T)  # (d, K·d)
+        self.white_offsets = np.einsum("kij,kj->ki", Linv, self.means).reshape(K * d)
         # −½ × the block sums of the squared whitened coordinates, as one more GEMM (a numpy
         # reduction over a short last axis is several times slower)
-        self.block_sum = np.kron(np.eye(K), np.full((9, 1), -0.5))  # (K·9, K)
+        self.block_sum = np.kron(np.eye(K), np.full((d, 1), -0.5))  # (K·d, K)
         self.precisions = np.einsum("kji,kjl->kil", Linv, Linv)
+        self.precisions_flat = np.ascontiguousarray(self.precisions.reshape(K, d * d))
         self.prec_means = np.einsum("kij,kj->ki", self.precisions, self.means)
-        self.log_c = np.log(gmm.weights_) - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 4.5 * _LOG_2PI
+        self.log_c = np.log(gmm.weights_) - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 0.5 * d * _LOG_2PI
 
     def log_terms(self, Z):
-        """(N, 9) -> (N, K) log π_k N(z; μ_k, Σ_k)."""
+        """(N, d) -> (N, K) log π_k N(z; μ_k, Σ_k)."""
         w = Z @ self.white_stack_T
         w -= self.white_offsets
         w *= w
@@ -107,7 +119,9 @@ class _Mixture:
     def log_density(self, Z):
         t = self.log_terms(Z)
         m = t.max(1)
-        return m + np.log(np.exp(t - m[:, None]).sum(1))
+        t -= m[:, None]
+        np.exp(t, out=t)
+        return m + np.log(t.sum(1))
 
     def responsibilities(self, Z):
         t = self.log_terms(Z)
@@ -131,6 +145,10 @@ class CatchPlanner:
         Candidate times refined after the seeding stage.
     n_iter : int
         Fixed-point steps of the refinement.
+    n_seeds : int
+        Seeds per candidate time whose 9-D reachable density is evaluated: the best by the
+        wrist-centre and graspable terms (all of them when ``n_seeds`` ≥ the graspable
+        components).
 
     Notes
     -----
@@ -138,7 +156,7 @@ class CatchPlanner:
     gives the method.
     """
 
-    def __init__(self, reachable, graspable, n_refine: int = 3, n_iter: int = 2):
+    def __init__(self, reachable, graspable, n_refine: int = 3, n_iter: int = 2, n_seeds: int = 12):
         if not isinstance(reachable, ReachableSpace):
             raise TypeError(f"reachable must be a ReachableSpace, got {type(reachable).__name__}")
         if not isinstance(graspable, GraspableSpace):
@@ -149,10 +167,20 @@ class CatchPlanner:
         self.graspable = graspable
         self.n_refine = check_int(n_refine, "n_refine", minimum=1)
         self.n_iter = check_int(n_iter, "n_iter", minimum=0)
+        self.n_seeds = check_int(n_seeds, "n_seeds", minimum=1)
         self._r = _Mixture(reachable.gmm_)
+        self._w = _Mixture(reachable.wrist_gmm_)
+        self._c = np.array(reachable.wrist_offset_, float)
         self._g = _Mixture(graspable.gmm_)
-        self._g_at_own = self._g.log_density(self._g.means)
-        self._g_means_rows = self._g.means.reshape(-1, 3, 3)  # rows p, R e_x, R e_y
+        # the graspable means made poses (object frame); rows p, R e_x, R e_y and the wrist
+        # centre p + R c, each carried to the world at t by R_t (· + p_t for p and w)
+        G = features_to_poses(self._g.means)
+        self._g_rows = np.ascontiguousarray(np.stack([G[:, :3, 3], G[:, :3, 0], G[:, :3, 1],
+                                                      G[:, :3, 3] + G[:, :3, :3] @ self._c], 1))  # (Kg, 4, 3)
+        self._g_rows_flat = self._g_rows.reshape(-1, 3)
+        self._g_at_own = self._g.log_density(poses_to_features(G))
+        # w = M z + c_z (R e_z): the linear part M (3, 9) of the wrist centre in the features
+        self._M = np.concatenate([np.eye(3), self._c[0] * np.eye(3), self._c[1] * np.eye(3)], 1)
 
     # ------------------------------------------------------------ input checks
     @staticmethod
@@ -224,69 +252,114 @@ class CatchPlanner:
             return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
         R, p = R[idx], p[idx]
         n, Kg = idx.size, len(self._g.means)
-        # stage 1: seeds (the graspable means carried to the world at every candidate time)
-        A = np.einsum("tij,kmj->tkmi", R, self._g_means_rows)
+        # stage 1: seeds (the graspable means carried to the world at every candidate time):
+        # rows (p, R e_x, R e_y, w) of every mean, rotated by R_t in one batched product
+        A = np.matmul(self._g_rows_flat, R.transpose(0, 2, 1)).reshape(n, Kg, 4, 3)
         A[:, :, 0] += p[:, None]
-        ZA = A.reshape(n * Kg, 9)
-        sA = self._r.log_density(ZA).reshape(n, Kg) + self._g_at_own
+        A[:, :, 3] += p[:, None]
+        A = A.reshape(n * Kg, 12)
+        pre = self._w.log_density(A[:, 9:]).reshape(n, Kg) + self._g_at_own
+        # the 9-D term for the best seeds of each time by the wrist and grasp terms
+        k = min(self.n_seeds, Kg)
+        cols = np.argpartition(-pre, k - 1, axis=1)[:, :k] if k < Kg else np.broadcast_to(np.arange(Kg), (n, Kg))
+        rows = (np.arange(n)[:, None] * Kg + cols).reshape(-1)
+        sA = (self._r.log_density(A[rows, :9]) + pre.reshape(-1)[rows]).reshape(n, k)
         jA = sA.argmax(1)
         scores[idx] = sA[np.arange(n), jA]
         # stage 2: refine the best times
         m = min(self.n_refine, n)
         top = np.argsort(-scores[idx], kind="stable")[:m]
-        Z = ZA.reshape(n, Kg, 9)[top, jA[top]]
-        Rm, pm = R[top], p[top]
-        Z, lr, lg = self._refine(Z, Rm, pm)
-        total = lr + lg
-        ok = (lr >= self.reachable.threshold_) & (lg >= self.graspable.threshold_)
+        Z = A[rows.reshape(n, k)[top, jA[top]], :9]
+        Z, lr, lw, lg = self._refine(Z, R[top], p[top])
+        total = lr + lw + lg
+        ok = (lr >= self.reachable.threshold_) & (lw >= self.reachable.wrist_threshold_) & (lg >= self.graspable.threshold_)
         pick = int(np.argmax(np.where(ok, total, -np.inf))) if ok.any() else int(np.argmax(total))
         k = int(idx[top[pick]])
         pose = features_to_poses(Z[pick:pick + 1])[0]
-        return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick]),
-                         float(lg[pick]), scores)
+        return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick] + lw[pick]),
+                         float(lg[pick]), scores, float(lw[pick]))
+
+    @staticmethod
+    def _project(Z):
+        """Feature rows (m, 9) -> the feature rows of the nearest poses (Gram–Schmidt), and e_z."""
+        a = Z[:, 3:6] / np.sqrt(np.einsum("ij,ij->i", Z[:, 3:6], Z[:, 3:6]))[:, None]
+        b = Z[:, 6:9] - np.einsum("ij,ij->i", a, Z[:, 6:9])[:, None] * a
+        b /= np.sqrt(np.einsum("ij,ij->i", b, b))[:, None]
+        out = np.empty_like(Z)
+        out[:, :3], out[:, 3:6], out[:, 6:9] = Z[:, :3], a, b
+        ez = np.empty_like(a)
+        ez[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+        ez[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+        ez[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        return out, ez
 
     def _to_object(self, Z, R, p):
         rows = Z.reshape(-1, 3, 3).copy()
         rows[:, 0] -= p
-        return np.einsum("mji,mrj->mri", R, rows).reshape(-1, 9)
+        return np.matmul(rows, R).reshape(-1, 9)
 
     def _refine(self, Z, R, p):
-        """Mean-shift steps of the product density at times with object frames (R, p); projected."""
-        r, g = self._r, self._g
+        """Fixed-point steps of the product density at times with object frames (R, p); projected.
+
+        Per step, with the hand's approach axis e_z = e_x × e_y frozen, the wrist centre
+        w = M z + c_z e_z is linear in z (M = [I, c_x I, c_y I]), so each of the three mixtures
+        contributes precisions and precision-weighted means in z, and
+        z ← (Σ γ Λ)⁻¹ Σ γ Λ μ over all of their components (γ the responsibilities), followed
+        by the projection back onto poses.
+        """
+        r, wm, g = self._r, self._w, self._g
         m = len(Z)
-        Z0 = Z = poses_to_features(features_to_poses(Z))
+        a = np.array([1.0, self._c[0], self._c[1]])
+        aa = np.outer(a, a)[None, :, None, :, None]
+        B = np.zeros((m, 9, 9))  # diag(R, R, R): the object frame's action on the features
+        B[:, 0:3, 0:3] = B[:, 3:6, 3:6] = B[:, 6:9, 6:9] = R
+        b = np.zeros((m, 9))
+        b[:, :3] = p
+        Z0, ez = Z, None
+        Z, ez = self._project(Z)
+        Z0 = Z
         for _ in range(self.n_iter):
             gr, _ = r.responsibilities(Z)
-            gg, _ = g.responsibilities(self._to_object(Z, R, p))
-            H = np.einsum("mk,kij->mij", gr, r.precisions)
+            gw, _ = wm.responsibilities(Z[:, :3] + self._c[0] * Z[:, 3:6] + self._c[1] * Z[:, 6:9] + self._c[2] * ez)
+            Zo = np.matmul((Z - b)[:, None, :], B)[:, 0]
+            gg, _ = g.responsibilities(Zo)
+            H = (gr @ r.precisions_flat).reshape(m, 9, 9)
             h = gr @ r.prec_means
-            Hg = np.einsum("mk,kij->mij", gg, g.precisions).reshape(m, 3, 3, 3, 3)
-            hg = (gg @ g.prec_means).reshape(m, 3, 3)
-            Hw = np.einsum("mxi,maibj,myj->maxby", R, Hg, R).reshape(m, 9, 9)
-            b = np.zeros((m, 9))
-            b[:, :3] = p
-            hw = np.einsum("mxi,mai->max", R, hg).reshape(m, 9) + np.einsum("mij,mj->mi", Hw, b)
-            Z_new = np.linalg.solve(H + Hw, (h + hw)[..., None])[..., 0]
-            Z = poses_to_features(features_to_poses(Z_new))
+            H3 = (gw @ wm.precisions_flat).reshape(m, 3, 3)
+            h3 = gw @ wm.prec_means - np.matmul(H3, (self._c[2] * ez)[..., None])[..., 0]
+            H += (aa * H3[:, None, :, None, :]).reshape(m, 9, 9)
+            h += (a[None, :, None] * h3[:, None, :]).reshape(m, 9)
+            Hg = np.matmul(np.matmul(B, (gg @ g.precisions_flat).reshape(m, 9, 9)), B.transpose(0, 2, 1))
+            h += np.matmul(B, (gg @ g.prec_means)[..., None])[..., 0] + np.matmul(Hg, b[..., None])[..., 0]
+            Z, ez = self._project(np.linalg.solve(H + Hg, h[..., None])[..., 0])
         # keep the seed where the projected steps did not improve it
         Zb = np.concatenate([Z0, Z])
         Rb, pb = np.concatenate([R, R]), np.concatenate([p, p])
-        lr = r.log_density(Zb)
-        lg = g.log_density(self._to_object(Zb, Rb, pb))
-        better = (lr[m:] + lg[m:]) >= (lr[:m] + lg[:m])
+        lr, lw, lg = self._scores(Zb, Rb, pb)
+        better = (lr[m:] + lw[m:] + lg[m:]) >= (lr[:m] + lw[:m] + lg[:m])
         pick = np.where(better, np.arange(m, 2 * m), np.arange(m))
-        return Zb[pick], lr[pick], lg[pick]
+        return Zb[pick], lr[pick], lw[pick], lg[pick]
+
+    def _wrist(self, Z):
+        """Wrist centres (m, 3) of feature rows that are poses."""
+        ex, ey = Z[:, 3:6], Z[:, 6:9]
+        return Z[:, :3] + self._c[0] * ex + self._c[1] * ey + self._c[2] * np.cross(ex, ey)
+
+    def _scores(self, Z, R, p):
+        return (self._r.log_density(Z), self._w.log_density(self._wrist(Z)),
+                self._g.log_density(self._to_object(Z, R, p)))
 
     # ------------------------------------------------------------ model files
     def to_state(self):
         er, ar = pack(self.reachable, "reachable")
         eg, ag = pack(self.graspable, "graspable")
-        return {"reachable": er, "graspable": eg, "n_refine": self.n_refine, "n_iter": self.n_iter}, ar | ag
+        return {"reachable": er, "graspable": eg, "n_refine": self.n_refine, "n_iter": self.n_iter,
+                "n_seeds": self.n_seeds}, ar | ag
 
     @classmethod
     def from_state(cls, params, arrays):
         return cls(unpack(params["reachable"], arrays, "reachable"), unpack(params["graspable"], arrays, "graspable"),
-                   n_refine=params["n_refine"], n_iter=params["n_iter"])
+                   n_refine=params["n_refine"], n_iter=params["n_iter"], n_seeds=params.get("n_seeds", 12))
 
 
 @dataclass

@@ -64,8 +64,8 @@ from probmp.gmm import GaussianMixture
 from probmp.io import pack, register, unpack
 from probmp.validation import check_array, check_fitted, check_int, check_random_state
 
-__all__ = ["CHAINS", "GRASP_OBJECTS", "poses_to_features", "features_to_poses", "check_poses",
-           "babble", "bic_scores", "grasp_demonstrations", "in_grasp_region", "outside_poses",
+__all__ = ["CHAINS", "WRIST_JOINTS", "GRASP_OBJECTS", "poses_to_features", "features_to_poses", "check_poses",
+           "babble", "wrist_offset", "wrist_points", "bic_scores", "grasp_demonstrations", "in_grasp_region", "outside_poses",
            "ReachableSpace", "GraspableSpace"]
 
 #: (robot, chain) -> the joints the babbling moves (the others stay at ``robot.home``).
@@ -77,6 +77,8 @@ CHAINS = {
                                   "r_wrist_pitch", "r_wrist_yaw"),
     ("kuka_lwr4", "arm"): ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6", "joint_7"),
 }
+#: (robot, chain) -> the last joints of the chain, whose axes meet in one point (the wrist centre).
+WRIST_JOINTS = {("icub", "right_arm"): 3, ("icub", "right_arm_torso"): 3, ("kuka_lwr4", "arm"): 3}
 #: The objects of :mod:`robots.throws` that have a grasp teacher.
 GRASP_OBJECTS = ("hammer", "racket", "bottle_empty", "bottle_half", "ball")
 
@@ -213,6 +215,77 @@ def babble(robot, chain: str, n_samples: int, random_state=None):
     Q = np.tile(rob.home, (n_samples, 1))
     Q[:, idx] = rng.uniform(rob.lower[idx], rob.upper[idx], size=(n_samples, len(idx)))
     return Q, rob.fk(Q)
+
+
+@functools.lru_cache(maxsize=8)
+def _wrist_offset(robot: str, chain: str) -> tuple:
+    rob = _load_robot(robot)
+    idx = [rob.joint_names.index(j) for j in CHAINS[(robot, chain)]]
+    wrist = idx[-WRIST_JOINTS[(robot, chain)]:]
+    rng = np.random.default_rng(0)
+    rows, rhs = [], []
+    for _ in range(4):  # four arm postures, the wrist moved through 50 configurations each
+        Q = np.tile(rob.home, (50, 1))
+        Q[:, idx] = rng.uniform(rob.lower[idx], rob.upper[idx])
+        Q[:, wrist] = rng.uniform(rob.lower[wrist], rob.upper[wrist], (50, len(wrist)))
+        X = rob.fk(Q)
+        # p_i + R_i c = w (one w per posture):  [R_i, -I] (c, w) = -p_i
+        A = np.zeros((50, 3, 3 + 12))
+        A[:, :, :3] = X[:, :3, :3]
+        A[:, :, 3 + 3 * len(rows):6 + 3 * len(rows)] = -np.eye(3)
+        rows.append(A.reshape(-1, 15))
+        rhs.append(-X[:, :3, 3].reshape(-1))
+    A, b = np.concatenate(rows), np.concatenate(rhs)
+    sol = np.linalg.lstsq(A, b, rcond=None)[0]
+    resid = np.abs(A @ sol - b).max()
+    if resid > 1e-4:
+        raise ValueError(f"the wrist joints of {robot}'s {chain} do not meet in one point (residual {resid:.2g} m)")
+    return tuple(float(v) for v in sol[:3])
+
+
+def wrist_offset(robot: str, chain: str) -> np.ndarray:
+    """The wrist centre in the hand frame: the point of the hand that the wrist joints do not move.
+
+    The last :data:`WRIST_JOINTS` joints of the chain have axes that meet in one point (a
+    spherical wrist: the LWR 4+'s joints 5–7, the iCub's prosupination, pitch and yaw); that
+    point c (hand frame) is found by least squares over wrist motions at four arm postures
+    (ValueError when the axes do not meet within 0.1 mm; the iCub's meet within 5 µm).
+
+    Parameters
+    ----------
+    robot : {"icub", "kuka_lwr4"}
+    chain : str
+        A chain of :data:`CHAINS`.
+
+    Returns
+    -------
+    ndarray (3,)
+        c [m], in the robot's default hand frame.
+    """
+    if (robot, chain) not in CHAINS:
+        raise ValueError(f"robot and chain must be one of {sorted(CHAINS)}, got {(robot, chain)!r}")
+    return np.array(_wrist_offset(robot, chain))
+
+
+def wrist_points(poses, offset) -> np.ndarray:
+    """Wrist centres w = p + R c of hand poses.
+
+    Parameters
+    ----------
+    poses : array_like (n, 4, 4)
+        Finite homogeneous poses (the rotation blocks are not checked for orthonormality).
+    offset : array_like (3,)
+        c, the wrist centre in the hand frame (:func:`wrist_offset`).
+
+    Returns
+    -------
+    ndarray (n, 3)
+    """
+    P = check_array(poses, "poses", ndim=3)
+    if P.shape[1:] != (4, 4):
+        raise ValueError(f"poses must have shape (n, 4, 4), got {P.shape}")
+    c = check_array(offset, "offset", shape=(3,))
+    return P[:, :3, 3] + P[:, :3, :3] @ c
 
 
 def bic_scores(Z, candidates, covariance_type: str = "full", reg_covar: float = 1e-4, random_state=None) -> dict:
@@ -385,15 +458,19 @@ def in_grasp_region(obj: str, poses, tol_pos: float = 0.015, tol_rot: float = 20
 class _PoseMixture(BaseEstimator):
     """Shared fitting, queries and model-file state of the two pose mixtures."""
 
-    def _fit_features(self, Z, rng):
+    def _split(self, n, rng):
         check_int(self.n_components, "n_components", minimum=1)
         if not 0.0 < self.holdout < 0.9:
             raise ValueError(f"holdout must be in (0, 0.9), got {self.holdout!r}")
         if not 0.5 <= self.keep < 1.0:
             raise ValueError(f"keep must be in [0.5, 1), got {self.keep!r}")
-        perm = rng.permutation(len(Z))
-        n_hold = max(1, int(round(self.holdout * len(Z))))
-        hold, train = Z[perm[:n_hold]], Z[perm[n_hold:]]
+        perm = rng.permutation(n)
+        n_hold = max(1, int(round(self.holdout * n)))
+        return perm[n_hold:], perm[:n_hold]
+
+    def _fit_features(self, Z, rng, split=None):
+        train_idx, hold_idx = self._split(len(Z), rng) if split is None else split
+        hold, train = Z[hold_idx], Z[train_idx]
         if len(train) < self.n_components:
             raise ValueError(f"n_components={self.n_components} is larger than the training poses ({len(train)})")
         self.gmm_ = GaussianMixture(self.n_components, covariance_type=self.covariance_type,
@@ -484,6 +561,8 @@ class ReachableSpace(_PoseMixture):
     covariance_type, reg_covar, max_iter
         As :class:`probmp.gmm.GaussianMixture`.
     random_state : None, int or Generator
+    wrist_components : int
+        Gaussians of the wrist-centre mixture (see Notes).
 
     Attributes
     ----------
@@ -496,10 +575,34 @@ class ReachableSpace(_PoseMixture):
     n_train_ : int
     frame_ : str
         The hand frame of the poses.
+    wrist_offset_ : ndarray (3,)
+        The wrist centre c in the hand frame (:func:`wrist_offset`).
+    wrist_gmm_ : probmp.gmm.GaussianMixture
+        The mixture over wrist centres w = p + R c (3,).
+    wrist_threshold_ : float
+        Its held-out (1 − keep)-quantile.
+
+    Notes
+    -----
+    **Why a second mixture over the wrist centre.** Measured on grasp poses along simulated
+    throws, labelled by DLS IK (the benchmark's targets), the 9-D mixture separates reachable
+    from unreachable poses barely better than chance (ROC AUC 0.68–0.72 for the LWR 4+ with 10
+    to 100 Gaussians; a random forest on 2000 labelled poses does no better): near the edge
+    of the workspace, whether a pose is reached depends on where its *wrist centre* is, and in
+    the 9-D features that is a thin, orientation-dependent shell that smooth Gaussians spread
+    over. Both arms have a spherical wrist (the axes of the last three joints meet in one
+    point c of the hand frame), so the set of wrist centres w = p + R c is fixed by the joints
+    before the wrist, whatever the hand's orientation: a 3-D mixture of the babbled wrist
+    centres scores the same poses with AUC 0.83–0.90. The two are kept together: a pose is
+    reachable (:meth:`contains`) when both its 9-D density (orientation given position,
+    Fig. 6g) and its wrist-centre density reach their thresholds, and the catch planner adds
+    the two log densities. w transforms like a position under a change of frame, so the
+    planner carries it along a flight in closed form.
     """
 
     def __init__(self, robot="icub", chain="right_arm", n_components=10, n_samples=20000, holdout=0.2,
-                 keep=0.99, covariance_type="full", reg_covar=1e-4, max_iter=200, random_state=None):
+                 keep=0.99, covariance_type="full", reg_covar=1e-4, max_iter=200, random_state=None,
+                 wrist_components=20):
         self.robot = robot
         self.chain = chain
         self.n_components = n_components
@@ -510,6 +613,7 @@ class ReachableSpace(_PoseMixture):
         self.reg_covar = reg_covar
         self.max_iter = max_iter
         self.random_state = random_state
+        self.wrist_components = wrist_components
 
     def fit(self, X=None) -> "ReachableSpace":
         """Learn the mixture from hand poses, by default from a fresh motor babbling.
@@ -531,8 +635,46 @@ class ReachableSpace(_PoseMixture):
             check_int(self.n_samples, "n_samples", minimum=10)
             _, X = babble(self.robot, self.chain, self.n_samples, random_state=rng)
         X = check_poses(X, "X", tol=1e-4)
+        Kw = check_int(self.wrist_components, "wrist_components", minimum=1)
         self.frame_ = _load_robot(self.robot).default_frame if self.robot in ("icub", "kuka_lwr4") else ""
-        return self._fit_features(poses_to_features(X), rng)
+        train, hold = split = self._split(len(X), rng)
+        self._fit_features(poses_to_features(X), rng, split)
+        self.wrist_offset_ = wrist_offset(self.robot, self.chain)
+        W = wrist_points(X, self.wrist_offset_)
+        if len(train) < Kw:
+            raise ValueError(f"wrist_components={Kw} is larger than the training poses ({len(train)})")
+        self.wrist_gmm_ = GaussianMixture(Kw, covariance_type=self.covariance_type, reg_covar=0.1 * self.reg_covar,
+                                          max_iter=self.max_iter, random_state=rng).fit(W[train])
+        self.wrist_threshold_ = float(np.quantile(self.wrist_gmm_.log_likelihood(W[hold]), 1.0 - self.keep))
+        return self
+
+    def wrist_log_likelihood(self, poses) -> np.ndarray:
+        """Log density of the poses' wrist centres w = p + R c under :attr:`wrist_gmm_`.
+
+        Parameters
+        ----------
+        poses : array_like (n, 4, 4) or (4, 4)
+
+        Returns
+        -------
+        ndarray (n,)
+        """
+        check_fitted(self, "wrist_gmm_")
+        P = check_poses(poses, "poses", tol=1e-4)
+        return self.wrist_gmm_.log_likelihood(wrist_points(P, self.wrist_offset_))
+
+    def contains(self, poses) -> np.ndarray:
+        """Whether each pose passes both thresholds: the 9-D density and the wrist-centre density.
+
+        Parameters
+        ----------
+        poses : array_like (n, 4, 4) or (4, 4)
+
+        Returns
+        -------
+        ndarray (n,) of bool
+        """
+        return (self.log_likelihood(poses) >= self.threshold_) & (self.wrist_log_likelihood(poses) >= self.wrist_threshold_)
 
     def orientation_given_position(self, position) -> GaussianMixture:
         """p(R e_x, R e_y | p): the mixture over the 6 orientation features at one position (GMR).
@@ -581,11 +723,24 @@ class ReachableSpace(_PoseMixture):
         return self.gmm_.marginal([0, 1, 2]).log_likelihood(check_array(positions, "positions", shape=(None, 3)))
 
     def to_state(self):
-        return self._state({"frame": self.frame_})
+        check_fitted(self, "wrist_gmm_")
+        params, arrays = self._state({"frame": self.frame_, "wrist_offset": [float(v) for v in self.wrist_offset_],
+                                      "wrist_threshold": self.wrist_threshold_})
+        entry, more = pack(self.wrist_gmm_, "wrist_gmm")
+        params["wrist_gmm"] = entry
+        return params, arrays | more
 
     @classmethod
     def from_state(cls, params, arrays):
-        return cls._from(params, arrays, ["frame"])
+        params = dict(params)
+        wrist = unpack(params.pop("wrist_gmm"), arrays, "wrist_gmm")
+        if not isinstance(wrist, GaussianMixture) or wrist.n_features_in_ != 3:
+            raise ValueError("model file: the wrist mixture must be a GaussianMixture over 3 coordinates")
+        model = cls._from(params, arrays, ["frame", "wrist_offset", "wrist_threshold"])
+        model.wrist_gmm_ = wrist
+        model.wrist_offset_ = np.array(model.wrist_offset_, float)
+        model.wrist_threshold_ = float(model.wrist_threshold_)
+        return model
 
 
 @register

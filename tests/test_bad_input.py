@@ -903,6 +903,11 @@ CASES["ds.datasets.lasa.names_of_kind"] = [C("kind", lambda k: ds.datasets.lasa.
 NO_INPUT["robots.catch_planner.CatchPlan"] = "a result record returned by CatchPlanner.plan, not built from user input"
 NO_INPUT["robots.catch_planner.IKCatchResult"] = "a result record returned by IKCatchSearch.search, not built from user input"
 NO_INPUT["robots.ik.IKError"] = "an exception class: raised by solve/solve_batch, not called with user input"
+CASES.update({  # robots.workspace wrist centre (issue 16)
+    "robots.workspace.wrist_offset": [C("chain", lambda c: robots.workspace.wrist_offset("icub", c), c=strings().map(lambda s: "zz" + s))],
+    "robots.workspace.wrist_points": [C("poses", lambda P: robots.workspace.wrist_points(P, np.zeros(3)), P=st.one_of(nonfinite(2, 4, 4), wrong_shape(2, 4, 4))),
+                                      C("offset", lambda c: robots.workspace.wrist_points(np.eye(4)[None], c), c=st.one_of(nonfinite(3), wrong_shape(3)))],
+})
 
 
 # ------------------------------------------------------------------ tests

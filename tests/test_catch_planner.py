@@ -11,7 +11,7 @@ from robots.workspace import GraspableSpace, ReachableSpace, babble, grasp_demon
 
 @pytest.fixture(scope="module")
 def planner():
-    rs = ReachableSpace("icub", "right_arm_torso", n_components=10, n_samples=6000, keep=0.85, random_state=0).fit()
+    rs = ReachableSpace("icub", "right_arm_torso", n_components=22, n_samples=8000, keep=0.9, random_state=0).fit()
     gs = GraspableSpace("hammer", n_demos=1500, keep=0.95, random_state=0).fit()
     return CatchPlanner(rs, gs)
 
@@ -43,6 +43,10 @@ def test_plan_finds_the_pose_where_the_object_passes_through_the_workspace(plann
     assert np.linalg.norm(plan.hand_pose[:3, 3] - hand[:3, 3]) < 0.05
     np.testing.assert_allclose(plan.hand_pose[:3, :3] @ plan.hand_pose[:3, :3].T, np.eye(3), atol=1e-12)
     assert plan.score == pytest.approx(plan.reach_log_likelihood + plan.grasp_log_likelihood)
+    # the reach term is the 9-D density plus the wrist-centre density of the returned pose
+    rs = planner.reachable
+    assert plan.wrist_log_likelihood == pytest.approx(rs.wrist_log_likelihood(plan.hand_pose)[0], abs=1e-8)
+    assert plan.reach_log_likelihood == pytest.approx(rs.log_likelihood(plan.hand_pose)[0] + plan.wrist_log_likelihood, abs=1e-8)
     # the seeding stage already ranks the times around 0.5 s first
     assert abs(t[np.argmax(plan.candidate_scores)] - 0.5) < 0.05
 
@@ -115,10 +119,11 @@ def test_planner_agrees_with_ik_on_throws(planner, workspace_box):
 
     lo, hi = workspace_box
     c, h = 0.5 * (lo + hi), 0.3 * (hi - lo)
-    throws = throws_toward("hammer", 6, c - h, c + h, [-1.0, 0.0, 0.0], random_state=3)
+    throws = throws_toward("hammer", 10, c - h, c + h, [-1.0, 0.0, 0.0], random_state=3)
     rob = load("icub")
     Qb, Xb = babble(rob, "right_arm_torso", 5000, random_state=3)
-    search = IKCatchSearch(rob, grasp_demonstrations("hammer", 4, random_state=1), Qb, Xb, restarts=1, max_iter=50)
+    # the benchmark's check of a planned pose: DLS IK, 1 cm and 10°, 4 restarts of 100 iterations
+    search = IKCatchSearch(rob, grasp_demonstrations("hammer", 4, random_state=1), Qb, Xb, restarts=4, max_iter=100)
     reached = 0
     n_catchable = 0
     for th in throws:
@@ -128,7 +133,7 @@ def test_planner_agrees_with_ik_on_throws(planner, workspace_box):
             n_catchable += 1
             _, info = search.reach(plan.hand_pose)
             reached += info.success
-    assert n_catchable >= 3  # aimed at the middle of the workspace
+    assert n_catchable >= 4  # aimed at the middle of the workspace
     assert reached >= n_catchable - 1
 
 

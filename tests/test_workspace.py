@@ -5,9 +5,9 @@ import pytest
 from sklearn.exceptions import NotFittedError
 
 from probmp import io
-from robots.workspace import (GRASP_OBJECTS, GraspableSpace, ReachableSpace, babble, bic_scores, check_poses,
-                              features_to_poses, grasp_demonstrations, in_grasp_region, outside_poses,
-                              poses_to_features)
+from robots.workspace import (CHAINS, GRASP_OBJECTS, WRIST_JOINTS, GraspableSpace, ReachableSpace, babble,
+                              bic_scores, check_poses, features_to_poses, grasp_demonstrations, in_grasp_region,
+                              outside_poses, poses_to_features, wrist_offset, wrist_points)
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +75,39 @@ def test_reachable_space_separates_reached_from_outside(icub_space):
     assert icub_space.log_likelihood(held).mean() > icub_space.log_likelihood(out).mean() + 20
 
 
+@pytest.mark.parametrize("robot,chain", [("icub", "right_arm"), ("kuka_lwr4", "arm")])
+def test_wrist_centre_does_not_move_with_the_wrist_joints(robot, chain):
+    from robots.plant import load
+
+    rob = load(robot)
+    c = wrist_offset(robot, chain)
+    assert 0.02 < np.linalg.norm(c) < 0.2  # a point of the forearm behind the hand frame
+    idx = [rob.joint_names.index(j) for j in CHAINS[(robot, chain)]]
+    wrist = idx[-WRIST_JOINTS[(robot, chain)]:]
+    rng = np.random.default_rng(5)
+    Q = np.tile(rob.home, (30, 1))
+    Q[:, idx] = rng.uniform(rob.lower[idx], rob.upper[idx])
+    Q[:, wrist] = rng.uniform(rob.lower[wrist], rob.upper[wrist], (30, len(wrist)))
+    X = rob.fk(Q)
+    W = wrist_points(X, c)
+    assert np.abs(W - W[0]).max() < 1e-4  # the hand moves, its wrist centre does not
+    assert np.ptp(X[:, :3, 3], axis=0).max() > 0.02
+    with pytest.raises(ValueError, match="chain"):
+        wrist_offset(robot, "tail")
+
+
+def test_contains_needs_both_the_pose_and_the_wrist_centre_density(icub_space):
+    _, X = babble("icub", "right_arm", 3000, random_state=13)
+    out = outside_poses(X[:, :3, 3], 500, random_state=2)
+    P = np.concatenate([X[:500], out])
+    both = (icub_space.log_likelihood(P) >= icub_space.threshold_) & \
+        (icub_space.wrist_log_likelihood(P) >= icub_space.wrist_threshold_)
+    np.testing.assert_array_equal(icub_space.contains(P), both)
+    # calibrated on held-out babbling: each threshold keeps ~99% of reached wrist centres / poses
+    assert (icub_space.wrist_log_likelihood(X) >= icub_space.wrist_threshold_).mean() > 0.97
+    assert icub_space.wrist_gmm_.n_features_in_ == 3 and icub_space.wrist_gmm_.n_components == 20
+
+
 def test_orientation_given_position_is_the_gmr_of_reached_poses(icub_space):
     _, X = babble("icub", "right_arm", 20000, random_state=12)
     p = X[:, :3, 3]
@@ -129,6 +162,9 @@ def test_model_files_round_trip(icub_space, tmp_path):
     loaded = io.load(io.save(icub_space, tmp_path / "reach"))
     np.testing.assert_array_equal(loaded.log_likelihood(X), icub_space.log_likelihood(X))
     assert loaded.threshold_ == icub_space.threshold_ and loaded.frame_ == icub_space.frame_
+    np.testing.assert_array_equal(loaded.wrist_log_likelihood(X), icub_space.wrist_log_likelihood(X))
+    assert loaded.wrist_threshold_ == icub_space.wrist_threshold_
+    np.testing.assert_array_equal(loaded.wrist_offset_, icub_space.wrist_offset_)
     gs = GraspableSpace("hammer", n_demos=500, random_state=0).fit()
     g2 = io.load(io.save(gs, tmp_path / "grasp"))
     D = grasp_demonstrations("hammer", 20, random_state=1)
