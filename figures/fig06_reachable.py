@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from probmp import quick_mode
-from robots.workspace import ReachableSpace, babble, bic_scores, poses_to_features
+from robots.workspace import ReachableSpace, babble, bic_scores, poses_to_features, wrist_points
 
 POSITION = np.array([-0.2, 0.2, 0.45])
 
@@ -58,15 +58,15 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig = plt.figure(figsize=(15, 3.4))
-    ax = fig.add_subplot(1, 5, 1, projection="3d")
+    fig = plt.figure(figsize=(18, 3.4))
+    ax = fig.add_subplot(1, 6, 1, projection="3d")
     ax.scatter(*P[:3000].T, s=1, alpha=0.3)
     ax.set_title("(a) babbled hand positions")
     c = np.median(P, 0)
     lo, hi = P.min(0) - 0.05, P.max(0) + 0.05
     names = "xyz"
     for k, (i, j, fixed) in enumerate([(0, 1, 2), (0, 2, 1), (1, 2, 0)]):
-        a = fig.add_subplot(1, 5, k + 2)
+        a = fig.add_subplot(1, 6, k + 2)
         g1, g2 = np.meshgrid(np.linspace(lo[i], hi[i], 80), np.linspace(lo[j], hi[j], 80))
         Q = np.tile(c, (g1.size, 1))
         Q[:, i], Q[:, j] = g1.ravel(), g2.ravel()
@@ -79,7 +79,7 @@ def main(argv=None):
         a.set_ylabel(f"{names[j]} [m]")
         a.set_title(f"({'bcd'[k]}) {names[fixed]} = {c[fixed]:.2f} m")
         fig.colorbar(cs, ax=a, shrink=0.8)
-    a = fig.add_subplot(1, 5, 5)
+    a = fig.add_subplot(1, 6, 5)
     A, E, U = sphere_grid()
     cond = rs.orientation_given_position(POSITION).marginal([0, 1, 2])
     L = cond.log_likelihood(U.reshape(-1, 3)).reshape(A.shape)
@@ -91,6 +91,22 @@ def main(argv=None):
     a.set_ylabel("elevation [deg]")
     a.set_title(f"(e) orientation at p = {POSITION.tolist()}")
     print(f"babbled poses within 4 cm of that position: {int(near.sum())}")
+    a = fig.add_subplot(1, 6, 6)
+    W = wrist_points(X, rs.wrist_offset_)
+    cw, wlo, whi = np.median(W, 0), W.min(0) - 0.05, W.max(0) + 0.05
+    g1, g2 = np.meshgrid(np.linspace(wlo[0], whi[0], 80), np.linspace(wlo[1], whi[1], 80))
+    Q = np.column_stack([g1.ravel(), g2.ravel(), np.full(g1.size, cw[2])])
+    L = rs.wrist_gmm_.log_likelihood(Q).reshape(g1.shape)
+    cs = a.contourf(g1, g2, np.maximum(L, rs.wrist_threshold_ - 10), levels=15, cmap="viridis")
+    a.contour(g1, g2, L, levels=[rs.wrist_threshold_], colors="w", linestyles="--")
+    near = np.abs(W[:, 2] - cw[2]) < 0.02
+    a.scatter(W[near, 0], W[near, 1], s=1, c="k", alpha=0.3)
+    a.set_xlabel("x [m]")
+    a.set_ylabel("y [m]")
+    a.set_title(f"(f) wrist centres, z = {cw[2]:.2f} m")
+    fig.colorbar(cs, ax=a, shrink=0.8)
+    print(f"wrist-centre mixture: {rs.wrist_components} Gaussians, c = {np.round(rs.wrist_offset_, 4).tolist()} m in the hand "
+          f"frame, threshold {rs.wrist_threshold_:.2f}; babbled poses both mixtures accept: {rs.contains(X).mean():.3f}")
     fig.tight_layout()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -98,7 +114,8 @@ def main(argv=None):
     fig.savefig(path, dpi=110)
     print(f"wrote {path}")
     print(f"fig06_reachable: iCub {chain}, {rs.n_components} Gaussians (BIC: {best}), held-out log-likelihood "
-          f"{rs.holdout_log_likelihood_:.2f}, threshold {rs.threshold_:.2f}")
+          f"{rs.holdout_log_likelihood_:.2f}, threshold {rs.threshold_:.2f}; wrist centre {rs.wrist_components} "
+          f"Gaussians, threshold {rs.wrist_threshold_:.2f}")
 
 
 if __name__ == "__main__":
