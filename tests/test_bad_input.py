@@ -991,6 +991,11 @@ NO_INPUT.update({  # issue 20: result records, built by the learning phase and t
     "robots.bimanual.RedundancyResolution": "a result record returned by learn_redundancy, not built from user input",
     "robots.bimanual_tutor.BimanualDemo": "a result record returned by Tutor.demonstrate, not built from user input",
 })
+CASES.update({  # robots.workspace wrist centre (issue 16)
+    "robots.workspace.wrist_offset": [C("chain", lambda c: robots.workspace.wrist_offset("icub", c), c=strings().map(lambda s: "zz" + s))],
+    "robots.workspace.wrist_points": [C("poses", lambda P: robots.workspace.wrist_points(P, np.zeros(3)), P=st.one_of(nonfinite(2, 4, 4), wrong_shape(2, 4, 4))),
+                                      C("offset", lambda c: robots.workspace.wrist_points(np.eye(4)[None], c), c=st.one_of(nonfinite(3), wrong_shape(3)))],
+})
 
 
 # ------------------------------------------------------------------ tests
