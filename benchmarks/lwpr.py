@@ -18,7 +18,9 @@ median update time and nMSE are reported beside the current ones (a revision bef
 estimator protocol, whose ``LWPR(n_in, n_out)`` learns with ``update(x, y)``).
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/lwpr.py [--epochs 60] [--seeds 0 1 ...]
-[--baseline 97e0c2e] [--json out.json]``. Timings depend on the machine's load; they are
+[--baseline 97e0c2e] [--json out.json] [--jobs N | --scheduler tcp://HOST:8786] [--compare-serial]``
+(one job per draw through ``probmp.parallel``; LWPR's numba kernels are compiled once before
+the draws fan out). Timings depend on the machine's load; they are
 measured in one process.
 """
 
@@ -130,7 +132,38 @@ def run_sklearn(X, Y, G, T):
     return rows
 
 
+def run_seed(k, seed, epochs, baseline_rev=None):
+    """One data draw (one job of the seed grid): the current LWPR, the library rule, the batch
+    regressors and, with ``baseline_rev``, the LWPR of that revision (loaded once per process,
+    run before the current one on even ``k`` and after it on odd ``k``)."""
+    from probmp.parallel import worker_local
+
+    baseline = worker_local(load_baseline, baseline_rev) if baseline_rev else None
+    library_rule = dict(CROSS_PARAMS, guard_metric=False)
+    X, Y, G, T = cross_data(seed)
+    if baseline is not None and k % 2 == 0:  # the two versions run back to back, in alternating order
+        old = run_lwpr(X, Y, G, T, epochs, baseline=baseline)
+    res = run_lwpr(X, Y, G, T, epochs)
+    if baseline is not None and k % 2 == 1:
+        old = run_lwpr(X, Y, G, T, epochs, baseline=baseline)
+    lib = run_lwpr(X, Y, G, T, epochs, params=library_rule)
+    base = run_sklearn(X, Y, G, T)
+    row = dict(seed=seed, lwpr={k: v for k, v in res.items() if k != "model"},
+               library_rule={k: v for k, v in lib.items() if k != "model"}, sklearn=base)
+    if baseline is not None:
+        row["baseline"] = {k: v for k, v in old.items() if k != "model"}
+    return row
+
+
+def warm_kernels():
+    """Compile (or load from numba's cache) LWPR's kernels once, before the draws fan out."""
+    X, Y, G, T = cross_data(0, n=20)
+    run_lwpr(X, Y, G[:5], T[:5], 1)
+
+
 def main(argv=None):
+    from probmp.parallel import Job, add_parallel_arguments, compare_to_serial, parallel_options, run_jobs
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--epochs", type=int, default=20 if quick_mode() else 60)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2] if quick_mode() else list(range(10)),
@@ -138,33 +171,38 @@ def main(argv=None):
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
     parser.add_argument("--baseline", default=None, metavar="REV",
                         help="also run the LWPR of this git revision (before the estimator protocol)")
+    add_parallel_arguments(parser)
     args = parser.parse_args(argv)
-    baseline = load_baseline(args.baseline) if args.baseline else None
-    library_rule = dict(CROSS_PARAMS, guard_metric=False)
-    rows = []
+    if args.baseline:
+        load_baseline(args.baseline)  # a bad revision fails here, before the grid
+    jobs = [Job(seed, (k, seed, args.epochs, args.baseline)) for k, seed in enumerate(args.seeds)]
+    options = dict(parallel_options(args), desc="LWPR draws", warmup=warm_kernels)
+    if args.compare_serial:
+        rows, record = compare_to_serial(run_seed, jobs, ignore={"update_us_median", "update_us_p90", "predict_ms",
+                                                                  "fit_s", "fit_us_per_sample"}, **options)
+    else:
+        rows, record = run_jobs(run_seed, jobs, **options), None
     print(f"CROSS 2-D, 500 noisy points (sigma 0.1), {args.epochs} epochs, 41x41 noiseless grid")
+    if args.jobs > 1 or args.scheduler:
+        print(f"(draws run in parallel: {args.jobs} jobs{' on ' + args.scheduler if args.scheduler else ''}; "
+              "the update timings are taken beside the other jobs)")
     print(f"{'seed':>4s} {'LWPR nMSE':>10s} {'#RF':>5s} {'us/update':>10s} {'p90':>7s} {'library rule':>13s} "
           f"{'GPR nMSE':>9s} {'GPR fit s':>9s} {'kNN nMSE':>9s}")
-    for k, seed in enumerate(args.seeds):
-        X, Y, G, T = cross_data(seed)
-        if baseline is not None and k % 2 == 0:  # the two versions run back to back, in alternating order
-            old = run_lwpr(X, Y, G, T, args.epochs, baseline=baseline)
-        res = run_lwpr(X, Y, G, T, args.epochs)
-        if baseline is not None and k % 2 == 1:
-            old = run_lwpr(X, Y, G, T, args.epochs, baseline=baseline)
-        lib = run_lwpr(X, Y, G, T, args.epochs, params=library_rule)
-        base = run_sklearn(X, Y, G, T)
-        row = dict(seed=seed, lwpr={k: v for k, v in res.items() if k != "model"},
-                   library_rule={k: v for k, v in lib.items() if k != "model"}, sklearn=base)
-        rows.append(row)
+    for row in rows:
+        seed, res, lib, base = row["seed"], row["lwpr"], row["library_rule"], row["sklearn"]
         print(f"{seed:4d} {res['nmse']:10.4f} {res['n_rf']:5d} {res['update_us_median']:10.1f} "
               f"{res['update_us_p90']:7.1f} {lib['nmse']:13.4f} {base[0]['nmse']:9.4f} {base[0]['fit_s']:9.2f} "
               f"{base[1]['nmse']:9.4f}")
-        if baseline is not None:
-            row["baseline"] = {k: v for k, v in old.items() if k != "model"}
+        if "baseline" in row:
+            old = row["baseline"]
             print(f"     baseline {args.baseline}: nMSE {old['nmse']:.4f} (difference "
                   f"{res['nmse'] - old['nmse']:.1e}), {old['n_rf']} RFs, {old['update_us_median']:.1f} us/update "
                   f"(p90 {old['update_us_p90']:.1f})")
+    if record is not None:
+        print(f"serial {record['serial_s']:.1f} s, parallel {record['parallel_s']:.1f} s: speed-up "
+              f"{record['speedup']:.2f}x, numbers identical: {record['identical']} (load average "
+              f"{' '.join(f'{v:.2f}' for v in record['load_average_before'])} before)")
+    baseline = args.baseline
     nm = np.array([r["lwpr"]["nmse"] for r in rows])
     nm_lib = np.array([r["library_rule"]["nmse"] for r in rows])
     gp = np.array([r["sklearn"][0]["nmse"] for r in rows])
@@ -187,7 +225,8 @@ def main(argv=None):
     print(f"scikit-learn GPR (batch): mean nMSE {gp.mean():.4f}")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(dict(epochs=args.epochs, params=CROSS_PARAMS, seeds=rows, summary=summary), fh, indent=2)
+            json.dump(dict(epochs=args.epochs, params=CROSS_PARAMS, seeds=rows, summary=summary, jobs=args.jobs,
+                           scheduler=args.scheduler, parallel=record), fh, indent=2)
     print(f"lwpr: nMSE mean {nm.mean():.4f} / median {np.median(nm):.4f} / worst {nm.max():.4f} over {len(nm)} draws "
           f"({int((nm <= 0.02).sum())} <= 0.02), median {n_rf} RFs, median update {us:.1f} us; GPR mean nMSE {gp.mean():.4f}")
 
