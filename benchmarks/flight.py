@@ -36,7 +36,9 @@ against a 12x finer midpoint reference is printed. ``predict_ms_per_model`` has 
 model's times. All timings are CPU time of this process (``time.process_time``); the load
 average when the timings were taken is printed and stored.
 
-Usage: ``python benchmarks/flight.py [--quick] [--json PATH]``
+Usage: ``python benchmarks/flight.py [--quick] [--json PATH] [--jobs N | --scheduler tcp://HOST:8786]
+[--compare-serial]`` (one job per object through ``probmp.parallel``; the numba kernels are
+compiled once before the objects fan out; timings taken beside other jobs are inflated).
 """
 
 from __future__ import annotations
@@ -177,7 +179,28 @@ def filter_only_us(backend: str, n_steps: int = 2000) -> float:
     return 1e6 * (time.process_time() - t0) / (n_steps - 100)
 
 
+#: result keys that are timings (not compared by --compare-serial)
+TIMING_KEYS = {"fit_s", "predict_ms", "tracker_step_us", "load_average", "step_us", "linearize_us",
+               "predict_speed_ms", "job_s"}
+
+
+def object_job(name, models, n_train, n_test, quick, seed, n_passes):
+    """One object of the grid (one job): :func:`run_object` and its wall time."""
+    t0 = time.perf_counter()
+    res = run_object(name, models, n_train, n_test, quick, seed, n_passes)
+    res["job_s"] = time.perf_counter() - t0
+    return res
+
+
+def warm_kernels():
+    """Compile (or load from numba's cache) the ESN, LWPR, linearisation and filter kernels once,
+    before the objects fan out: a tiny run on 2 throws."""
+    run_object("ball", ["ballistic", "esn", "lwpr"], 2, 1, True, 0, 1)
+
+
 def main(argv=None) -> dict:
+    from probmp.parallel import Job, add_parallel_arguments, compare_to_serial, parallel_options, run_jobs
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small datasets (CI)")
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON")
@@ -187,6 +210,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--n-test", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--timing-passes", type=int, default=5, help="passes of the EKF step timing (smallest median reported)")
+    add_parallel_arguments(parser)
     args = parser.parse_args(argv)
     quick = args.quick or quick_mode()
     n_train = args.n_train or n_throws(quick)[0]
@@ -200,9 +224,21 @@ def main(argv=None) -> dict:
                "errors": {}, "orientation_errors_deg": {}, "fit_s": {}, "predict_ms_per_model": {},
                "tracker_step_us": {}, "integration_error_0.5": {}}
     speed = None
-    for name in args.objects:
-        t0 = time.perf_counter()
-        res = run_object(name, models, n_train, n_test, quick, args.seed, args.timing_passes)
+    jobs = [Job(name, (name, models, n_train, n_test, quick, args.seed, args.timing_passes)) for name in args.objects]
+    options = dict(parallel_options(args), desc="flight objects", warmup=warm_kernels)
+    if args.compare_serial:
+        rows, record = compare_to_serial(object_job, jobs, ignore=TIMING_KEYS, **options)
+        results["parallel"] = record
+        print(f"serial {record['serial_s']:.1f} s, parallel {record['parallel_s']:.1f} s: speed-up "
+              f"{record['speedup']:.2f}x, numbers identical: {record['identical']} (load average "
+              f"{' '.join(f'{v:.2f}' for v in record['load_average_before'])} before)")
+    else:
+        rows = run_jobs(object_job, jobs, **options)
+    results["config"].update(jobs=args.jobs, scheduler=args.scheduler)
+    if args.jobs > 1 or args.scheduler:
+        print(f"(objects run in parallel: {args.jobs} jobs{' on ' + args.scheduler if args.scheduler else ''}; "
+              "the timings are taken beside the other jobs)")
+    for name, res in zip(args.objects, rows):
         if "step_us" in res:
             speed = res
         results["errors"][name] = res["errors"]
@@ -211,7 +247,7 @@ def main(argv=None) -> dict:
         results["predict_ms_per_model"][name] = res["predict_ms"]
         results["tracker_step_us"][name] = res["tracker_step_us"]
         results["integration_error_0.5"][name] = res["integration_error_0.5"]
-        print(f"\n== {name}  ({res['n_predictions']} predictions from filtered states, {time.perf_counter() - t0:.1f} s)")
+        print(f"\n== {name}  ({res['n_predictions']} predictions from filtered states, {res['job_s']:.1f} s)")
         print(f"{'model':10s} " + " ".join(f"{h:>6.1f}s" for h in HORIZONS) + "   orient@0.5  fit_s  pred0.8_ms midpoint / ab2")
         for m in models:
             e = res["errors"][m]
