@@ -14,6 +14,10 @@ still counts as written, and its line in ``summary.txt`` carries that note. With
 ``--require-data`` the scripts see ``PROBMP_REQUIRE_DATA=1`` (:data:`REQUIRE_DATA_ENV`)
 and raise instead of falling back, and a figure that still reports an embedded default
 counts as failed.
+
+``--jobs N`` runs the scripts on N local processes and ``--scheduler ADDRESS`` on a Dask
+cluster (:mod:`probmp.parallel`); each script runs in a fresh folder wherever it runs, and
+its files come back to ``DIR`` here (the workers need the same checkout at the same path).
 """
 
 from __future__ import annotations
@@ -25,7 +29,9 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["main", "find_figure_scripts", "embedded_default_note", "EMBEDDED_DEFAULT_PREFIX", "REQUIRE_DATA_ENV"]
+from probmp.parallel import add_parallel_arguments
+
+__all__ = ["main", "find_figure_scripts", "figure_job", "embedded_default_note", "EMBEDDED_DEFAULT_PREFIX", "REQUIRE_DATA_ENV"]
 
 #: A figure script's output line starting with this says it ran on an embedded default.
 EMBEDDED_DEFAULT_PREFIX = "embedded default:"
@@ -77,6 +83,22 @@ def _run_one(script: Path, out: Path, timeout: float, env: dict) -> tuple[bool, 
     return ok, summary, note, time.perf_counter() - start
 
 
+def figure_job(script: str, timeout: float, env_overrides: dict) -> dict:
+    """Run one figure script in a fresh folder (in whichever process or worker runs the job).
+
+    Returns ``ok``, ``summary``, ``note``, ``seconds`` and ``files`` (name -> bytes of what the
+    script wrote, its output text included), so that the caller writes them into its own
+    output folder even when the job ran on another machine.
+    """
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="probmp-figure-") as tmp:
+        folder = Path(tmp)
+        ok, summary, note, seconds = _run_one(Path(script), folder, timeout, {**os.environ, **env_overrides})
+        files = {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {"ok": ok, "summary": summary, "note": note, "seconds": seconds, "files": files}
+
+
 def _summary_line(name: str, summary: str) -> str:
     """``name: summary``, unless the script's summary already starts with its name."""
     return summary if summary.split(":", 1)[0].split()[-1:] == [name] else f"{name}: {summary}"
@@ -85,25 +107,37 @@ def _summary_line(name: str, summary: str) -> str:
 def reproduce(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from probmp.parallel import Job, parallel_options, run_jobs
+
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     scripts = find_figure_scripts(Path(args.figures), args.only)
     if args.quick:
         os.environ["PROBMP_QUICK"] = "1"
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    require_data = args.require_data or env.get(REQUIRE_DATA_ENV, "0") not in ("", "0")
+    overrides = {"MPLBACKEND": "Agg"}
+    if os.environ.get("PROBMP_QUICK"):
+        overrides["PROBMP_QUICK"] = os.environ["PROBMP_QUICK"]
+    require_data = args.require_data or os.environ.get(REQUIRE_DATA_ENV, "0") not in ("", "0")
     if require_data:
-        env[REQUIRE_DATA_ENV] = "1"
+        overrides[REQUIRE_DATA_ENV] = "1"
     results = []
-    for script in tqdm(scripts, desc="figures", unit="fig", file=sys.stderr):
-        ok, summary, note, seconds = _run_one(script, out, args.timeout, env)
+
+    def report(index, job, res):
+        name, ok, summary, note = scripts[index].stem, res["ok"], res["summary"], res["note"]
+        for fname, data in res["files"].items():
+            (out / fname).parent.mkdir(parents=True, exist_ok=True)
+            (out / fname).write_bytes(data)
         if note is not None and require_data:
             ok, summary = False, f"FAILED: ran on an embedded default although --require-data was given ({note})"
             note = None
-        results.append((script.stem, ok, summary, note, seconds))
+        results.append((index, name, ok, summary, note, res["seconds"]))
         status = "ERR" if not ok else ("ok*" if note else "ok ")
-        tqdm.write(f"{status} {script.stem} ({seconds:.1f} s): {summary}" + (f"  [{note}]" if note else ""),
+        tqdm.write(f"{status} {name} ({res['seconds']:.1f} s): {summary}" + (f"  [{note}]" if note else ""),
                    file=sys.stdout)
+
+    jobs = [Job(p.stem, (str(p), args.timeout, overrides)) for p in scripts]
+    run_jobs(figure_job, jobs, desc="figures", on_result=report, **parallel_options(args))
+    results = [r[1:] for r in sorted(results)]  # the scripts' order, whatever order they finished in
     (out / "summary.txt").write_text("".join(
         _summary_line(name, summary) + (f"  [{note}]" if note else "") + "\n" for name, _, summary, note, _ in results))
     failed = [name for name, ok, _, _, _ in results if not ok]
@@ -129,10 +163,11 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("--require-data", action="store_true",
                      help=f"fail a figure instead of running it on an embedded default where its data "
                           f"(LASA: PROBMP_LASA_DIR) is missing; sets {REQUIRE_DATA_ENV}=1 for the scripts")
+    add_parallel_arguments(rep, compare=False)
     args = parser.parse_args(argv)
     try:
         return reproduce(args)
-    except (FileNotFoundError, ValueError) as exc:
+    except (FileNotFoundError, ValueError, ConnectionError, ImportError) as exc:
         parser.error(str(exc))
     return 2
 

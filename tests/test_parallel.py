@@ -200,3 +200,22 @@ def test_worker_local_builds_once_per_process_and_same_results_compares_bit_for_
     assert not same_results(a, {"x": np.array([1.0, np.nan]), "t": 0.2, "n": [1, (2, 3.0)]})
     assert not same_results(a, {**a, "x": np.array([1.0 + 1e-16 * 2, np.nan])})
     assert not same_results({"v": 1}, {"v": 1.0})
+
+
+def test_probmp_reproduce_with_jobs_runs_every_script_once_and_keeps_their_order(tmp_path, capsys):
+    from probmp import cli
+
+    figs = tmp_path / "figs"
+    figs.mkdir()
+    for name, delay in (("a_slow", 0.6), ("b_fast", 0.0), ("c_fast", 0.0)):
+        (figs / f"{name}.py").write_text(
+            "import os, sys, time, pathlib\nout = pathlib.Path(sys.argv[sys.argv.index('--out') + 1])\n"
+            f"time.sleep({delay})\n(out / '{name}.png').write_bytes(b'png')\nprint('{name}: pid', os.getpid())\n")
+    out = tmp_path / "out"
+    assert cli.main(["reproduce", "--figures", str(figs), "--out", str(out), "--jobs", "2"]) == 0
+    summary = (out / "summary.txt").read_text().splitlines()
+    assert [line.split(":")[0] for line in summary] == ["a_slow", "b_fast", "c_fast"]
+    assert all((out / f"{n}.png").read_bytes() == b"png" for n in ("a_slow", "b_fast", "c_fast"))
+    assert "3/3 figures" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        cli.main(["reproduce", "--figures", str(figs), "--out", str(out), "--jobs", "0"])
