@@ -31,7 +31,7 @@ from pathlib import Path
 
 from probmp.parallel import add_parallel_arguments
 
-__all__ = ["main", "find_figure_scripts", "figure_job", "embedded_default_note", "EMBEDDED_DEFAULT_PREFIX", "REQUIRE_DATA_ENV"]
+__all__ = ["main", "find_figure_scripts", "embedded_default_note", "EMBEDDED_DEFAULT_PREFIX", "REQUIRE_DATA_ENV"]
 
 #: A figure script's output line starting with this says it ran on an embedded default.
 EMBEDDED_DEFAULT_PREFIX = "embedded default:"

@@ -903,6 +903,21 @@ CASES["ds.datasets.lasa.names_of_kind"] = [C("kind", lambda k: ds.datasets.lasa.
 NO_INPUT["robots.catch_planner.CatchPlan"] = "a result record returned by CatchPlanner.plan, not built from user input"
 NO_INPUT["robots.catch_planner.IKCatchResult"] = "a result record returned by IKCatchSearch.search, not built from user input"
 NO_INPUT["robots.ik.IKError"] = "an exception class: raised by solve/solve_batch, not called with user input"
+CASES.update({  # probmp.parallel (issue 21)
+    "probmp.parallel.Job": [C("key", lambda k: probmp.parallel.Job(k), k=st.one_of(st.just(object()), nonfinite_scalar(), st.just({"a": 1})))],
+    "probmp.parallel.run_jobs": [C("n_jobs", lambda n: probmp.parallel.run_jobs(abs, [1], n_jobs=n, progress=False), n=bad_count(1, huge=False)),
+                                 C("fn", lambda f: probmp.parallel.run_jobs(f, [1], progress=False), f=not_callable()),
+                                 C("scheduler", lambda s: probmp.parallel.run_jobs(abs, [1], scheduler=s, progress=False),
+                                   s=st.one_of(st.integers(), st.just(""), st.just("   ")))],
+    "probmp.parallel.job_seed": [C("seed", lambda s: probmp.parallel.job_seed("a", s), s=bad_count(0, huge=False)),
+                                 C("key", lambda k: probmp.parallel.job_seed(k), k=st.one_of(nonfinite_scalar(), st.just(object())))],
+    "probmp.parallel.worker_local": [C("factory", lambda f: probmp.parallel.worker_local(f), f=not_callable())],
+    "probmp.parallel.same_results": [C("ignore", lambda i: probmp.parallel.same_results(1, 1, ignore=i), i=st.one_of(st.integers(), strings()))],
+    "probmp.parallel.compare_to_serial": [C("n_jobs", lambda n: probmp.parallel.compare_to_serial(abs, [1], n_jobs=n, progress=False),
+                                            n=bad_count(1, huge=False))],
+    "probmp.parallel.add_parallel_arguments": [C("parser", lambda p: probmp.parallel.add_parallel_arguments(p), p=not_callable())],
+    "probmp.parallel.parallel_options": [C("args", lambda a: probmp.parallel.parallel_options(a), a=not_callable())],
+})
 
 
 # ------------------------------------------------------------------ tests
