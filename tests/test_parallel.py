@@ -85,16 +85,26 @@ def test_lasa_and_viapoint_grids_on_a_local_cluster_equal_the_serial_run_bit_for
     workers = cluster.scheduler_info()["workers"]
     assert len(workers) == 2 and all(w["nthreads"] == 1 for w in workers.values())
     lasa = [Job(name, (name,)) for name in LASA_SHAPES]
+    on_cluster = {}
+
+    def cluster_grids():  # beside the serial runs below (the workers' imports overlap them)
+        on_cluster["lasa"] = run_jobs(lasa_job, lasa, scheduler=cluster, seed_argument="random_state", progress=False)
+        on_cluster["via"] = run_jobs(viapoint_job, VIA_SEEDS, scheduler=cluster, progress=False)
+
+    thread = threading.Thread(target=cluster_grids)
+    thread.start()
     lasa_serial = run_jobs(lasa_job, lasa, seed_argument="random_state", progress=False)
-    lasa_dask = run_jobs(lasa_job, lasa, scheduler=cluster, seed_argument="random_state", progress=False)
+    via_serial = run_jobs(viapoint_job, VIA_SEEDS, progress=False)
+    thread.join(timeout=300)
+    assert not thread.is_alive()
+    lasa_dask, via_dask = on_cluster["lasa"], on_cluster["via"]
+
     assert [r["shape"] for r in lasa_dask] == LASA_SHAPES  # job order, not completion order
     assert same_results(lasa_serial, lasa_dask)
     for a, b in zip(lasa_serial, lasa_dask):
         np.testing.assert_array_equal(a["path"], b["path"])
     assert not same_results(lasa_serial[0], lasa_serial[1])  # the comparison can fail
 
-    via_serial = run_jobs(viapoint_job, VIA_SEEDS, progress=False)
-    via_dask = run_jobs(viapoint_job, VIA_SEEDS, scheduler=cluster, progress=False)
     assert [r["seed"] for r in via_dask] == VIA_SEEDS
     assert same_results(via_serial, via_dask)
     assert not np.array_equal(via_serial[0]["pmp"], via_serial[1]["pmp"])
