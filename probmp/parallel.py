@@ -200,6 +200,8 @@ def _call(fn, job: Job, index: int, seed: int, seed_argument: str | None):
     random.seed(s)
     try:
         return index, fn(*job.args, **kwargs)
+    except Exception as exc:
+        raise _noted(exc, job)  # the note travels back with the exception from a worker
     finally:
         np.random.set_state(np_state)
         random.setstate(py_state)
@@ -303,10 +305,7 @@ def run_jobs(fn: Callable, jobs: Sequence, *, n_jobs: int = 1, scheduler=None, s
             if warmup is not None:
                 warmup()
             for i, job in enumerate(jobs):
-                try:
-                    done(*_call(fn, job, i, seed, seed_argument))
-                except Exception as exc:
-                    raise _noted(exc, job)
+                done(*_call(fn, job, i, seed, seed_argument))
         elif scheduler is None:
             _check_pickles(fn, jobs)
             if warmup is not None:
@@ -328,7 +327,8 @@ def _run_local(fn, jobs, n_jobs, seed, seed_argument, retries, done):
     for attempt in range(retries + 1):
         finished = set()
         try:
-            gen = Parallel(n_jobs=min(n_jobs, len(todo)) or 1, backend="loky", return_as="generator_unordered")(
+            # n_jobs >= 2 here: joblib would run n_jobs=1 in this process, which a dying job would take down
+            gen = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")(
                 delayed(_call)(fn, jobs[i], i, seed, seed_argument) for i in todo)
             for index, value in gen:
                 finished.add(index)
@@ -384,11 +384,8 @@ def _run_dask(fn, jobs, scheduler, n_jobs, seed, seed_argument, warmup, connect_
                    for i, job in enumerate(jobs)]
         index_of = {f.key: i for i, f in enumerate(futures)}
         for fut in as_completed(futures):
-            i = index_of[fut.key]
-            try:
-                index, value = fut.result()
-            except Exception as exc:
-                raise _noted(exc, jobs[i])
+            index, value = fut.result()
+            assert index == index_of[fut.key]
             done(index, value)
     finally:
         if futures:

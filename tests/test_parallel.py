@@ -63,6 +63,17 @@ def slow_job(key, folder, random_state=None):
     return {"key": key, "draw": np.random.default_rng(random_state).random(4)}
 
 
+def dying_job(key, folder):
+    """Job 1 ends its own worker process the first time it runs."""
+    marker = os.path.join(folder, f"ran-{key}")
+    first = not os.path.exists(marker)
+    with open(marker, "a") as fh:
+        fh.write(f"{os.getpid()}\n")
+    if key == 1 and first:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return key * 10
+
+
 def failing_job(key):
     if key == 2:
         raise ArithmeticError("job 2 fails on purpose")
@@ -154,6 +165,12 @@ def test_local_processes_equal_serial_and_seeds_come_from_the_key_not_the_worker
     np.testing.assert_array_equal(np.random.get_state()[1], before)
 
 
+def test_local_processes_resubmit_the_jobs_of_a_dead_worker(tmp_path):
+    jobs = [Job(k, (k, str(tmp_path))) for k in range(4)]
+    assert run_jobs(dying_job, jobs, n_jobs=2, progress=False) == [0, 10, 20, 30]
+    assert len((tmp_path / "ran-1").read_text().split()) == 2
+
+
 def test_job_seed_depends_on_key_and_grid_seed_only():
     a = job_seed(("Angle", 0)).generate_state(4)
     np.testing.assert_array_equal(a, job_seed(("Angle", 0)).generate_state(4))
@@ -170,8 +187,7 @@ def test_results_come_in_job_order_with_a_callback_per_result_and_errors_name_th
     for n_jobs in (1, 2):
         with pytest.raises(ArithmeticError, match="on purpose") as info:
             run_jobs(failing_job, [0, 1, 2, 3], n_jobs=n_jobs, progress=False)
-        if n_jobs == 1:
-            assert any("job 2" in note for note in info.value.__notes__)
+        assert any("job 2" in note for note in info.value.__notes__)
 
 
 def test_bad_configuration_fails_within_seconds():
@@ -183,6 +199,8 @@ def test_bad_configuration_fails_within_seconds():
         run_jobs(seeded_job, [1, 1])
     with pytest.raises(TypeError, match="pickle"):
         run_jobs(seeded_job, [Job(0, (threading.Lock(),))], n_jobs=2)
+    import distributed  # noqa: F401 - imported first: the time below is the connection attempt's
+
     t0 = time.monotonic()
     with pytest.raises(ConnectionError, match="no Dask scheduler answered at scheduler='tcp://127.0.0.1:9'"):
         run_jobs(seeded_job, [0], scheduler="tcp://127.0.0.1:9", connect_timeout=1.0, progress=False)
