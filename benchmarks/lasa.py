@@ -19,6 +19,8 @@ at most ``--max-steps`` steps).
 Usage::
 
     python benchmarks/lasa.py --jobs 2 --json lasa.json
+    python benchmarks/lasa.py --jobs 2 --compare-serial          # identical numbers? speed-up
+    python benchmarks/lasa.py --scheduler tcp://HOST:8786        # on a Dask cluster
     python benchmarks/lasa.py --shapes Angle Sine --n-starts 200
 
 Set ``OPENBLAS_NUM_THREADS=1`` for the timings; LASA lies in ``PROBMP_LASA_DIR``.
@@ -217,10 +219,10 @@ def print_table(results, summary, file=sys.stdout):
 
 def main(argv=None):
     from ds.datasets.lasa import lasa_names
+    from probmp.parallel import Job, add_parallel_arguments, compare_to_serial, parallel_options, run_jobs
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--shapes", nargs="*", default=None, help="shape names (default: all 30)")
-    parser.add_argument("--jobs", type=int, default=1, help="parallel jobs over shapes (joblib)")
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
     parser.add_argument("--n-starts", type=int, default=1000, help="random starts of the convergence check")
     parser.add_argument("--max-steps", type=int, default=20000, help="step limit of the convergence check")
@@ -228,6 +230,7 @@ def main(argv=None):
     parser.add_argument("--n-components", type=int, default=None, help="override SEDS's default K")
     parser.add_argument("--objective", default=None, choices=("mse", "likelihood"))
     parser.add_argument("--no-refine", action="store_true")
+    add_parallel_arguments(parser)  # --jobs N, --scheduler ADDRESS, --compare-serial (probmp.parallel)
     args = parser.parse_args(argv)
     names = args.shapes or lasa_names("all")
     params = {}
@@ -237,18 +240,25 @@ def main(argv=None):
         params["objective"] = args.objective
     if args.no_refine:
         params["refine"] = False
+    jobs = [Job(n, (n, args.n_starts, args.max_steps, args.seed, params)) for n in names]
+    options = dict(parallel_options(args), desc="LASA shapes")
     t0 = time.perf_counter()
-    if args.jobs == 1:
-        results = [run_shape(n, args.n_starts, args.max_steps, args.seed, params) for n in names]
+    if args.compare_serial:
+        results, record = compare_to_serial(run_shape, jobs, ignore={"fit_time", "time"}, **options)
+        where = f"on {args.scheduler}" if args.scheduler else f"{args.jobs} jobs"
+        print(f"serial {record['serial_s']:.1f} s, {where} {record['parallel_s']:.1f} s: speed-up "
+              f"{record['speedup']:.2f}x, numbers identical: {record['identical']} (load average "
+              f"{' '.join(f'{v:.2f}' for v in record['load_average_before'])} before, "
+              f"{' '.join(f'{v:.2f}' for v in record['load_average_after'])} after; {record['cpu_count']} CPUs)")
     else:
-        from joblib import Parallel, delayed
-
-        results = Parallel(n_jobs=args.jobs)(delayed(run_shape)(n, args.n_starts, args.max_steps, args.seed, params)
-                                             for n in names)
+        results, record = run_jobs(run_shape, jobs, **options), None
     summary = summarise(results)
     summary["wall_time"] = time.perf_counter() - t0
     summary["blas_threads"] = os.environ.get("OPENBLAS_NUM_THREADS", "unset")
     summary["jobs"] = args.jobs
+    summary["scheduler"] = args.scheduler
+    if record is not None:
+        summary["parallel"] = record
     summary["seds_params"] = params or "defaults"
     print_table(results, summary)
     if args.json:
