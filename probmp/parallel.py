@@ -43,6 +43,9 @@ parallel in the same process, checks the numbers are identical (:func:`same_resu
 and reports the speed-up with the load average. Results are bit-identical to the serial
 run when every process uses the same number of BLAS threads (``OPENBLAS_NUM_THREADS=1``;
 Dask's nanny sets 1 in its workers).
+
+The module is a little over the usual 500 lines: the three backends, the seeding, the result
+comparison and the command-line options are one concept (one place that runs a grid).
 """
 
 from __future__ import annotations
