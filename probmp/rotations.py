@@ -63,10 +63,10 @@ def rotation_coefficients() -> np.ndarray:
     return B
 
 
-def _checked(x, name: str, size: int) -> np.ndarray:
+def _checked(x, name: str, size: int, check: bool = True) -> np.ndarray:
     """``x`` as a float array (..., size); TypeError for non-numbers, ValueError for a wrong
-    last axis, naming ``name``. Values are not checked: NaN propagates (these maps run inside
-    integrators, whose callers check the states)."""
+    last axis or (``check``) a NaN or inf entry, naming ``name``. The integrators' inner
+    loops pass ``check=False`` (their entry points check the start states once)."""
     if isinstance(x, (str, bytes)) or x is None:
         raise TypeError(f"{name} must be a numeric array (..., {size}), got {type(x).__name__}")
     try:
@@ -75,6 +75,8 @@ def _checked(x, name: str, size: int) -> np.ndarray:
         raise TypeError(f"{name} must be a numeric array (..., {size}), got {type(x).__name__}") from exc
     if arr.ndim == 0 or arr.shape[-1] != size:
         raise ValueError(f"{name} must have shape (..., {size}), got {arr.shape}")
+    if check and not np.isfinite(arr).all():
+        raise ValueError(f"{name} contains NaN or inf")
     return arr
 
 
@@ -82,10 +84,13 @@ _HAMILTON = hamilton_coefficients().reshape(16, 4)
 _ROTATION = rotation_coefficients().reshape(16, 9)
 
 
-def quat_multiply(a, b):
-    """Hamilton product ``a ⊗ b`` of quaternions (..., 4)."""
-    a = _checked(a, "a", 4)
-    b = _checked(b, "b", 4)
+def quat_multiply(a, b, *, check: bool = True):
+    """Hamilton product ``a ⊗ b`` of quaternions (..., 4).
+
+    ``check=False`` skips the finiteness check of ``a`` and ``b`` (the seam for inner
+    loops whose entry point checked the states; the shapes are still checked)."""
+    a = _checked(a, "a", 4, check)
+    b = _checked(b, "b", 4, check)
     try:
         shape = np.broadcast_shapes(a.shape, b.shape)
     except ValueError as exc:
@@ -100,13 +105,14 @@ def quat_conjugate(q):
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_normalize(q):
+def quat_normalize(q, *, check: bool = True):
     """Unit quaternion(s) (..., 4).
 
-    A zero quaternion has no direction: ``ValueError`` naming ``q``. The norm is taken of
-    ``q / max|q|`` where ``q`` is so large that its square overflows. NaN entries propagate.
+    A zero quaternion has no direction, and a NaN or inf entry none either: ``ValueError``
+    naming ``q`` (``check=False``, the inner loops' seam, lets NaN propagate). The norm is
+    taken of ``q / max|q|`` where ``q`` is so large that its square overflows.
     """
-    q = _checked(q, "q", 4)
+    q = _checked(q, "q", 4, check)
     n = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(n == 0.0):
         raise ValueError("q holds a zero quaternion, which has no direction to normalize")
@@ -117,10 +123,11 @@ def quat_normalize(q):
     return q / n
 
 
-def quat_exp(v):
+def quat_exp(v, *, check: bool = True):
     """Unit quaternions (..., 4) ``exp((0, v / 2))`` of rotation vectors ``v`` (..., 3),
-    i.e. the rotation by angle ``|v|`` about ``v / |v|``."""
-    v = _checked(v, "v", 3)
+    i.e. the rotation by angle ``|v|`` about ``v / |v|`` (``check=False``: the inner loops'
+    seam, no finiteness check)."""
+    v = _checked(v, "v", 3, check)
     angle = np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
     k = np.sin(0.5 * angle)
     # sin(angle / 2) / angle, 1/2 at angle = 0 (error < 1e-17 below 1e-8)
@@ -133,8 +140,12 @@ quat_from_rotvec = quat_exp
 
 
 def quat_log(q):
-    """Rotation vectors (..., 3) of unit quaternions (..., 4) (angle in [0, π])."""
+    """Rotation vectors (..., 3) of unit quaternions (..., 4) (angle in [0, π]).
+
+    A zero quaternion (no rotation at all) is refused with a ``ValueError`` naming ``q``."""
     q = _checked(q, "q", 4)
+    if not np.all(np.max(np.abs(q), axis=-1) > 0):
+        raise ValueError("q holds a zero quaternion, which is no rotation")
     q = np.where(q[..., :1] < 0, -q, q)
     w = np.clip(q[..., :1], -1.0, 1.0)
     vec = q[..., 1:]
@@ -155,9 +166,14 @@ def quat_angle(a, b):
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
 
 
-def quat_to_matrix(q):
-    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4)."""
-    q = _checked(q, "q", 4)
+def quat_to_matrix(q, *, check: bool = True):
+    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4).
+
+    A NaN, inf or zero quaternion is refused with a ``ValueError`` naming ``q`` unless
+    ``check=False`` (the seam for inner loops whose entry point checked the states)."""
+    q = _checked(q, "q", 4, check)
+    if check and not np.all(np.max(np.abs(q), axis=-1) > 0):
+        raise ValueError("q holds a zero quaternion, which is no rotation")
     outer = (q[..., :, None] * q[..., None, :]).reshape(q.shape[:-1] + (16,))
     return (outer @ _ROTATION).reshape(q.shape[:-1] + (3, 3))
 
@@ -175,19 +191,32 @@ def rotate(q, v):
 # ------------------------------------------------------- scalar fast paths
 def quat_normalize_scalar(q):
     """:func:`quat_normalize` of one quaternion given as 4 floats -> tuple of 4 floats."""
-    sq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+    try:
+        sq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+    except (TypeError, IndexError) as exc:
+        raise TypeError(f"q must be 4 numbers, got {type(q).__name__}") from exc
     if not sq > 0.0 or sq == math.inf:
         if sq == 0.0:
             raise ValueError("q is a zero quaternion, which has no direction to normalize")
-        return tuple(quat_normalize(np.array(q, dtype=float)).tolist())  # overflow or NaN: the batched rule
+        return tuple(quat_normalize(q).tolist())  # overflow or NaN: the batched rule (NaN refused)
     n = 1.0 / math.sqrt(sq)
     return q[0] * n, q[1] * n, q[2] * n, q[3] * n
 
 
 def quat_multiply_exp_scalar(q, a, b, c):
     """``q ⊗ exp((a, b, c))`` of one quaternion (4 floats) and one rotation vector (3
-    floats): :func:`quat_multiply` of :func:`quat_exp`, in floats."""
-    theta = math.sqrt(a * a + b * b + c * c)
+    floats): :func:`quat_multiply` of :func:`quat_exp`, in floats.
+
+    A non-numeric or non-finite ``a, b, c`` is refused (``TypeError``/``ValueError``); ``q``
+    is not checked (the integrators normalise it every step with
+    :func:`quat_normalize_scalar`, which refuses NaN)."""
+    try:
+        sq = a * a + b * b + c * c
+    except TypeError as exc:
+        raise TypeError(f"a, b, c must be numbers, got {type(a).__name__}, {type(b).__name__}, {type(c).__name__}") from exc
+    if not math.isfinite(sq):
+        raise ValueError(f"a, b, c must be finite (a rotation vector), got {a!r}, {b!r}, {c!r}")
+    theta = math.sqrt(sq)
     k = math.sin(0.5 * theta) / theta if theta > 1e-8 else 0.5
     ew, ex, ey, ez = math.cos(0.5 * theta), k * a, k * b, k * c
     w, x, y, z = q
@@ -197,7 +226,15 @@ def quat_multiply_exp_scalar(q, a, b, c):
 
 def quat_to_matrix_scalar(qw, qx, qy, qz):
     """:func:`quat_to_matrix` of one unit quaternion in floats: the 9 entries of R,
-    row-major ``(r00, r01, r02, r10, ..., r22)``."""
+    row-major ``(r00, r01, r02, r10, ..., r22)``. Non-numeric or non-finite entries are
+    refused (``TypeError``/``ValueError`` naming ``qw, qx, qy, qz``)."""
+    try:
+        sq = qw * qw + qx * qx + qy * qy + qz * qz
+    except TypeError as exc:
+        raise TypeError(f"qw, qx, qy, qz must be numbers, got {type(qw).__name__}, {type(qx).__name__}, "
+                        f"{type(qy).__name__}, {type(qz).__name__}") from exc
+    if not math.isfinite(sq):
+        raise ValueError(f"qw, qx, qy, qz must be finite, got {qw!r}, {qx!r}, {qy!r}, {qz!r}")
     return (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
             2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
             2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))

@@ -49,7 +49,7 @@ def symplectic_euler_step(acceleration, x, dt):
     out[:, V] = x[:, V] + dt * a
     out[:, W] = x[:, W] + dt * wd
     out[:, P] = x[:, P] + dt * out[:, V]
-    out[:, Q] = quat_multiply(x[:, Q], quat_exp(dt * out[:, W]))
+    out[:, Q] = quat_multiply(x[:, Q], quat_exp(dt * out[:, W], check=False), check=False)
     return out
 
 
@@ -59,13 +59,13 @@ def midpoint_step(acceleration, x, dt):
     h = 0.5 * dt
     mid = np.empty_like(x)
     mid[:, P] = x[:, P] + h * x[:, V]
-    mid[:, Q] = quat_multiply(x[:, Q], quat_exp(h * x[:, W]))
+    mid[:, Q] = quat_multiply(x[:, Q], quat_exp(h * x[:, W], check=False), check=False)
     mid[:, V] = x[:, V] + h * a
     mid[:, W] = x[:, W] + h * wd
     a2, wd2 = acceleration(mid[:, Q], mid[:, V], mid[:, W], False)
     out = np.empty_like(x)
     out[:, P] = x[:, P] + dt * mid[:, V]
-    out[:, Q] = quat_multiply(x[:, Q], quat_exp(dt * mid[:, W]))
+    out[:, Q] = quat_multiply(x[:, Q], quat_exp(dt * mid[:, W], check=False), check=False)
     out[:, V] = x[:, V] + dt * a2
     out[:, W] = x[:, W] + dt * wd2
     return out
@@ -80,7 +80,7 @@ def integrate_midpoint(acceleration, x0, dt, n_steps):
     out[:, 0] = x
     for i in range(n_steps):
         x = midpoint_step(acceleration, x, dt)
-        x[:, Q] = quat_normalize(x[:, Q])
+        x[:, Q] = quat_normalize(x[:, Q], check=False)
         out[:, i + 1] = x
     return out
 
@@ -104,7 +104,7 @@ def integrate_ab2(acceleration, x0, dt, n_steps):
     for i in range(1, n_steps):
         a, wd = acceleration(q, v, w, True)  # products of unit quaternions
         p_new = p + c1 * v - c0 * v_prev
-        q = quat_multiply(q, quat_exp(c1 * w - c0 * w_prev))
+        q = quat_multiply(q, quat_exp(c1 * w - c0 * w_prev, check=False), check=False)
         v_prev, w_prev = v, w
         v = v + c1 * a - c0 * a_prev
         w = w + c1 * wd - c0 * wd_prev
