@@ -49,7 +49,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .linalg import broadcast_time, check_indices, eig_psd, linear_rows, sqrt_psd
-from .validation import MAX_STEPS, check_array, check_int, check_spd
+from .validation import MAX_STEPS, check_array, check_float, check_int, check_positive, check_spd
 
 __all__ = ["ViaPointCost", "LinearQuadraticProblem", "WhitenedGraph", "state_key", "control_key",
            "elimination_ordering"]
@@ -61,6 +61,7 @@ def state_key(t: int) -> int:
     """gtsam key of x_t (t = 0..T): ``gtsam.symbol_shorthand.X(t)``."""
     from gtsam.symbol_shorthand import X
 
+    t = check_int(t, "t", minimum=0, maximum=MAX_STEPS)
     return X(t)
 
 
@@ -68,6 +69,7 @@ def control_key(t: int) -> int:
     """gtsam key of u_t (t = 0..T-1): ``gtsam.symbol_shorthand.U(t)``."""
     from gtsam.symbol_shorthand import U
 
+    t = check_int(t, "t", minimum=0, maximum=MAX_STEPS)
     return U(t)
 
 
@@ -103,6 +105,7 @@ def elimination_ordering(T):
     """
     import gtsam
 
+    T = check_int(T, "T", minimum=1, maximum=MAX_STEPS)
     order = _ORDERINGS.get(T)
     if order is None:
         xk, uk = _keys(T)
@@ -117,7 +120,13 @@ def elimination_ordering(T):
     return order
 
 
-class WhitenedGraph(NamedTuple):
+class _WhitenedGraphFields(NamedTuple):
+    graph: object
+    control_map: np.ndarray
+    energy_scale: float
+
+
+class WhitenedGraph(_WhitenedGraphFields):
     """The factor graph of a :class:`LinearQuadraticProblem` and the maps back to its variables.
 
     Attributes
@@ -126,12 +135,16 @@ class WhitenedGraph(NamedTuple):
     control_map : array (T, m, m) or (m, m)
         Linv with u_t = Linv_t ũ_t, from the graph's whitened controls ũ to u.
     energy_scale : float
-        s, the factor of the graph's energy over the cost.
+        s, the factor of the graph's energy over the cost (finite, > 0).
     """
 
-    graph: object
-    control_map: np.ndarray
-    energy_scale: float
+    __slots__ = ()
+
+    def __new__(cls, graph, control_map, energy_scale):
+        control_map = check_array(control_map, "control_map")
+        if control_map.ndim not in (2, 3) or control_map.shape[-1] != control_map.shape[-2]:
+            raise ValueError(f"control_map must have shape (m, m) or (T, m, m), got {control_map.shape}")
+        return super().__new__(cls, graph, control_map, check_positive(energy_scale, "energy_scale"))
 
 
 @dataclass(frozen=True)
@@ -152,6 +165,9 @@ class ViaPointCost:
         With ``frac > 0`` the target applies to the linearly interpolated state
         (1 − frac) x_s + frac x_{s+1} — a via-point between two time steps (a factor on
         both states).
+
+    ``step`` (an int >= 0), ``target`` (finite, 1-D) and ``frac`` are checked here; the
+    precision and indices against the problem's state in :class:`LinearQuadraticProblem`.
     """
 
     step: int
@@ -159,6 +175,13 @@ class ViaPointCost:
     precision: object
     indices: object = None
     frac: float = 0.0
+
+    def __post_init__(self):
+        check_int(self.step, "step", minimum=0, maximum=MAX_STEPS)
+        object.__setattr__(self, "target", check_array(self.target, "target", ndim=1))
+        frac = check_float(self.frac, "frac", minimum=0.0)
+        if not frac < 1.0:
+            raise ValueError(f"frac must lie in [0, 1), got {self.frac!r}")
 
 
 

@@ -39,8 +39,12 @@ def eig_psd(M, name):
     Raises
     ------
     ValueError
-        If M is not symmetric or has an eigenvalue below −1e-9 × the largest.
+        If M is not a finite square (…, d, d) array, not symmetric, or has an eigenvalue
+        below −1e-9 × the largest (``TypeError`` for a non-numeric M).
     """
+    M = check_array(M, name)
+    if M.ndim < 2 or M.shape[-1] != M.shape[-2]:
+        raise ValueError(f"{name} must be square (…, d, d), got shape {M.shape}")
     sym = 0.5 * (M + np.swapaxes(M, -1, -2))
     if not np.allclose(sym, M, atol=1e-10 * max(1.0, float(np.max(np.abs(M), initial=0.0)))):
         raise ValueError(f"{name} must be symmetric")
@@ -113,8 +117,13 @@ def linear_rows(s_inv, V, lam, lin, name):
     Raises
     ------
     ValueError
-        If ``lin`` has a component in the null space of M (the cost is unbounded below).
+        If an input holds NaN or inf, or ``lin`` has a component in the null space of M
+        (the cost is unbounded below).
     """
+    s_inv = check_array(s_inv, f"s_inv of {name}")
+    V = check_array(V, f"V of {name}")
+    lam = check_array(lam, f"lam of {name}")
+    lin = check_array(lin, f"the linear term of {name}")
     # L = diag(s) Vᵀ  =>  −Lᵀ b = lin  =>  b = −diag(1/s) Vᵀ lin (on the range)
     proj = np.einsum("...ji,...j->...i", V, lin)               # Vᵀ lin
     null = (lam == 0)
@@ -138,12 +147,15 @@ def check_indices(indices, n, name):
     Returns
     -------
     array of int (k,)
+        Distinct indices (a repeated index is refused: it would count one component twice).
     """
     if indices is None:
         return np.arange(n)
     idx = np.asarray(indices)
     if idx.ndim != 1 or idx.size == 0 or not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= n:
         raise ValueError(f"{name} must be a non-empty list of state indices in [0, {n}), got {indices!r}")
+    if len(np.unique(idx)) != idx.size:
+        raise ValueError(f"{name} must not repeat an index, got {indices!r}")
     return idx
 
 

@@ -56,12 +56,24 @@ class ViaPoint:
         P: isotropic, diagonal or full SPD.
     indices : sequence of int (k,), optional
         State components constrained (all by default).
+
+    The time (finite, > 0), the target (finite, 1-D) and the precision (finite; a scalar or
+    diagonal > 0) are checked here, naming the field; the indices, the target's length and
+    a full precision's definiteness against the primitive in
+    :class:`PlanningMovementPrimitive`.
     """
 
     time: float
     target: object
     precision: object
     indices: object = None
+
+    def __post_init__(self):
+        check_positive(self.time, "time")
+        check_array(self.target, "target", ndim=1)
+        P = check_array(self.precision, "precision")
+        if P.ndim > 2 or (P.ndim <= 1 and np.any(P <= 0)):
+            raise ValueError(f"precision must be a scalar > 0, a positive (k,) diagonal or a (k, k) matrix, got {self.precision!r}")
 
 
 @io.register

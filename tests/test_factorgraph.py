@@ -352,10 +352,12 @@ def test_bad_input_of_closed_loop_moments_and_precisions():
     with pytest.raises(ValueError, match=r"via_points\[0\].precision must be positive semi-definite"):
         solve(LinearQuadraticProblem(A, B, R=np.eye(1), x0=np.zeros(2), horizon=5,
                                      via_points=[ViaPointCost(2, [0.0, 0.0], np.diag([1.0, -1.0]))]))
-    with pytest.raises(ValueError, match=r"via_points\[0\].target"):
-        LinearQuadraticProblem(A, B, R=np.eye(1), x0=np.zeros(2), horizon=5, via_points=[ViaPointCost(2, [np.inf, 0.0], 1.0)])
-    with pytest.raises(ValueError, match=r"via_points\[0\].step"):
-        LinearQuadraticProblem(A, B, R=np.eye(1), x0=np.zeros(2), horizon=5, via_points=[ViaPointCost(-1, [0.0, 0.0], 1.0)])
+    with pytest.raises(ValueError, match=r"^target"):   # refused by the ViaPointCost itself
+        ViaPointCost(2, [np.inf, 0.0], 1.0)
+    with pytest.raises(ValueError, match=r"^step"):
+        ViaPointCost(-1, [0.0, 0.0], 1.0)
+    with pytest.raises(ValueError, match=r"via_points\[0\].step"):   # past the horizon
+        LinearQuadraticProblem(A, B, R=np.eye(1), x0=np.zeros(2), horizon=5, via_points=[ViaPointCost(6, [0.0, 0.0], 1.0)])
     with pytest.raises(ValueError, match="noise_cov must be positive semi-definite"):
         LinearQuadraticProblem(np.eye(2)[None].repeat(5, 0), B, noise_cov=np.diag([1.0, -1e-3])[None].repeat(5, 0),
                                R=np.eye(1), x0=np.zeros(2))

@@ -164,7 +164,7 @@ def test_bad_input():
     with pytest.raises(ValueError, match="target"):
         PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match="precision"):
-        PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5, 0.2], [1.0, -1.0], [0, 1])], 1e-4, DT, T).get_theta()
+        ViaPoint(0.3, [0.5, 0.2], [1.0, -1.0], [0, 1])
     with pytest.raises(ValueError, match="indices"):
         PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5, 0.2], 1.0, [0, 7])], 1e-4, DT, T).get_theta()
     with pytest.raises(TypeError, match="ViaPoint"):
@@ -188,13 +188,15 @@ def test_bad_input():
 def test_bad_input_of_weights_times_settings_and_rollouts():
     d = point_mass()
     v = [ViaPoint(0.3, [0.5, 0.2], 1e4, indices=[0, 1])]
-    for time in (-0.1, 0.0, np.nan, np.inf):
-        with pytest.raises(ValueError, match=r"via_points\[0\].time"):
-            PlanningMovementPrimitive(d, [ViaPoint(time, [0.5, 0.2], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
-    with pytest.raises(TypeError, match=r"via_points\[0\].time"):
-        PlanningMovementPrimitive(d, [ViaPoint("soon", [0.5, 0.2], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
-    with pytest.raises(ValueError, match=r"via_points\[0\].target contains NaN"):
-        PlanningMovementPrimitive(d, [ViaPoint(0.3, [np.nan, 0.2], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
+    for time in (-0.1, 0.0, np.nan, np.inf):   # refused by the ViaPoint itself, naming the field
+        with pytest.raises(ValueError, match=r"^time"):
+            ViaPoint(time, [0.5, 0.2], 1e4, [0, 1])
+    with pytest.raises(ValueError, match=r"via_points\[0\].time must lie in"):   # past the horizon
+        PlanningMovementPrimitive(d, [ViaPoint(100.0, [0.5, 0.2], 1e4, [0, 1])], 1e-4, DT, T).get_theta()
+    with pytest.raises(TypeError, match=r"^time"):
+        ViaPoint("soon", [0.5, 0.2], 1e4, [0, 1])
+    with pytest.raises(ValueError, match=r"^target contains NaN"):
+        ViaPoint(0.3, [np.nan, 0.2], 1e4, [0, 1])
     with pytest.raises(ValueError, match=r"via_points\[0\].precision must be positive definite"):
         PlanningMovementPrimitive(d, [ViaPoint(0.3, [0.5, 0.2], np.diag([1.0, 0.0]), [0, 1])], 1e-4, DT, T).get_theta()
     with pytest.raises(ValueError, match="control_cost must be symmetric"):
