@@ -43,9 +43,11 @@ class LinearFeedbackPolicy(BaseEstimator):
     """Time-varying affine feedback u_t = K_t x_t + k_t, vectorised over episodes.
 
     A model with saved state but nothing to fit: the constructor stores its arguments
-    (scikit-learn's rule, so ``get_params`` and ``sklearn.base.clone`` work), and they are
-    checked on first use — a bad argument raises ``ValueError`` naming it from the first
-    call, :attr:`horizon` or :meth:`to_state`.
+    unchanged (the same objects, so ``get_params`` and ``sklearn.base.clone`` work) and
+    checks them — NaN or inf gains or offsets, a wrong shape, a ``dt`` that is not > 0 raise
+    ``ValueError``/``TypeError`` naming the argument. A parameter replaced later
+    (``set_params``) is checked again on first use: the first call, :attr:`horizon` or
+    :meth:`to_state`.
 
     Parameters
     ----------
@@ -62,6 +64,7 @@ class LinearFeedbackPolicy(BaseEstimator):
         self.offsets = offsets
         self.dt = dt
         self.control_limits = control_limits
+        self._checked()
 
     def _checked(self):
         """(gains, offsets, dt, limits, Kᵀ) validated, recomputed when a parameter is replaced."""

@@ -977,8 +977,6 @@ KNOWN_GAPS: set[str] = {
     'probmp.experiments.comparison.LearnedPrimitives[0]',
     'probmp.experiments.comparison.learn_both[0]',
     'probmp.experiments.viapoint.ViaPointSettings[0]',
-    'probmp.feedback.LinearFeedbackPolicy[0]',
-    'probmp.feedback.LinearFeedbackPolicy[1]',
     'probmp.gmm.ConditionalTerms[0]',
     'probmp.gmm.Ellipses[0]',
     'probmp.io.load[1]',

@@ -312,12 +312,14 @@ def test_estimator_protocol():
     model = LocallyLinearDynamics(n_components=2, random_state=0).fit(X, U, X + 0.1 * np.c_[X[:, 1], U[:, 0]])
     with pytest.raises(NotFittedError, match="plan"):
         PlanningMovementPrimitive(model, [ViaPoint(0.1, [1.0, 0.0], 10.0)], 0.1, 0.01, 10).policy()
-    # the feedback policy: parameters stored, checked on use, cloned
+    # the feedback policy: parameters stored, checked at construction and on use, cloned
     policy = via_pmp().policy(np.zeros(4))
     assert set(policy.get_params()) == {"gains", "offsets", "dt", "control_limits"}
     copy = clone(policy)
     Xq = rng.standard_normal((3, 4))
     np.testing.assert_array_equal(copy(5, Xq), policy(5, Xq))
-    bad = LinearFeedbackPolicy(np.zeros((T, 2, 4)), np.zeros((T, 3)), DT)
+    with pytest.raises(ValueError, match="offsets"):
+        LinearFeedbackPolicy(np.zeros((T, 2, 4)), np.zeros((T, 3)), DT)
+    bad = clone(policy).set_params(offsets=np.zeros((T, 3)))
     with pytest.raises(ValueError, match="offsets"):
         bad.horizon

@@ -7,6 +7,7 @@ import pickle
 import zipfile
 
 import numpy as np
+import sklearn.base
 import pytest
 
 from probmp import io
@@ -94,15 +95,23 @@ def test_validation_refuses_strings_and_names_the_argument():
 # --------------------------------------------------------------------------- the examples
 
 
+@pytest.mark.parametrize("dt", [0.0, -0.1, np.nan, np.inf])
+def test_linear_feedback_policy_refuses_a_time_step_that_is_not_positive(dt):
+    with pytest.raises(ValueError, match="dt must be > 0"):
+        LinearFeedbackPolicy(np.zeros((3, 1, 2)), np.zeros((3, 1)), dt)
+
+
 def test_linear_feedback_policy_with_a_nan_gain_is_refused():
     K = np.zeros((3, 1, 2))
     K[1, 0, 1] = np.nan
-    policy = LinearFeedbackPolicy(K, np.zeros((3, 1)), 0.1)
+    with pytest.raises(ValueError, match="gains contains NaN"):   # refused at construction
+        LinearFeedbackPolicy(K, np.zeros((3, 1)), 0.1)
+    good = LinearFeedbackPolicy(np.zeros((3, 1, 2)), np.zeros((3, 1)), 0.1)
+    policy = sklearn.base.clone(good).set_params(gains=K)             # and when set later
     with pytest.raises(ValueError, match="gains contains NaN"):
         policy(0, np.zeros(2))
     with pytest.raises(ValueError, match="gains"):
         policy.to_state()
-    good = LinearFeedbackPolicy(np.zeros((3, 1, 2)), np.zeros((3, 1)), 0.1)
     with pytest.raises(ValueError, match="X contains NaN"):
         good(0, np.array([np.nan, 0.0]))
     with pytest.raises(TypeError, match="X"):
