@@ -62,6 +62,10 @@ class PolicySearchResult:
     n_generations: int
     stop: dict = field(default_factory=dict)
 
+    def __post_init__(self):
+        check_int(self.n_episodes, "n_episodes", minimum=0, maximum=MAX_ELEMENTS)
+        check_int(self.n_generations, "n_generations", minimum=0, maximum=MAX_ELEMENTS)
+
 
 class PolicySearch:
     """CMA-ES over a policy parameter vector with an episode budget.

@@ -40,7 +40,7 @@ from probmp.dmp_tracking import DMPTrackingParameters
 from probmp.feedback import BatchedFeedbackPolicy
 from probmp.pmp import PlanningMovementPrimitive
 from probmp.policy_search import PolicySearch, PolicySearchResult
-from probmp.validation import check_array, check_int, check_positive
+from probmp.validation import MAX_STEPS, check_array, check_int, check_positive
 
 __all__ = ["ComparisonSettings", "PMPSearchSpace", "DMPSearchSpace", "LearnedPrimitives", "episode_objective",
            "learn_both", "kind_bounds", "kind_sigma"]
@@ -75,8 +75,9 @@ class ComparisonSettings:
     eval_seed: int = 10_000
 
     def __post_init__(self):
+        # at most MAX_STEPS (1e7) episodes: a budget beyond that would run for days
         for name in ("max_episodes", "episodes_per_candidate", "n_explore", "eval_episodes"):
-            check_int(getattr(self, name), name, minimum=1)
+            check_int(getattr(self, name), name, minimum=1, maximum=MAX_STEPS)
         check_int(self.eval_seed, "eval_seed", minimum=0)
 
     @classmethod
@@ -331,6 +332,9 @@ class LearnedPrimitives:
     dmp_result: PolicySearchResult
     n_explore: int
 
+    def __post_init__(self):
+        check_int(self.n_explore, "n_explore", minimum=0, maximum=MAX_STEPS)
+
     @property
     def pmp(self) -> PlanningMovementPrimitive:
         """The learned PlanningMovementPrimitive (a fresh copy on each access)."""
@@ -379,6 +383,15 @@ def learn_both(task, make_objective, pmp_space, dmp_space, settings, n_explore, 
     -------
     LearnedPrimitives
     """
+    if not callable(getattr(task, "rollout", None)):
+        raise TypeError(f"task must be a task of probmp.tasks (with a rollout method), got {type(task).__name__}")
+    if not callable(make_objective):
+        raise TypeError(f"make_objective must be callable make_objective(space) -> objective, got {type(make_objective).__name__}")
+    for name, space, cls in (("pmp_space", pmp_space, PMPSearchSpace), ("dmp_space", dmp_space, DMPSearchSpace)):
+        if not isinstance(space, cls):
+            raise TypeError(f"{name} must be a {cls.__name__}, got {type(space).__name__}")
+    if not isinstance(settings, ComparisonSettings):
+        raise TypeError(f"settings must be a ComparisonSettings, got {type(settings).__name__}")
     r_pmp, r_dmp = random_states
     n_explore = check_int(n_explore, "n_explore", minimum=0)
     pmp_result = PolicySearch(make_objective(pmp_space), pmp_space.theta0, pmp_space.sigma0, bounds=pmp_space.bounds,
