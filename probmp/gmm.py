@@ -40,7 +40,14 @@ _LOG_2PI = np.log(2.0 * np.pi)
 _COVARIANCE_TYPES = ("full", "diag", "spherical", "tied")
 
 
-class Ellipses(NamedTuple):
+class _EllipsesFields(NamedTuple):
+    centers: np.ndarray
+    widths: np.ndarray
+    heights: np.ndarray
+    angles: np.ndarray
+
+
+class Ellipses(_EllipsesFields):
     """Covariance ellipses of a mixture in two dimensions.
 
     Attributes
@@ -50,15 +57,36 @@ class Ellipses(NamedTuple):
         Full axis lengths (2 n_std standard deviations) along the major and minor axes.
     angles : ndarray (K,)
         Counter-clockwise angle of the major axis, in degrees.
+
+    The fields are checked on construction: finite, the centers (K, 2) and the rest (K,),
+    the axis lengths >= 0.
     """
 
-    centers: np.ndarray
-    widths: np.ndarray
-    heights: np.ndarray
-    angles: np.ndarray
+    __slots__ = ()
+
+    def __new__(cls, centers, widths, heights, angles):
+        centers = check_array(centers, "centers", ndim=2, min_rows=0)
+        K = len(centers)
+        if centers.shape[1] != 2:
+            raise ValueError(f"centers must have shape (K, 2), got {centers.shape}")
+        widths, heights, angles = (check_array(v, name, shape=(K,), min_rows=0) for v, name in
+                                   ((widths, "widths"), (heights, "heights"), (angles, "angles")))
+        for v, name in ((widths, "widths"), (heights, "heights")):
+            if np.any(v < 0):
+                raise ValueError(f"{name} must be >= 0 (axis lengths), got {v}")
+        return super().__new__(cls, centers, widths, heights, angles)
 
 
-class ConditionalTerms(NamedTuple):
+class _ConditionalTermsFields(NamedTuple):
+    input_means: np.ndarray
+    input_chol: np.ndarray
+    output_means: np.ndarray
+    maps: np.ndarray
+    log_norms: np.ndarray
+    covariances: np.ndarray
+
+
+class ConditionalTerms(_ConditionalTermsFields):
     """Per-component terms of the conditional p(y | x) of a mixture (K components).
 
     With the input block Σ_k^xx = L_k L_kᵀ and W_k = Σ_k^yx (Σ_k^xx)⁻¹, the conditional of
@@ -80,14 +108,27 @@ class ConditionalTerms(NamedTuple):
         log π_k − ½ log|2π Σ_k^xx|.
     covariances : ndarray (K, d_out, d_out)
         Conditional covariances Σ_k^yy − W_k Σ_k^xy.
+
+    The fields are checked on construction (once per regression split): finite (a
+    ``log_norms`` entry may be −inf, a component of zero weight) and of consistent shapes.
     """
 
-    input_means: np.ndarray
-    input_chol: np.ndarray
-    output_means: np.ndarray
-    maps: np.ndarray
-    log_norms: np.ndarray
-    covariances: np.ndarray
+    __slots__ = ()
+
+    def __new__(cls, input_means, input_chol, output_means, maps, log_norms, covariances):
+        mu_x = check_array(input_means, "input_means", ndim=2)
+        K, d_in = mu_x.shape
+        chol = check_array(input_chol, "input_chol", shape=(K, d_in, d_in))
+        mu_y = check_array(output_means, "output_means", ndim=2)
+        if len(mu_y) != K:
+            raise ValueError(f"output_means must have shape ({K}, d_out), got {mu_y.shape}")
+        d_out = mu_y.shape[1]
+        M = check_array(maps, "maps", shape=(K, d_in, d_in + d_out))
+        ln = check_array(log_norms, "log_norms", shape=(K,), finite=False)
+        if np.any(np.isnan(ln)) or np.any(ln == np.inf):
+            raise ValueError("log_norms contains NaN or +inf")
+        cov = check_array(covariances, "covariances", shape=(K, d_out, d_out))
+        return super().__new__(cls, mu_x, chol, mu_y, M, ln, cov)
 
 
 def _far_projection(X: np.ndarray, center: np.ndarray, transform: np.ndarray):

@@ -972,8 +972,6 @@ KNOWN_GAPS: set[str] = {
     'probmp.cli.find_figure_scripts[1]',
     'probmp.cli.main[0]',
     'probmp.elimination.posterior_covariances[0]',
-    'probmp.gmm.ConditionalTerms[0]',
-    'probmp.gmm.Ellipses[0]',
     'probmp.io.load[1]',
     'probmp.io.register[0]',
     'probmp.regression.esn.EchoStateNetwork[2]',
