@@ -46,7 +46,7 @@ def find_figure_scripts(folder: Path, only: list[str] | None = None) -> list[Pat
         known = {p.stem: p for p in scripts}
         unknown = [name for name in only if name not in known]
         if unknown:
-            raise ValueError(f"unknown figure(s) {unknown}; available: {sorted(known)}")
+            raise ValueError(f"only names unknown figure(s) {unknown}; available: {sorted(known)}")
         scripts = [known[name] for name in only]
     return scripts
 
@@ -54,6 +54,8 @@ def find_figure_scripts(folder: Path, only: list[str] | None = None) -> list[Pat
 def embedded_default_note(stdout: str) -> str | None:
     """The first line of a script's output that starts with :data:`EMBEDDED_DEFAULT_PREFIX`
     (stripped), or ``None`` if the script ran on the real data."""
+    if not isinstance(stdout, str):
+        raise TypeError(f"stdout must be a str (a script's output), got {type(stdout).__name__}")
     for line in stdout.splitlines():
         if line.strip().startswith(EMBEDDED_DEFAULT_PREFIX):
             return line.strip()
@@ -118,6 +120,9 @@ def reproduce(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv is not None and (isinstance(argv, (str, bytes)) or not isinstance(argv, (list, tuple))
+                             or not all(isinstance(a, str) for a in argv)):
+        raise TypeError(f"argv must be None or a list of str, got {type(argv).__name__} {argv!r:.60}")
     parser = argparse.ArgumentParser(prog="probmp", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="run every figure script, writing PNGs and summaries")

@@ -92,6 +92,8 @@ def register(cls: type) -> type:
     ``from_state(cls, params, arrays)``; a class whose ``state_version`` is above 1 also
     ``upgrade_state(cls, version, params, arrays) -> (params, arrays)``.
     """
+    if not isinstance(cls, type):
+        raise TypeError(f"cls must be a class (register is a class decorator), got {type(cls).__name__}")
     for method in ("to_state", "from_state"):
         if not callable(getattr(cls, method, None)):
             raise TypeError(f"{cls.__name__} must define {method} to be registered")
@@ -310,7 +312,11 @@ def load(path: str | os.PathLike):
         (checksum), holds pickled object arrays, holds NaN or inf in an array its class
         does not allow them in (naming the array), or names a class that is not a
         probmp model.
+    TypeError
+        If ``path`` is not a str or os.PathLike.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"path {str(path)!r}: no such model file")
