@@ -20,7 +20,7 @@ import numpy as np
 
 from .factorgraph import LinearQuadraticProblem, elimination_ordering, state_key
 from .linalg import broadcast_time, eig_psd
-from .validation import check_array, check_positive
+from .validation import MAX_STEPS, check_array, check_int, check_positive
 
 __all__ = ["Plan", "solve", "riccati", "closed_loop_moments", "posterior_covariances"]
 
@@ -222,7 +222,14 @@ def posterior_covariances(bn, T, n, m):
     array (T+1, n, n)
         In the graph's energy units (:attr:`Plan.covariances` multiplies by the energy scale).
     """
+    T = check_int(T, "T", minimum=1, maximum=MAX_STEPS)
+    n = check_int(n, "n", minimum=1)
+    m = check_int(m, "m", minimum=1)
+    if not callable(getattr(bn, "size", None)) or not callable(getattr(bn, "at", None)):
+        raise TypeError(f"bn must be a gtsam.GaussianBayesNet, got {type(bn).__name__}")
     N = bn.size()
+    if N != 2 * T + 1:
+        raise ValueError(f"bn must hold the 2 T + 1 = {2 * T + 1} conditionals of a horizon-{T} problem, got {N}")
     out = np.empty((T + 1, n, n))
     noise = _conditional_noise
     cov_x = noise(bn.at(N - 1))[1]        # p(x_0)

@@ -841,7 +841,8 @@ CASES.update({
                                                 a=strings().filter(lambda s: s not in ("tanh", "logistic")))],
     "probmp.regression.plasticity.activation_derivative": [
         C("activation", lambda a: probmp.regression.plasticity.activation_derivative(np.zeros(3), a), a=strings().filter(lambda s: s not in ("tanh", "logistic")))],
-    "probmp.regression.plasticity.default_target": [C("std", lambda v: probmp.regression.plasticity.default_target("tanh", 0.0, v), v=bad_positive())],
+    "probmp.regression.plasticity.default_target": [C("std", lambda v: probmp.regression.plasticity.default_target("tanh", 0.0, v),
+                                                v=bad_positive().filter(lambda v: v is not None))],  # None: the default
     "probmp.regression.plasticity.ip_batch": [C("S", lambda S: probmp.regression.plasticity.ip_batch(S, "tanh"), S=nonfinite(20, 3))],
     "probmp.regression.plasticity.ip_online": [
         C("learning_rate", lambda r: probmp.regression.plasticity.ip_online(np.zeros((20, 3)), np.ones(3), np.zeros(3), "tanh", learning_rate=r),
@@ -849,7 +850,8 @@ CASES.update({
     "probmp.regression.plasticity.ip_step": [
         C("activation", lambda a: probmp.regression.plasticity.ip_step(np.zeros(3), np.zeros(3), np.ones(3), np.zeros(3), a, 0.0, 0.2, 1e-3),
           a=strings().filter(lambda s: s not in ("tanh", "logistic")))],
-    "probmp.regression.plasticity.target_moments": [C("std", lambda v: probmp.regression.plasticity.target_moments("tanh", 0.0, v), v=bad_positive())],
+    "probmp.regression.plasticity.target_moments": [C("std", lambda v: probmp.regression.plasticity.target_moments("tanh", 0.0, v),
+                                                v=bad_positive().filter(lambda v: v is not None))],  # None: the default
     "probmp.regression.plasticity.target_quantiles": [C("p", lambda p: probmp.regression.plasticity.target_quantiles(p, "tanh", 0.0, 0.2),
                                                         p=st.one_of(nonfinite(3), st.just(np.array([0.0, 0.5, 1.0]))))],
     "probmp.regression.readout.centered_ridge": [C("H", lambda H: probmp.regression.readout.centered_ridge(H, np.zeros((10, 1))), H=nonfinite(10, 3))],
@@ -968,7 +970,6 @@ KNOWN_GAPS: set[str] = {
     'ds.seds_refine.refine[0]',
     'ds.seds_refine.refine_objective[0]',
     'ds.seds_sdp.solve_stable_systems[0]',
-    'probmp.elimination.posterior_covariances[0]',
     'probmp.regression.esn.EchoStateNetwork[2]',
     'probmp.regression.lwpr.LWPR[0]',
     'probmp.regression.lwpr_reference.ReceptiveField[0]',
@@ -976,18 +977,6 @@ KNOWN_GAPS: set[str] = {
     'probmp.regression.lwpr_reference.new_model[0]',
     'probmp.regression.lwpr_reference.predict[0]',
     'probmp.regression.lwpr_reference.update[0]',
-    'probmp.regression.plasticity.activate[0]',
-    'probmp.regression.plasticity.activation_derivative[0]',
-    'probmp.regression.plasticity.default_target[0]',
-    'probmp.regression.plasticity.ip_batch[0]',
-    'probmp.regression.plasticity.ip_online[0]',
-    'probmp.regression.plasticity.ip_step[0]',
-    'probmp.regression.plasticity.target_moments[0]',
-    'probmp.regression.plasticity.target_quantiles[0]',
-    'probmp.regression.readout.centered_ridge[0]',
-    'probmp.regression.readout.gcv_ridge[0]',
-    'probmp.regression.readout.ridge_solve[0]',
-    'probmp.regression.static_reservoir.sparse_recurrent[0]',
     'probmp.tasks.balancing.BalancingRollouts[0]',
     'probmp.tasks.episode_checks.check_n_steps[0]',
     'probmp.tasks.episode_checks.policy_output[0]',

@@ -32,10 +32,18 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import expit, ndtr, ndtri
 
+from probmp.validation import MAX_ELEMENTS, check_array, check_float, check_int, check_positive
+
 __all__ = ["ACTIVATIONS", "BATCH_IP_REFINE", "activate", "activation_derivative", "default_target", "target_quantiles",
            "target_moments", "ip_online", "ip_step", "ip_batch"]
 
 ACTIVATIONS = ("tanh", "logistic")
+
+def _check_activation(activation):
+    if activation not in ACTIVATIONS:   # (a str compare: cheap enough for the per-sample paths)
+        raise ValueError(f"activation must be one of {ACTIVATIONS}, got {activation!r}")
+    return activation
+
 
 #: Gauss–Newton steps in output space that the learners add to the batch IP fit (:func:`ip_batch`).
 BATCH_IP_REFINE = 3
@@ -45,8 +53,10 @@ def activate(x, activation):
     """``f(x)`` elementwise: ``tanh`` or the logistic function (a new array).
 
     ``tanh(x) = 1 − 2 / (exp(2x) + 1)``, evaluated so (it is faster than ``np.tanh``; equal to
-    it within 4e-16)."""
+    it within 4e-16). ``x`` is not checked (a per-sample path): NaN propagates."""
     if activation != "tanh":
+        if activation != "logistic":
+            _check_activation(activation)
         return expit(x)
     E = np.multiply(x, 2.0)
     with np.errstate(over="ignore"):
@@ -59,15 +69,22 @@ def activate(x, activation):
 
 def activation_derivative(y, activation):
     """``f'`` expressed through the output ``y = f(x)``."""
-    return 1.0 - y * y if activation == "tanh" else y * (1.0 - y)
+    if activation == "tanh":
+        return 1.0 - y * y
+    if activation != "logistic":
+        _check_activation(activation)
+    return y * (1.0 - y)
 
 
 def default_target(activation, mean=None, std=None):
     """The target's ``(mean, std)`` with the defaults filled in: logistic μ = 0.2 (std unused,
-    the exponential's deviation equals its mean); tanh μ = 0, σ = 0.3."""
+    the exponential's deviation equals its mean); tanh μ = 0, σ = 0.3. A given mean must be
+    finite (> 0 for logistic) and a given std finite and > 0."""
+    _check_activation(activation)
     if activation == "logistic":
-        return (0.2 if mean is None else float(mean)), None
-    return (0.0 if mean is None else float(mean)), (0.3 if std is None else float(std))
+        return (0.2 if mean is None else check_positive(mean, "mean")), None
+    mean = 0.0 if mean is None else check_float(mean, "mean")
+    return mean, (0.3 if std is None else check_positive(std, "std"))
 
 
 def target_quantiles(p, activation, mean, std=None):
@@ -84,7 +101,11 @@ def target_quantiles(p, activation, mean, std=None):
     -------
     ndarray (k,)
     """
-    p = np.asarray(p, dtype=float)
+    _check_activation(activation)
+    p = check_array(p, "p", min_rows=0)
+    if np.any(p <= 0.0) or np.any(p >= 1.0):
+        raise ValueError("p must lie in the open interval (0, 1)")
+    mean, std = default_target(activation, mean, std)
     if activation == "logistic":
         return -mean * np.log1p(-p * -np.expm1(-1.0 / mean))
     lo, hi = ndtr((-1.0 - mean) / std), ndtr((1.0 - mean) / std)
@@ -125,10 +146,14 @@ def ip_online(S, gain, bias, activation, mean=None, std=None, learning_rate=1e-3
     gain, bias : ndarray (N,)
     """
     mean, std = default_target(activation, mean, std)
-    a = np.array(gain, dtype=float, copy=True)
-    b = np.array(bias, dtype=float, copy=True)
+    S = check_array(S, "S", ndim=2)
+    N = S.shape[1]
+    a = check_array(gain, "gain", shape=(N,)).copy()
+    b = check_array(bias, "bias", shape=(N,)).copy()
+    learning_rate = check_positive(learning_rate, "learning_rate")
+    n_epochs = check_int(n_epochs, "n_epochs", minimum=0, maximum=MAX_ELEMENTS // max(S.size, 1))
     n = S.shape[0]
-    for _ in range(int(n_epochs)):
+    for _ in range(n_epochs):
         order = range(n) if rng is None else rng.permutation(n)
         for i in order:
             s = S[i]
@@ -139,10 +164,13 @@ def ip_online(S, gain, bias, activation, mean=None, std=None, learning_rate=1e-3
 def ip_step(s, y, a, b, activation, mean, std, learning_rate):
     """One online IP update of gains ``a`` and biases ``b`` (N,), in place, from the units'
     synaptic sums ``s`` (N,) and outputs ``y = f(a s + b)`` (N,); ``mean``, ``std`` as
-    :func:`default_target` returns them."""
+    :func:`default_target` returns them. The per-sample step of :func:`ip_online`, which
+    checks the arrays once: only the activation's name is checked here."""
     eta = float(learning_rate)
     if activation == "logistic":
         db = eta * (1.0 - (2.0 + 1.0 / mean) * y + y * y / mean)
+    elif activation != "tanh":
+        _check_activation(activation)
     else:
         v = std * std
         db = -eta * (-mean / v + (y / v) * (2.0 * v + 1.0 - y * y + mean * y))
@@ -173,6 +201,8 @@ def ip_batch(S, activation, mean=None, std=None, refine=0):
         A unit whose sums do not vary keeps gain 1 and gets the bias of the target's median.
     """
     mean, std = default_target(activation, mean, std)
+    S = check_array(S, "S", ndim=2)
+    refine = check_int(refine, "refine", minimum=0, maximum=1000)
     n = S.shape[0]
     z = _inverse(target_quantiles((np.arange(n) + 0.5) / n, activation, mean, std), activation)
     Ss = np.sort(S, axis=0)
@@ -186,7 +216,7 @@ def ip_batch(S, activation, mean=None, std=None, refine=0):
     if np.any(flat):
         bias[flat] = float(np.median(z)) - s_mean[flat]
     t = target_quantiles((np.arange(n) + 0.5) / n, activation, mean, std)[:, None]
-    for _ in range(int(refine)):
+    for _ in range(refine):
         y = activate(Ss * gain + bias, activation)
         d = activation_derivative(y, activation)
         r = y - t

@@ -23,14 +23,31 @@ from __future__ import annotations
 import numpy as np
 from scipy import linalg as sla
 
+from probmp.validation import check_array, check_float
+
 __all__ = ["GCV_GRID", "ridge_solve", "gcv_ridge", "centered_ridge"]
+
+_SOLVERS = ("cholesky", "svd")
+
+
+def _check_problem(H, Y, solver="cholesky"):
+    """``H`` (n, N) and ``Y`` (n, n_out) as finite float arrays (one pass each, cheap beside
+    the products of a fit), and the solver's name."""
+    H = check_array(H, "H", ndim=2)
+    Y = check_array(Y, "Y", ndim=2)
+    if len(Y) != len(H):
+        raise ValueError(f"Y must have one row per row of H ({len(H)}), got {len(Y)}")
+    if solver not in _SOLVERS:
+        raise ValueError(f"solver must be one of {_SOLVERS}, got {solver!r}")
+    return H, Y
+
 
 #: Default grid of ridge penalties searched by generalised cross-validation.
 GCV_GRID = np.logspace(-10, 2, 25)
 
 
 def ridge_solve(H, Y, alpha, solver="cholesky"):
-    """``W = (HᵀH + alpha I)⁻¹ HᵀY`` (no checks).
+    """``W = (HᵀH + alpha I)⁻¹ HᵀY``.
 
     Parameters
     ----------
@@ -43,7 +60,15 @@ def ridge_solve(H, Y, alpha, solver="cholesky"):
     Returns
     -------
     ndarray (N, n_out)
+
+    Raises
+    ------
+    ValueError, TypeError
+        For NaN or inf in ``H`` or ``Y``, mismatched rows, a negative or non-finite
+        ``alpha`` or an unknown solver, naming the argument.
     """
+    H, Y = _check_problem(H, Y, solver)
+    alpha = check_float(alpha, "alpha", minimum=0.0)
     if solver == "svd":
         U, s, Vt = np.linalg.svd(H, full_matrices=False)
         return Vt.T @ ((s / (s * s + alpha))[:, None] * (U.T @ Y))
@@ -85,7 +110,8 @@ def gcv_ridge(H, Y, alphas=None, gram=None, return_eig=False):
         GCV score of each candidate (summed over outputs).
     eig : tuple (ndarray (N,), ndarray (N, N)), only with ``return_eig``
     """
-    alphas = GCV_GRID if alphas is None else np.asarray(alphas, dtype=float)
+    H, Y = _check_problem(H, Y)
+    alphas = GCV_GRID if alphas is None else check_array(alphas, "alphas", ndim=1, positive=True)
     n = H.shape[0]
     G, HtY = (H.T @ H, H.T @ Y) if gram is None else gram
     s2, V = sla.eigh(G, driver="evd", check_finite=False)
@@ -124,6 +150,12 @@ def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False):
     alpha : float
         The penalty used (chosen by GCV when ``ridge="gcv"``).
     """
+    H, Y = _check_problem(H, Y, solver)
+    if isinstance(ridge, str):
+        if ridge != "gcv":
+            raise ValueError(f"ridge must be a float >= 0 or 'gcv', got {ridge!r}")
+    else:
+        ridge = check_float(ridge, "ridge", minimum=0.0)
     h_mean = H.mean(axis=0)
     y_mean = Y.mean(axis=0)
     Hc = H if overwrite else H - h_mean

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from probmp import io
-from probmp.validation import check_int, check_positive
+from probmp.validation import MAX_ELEMENTS, check_float, check_int, check_positive
 
 from ._random_features import RandomFeatureRegressor
 from .plasticity import BATCH_IP_REFINE, activate, activation_derivative, default_target, ip_batch, ip_step
@@ -52,7 +52,13 @@ def sparse_recurrent(rng, n_units, density, spectral_radius):
     -------
     ndarray (N, N)
     """
-    N = int(n_units)
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+    N = check_int(n_units, "n_units", minimum=1, maximum=int(MAX_ELEMENTS ** 0.5))
+    density = check_float(density, "density")
+    if not 0.0 < density <= 1.0:
+        raise ValueError(f"density must lie in (0, 1], got {density!r}")
+    spectral_radius = check_float(spectral_radius, "spectral_radius", minimum=0.0)
     mask = rng.random((N, N)) < density
     W = np.where(mask, rng.standard_normal((N, N)), 0.0)
     radius = np.max(np.abs(np.linalg.eigvals(W))) if N > 1 else abs(W[0, 0])
