@@ -33,7 +33,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from probmp import io
-from probmp.validation import check_array, check_fitted, check_int, check_positive, check_random_state
+from probmp.validation import MAX_ELEMENTS, check_array, check_fitted, check_int, check_positive, check_random_state
 
 from ._esn_kernels import row_stride, static_eval
 from .readout import ridge_solve
@@ -87,7 +87,8 @@ class EchoStateNetwork(BaseEstimator):
 
     # ------------------------------------------------------------ validation
     def _check_params(self) -> None:
-        check_int(self.n_reservoir, "n_reservoir", minimum=1)
+        # the recurrent matrix has n_reservoir² entries: at most MAX_ELEMENTS
+        check_int(self.n_reservoir, "n_reservoir", minimum=1, maximum=int(MAX_ELEMENTS ** 0.5))
         check_positive(self.spectral_radius, "spectral_radius")
         leak = check_positive(self.leak_rate, "leak_rate")
         if leak > 1:

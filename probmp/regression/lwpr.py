@@ -43,7 +43,7 @@ from sklearn.base import BaseEstimator
 from probmp import io as _io
 from probmp.regression._lwpr_kernels import (CREATE, FIELDS, GROUPS, PARAMS_KERNEL, PRUNE, field_offsets, input_moments,
                                              layout, new_row, predict_output, update_output, views)
-from probmp.validation import check_array, check_fitted, check_int, check_positive
+from probmp.validation import MAX_STEPS, check_array, check_fitted, check_int, check_positive
 
 __all__ = ["LWPR"]
 
@@ -290,14 +290,18 @@ class LWPR(BaseEstimator):
         X : array_like, shape (n, n_features)
         Y : array_like, shape (n, n_outputs), or (n,) for one output
         n_epochs : int
-            Number of passes over the rows (>= 1).
+            Number of passes over the rows (>= 1; at most :data:`probmp.validation.MAX_STEPS`
+            updates in all, ``n_epochs * n``).
 
         Returns
         -------
         self
         """
-        n_epochs = check_int(n_epochs, "n_epochs", minimum=1)
+        n_epochs = check_int(n_epochs, "n_epochs", minimum=1, maximum=MAX_STEPS)
         X, Y = self._check_rows(X, Y)
+        if n_epochs * X.shape[0] > MAX_STEPS:
+            raise ValueError(f"n_epochs * n_samples must be <= {MAX_STEPS} updates, got n_epochs={n_epochs} "
+                             f"with {X.shape[0]} samples")
         self._setup(X.shape[1], Y.shape[1])
         for _ in range(n_epochs):
             for i in range(X.shape[0]):

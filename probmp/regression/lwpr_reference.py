@@ -38,6 +38,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from probmp.validation import MAX_ELEMENTS, check_array, check_int, check_positive
+
 __all__ = ["ReceptiveField", "ReferenceLWPR", "new_model", "update", "predict"]
 
 W_UPDATE = 0.001  # an RF is updated when its activation exceeds this
@@ -77,6 +79,14 @@ class ReceptiveField:
     SSp: float = 0.0  # Σ w² s² / Σ w s², for the confidence bound
     trust: bool = False
 
+    def __post_init__(self):
+        # built when an RF is added (not per sample): every array field finite, c 1-D
+        self.c = check_array(self.c, "c", ndim=1)
+        check_int(self.nreg, "nreg", minimum=1)
+        for name in ("M", "D", "alpha", "b", "hm", "mean_x", "var_x", "U", "P", "beta", "SXY", "SSX",
+                     "SSY", "sum_w", "H", "r", "n_data", "lam", "s"):
+            setattr(self, name, check_array(getattr(self, name), name, min_rows=0))
+
 
 @dataclass
 class ReferenceLWPR:
@@ -107,6 +117,20 @@ class ReferenceLWPR:
     n_seen: int = 0
     n_pruned: list = field(default_factory=list)
 
+    def __post_init__(self):
+        self.init_D = check_array(self.init_D, "init_D", ndim=2)
+        n = len(self.init_D)
+        if self.init_D.shape != (n, n):
+            raise ValueError(f"init_D must be square (n_in, n_in), got {self.init_D.shape}")
+        self.init_alpha = check_array(self.init_alpha, "init_alpha", shape=(n, n), positive=True)
+        self.norm_in = check_array(self.norm_in, "norm_in", shape=(n,), positive=True)
+        self.norm_out = check_array(self.norm_out, "norm_out", ndim=1, positive=True)
+        for name in ("w_gen", "w_prune", "meta_rate", "init_lambda", "final_lambda", "tau_lambda", "add_threshold", "cutoff"):
+            check_positive(getattr(self, name), name)
+        check_positive(self.penalty, "penalty", strict=False)
+        if self.kernel not in ("gaussian", "bisquare"):
+            raise ValueError(f"kernel must be 'gaussian' or 'bisquare', got {self.kernel!r}")
+
     @property
     def mask(self) -> np.ndarray:
         """The entries of M that are adapted: the diagonal, or the upper triangle."""
@@ -117,9 +141,11 @@ class ReferenceLWPR:
 def new_model(n_in, n_out, init_D=25.0, init_alpha=50.0, norm_in=None, norm_out=None, **hyper) -> ReferenceLWPR:
     """An empty model with the hyperparameters of :class:`probmp.regression.lwpr.LWPR`
     (``init_D`` a scalar, a diagonal or a matrix; ``init_alpha`` a scalar or a matrix)."""
-    D = np.asarray(init_D, dtype=float)
+    n_in = check_int(n_in, "n_in", minimum=1, maximum=int(MAX_ELEMENTS ** 0.5))
+    n_out = check_int(n_out, "n_out", minimum=1, maximum=MAX_ELEMENTS // n_in)
+    D = check_array(init_D, "init_D")
     D = np.eye(n_in) * D if D.ndim == 0 else (np.diag(D) if D.ndim == 1 else D)
-    alpha = np.asarray(init_alpha, dtype=float)
+    alpha = check_array(init_alpha, "init_alpha")
     alpha = np.full((n_in, n_in), float(alpha)) if alpha.ndim == 0 else alpha
     model = ReferenceLWPR(init_D=D, init_alpha=alpha,
                           norm_in=np.ones(n_in) if norm_in is None else np.asarray(norm_in, dtype=float),
@@ -315,7 +341,10 @@ def update_rf(model, rf, x, y, w, dwdq, ddwdqdq, dx, Mdx):
 def update(model, x, y):
     """Learn from one sample x (n_in,), y (n_out,) (raw units); returns the prediction at x
     of the updated RFs (n_out,) (before RFs are created)."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float).reshape(-1)
+    x = check_array(x, "x", shape=(len(model.norm_in),))
+    y = check_array(y, "y").reshape(-1)
+    if len(y) != len(model.rfs):
+        raise ValueError(f"y must have {len(model.rfs)} entries, got {len(y)}")
     # running mean and variance of the raw inputs
     k = model.n_seen
     model.mean_x = (model.mean_x * k + x) / (k + 1)
@@ -360,7 +389,10 @@ def update(model, x, y):
 def predict(model, X, return_std=False):
     """Predictions (n, n_out) at the rows of X (raw units), and with ``return_std`` the
     confidence bound (n, n_out) (inf where no trustworthy RF is active above ``cutoff``)."""
-    X = np.atleast_2d(np.asarray(X, dtype=float)) / model.norm_in
+    X = np.atleast_2d(check_array(X, "X"))
+    if X.ndim != 2 or X.shape[1] != len(model.norm_in):
+        raise ValueError(f"X must have shape (n, {len(model.norm_in)}), got {np.shape(X)}")
+    X = X / model.norm_in
     n = X.shape[1]
     Y = np.zeros((len(X), len(model.rfs)))
     S = np.full_like(Y, np.inf)
