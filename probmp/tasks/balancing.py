@@ -79,6 +79,10 @@ class BalancingRollouts:
     push_time: np.ndarray
     times: np.ndarray
 
+    def __post_init__(self):
+        self.states = check_array(self.states, "states", ndim=3)
+        self.torques = check_array(self.torques, "torques")
+
 
 class BalancingTask:
     """Pushed, torque-limited n-link planar inverted pendulum (see the module docstring).

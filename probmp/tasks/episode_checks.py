@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from probmp.validation import MAX_ELEMENTS, MAX_STEPS, check_array, check_int
+from probmp.validation import MAX_ELEMENTS, MAX_STEPS, check_array, check_int, check_positive
 
 __all__ = ["check_rollout", "check_episodes", "check_n_steps", "initial_states", "policy_output", "per_episode"]
 
@@ -28,7 +28,10 @@ def check_rollout(policy, n_episodes, size: int = 1) -> int:
 
 
 def check_n_steps(duration: float, dt: float) -> None:
-    """Refuse a ``duration / dt`` of more than :data:`probmp.validation.MAX_STEPS` steps."""
+    """Refuse a ``duration / dt`` of more than :data:`probmp.validation.MAX_STEPS` steps (and a
+    ``dt`` that is not > 0, a ``duration`` that is not >= 0)."""
+    duration = check_positive(duration, "duration", strict=False)
+    dt = check_positive(dt, "dt")
     if not duration / dt <= MAX_STEPS:
         raise ValueError(f"duration / dt must be at most {MAX_STEPS} steps, got duration={duration!r}, dt={dt!r}")
 
@@ -52,10 +55,17 @@ def initial_states(x0, default, n_episodes: int, n: int) -> np.ndarray:
 
 
 def policy_output(policy, t: int, x: np.ndarray, n_controls: int) -> np.ndarray:
-    """``policy(t, x)`` as a float array, checked to be (n_episodes, n_controls)."""
-    u = np.asarray(policy(t, x), dtype=float)
+    """``policy(t, x)`` as a float array, checked to be finite and (n_episodes, n_controls)
+    (once per step of a batched rollout: one pass over the controls)."""
+    out = policy(t, x)
+    try:
+        u = np.asarray(out, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"policy must return a numeric array, got {type(out).__name__} at step {t}") from exc
     if u.shape != (len(x), n_controls):
         raise ValueError(f"policy returned shape {u.shape} at step {t}, expected ({len(x)}, {n_controls})")
+    if not np.isfinite(u).all():
+        raise ValueError(f"policy returned NaN or inf at step {t}")
     return u
 
 

@@ -71,6 +71,11 @@ class ViaPointRollouts:
     costs: np.ndarray
     times: np.ndarray
 
+    def __post_init__(self):
+        self.positions = check_array(self.positions, "positions", ndim=3)
+        self.velocities = check_array(self.velocities, "velocities")
+        self.controls = check_array(self.controls, "controls")
+
 
 class ViaPointTask:
     """Point mass with acceleration control and acceleration noise, via-point and goal.
