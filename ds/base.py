@@ -24,7 +24,9 @@ arguments once and calls two hooks that a subclass may override:
     ``field``). :class:`ds.seds.SEDS` overrides it with its V-monotone substepping.
 
 The reference integrators are :func:`euler_step` (explicit Euler) and :func:`rk4_step`
-(classical Runge–Kutta); ``STEP_RULES`` maps the ``method`` names to them. Keyword
+(classical Runge–Kutta), which check their arguments and every evaluation of ``f``;
+``STEP_RULES`` maps the ``method`` names to the same rules unchecked — the seam for inner
+loops (``rollout`` checks x0 and dt once and the states after every step). Keyword
 arguments of ``rollout`` beyond its own are passed on to ``predict`` (e.g. the
 ``context`` of :class:`ds.incremental.IncrementalDS`).
 """
@@ -36,9 +38,32 @@ from abc import ABC, abstractmethod
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from probmp.validation import check_array, check_positive
+from probmp.validation import check_array, check_output, check_positive
 
 __all__ = ["DynamicalSystem", "euler_step", "rk4_step", "STEP_RULES", "MAX_ROLLOUT_VALUES"]
+
+
+def _euler(f, X, dt):
+    return X + dt * f(X)
+
+
+def _rk4(f, X, dt):
+    k1 = f(X)
+    k2 = f(X + 0.5 * dt * k1)
+    k3 = f(X + 0.5 * dt * k2)
+    k4 = f(X + dt * k3)
+    return X + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _checked_step(rule, f, X, dt):
+    if not callable(f):
+        raise TypeError(f"f must be callable, (m, d) -> (m, d), got {type(f).__name__}")
+    X = check_array(X, "X", ndim=2)
+    dt = check_positive(dt, "dt")
+
+    def checked(Y):
+        return check_output(f(Y), "f", X.shape)
+    return rule(checked, X, dt)
 
 
 def euler_step(f, X, dt):
@@ -50,12 +75,19 @@ def euler_step(f, X, dt):
         Velocity field, (m, d) -> (m, d).
     X : ndarray (m, d)
     dt : float
+        > 0.
 
     Returns
     -------
     ndarray (m, d)
+
+    Raises
+    ------
+    ValueError, TypeError
+        Naming ``X``, ``dt`` or ``f`` (not callable, or returning a wrong shape or NaN/inf).
+        ``STEP_RULES["euler"]`` is the same rule unchecked.
     """
-    return X + dt * f(X)
+    return _checked_step(_euler, f, X, dt)
 
 
 def rk4_step(f, X, dt):
@@ -67,25 +99,28 @@ def rk4_step(f, X, dt):
         Velocity field, (m, d) -> (m, d).
     X : ndarray (m, d)
     dt : float
+        > 0.
 
     Returns
     -------
     ndarray (m, d)
         X + dt/6 (k1 + 2 k2 + 2 k3 + k4) with k1 = f(X), k2 = f(X + dt/2 k1),
         k3 = f(X + dt/2 k2), k4 = f(X + dt k3).
+
+    Raises
+    ------
+    ValueError, TypeError
+        As :func:`euler_step`; ``STEP_RULES["rk4"]`` is the same rule unchecked.
     """
-    k1 = f(X)
-    k2 = f(X + 0.5 * dt * k1)
-    k3 = f(X + 0.5 * dt * k2)
-    k4 = f(X + dt * k3)
-    return X + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return _checked_step(_rk4, f, X, dt)
 
 
 #: Largest number of values (steps + 1) x points x d that one rollout may return (2 GiB of floats).
 MAX_ROLLOUT_VALUES = 2**28
 
-#: The integration rules of :meth:`DynamicalSystem.rollout`, by ``method`` name.
-STEP_RULES = {"euler": euler_step, "rk4": rk4_step}
+#: The integration rules of :meth:`DynamicalSystem.rollout`, by ``method`` name: those of
+#: :func:`euler_step` and :func:`rk4_step` without their checks, ``rule(f, X, dt)``.
+STEP_RULES = {"euler": _euler, "rk4": _rk4}
 
 
 class DynamicalSystem(BaseEstimator, ABC):

@@ -922,10 +922,6 @@ def test_every_export_has_a_case():
 #: bad input, or refuses it without naming the argument. Each is expected to fail until its
 #: module is fixed; then it is removed from this list (a case that passes shows as XPASS).
 KNOWN_GAPS: set[str] = {
-    'ds.base.euler_step[0]',
-    'ds.base.euler_step[1]',
-    'ds.base.rk4_step[0]',
-    'ds.base.rk4_step[1]',
     'ds.datasets.embedded.generate_demonstration[0]',
     'ds.datasets.handwriting.HandwritingData[0]',
     'ds.datasets.handwriting.handwriting_data[0]',

@@ -77,7 +77,13 @@ def test_one_step_rules_are_the_textbook_formulas():
     M = np.eye(3) + dt * A + (dt * A) @ (dt * A) / 2 + np.linalg.matrix_power(dt * A, 3) / 6 \
         + np.linalg.matrix_power(dt * A, 4) / 24
     np.testing.assert_allclose(rk4_step(f, X, dt), X @ M.T, rtol=1e-13, atol=1e-15)
-    assert STEP_RULES == {"euler": euler_step, "rk4": rk4_step}
+    assert set(STEP_RULES) == {"euler", "rk4"}   # the same rules, unchecked
+    np.testing.assert_array_equal(STEP_RULES["euler"](f, X, dt), euler_step(f, X, dt))
+    np.testing.assert_array_equal(STEP_RULES["rk4"](f, X, dt), rk4_step(f, X, dt))
+    with pytest.raises(ValueError, match="f returned shape"):   # the checked forms check f
+        rk4_step(lambda Y: Y[:, :1], X, dt)
+    with pytest.raises(ValueError, match="f returned NaN"):
+        euler_step(lambda Y: np.full_like(Y, np.nan), X, dt)
 
 
 def test_shapes_default_method_and_predict_params():
