@@ -20,7 +20,7 @@ import numpy as np
 
 from ds.scaled import pow2_scale, row_scales
 from probmp.rotations import quat_angle, quat_normalize
-from probmp.validation import check_array, check_int, check_positive
+from probmp.validation import MAX_ELEMENTS, check_array, check_int, check_positive
 
 __all__ = ["velocity_rmse", "direction_error", "dtw_distance", "swept_error_area", "final_point_error",
            "flight_errors"]
@@ -251,7 +251,8 @@ def swept_error_area(a, b, n_points: int | None = None) -> float:
         raise ValueError(f"swept_error_area needs trajectories of at least 2 dimensions, got {a.shape[1]}")
     if n_points is None:
         n_points = max(len(a), len(b))
-    n_points = check_int(n_points, "n_points", minimum=2)
+    # the resampled paths hold n_points x d numbers each (at most MAX_ELEMENTS)
+    n_points = check_int(n_points, "n_points", minimum=2, maximum=MAX_ELEMENTS // (4 * a.shape[1]))
     scale = pow2_scale(a, b)       # areas in scaled units, times scale² at the end
     x = _resample(a / scale, n_points)
     y = _resample(b / scale, n_points)

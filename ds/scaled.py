@@ -5,11 +5,18 @@ A Euclidean norm computed as sqrt(Σ x²) overflows for entries near 1e154 and u
 here scale by a power of two before squaring: multiplying by 2^e is exact in floating
 point (outside the subnormal range), so for ordinary inputs the results are bit-identical
 to the naive formulas, and at extreme scales they return the representable value.
+
+The inputs must be finite: a NaN or inf entry is refused with a ``ValueError`` naming the
+argument. The check rides on the per-row maxima the scaling computes anyway (a NaN or inf
+entry makes its row's maximum non-finite), so it costs one pass over ``n`` numbers, not
+``n d`` — these helpers run inside the stabilizer's and the mixture's per-step paths.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from probmp.validation import check_array
 
 __all__ = ["pow2_scale", "row_scales", "row_norms", "unit_rows"]
 
@@ -29,8 +36,16 @@ def pow2_scale(*arrays) -> float:
     float
         2^e; dividing the arrays by it is exact (outside the subnormal range).
     """
-    m = max((float(np.max(np.abs(a))) if np.size(a) else 0.0) for a in arrays)
-    if not (m > 0.0 and np.isfinite(m)):
+    m = 0.0
+    for a in arrays:
+        if not isinstance(a, np.ndarray) or a.dtype.kind not in "fiu":
+            a = check_array(a, "arrays", finite=False, min_rows=0)
+        if a.size:
+            peak = float(np.max(np.abs(a)))
+            if not np.isfinite(peak):   # (NaN propagates through np.max)
+                raise ValueError("arrays contain NaN or inf")
+            m = max(m, peak)
+    if not m > 0.0:
         return 1.0
     return float(np.ldexp(1.0, min(int(np.frexp(m)[1]), _MAX_EXP)))
 
@@ -46,9 +61,20 @@ def row_scales(X) -> np.ndarray:
     -------
     ndarray (n,)
     """
+    X = _rows(X)
     m = np.max(np.abs(X), axis=1) if X.shape[1] else np.zeros(len(X))
-    m = np.where((m > 0.0) & np.isfinite(m), m, 1.0)
+    if not np.isfinite(m).all():
+        raise ValueError("X contains NaN or inf")
+    m = np.where(m > 0.0, m, 1.0)
     return np.ldexp(1.0, np.minimum(np.frexp(m)[1], _MAX_EXP))
+
+
+def _rows(X):
+    """X as a 2-D numeric array; the full check only for what is not already one (the
+    per-step callers pass float arrays)."""
+    if not isinstance(X, np.ndarray) or X.ndim != 2 or X.dtype.kind not in "fiu":
+        X = check_array(X, "X", ndim=2, finite=False, min_rows=0)
+    return X
 
 
 def row_norms(X) -> np.ndarray:
@@ -57,6 +83,7 @@ def row_norms(X) -> np.ndarray:
     Equal bit for bit to ``np.sqrt(np.einsum("ij,ij->i", X, X))`` wherever that is
     neither overflowed nor in the subnormal range.
     """
+    X = _rows(X)
     s = row_scales(X)
     Z = X / s[:, None]
     return s * np.sqrt(np.einsum("ij,ij->i", Z, Z))
@@ -76,6 +103,7 @@ def unit_rows(X):
     norms : ndarray (n,)
         ‖X_i‖ (inf only where it is not representable).
     """
+    X = _rows(X)
     s = row_scales(X)
     Z = X / s[:, None]
     n = np.sqrt(np.einsum("ij,ij->i", Z, Z))
