@@ -922,11 +922,6 @@ def test_every_export_has_a_case():
 #: bad input, or refuses it without naming the argument. Each is expected to fail until its
 #: module is fixed; then it is removed from this list (a case that passes shows as XPASS).
 KNOWN_GAPS: set[str] = {
-    'ds.datasets.embedded.generate_demonstration[0]',
-    'ds.datasets.handwriting.HandwritingData[0]',
-    'ds.datasets.handwriting.handwriting_data[0]',
-    'ds.datasets.lasa.LasaShape[0]',
-    'ds.datasets.lasa.find_lasa_file[0]',
     'ds.flight.derivatives.estimate_derivatives[0]',
     'ds.flight.evaluation.evaluate_predictions[0]',
     'ds.flight.experiment.fit_models[0]',

@@ -58,6 +58,7 @@ import functools
 import numpy as np
 
 from ds.datasets.lasa import LasaShape, names_of_kind
+from probmp.validation import check_array
 
 __all__ = ["embedded_names", "load_embedded", "generate_demonstration", "EMBEDDED_SINGLE_NAMES", "EMBEDDED_MULTI_NAMES",
            "N_DEMOS", "N_STEPS", "SEED"]
@@ -143,7 +144,11 @@ def generate_demonstration(pattern, rng: np.random.Generator) -> tuple[np.ndarra
     dt : float
         Sampling step in seconds.
     """
-    via = np.array(pattern, dtype=float)
+    via = check_array(pattern, "pattern", ndim=2, min_rows=2).copy()
+    if via.shape[1] != 2:
+        raise ValueError(f"pattern must have shape (m, 2), got {via.shape}")
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
     m = via.shape[0]
     u = rng.random((m, 2))
     radius = JITTER * np.sqrt(u[:, 0]) * (1.0 - np.arange(m) / (m - 1))   # uniform in a disc

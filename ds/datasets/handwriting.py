@@ -59,6 +59,10 @@ class HandwritingData:
     folder: Path | None = None
     reason: str = ""
 
+    def __post_init__(self):
+        if self.source not in ("lasa", "embedded"):
+            raise ValueError(f"source must be 'lasa' or 'embedded', got {self.source!r}")
+
     @property
     def is_embedded(self) -> bool:
         """Whether this is the embedded stand-in rather than the LASA data."""
@@ -108,6 +112,8 @@ def handwriting_data(require_lasa: bool | None = None, download: bool = True) ->
         (a ``FileNotFoundError``) if the LASA data is required but not found; the
         message names ``PROBMP_LASA_DIR`` and where the loader looked.
     """
+    if require_lasa is not None and not isinstance(require_lasa, bool):
+        raise TypeError(f"require_lasa must be None or a bool, got {require_lasa!r}")
     if require_lasa is None:
         require_lasa = data_required()
     try:
