@@ -594,13 +594,13 @@ CASES: dict[str, list[Case]] = {
     "ds.flight.integration.Integrator": [C("reference", lambda r: ds.flight.integration.Integrator(r, lambda *a: None), r=not_callable())],
     "ds.flight.integration.integrate_ab2": [
         C("x0", lambda x: ds.flight.integration.integrate_ab2(_acc_batch, x, 0.01, 5), x=st.one_of(nonfinite(2, 13), wrong_shape(2, 13))),
-        C("n_steps", lambda n: ds.flight.integration.integrate_ab2(_acc_batch, _flight_state()[None], 0.01, n), n=bad_count(1))],
+        C("n_steps", lambda n: ds.flight.integration.integrate_ab2(_acc_batch, _flight_state()[None], 0.01, n), n=bad_count(0))],
     "ds.flight.integration.integrate_ab2_scalar": [
         C("dt", lambda dt: ds.flight.integration.integrate_ab2_scalar(_acc_scalar, _flight_state(), dt, 5), dt=bad_positive())],
     "ds.flight.integration.integrate_midpoint": [
         C("dt", lambda dt: ds.flight.integration.integrate_midpoint(_acc_batch, _flight_state()[None], dt, 5), dt=bad_positive())],
     "ds.flight.integration.integrate_midpoint_scalar": [
-        C("n_steps", lambda n: ds.flight.integration.integrate_midpoint_scalar(_acc_scalar, _flight_state(), 0.01, n), n=bad_count(1))],
+        C("n_steps", lambda n: ds.flight.integration.integrate_midpoint_scalar(_acc_scalar, _flight_state(), 0.01, n), n=bad_count(0))],
     "ds.flight.integration.midpoint_step": [
         C("dt", lambda dt: ds.flight.integration.midpoint_step(_acc_batch, _flight_state()[None], dt), dt=bad_positive())],
     "ds.flight.integration.symplectic_euler_step": [
@@ -922,28 +922,6 @@ def test_every_export_has_a_case():
 #: bad input, or refuses it without naming the argument. Each is expected to fail until its
 #: module is fixed; then it is removed from this list (a case that passes shows as XPASS).
 KNOWN_GAPS: set[str] = {
-    'ds.flight.derivatives.estimate_derivatives[0]',
-    'ds.flight.evaluation.evaluate_predictions[0]',
-    'ds.flight.experiment.fit_models[0]',
-    'ds.flight.experiment.n_throws[0]',
-    'ds.flight.experiment.regressor_options[0]',
-    'ds.flight.features.FeatureScaling[0]',
-    'ds.flight.features.FeatureScaling[1]',
-    'ds.flight.features.object_frame_inputs[0]',
-    'ds.flight.features.object_frame_targets[0]',
-    'ds.flight.integration.Integrator[0]',
-    'ds.flight.integration.integrate_ab2[0]',
-    'ds.flight.integration.integrate_ab2[1]',
-    'ds.flight.integration.integrate_ab2_scalar[0]',
-    'ds.flight.integration.integrate_midpoint[0]',
-    'ds.flight.integration.integrate_midpoint_scalar[0]',
-    'ds.flight.integration.midpoint_step[0]',
-    'ds.flight.integration.symplectic_euler_step[0]',
-    'ds.flight.linearization.euler_linearization[0]',
-    'ds.flight.linearization.model_input[0]',
-    'ds.flight.linearization.model_linearization[0]',
-    'ds.flight.linearization.normalize_quaternion[0]',
-    'ds.flight.linearization.pose_residual[0]',
     'ds.lyapunov.shift_to_margin[0]',
     'ds.lyapunov.solve_cvxpy[0]',
     'ds.lyapunov.stable_factors[0]',

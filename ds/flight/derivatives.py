@@ -29,8 +29,9 @@ def estimate_derivatives(t, position, quaternion, window: int = 13, polyorder: i
     t : array_like (T,)
         Uniformly spaced times, s.
     position : array_like (T, 3)
+        NaN rows allowed for dropped frames (a row is all NaN or finite; inf is refused).
     quaternion : array_like (T, 4)
-        Sign-continuous quaternions (NaN rows allowed for dropped frames).
+        Sign-continuous quaternions (NaN rows allowed for dropped frames, as ``position``).
     window : int
         Odd Savitzky-Golay window length, samples.
     polyorder : int
@@ -45,6 +46,10 @@ def estimate_derivatives(t, position, quaternion, window: int = 13, polyorder: i
     t = check_array(t, "t", ndim=1, min_rows=2)
     pos = check_array(position, "position", shape=(len(t), 3), finite=False)
     quat = check_array(quaternion, "quaternion", shape=(len(t), 4), finite=False)
+    for arr, name in ((pos, "position"), (quat, "quaternion")):
+        nan = np.isnan(arr)
+        if np.isinf(arr).any() or np.any(nan.any(axis=1) & ~nan.all(axis=1)):
+            raise ValueError(f"{name} must hold finite rows or all-NaN rows (dropped frames), got inf or a partly NaN row")
     window = check_int(window, "window", minimum=3)
     if window % 2 == 0:
         raise ValueError(f"window must be odd, got {window!r}")

@@ -9,6 +9,7 @@ import numpy as np
 from ds.flight.features import STATE_DIM
 from ds.flight.tracker import FlightTracker
 from ds.metrics import flight_errors
+from probmp.validation import check_array, check_int, check_positive
 
 __all__ = ["evaluate_predictions"]
 
@@ -48,7 +49,11 @@ def evaluate_predictions(models, tracker_model, throws, measurements, horizons=(
     """
     if len(throws) != len(measurements) or len(throws) == 0:
         raise ValueError("throws and measurements must be non-empty lists of the same length")
-    horizon = max(horizons)
+    horizons = check_array(horizons, "horizons", ndim=1, positive=True)
+    dt = check_positive(dt, "dt")
+    first_frame = check_int(first_frame, "first_frame", minimum=0)
+    frame_stride = check_int(frame_stride, "frame_stride", minimum=1)
+    horizon = float(horizons.max())
     frame_dt = float(measurements[0].t[1] - measurements[0].t[0])
     stride = int(round(dt / frame_dt))
     if stride < 1 or abs(stride * frame_dt - dt) > 1e-9:

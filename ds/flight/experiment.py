@@ -11,8 +11,10 @@ from __future__ import annotations
 import time
 import warnings
 
+import numpy as np
+
 from ds.flight.model import FlightDynamics
-from ds.flight.regressors import LEARNED, PHYSICAL
+from ds.flight.regressors import LEARNED, PHYSICAL, REGRESSORS
 
 __all__ = ["OBJECT_NAMES", "LEARNED", "PHYSICAL", "MODELS", "HORIZONS", "RATE", "DT", "DURATION", "DIRTY_SENSOR",
            "regressor_options", "n_throws", "fit_models"]
@@ -34,8 +36,14 @@ DURATION = 1.1
 DIRTY_SENSOR = {"drop_rate": 0.3, "outlier_rate": 0.02}
 
 
+def _check_quick(quick):
+    if not isinstance(quick, (bool, np.bool_)):
+        raise TypeError(f"quick must be a bool, got {quick!r}")
+
+
 def regressor_options(quick: bool) -> dict:
     """Regressor options by model name (models not listed use their defaults)."""
+    _check_quick(quick)
     if quick:
         return {"gpr": {"max_samples": 300}, "svr": {"max_samples": 600},
                 "lwpr": {"max_samples": 500, "n_epochs": 1}}
@@ -45,6 +53,7 @@ def regressor_options(quick: bool) -> dict:
 
 def n_throws(quick: bool) -> tuple[int, int]:
     """Numbers of training and test throws."""
+    _check_quick(quick)
     return (20, 4) if quick else (40, 10)
 
 
@@ -66,6 +75,11 @@ def fit_models(train, models=MODELS, quick: bool = False, random_state=0):
         CPU seconds of each fit.
     """
     options = regressor_options(quick)
+    if isinstance(models, str) or not all(isinstance(m, str) for m in models):
+        raise TypeError(f"models must be a sequence of regressor names, got {models!r}")
+    unknown = [m for m in models if m not in REGRESSORS]
+    if unknown:
+        raise ValueError(f"models must name regressors of {sorted(REGRESSORS)}, got unknown {unknown}")
     fitted, fit_s = {}, {}
     for m in models:
         with warnings.catch_warnings():

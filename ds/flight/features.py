@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from probmp.rotations import quat_to_matrix, rotation_coefficients
+from probmp.validation import check_array
 
 __all__ = ["STATE_DIM", "P", "Q", "V", "W", "GRAVITY", "ROTATION_COEFFICIENTS", "FeatureScaling",
            "object_frame_inputs", "object_frame_targets"]
@@ -57,7 +58,7 @@ GRAVITY = np.array([0.0, 0.0, -9.81])
 ROTATION_COEFFICIENTS = rotation_coefficients()
 
 
-def object_frame_inputs(q, v, w, unit: bool = False):
+def object_frame_inputs(q, v, w, unit: bool = False, *, check: bool = True):
     """Object-frame inputs ``u = (Rᵀ ṗ, ω)`` (n, 6) and rotations ``R`` (n, 3, 3).
 
     Parameters
@@ -70,14 +71,32 @@ def object_frame_inputs(q, v, w, unit: bool = False):
         Angular velocities (object frame).
     unit : bool
         The quaternions are already unit.
+    check : bool
+        Check the arrays (finite, shapes (n, 4), (n, 3), (n, 3), no zero quaternion);
+        ``False`` is the seam for the integrators' per-step calls, whose entry points
+        checked the states.
     """
-    R = quat_to_matrix(q if unit else q / np.sqrt(np.sum(q * q, axis=1, keepdims=True)))
+    if check:
+        q = check_array(q, "q", ndim=2)
+        n = len(q)
+        if q.shape != (n, 4):
+            raise ValueError(f"q must have shape (n, 4), got {q.shape}")
+        v = check_array(v, "v", shape=(n, 3))
+        w = check_array(w, "w", shape=(n, 3))
+        if not np.all(np.max(np.abs(q), axis=1) > 0):
+            raise ValueError("q holds a zero quaternion")
+    R = quat_to_matrix(q if unit else q / np.sqrt(np.sum(q * q, axis=1, keepdims=True)), check=check)
     return np.concatenate([np.matmul(v[:, None, :], R)[:, 0], w], axis=1), R
 
 
 def object_frame_targets(R, accelerations):
     """Regression targets ``y = (Rᵀ (p̈ - g), ω̇)`` (n, 6) of accelerations (n, 6) =
     (p̈ world, ω̇ object frame) at rotations R (n, 3, 3)."""
+    R = check_array(R, "R", ndim=3)
+    n = len(R)
+    if R.shape != (n, 3, 3):
+        raise ValueError(f"R must have shape (n, 3, 3), got {R.shape}")
+    accelerations = check_array(accelerations, "accelerations", shape=(n, 6))
     return np.concatenate([np.einsum("nji,nj->ni", R, accelerations[:, :3] - GRAVITY), accelerations[:, 3:]], axis=1)
 
 
@@ -102,10 +121,24 @@ class FeatureScaling:
 
     FIELDS = ("u_mean", "u_scale", "u_low", "u_high", "y_mean", "y_scale")
 
+    def __post_init__(self):
+        # the means and scales finite (scales > 0), the clipping range may be infinite
+        n = len(check_array(self.u_mean, "u_mean", ndim=1))
+        for name in self.FIELDS:
+            finite = name not in ("u_low", "u_high")
+            arr = check_array(getattr(self, name), name, shape=(n,), finite=finite, positive=name.endswith("scale"))
+            if not finite and np.isnan(arr).any():
+                raise ValueError(f"{name} contains NaN")
+            object.__setattr__(self, name, arr)
+        if np.any(self.u_low > self.u_high):
+            raise ValueError("u_low must be <= u_high")
+
     @classmethod
     def fit(cls, U, Y) -> "FeatureScaling":
         """Standardisation of training inputs U (n, 6) and outputs Y (n, 6); the clipping
         range is that of the standardised training inputs."""
+        U = check_array(U, "U", ndim=2)
+        Y = check_array(Y, "Y", shape=(len(U), None))
         u_mean, u_scale = U.mean(axis=0), U.std(axis=0) + 1e-9
         y_mean, y_scale = Y.mean(axis=0), Y.std(axis=0) + 1e-9
         Un = (U - u_mean) / u_scale

@@ -35,15 +35,41 @@ import numpy as np
 
 from ds.flight.features import P, Q, STATE_DIM, V, W
 from probmp.rotations import quat_exp, quat_multiply, quat_multiply_exp_scalar, quat_normalize, quat_normalize_scalar
+from probmp.validation import MAX_ELEMENTS, check_array, check_int, check_positive
 
 __all__ = ["symplectic_euler_step", "midpoint_step", "integrate_midpoint", "integrate_ab2",
            "integrate_midpoint_scalar", "integrate_ab2_scalar", "Integrator", "INTEGRATORS"]
 
 
+# ------------------------------------------------------- argument checks
+def _check_args(acceleration, x, name, dt, n_steps=None, batched=True):
+    """The checks of every public rule, once at its entry (the per-step calls inside the
+    rules are unchecked): ``acceleration`` callable, states finite (n, 13) (or (13,) for
+    the scalar paths) with no zero quaternion, ``dt`` > 0, ``n_steps`` an int >= 0 whose
+    path fits :data:`probmp.validation.MAX_ELEMENTS`."""
+    if not callable(acceleration):
+        raise TypeError(f"acceleration must be callable, got {type(acceleration).__name__}")
+    x = check_array(x, name, ndim=2 if batched else 1)
+    if x.shape[-1] != STATE_DIM:
+        raise ValueError(f"{name} must have shape {'(n, 13)' if batched else '(13,)'}: (p, q, ṗ, ω), got {x.shape}")
+    if not np.all(np.max(np.abs(x[..., Q]), axis=-1) > 0):
+        raise ValueError(f"{name} holds a zero quaternion")
+    dt = check_positive(dt, "dt")
+    if n_steps is not None:
+        n_rows = len(x) if batched else 1
+        n_steps = check_int(n_steps, "n_steps", minimum=0, maximum=MAX_ELEMENTS // (STATE_DIM * n_rows) - 1)
+    return x, dt, n_steps
+
+
 # ------------------------------------------------------- batched references
-def symplectic_euler_step(acceleration, x, dt):
+def symplectic_euler_step(acceleration, x, dt, *, check: bool = True):
     """One symplectic Euler step of states (n, 13) (quaternion not renormalised):
-    ``v' = v + dt p̈``, ``ω' = ω + dt ω̇``, ``p' = p + dt v'``, ``q' = q ⊗ exp(dt ω')``."""
+    ``v' = v + dt p̈``, ``ω' = ω + dt ω̇``, ``p' = p + dt v'``, ``q' = q ⊗ exp(dt ω')``.
+
+    ``check=False`` skips the argument checks (the seam for the EKF's per-step transition,
+    :meth:`ds.flight.model.FlightDynamics.transition`, which checked its state and dt)."""
+    if check:
+        x, dt, _ = _check_args(acceleration, x, "x", dt)
     a, wd = acceleration(x[:, Q], x[:, V], x[:, W], False)
     out = np.empty_like(x)
     out[:, V] = x[:, V] + dt * a
@@ -55,6 +81,11 @@ def symplectic_euler_step(acceleration, x, dt):
 
 def midpoint_step(acceleration, x, dt):
     """One explicit-midpoint step of states (n, 13) (quaternion not renormalised)."""
+    x, dt, _ = _check_args(acceleration, x, "x", dt)
+    return _midpoint_step(acceleration, x, dt)
+
+
+def _midpoint_step(acceleration, x, dt):
     a, wd = acceleration(x[:, Q], x[:, V], x[:, W], False)
     h = 0.5 * dt
     mid = np.empty_like(x)
@@ -74,12 +105,17 @@ def midpoint_step(acceleration, x, dt):
 def integrate_midpoint(acceleration, x0, dt, n_steps):
     """Explicit midpoint rule from start states x0 (n, 13): states (n, n_steps + 1, 13),
     quaternions renormalised after every step."""
+    x0, dt, n_steps = _check_args(acceleration, x0, "x0", dt, n_steps)
+    return _integrate_midpoint(acceleration, x0, dt, n_steps)
+
+
+def _integrate_midpoint(acceleration, x0, dt, n_steps):
     out = np.empty((len(x0), n_steps + 1, STATE_DIM))
     x = x0.copy()
     x[:, Q] = quat_normalize(x[:, Q])
     out[:, 0] = x
     for i in range(n_steps):
-        x = midpoint_step(acceleration, x, dt)
+        x = _midpoint_step(acceleration, x, dt)
         x[:, Q] = quat_normalize(x[:, Q], check=False)
         out[:, i + 1] = x
     return out
@@ -88,15 +124,16 @@ def integrate_midpoint(acceleration, x0, dt, n_steps):
 def integrate_ab2(acceleration, x0, dt, n_steps):
     """Two-step Adams-Bashforth rule from start states x0 (n, 13), started by a midpoint
     step: states (n, n_steps + 1, 13)."""
+    x0, dt, n_steps = _check_args(acceleration, x0, "x0", dt, n_steps)
     if n_steps < 2:
-        return integrate_midpoint(acceleration, x0, dt, n_steps)
+        return _integrate_midpoint(acceleration, x0, dt, n_steps)
     out = np.empty((len(x0), n_steps + 1, STATE_DIM))
     x = x0.copy()
     x[:, Q] = quat_normalize(x[:, Q])
     out[:, 0] = x
     a_prev, wd_prev = acceleration(x[:, Q], x[:, V], x[:, W], False)
     v_prev, w_prev = x[:, V].copy(), x[:, W].copy()
-    x = midpoint_step(acceleration, x, dt)  # start-up step
+    x = _midpoint_step(acceleration, x, dt)  # start-up step
     x[:, Q] = quat_normalize(x[:, Q])
     out[:, 1] = x
     p, q, v, w = x[:, P].copy(), x[:, Q].copy(), x[:, V].copy(), x[:, W].copy()
@@ -136,6 +173,7 @@ def _start(x0):
 
 def integrate_midpoint_scalar(acceleration, x0, dt, n_steps):
     """:func:`integrate_midpoint` of one start state x0 (13,) in floats: (n_steps + 1, 13)."""
+    x0, dt, n_steps = _check_args(acceleration, x0, "x0", dt, n_steps, batched=False)
     p, q, v, w = _start(x0)
     rows = [(*p, *q, *v, *w)]
     for _ in range(n_steps):
@@ -147,6 +185,7 @@ def integrate_midpoint_scalar(acceleration, x0, dt, n_steps):
 
 def integrate_ab2_scalar(acceleration, x0, dt, n_steps):
     """:func:`integrate_ab2` of one start state x0 (13,) in floats: (n_steps + 1, 13)."""
+    x0, dt, n_steps = _check_args(acceleration, x0, "x0", dt, n_steps, batched=False)
     p, q, v, w = _start(x0)
     rows = [(*p, *q, *v, *w)]
     c1, c0 = 1.5 * dt, 0.5 * dt
@@ -167,11 +206,22 @@ def integrate_ab2_scalar(acceleration, x0, dt, n_steps):
     return np.array(rows)
 
 
-class Integrator(NamedTuple):
-    """A rule's reference (batched numpy) and its fast single-state path."""
-
+class _IntegratorFields(NamedTuple):
     reference: Callable
     scalar: Callable
+
+
+class Integrator(_IntegratorFields):
+    """A rule's reference (batched numpy) and its fast single-state path (both callable,
+    checked on construction)."""
+
+    __slots__ = ()
+
+    def __new__(cls, reference, scalar):
+        for name, fn in (("reference", reference), ("scalar", scalar)):
+            if not callable(fn):
+                raise TypeError(f"{name} must be callable (acceleration, x0, dt, n_steps) -> states, got {type(fn).__name__}")
+        return super().__new__(cls, reference, scalar)
 
 
 #: Integration rules by name: the batched reference and the single-state fast path.

@@ -23,10 +23,24 @@ from __future__ import annotations
 import numpy as np
 
 from probmp.rotations import hamilton_coefficients, quat_exp
+from probmp.validation import check_array, check_positive
 
 __all__ = ["model_input", "model_linearization", "euler_linearization", "pose_residual", "normalize_quaternion"]
 
 _T = hamilton_coefficients()  # (a ⊗ b)_k = Σ_ij a_i b_j T_ijk
+
+
+def _state(x, name="x"):
+    """A finite state (13,) with a non-zero quaternion (the references check their inputs;
+    the compiled kernels of the EKF's per-step path are called after the model's checks)."""
+    x = check_array(x, name, shape=(13,))
+    if not np.max(np.abs(x[3:7])) > 0:
+        raise ValueError(f"{name} holds a zero quaternion")
+    return x
+
+
+def _constants(c, B):
+    return check_array(c, "c", shape=(39,), finite=False), check_array(B, "B", shape=(4, 4, 3, 3))
 
 
 def _unpack(c):
@@ -35,6 +49,8 @@ def _unpack(c):
 
 def model_input(x, c, B):
     """The regressor's input ``u_c`` (6,) of a state x (13,)."""
+    x = _state(x)
+    c, B = _constants(c, B)
     u_mean, u_scale, u_low, u_high = _unpack(c)[:4]
     qh = x[3:7] / np.linalg.norm(x[3:7])
     R = np.einsum("k,j,kjab->ab", qh, qh, B)
@@ -46,6 +62,11 @@ def model_linearization(x, dt, yn, Jn, c, B):
     """Symplectic Euler step of a state x (13,) and its Jacobian (13, 13), given the
     regressor's standardised output ``yn`` (6,) and Jacobian ``Jn`` (6, 6) at
     :func:`model_input` of the state (reference of the compiled kernel)."""
+    x = _state(x)
+    dt = check_positive(dt, "dt")
+    yn = check_array(yn, "yn", shape=(6,))
+    Jn = check_array(Jn, "Jn", shape=(6, 6))
+    c, B = _constants(c, B)
     u_mean, u_scale, u_low, u_high, y_mean, y_scale, g = _unpack(c)
     nq = np.linalg.norm(x[3:7])
     qh = x[3:7] / nq
@@ -79,6 +100,10 @@ def euler_linearization(x, dt, acc, A):
     ``v' = v + dt p̈``, ``ω' = ω + dt ω̇``, ``p' = p + dt v'``, ``q' = q ⊗ e``, ``e = exp(φ)``,
     ``φ = dt ω'``.
     """
+    x = _state(x)
+    dt = check_positive(dt, "dt")
+    acc = check_array(acc, "acc", shape=(6,))
+    A = check_array(A, "A", shape=(6, 10))
     F = np.zeros((13, 13))
     x_next = np.empty(13)
     x_next[7:13] = x[7:13] + dt * acc
@@ -105,6 +130,8 @@ def euler_linearization(x, dt, acc, A):
 def pose_residual(z, z_pred):
     """Measurement residual (7,) of a frame z (7,) = (position, quaternion): the
     quaternion part with the measured quaternion's sign closest to the prediction."""
+    z = check_array(z, "z", shape=(7,))
+    z_pred = check_array(z_pred, "z_pred", shape=(7,))
     y = z - z_pred
     if z[3:7] @ z_pred[3:7] < 0:
         y[3:7] = -z[3:7] - z_pred[3:7]
@@ -113,6 +140,6 @@ def pose_residual(z, z_pred):
 
 def normalize_quaternion(x):
     """Copy of a state (13,) with its quaternion normalised."""
-    x = x.copy()
+    x = _state(x).copy()
     x[3:7] /= np.linalg.norm(x[3:7])
     return x

@@ -161,7 +161,7 @@ class FlightDynamics(BaseEstimator):
     def _acc_parts(self, q, v, w, unit=False):
         """Accelerations (p̈ world (n, 3), ω̇ object frame (n, 3)) of quaternions (n, 4)
         (``unit``: already normalised), velocities (n, 3) and angular velocities (n, 3)."""
-        U, R = object_frame_inputs(q, v, w, unit)
+        U, R = object_frame_inputs(q, v, w, unit, check=False)   # (per step: the entry points checked the states)
         Y = self.scaling_.outputs(self.regressor_.predict(self.scaling_.inputs(U)))
         return GRAVITY + np.matmul(R, Y[:, :3, None])[:, :, 0], Y[:, 3:]
 
@@ -290,7 +290,7 @@ class FlightDynamics(BaseEstimator):
         self._check_fitted()
         x, single = self._check_state(state)
         dt = _check_dt(dt)
-        out = symplectic_euler_step(self._acc_parts, x, dt)
+        out = symplectic_euler_step(self._acc_parts, x, dt, check=False)   # (checked above)
         return out[0] if single else out
 
     # Protocol of probmp.filtering.FactorGraphEKF
