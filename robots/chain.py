@@ -34,6 +34,8 @@ import weakref
 
 import numpy as np
 
+from probmp.validation import check_array
+
 __all__ = ["KinematicChain", "rotations_about_axis", "chain_for"]
 
 _CHAINS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
@@ -52,7 +54,21 @@ def rotations_about_axis(axis: np.ndarray, theta: np.ndarray) -> np.ndarray:
     Returns
     -------
     ndarray (m, 3, 3)
+
+    Raises
+    ------
+    ValueError, TypeError
+        For a non-finite or non-unit axis or non-finite angles, naming the argument
+        (:meth:`KinematicChain.evaluate` calls the unchecked rule once per joint).
     """
+    axis = check_array(axis, "axis", shape=(3,))
+    if abs(float(np.linalg.norm(axis)) - 1.0) > 1e-6:
+        raise ValueError(f"axis must be a unit vector, got {axis} (norm {np.linalg.norm(axis):.3g})")
+    theta = check_array(theta, "theta", ndim=1, min_rows=0)
+    return _rotations(axis, theta)
+
+
+def _rotations(axis, theta):
     c, s = np.cos(theta), np.sin(theta)
     m = theta.shape[0]
     R = np.empty((m, 3, 3))
@@ -100,6 +116,21 @@ class KinematicChain:
     """
 
     def __init__(self, ops: list):
+        if isinstance(ops, (str, bytes)) or not isinstance(ops, (list, tuple)):
+            raise TypeError(f"ops must be a list of ('const', X (4, 4)) and ('rot', i, axis (3,)) tuples, got {type(ops).__name__}")
+        for k, op in enumerate(ops):
+            if not isinstance(op, tuple) or not op or op[0] not in ("const", "rot"):
+                raise TypeError(f"ops[{k}] must be ('const', X (4, 4)) or ('rot', i, axis (3,)), got {op!r:.60}")
+            if op[0] == "const":
+                if len(op) != 2:
+                    raise ValueError(f"ops[{k}] must be ('const', X (4, 4)), got {len(op)} entries")
+                check_array(op[1], f"ops[{k}] transform", shape=(4, 4))
+            else:
+                if len(op) != 3 or isinstance(op[1], bool) or not isinstance(op[1], (int, np.integer)) or op[1] < 0:
+                    raise ValueError(f"ops[{k}] must be ('rot', i >= 0, axis (3,)), got {op!r:.60}")
+                axis = check_array(op[2], f"ops[{k}] axis", shape=(3,))
+                if abs(float(np.linalg.norm(axis)) - 1.0) > 1e-6:
+                    raise ValueError(f"ops[{k}] axis must be a unit vector, got {axis}")
         fused: list = []
         for op in ops:
             if op[0] == "const" and fused and fused[-1][0] == "const":
@@ -230,14 +261,17 @@ class KinematicChain:
             b = inboard[int(b.index())].parent_body()
         return cls(cls.body_ops(body, inboard, robot_name, stop=int(b.index())))
 
-    def evaluate(self, Q: np.ndarray, want_joints: bool = False):
+    def evaluate(self, Q: np.ndarray, want_joints: bool = False, *, check: bool = True):
         """Poses of the frame in the world, and optionally the joints' world axes and origins.
 
         Parameters
         ----------
         Q : ndarray (m, n_q)
-            Configurations (not validated).
+            Configurations: finite, with a column for every joint of the chain.
         want_joints : bool
+        check : bool
+            Check ``Q`` (``False``: the seam for callers that checked it, such as
+            :meth:`robots.plant.Robot.fk`).
 
         Returns
         -------
@@ -245,6 +279,10 @@ class KinematicChain:
         axes, origins : ndarray (m, k, 3) each, only with ``want_joints``
             World axis and origin of each of the chain's k joints, in :attr:`q_index` order.
         """
+        if check:
+            Q = check_array(Q, "Q", ndim=2, min_rows=0)
+            if self.q_index and Q.shape[1] <= max(self.q_index):
+                raise ValueError(f"Q must have at least {max(self.q_index) + 1} columns, got shape {Q.shape}")
         m = Q.shape[0]
         T = np.broadcast_to(np.eye(4), (m, 4, 4)).copy()
         axes, origins = [], []
@@ -256,7 +294,7 @@ class KinematicChain:
                 if want_joints:
                     axes.append(T[:, :3, :3] @ axis)
                     origins.append(T[:, :3, 3].copy())
-                R = rotations_about_axis(axis, Q[:, qi])
+                R = _rotations(axis, Q[:, qi])
                 T[:, :3, :3] = T[:, :3, :3] @ R
         if want_joints:
             if axes:
@@ -279,7 +317,7 @@ class KinematicChain:
         J : ndarray (m, 6, n_q)
         T : ndarray (m, 4, 4)
         """
-        T, axes, origins = self.evaluate(Q, want_joints=True)
+        T, axes, origins = self.evaluate(Q, want_joints=True, check=False)
         m = Q.shape[0]
         J = np.zeros((m, 6, n_q))
         if self.q_index:
@@ -401,6 +439,8 @@ def chain_for(robot, frame: str | None = None, base: str | None = None) -> Kinem
     -------
     KinematicChain
     """
+    if not callable(getattr(robot, "frame_name", None)) or not hasattr(robot, "plant"):
+        raise TypeError(f"robot must be a robots.plant.Robot, got {type(robot).__name__}")
     frame = robot.frame_name(frame)
     if base is not None:
         base = robot.frame_name(base)

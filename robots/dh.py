@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from probmp.validation import check_array
+from probmp.validation import check_array, check_float
 
 __all__ = ["DHTable", "DH_TABLES", "ICUB_ARM_DH", "ICUB_ARM_DH_URDF", "dh_fk", "dh_link_transform"]
 
@@ -59,6 +59,14 @@ class DHTable:
     offset: tuple
     base: tuple | None = None
     tool: tuple | None = None
+
+    def __post_init__(self):
+        n = len(check_array(self.a, "a", ndim=1))
+        for name in ("d", "alpha", "offset"):
+            check_array(getattr(self, name), name, shape=(n,))
+        for name in ("base", "tool"):
+            if getattr(self, name) is not None:
+                check_array(getattr(self, name), name, shape=(4, 4))
 
     @property
     def n(self) -> int:
@@ -167,7 +175,9 @@ def dh_link_transform(theta, a: float, d: float, alpha: float) -> np.ndarray:
     -------
     ndarray (m, 4, 4)
     """
-    theta = np.asarray(theta, dtype=float)
+    theta = check_array(theta, "theta", ndim=1, min_rows=0)
+    for v, name in ((a, "a"), (d, "d"), (alpha, "alpha")):
+        check_float(v, name)
     m = theta.shape[0]
     ct, st = np.cos(theta), np.sin(theta)
     ca, sa = np.cos(alpha), np.sin(alpha)
@@ -208,6 +218,8 @@ def dh_fk(table: DHTable | str, q, all_frames: bool = False) -> np.ndarray:
         if table not in DH_TABLES:
             raise ValueError(f"table must be one of {sorted(DH_TABLES)}, got {table!r}")
         table = DH_TABLES[table]
+    if not isinstance(table, DHTable):
+        raise TypeError(f"table must be a DHTable or a name of {sorted(DH_TABLES)}, got {type(table).__name__}")
     q = check_array(q, "q")
     single = q.ndim == 1
     Q = np.atleast_2d(q)

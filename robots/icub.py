@@ -58,7 +58,12 @@ def _model_file(model: str) -> str:
         import icub_models
     except ImportError as exc:  # pragma: no cover - depends on the environment
         raise ImportError("the iCub needs icub-models: pip install 'probmp[robots]'") from exc
-    path = icub_models.get_model_file(model)
+    if not isinstance(model, str):
+        raise TypeError(f"model must be an icub-models model name (str), got {type(model).__name__}")
+    try:
+        path = icub_models.get_model_file(model)
+    except FileNotFoundError as exc:
+        raise ValueError(f"model must be an icub-models model name, got {model!r} ({exc})") from exc
     if path is None:
         raise ValueError(f"model must be an icub-models model name, got {model!r}")
     return str(path)
@@ -192,6 +197,10 @@ def adjacent_pairs(plant, model_instance, max_joints: int = 2) -> list[tuple]:
     -------
     list of (Body, Body)
     """
+    if not callable(getattr(plant, "GetJointIndices", None)):
+        raise TypeError(f"plant must be a pydrake MultibodyPlant, got {type(plant).__name__}")
+    if isinstance(max_joints, bool) or not isinstance(max_joints, (int, np.integer)) or max_joints < 0:
+        raise ValueError(f"max_joints must be an int >= 0, got {max_joints!r}")
     graph: dict[int, list[tuple[int, int]]] = {}
     for ji in plant.GetJointIndices(model_instance):
         joint = plant.get_joint(ji)

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from probmp.validation import check_array, check_int, check_positive, check_random_state
+from probmp.validation import MAX_STEPS, check_array, check_float, check_int, check_positive, check_random_state
 
 __all__ = ["solve", "solve_batch", "solve_drake", "check_target", "IKError", "IKBatchInfo", "dls_velocity", "damped_pinv_solve", "damped_pinv_solve_svd", "damped_solve_xyz",
            "rotation_error", "IKInfo"]
@@ -68,8 +68,18 @@ class IKInfo:
     iterations: int  # over all restarts
     restarts: int
 
+    def __post_init__(self):
+        if not isinstance(self.success, (bool, np.bool_)):
+            raise TypeError(f"success must be a bool, got {self.success!r}")
+        for name in ("pos_error", "rot_error"):   # >= 0 (inf where nothing was evaluated)
+            v = check_array(getattr(self, name), name, shape=(), finite=False)
+            if not v >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        check_int(self.iterations, "iterations", minimum=0, maximum=MAX_STEPS)
+        check_int(self.restarts, "restarts", minimum=0, maximum=MAX_STEPS)
 
-def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
+
+def rotation_error(R_target: np.ndarray, R: np.ndarray, *, check: bool = True) -> np.ndarray:
     """Rotation vector of R_target·Rᵀ (world frame): the rotation that takes R to R_target.
 
     Parameters
@@ -81,7 +91,13 @@ def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
     -------
     ndarray (3,)
         Axis times angle [rad], angle in [0, π].
+
+    ``check=False`` skips the check of the two matrices (finite, (3, 3)): the seam for
+    the per-step callers (the 1 kHz controller of :mod:`robots.sim`, the IK loops).
     """
+    if check:
+        R_target = check_array(R_target, "R_target", shape=(3, 3))
+        R = check_array(R, "R", shape=(3, 3))
     E = R_target @ R.T
     cos = (E[0, 0] + E[1, 1] + E[2, 2] - 1.0) * 0.5
     cos = min(1.0, max(-1.0, cos))
@@ -99,8 +115,24 @@ def rotation_error(R_target: np.ndarray, R: np.ndarray) -> np.ndarray:
     return w * (angle / (2.0 * s))
 
 
+def _check_step_args(J, e, lambda_max, epsilon, null_vector, scale):
+    """The checks of the damped steps (once at a public call; the IK loops pass check=False)."""
+    J = check_array(J, "J", ndim=2)
+    k, n = J.shape
+    if e is not None:
+        e = check_array(e, "e", shape=(k,))
+    lambda_max = check_positive(lambda_max, "lambda_max", strict=False)
+    epsilon = check_positive(epsilon, "epsilon")
+    scale = check_positive(scale, "scale", strict=False)
+    if scale > 1.0:
+        raise ValueError(f"scale must lie in [0, 1], got {scale!r}")
+    if null_vector is not None:
+        null_vector = check_array(null_vector, "null_vector", shape=(n,))
+    return J, e, lambda_max, epsilon, null_vector, scale
+
+
 def damped_pinv_solve(J: np.ndarray, e: np.ndarray, lambda_max: float = 0.05, epsilon: float = 0.05,
-                      null_vector: np.ndarray | None = None, scale: float = 1.0) -> np.ndarray:
+                      null_vector: np.ndarray | None = None, scale: float = 1.0, *, check: bool = True) -> np.ndarray:
     """Damped least-squares step Δq (n,) for J (k, n) Δq ≈ e (k,), with an optional null-space vector.
 
     The step of :func:`damped_pinv_solve_svd`; for a (3, n) Jacobian with n >= 3 computed in
@@ -120,18 +152,24 @@ def damped_pinv_solve(J: np.ndarray, e: np.ndarray, lambda_max: float = 0.05, ep
         Multiplies λ² (IK lets the damping fade as the error vanishes, which keeps the
         convergence fast at targets that are themselves near a singularity).
 
+    check : bool
+        Check the arguments (finite, consistent shapes, λ_max >= 0, ε > 0, scale in [0, 1]);
+        ``False`` is the seam for the IK loops, which checked their inputs once.
+
     Returns
     -------
     ndarray (n,)
     """
+    if check:
+        J, e, lambda_max, epsilon, null_vector, scale = _check_step_args(J, e, lambda_max, epsilon, null_vector, scale)
     if J.shape[0] == 3 and J.shape[1] >= 3:
         x, y, z = e.tolist()
-        return damped_solve_xyz(J, x, y, z, lambda_max, epsilon, null_vector, scale)
-    return damped_pinv_solve_svd(J, e, lambda_max, epsilon, null_vector, scale)
+        return damped_solve_xyz(J, x, y, z, lambda_max, epsilon, null_vector, scale, check=False)
+    return damped_pinv_solve_svd(J, e, lambda_max, epsilon, null_vector, scale, check=False)
 
 
 def damped_pinv_solve_svd(J: np.ndarray, e: np.ndarray, lambda_max: float = 0.05, epsilon: float = 0.05,
-                          null_vector: np.ndarray | None = None, scale: float = 1.0) -> np.ndarray:
+                          null_vector: np.ndarray | None = None, scale: float = 1.0, *, check: bool = True) -> np.ndarray:
     """The damped least-squares step by the SVD J = U diag(σ) Vᵀ (the module docstring's formula).
 
     Δq = Σ_i σ_i / (σ_i² + λ²) v_i u_iᵀ e, with λ² = scale (1 − (σ_min/ε)²) λ_max² when
@@ -142,13 +180,15 @@ def damped_pinv_solve_svd(J: np.ndarray, e: np.ndarray, lambda_max: float = 0.05
     ----------
     J : ndarray (k, n)
     e : ndarray (k,)
-    lambda_max, epsilon, null_vector, scale
+    lambda_max, epsilon, null_vector, scale, check
         As :func:`damped_pinv_solve`.
 
     Returns
     -------
     ndarray (n,)
     """
+    if check:
+        J, e, lambda_max, epsilon, null_vector, scale = _check_step_args(J, e, lambda_max, epsilon, null_vector, scale)
     U, S, Vt = np.linalg.svd(J, full_matrices=False)
     smin = S[-1]
     lam2 = scale * (1.0 - (smin / epsilon) ** 2) * lambda_max**2 if smin < epsilon else 0.0
@@ -173,15 +213,15 @@ def _solve_sym3(a, b, c, d, f, g, x, y, z):
 
 def damped_solve_xyz(J: np.ndarray, x: float, y: float, z: float, lambda_max: float = 0.05,
                      epsilon: float = 0.05, null_vector: np.ndarray | None = None,
-                     scale: float = 1.0) -> np.ndarray:
+                     scale: float = 1.0, *, check: bool = True) -> np.ndarray:
     """Closed-form damped least-squares step for a position Jacobian (the 1 kHz control path).
 
     The step of :func:`damped_pinv_solve_svd` for J (3, n), n >= 3, and the task vector
     e = (x, y, z): σ_min² is the smallest eigenvalue of A = J Jᵀ (trigonometric formula for
     symmetric 3×3 matrices) and Δq = Jᵀ (A + λ² I)⁻¹ e, plus the null-space term
     ``null_vector`` − Jᵀ A⁻¹ J ``null_vector`` when σ_min > 1e-9. Scalar work on Python
-    floats, no temporary arrays beyond J Jᵀ: 2–3× cheaper than the SVD. Inputs are not
-    validated.
+    floats, no temporary arrays beyond J Jᵀ: 2–3× cheaper than the SVD. The inputs are
+    checked unless ``check=False`` (the seam for the per-step callers that checked them).
 
     Parameters
     ----------
@@ -189,13 +229,18 @@ def damped_solve_xyz(J: np.ndarray, x: float, y: float, z: float, lambda_max: fl
         Translational Jacobian, n >= 3.
     x, y, z : float
         The task vector e (3,) as Python floats (e.g. a desired linear velocity).
-    lambda_max, epsilon, null_vector, scale
+    lambda_max, epsilon, null_vector, scale, check
         As :func:`damped_pinv_solve`; ``null_vector`` is (n,) or None.
 
     Returns
     -------
     ndarray (n,)
     """
+    if check:
+        x, y, z = (check_float(v, name) for v, name in ((x, "x"), (y, "y"), (z, "z")))
+        J, _, lambda_max, epsilon, null_vector, scale = _check_step_args(J, None, lambda_max, epsilon, null_vector, scale)
+        if J.shape[0] != 3 or J.shape[1] < 3:
+            raise ValueError(f"J must have shape (3, n) with n >= 3, got {J.shape}")
     # ndarray.dot: the BLAS call of J @ J.T (the same numbers) with less per-call overhead
     (a, b, c), (_, d, f), (_, _, g) = J.dot(J.T).tolist()
     eps2 = epsilon**2
@@ -306,7 +351,7 @@ def dls_velocity(robot, q, xdot, frame: str | None = None, orientation: bool = F
                                       bool(limit_velocity))
     J = check_array(J, "J", shape=(6, robot.n_q))
     Jt = J if orientation else J[3:]
-    qdot = damped_pinv_solve(Jt, xdot, lambda_max, epsilon, nv)
+    qdot = damped_pinv_solve(Jt, xdot, lambda_max, epsilon, nv, check=False)   # (checked above)
     if limit_velocity:
         ratio = np.max(np.abs(qdot) / robot.velocity_limits)
         if ratio > 1.0:
@@ -339,6 +384,20 @@ class IKBatchInfo:
     rot_error: np.ndarray  # [rad]
     iterations: np.ndarray
     restarts: np.ndarray
+
+    def __post_init__(self):
+        success = np.asarray(self.success)
+        if success.ndim != 1 or success.dtype != bool:
+            raise ValueError(f"success must be a (m,) bool array, got {success.dtype} of shape {success.shape}")
+        m = len(success)
+        for name in ("pos_error", "rot_error"):
+            v = check_array(getattr(self, name), name, shape=(m,), min_rows=0, finite=False)
+            if not np.all(v >= 0):
+                raise ValueError(f"{name} must be >= 0 (NaN refused)")
+        for name in ("iterations", "restarts"):
+            arr = np.asarray(getattr(self, name))
+            if arr.shape != (m,) or arr.dtype.kind not in "iu":
+                raise ValueError(f"{name} must be a ({m},) int array, got {arr.dtype} of shape {arr.shape}")
 
 
 def check_target(target, orientation: bool = True):

@@ -54,7 +54,7 @@ def solve_reference(robot, target, q0=None, frame: str | None = None, orientatio
             e_p = p_t - X[:3, 3]
             ep = math.sqrt(e_p @ e_p)
             if use_rot:
-                e_r = rotation_error(R_t, X[:3, :3])
+                e_r = rotation_error(R_t, X[:3, :3], check=False)
                 er = math.sqrt(e_r @ e_r)
             else:
                 er = 0.0
@@ -81,7 +81,7 @@ def solve_reference(robot, target, q0=None, frame: str | None = None, orientatio
             free = np.ones(n, bool)
             for _clamp in range(3):  # the clamping loop: joints pushed out of their limits leave J
                 dq = damped_pinv_solve(Jt * free, e, lambda_max, epsilon, None if nv is None else nv * free,
-                                       scale=min(1.0, score / 0.02))
+                                       scale=min(1.0, score / 0.02), check=False)
                 dq *= free
                 big = np.abs(dq).max()
                 if big > max_step:

@@ -412,7 +412,7 @@ class Robot:
         frame = self.frame_name(frame)
         if q.ndim == 1:
             return self._fk1(q, frame)
-        return self._chain(frame).evaluate(q)
+        return self._chain(frame).evaluate(q, check=False)   # (q checked above)
 
     def jacobian(self, q, frame: str | None = None, check_limits: bool = False, return_pose: bool = False):
         """Geometric Jacobian of ``frame``'s origin in the world frame, rows ``[ω; v]``.

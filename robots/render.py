@@ -39,6 +39,8 @@ def cylinders(robot) -> list[tuple]:
         ``(link, p0, p1, radius, rgba)``: the link's name, the end points p0, p1 (3,) of the
         cylinder's axis in the link frame, its radius [m], and its colour (4-tuple) or None.
     """
+    if not isinstance(getattr(robot, "urdf", None), str) or not hasattr(robot, "frames"):
+        raise TypeError(f"robot must be a robots.plant.Robot, got {type(robot).__name__}")
     cached = _CYLINDERS.get(robot)
     if cached is not None:
         return cached

@@ -91,6 +91,16 @@ class SimResult:
     real_time_factor: float
     cpu_time: float = float("nan")
 
+    def __post_init__(self):
+        self.t = check_array(self.t, "t", ndim=1, min_rows=0)
+        n = len(self.t)
+        for name in ("q", "v", "x", "xdot"):
+            arr = check_array(getattr(self, name), name, ndim=2, min_rows=0)
+            if len(arr) != n:
+                raise ValueError(f"{name} must have one row per time in t ({n}), got {arr.shape}")
+            setattr(self, name, arr)
+        self.X = check_array(self.X, "X", shape=(n, 4, 4), min_rows=0)
+
 
 def linear_ds(target, gain: float = 3.0):
     """The linear DS ξ̇ = −gain (ξ − ξ*): a callable on (n, 3) positions.
@@ -206,7 +216,7 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
                 qdot = damped_velocity(J6, array((x, y, z)), False, lambda_max, 0.05, nv, use_null)
             else:
                 if hold:
-                    w = orientation_gain * rotation_error(R_hold, P[:3, :3])
+                    w = orientation_gain * rotation_error(R_hold, P[:3, :3], check=False)   # (1 kHz)
                 else:
                     w = asarray(orientation(step_time(context), P.copy()), float).reshape(3)
                 qdot = damped_velocity(J6, concatenate([w, [x, y, z]]), True, lambda_max, 0.05, nv, use_null)
@@ -282,7 +292,13 @@ def add_inverse_dynamics(builder, robot, kp, kd, state_port, desired_port):
         The generalized forces τ (n_q,) (joint torques; the actuators are in joint order).
     """
     from pydrake.systems.controllers import InverseDynamics
+    from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Adder, Gain, MatrixGain
+
+    if not isinstance(builder, DiagramBuilder):
+        raise TypeError(f"builder must be a pydrake DiagramBuilder, got {type(builder).__name__}")
+    kp = check_positive(kp, "kp", strict=False)
+    kd = check_positive(kd, "kd", strict=False)
 
     n = robot.n_q
     neg = builder.AddSystem(Gain(-1.0, 2 * n))
