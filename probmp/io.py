@@ -173,6 +173,10 @@ def unpack(entry: dict, arrays: dict[str, np.ndarray], prefix: str):
     stack.append((full_prefix, claimed))
     try:
         model = cls.from_state(params, own)
+    except ValueError:
+        # a class that checks its fields may refuse a non-finite array first: name the array
+        _check_finite(own, [name for name in own if "/" in name and name not in claimed], allowed, full_prefix, cls)
+        raise
     finally:
         stack.pop()
     _check_finite(own, [name for name in own if "/" in name and name not in claimed], allowed, full_prefix, cls)

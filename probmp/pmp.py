@@ -390,7 +390,12 @@ class PlanningMovementPrimitive(BaseEstimator):
                     R = R * np.exp(value)
         saved = {name: self.__dict__[name] for name in ("via_points", "control_cost", "_spec_cache", "plan_")
                  if name in self.__dict__}
-        self.via_points = [ViaPoint(v["time"], v["target"], v["precision"] if v["precision"].ndim else float(v["precision"]), v["indices"]) for v in vias]
+        try:
+            via_points = [ViaPoint(v["time"], v["target"], v["precision"] if v["precision"].ndim else float(v["precision"]),
+                                   v["indices"]) for v in vias]
+        except ValueError as exc:   # (nothing changed yet)
+            raise ValueError(f"theta gives an invalid via point: {exc}") from exc
+        self.via_points = via_points
         self.control_cost = float(R) if R.ndim == 0 else R
         try:
             self._spec()
