@@ -263,7 +263,7 @@ class FactorGraphEKF:
         return W
 
     # ------------------------------------------------------------------- step
-    def update(self, z, t: float) -> bool:
+    def update(self, z, t: float, *, check: bool = True) -> bool:
         """Advance the estimate to time ``t`` and fuse measurement ``z``.
 
         Parameters
@@ -273,6 +273,11 @@ class FactorGraphEKF:
             frame (predict only).
         t : float
             Time of the measurement, ``>= t_``.
+        check : bool
+            Check ``z`` and ``t``. ``False`` is the seam for a caller that checked them
+            once per step already (:class:`ds.flight.tracker.FlightTracker`): ``z`` is then
+            a finite float array (m,) or None and ``t`` a finite float; the model's and the
+            measurement callables' outputs are checked either way.
 
         Returns
         -------
@@ -293,12 +298,15 @@ class FactorGraphEKF:
         whitened (exact), and a distance that overflows is ``inf``, never 0.
         """
         self._check_initialized()
-        t = check_float(t, "t")
+        if check:
+            t = check_float(t, "t")
         dt = t - self.t_
         if not math.isfinite(dt) or dt < 0:
             raise ValueError(f"t must be finite and >= the current time {self.t_}, got {t!r}")
         zz = None
-        if z is not None:
+        if not check:
+            zz = z
+        elif z is not None:
             if isinstance(z, (str, bytes)):
                 raise TypeError(f"z must be a numeric array (m,) or None, got {type(z).__name__}")
             try:

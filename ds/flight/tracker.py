@@ -101,15 +101,19 @@ class FlightTracker:
 
         Returns True if the frame was fused.
         """
-        z = check_array(z, "z", shape=(7,), finite=False)
-        if np.isinf(z).any():
-            raise ValueError("z holds inf (a dropped frame is NaN, a measured one finite)")
+        # the checks of every frame, once (the EKF's update is called unchecked below)
+        if type(z) is not np.ndarray or z.dtype != np.float64 or z.shape != (7,):
+            z = check_array(z, "z", shape=(7,), finite=False)
+        valid = math.isfinite(z.sum())
+        if not valid:   # NaN (dropped), inf (refused), or finite entries whose sum overflowed
+            if np.isinf(z).any():
+                raise ValueError("z holds inf (a dropped frame is NaN, a measured one finite)")
+            valid = not np.isnan(z).any()
         if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)):
             raise TypeError(f"t must be a real number (seconds), got {type(t).__name__}")
         if not math.isfinite(t):
             raise ValueError(f"t must be finite, got {t!r}")
         t = float(t)
-        valid = not np.isnan(z).any()
         if valid and z[3:] @ z[3:] < 1e-12:
             raise ValueError("z holds a zero quaternion (a measured frame needs a unit quaternion, a dropped one NaN)")
         if self.initialized and t < self.ekf.t_:
@@ -134,7 +138,7 @@ class FlightTracker:
             self._streak = 0
             return True
         try:
-            accepted = self.ekf.update(z if valid else None, t)
+            accepted = self.ekf.update(z if valid else None, t, check=False)   # (z and t checked above)
         except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:  # diverged (gtsam: indeterminate system)
             logger.info("FlightTracker: filter failed (%s), restarting", exc)
             self.initialized = False
