@@ -119,8 +119,12 @@ def _check_step_args(J, e, lambda_max, epsilon, null_vector, scale):
     """The checks of the damped steps (once at a public call; the IK loops pass check=False)."""
     J = check_array(J, "J", ndim=2)
     k, n = J.shape
+    if n == 0:
+        raise ValueError(f"J must have at least one column (joint), got shape {J.shape}")
     if e is not None:
-        e = check_array(e, "e", shape=(k,))
+        e = check_array(e, "e", ndim=1)
+        if len(e) != k:
+            raise ValueError(f"J and e disagree: J has {k} row(s), e has {len(e)} entries (J (k, n) dq = e (k,))")
     lambda_max = check_positive(lambda_max, "lambda_max", strict=False)
     epsilon = check_positive(epsilon, "epsilon")
     scale = check_positive(scale, "scale", strict=False)
