@@ -274,10 +274,12 @@ class FactorGraphEKF:
         t : float
             Time of the measurement, ``>= t_``.
         check : bool
-            Check ``z`` and ``t``. ``False`` is the seam for a caller that checked them
-            once per step already (:class:`ds.flight.tracker.FlightTracker`): ``z`` is then
-            a finite float array (m,) or None and ``t`` a finite float; the model's and the
-            measurement callables' outputs are checked either way.
+            Check ``z`` and ``t`` and the outputs of ``residual`` and ``normalize``.
+            ``False`` is the seam for a caller that checked its frame once per step already
+            and whose ``residual``/``normalize`` are its own kernels
+            (:class:`ds.flight.tracker.FlightTracker`): ``z`` is then a finite float array
+            (m,) or None and ``t`` a finite float. The model's state and Jacobian are
+            checked either way (that is how a diverging filter is caught).
 
         Returns
         -------
@@ -331,14 +333,16 @@ class FactorGraphEKF:
             Wq = self._whitened_Q(dt)
         else:
             x_bar, F, Wq = self.x_, None, None
-        innovation = None if zz is None else self._innovation(x_bar, zz)
+        innovation = None if zz is None else self._innovation(x_bar, zz, check)
         if self.backend == "numpy":
             state = self._step_numpy(x_bar, F, dt, innovation)
         else:
             state = self._step_gtsam(x_bar, F, Wq, innovation)
         x_new, square_root, mahalanobis, accepted = state
         if self._normalize is not None:
-            x_new = check_output(self._normalize(x_new), "normalize", (self.n_state,))
+            x_new = self._normalize(x_new)
+            if check:
+                x_new = check_output(x_new, "normalize", (self.n_state,))
         # commit: nothing above changed the filter
         if self.backend == "numpy":
             self._P = square_root
@@ -351,7 +355,7 @@ class FactorGraphEKF:
             self.n_rejected_ += 1
         return accepted
 
-    def _innovation(self, x_bar, zz):
+    def _innovation(self, x_bar, zz, check=True):
         """(y / s, H, s): the innovation scaled by a power of two s (1 unless |y| > 2**400)."""
         m, n = self.n_measurement, self.n_state
         z_pred = self._h(x_bar)
@@ -360,7 +364,9 @@ class FactorGraphEKF:
             H = check_output(self._H(x_bar), "measurement_jacobian", (m, n))
         else:
             H = self._H_const
-        if self._residual is not None:
+        if self._residual is not None and not check:   # (the caller's own residual kernel)
+            y = self._residual(zz, z_pred)
+        elif self._residual is not None:
             y = np.asarray(self._residual(zz, z_pred), dtype=float)
             if y.shape != (m,):
                 raise ValueError(f"residual returned shape {y.shape}, expected ({m},)")
