@@ -246,6 +246,22 @@ def test_seds_fit_with_bad_data_leaves_a_fitted_model_unchanged(seds):
     np.testing.assert_array_equal(model.predict(np.vstack(X)), pred)
 
 
+@pytest.mark.parametrize("backend", ["numpy", "gtsam"])
+def test_flight_tracker_unchecked_ekf_step_is_the_checked_step(flight, backend):
+    """The tracker checks each frame once and calls the EKF's update with check=False: the
+    estimates are bit-identical to forcing the checked step (dropped frames included)."""
+    model, test = flight
+    seam, checked = FlightTracker(model, backend=backend), FlightTracker(model, backend=backend)
+    update = checked.ekf.update
+    checked.ekf.update = lambda z, t, check=True: update(z, t, check=True)
+    m = test[0]
+    z = m.z.copy()
+    z[[10, 11, 30]] = np.nan          # dropped frames
+    z[40, :3] += 0.5                  # an outlier for the gate
+    np.testing.assert_array_equal(seam.track(m.t, z), checked.track(m.t, z))
+    assert seam.ekf.n_rejected_ == checked.ekf.n_rejected_ >= 1
+
+
 def test_flight_tracker_update_with_a_bad_measurement_changes_nothing(flight):
     model, test = flight
     tracker = FlightTracker(model, backend="numpy")
