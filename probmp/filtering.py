@@ -263,7 +263,7 @@ class FactorGraphEKF:
         return W
 
     # ------------------------------------------------------------------- step
-    def update(self, z, t: float) -> bool:
+    def update(self, z, t: float, *, check: bool = True) -> bool:
         """Advance the estimate to time ``t`` and fuse measurement ``z``.
 
         Parameters
@@ -273,6 +273,13 @@ class FactorGraphEKF:
             frame (predict only).
         t : float
             Time of the measurement, ``>= t_``.
+        check : bool
+            Check ``z`` and ``t`` and the outputs of ``residual`` and ``normalize``.
+            ``False`` is the seam for a caller that checked its frame once per step already
+            and whose ``residual``/``normalize`` are its own kernels
+            (:class:`ds.flight.tracker.FlightTracker`): ``z`` is then a finite float array
+            (m,) or None and ``t`` a finite float. The model's state and Jacobian are
+            checked either way (that is how a diverging filter is caught).
 
         Returns
         -------
@@ -293,12 +300,15 @@ class FactorGraphEKF:
         whitened (exact), and a distance that overflows is ``inf``, never 0.
         """
         self._check_initialized()
-        t = check_float(t, "t")
+        if check:
+            t = check_float(t, "t")
         dt = t - self.t_
         if not math.isfinite(dt) or dt < 0:
             raise ValueError(f"t must be finite and >= the current time {self.t_}, got {t!r}")
         zz = None
-        if z is not None:
+        if not check:
+            zz = z
+        elif z is not None:
             if isinstance(z, (str, bytes)):
                 raise TypeError(f"z must be a numeric array (m,) or None, got {type(z).__name__}")
             try:
@@ -323,14 +333,16 @@ class FactorGraphEKF:
             Wq = self._whitened_Q(dt)
         else:
             x_bar, F, Wq = self.x_, None, None
-        innovation = None if zz is None else self._innovation(x_bar, zz)
+        innovation = None if zz is None else self._innovation(x_bar, zz, check)
         if self.backend == "numpy":
             state = self._step_numpy(x_bar, F, dt, innovation)
         else:
             state = self._step_gtsam(x_bar, F, Wq, innovation)
         x_new, square_root, mahalanobis, accepted = state
         if self._normalize is not None:
-            x_new = check_output(self._normalize(x_new), "normalize", (self.n_state,))
+            x_new = self._normalize(x_new)
+            if check:
+                x_new = check_output(x_new, "normalize", (self.n_state,))
         # commit: nothing above changed the filter
         if self.backend == "numpy":
             self._P = square_root
@@ -343,7 +355,7 @@ class FactorGraphEKF:
             self.n_rejected_ += 1
         return accepted
 
-    def _innovation(self, x_bar, zz):
+    def _innovation(self, x_bar, zz, check=True):
         """(y / s, H, s): the innovation scaled by a power of two s (1 unless |y| > 2**400)."""
         m, n = self.n_measurement, self.n_state
         z_pred = self._h(x_bar)
@@ -352,7 +364,9 @@ class FactorGraphEKF:
             H = check_output(self._H(x_bar), "measurement_jacobian", (m, n))
         else:
             H = self._H_const
-        if self._residual is not None:
+        if self._residual is not None and not check:   # (the caller's own residual kernel)
+            y = self._residual(zz, z_pred)
+        elif self._residual is not None:
             y = np.asarray(self._residual(zz, z_pred), dtype=float)
             if y.shape != (m,):
                 raise ValueError(f"residual returned shape {y.shape}, expected ({m},)")
