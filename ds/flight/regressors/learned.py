@@ -44,10 +44,24 @@ class GMRRegressor(FlightRegressor):
     def _prepare(self):
         d = self.n_features_in_
         self._in, self._out = np.arange(d), np.arange(d, d + self.n_outputs_)
+        self._terms = None
 
     def predict(self, X):
         self._check_fitted()
         return self.gmm_.regress(X, self._in, self._out)
+
+    def predict_one(self, x):
+        """:meth:`predict` of one input (n_in,) -> (n_out,) (no checks): the GMR of the mixture's
+        conditional terms in a few small products (the flight rollouts of the catching loop
+        call it per integration step; the tests compare it with :meth:`predict`)."""
+        c = self._terms
+        if c is None:
+            c = self._terms = self.gmm_.conditional_terms(self._in, self._out)
+        d = self.n_features_in_
+        z = np.einsum("ki,kij->kj", x - c.input_means, c.maps)
+        a = c.log_norms - 0.5 * np.einsum("ki,ki->k", z[:, :d], z[:, :d])
+        h = np.exp(a - a.max())
+        return (h @ (c.output_means + z[:, d:])) / h.sum()
 
     def _fitted_state(self):
         entry, arrays = io.pack(self.gmm_, "gmm")

@@ -1,0 +1,534 @@
+"""Catching in flight, closed loop: sensor → tracker → prediction → planner → coupled timed DS → DLS IK → Drake.
+
+Report Sec. 1.2.3 (Kim, Shukla & Billard, T-RO 2014). One throw of :mod:`robots.throws`
+(ground truth sampled at the control rate) runs through
+
+1. the motion-capture sensor (:class:`robots.throws.MocapSensor`, ``sensor_rate``);
+2. the :class:`ds.flight.FlightTracker` with a fitted :class:`ds.flight.FlightDynamics`
+   (learned, or the ballistic law for the ablation), and its predicted trajectory;
+3. the :class:`robots.catch_planner.CatchPlanner` (or, for the ablation, the IK-based
+   :class:`robots.catch_planner.IKCatchSearch`) over the predicted trajectory: the catch time
+   T and the hand pose, re-planned at every sensor frame until ``freeze_before`` s before T;
+4. at the control rate (1 kHz), the **timed reach** (:class:`ds.timed.TimedReach` on the
+   master DS of a :class:`ds.cds.CoupledDS`, or the plain DS for the ablation) towards the
+   catch position, a timed linear DS on the rotation group for the orientation
+   (ω = c θ u / max(T − t, τ_min), its own DS, not a slave of the CDS), and the **fingers**
+   (:mod:`robots.hand`) driven by the CDS's slave through the coupling on the distance
+   (or closing on a timer for the ablation);
+5. :func:`robots.sim.simulate`: damped-least-squares IK of the task velocity, inverse
+   dynamics and the discrete Drake plant at 1 kHz.
+
+Coupling distance. The CDS couples the fingers to the distance Φ of the hand to the target;
+in catching the hand and the object meet at T, so Φ = ‖x − x*‖ + v_ref (T − t)⁺: the hand's
+own distance plus the object's remaining time at the demonstrations' approach speed
+``coupling_speed`` (the distance a human hand would still have to travel at that moment).
+
+Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
+closure reaches ``close_level``. The catch succeeds when, at that step, the hand pose in the
+object's (true) frame lies in the object's grasp region (:func:`robots.workspace.in_grasp_region`
+with 2 cm and 20°: the object's grasp segment within 2 cm of the palm's grasp point, the hand
+within 20° of a demonstrated grasp orientation) and no finger hit the object before: a hit is
+a step before the closing at which the object is among the fingers (the region with
+``finger_length`` and 45°) but not in the grasp volume while the aperture is already smaller
+than the object (:data:`robots.hand.OBJECT_WIDTH`). A failure gets one cause, checked in this
+order: ``tracking_lost`` (the tracker had no estimate when the plan was needed),
+``not_catchable`` (the planner never found a catch), ``posture_limits`` (the hand was more than
+2 cm from its target at T with a joint at a limit), ``torque_limit`` (the inverse dynamics asked
+for more than a joint's effort limit), ``fingers_hit``, ``late`` (the fingers closed after the
+object had left the grasp volume, or never), ``missed`` (the hand closed in time where the
+object was not: prediction or tracking error). On a throw the planner calls not catchable, or
+on bad input, the arm goes to its rest posture, with no exception in the loop.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ds.cds import CoupledDS
+from ds.flight import FlightDynamics, FlightTracker
+from ds.timed import TimedReach
+from probmp.rotations import quat_to_matrix
+from probmp.validation import check_float, check_positive
+from robots.hand import OBJECT_WIDTH, Hand
+from robots.ik import rotation_error
+from robots.throws import MocapSensor, Throw
+from robots.workspace import in_grasp_region
+
+__all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "object_poses", "build_system",
+           "ground_truth_catchable"]
+
+#: The failure causes, in the order they are checked.
+FAILURES = ("tracking_lost", "not_catchable", "posture_limits", "torque_limit", "fingers_hit", "late", "missed")
+
+
+@dataclass
+class CatchSettings:
+    """Settings of the closed loop (the defaults are the full system).
+
+    Parameters
+    ----------
+    sensor_rate : float
+        Mocap frames per second [Hz] (divides 1/dt).
+    dt : float
+        Control period and plant step [s].
+    pred_dt : float
+        Step of the predicted trajectory [s].
+    n_candidates : int
+        Candidate catch times handed to the planner.
+    time_to_reach : float
+        The arm's least time to reach a catch [s] (earlier candidates are excluded).
+    min_frames : int
+        Frames fused before the first plan.
+    freeze_before : float
+        No re-planning in the last ``freeze_before`` s before T [s].
+    close_level : float
+        Closure at which the fingers count as closed.
+    coupling_speed : float
+        v_ref of the coupling distance [m/s] (module docstring).
+    exponent, max_speed, max_acceleration : float
+        Of :class:`ds.timed.TimedReach`.
+    rot_exponent, max_omega : float
+        The orientation DS's closing exponent and angular speed limit [rad/s].
+    timed, coupled, flight, selection
+        The ablations: ``timed=False`` the plain DS; ``coupled=False`` the fingers close on a
+        timer (``timer_lead`` s before the planned T); ``flight`` is the name of the flight
+        model used (a key of the system's ``flight_models``); ``selection="ik"`` the IK-based
+        catch selection.
+    timer_lead : float
+        [s]
+    ik_every : int
+        The IK selection runs every ``ik_every`` frames (it is slow).
+    kp : float
+        Joint stiffness of the inverse-dynamics tracking [1/s²] (:func:`robots.sim.simulate`).
+    """
+
+    sensor_rate: float = 100.0
+    dt: float = 1e-3
+    pred_dt: float = 0.02
+    n_candidates: int = 40
+    time_to_reach: float = 0.25
+    min_frames: int = 5
+    freeze_before: float = 0.06
+    close_level: float = 0.6
+    coupling_speed: float = 0.5
+    exponent: float = 2.0
+    max_speed: float = 1.5
+    max_acceleration: float = 25.0
+    rot_exponent: float = 1.5
+    max_omega: float = 6.0
+    timed: bool = True
+    coupled: bool = True
+    flight: str = "learned"
+    selection: str = "planner"
+    timer_lead: float = 0.12
+    ik_every: int = 4
+    kp: float = 1600.0
+
+
+@dataclass
+class CatchOutcome:
+    """Result of one throw through the loop.
+
+    Attributes
+    ----------
+    success : bool
+    cause : str or None
+        One of :data:`FAILURES` (None on success).
+    close_time : float
+        When the fingers closed [s] (NaN if never).
+    plan_time : float
+        The last planned catch time T [s] (NaN if none).
+    n_plans : int
+        Plans computed.
+    position_error : float
+        Distance of the hand to its last target at T [m].
+    t, X, closure : ndarray
+        Control times (n,), hand poses (n, 4, 4), finger closure (n,).
+    q : ndarray (n, n_q)
+    predicted : list of (t_frame, times, positions)
+        Predicted grasp-point trajectories (every 5th plan).
+    targets : ndarray (m, 4)
+        (time, catch position) of the plans.
+    sensor_frame_s, control_step_s : ndarray
+        Seconds per sensor frame (tracker + prediction + planner) and per control step (DS +
+        fingers; the IK's share is inside the simulator's step).
+    wall_time, real_time_factor : float
+    """
+
+    success: bool
+    cause: str | None
+    close_time: float
+    plan_time: float
+    n_plans: int
+    position_error: float
+    t: np.ndarray
+    X: np.ndarray
+    closure: np.ndarray
+    q: np.ndarray
+    predicted: list = field(default_factory=list)
+    targets: np.ndarray = None
+    sensor_frame_s: np.ndarray = None
+    control_step_s: np.ndarray = None
+    wall_time: float = math.nan
+    real_time_factor: float = math.nan
+
+
+def object_poses(throw: Throw) -> np.ndarray:
+    """World poses (T, 4, 4) of the object's frame (origin at the grasp point) along a throw."""
+    P = np.tile(np.eye(4), (len(throw.t), 1, 1))
+    P[:, :3, :3] = quat_to_matrix(throw.quaternion)
+    P[:, :3, 3] = throw.position
+    return P
+
+
+class CatchingSystem:
+    """The closed catching loop of one robot and one object (module docstring).
+
+    Parameters
+    ----------
+    robot : robots.plant.Robot
+    obj : str
+        Object name of :mod:`robots.throws`.
+    planner : robots.catch_planner.CatchPlanner
+    flight_models : dict of str -> FlightDynamics
+        Fitted; ``"learned"`` and, for the ablation, ``"ballistic"``.
+    cds : ds.cds.CoupledDS
+    hand : robots.hand.Hand
+    settings : CatchSettings, optional
+    ik_search : robots.catch_planner.IKCatchSearch, optional
+        For ``selection="ik"``.
+    rest : array_like (n_q,), optional
+        The start and safe posture (default ``robot.home``).
+    """
+
+    def __init__(self, robot, obj, planner, flight_models, cds, hand, settings=None, ik_search=None, rest=None):
+        if obj not in OBJECT_WIDTH:
+            raise ValueError(f"obj must be one of {sorted(OBJECT_WIDTH)}, got {obj!r}")
+        if not isinstance(cds, CoupledDS):
+            raise TypeError(f"cds must be a CoupledDS, got {type(cds).__name__}")
+        if not isinstance(hand, Hand):
+            raise TypeError(f"hand must be a robots.hand.Hand, got {type(hand).__name__}")
+        if not isinstance(flight_models, dict) or not all(isinstance(m, FlightDynamics) for m in flight_models.values()):
+            raise TypeError("flight_models must be a dict of fitted FlightDynamics")
+        self.robot, self.obj, self.planner, self.flight_models = robot, obj, planner, flight_models
+        self.cds, self.hand, self.ik_search = cds, hand, ik_search
+        self.settings = CatchSettings() if settings is None else settings
+        self.rest = robot.home.copy() if rest is None else robot.check_q(rest, "rest", check_limits=True)
+        self.width = OBJECT_WIDTH[obj]
+        grid = np.linspace(0.0, 1.0, 401)
+        self._psi_grid = grid
+        self._psi = cds.desired_fingers(grid)[:, 0]
+
+    def with_settings(self, **changes) -> "CatchingSystem":
+        """A copy of the system with some settings changed (the ablations)."""
+        return CatchingSystem(self.robot, self.obj, self.planner, self.flight_models, self.cds, self.hand,
+                              replace(self.settings, **changes), self.ik_search, self.rest)
+
+    # ------------------------------------------------------------ the loop
+    def run(self, throw: Throw, random_state=None, sensor: MocapSensor | None = None) -> CatchOutcome:
+        """Run one throw through the closed loop (module docstring).
+
+        Parameters
+        ----------
+        throw : robots.throws.Throw
+            Sampled at 1/dt.
+        random_state : None, int or Generator
+            The sensor's noise.
+        sensor : MocapSensor, optional
+            Default 1 mm / 0.5°, no drops, at ``sensor_rate``.
+
+        Returns
+        -------
+        CatchOutcome
+        """
+        from robots.sim import simulate
+
+        s = self.settings
+        if not isinstance(throw, Throw):
+            raise TypeError(f"throw must be a robots.throws.Throw, got {type(throw).__name__}")
+        dt = check_positive(s.dt, "dt")
+        if abs((throw.t[1] - throw.t[0]) - dt) > 1e-9:
+            raise ValueError(f"throw must be sampled at the control period dt={dt}, got {throw.t[1] - throw.t[0]}")
+        if s.flight not in self.flight_models:
+            raise ValueError(f"settings.flight must be one of {sorted(self.flight_models)}, got {s.flight!r}")
+        if s.selection == "ik" and self.ik_search is None:
+            raise ValueError("selection='ik' needs an ik_search")
+        sensor = MocapSensor(rate=s.sensor_rate, random_state=random_state) if sensor is None else sensor
+        meas = sensor.measure(throw)
+        per_frame = int(round(1.0 / (s.sensor_rate * dt)))
+        tracker = FlightTracker(self.flight_models[s.flight], backend="numpy")
+        reach = TimedReach(self.cds.master, exponent=s.exponent, max_speed=s.max_speed,
+                           max_acceleration=s.max_acceleration, timed=s.timed, gain=4.0)
+        rest_pose = self.robot.fk(self.rest)
+        st = {"plan": None, "T": math.nan, "R": None, "c": 0.3, "n_frames": 0, "n_plans": 0, "tracking": True,
+              "frozen": False, "safe": False, "c_log": [], "t_log": [], "X_log": [], "frame_s": [], "step_s": [],
+              "predicted": [], "targets": [], "ever_tracked": False}
+        duration = float(throw.t[-1])
+
+        def safe(t):
+            """Go to the rest posture (planner says not catchable, or bad input)."""
+            reach.set_target(rest_pose[:3, 3], t + 0.6, t)
+            st["R"], st["T"], st["safe"] = rest_pose[:3, :3], t + 0.6, True
+
+        def sensor_frame(t, i):
+            t0 = time.perf_counter()
+            tracker.update(meas.z[i], float(meas.t[i]))
+            st["n_frames"] += tracker.initialized
+            if not tracker.initialized:
+                st["tracking"] = False
+                return
+            st["tracking"] = st["ever_tracked"] = True
+            if st["n_frames"] < s.min_frames or (st["frozen"]) or st["safe"]:
+                return
+            horizon = duration - t
+            if horizon <= s.time_to_reach:
+                return
+            times, S = tracker.predict(horizon, s.pred_dt)
+            S = S[1:]
+            times = times[1:]
+            if len(times) > s.n_candidates:
+                idx = np.linspace(0, len(times) - 1, s.n_candidates).round().astype(int)
+                times, S = times[idx], S[idx]
+            S[:, 3:7] /= np.linalg.norm(S[:, 3:7], axis=1, keepdims=True)
+            if s.selection == "ik":
+                if st["n_plans"] % s.ik_every == 0 or st["plan"] is None:
+                    res = self.ik_search.search(times, S, now=t, time_to_reach=s.time_to_reach)
+                    catchable, T, pose = res.catchable, res.time, res.hand_pose
+                else:
+                    catchable = False
+            else:
+                plan = self.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach)
+                catchable, T, pose = plan.catchable, plan.time, plan.hand_pose
+            st["n_plans"] += 1
+            if catchable:
+                st["plan"], st["T"], st["R"] = pose, T, pose[:3, :3]
+                reach.set_target(pose[:3, 3], T, t)
+                st["targets"].append([t, *pose[:3, 3]])
+                if T - t < s.freeze_before:
+                    st["frozen"] = True
+            if st["n_plans"] % 5 == 1:
+                st["predicted"].append((t, times.copy(), S[:, :3].copy()))
+            st["frame_s"].append(time.perf_counter() - t0)
+
+        hand = self.hand
+        psi_grid, psi = self._psi_grid, self._psi
+        slave = self.cds.slave
+        from ds.timed import single_point_field
+
+        f_slave = single_point_field(slave)
+        c_star = slave.target_.copy()
+        alpha, beta = self.cds.alpha, self.cds.beta
+        last = {"k": -1}
+
+        def ds(t, x):
+            k = int(round(t / dt))
+            if k == last["k"]:
+                return np.asarray(reach.command_)[None]
+            last["k"] = k
+            if k % per_frame == 0 and k // per_frame < len(meas.t):
+                try:
+                    sensor_frame(t, k // per_frame)
+                except (ValueError, np.linalg.LinAlgError):  # a defined behaviour, never an exception in the loop
+                    if not st["safe"]:
+                        safe(t)
+            t0 = time.perf_counter()
+            p = x[0]
+            if st["plan"] is None and not st["safe"]:
+                if t > duration - s.time_to_reach:
+                    safe(t)
+            T = st["T"]
+            c = st["c"]
+            if st["plan"] is not None and not st["safe"]:
+                if s.coupled:
+                    phi = float(np.linalg.norm(p - reach.target_)) + s.coupling_speed * max(T - t, 0.0)
+                    target_c = np.interp(min(phi, 1.0), psi_grid, psi)
+                    rate = alpha * f_slave(c_star + beta * (np.array([c]) - target_c))[0]
+                else:
+                    rate = hand.max_rate if t >= T - s.timer_lead else -hand.max_rate
+            else:
+                rate = -hand.max_rate if c > 0.0 else 0.0
+            st["c"] = hand.step(c, rate, dt)
+            v = reach.step(p, t, dt) if reach.target_ is not None else reach.command_
+            st["c_log"].append(st["c"])
+            st["t_log"].append(t)
+            st["step_s"].append(time.perf_counter() - t0)
+            return np.asarray(v)[None]
+
+        def orientation(t, X):
+            st["X_log"].append(X)
+            if st["R"] is None:
+                return np.zeros(3)
+            err = rotation_error(st["R"], X[:3, :3])
+            tau = max(st["T"] - t, 0.05)
+            w = s.rot_exponent * err / tau
+            n = float(np.linalg.norm(w))
+            return w * (s.max_omega / n) if n > s.max_omega else w
+
+        res = simulate(self.robot, ds, duration, q0=self.rest, dt=dt, time_varying=True, orientation=orientation,
+                       max_speed=s.max_speed + 0.5, null_gain=0.5, posture=self.rest, kp=s.kp)
+        t_log = np.asarray(st["t_log"])
+        X_log = np.asarray(st["X_log"])
+        c_log = np.asarray(st["c_log"])
+        out = self._judge(throw, t_log, X_log, c_log, res, st)
+        out.sensor_frame_s = np.asarray(st["frame_s"])
+        out.control_step_s = np.asarray(st["step_s"])
+        out.wall_time, out.real_time_factor = res.wall_time, res.real_time_factor
+        out.predicted = st["predicted"]
+        out.targets = np.asarray(st["targets"]).reshape(-1, 4)
+        return out
+
+    # ------------------------------------------------------------ judging
+    def grasp_state(self, throw: Throw, t, X):
+        """Per control step: (in the grasp volume, among the fingers) of the hand poses X (n, 4, 4) at times t."""
+        k = np.clip(np.round(np.asarray(t) / self.settings.dt).astype(int), 0, len(throw.t) - 1)
+        O = object_poses(throw)[k]
+        rel = np.linalg.solve(O, X)  # hand in the object frame
+        rel[:, 3] = [0, 0, 0, 1]
+        inside = in_grasp_region(self.obj, rel, tol_pos=0.02, tol_rot=np.deg2rad(20.0))
+        among = in_grasp_region(self.obj, rel, tol_pos=self.hand.finger_length, tol_rot=np.deg2rad(45.0))
+        return inside, among
+
+    def _judge(self, throw, t, X, c, res, st) -> CatchOutcome:
+        s = self.settings
+        n = min(len(t), len(X), len(c))
+        t, X, c = t[:n], X[:n], c[:n]
+        # orthonormalise the logged rotations (they are exact FK; guards rounding)
+        inside, among = self.grasp_state(throw, t, X)
+        closed = np.flatnonzero(c >= s.close_level)
+        k_close = int(closed[0]) if closed.size else -1
+        T = st["T"] if st["plan"] is not None else math.nan
+        pos_err = math.nan
+        if st["plan"] is not None and np.isfinite(T):
+            kT = int(np.clip(np.searchsorted(t, T), 0, n - 1))
+            pos_err = float(np.linalg.norm(X[kT, :3, 3] - st["plan"][:3, 3]))
+        base = dict(close_time=float(t[k_close]) if k_close >= 0 else math.nan, plan_time=float(T),
+                    n_plans=st["n_plans"], position_error=pos_err, t=t, X=X, closure=c, q=res.q[:n])
+        if k_close >= 0 and inside[k_close] and st["plan"] is not None and not st["safe"]:
+            hit = self._hits(among[:k_close], inside[:k_close], c[:k_close])
+            if not hit:
+                return CatchOutcome(True, None, **base)
+        # failure causes, in order
+        if not st["ever_tracked"]:
+            cause = "tracking_lost"
+        elif st["plan"] is None or st["safe"]:
+            cause = "not_catchable"
+        elif pos_err > 0.02 and self._at_limits(res.q, t, T):
+            cause = "posture_limits"
+        elif self._over_torque(res, T):
+            cause = "torque_limit"
+        elif k_close >= 0 and self._hits(among[:k_close], inside[:k_close], c[:k_close]):
+            cause = "fingers_hit"
+        elif k_close < 0 or (inside[:k_close].any() and not inside[k_close]):
+            cause = "late"
+        else:
+            cause = "missed"
+        return CatchOutcome(False, cause, **base)
+
+    def _hits(self, among, inside, c) -> bool:
+        blocked = c >= self.hand.blocking_closure(self.width)
+        return bool(np.any(among & ~inside & blocked))
+
+    def _at_limits(self, q, t, T) -> bool:
+        kT = int(np.clip(np.searchsorted(t, T), 0, len(q) - 1))
+        lo, hi = self.robot.lower, self.robot.upper
+        qa = q[max(kT - 20, 0):kT + 1]
+        return bool(np.any((qa <= lo + 2e-3) | (qa >= hi - 2e-3)))
+
+    def _over_torque(self, res, T) -> bool:
+        """Whether the inverse-dynamics torque at the logged states (every 10 ms up to T) exceeds the limits."""
+        r = self.robot
+        if not np.isfinite(T):
+            return False
+        step = 10
+        kT = int(np.clip(np.searchsorted(res.t, T), 1, len(res.t) - 2))
+        for k in range(step, kT, step):
+            qdd = (res.v[k + 1] - res.v[k - 1]) / (res.t[k + 1] - res.t[k - 1])
+            tau = r.mass_matrix(res.q[k]) @ qdd + r.bias_torques(res.q[k], res.v[k])
+            if np.any(np.abs(tau) > r.effort_limits):
+                return True
+        return False
+
+
+#: (robot name) -> the babbled chain of its reachable space
+_CHAIN = {"icub": "right_arm_torso", "kuka_lwr4": "arm"}
+
+
+def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchSettings | None = None,
+                 with_ik: bool = False, random_state: int = 0):
+    """Fit every learned part of the loop for one robot and object and assemble the system.
+
+    The reachable space (motor babbling of the arm, with the torso for the iCub), the object's
+    graspable space and the planner (:mod:`robots.workspace`, :mod:`robots.catch_planner`); the
+    learned (GMR) and ballistic flight models from mocap throws (:func:`robots.throws.make_dataset`);
+    the coupled DS from simulated human reach-and-grasp demonstrations
+    (:func:`ds.cds.reach_grasp_demonstrations`); the hand of :mod:`robots.hand`.
+
+    Parameters
+    ----------
+    robot_name : {"icub", "kuka_lwr4"}
+    obj : str
+    quick : bool
+        Smaller babbling, fewer demonstrations and throws.
+    settings : CatchSettings, optional
+    with_ik : bool
+        Also build the IK catch search (the ablation and the ground truth of catchability).
+    random_state : int
+
+    Returns
+    -------
+    system : CatchingSystem
+    aim : (low (3,), high (3,), front (3,))
+        The box the throws aim at (the middle of the babbled hand positions, ±35 % of their
+        extent) and the direction to the thrower.
+    """
+    from ds.cds import reach_grasp_demonstrations
+    from robots.catch_planner import CatchPlanner, IKCatchSearch
+    from robots.hand import hand_for
+    from robots.plant import load
+    from robots.throws import make_dataset
+    from robots.workspace import GraspableSpace, ReachableSpace, babble, grasp_demonstrations
+
+    if robot_name not in _CHAIN:
+        raise ValueError(f"robot_name must be one of {sorted(_CHAIN)}, got {robot_name!r}")
+    if obj not in OBJECT_WIDTH:
+        raise ValueError(f"obj must be one of {sorted(OBJECT_WIDTH)}, got {obj!r}")
+    robot = load(robot_name)
+    chain = _CHAIN[robot_name]
+    n_babble = 5000 if quick else 20000
+    reach = ReachableSpace(robot_name, chain, n_components=10, n_samples=n_babble, keep=0.85,
+                           random_state=random_state).fit()
+    grasp = GraspableSpace(obj, n_components=12, n_demos=1500 if quick else 3000, keep=0.95,
+                           random_state=random_state).fit()
+    planner = CatchPlanner(reach, grasp)
+    _, meas = make_dataset(obj, 12 if quick else 30, sensor=MocapSensor(rate=100.0), random_state=random_state)
+    flight = {"learned": FlightDynamics("gmr", random_state=random_state).fit(meas),
+              "ballistic": FlightDynamics("ballistic").fit(meas)}
+    H, F = reach_grasp_demonstrations(8, random_state=random_state)
+    cds = CoupledDS.from_demonstrations(H, F, 0.01, alpha=8.0, beta=1.0, random_state=random_state)
+    Qb, Xb = babble(robot, chain, 3000 if quick else 8000, random_state=random_state + 3)
+    ik = None
+    if with_ik:
+        ik = IKCatchSearch(robot, grasp_demonstrations(obj, 4, random_state=random_state + 1), Qb, Xb,
+                           reach_positions=Xb[:, :3, 3], restarts=1, max_iter=50)
+    P = Xb[:, :3, 3]
+    c, h = 0.5 * (P.min(0) + P.max(0)), 0.35 * (P.max(0) - P.min(0))
+    home = robot.fk(robot.home)[:3, 3]
+    front = np.array([home[0], home[1], 0.0])
+    front /= np.linalg.norm(front)
+    system = CatchingSystem(robot, obj, planner, flight, cds, hand_for(robot_name), settings, ik)
+    return system, (c - h, c + h, front)
+
+
+def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_now: float = 0.1) -> bool:
+    """Whether a throw is catchable, decided on its **true** trajectory by the IK search.
+
+    The :class:`robots.catch_planner.IKCatchSearch` at demonstrated grasps along the true
+    flight from ``t_now + time_to_reach`` on (the reference the planner is measured against).
+    """
+    s = system.settings
+    k = np.linspace(0, len(throw.t) - 1, s.n_candidates).round().astype(int)
+    return bool(ik_search.search(throw.t[k], throw.state[k], now=t_now, time_to_reach=s.time_to_reach).catchable)
