@@ -31,12 +31,12 @@ within 20° of a demonstrated grasp orientation) and no finger hit the object be
 a step before the closing at which the object is among the fingers (the region with
 ``finger_length`` and 45°) but not in the grasp volume while the aperture is already smaller
 than the object (:data:`robots.hand.OBJECT_WIDTH`). A failure gets one cause, checked in this
-order: ``tracking_lost`` (the tracker had no estimate when the plan was needed),
-``not_catchable`` (the planner never found a catch), ``posture_limits`` (the hand was more than
-2 cm from its target at T with a joint at a limit), ``torque_limit`` (the inverse dynamics asked
-for more than a joint's effort limit), ``fingers_hit``, ``late`` (the fingers closed after the
-object had left the grasp volume, or never), ``missed`` (the hand closed in time where the
-object was not: prediction or tracking error). On a throw the planner calls not catchable, or
+order: ``tracking_lost`` (the tracker never had an estimate), ``not_catchable`` (the planner
+never found a catch), ``fingers_hit``, ``late`` (the object was in the grasp volume before the
+fingers closed, or they never closed), ``posture_limits`` (the hand was more than 2 cm from its
+target at T with a joint at a limit), ``torque_limit`` (the inverse dynamics asked for more
+than a joint's effort limit, estimated every 10 ms from the logged motion), ``missed`` (the
+hand closed where the object was not: prediction or tracking error). On a throw the planner calls not catchable, or
 on bad input, the arm goes to its rest posture, with no exception in the loop.
 """
 
@@ -62,7 +62,7 @@ __all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "objec
            "ground_truth_catchable"]
 
 #: The failure causes, in the order they are checked.
-FAILURES = ("tracking_lost", "not_catchable", "posture_limits", "torque_limit", "fingers_hit", "late", "missed")
+FAILURES = ("tracking_lost", "not_catchable", "fingers_hit", "late", "posture_limits", "torque_limit", "missed")
 
 
 @dataclass
@@ -102,6 +102,9 @@ class CatchSettings:
         [s]
     ik_every : int
         The IK selection runs every ``ik_every`` frames (it is slow).
+    commit_window : float
+        Once a catch is planned, later plans only consider candidate times within this window
+        of the planned T [s] (the catch time is refined, not switched).
     kp : float
         Joint stiffness of the inverse-dynamics tracking [1/s²] (:func:`robots.sim.simulate`).
     """
@@ -114,12 +117,12 @@ class CatchSettings:
     min_frames: int = 5
     freeze_before: float = 0.06
     close_level: float = 0.6
-    coupling_speed: float = 0.5
+    coupling_speed: float = 0.03
     exponent: float = 2.0
     max_speed: float = 1.5
     max_acceleration: float = 25.0
     rot_exponent: float = 1.5
-    max_omega: float = 6.0
+    max_omega: float = 4.0
     timed: bool = True
     coupled: bool = True
     flight: str = "learned"
@@ -127,6 +130,7 @@ class CatchSettings:
     timer_lead: float = 0.12
     ik_every: int = 4
     kp: float = 1600.0
+    commit_window: float = 0.05
 
 
 @dataclass
@@ -265,7 +269,7 @@ class CatchingSystem:
                            max_acceleration=s.max_acceleration, timed=s.timed, gain=4.0)
         rest_pose = self.robot.fk(self.rest)
         st = {"plan": None, "T": math.nan, "R": None, "c": 0.3, "n_frames": 0, "n_plans": 0, "tracking": True,
-              "frozen": False, "safe": False, "c_log": [], "t_log": [], "X_log": [], "frame_s": [], "step_s": [],
+              "grasp": None, "safe": False, "c_log": [], "t_log": [], "X_log": [], "frame_s": [], "step_s": [],
               "predicted": [], "targets": [], "ever_tracked": False}
         duration = float(throw.t[-1])
 
@@ -282,34 +286,44 @@ class CatchingSystem:
                 st["tracking"] = False
                 return
             st["tracking"] = st["ever_tracked"] = True
-            if st["n_frames"] < s.min_frames or (st["frozen"]) or st["safe"]:
+            if st["n_frames"] < s.min_frames or st["safe"] or (st["plan"] is not None and st["T"] - t < s.freeze_before):
                 return
             horizon = duration - t
             if horizon <= s.time_to_reach:
                 return
             times, S = tracker.predict(horizon, s.pred_dt)
+            times, S = times.copy(), S.copy()
             S = S[1:]
             times = times[1:]
             if len(times) > s.n_candidates:
                 idx = np.linspace(0, len(times) - 1, s.n_candidates).round().astype(int)
                 times, S = times[idx], S[idx]
             S[:, 3:7] /= np.linalg.norm(S[:, 3:7], axis=1, keepdims=True)
+            if st["plan"] is not None:
+                # committed to a catch (time T, grasp G = the hand in the object's frame): carry the
+                # grasp along the improved prediction of the object's pose at T; re-plan only when
+                # the carried pose leaves the reachable space
+                j = int(np.argmin(np.abs(times - st["T"])))
+                O = np.eye(4)
+                O[:3, :3], O[:3, 3] = quat_to_matrix(S[j, 3:7]), S[j, :3]
+                pose = O @ st["grasp"]
+                if abs(times[j] - st["T"]) <= s.commit_window and self.planner.reachable.contains(pose[None])[0]:
+                    self._commit(st, reach, pose, st["T"], t, st["grasp"])
+                    st["frame_s"].append(time.perf_counter() - t0)
+                    return
             if s.selection == "ik":
+                catchable = False
                 if st["n_plans"] % s.ik_every == 0 or st["plan"] is None:
                     res = self.ik_search.search(times, S, now=t, time_to_reach=s.time_to_reach)
-                    catchable, T, pose = res.catchable, res.time, res.hand_pose
-                else:
-                    catchable = False
+                    catchable, T, pose, k_plan = res.catchable, res.time, res.hand_pose, res.index
             else:
                 plan = self.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach)
-                catchable, T, pose = plan.catchable, plan.time, plan.hand_pose
+                catchable, T, pose, k_plan = plan.catchable, plan.time, plan.hand_pose, plan.index
             st["n_plans"] += 1
             if catchable:
-                st["plan"], st["T"], st["R"] = pose, T, pose[:3, :3]
-                reach.set_target(pose[:3, 3], T, t)
-                st["targets"].append([t, *pose[:3, 3]])
-                if T - t < s.freeze_before:
-                    st["frozen"] = True
+                O = np.eye(4)
+                O[:3, :3], O[:3, 3] = quat_to_matrix(S[k_plan, 3:7]), S[k_plan, :3]
+                self._commit(st, reach, pose, T, t, np.linalg.solve(O, pose))
             if st["n_plans"] % 5 == 1:
                 st["predicted"].append((t, times.copy(), S[:, :3].copy()))
             st["frame_s"].append(time.perf_counter() - t0)
@@ -381,6 +395,12 @@ class CatchingSystem:
         out.targets = np.asarray(st["targets"]).reshape(-1, 4)
         return out
 
+    @staticmethod
+    def _commit(st, reach, pose, T, t, grasp):
+        st["plan"], st["T"], st["R"], st["grasp"] = pose, T, pose[:3, :3], grasp
+        reach.set_target(pose[:3, 3], T, t)
+        st["targets"].append([t, *pose[:3, 3]])
+
     # ------------------------------------------------------------ judging
     def grasp_state(self, throw: Throw, t, X):
         """Per control step: (in the grasp volume, among the fingers) of the hand poses X (n, 4, 4) at times t."""
@@ -412,17 +432,20 @@ class CatchingSystem:
             if not hit:
                 return CatchOutcome(True, None, **base)
         # failure causes, in order
+        was_inside = inside[:k_close].any() if k_close >= 0 else inside.any()
         if not st["ever_tracked"]:
             cause = "tracking_lost"
         elif st["plan"] is None or st["safe"]:
             cause = "not_catchable"
+        elif k_close >= 0 and self._hits(among[:k_close], inside[:k_close], c[:k_close]):
+            cause = "fingers_hit"
+        elif was_inside:
+            cause = "late"
         elif pos_err > 0.02 and self._at_limits(res.q, t, T):
             cause = "posture_limits"
         elif self._over_torque(res, T):
             cause = "torque_limit"
-        elif k_close >= 0 and self._hits(among[:k_close], inside[:k_close], c[:k_close]):
-            cause = "fingers_hit"
-        elif k_close < 0 or (inside[:k_close].any() and not inside[k_close]):
+        elif k_close < 0:
             cause = "late"
         else:
             cause = "missed"
@@ -482,7 +505,7 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     -------
     system : CatchingSystem
     aim : (low (3,), high (3,), front (3,))
-        The box the throws aim at (the middle of the babbled hand positions, ±35 % of their
+        The box the throws aim at (the middle of the babbled hand positions, ±25 % of their
         extent) and the direction to the thrower.
     """
     from ds.cds import reach_grasp_demonstrations
@@ -504,8 +527,8 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     grasp = GraspableSpace(obj, n_components=12, n_demos=1500 if quick else 3000, keep=0.95,
                            random_state=random_state).fit()
     planner = CatchPlanner(reach, grasp)
-    _, meas = make_dataset(obj, 12 if quick else 30, sensor=MocapSensor(rate=100.0), random_state=random_state)
-    flight = {"learned": FlightDynamics("gmr", random_state=random_state).fit(meas),
+    _, meas = make_dataset(obj, 20 if quick else 40, sensor=MocapSensor(rate=100.0), random_state=random_state)
+    flight = {"learned": FlightDynamics("esn", random_state=random_state).fit(meas),
               "ballistic": FlightDynamics("ballistic").fit(meas)}
     H, F = reach_grasp_demonstrations(8, random_state=random_state)
     cds = CoupledDS.from_demonstrations(H, F, 0.01, alpha=8.0, beta=1.0, random_state=random_state)
@@ -515,7 +538,7 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
         ik = IKCatchSearch(robot, grasp_demonstrations(obj, 4, random_state=random_state + 1), Qb, Xb,
                            reach_positions=Xb[:, :3, 3], restarts=1, max_iter=50)
     P = Xb[:, :3, 3]
-    c, h = 0.5 * (P.min(0) + P.max(0)), 0.35 * (P.max(0) - P.min(0))
+    c, h = 0.5 * (P.min(0) + P.max(0)), 0.25 * (P.max(0) - P.min(0))
     home = robot.fk(robot.home)[:3, 3]
     front = np.array([home[0], home[1], 0.0])
     front /= np.linalg.norm(front)

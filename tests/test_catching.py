@@ -1,0 +1,81 @@
+"""Tests of robots.catching: the closed loop on the iCub in Drake, its judging, and bad input."""
+
+import numpy as np
+import pytest
+
+from robots.catch_planner import throws_toward
+from robots.catching import FAILURES, CatchingSystem, build_system, object_poses
+from robots.hand import HANDS, hand_for
+from robots.throws import simulate_throws
+
+
+@pytest.fixture(scope="module")
+def icub():
+    return build_system("icub", "hammer", quick=True)
+
+
+def test_hand_models():
+    for hand in HANDS.values():
+        assert hand.step(0.0, 100.0, 0.01) == pytest.approx(hand.max_rate * 0.01)   # speed limit
+        assert hand.step(0.99, 100.0, 0.1) == 1.0 and hand.step(0.01, -100.0, 0.1) == 0.0
+        c = hand.blocking_closure(0.03)
+        assert hand.aperture(c) == pytest.approx(0.03)
+        assert hand.joint_angles([0.0, 1.0]).shape == (2, len(hand.finger_joints))
+    with pytest.raises(ValueError, match="robot"):
+        hand_for("barrett_wam")
+
+
+def test_closed_loop_runs_and_judges_honestly(icub):
+    system, (lo, hi, front) = icub
+    throw = throws_toward("hammer", 1, lo, hi, front, rate=1000.0, random_state=3)[0]
+    out = system.run(throw, random_state=0)
+    assert out.success or out.cause in FAILURES
+    assert len(out.t) == len(out.X) == len(out.closure) > 900
+    # the success judgement agrees with the object's true pose at the closing step
+    inside, _ = system.grasp_state(throw, out.t, out.X)
+    k = np.flatnonzero(out.closure >= system.settings.close_level)
+    if out.success:
+        assert k.size and inside[k[0]]
+    assert np.all(np.diff(out.closure) <= system.hand.max_rate * 1e-3 + 1e-12)   # the finger actuator's limit
+    assert np.isfinite(out.real_time_factor) and out.sensor_frame_s.size > 0
+
+
+def test_not_catchable_throw_goes_to_rest(icub):
+    """A throw that never comes near the robot: the planner says not catchable, the arm goes to rest."""
+    system = icub[0]
+    x0 = np.array([[3.0, 3.0, 1.0, 0.0, 1.0, 3.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0]])
+    throw = simulate_throws("hammer", 1, duration=0.6, rate=1000.0, initial_state=x0, random_state=0)[0]
+    out = system.run(throw, random_state=0)
+    assert not out.success and out.cause == "not_catchable"
+    rest = system.robot.fk(system.rest)[:3, 3]
+    assert np.linalg.norm(out.X[-1, :3, 3] - rest) < 0.02
+
+
+def test_grasp_state_on_true_poses(icub):
+    """A hand placed at the object's demonstrated grasp is inside; 10 cm off it is not."""
+    from robots.workspace import grasp_demonstrations
+
+    system = icub[0]
+    throw = simulate_throws("hammer", 1, duration=0.2, rate=1000.0, random_state=1)[0]
+    O = object_poses(throw)
+    G = grasp_demonstrations("hammer", 1, random_state=0)[0]
+    X = O @ G
+    inside, among = system.grasp_state(throw, throw.t, X)
+    assert inside.mean() > 0.9 and among.all()
+    X[:, :3, 3] += 0.1
+    assert not system.grasp_state(throw, throw.t, X)[0].any()
+
+
+def test_bad_input(icub):
+    system = icub[0]
+    with pytest.raises(TypeError, match="throw"):
+        system.run("not a throw")
+    coarse = simulate_throws("hammer", 1, duration=0.2, rate=100.0, random_state=0)[0]
+    with pytest.raises(ValueError, match="throw"):
+        system.run(coarse)
+    with pytest.raises(ValueError, match="obj"):
+        CatchingSystem(system.robot, "anvil", system.planner, system.flight_models, system.cds, system.hand)
+    with pytest.raises(ValueError, match="flight"):
+        system.with_settings(flight="gp").run(simulate_throws("hammer", 1, duration=0.2, rate=1000.0, random_state=0)[0])
+    with pytest.raises(ValueError, match="robot_name"):
+        build_system("wam", "hammer")
