@@ -26,6 +26,8 @@ _EXPORTS = {
     "load_lasa": "ds.datasets",
     "load_embedded": "ds.datasets",
     "handwriting_data": "ds.datasets",
+    "CoupledDS": "ds.cds",
+    "TimedReach": "ds.timed",
 }
 
 __all__ = sorted(_EXPORTS)

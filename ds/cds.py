@@ -62,7 +62,7 @@ def reach_grasp_demonstrations(n: int, dt: float = 0.01, random_state=None):
     fingers : list of ndarray (T_i, 1)
         Finger closure (0 open, 1 closed).
     """
-    n = check_int(n, "n", minimum=1)
+    n = check_int(n, "n", minimum=1, maximum=100_000)
     dt = check_positive(dt, "dt")
     rng = check_random_state(random_state)
     hand, fingers = [], []

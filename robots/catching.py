@@ -52,14 +52,14 @@ from ds.cds import CoupledDS
 from ds.flight import FlightDynamics, FlightTracker
 from ds.timed import TimedReach
 from probmp.rotations import quat_to_matrix
-from probmp.validation import check_float, check_positive
+from probmp.validation import check_float, check_int, check_positive
 from robots.hand import OBJECT_WIDTH, Hand
 from robots.ik import rotation_error
 from robots.throws import MocapSensor, Throw
 from robots.workspace import in_grasp_region
 
 __all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "object_poses", "build_system",
-           "ground_truth_catchable"]
+           "ground_truth_catchable", "demo_throw", "draw_catch"]
 
 #: The failure causes, in the order they are checked.
 FAILURES = ("tracking_lost", "not_catchable", "fingers_hit", "late", "posture_limits", "torque_limit", "missed")
@@ -132,6 +132,23 @@ class CatchSettings:
     kp: float = 1600.0
     commit_window: float = 0.05
 
+    def __post_init__(self):
+        for name in ("sensor_rate", "dt", "pred_dt", "coupling_speed", "max_speed", "max_acceleration", "max_omega",
+                     "timer_lead", "kp", "commit_window", "close_level"):
+            check_positive(getattr(self, name), name)
+        check_positive(self.time_to_reach, "time_to_reach", strict=False)
+        check_positive(self.freeze_before, "freeze_before", strict=False)
+        check_float(self.exponent, "exponent", minimum=1.0)
+        check_float(self.rot_exponent, "rot_exponent", minimum=0.1)
+        for name in ("n_candidates", "min_frames", "ik_every"):
+            check_int(getattr(self, name), name, minimum=1)
+        if not self.close_level <= 1.0:
+            raise ValueError(f"close_level must be in (0, 1], got {self.close_level!r}")
+        if self.flight not in ("learned", "ballistic") and not isinstance(self.flight, str):
+            raise TypeError(f"flight must be a str naming a flight model, got {type(self.flight).__name__}")
+        if self.selection not in ("planner", "ik"):
+            raise ValueError(f"selection must be 'planner' or 'ik', got {self.selection!r}")
+
 
 @dataclass
 class CatchOutcome:
@@ -183,6 +200,8 @@ class CatchOutcome:
 
 def object_poses(throw: Throw) -> np.ndarray:
     """World poses (T, 4, 4) of the object's frame (origin at the grasp point) along a throw."""
+    if not isinstance(throw, Throw):
+        raise TypeError(f"throw must be a robots.throws.Throw, got {type(throw).__name__}")
     P = np.tile(np.eye(4), (len(throw.t), 1, 1))
     P[:, :3, :3] = quat_to_matrix(throw.quaternion)
     P[:, :3, 3] = throw.position
@@ -461,19 +480,23 @@ class CatchingSystem:
         qa = q[max(kT - 20, 0):kT + 1]
         return bool(np.any((qa <= lo + 2e-3) | (qa >= hi - 2e-3)))
 
-    def _over_torque(self, res, T) -> bool:
-        """Whether the inverse-dynamics torque at the logged states (every 10 ms up to T) exceeds the limits."""
+    def torque_ratios(self, res, T, step: int = 10) -> np.ndarray:
+        """max_j |τ_j| / effort_limit_j of the inverse-dynamics torque τ = M(q) q̈ + C(q, q̇) q̇ + τ_g(q)
+        at the logged states every ``step`` ms up to T (q̈ by central differences), one per sample."""
         r = self.robot
         if not np.isfinite(T):
-            return False
-        step = 10
+            return np.zeros(0)
         kT = int(np.clip(np.searchsorted(res.t, T), 1, len(res.t) - 2))
+        out = []
         for k in range(step, kT, step):
             qdd = (res.v[k + 1] - res.v[k - 1]) / (res.t[k + 1] - res.t[k - 1])
             tau = r.mass_matrix(res.q[k]) @ qdd + r.bias_torques(res.q[k], res.v[k])
-            if np.any(np.abs(tau) > r.effort_limits):
-                return True
-        return False
+            out.append(float(np.max(np.abs(tau) / r.effort_limits)))
+        return np.asarray(out)
+
+    def _over_torque(self, res, T) -> bool:
+        """Whether the inverse-dynamics torque at the logged states (every 10 ms up to T) exceeds the limits."""
+        return bool(np.any(self.torque_ratios(res, T) > 1.0))
 
 
 #: (robot name) -> the babbled chain of its reachable space
@@ -505,8 +528,9 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     -------
     system : CatchingSystem
     aim : (low (3,), high (3,), front (3,))
-        The box the throws aim at (the middle of the babbled hand positions, ±25 % of their
-        extent) and the direction to the thrower.
+        The box the throws aim at (the middle of the front half of the babbled hand positions,
+        ±25 % of their extent; front = the horizontal direction of the hand at home) and the
+        direction to the thrower.
     """
     from ds.cds import reach_grasp_demonstrations
     from robots.catch_planner import CatchPlanner, IKCatchSearch
@@ -537,11 +561,12 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     if with_ik:
         ik = IKCatchSearch(robot, grasp_demonstrations(obj, 4, random_state=random_state + 1), Qb, Xb,
                            reach_positions=Xb[:, :3, 3], restarts=1, max_iter=50)
-    P = Xb[:, :3, 3]
-    c, h = 0.5 * (P.min(0) + P.max(0)), 0.25 * (P.max(0) - P.min(0))
     home = robot.fk(robot.home)[:3, 3]
     front = np.array([home[0], home[1], 0.0])
     front /= np.linalg.norm(front)
+    P = Xb[:, :3, 3]
+    P = P[P @ front >= np.quantile(P @ front, 0.5)]      # the front half of the workspace
+    c, h = 0.5 * (P.min(0) + P.max(0)), 0.25 * (P.max(0) - P.min(0))
     system = CatchingSystem(robot, obj, planner, flight, cds, hand_for(robot_name), settings, ik)
     return system, (c - h, c + h, front)
 
@@ -552,6 +577,87 @@ def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_no
     The :class:`robots.catch_planner.IKCatchSearch` at demonstrated grasps along the true
     flight from ``t_now + time_to_reach`` on (the reference the planner is measured against).
     """
+    if not isinstance(system, CatchingSystem):
+        raise TypeError(f"system must be a CatchingSystem, got {type(system).__name__}")
+    if not isinstance(throw, Throw):
+        raise TypeError(f"throw must be a robots.throws.Throw, got {type(throw).__name__}")
+    t_now = check_float(t_now, "t_now", minimum=0.0)
     s = system.settings
     k = np.linspace(0, len(throw.t) - 1, s.n_candidates).round().astype(int)
     return bool(ik_search.search(throw.t[k], throw.state[k], now=t_now, time_to_reach=s.time_to_reach).catchable)
+
+
+def demo_throw(system: CatchingSystem, aim, n_tries: int = 8, random_state: int = 0) -> Throw:
+    """The first of ``n_tries`` throws at the aim box whose true flight the planner calls catchable
+    (the throws of the figures and the notebook; the benchmark takes every throw)."""
+    from robots.catch_planner import throws_toward
+
+    n_tries = check_int(n_tries, "n_tries", minimum=1, maximum=10_000)
+    if not isinstance(system, CatchingSystem):
+        raise TypeError(f"system must be a CatchingSystem, got {type(system).__name__}")
+    lo, hi, front = aim
+    throws = throws_toward(system.obj, n_tries, lo, hi, front, rate=1000.0, random_state=random_state)
+    s = system.settings
+    for th in throws:
+        k = np.linspace(0, len(th.t) - 1, s.n_candidates).round().astype(int)
+        if system.planner.plan(th.t[k], th.state[k], now=0.1, time_to_reach=s.time_to_reach).catchable:
+            return th
+    return throws[0]
+
+
+def draw_catch(system: CatchingSystem, throw: Throw, outcome: CatchOutcome, ax=None, n_predicted: int = 3):
+    """Snapshot of a catch on a 3-D axis: the robot at the closing step (or at T), the true and
+    predicted object trajectories, the catch point and the hand's path.
+
+    Parameters
+    ----------
+    system : CatchingSystem
+    throw : Throw
+    outcome : CatchOutcome
+        Of ``system.run(throw)``.
+    ax : mpl_toolkits.mplot3d.Axes3D, optional
+    n_predicted : int
+        Predicted trajectories drawn (spread over the flight).
+
+    Returns
+    -------
+    ax
+    """
+    import matplotlib.pyplot as plt
+
+    from robots.render import draw
+
+    if not isinstance(outcome, CatchOutcome):
+        raise TypeError(f"outcome must be a CatchOutcome, got {type(outcome).__name__}")
+    if not isinstance(system, CatchingSystem) or not isinstance(throw, Throw):
+        raise TypeError("system and throw must be the CatchingSystem and the Throw of the outcome")
+    if ax is None:
+        ax = plt.figure().add_subplot(projection="3d")
+    t = outcome.t
+    k = int(np.searchsorted(t, outcome.close_time)) if np.isfinite(outcome.close_time) else \
+        int(np.clip(np.searchsorted(t, outcome.plan_time), 0, len(t) - 1)) if np.isfinite(outcome.plan_time) else len(t) - 1
+    k = min(k, len(outcome.q) - 1)
+    draw(system.robot, outcome.q[k], ax=ax, alpha=0.9)
+    P = throw.position
+    end = min(len(P) - 1, int(round(t[k] / system.settings.dt)) + 60)
+    ax.plot(*P[:end].T, color="k", lw=1.2, label="true flight (grasp point)")
+    picks = np.linspace(0, len(outcome.predicted) - 1, min(n_predicted, len(outcome.predicted))).round().astype(int) \
+        if outcome.predicted else []
+    for j, i in enumerate(picks):
+        tf, _, Pp = outcome.predicted[i]
+        ax.plot(*Pp.T, ls="--", lw=1.0, color=plt.cm.viridis(j / max(1, len(picks) - 1)),
+                label=f"predicted at t = {tf:.2f} s")
+    ax.plot(*outcome.X[:k + 1, :3, 3].T, color="tab:red", lw=1.5, label="hand path")
+    if len(outcome.targets):
+        ax.scatter(*outcome.targets[-1, 1:], marker="*", s=120, color="tab:orange", label="catch point (last plan)")
+    kk = min(int(round(t[k] / system.settings.dt)), len(P) - 1)
+    ax.scatter(*P[kk], s=30, color="k")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    c = np.vstack([outcome.X[:k + 1, :3, 3], P[max(kk - 150, 0):kk + 1]])
+    mid, half = 0.5 * (c.min(0) + c.max(0)), 0.5 * (c.max(0) - c.min(0)).max() + 0.1
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    return ax

@@ -66,6 +66,13 @@ class Hand:
     max_rate: float
     finger_length: float
 
+    def __post_init__(self):
+        for name in ("aperture_open", "max_rate", "finger_length"):
+            check_positive(getattr(self, name), name)
+        angles = check_array(self.closed_angles, "closed_angles", ndim=1)
+        if len(angles) != len(self.finger_joints):
+            raise ValueError(f"closed_angles must have one angle per finger joint ({len(self.finger_joints)}), got {len(angles)}")
+
     def step(self, c: float, rate: float, dt: float) -> float:
         """c ← clip(c + dt · clip(rate, ±max_rate), 0, 1): one actuator step of the closure."""
         r = min(max(float(rate), -self.max_rate), self.max_rate)

@@ -903,6 +903,26 @@ CASES["ds.datasets.lasa.names_of_kind"] = [C("kind", lambda k: ds.datasets.lasa.
 NO_INPUT["robots.catch_planner.CatchPlan"] = "a result record returned by CatchPlanner.plan, not built from user input"
 NO_INPUT["robots.catch_planner.IKCatchResult"] = "a result record returned by IKCatchSearch.search, not built from user input"
 NO_INPUT["robots.ik.IKError"] = "an exception class: raised by solve/solve_batch, not called with user input"
+import ds.cds, ds.timed, robots.hand, robots.catching  # noqa: E401,E402,F401  (issue 17)
+CASES.update({  # ds.cds, ds.timed, robots.hand, robots.catching (issue 17)
+    "ds.cds.CoupledDS": [C("master", lambda m: ds.cds.CoupledDS(m, None, None), m=not_callable())],
+    "ds.cds.reach_grasp_demonstrations": [C("n", lambda n: ds.cds.reach_grasp_demonstrations(n), n=bad_count(1))],
+    "ds.timed.single_point_field": [C("base", lambda b: ds.timed.single_point_field(b), b=not_callable())],
+    "ds.timed.timed_velocity": [C("e", lambda e: ds.timed.timed_velocity(seds(), e, 0.5), e=nonfinite(2))],
+    "ds.timed.TimedReach": [C("max_speed", lambda v: ds.timed.TimedReach(seds(), max_speed=v), v=bad_positive())],
+    "robots.hand.Hand": [C("max_rate", lambda v: robots.hand.Hand("h", "x", ("a",), (1.0,), 0.1, v, 0.05), v=bad_positive())],
+    "robots.hand.hand_for": [C("robot", lambda r: robots.hand.hand_for(r), r=strings().map(lambda s: "zz" + s))],
+    "robots.catching.CatchSettings": [C("sensor_rate", lambda v: robots.catching.CatchSettings(sensor_rate=v), v=bad_positive())],
+    "robots.catching.CatchingSystem": [C("obj", lambda o: robots.catching.CatchingSystem(None, o, None, {}, None, None),
+                                         o=strings().map(lambda s: "zz" + s))],
+    "robots.catching.build_system": [C("robot_name", lambda r: robots.catching.build_system(r, "hammer"),
+                                       r=strings().map(lambda s: "zz" + s))],
+    "robots.catching.object_poses": [C("throw", lambda t: robots.catching.object_poses(t), t=not_callable())],
+    "robots.catching.ground_truth_catchable": [C("system", lambda s: robots.catching.ground_truth_catchable(s, None, None), s=not_callable())],
+    "robots.catching.demo_throw": [C("n_tries", lambda n: robots.catching.demo_throw(None, None, n), n=bad_count(1))],
+    "robots.catching.draw_catch": [C("outcome", lambda o: robots.catching.draw_catch(None, None, o), o=not_callable())],
+})
+NO_INPUT["robots.catching.CatchOutcome"] = "a result record returned by CatchingSystem.run, not built from user input"
 
 
 # ------------------------------------------------------------------ tests

@@ -1,0 +1,62 @@
+"""Fig. 8: the simulated iCub catching the hammer and the racket (report Sec. 1.2.3).
+
+For each object, a throw from 3 m that the planner calls catchable on its true flight
+(:func:`robots.catching.demo_throw`) runs through the closed loop (:class:`robots.catching.CatchingSystem`:
+mocap → tracker → prediction → planner → coupled timed DS → DLS IK → Drake at 1 kHz); the
+snapshot shows the robot when the fingers close (or at the planned catch time), the true and
+predicted grasp-point trajectories, the hand's path and the catch point. Prints each outcome.
+
+Usage: ``python figures/fig08_catch_icub.py [--out DIR]`` (``PROBMP_QUICK=1``: smaller models).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from probmp import quick_mode
+from robots.catching import build_system, demo_throw, draw_catch
+
+OBJECTS = ("hammer", "racket")
+ROBOT = "icub"
+NUMBER = 8
+
+
+def main(argv=None, robot=ROBOT, objects=OBJECTS, number=NUMBER):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default="probmp-figures")
+    args = parser.parse_args(argv)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    quick = quick_mode()
+    fig = plt.figure(figsize=(6 * len(objects), 5.5))
+    lines = []
+    for i, obj in enumerate(objects):
+        system, aim = build_system(robot, obj, quick=quick)
+        throw = demo_throw(system, aim, random_state=1)
+        out = system.run(throw, random_state=0)
+        ax = fig.add_subplot(1, len(objects), i + 1, projection="3d")
+        draw_catch(system, throw, out, ax=ax)
+        verdict = "caught" if out.success else f"not caught ({out.cause})"
+        ax.set_title(f"{robot}, {obj}: {verdict}\nT = {out.plan_time:.2f} s, fingers closed at {out.close_time:.3f} s")
+        line = (f"{robot}/{obj}: {verdict}; planned T {out.plan_time:.3f} s, fingers closed {out.close_time:.3f} s, "
+                f"hand error at T {100 * out.position_error:.1f} cm, {out.n_plans} plans, "
+                f"real-time factor {out.real_time_factor:.2f}")
+        print(line)
+        lines.append(f"{obj} {'caught' if out.success else out.cause}")
+        if i == 0:
+            ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"fig{number:02d}_catch_{robot}.png"
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}")
+    print(f"fig{number:02d}: {robot} catching — " + ", ".join(lines))
+
+
+if __name__ == "__main__":
+    main()
