@@ -51,32 +51,32 @@ def main(argv=None):
         ("throw\n(robots.throws)", "ground truth 1 kHz"),
         ("mocap sensor\n(MocapSensor)", f"{s.sensor_rate:.0f} Hz, 1 mm / 0.5°"),
         ("tracker: EKF\n(FlightTracker)", f"{s.sensor_rate:.0f} Hz"),
-        ("prediction\n(FlightDynamics, ESN)", f"every frame, {s.pred_dt * 1e3:.0f} ms steps"),
-        ("catch planner\n(CatchPlanner)", f"{s.n_candidates} candidate times"),
-        ("coupled timed DS\n(TimedReach + CoupledDS)", f"{1 / s.dt:.0f} Hz, DS + fingers {ds_ms:.3f} ms"),
+        ("prediction\n(FlightDynamics,\nESN)", f"{s.pred_dt * 1e3:.0f} ms steps"),
+        ("catch planner\n(CatchPlanner)", f"{s.n_candidates} candidates"),
+        ("coupled timed DS\n(TimedReach,\nCoupledDS)", f"{1 / s.dt:.0f} Hz, {ds_ms:.3f} ms"),
         ("DLS IK\n(robots.ik)", f"{1 / s.dt:.0f} Hz, {ik_ms:.3f} ms"),
-        ("Drake plant\n(inverse dynamics)", f"{1 / s.dt:.0f} Hz, {out.real_time_factor:.2f}× real time"),
+        ("Drake plant\n(inverse\ndynamics)", f"{1 / s.dt:.0f} Hz, {out.real_time_factor:.2f}× RT"),
     ]
-    fig, ax = plt.subplots(figsize=(13, 3.4))
-    w, h, gap = 1.45, 0.9, 0.2
+    fig, ax = plt.subplots(figsize=(15, 3.6))
+    w, h, gap = 1.7, 1.0, 0.25
     for i, (name, rate) in enumerate(stages):
         x = i * (w + gap)
         colour = "#dde8f5" if i < 5 else "#f5e3dd"
         ax.add_patch(FancyBboxPatch((x, 0), w, h, boxstyle="round,pad=0.03", fc=colour, ec="k"))
-        ax.text(x + w / 2, h * 0.62, name, ha="center", va="center", fontsize=8.5)
+        ax.text(x + w / 2, h * 0.6, name, ha="center", va="center", fontsize=8)
         ax.text(x + w / 2, h * 0.18, rate, ha="center", va="center", fontsize=7, color="0.25")
         if i:
             ax.annotate("", (x, h / 2), (x - gap, h / 2), arrowprops=dict(arrowstyle="->"))
     ax.text(2 * (w + gap), h + 0.25, f"sensor rate: one frame (tracker + prediction + planner) {frame_ms:.1f} ms median",
             ha="center", fontsize=9)
-    ax.text(6 * (w + gap), h + 0.25, f"control rate: the catch target and T re-planned at {s.sensor_rate:.0f} Hz",
+    ax.text(6 * (w + gap), h + 0.25, f"control rate {1 / s.dt:.0f} Hz (target and T replaced at {s.sensor_rate:.0f} Hz)",
             ha="center", fontsize=9)
-    ax.annotate("", (1 * (w + gap) + w / 2, -0.05), (7 * (w + gap) + w / 2, -0.05),
-                arrowprops=dict(arrowstyle="->", ls="--", connectionstyle="arc3,rad=0.15"))
-    ax.text(4 * (w + gap) + w / 2, -0.55, "the hand's and fingers' state closes the loop through the plant",
+    ax.annotate("", (1 * (w + gap) + w / 2, -0.08), (7 * (w + gap) + w / 2, -0.08),
+                arrowprops=dict(arrowstyle="->", ls="--", connectionstyle="arc3,rad=-0.12"))
+    ax.text(4 * (w + gap) + w / 2, -0.75, "the hand's and fingers' state closes the loop through the plant",
             ha="center", fontsize=8)
     ax.set_xlim(-0.2, len(stages) * (w + gap))
-    ax.set_ylim(-0.8, h + 0.5)
+    ax.set_ylim(-0.95, h + 0.5)
     ax.axis("off")
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -33,8 +33,9 @@ a step before the closing at which the object is among the fingers (the region w
 than the object (:data:`robots.hand.OBJECT_WIDTH`). A failure gets one cause, checked in this
 order: ``tracking_lost`` (the tracker never had an estimate), ``not_catchable`` (the planner
 never found a catch), ``fingers_hit``, ``late`` (the object was in the grasp volume before the
-fingers closed, or they never closed), ``posture_limits`` (the hand was more than 2 cm from its
-target at T with a joint at a limit), ``torque_limit`` (the inverse dynamics asked for more
+fingers closed, or they never closed), ``posture_limits`` (the catch posture was not reached at
+T — more than 2 cm or 20° from the planned hand pose: too far from the start for the time left,
+or beyond the joint limits), ``torque_limit`` (the inverse dynamics asked for more
 than a joint's effort limit, estimated every 10 ms from the logged motion), ``missed`` (the
 hand closed where the object was not: prediction or tracking error). On a throw the planner calls not catchable, or
 on bad input, the arm goes to its rest posture, with no exception in the loop.
@@ -178,6 +179,8 @@ class CatchOutcome:
         Seconds per sensor frame (tracker + prediction + planner) and per control step (DS +
         fingers; the IK's share is inside the simulator's step).
     wall_time, real_time_factor : float
+    target_pose : ndarray (4, 4) or None
+        The last planned hand pose.
     """
 
     success: bool
@@ -196,6 +199,7 @@ class CatchOutcome:
     control_step_s: np.ndarray = None
     wall_time: float = math.nan
     real_time_factor: float = math.nan
+    target_pose: np.ndarray = None
 
 
 def object_poses(throw: Throw) -> np.ndarray:
@@ -412,6 +416,7 @@ class CatchingSystem:
         out.wall_time, out.real_time_factor = res.wall_time, res.real_time_factor
         out.predicted = st["predicted"]
         out.targets = np.asarray(st["targets"]).reshape(-1, 4)
+        out.target_pose = None if st["plan"] is None else np.array(st["plan"])
         return out
 
     @staticmethod
@@ -440,10 +445,11 @@ class CatchingSystem:
         closed = np.flatnonzero(c >= s.close_level)
         k_close = int(closed[0]) if closed.size else -1
         T = st["T"] if st["plan"] is not None else math.nan
-        pos_err = math.nan
+        pos_err = rot_err = math.nan
         if st["plan"] is not None and np.isfinite(T):
             kT = int(np.clip(np.searchsorted(t, T), 0, n - 1))
             pos_err = float(np.linalg.norm(X[kT, :3, 3] - st["plan"][:3, 3]))
+            rot_err = float(np.linalg.norm(rotation_error(st["plan"][:3, :3], X[kT, :3, :3])))
         base = dict(close_time=float(t[k_close]) if k_close >= 0 else math.nan, plan_time=float(T),
                     n_plans=st["n_plans"], position_error=pos_err, t=t, X=X, closure=c, q=res.q[:n])
         if k_close >= 0 and inside[k_close] and st["plan"] is not None and not st["safe"]:
@@ -460,7 +466,7 @@ class CatchingSystem:
             cause = "fingers_hit"
         elif was_inside:
             cause = "late"
-        elif pos_err > 0.02 and self._at_limits(res.q, t, T):
+        elif pos_err > 0.02 or rot_err > np.deg2rad(20.0):
             cause = "posture_limits"
         elif self._over_torque(res, T):
             cause = "torque_limit"
@@ -473,12 +479,6 @@ class CatchingSystem:
     def _hits(self, among, inside, c) -> bool:
         blocked = c >= self.hand.blocking_closure(self.width)
         return bool(np.any(among & ~inside & blocked))
-
-    def _at_limits(self, q, t, T) -> bool:
-        kT = int(np.clip(np.searchsorted(t, T), 0, len(q) - 1))
-        lo, hi = self.robot.lower, self.robot.upper
-        qa = q[max(kT - 20, 0):kT + 1]
-        return bool(np.any((qa <= lo + 2e-3) | (qa >= hi - 2e-3)))
 
     def torque_ratios(self, res, T, step: int = 10) -> np.ndarray:
         """max_j |τ_j| / effort_limit_j of the inverse-dynamics torque τ = M(q) q̈ + C(q, q̇) q̇ + τ_g(q)

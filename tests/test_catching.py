@@ -44,7 +44,7 @@ def test_not_catchable_throw_goes_to_rest(icub):
     """A throw that never comes near the robot: the planner says not catchable, the arm goes to rest."""
     system = icub[0]
     x0 = np.array([[3.0, 3.0, 1.0, 0.0, 1.0, 3.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0]])
-    throw = simulate_throws("hammer", 1, duration=0.6, rate=1000.0, initial_state=x0, random_state=0)[0]
+    throw = simulate_throws("hammer", 1, duration=0.45, rate=1000.0, initial_state=x0, random_state=0)[0]
     out = system.run(throw, random_state=0)
     assert not out.success and out.cause == "not_catchable"
     rest = system.robot.fk(system.rest)[:3, 3]

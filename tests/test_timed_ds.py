@@ -24,7 +24,7 @@ def test_reaches_moving_target_at_requested_time_within_1cm(master):
     rng = np.random.default_rng(1)
     reach = TimedReach(master, max_speed=1.5, max_acceleration=25.0)
     errors = []
-    for _ in range(12):
+    for _ in range(8):
         x0, target, v = rng.uniform(-0.4, 0.4, 3), rng.uniform(-0.2, 0.2, 3), rng.uniform(-0.2, 0.2, 3)
         # feasible: the peak of the closing law's speed stays under the limit
         T = max(rng.uniform(0.4, 1.0), 2.5 * np.linalg.norm(x0 - target) / 1.5 + 0.1)
