@@ -80,14 +80,3 @@ def test_bad_input(icub):
     with pytest.raises(ValueError, match="robot_name"):
         build_system("wam", "hammer")
 
-
-def test_gmr_flight_regressor_predict_one_matches_predict():
-    """The single-input GMR path of the flight rollouts (GMRRegressor.predict_one) equals predict."""
-    from ds.flight.regressors import GMRRegressor
-
-    rng = np.random.default_rng(0)
-    X = rng.normal(size=(300, 6))
-    Y = np.tanh(X[:, :3]) @ rng.normal(size=(3, 6)) + 0.01 * rng.normal(size=(300, 6))
-    reg = GMRRegressor(n_components=4, random_state=0).fit(X, Y)
-    U = rng.normal(size=(20, 6)) * 1.5
-    np.testing.assert_allclose(np.array([reg.predict_one(u) for u in U]), reg.predict(U), rtol=1e-9, atol=1e-12)

@@ -44,29 +44,10 @@ class GMRRegressor(FlightRegressor):
     def _prepare(self):
         d = self.n_features_in_
         self._in, self._out = np.arange(d), np.arange(d, d + self.n_outputs_)
-        self._terms = None
 
     def predict(self, X):
         self._check_fitted()
         return self.gmm_.regress(X, self._in, self._out)
-
-    def predict_one(self, x):
-        """:meth:`predict` of one input (n_in,) -> (n_out,) (no checks): the GMR of the mixture's
-        conditional terms (:meth:`probmp.gmm.GaussianMixture.conditional_terms`) with every
-        component's map stacked into one matrix, one product per call (the flight rollouts of
-        the catching loop call it per integration step; the tests compare it with :meth:`predict`)."""
-        if self._terms is None:
-            c = self.gmm_.conditional_terms(self._in, self._out)
-            K, d, m = c.maps.shape
-            stacked = np.ascontiguousarray(c.maps.transpose(1, 0, 2).reshape(d, K * m))
-            offsets = np.einsum("ki,kij->kj", c.input_means, c.maps).reshape(K * m)
-            self._terms = (stacked, offsets, K, m, d, c.log_norms, c.output_means)
-        stacked, offsets, K, m, d, log_norms, out_means = self._terms
-        z = (x @ stacked - offsets).reshape(K, m)
-        w = z[:, :d]
-        a = log_norms - 0.5 * (w * w).sum(1)
-        h = np.exp(a - a.max())
-        return (h @ (out_means + z[:, d:])) / h.sum()
 
     def _fitted_state(self):
         entry, arrays = io.pack(self.gmm_, "gmm")
