@@ -22,7 +22,7 @@ ROBOT = "icub"
 NUMBER = 8
 
 
-def main(argv=None, robot=ROBOT, objects=OBJECTS, number=NUMBER):
+def main(argv=None, robot=ROBOT, objects=OBJECTS, number=NUMBER, name="fig08_catch_icub"):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", default="probmp-figures")
     args = parser.parse_args(argv)
@@ -52,7 +52,7 @@ def main(argv=None, robot=ROBOT, objects=OBJECTS, number=NUMBER):
     fig.tight_layout()
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"fig{number:02d}_catch_{robot}.png"
+    path = out_dir / f"{name}.png"
     fig.savefig(path, dpi=110)
     print(f"wrote {path}")
     print(f"fig{number:02d}: {robot} catching — " + ", ".join(lines))

@@ -16,7 +16,7 @@ _spec.loader.exec_module(_fig08)
 
 
 def main(argv=None):
-    _fig08.main(argv, robot="kuka_lwr4", objects=("bottle_half",), number=9)
+    _fig08.main(argv, robot="kuka_lwr4", objects=("bottle_half",), number=9, name="fig09_catch_lwr")
 
 
 if __name__ == "__main__":
