@@ -27,6 +27,8 @@ _EXPORTS = {
     "load_embedded": "ds.datasets",
     "handwriting_data": "ds.datasets",
     "LimitCycleDS": "ds.limit_cycle",
+    "CoupledDS": "ds.cds",
+    "TimedReach": "ds.timed",
 }
 
 __all__ = sorted(_EXPORTS)

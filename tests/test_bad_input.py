@@ -38,12 +38,16 @@ from sklearn.exceptions import NotFittedError
 import ds
 import probmp
 import robots
+import ds.cds  # noqa: F401
 import ds.scaled  # noqa: F401
+import ds.timed  # noqa: F401
 import probmp.regression.elm  # noqa: F401
 import probmp.regression.plasticity  # noqa: F401
 import probmp.regression.readout  # noqa: F401
 import probmp.regression.static_reservoir  # noqa: F401
 import robots.catch_planner  # noqa: F401
+import robots.catching  # noqa: F401
+import robots.hand  # noqa: F401
 import robots.ik_reference  # noqa: F401
 import robots.workspace  # noqa: F401
 
@@ -1013,6 +1017,25 @@ CASES.update({  # probmp.parallel (issue 21)
     "probmp.parallel.add_parallel_arguments": [C("parser", lambda p: probmp.parallel.add_parallel_arguments(p), p=not_callable())],
     "probmp.parallel.parallel_options": [C("args", lambda a: probmp.parallel.parallel_options(a), a=not_callable())],
 })
+CASES.update({  # ds.cds, ds.timed, robots.hand, robots.catching (issue 17)
+    "ds.cds.CoupledDS": [C("master", lambda m: ds.cds.CoupledDS(m, None, None), m=not_callable())],
+    "ds.cds.reach_grasp_demonstrations": [C("n", lambda n: ds.cds.reach_grasp_demonstrations(n), n=bad_count(1))],
+    "ds.timed.single_point_field": [C("base", lambda b: ds.timed.single_point_field(b), b=not_callable())],
+    "ds.timed.timed_velocity": [C("e", lambda e: ds.timed.timed_velocity(seds(), e, 0.5), e=nonfinite(2))],
+    "ds.timed.TimedReach": [C("max_speed", lambda v: ds.timed.TimedReach(seds(), max_speed=v), v=bad_positive())],
+    "robots.hand.Hand": [C("max_rate", lambda v: robots.hand.Hand("h", "x", ("a",), (1.0,), 0.1, v, 0.05), v=bad_positive())],
+    "robots.hand.hand_for": [C("robot", lambda r: robots.hand.hand_for(r), r=strings().map(lambda s: "zz" + s))],
+    "robots.catching.CatchSettings": [C("sensor_rate", lambda v: robots.catching.CatchSettings(sensor_rate=v), v=bad_positive())],
+    "robots.catching.CatchingSystem": [C("obj", lambda o: robots.catching.CatchingSystem(None, o, None, {}, None, None),
+                                         o=strings().map(lambda s: "zz" + s))],
+    "robots.catching.build_system": [C("robot_name", lambda r: robots.catching.build_system(r, "hammer"),
+                                       r=strings().map(lambda s: "zz" + s))],
+    "robots.catching.object_poses": [C("throw", lambda t: robots.catching.object_poses(t), t=not_callable())],
+    "robots.catching.ground_truth_catchable": [C("system", lambda s: robots.catching.ground_truth_catchable(s, None, None), s=not_callable())],
+    "robots.catching.demo_throw": [C("n_tries", lambda n: robots.catching.demo_throw(None, None, n), n=bad_count(1))],
+    "robots.catching.draw_catch": [C("outcome", lambda o: robots.catching.draw_catch(None, None, o), o=not_callable())],
+})
+NO_INPUT["robots.catching.CatchOutcome"] = "a result record returned by CatchingSystem.run, not built from user input"
 
 
 # ------------------------------------------------------------------ tests
