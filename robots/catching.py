@@ -623,14 +623,14 @@ def draw_catch(system: CatchingSystem, throw: Throw, outcome: CatchOutcome, ax=N
     -------
     ax
     """
-    import matplotlib.pyplot as plt
-
-    from robots.render import draw
-
     if not isinstance(outcome, CatchOutcome):
         raise TypeError(f"outcome must be a CatchOutcome, got {type(outcome).__name__}")
     if not isinstance(system, CatchingSystem) or not isinstance(throw, Throw):
         raise TypeError("system and throw must be the CatchingSystem and the Throw of the outcome")
+    import matplotlib.pyplot as plt
+
+    from robots.render import draw
+
     if ax is None:
         ax = plt.figure().add_subplot(projection="3d")
     t = outcome.t
