@@ -592,3 +592,57 @@ def damped_velocity(J6, e, orientation, lambda_max, epsilon, nv, use_nv):
     dq = np.empty(n)
     damped_step(Jt, e, lambda_max, epsilon, nv, use_nv, 1.0, dq, np.empty((5, r, r)))
     return dq
+
+
+@njit(**_OPTS)
+def dls_velocity_checked(pre, axes, qidx, post, q, xdot, orientation, lambda_max, epsilon, posture, null_gain,
+                         use_nv, vlim, limit_velocity):
+    """:func:`dls_velocity_step` for the public :func:`robots.ik.dls_velocity`, with its argument checks
+    that cost a Python caller most: q (n,), xdot and (with ``use_nv``) posture finite, the null-space
+    vector null_gain (posture − q) formed here and the velocity limits vlim (n,) divided here
+    (as the numpy path, |q̇_i| / vlim_i). Returns an empty array when q, xdot or posture is not
+    finite (the caller then runs its full checks, which name the argument)."""
+    n = q.shape[0]
+    for c in range(n):
+        if not math.isfinite(q[c]):
+            return np.empty(0)
+    for i in range(xdot.shape[0]):
+        if not math.isfinite(xdot[i]):
+            return np.empty(0)
+    nv = np.empty(n)
+    if use_nv:
+        for c in range(n):
+            if not math.isfinite(posture[c]):
+                return np.empty(0)
+            nv[c] = null_gain * (posture[c] - q[c])
+    k = axes.shape[0]
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    ax_w = np.empty((k, 3))
+    org_w = np.empty((k, 3))
+    r = 6 if orientation else 3
+    J6 = np.zeros((6, n))
+    _chain_pass(pre, axes, qidx, post, q, R, p, ax_w, org_w, True)
+    _fill_jacobian(qidx, p, ax_w, org_w, J6)
+    Jt = J6[6 - r:].copy()
+    dq = np.empty(n)
+    damped_step(Jt, xdot, lambda_max, epsilon, nv, use_nv, 1.0, dq, np.empty((5, r, r)))
+    if limit_velocity:
+        ratio = 0.0
+        for c in range(n):
+            a = abs(dq[c]) / vlim[c]
+            if a > ratio:
+                ratio = a
+        if ratio > 1.0:
+            for c in range(n):
+                dq[c] /= ratio
+    return dq
+
+
+@njit(**_OPTS)
+def pose_status_batch(T):
+    """:func:`pose_status` of each pose T (m, 4, 4): the index of the first bad pose, or −1."""
+    for m in range(T.shape[0]):
+        if pose_status(T[m]) != 0:
+            return m
+    return -1

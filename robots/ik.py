@@ -246,6 +246,11 @@ def _fast_vector(x, n):
     return None
 
 
+def _fast_shape(x, n):
+    """Whether x is a float64 ndarray (n,) (its finiteness left to the compiled kernel)."""
+    return x.__class__ is np.ndarray and x.dtype == np.float64 and x.shape == (n,)
+
+
 def _fast_float(x, strict):
     """x for a finite float > 0 (or >= 0 unless ``strict``) — 0.0 is returned as None, so
     ``_fast_float(x) or check_positive(x)`` checks it in full; None otherwise."""
@@ -287,6 +292,19 @@ def dls_velocity(robot, q, xdot, frame: str | None = None, orientation: bool = F
     ndarray (n_q,)
         q̇ [rad/s].
     """
+    if J is None and _fast_shape(q, robot.n_q) and _fast_shape(xdot, 6 if orientation else 3) and (
+            posture is None or _fast_shape(posture, robot.n_q)) and _fast_float(lambda_max, False) and _fast_float(
+            epsilon, True) and null_gain.__class__ is float and 0.0 <= null_gain < math.inf:
+        # the lean path: shapes and numbers checked here, finiteness in the kernel (empty result: full checks)
+        from robots import _chain_kernels as kern
+        from robots.chain import chain_for
+
+        use_null = posture is not None and null_gain > 0
+        qdot = kern.dls_velocity_checked(*chain_for(robot, frame).arrays(), q, xdot, bool(orientation), lambda_max,
+                                         epsilon, q if posture is None else posture, null_gain, use_null,
+                                         robot.velocity_limits, bool(limit_velocity))
+        if qdot.shape[0]:
+            return qdot
     if _fast_vector(q, robot.n_q) is None:
         q = robot.check_q(q, single=True)
     if _fast_vector(xdot, 6 if orientation else 3) is None:
