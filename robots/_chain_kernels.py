@@ -245,14 +245,13 @@ def _jacobi_eigh(A, w, V, B, want_vectors):
 
 
 @njit(**_OPTS)
-def _smallest_eigenvalue(A, L):
+def _smallest_eigenvalue(A, L, x):
     """Smallest eigenvalue of the symmetric positive semi-definite A by Newton's method on
     det(A − μ I) from μ = 0: μ ← μ + 1 / tr((A − μ I)⁻¹) (each step at most the distance to the
-    smallest eigenvalue, so μ rises to it from below; tr from the Cholesky factor, ‖L⁻¹‖_F²).
+    smallest eigenvalue, so μ rises to it from below; tr from the Cholesky factor, ‖L⁻¹‖_F²; x (r,) work space).
     0 when A has no Cholesky factor (singular to rounding)."""
     r = A.shape[0]
     mu = 0.0
-    x = np.empty(r)
     for _it in range(100):
         if not _cholesky(A, -mu, L):
             break  # μ reached the eigenvalue to rounding
@@ -311,7 +310,7 @@ def damped_step(J, e, lambda_max, epsilon, nv, use_nv, scale, dq, work):
         lam2 = 0.0
         emin = eps2
     else:
-        emin = _smallest_eigenvalue(A, L)
+        emin = _smallest_eigenvalue(A, L, w)
         have_eig = True
         lam2 = scale * (1.0 - emin / eps2) * lambda_max * lambda_max
     for c in range(n):
@@ -359,19 +358,29 @@ def damped_step(J, e, lambda_max, epsilon, nv, use_nv, scale, dq, work):
 @njit(**_OPTS)
 def rotation_error(Rt, R, out):
     """out (3,) = rotation vector of Rt Rᵀ (as :func:`robots.ik.rotation_error`)."""
-    E = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            E[i, j] = Rt[i, 0] * R[j, 0] + Rt[i, 1] * R[j, 1] + Rt[i, 2] * R[j, 2]
-    cos = (E[0, 0] + E[1, 1] + E[2, 2] - 1.0) * 0.5
+    # E = Rt Rᵀ in scalars (no allocation on the iteration's path)
+    e00 = Rt[0, 0] * R[0, 0] + Rt[0, 1] * R[0, 1] + Rt[0, 2] * R[0, 2]
+    e11 = Rt[1, 0] * R[1, 0] + Rt[1, 1] * R[1, 1] + Rt[1, 2] * R[1, 2]
+    e22 = Rt[2, 0] * R[2, 0] + Rt[2, 1] * R[2, 1] + Rt[2, 2] * R[2, 2]
+    e01 = Rt[0, 0] * R[1, 0] + Rt[0, 1] * R[1, 1] + Rt[0, 2] * R[1, 2]
+    e10 = Rt[1, 0] * R[0, 0] + Rt[1, 1] * R[0, 1] + Rt[1, 2] * R[0, 2]
+    e02 = Rt[0, 0] * R[2, 0] + Rt[0, 1] * R[2, 1] + Rt[0, 2] * R[2, 2]
+    e20 = Rt[2, 0] * R[0, 0] + Rt[2, 1] * R[0, 1] + Rt[2, 2] * R[0, 2]
+    e12 = Rt[1, 0] * R[2, 0] + Rt[1, 1] * R[2, 1] + Rt[1, 2] * R[2, 2]
+    e21 = Rt[2, 0] * R[1, 0] + Rt[2, 1] * R[1, 1] + Rt[2, 2] * R[1, 2]
+    cos = (e00 + e11 + e22 - 1.0) * 0.5
     cos = min(1.0, max(-1.0, cos))
-    w0, w1, w2 = E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]
+    w0, w1, w2 = e21 - e12, e02 - e20, e10 - e01
     s = 0.5 * math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     angle = math.atan2(s, cos)
     if s < 1e-9:
         if cos > 0:
             out[0], out[1], out[2] = 0.5 * w0, 0.5 * w1, 0.5 * w2
             return
+        E = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                E[i, j] = Rt[i, 0] * R[j, 0] + Rt[i, 1] * R[j, 1] + Rt[i, 2] * R[j, 2]
         k = 0
         best = -1e300
         for i in range(3):
