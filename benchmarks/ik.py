@@ -17,7 +17,10 @@ torso and the right arm (10 joints). Measured, on the same targets in the same p
   from the same Drake chain (printed and stored as ``peer_model``);
 * Drake's ``InverseKinematics`` on the first ``--n-drake`` targets (the old baseline);
 * the kinematics: compiled FK + Jacobian of 10⁴ configurations (and the numpy reference), one
-  velocity-level DLS step ``robots.ik.dls_velocity`` (and its Drake-Jacobian path).
+  velocity-level DLS step ``robots.ik.dls_velocity`` (and its Drake-Jacobian path); the FK +
+  Jacobian kernel also over numba's threads (``fk_jacobian_1e4_parallel_ms``).
+
+The load averages are printed at the start and the end and stored per robot (``uptime``).
 
 Times are wall-clock medians (and CPU time of this process, insensitive to other processes on a
 shared machine); ratios are of two numbers measured in this run.
@@ -109,6 +112,15 @@ def _peer(robot, chain):
     return ets, idx, note
 
 
+def _uptime() -> str:
+    """The machine's load averages (1, 5, 15 min), to read the wall times by: a shared machine's
+    wall times grow with its load, CPU times much less."""
+    try:
+        return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "load average unknown"
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--n", type=int, default=1000, help="targets per robot")
@@ -122,8 +134,12 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+    import numba
+
     import robots
     from robots import ik
+
+    print(f"uptime: {_uptime()}", flush=True)
     from robots.chain import chain_for
 
     old = load_robots_revision(args.before) if args.before else None
@@ -194,11 +210,12 @@ def main(argv=None) -> None:
             b_cpu.append(time.process_time() - c0)
         b_ok = sum(hit(robot, q, t) for q, t in zip(Qb, T[:nb]))
         ik.solve_batch(robot, T[:2], random_state=0, parallel=True)
-        bp_wall = []
+        bp_wall, bp_cpu = [], []
         for _ in range(3):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             Qp = ik.solve_batch(robot, T[:nb], random_state=args.seed, return_info=True, parallel=True)[0]
             bp_wall.append(time.perf_counter() - t0)
+            bp_cpu.append(time.process_time() - c0)
         assert np.array_equal(Qp, Qb)
         # kinematics: FK + Jacobian of 10^4 configurations; one velocity-level DLS step
         Q4 = robot.random_configurations(10_000, random_state=args.seed + 1)
@@ -212,6 +229,19 @@ def main(argv=None) -> None:
         t0 = time.perf_counter()
         chain.jacobian(Q4, robot.n_q)
         fk_ref = time.perf_counter() - t0
+        # the same kernel over numba's threads (the same numbers), into arrays allocated per call as above
+        from robots import _chain_kernels as kern
+
+        T4, J4 = np.empty((len(Q4), 4, 4)), np.empty((len(Q4), 6, robot.n_q))
+        kern.fk_jacobian_batch_parallel(*chain.arrays(), Q4, T4, J4)
+        fkp_wall, fkp_cpu = [], []
+        for _ in range(5):
+            t0, c0 = time.perf_counter(), time.process_time()
+            T4, J4 = np.empty((len(Q4), 4, 4)), np.empty((len(Q4), 6, robot.n_q))
+            kern.fk_jacobian_batch_parallel(*chain.arrays(), Q4, T4, J4)
+            fkp_wall.append(time.perf_counter() - t0)
+            fkp_cpu.append(time.process_time() - c0)
+        assert np.array_equal(J4, chain.fk_jacobian(Q4, robot.n_q)[0])
         xd = np.array([0.05, -0.02, 0.03])
         qs = robot.random_configurations(200, random_state=args.seed + 2)
         ik.dls_velocity(robot, qs[0], xd)
@@ -244,9 +274,11 @@ def main(argv=None) -> None:
                "median_iterations": float(np.median(iters)), "within_limits": in_limits,
                "batch_n": nb, "batch_1000_ms": med(b_wall), "batch_1000_cpu_ms": med(b_cpu),
                "batch_runs_ms": [1e3 * t for t in b_wall],
-               "batch_1000_parallel_ms": med(bp_wall), "batch_success": b_ok / nb,
+               "batch_1000_parallel_ms": med(bp_wall), "batch_1000_parallel_cpu_ms": med(bp_cpu),
+               "numba_threads": numba.get_num_threads(), "batch_success": b_ok / nb,
                "fk_jacobian_1e4_ms": 1e3 * min(fk_wall), "fk_jacobian_1e4_cpu_ms": 1e3 * min(fk_cpu),
-               "fk_jacobian_1e4_numpy_ms": 1e3 * fk_ref,
+               "fk_jacobian_1e4_numpy_ms": 1e3 * fk_ref, "fk_jacobian_1e4_parallel_ms": 1e3 * min(fkp_wall),
+               "fk_jacobian_1e4_parallel_cpu_ms": 1e3 * min(fkp_cpu), "uptime": _uptime(),
                "dls_step_us": 1e3 * med(dls), "dls_step_cpu_us": 1e6 * dls_cpu, "dls_step_drake_jacobian_us": 1e3 * med(dls_drake),
                "drake_n": args.n_drake, "drake_success": d_ok / max(args.n_drake, 1), "drake_median_ms": med(d_times),
                "peer_model": peer_note}
@@ -276,8 +308,10 @@ def main(argv=None) -> None:
               f"{r['dls_step_us']:7.1f} | {r['drake_median_ms']:8.2f}")
     for r in rows:
         print(f"{r['robot']}: missed {r['n_missed']}/{r['n']} single-target; batch cpu {r['batch_1000_cpu_ms']:.1f} ms "
-              f"(runs {', '.join(f'{t:.1f}' for t in r['batch_runs_ms'])} ms; parallel threads {r['batch_1000_parallel_ms']:.1f} ms); FK+J 1e4 cpu "
-              f"{r['fk_jacobian_1e4_cpu_ms']:.2f} ms (numpy reference {r['fk_jacobian_1e4_numpy_ms']:.1f} ms); "
+              f"(runs {', '.join(f'{t:.1f}' for t in r['batch_runs_ms'])} ms; {r['numba_threads']} parallel threads "
+              f"{r['batch_1000_parallel_ms']:.1f} ms, cpu {r['batch_1000_parallel_cpu_ms']:.1f} ms); FK+J 1e4 cpu "
+              f"{r['fk_jacobian_1e4_cpu_ms']:.2f} ms (numpy reference {r['fk_jacobian_1e4_numpy_ms']:.1f} ms; threads "
+              f"{r['fk_jacobian_1e4_parallel_ms']:.2f} ms, cpu {r['fk_jacobian_1e4_parallel_cpu_ms']:.2f} ms); "
               f"DLS step cpu {r['dls_step_cpu_us']:.1f} us, with Drake's Jacobian {r['dls_step_drake_jacobian_us']:.1f} us; median cpu ratio vs peer "
               f"{r.get('speedup_vs_peer_cpu', float('nan')):.2f}")
     if old is not None:
@@ -285,6 +319,7 @@ def main(argv=None) -> None:
             print(f"before ({args.before}) {r['robot']}: success {r['before_success']:.3f}, median "
                   f"{r['before_median_ms']:.2f} ms, speedup {r['speedup_vs_before']:.1f}x, max |q - q_before| "
                   f"{r['max_joint_difference_to_before_rad']:.1g} rad")
+    print(f"uptime: {_uptime()}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)

@@ -655,3 +655,15 @@ def pose_status_batch(T):
         if pose_status(T[m]) != 0:
             return m
     return -1
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def fk_jacobian_batch_parallel(pre, axes, qidx, post, Q, T, J):
+    """:func:`fk_jacobian_batch` with the configurations spread over numba's threads (blocks of
+    256 configurations, each with its own work arrays; the same numbers)."""
+    m_all = Q.shape[0]
+    nblk = (m_all + 255) // 256
+    for b in prange(nblk):
+        lo = b * 256
+        hi = min(m_all, lo + 256)
+        fk_jacobian_batch(pre, axes, qidx, post, Q[lo:hi], T[lo:hi], J[lo:hi])

@@ -556,7 +556,10 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
 
     T = check_array(targets, "targets")
     if T.ndim == 3 and T.shape[1:] == (4, 4):
-        checked = [check_target(t, orientation) for t in T]
+        from robots._chain_kernels import pose_status_batch
+
+        bad = pose_status_batch(np.ascontiguousarray(T)) if T.dtype == np.float64 else 0
+        checked = None if bad < 0 else [check_target(t, orientation) for t in T]  # the compiled check, else in full
         P = np.ascontiguousarray(T[:, :3, 3])
         Rs = np.ascontiguousarray(T[:, :3, :3])
         use_rot = bool(orientation)
