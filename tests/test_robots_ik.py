@@ -319,3 +319,27 @@ def test_compiled_velocity_step_equals_the_jacobian_path(robot_map, name):
                 if "posture" in kw and np.linalg.svd(J if orient else J[3:], compute_uv=False)[-1] < 1e-6:
                     continue  # the null space of a rank-deficient J is decided by a threshold
                 np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9 * max(1.0, np.abs(ref).max()))
+
+
+def test_dls_velocity_lean_path_checks_what_it_skips(robot_map):
+    """The lean path of dls_velocity (float64 arrays: finiteness checked in the kernel) gives the
+    numbers of the fully checked path (lists, which take the checks in Python), and a non-finite
+    q, xdot or posture still raises naming the argument."""
+    from robots import ik
+
+    robot = robot_map["kuka_lwr4"]
+    q = robot.random_configurations(1, random_state=7)[0]
+    xd = np.array([0.05, -0.02, 0.03])
+    post = robot.home + 0.1
+    for kw in ({}, {"posture": post, "null_gain": 0.5}, {"limit_velocity": False}):
+        lean = ik.dls_velocity(robot, q, xd, **kw)
+        full = ik.dls_velocity(robot, q.tolist(), xd.tolist(), **kw)
+        np.testing.assert_allclose(lean, full, rtol=1e-14, atol=0)
+    fast = ik.dls_velocity(robot, q, xd * 1e3)  # the velocity limits hold on the lean path
+    assert np.max(np.abs(fast) / robot.velocity_limits) == pytest.approx(1.0)
+    bad_q, bad_x, bad_p = q.copy(), xd.copy(), post.copy()
+    bad_q[3], bad_x[1], bad_p[2] = np.nan, np.inf, np.nan
+    for args, kw, name in (((bad_q, xd), {}, "q"), ((q, bad_x), {}, "xdot"),
+                           ((q, xd), {"posture": bad_p, "null_gain": 0.5}, "posture")):
+        with pytest.raises(ValueError, match=name):
+            ik.dls_velocity(robot, *args, **kw)
