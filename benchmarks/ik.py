@@ -229,16 +229,12 @@ def main(argv=None) -> None:
         t0 = time.perf_counter()
         chain.jacobian(Q4, robot.n_q)
         fk_ref = time.perf_counter() - t0
-        # the same kernel over numba's threads (the same numbers), into arrays allocated per call as above
-        from robots import _chain_kernels as kern
-
-        T4, J4 = np.empty((len(Q4), 4, 4)), np.empty((len(Q4), 6, robot.n_q))
-        kern.fk_jacobian_batch_parallel(*chain.arrays(), Q4, T4, J4)
+        # the same kernel over numba's threads (the same numbers)
+        chain.fk_jacobian(Q4[:2], robot.n_q, parallel=True)
         fkp_wall, fkp_cpu = [], []
         for _ in range(5):
             t0, c0 = time.perf_counter(), time.process_time()
-            T4, J4 = np.empty((len(Q4), 4, 4)), np.empty((len(Q4), 6, robot.n_q))
-            kern.fk_jacobian_batch_parallel(*chain.arrays(), Q4, T4, J4)
+            J4 = chain.fk_jacobian(Q4, robot.n_q, parallel=True)[0]
             fkp_wall.append(time.perf_counter() - t0)
             fkp_cpu.append(time.process_time() - c0)
         assert np.array_equal(J4, chain.fk_jacobian(Q4, robot.n_q)[0])

@@ -358,7 +358,7 @@ class KinematicChain:
         kern.fk_batch(*self.arrays(), Q, T)
         return T
 
-    def fk_jacobian(self, Q, n_q: int | None = None):
+    def fk_jacobian(self, Q, n_q: int | None = None, parallel: bool = False):
         """Geometric Jacobians (rows ``[ω; v]``) and poses of the tip, compiled.
 
         The numbers of :meth:`jacobian` (the numpy reference) to rounding.
@@ -370,6 +370,9 @@ class KinematicChain:
         n_q : int, optional
             Columns of J (default: the largest chain index + 1); joints off the chain give zero
             columns.
+        parallel : bool
+            Spread the configurations over numba's threads (the same numbers; faster on idle
+            cores, slower on an overloaded machine).
 
         Returns
         -------
@@ -381,7 +384,7 @@ class KinematicChain:
         Q, n_q = self._configurations(Q, n_q)
         T = np.empty((Q.shape[0], 4, 4))
         J = np.empty((Q.shape[0], 6, n_q))
-        kern.fk_jacobian_batch(*self.arrays(), Q, T, J)
+        (kern.fk_jacobian_batch_parallel if parallel else kern.fk_jacobian_batch)(*self.arrays(), Q, T, J)
         return J, T
 
 

@@ -452,3 +452,17 @@ def test_chain_bad_input(arms, icub):
         KinematicChain.from_plant(robot.plant, "no_such_frame")
     with pytest.raises(TypeError, match="tip must be a frame name"):
         KinematicChain.from_plant(robot.plant, 3)
+
+
+def test_compiled_kinematics_on_threads_equal_the_serial_kernel(icub):
+    """fk_jacobian(parallel=True) (blocks of configurations over numba's threads) gives the serial
+    kernel's numbers exactly, across block boundaries (600 configurations = 3 blocks)."""
+    from robots.chain import chain_for
+
+    robot = icub
+    chain = chain_for(robot)
+    Q = robot.random_configurations(600, random_state=11)
+    J, T = chain.fk_jacobian(Q, robot.n_q)
+    Jp, Tp = chain.fk_jacobian(Q, robot.n_q, parallel=True)
+    np.testing.assert_array_equal(Jp, J)
+    np.testing.assert_array_equal(Tp, T)
