@@ -34,6 +34,7 @@ __all__ = [
     "stable_factors",
     "shift_to_margin",
     "solve_cvxpy",
+    "demonstration_duration",
 ]
 
 logger = logging.getLogger(__name__)
@@ -331,3 +332,49 @@ def estimate_lyapunov(X, Xdot, target=None, tau: float = 0.1, min_eig: float = 1
     w = np.clip(w, min_eig, None)
     Pv = (V * w) @ V.T
     return d * Pv / np.trace(Pv)
+
+
+def demonstration_duration(X, Xdot, dt=None) -> float:
+    """Mean duration T of demonstrations, the time scale of a certified rate.
+
+    With ``dt`` given, T is the mean of (n_i − 1)·dt. Otherwise the sampling step is
+    estimated from the samples themselves, as the median of ‖ξ_{t+1} − ξ_t‖ / ‖ξ̇_t‖ over
+    the samples that move (speed above 10% of the demonstration's median speed), which is
+    exact for uniformly sampled demonstrations whose velocities are the finite differences
+    of the positions and a close estimate for smooth ones.
+
+    Parameters
+    ----------
+    X : list of (n_i, d) arrays
+        Demonstrated positions (validated).
+    Xdot : list of (n_i, d) arrays
+        Demonstrated velocities.
+    dt : float, optional
+        Sampling step, > 0.
+
+    Returns
+    -------
+    float
+        T > 0.
+
+    Raises
+    ------
+    ValueError
+        Naming ``dt``, or ``Xdot`` when the step cannot be estimated (no moving samples).
+    """
+    n = np.array([len(a) for a in X], dtype=float)
+    if dt is not None:
+        return float(np.mean(n - 1) * check_positive(dt, "dt"))
+    ratios = []
+    for a, v in zip(X, Xdot):
+        step = np.linalg.norm(np.diff(a, axis=0), axis=1)
+        speed = np.linalg.norm(v[:-1], axis=1)
+        if not len(speed):
+            continue
+        moving = speed > 0.1 * np.median(speed)
+        ratios.append(step[moving] / speed[moving])
+    ratios = np.concatenate(ratios) if ratios else np.array([])
+    ratios = ratios[np.isfinite(ratios) & (ratios > 0)]
+    if not len(ratios):
+        raise ValueError("Xdot holds no moving samples: the demonstrations' duration cannot be estimated; pass dt")
+    return float(np.mean(n - 1) * np.median(ratios))

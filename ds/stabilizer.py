@@ -33,6 +33,35 @@ Notes on the reading of Eq. 6 taken here
   (the velocity the system would have without the command). A measured velocity (a
   robot's) can be passed instead through ``xi_dot``.
 
+Any Lyapunov function (the generalisation of issue 22)
+-----------------------------------------------------
+Eqs. 4-7 are the case V = ½‖ξ − ξ*‖² of a command that works for any continuously
+differentiable V that is positive definite and radially unbounded about ξ* and whose
+gradient vanishes only at ξ* (e.g. the learned WSAQF of :mod:`ds.clf`): replace the unit
+vector ξ̄ of Eq. 4 by the unit gradient
+
+    ḡ = ∇V(ξ) / ‖∇V(ξ)‖,   α = ḡᵀ f(ξ),   u = −φ(α) (α + ρ) ḡ,
+
+so that V̇ = ∇V(ξ)ᵀ F = ‖∇V(ξ)‖ (α − φ(α)(α + ρ)) < 0 by the argument below (with
+‖ξ − ξ*‖ replaced by ‖∇V‖). For V = ½‖ξ − ξ*‖², ∇V = ξ − ξ* and ḡ = ξ̄: the command is
+Eqs. 4-7, computed by the same operations (bit for bit the same numbers). The command is
+the minimal one in the direction it acts: it is zero wherever f already decreases V with
+the margin (α < −π/τ), it only removes (part of) the component of f along ḡ, and it is
+continuous wherever ∇V is (away from ξ*). Pass V as ``lyapunov`` (an object with a
+``gradient(X)`` method, (n, d) -> (n, d)) to :class:`Stabilized`, or its gradient at the
+points as ``gradient`` to :func:`stabilizing_command`; ρ keeps measuring the distance
+‖ξ − ξ*‖.
+
+A rate in the demonstrations' time scale. The margin ρ of Eq. 6 is a speed that decays
+with the distance, so far from the target the report's command guarantees only a slow
+decrease. The optional rate term λ ≥ 0 (``rate``, 1/time; 0 is the report's command)
+applies the command to α' = α + λ‖ξ − ξ*‖ instead of α:
+
+    u = −φ(α') (α' + ρ) ḡ,   V̇ = ‖∇V‖ (α'(1 − φ(α')) − φ(α')ρ − λ‖ξ − ξ*‖) ≤ −λ‖∇V‖‖ξ − ξ*‖,
+
+and u = 0 where f already decreases V with the margin π/τ + λ‖ξ − ξ*‖. For
+V = ½‖ξ − ξ*‖² the distance then decays at least as e^{−λt}.
+
 Stability. With V = ½‖ξ − ξ*‖², V̇ = (ξ − ξ*)ᵀF = ‖ξ − ξ*‖ (α − φ(α)(α + ρ)).
 For α > 0 this is −‖ξ − ξ*‖ρ; in the band −π/τ ≤ α ≤ 0 it is
 ‖ξ − ξ*‖(α(1 − φ) − φρ), a sum of two non-positive terms that never vanish together;
@@ -56,8 +85,8 @@ from ds.base import DynamicalSystem
 from ds.scaled import row_norms, unit_rows
 from probmp.validation import check_array, check_positive
 
-__all__ = ["activation", "stabilizing_command", "Stabilized", "as_field", "evaluate_field",
-           "check_stabilizer_params", "check_points"]
+__all__ = ["activation", "stabilizing_command", "command_core", "Stabilized", "as_field", "evaluate_field",
+           "check_stabilizer_params", "check_points", "check_lyapunov"]
 
 
 def activation(alpha, tau):
@@ -76,10 +105,14 @@ def activation(alpha, tau):
         Values in [0, 1]; continuous and non-decreasing in α.
     """
     tau = check_positive(tau, "tau")
-    a = check_array(alpha, "alpha")
-    phi = np.where(a > 0.0, 1.0, 0.5 * (1.0 + np.cos(tau * np.clip(a, -np.pi / tau, 0.0))))
-    phi = np.where(a < -np.pi / tau, 0.0, phi)
+    phi = _phi(check_array(alpha, "alpha"), tau)
     return float(phi) if phi.ndim == 0 else phi
+
+
+def _phi(a, tau):
+    """φ on a validated array (the body of :func:`activation`)."""
+    phi = np.where(a > 0.0, 1.0, 0.5 * (1.0 + np.cos(tau * np.clip(a, -np.pi / tau, 0.0))))
+    return np.where(a < -np.pi / tau, 0.0, phi)
 
 
 def as_field(f, name="f"):
@@ -166,6 +199,34 @@ def check_stabilizer_params(kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau):
             "tau": check_positive(tau, "tau")}
 
 
+def check_lyapunov(lyapunov, name="lyapunov"):
+    """The gradient of a Lyapunov function as a callable, or None for V = ½‖ξ − ξ*‖².
+
+    Parameters
+    ----------
+    lyapunov : None or object with a callable ``gradient``
+        E.g. a fitted :class:`ds.clf.WSAQF`; ``gradient(X)`` maps (n, d) points to (n, d).
+    name : str
+        Argument name used in error messages.
+
+    Returns
+    -------
+    None or callable
+
+    Raises
+    ------
+    TypeError
+        Naming ``name``, if the object has no callable ``gradient``.
+    """
+    if lyapunov is None:
+        return None
+    grad = getattr(lyapunov, "gradient", None)
+    if not callable(grad):
+        raise TypeError(f"{name} must be None or an object with a gradient(X) method (e.g. a fitted "
+                        f"ds.clf.WSAQF), got {type(lyapunov).__name__}")
+    return grad
+
+
 def check_points(X, n_dims, name="X"):
     """X as an (n, n_dims) float array (one point (n_dims,) becomes (1, n_dims)).
 
@@ -182,8 +243,9 @@ def check_points(X, n_dims, name="X"):
     return X
 
 
-def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot=None):
-    """Stabilizing command u(ξ, f(ξ)) of Eq. 6.
+def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot=None,
+                        gradient=None, rate=0.0):
+    """Stabilizing command u(ξ, f(ξ)) of Eq. 6, for V = ½‖ξ − ξ*‖² or any V.
 
     Parameters
     ----------
@@ -197,22 +259,50 @@ def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xi
         Validated parameters (:func:`check_stabilizer_params`).
     xi_dot : array_like, shape (n, d), optional
         Current velocity of the system for the κ_ξ̇ term; defaults to ``fX``.
+    gradient : array_like, shape (n, d), optional
+        ∇V at the rows of X for a general Lyapunov function V (module docstring); by default
+        ξ − ξ*, the gradient of V = ½‖ξ − ξ*‖² (Eqs. 4-7). A zero row (other than at the
+        target) leaves f unchanged there.
+    rate : float
+        λ ≥ 0 (1/time), the rate term of the module docstring: the command acts on
+        α' = α + λ‖ξ − ξ*‖ instead of α, so V̇ ≤ −λ‖∇V‖‖ξ − ξ*‖. 0 (the default) is the
+        report's command.
 
     Returns
     -------
     u : ndarray, shape (n, d)
         −f(ξ*) at the target, so that F(ξ*) = 0.
     alpha : ndarray, shape (n,)
-        α of Eq. 5 (0 at the target).
+        α of Eq. 5 (0 at the target): the component of f along the unit gradient of V.
     """
     X = check_array(X, "X", ndim=2)
     target = check_array(target, "target", shape=(X.shape[1],))
     fX = check_array(fX, "fX", shape=X.shape)
     xi_dot = fX if xi_dot is None else check_array(xi_dot, "xi_dot", shape=X.shape)
+    gradient = None if gradient is None else check_array(gradient, "gradient", shape=X.shape)
+    rate = check_positive(rate, "rate", strict=False)
+    return command_core(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot, gradient, rate)
+
+
+def command_core(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot=None, gradient=None,
+                 rate=0.0):
+    """:func:`stabilizing_command` on arrays that are already validated (no checks).
+
+    The fast path of a caller that validated its inputs once (a rollout, a 1 kHz loop);
+    same arguments and results as :func:`stabilizing_command`, except that ``rate`` may
+    also be an (n,) array of non-negative rates, one per row (a rate that varies
+    continuously with ξ keeps V̇ ≤ −λ(ξ)‖∇V‖‖ξ − ξ*‖).
+    """
+    if xi_dot is None:
+        xi_dot = fX
     # the geometry in normalised form (ds.scaled): the unit vector and the distances never
     # square an unscaled coordinate, so the command survives coordinates near 1e±300
     diff = X - target
-    xbar, r = unit_rows(diff)
+    if gradient is None:
+        xbar, r = unit_rows(diff)
+    else:
+        xbar, _ = unit_rows(gradient)
+        r = row_norms(diff)
     at_target = ~np.any(diff != 0.0, axis=1)
     alpha = np.einsum("ij,ij->i", xbar, fX)
     alpha[at_target] = 0.0
@@ -220,8 +310,9 @@ def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xi
     speed = speed_f if xi_dot is fX else row_norms(xi_dot)
     rho = (kappa_xi * np.exp(-sigma_xi * r)
            + kappa_xidot * (1.0 - np.exp(-sigma_xidot * speed)) * np.exp(-sigma_xidot * speed_f))
-    phi = activation(alpha, tau)
-    u = -(phi * (alpha + rho))[:, None] * xbar
+    excess = alpha + rate * r if np.ndim(rate) or rate > 0 else alpha
+    phi = _phi(excess, tau)
+    u = -(phi * (excess + rho))[:, None] * xbar
     u[at_target] = -fX[at_target]
     return u, alpha
 
@@ -250,12 +341,16 @@ class Stabilized(DynamicalSystem):
         σ_ξ̇ > 0, decay of the second term with the speed (1/velocity).
     tau : float
         τ > 0, slope of the activation; the stability margin band is α ∈ [−π/τ, 0].
+    lyapunov : None or object with ``gradient(X)``
+        The Lyapunov function V the command makes decrease (e.g. a fitted
+        :class:`ds.clf.WSAQF` with its minimum at ``target``); None: V = ½‖ξ − ξ*‖², the
+        report's Eqs. 4-7 (module docstring, "Any Lyapunov function").
     """
 
     rollout_method = "euler"
 
     def __init__(self, f, target, kappa_xi=0.1, kappa_xidot=0.1, sigma_xi=1.0,
-                 sigma_xidot=1.0, tau=10.0):
+                 sigma_xidot=1.0, tau=10.0, lyapunov=None):
         self.f = f
         self.target = target
         self.kappa_xi = kappa_xi
@@ -263,6 +358,7 @@ class Stabilized(DynamicalSystem):
         self.sigma_xi = sigma_xi
         self.sigma_xidot = sigma_xidot
         self.tau = tau
+        self.lyapunov = lyapunov
 
     def attractor(self) -> np.ndarray:
         """The target ξ*, shape (d,)."""
@@ -293,7 +389,9 @@ class Stabilized(DynamicalSystem):
         """
         target = self.attractor()
         X = check_points(X, target.shape[0])
-        return stabilizing_command(X, fX, target, **self._params(), xi_dot=xi_dot)
+        grad = check_lyapunov(self.lyapunov)
+        return stabilizing_command(X, fX, target, **self._params(), xi_dot=xi_dot,
+                                   gradient=None if grad is None else grad(X))
 
     def _params(self):
         return check_stabilizer_params(self.kappa_xi, self.kappa_xidot, self.sigma_xi, self.sigma_xidot,
@@ -322,16 +420,20 @@ class Stabilized(DynamicalSystem):
         f = as_field(self.f)
         target = self.attractor()
         params = self._params()
+        grad = check_lyapunov(self.lyapunov)
 
         def field(X):
             fX = evaluate_field(f, X, "f")
-            u, _ = stabilizing_command(X, fX, target, **params, xi_dot=xi_dot)
+            u, _ = stabilizing_command(X, fX, target, **params, xi_dot=xi_dot,
+                                       gradient=None if grad is None else grad(X))
             return fX + u
 
         return field
 
     def lyapunov_derivative(self, X):
-        """V̇ = (ξ − ξ*)ᵀ F(ξ) for V = ½‖ξ − ξ*‖², shape (n,)."""
+        """V̇ = ∇V(ξ)ᵀ F(ξ), shape (n,); ∇V = ξ − ξ* for the default V = ½‖ξ − ξ*‖²."""
         target = self.attractor()
         X = check_points(X, target.shape[0])
-        return np.einsum("ij,ij->i", X - target, self.predict(X))
+        grad = check_lyapunov(self.lyapunov)
+        g = X - target if grad is None else np.asarray(grad(X), dtype=float)
+        return np.einsum("ij,ij->i", g, self.predict(X))

@@ -1,0 +1,560 @@
+"""Learned control Lyapunov functions: WSAQF (CLF-DM) and the certified GMR field ``CLFDS``.
+
+A quadratic Lyapunov function V = (ξ − ξ*)ᵀP(ξ − ξ*) forces a certified DS to cut across
+demonstrations that move away from the target in P's metric (LASA's BendedLine, the Leaf
+shapes). CLF-DM (Khansari-Zadeh & Billard, RAS 62(6), 2014) learns V from the
+demonstrations first, as a weighted sum of asymmetric quadratic functions (WSAQF); with
+x = ξ − ξ*,
+
+    V(x) = xᵀ P₀ x + Σ_{l=1}^{L} β_l(x) ψ_l(x)²,   ψ_l(x) = xᵀ P_l (x − μ_l),
+    β_l(x) = 1 if ψ_l(x) ≥ 0 else 0,
+
+with P₀ ≻ 0 and P_l ⪰ 0 symmetric. Its gradient is analytic and continuous (a term
+switches on where its value is zero):
+
+    ∇V(x) = 2 P₀ x + Σ_l 2 max(ψ_l, 0) P_l (2x − μ_l).
+
+Properties (checked analytically, and by the tests on dense samples):
+
+* positive definite and radially unbounded: V(x) ≥ λ_min(P₀)‖x‖², V(0) = 0;
+* the gradient vanishes only at the target: xᵀ∇V = 2xᵀP₀x + Σ_l 2 max(ψ_l, 0)(xᵀP_l x + ψ_l)
+  ≥ 2λ_min(P₀)‖x‖² > 0 for x ≠ 0, since xᵀP_l(2x − μ_l) = xᵀP_l x + ψ_l; V has no other
+  critical point, so the stabilizing command of :mod:`ds.stabilizer` applies to it.
+
+Fitting (:class:`WSAQF`) is a constrained optimisation over P₀ ≻ 0 (normalised to
+trace d, λ_min(P₀) ≥ 1/4 in scaled coordinates), P_l ⪰ 0 and μ_l: the constraints hold by the parameterisation P = LLᵀ (+ εI for
+P₀), the start is the convex LPV-DS estimate of a quadratic P₀
+(:func:`ds.lyapunov.estimate_lyapunov`, cvxpy + Clarabel) and the nonconvex objective is
+minimised by scipy's L-BFGS-B from ``n_init`` starts. The objective is the speed-weighted
+mean squared violation of a decrease along the demonstrations,
+
+    J = Σ_i ‖ξ̇_i‖² max(0, cos∠(∇V(ξ_i), ξ̇_i) + m)² / Σ_i ‖ξ̇_i‖²,
+
+m = ``margin``: roughly the mean squared correction (relative to the RMS speed) that the
+stabilizer has to apply to a field that reproduces the demonstrations — the accuracy it
+costs. (CLF-DM's own objective penalises the positive part of the cosine; the margin and
+the weights make the objective match the velocity RMSE the benchmark measures.)
+
+:class:`CLFDS` is the certified model: GMR on [ξ, ξ̇] (:class:`probmp.gmm.GaussianMixture`,
+scaled as :class:`ds.seds.SEDS` scales its data), made globally asymptotically stable by
+the stabilizing command for the learned V (:func:`ds.stabilizer.stabilizing_command`, the
+report's Eqs. 4-7 generalised), with the rate term that fixes the guaranteed decrease in
+the demonstrations' time scale (see :class:`CLFDS`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+from ds.base import DynamicalSystem
+from ds.lyapunov import demonstration_duration, estimate_lyapunov
+from ds.stabilizer import check_points, command_core
+from probmp.io import register
+from probmp.validation import check_array, check_demos, check_fitted, check_int, check_positive, check_random_state
+
+__all__ = ["WSAQF", "CLFDS", "wsaqf_value", "wsaqf_gradient"]
+
+_MIN_EIG_P0 = 0.25      # P₀ = (1 − a) d LLᵀ/trace(LLᵀ) + a I: trace d and λ_min(P₀) ≥ a (a bounded condition
+#                         number: a decreasing V then keeps a path within √(cond) of its start's distance)
+_MAX_SAMPLES = 400      # at most about this many samples enter the Lyapunov fit
+_REG = 3e-2            # weight of the penalty Σ_l ‖P_l‖²_F (scaled coordinates, trace P₀ = d)
+_END_TOL = 1e-2         # demos "end at a common point" within this fraction of the data extent
+
+
+def wsaqf_value(x, P0, P, mu):
+    """V(x) of the WSAQF, x relative to the target.
+
+    Parameters
+    ----------
+    x : ndarray (n, d)
+        ξ − ξ*.
+    P0 : ndarray (d, d)
+        Symmetric positive definite.
+    P : ndarray (L, d, d)
+        Symmetric positive semidefinite.
+    mu : ndarray (L, d)
+        Centres μ_l of the asymmetric terms (relative to the target).
+
+    Returns
+    -------
+    ndarray (n,)
+    """
+    v = np.einsum("ni,ij,nj->n", x, P0, x)
+    if len(P):
+        psi = np.einsum("ni,lij,lnj->ln", x, P, x[None] - mu[:, None])
+        v = v + np.sum(np.maximum(psi, 0.0) ** 2, axis=0)
+    return v
+
+
+def wsaqf_gradient(x, P0, P, mu):
+    """∇V(x) of the WSAQF (analytic), x relative to the target; same arguments as
+    :func:`wsaqf_value`; returns (n, d)."""
+    g = 2.0 * x @ P0
+    if len(P):
+        Px = np.einsum("lij,nj->lni", P, x)                      # P_l x
+        Pmu = np.einsum("lij,lj->li", P, mu)                      # P_l μ_l
+        psi = np.einsum("ni,lni->ln", x, Px) - np.einsum("ni,li->ln", x, Pmu)
+        w = 2.0 * np.maximum(psi, 0.0)                            # (L, n)
+        g = g + np.einsum("ln,lni->ni", w, 2.0 * Px - Pmu[:, None, :])
+    return g
+
+
+def _unpack(theta, d, L):
+    """θ -> (P₀, P, μ): the parameterisation that keeps P₀ ≻ 0 (trace d) and P_l ⪰ 0."""
+    tril = np.tril_indices(d)
+    m = len(tril[0])
+    C = np.zeros((d, d))
+    C[tril] = theta[:m]
+    M = C @ C.T
+    P0 = (1.0 - _MIN_EIG_P0) * d * M / max(np.trace(M), 1e-300) + _MIN_EIG_P0 * np.eye(d)
+    P = np.empty((L, d, d))
+    mu = np.empty((L, d))
+    pos = m
+    for l in range(L):
+        C = np.zeros((d, d))
+        C[tril] = theta[pos:pos + m]
+        P[l] = C @ C.T
+        mu[l] = theta[pos + m:pos + m + d]
+        pos += m + d
+    return P0, P, mu
+
+
+def _objective(theta, x, vhat, w, margin, d, L):
+    P0, P, mu = _unpack(theta, d, L)
+    g = wsaqf_gradient(x, P0, P, mu)
+    gn = np.sqrt(np.einsum("ij,ij->i", g, g))
+    cos = np.einsum("ij,ij->i", g, vhat) / np.maximum(gn, 1e-300)
+    # the penalty keeps the asymmetric terms from dominating P₀ (a steep, narrow valley of V
+    # makes its gradient turn over a tiny distance, which a fixed-step integrator cannot follow)
+    return float(np.dot(w, np.maximum(cos + margin, 0.0) ** 2) + _REG * np.sum(P * P))
+
+
+@register
+class WSAQF(BaseEstimator):
+    """Weighted sum of asymmetric quadratic functions, a Lyapunov function learned from demos.
+
+    Parameters
+    ----------
+    n_asymmetric : int
+        Number L of asymmetric terms (0 gives a quadratic V, the LPV-DS estimate).
+    margin : float
+        m ≥ 0 of the objective: the cosine between ∇V and each demonstrated velocity should
+        be below −m.
+    n_init : int
+        Starts of the nonconvex optimisation (the best is kept).
+    max_iter : int
+        L-BFGS-B iterations per start.
+    random_state : None, int or numpy.random.Generator
+        Seed of the starts (μ_l drawn among the demonstrated positions).
+
+    Attributes
+    ----------
+    P0_ : ndarray (d, d)
+        P₀ in the data's units.
+    P_ : ndarray (L, d, d)
+        P_l in the data's units.
+    mu_ : ndarray (L, d)
+        μ_l relative to the target, in the data's units.
+    target_ : ndarray (d,)
+        ξ*, the unique minimum.
+    violation_ : float
+        Fraction of the (subsampled, moving) demonstrated samples along which V increases.
+    objective_ : float
+        Final J.
+    n_features_in_ : int
+        d.
+    """
+
+    def __init__(self, n_asymmetric=3, margin=0.1, n_init=2, max_iter=100, random_state=None):
+        self.n_asymmetric = n_asymmetric
+        self.margin = margin
+        self.n_init = n_init
+        self.max_iter = max_iter
+        self.random_state = random_state
+
+    def fit(self, X, Xdot, target=None):
+        """Fit V to demonstrated positions and velocities.
+
+        Parameters
+        ----------
+        X : array_like (n, d), or list of (n_i, d) demonstrations
+            Positions ξ.
+        Xdot : same structure as X
+            Velocities ξ̇.
+        target : array_like (d,), optional
+            ξ*; by default the mean end point of the demonstrations (the last row of X for
+            a single array).
+
+        Returns
+        -------
+        self
+        """
+        from scipy.optimize import minimize
+
+        L = check_int(self.n_asymmetric, "n_asymmetric", minimum=0, maximum=50)
+        margin = check_positive(self.margin, "margin", strict=False)
+        n_init = check_int(self.n_init, "n_init", minimum=1, maximum=100)
+        max_iter = check_int(self.max_iter, "max_iter", minimum=0, maximum=10**5)
+        if isinstance(X, np.ndarray) and X.ndim == 2:
+            X, Xdot = [X], [Xdot]
+        Xs = check_demos(X, "X", min_steps=1)
+        d = Xs[0].shape[1]
+        Vs = check_demos(Xdot, "Xdot", n_dims=d, min_steps=1)
+        if len(Xs) != len(Vs) or any(a.shape != b.shape for a, b in zip(Xs, Vs)):
+            raise ValueError("X and Xdot must hold the same number of samples in the same shapes")
+        target = np.mean([a[-1] for a in Xs], axis=0) if target is None else \
+            check_array(target, "target", shape=(d,))
+        rng = check_random_state(self.random_state)
+        x = np.concatenate(Xs) - target
+        v = np.concatenate(Vs)
+        s = float(np.sqrt(np.mean(np.sum(x * x, axis=1))))
+        if not s > 0:
+            raise ValueError("X must not lie entirely at the target")
+        nx = np.linalg.norm(x, axis=1)
+        nv = np.linalg.norm(v, axis=1)
+        keep = (nx > 1e-6 * nx.max()) & (nv > 1e-6 * max(nv.max(), 1e-300))
+        if not np.any(keep):
+            raise ValueError("Xdot must hold moving samples away from the target")
+        x, v, nv = x[keep] / s, v[keep], nv[keep]
+        idx = np.unique(np.linspace(0, len(x) - 1, min(len(x), _MAX_SAMPLES)).round().astype(int))
+        x, v, nv = x[idx], v[idx], nv[idx]
+        vhat = v / nv[:, None]
+        w = nv**2 / np.sum(nv**2)
+        # start: the convex LPV-DS estimate of a quadratic V (cvxpy + Clarabel)
+        P_lpv = estimate_lyapunov(x, v) if d > 1 else np.eye(1)
+        C0 = np.linalg.cholesky(P_lpv + 1e-9 * np.eye(d))
+        tril = np.tril_indices(d)
+        best = None
+        for trial in range(n_init):
+            theta = [C0[tril]]
+            for _ in range(L):
+                C = np.eye(d) * rng.uniform(0.2, 1.0) + 0.1 * np.tril(rng.normal(size=(d, d)))
+                theta += [C[tril], x[rng.integers(len(x))]]
+            theta = np.concatenate(theta)
+            if max_iter > 0:
+                res = minimize(_objective, theta, args=(x, vhat, w, margin, d, L), method="L-BFGS-B",
+                               options={"maxiter": max_iter})
+                theta = res.x
+            J = _objective(theta, x, vhat, w, margin, d, L)
+            if best is None or J < best[0]:
+                best = (J, theta)
+        J, theta = best
+        P0, P, mu = _unpack(theta, d, L)
+        g = wsaqf_gradient(x, P0, P, mu)
+        self.violation_ = float(np.mean(np.einsum("ij,ij->i", g, v) > 0))
+        self.objective_ = J
+        # back to the data's units: V_data(ξ) = V(x/s), exactly
+        self.P0_ = P0 / s**2
+        self.P_ = P / s**2
+        self.mu_ = mu * s
+        self.target_ = np.asarray(target, dtype=float)
+        self.n_features_in_ = d
+        return self
+
+    def _check_fitted(self):
+        if getattr(self, "P0_", None) is None:
+            check_fitted(self, "P0_")
+
+    def value(self, X):
+        """V(ξ), (n, d) -> (n,); 0 only at the target."""
+        self._check_fitted()
+        X = check_points(X, self.n_features_in_)
+        return wsaqf_value(X - self.target_, self.P0_, self.P_, self.mu_)
+
+    def gradient(self, X):
+        """∇V(ξ) (analytic), (n, d) -> (n, d); zero only at the target."""
+        self._check_fitted()
+        X = check_points(X, self.n_features_in_)
+        return wsaqf_gradient(X - self.target_, self.P0_, self.P_, self.mu_)
+
+    def lower_bound(self):
+        """λ_min(P₀): V(ξ) ≥ λ_min(P₀)‖ξ − ξ*‖² (positive definite, radially unbounded)."""
+        self._check_fitted()
+        return float(np.linalg.eigvalsh(self.P0_)[0])
+
+    def to_state(self):
+        self._check_fitted()
+        params = {"n_asymmetric": int(self.n_asymmetric), "margin": float(self.margin), "n_init": int(self.n_init),
+                  "max_iter": int(self.max_iter),
+                  "random_state": self.random_state if isinstance(self.random_state, (int, type(None))) else None,
+                  "violation_": self.violation_, "objective_": self.objective_}
+        return params, {"P0": self.P0_, "P": self.P_, "mu": self.mu_, "target": self.target_}
+
+    @classmethod
+    def from_state(cls, params, arrays):
+        model = cls(**{k: params[k] for k in ("n_asymmetric", "margin", "n_init", "max_iter", "random_state")})
+        target = check_array(arrays["target"], "target", ndim=1)
+        d = target.shape[0]
+        model.P0_ = check_array(arrays["P0"], "P0", shape=(d, d))
+        model.P_ = check_array(arrays["P"], "P", shape=(None, d, d))
+        model.mu_ = check_array(arrays["mu"], "mu", shape=(len(model.P_), d))
+        if np.linalg.eigvalsh(0.5 * (model.P0_ + model.P0_.T))[0] <= 0:
+            raise ValueError("model file holds a WSAQF whose P0 is not positive definite")
+        if len(model.P_) and np.linalg.eigvalsh(0.5 * (model.P_ + np.swapaxes(model.P_, 1, 2)))[:, 0].min() < \
+                -1e-12 * np.abs(model.P_).max():
+            raise ValueError("model file holds a WSAQF with an indefinite P_l")
+        model.target_ = target
+        model.n_features_in_ = d
+        model.violation_ = float(params["violation_"])
+        model.objective_ = float(params["objective_"])
+        return model
+
+
+@register
+class CLFDS(DynamicalSystem):
+    """GMR made globally asymptotically stable by a learned Lyapunov function (CLF-DM).
+
+    ξ̇ = F(ξ) = f(ξ) + u(ξ, f(ξ)) with f the GMR of ξ̇ on ξ (K Gaussians on [ξ, ξ̇], fitted
+    by EM in coordinates scaled as :class:`ds.seds.SEDS` scales them), V a :class:`WSAQF`
+    learned from the same demonstrations, and u the stabilizing command of
+    :mod:`ds.stabilizer` for V (the report's Eqs. 4-7 with ξ̄ the unit gradient of V) with
+    its rate term λ:
+
+        α = ḡᵀ f,  α' = α + λ‖ξ − ξ*‖,  u = −φ(α')(α' + ρ) ḡ,
+        V̇ = ∇VᵀF ≤ −λ ‖∇V‖ ‖ξ − ξ*‖ < 0   for every ξ ≠ ξ*.
+
+    u is zero wherever GMR already decreases V at the required rate (α' < −π/τ), so the
+    model is GMR along the demonstrations wherever they decrease V. The rate is stated in
+    the demonstrations' time scale: λ = ``rate`` / T, T the demonstrations' mean duration
+    (``duration_``; estimated from the samples, or (n_i − 1)·``dt`` when ``fit`` is given
+    dt). For V = ½‖ξ − ξ*‖² this bound makes the distance decay at least as e^{−λt}; for
+    the learned V it bounds the decrease of V by the same rate on its quadratic part.
+
+    Parameters
+    ----------
+    n_components : int
+        K, Gaussians of the GMR.
+    n_asymmetric : int
+        L, asymmetric terms of the WSAQF.
+    lyapunov_margin : float
+        ``margin`` of the WSAQF fit (cosine margin of the decrease along the demos).
+    rate : float
+        λ·T ≥ 0, the guaranteed decrease rate in units of 1/T.
+    kappa : float
+        κ_ξ / s_v > 0 (s_v the RMS demonstrated speed): the inward speed the command imposes
+        where f increases V, near the target.
+    sigma : float
+        σ_ξ · s_x > 0 (s_x the RMS distance of the demos to the target).
+    band : float
+        (π/τ) / s_v > 0: the margin band of the activation, relative to the RMS speed.
+    reg_covar : float
+        Added to the covariance diagonals in EM (scaled coordinates).
+    n_init : int
+        Starts of the WSAQF fit.
+    random_state : None, int or numpy.random.Generator
+
+    Attributes
+    ----------
+    gmm_ : probmp.gmm.GaussianMixture
+        Joint mixture over the scaled [(ξ − ξ*)/s_x, ξ̇/s_v].
+    lyapunov_ : WSAQF
+        The learned V (``value(X)``, ``gradient(X)``), in the data's units.
+    target_ : ndarray (d,)
+    scale_ : ndarray (2,)
+        (s_x, s_v).
+    duration_ : float
+        T, the demonstrations' mean duration (s).
+    stabilizer_params_ : dict
+        κ_ξ, κ_ξ̇ (0), σ_ξ, σ_ξ̇, τ and λ in the data's units.
+    extent_ : float
+        Largest range of the training positions over the dimensions.
+    radius_ : float
+        R, the largest distance of a training position from the target.
+    fit_time_ : float
+    n_features_in_ : int
+    """
+
+    rollout_method = "rk4"
+
+    def __init__(self, n_components=15, n_asymmetric=3, lyapunov_margin=0.1, rate=2.0, kappa=0.05, sigma=1.0,
+                 band=0.05, reg_covar=1e-4, n_init=2, random_state=None):
+        self.n_components = n_components
+        self.n_asymmetric = n_asymmetric
+        self.lyapunov_margin = lyapunov_margin
+        self.rate = rate
+        self.kappa = kappa
+        self.sigma = sigma
+        self.band = band
+        self.reg_covar = reg_covar
+        self.n_init = n_init
+        self.random_state = random_state
+
+    def fit(self, X, Xdot, target=None, dt=None):
+        """Fit GMR and the Lyapunov function to demonstrations.
+
+        Parameters
+        ----------
+        X : list of array_like, each (n_steps_i, d), or array (n_demos, n_steps, d)
+            Demonstrated positions ξ.
+        Xdot : same structure as X
+            Demonstrated velocities ξ̇.
+        target : array_like (d,), optional
+            ξ*; by default the demonstrations' common end point (they must end within 1% of
+            the data's extent of each other).
+        dt : float, optional
+            Sampling step of the demonstrations; by default estimated from them
+            (:func:`ds.lyapunov.demonstration_duration`).
+
+        Returns
+        -------
+        self
+        """
+        from probmp.gmm import GaussianMixture
+
+        t0 = time.perf_counter()
+        K = check_int(self.n_components, "n_components", minimum=1)
+        rate = check_positive(self.rate, "rate", strict=False)
+        kappa = check_positive(self.kappa, "kappa")
+        sigma = check_positive(self.sigma, "sigma")
+        band = check_positive(self.band, "band")
+        check_positive(self.reg_covar, "reg_covar", strict=False)
+        Xs = check_demos(X, "X")
+        d = Xs[0].shape[1]
+        Vs = check_demos(Xdot, "Xdot", n_dims=d)
+        if len(Xs) != len(Vs) or any(a.shape != b.shape for a, b in zip(Xs, Vs)):
+            raise ValueError("X and Xdot must hold the same number of demonstrations in the same shapes")
+        Xall, Vall = np.concatenate(Xs), np.concatenate(Vs)
+        if K > len(Xall):
+            raise ValueError(f"n_components={K} is larger than the number of samples ({len(Xall)})")
+        extent = float(np.max(Xall.max(axis=0) - Xall.min(axis=0)))
+        if target is None:
+            ends = np.array([a[-1] for a in Xs])
+            spread = float(np.max(np.linalg.norm(ends - ends.mean(axis=0), axis=1)))
+            if spread > _END_TOL * max(extent, 1e-300):
+                raise ValueError(f"the demonstrations in X do not end at a common point (end points spread "
+                                 f"{spread:.3g}, more than {_END_TOL:.0%} of the data extent {extent:.3g}); "
+                                 f"pass target explicitly")
+            target = ends.mean(axis=0)
+        else:
+            target = check_array(target, "target", shape=(d,))
+        T = demonstration_duration(Xs, Vs, dt)
+        rng = check_random_state(self.random_state)
+        x = Xall - target
+        s_x = float(np.sqrt(np.mean(np.sum(x * x, axis=1))))
+        s_v = float(np.sqrt(np.mean(np.sum(Vall * Vall, axis=1))))
+        if not (s_x > 0 and s_v > 0):
+            raise ValueError("the demonstrations must move: positions all at the target or velocities all zero")
+        gmm = GaussianMixture(n_components=K, reg_covar=self.reg_covar,
+                              random_state=int(rng.integers(2**31 - 1))).fit(np.hstack([x / s_x, Vall / s_v]))
+        lyap = WSAQF(n_asymmetric=self.n_asymmetric, margin=self.lyapunov_margin, n_init=self.n_init,
+                     random_state=int(rng.integers(2**31 - 1))).fit(Xs, Vs, target=target)
+        self.gmm_ = gmm
+        self.lyapunov_ = lyap
+        self.target_ = np.asarray(target, dtype=float)
+        self.scale_ = np.array([s_x, s_v])
+        self.duration_ = T
+        self.extent_ = extent
+        self.radius_ = float(np.max(np.linalg.norm(x, axis=1)))
+        self.position_gmm_ = gmm.marginal(np.arange(d))
+        self.density_floor_ = float(np.percentile(self.position_gmm_.log_likelihood(x / s_x), 1.0))
+        self.stabilizer_params_ = {"kappa_xi": kappa * s_v, "kappa_xidot": 0.0, "sigma_xi": sigma / s_x,
+                                   "sigma_xidot": 1.0 / s_v, "tau": np.pi / (band * s_v), "rate": rate / T}
+        self.n_features_in_ = d
+        self.fit_time_ = time.perf_counter() - t0
+        return self
+
+    def _check_fitted(self):
+        if getattr(self, "lyapunov_", None) is None:
+            check_fitted(self, "lyapunov_")
+
+    def attractor(self):
+        """The target ξ*, shape (d,)."""
+        self._check_fitted()
+        return self.target_
+
+    def gmr(self, X):
+        """The unstabilized GMR field f(ξ), (n, d) -> (n, d)."""
+        self._check_fitted()
+        return self._gmr(check_points(X, self.n_features_in_))
+
+    def _gmr(self, X):
+        d = self.n_features_in_
+        s_x, s_v = self.scale_
+        return s_v * self.gmm_.regress((X - self.target_) / s_x, self._in, self._out)
+
+    @property
+    def _in(self):
+        return np.arange(self.n_features_in_)
+
+    @property
+    def _out(self):
+        return np.arange(self.n_features_in_, 2 * self.n_features_in_)
+
+    def command(self, X):
+        """The stabilizing command u(ξ, f(ξ)) for the learned V, (n, d) -> (n, d)."""
+        self._check_fitted()
+        X = check_points(X, self.n_features_in_)
+        return self._F(X) - self._gmr(X)
+
+    def predict(self, X):
+        """Stabilized velocity F(ξ) = f(ξ) + u(ξ, f(ξ)), (n, d) or (d,) -> (n, d)."""
+        self._check_fitted()
+        return self._F(check_points(X, self.n_features_in_))
+
+    def _F(self, X):
+        f = self._gmr(X)
+        lyap = self.lyapunov_
+        g = wsaqf_gradient(X - self.target_, lyap.P0_, lyap.P_, lyap.mu_)
+        params = self.stabilizer_params_
+        rate = params["rate"]
+        if rate > 0:
+            # the rate acts away from the demonstrations: 0 where the GMM's density of the
+            # positions is that of the data (log-density above its 1st percentile on the
+            # training samples), λ where it is lower by d nats or more, a smoothstep between
+            t = np.clip((self.density_floor_ - self._log_density(X)) / self.n_features_in_, 0.0, 1.0)
+            rate = rate * (t * t * (3.0 - 2.0 * t))
+        u, _ = command_core(X, f, self.target_, params["kappa_xi"], params["kappa_xidot"], params["sigma_xi"],
+                            params["sigma_xidot"], params["tau"], gradient=g, rate=rate)
+        return f + u
+
+    def _log_density(self, X):
+        return self.position_gmm_.log_likelihood((X - self.target_) / self.scale_[0])
+
+    def _field(self):
+        self._check_fitted()
+        return self._F
+
+    def lyapunov_derivative(self, X):
+        """V̇ = ∇V(ξ)ᵀ F(ξ) for the learned V, shape (n,)."""
+        self._check_fitted()
+        X = check_points(X, self.n_features_in_)
+        return np.einsum("ij,ij->i", self.lyapunov_.gradient(X), self._F(X))
+
+    def to_state(self):
+        from probmp import io
+
+        self._check_fitted()
+        gmm_entry, arrays = io.pack(self.gmm_, "gmm")
+        lyap_entry, lyap_arrays = io.pack(self.lyapunov_, "lyapunov")
+        arrays.update(lyap_arrays)
+        arrays.update({"target": self.target_, "scale": self.scale_})
+        params = self.get_params(deep=False)
+        if not isinstance(params["random_state"], (int, type(None))):
+            params["random_state"] = None
+        params.update(gmm=gmm_entry, lyapunov=lyap_entry, duration_=float(self.duration_),
+                      extent_=float(self.extent_), radius_=float(self.radius_),
+                      density_floor_=float(self.density_floor_),
+                      stabilizer_params_={k: float(v) for k, v in self.stabilizer_params_.items()})
+        return params, arrays
+
+    @classmethod
+    def from_state(cls, params, arrays):
+        from probmp import io
+
+        model = cls(**{k: params[k] for k in ("n_components", "n_asymmetric", "lyapunov_margin", "rate", "kappa",
+                                              "sigma", "band", "reg_covar", "n_init", "random_state")})
+        model.gmm_ = io.unpack(params["gmm"], arrays, "gmm")
+        model.lyapunov_ = io.unpack(params["lyapunov"], arrays, "lyapunov")
+        model.target_ = check_array(arrays["target"], "target", ndim=1)
+        model.scale_ = check_array(arrays["scale"], "scale", shape=(2,), positive=True)
+        model.duration_ = float(params["duration_"])
+        model.extent_ = float(params["extent_"])
+        model.radius_ = float(params["radius_"])
+        model.density_floor_ = float(params["density_floor_"])
+        model.position_gmm_ = model.gmm_.marginal(np.arange(model.target_.shape[0]))
+        model.stabilizer_params_ = dict(params["stabilizer_params_"])
+        model.n_features_in_ = model.target_.shape[0]
+        return model
