@@ -11,10 +11,18 @@ unnormalised DTW distance and the swept error area against it; the fit time
 the anchors below. The same is done for plain, unconstrained GMR with the same
 number of Gaussians (EM on [ξ, ξ̇], scaled as SEDS scales it).
 
-For every SEDS model the benchmark also checks the certificate and integrates 1000
-random starts, uniform in a box twice the demonstrations' extent (same centre), until
-they are within 1% of that extent from the target (RK4, step 1/(2 max_k ‖A_k‖),
-at most ``--max-steps`` steps).
+``--model clfds`` fits :class:`ds.clf.CLFDS` (GMR + learned WSAQF Lyapunov function + the
+stabilizing command) instead of SEDS and writes its summary under the same keys as SEDS's
+(``seds_test_rmse`` …, with ``"model": "clfds"``); it adds, per shape, the error of its own
+unstabilized GMR, the largest V̇ at 10⁴ random points in a box ten times the extent, the
+smallest V(ξ)/‖ξ − ξ*‖² on a dense sample, and the cost of one query at one point against
+the benchmark's GMR at the same point.
+
+For every model the benchmark also checks stability in the demonstrations' time scale: 1000
+random starts, uniform in a box twice the demonstrations' extent (same centre), are
+integrated for 3 × the training demonstrations' mean duration (RK4; step the demos' step,
+for SEDS at most 1/(2 max_k ‖A_k‖)); a start has converged if it ends within 1% of the
+extent from the target (issue 22).
 
 Usage::
 
@@ -73,8 +81,23 @@ def _scores(f, rollout, X, V, dt):
             "dtw": float(np.mean(dtw)), "area": float(np.mean(area))}
 
 
-def run_shape(name, n_starts=1000, max_steps=20000, seed=0, seds_params=None):
-    """Fit SEDS and GMR on one shape; return a dict of numbers."""
+def _query_ratio(model_f, gmr_f, x, n=2000):
+    """Median time of one query of model_f at the single point x over that of gmr_f (interleaved)."""
+    a, b = [], []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        model_f(x)
+        t1 = time.perf_counter()
+        gmr_f(x)
+        t2 = time.perf_counter()
+        a.append(t1 - t0)
+        b.append(t2 - t1)
+    return {"model_s": float(np.median(a)), "gmr_s": float(np.median(b)), "ratio": float(np.median(a) / np.median(b))}
+
+
+def run_shape(name, n_starts=1000, max_steps=20000, seed=0, seds_params=None, model_name="seds"):
+    """Fit SEDS (or CLFDS) and GMR on one shape; return a dict of numbers."""
+    from ds.clf import CLFDS
     from ds.datasets.lasa import MULTI_PATTERN_NAMES, load_lasa
     from ds.seds import SEDS
     from probmp.gmm import GaussianMixture
@@ -90,13 +113,22 @@ def run_shape(name, n_starts=1000, max_steps=20000, seed=0, seds_params=None):
     Xtr, Vtr = [X[i] for i in train], [V[i] for i in train]
     out = {"shape": name, "multi": multi}
 
-    model = SEDS(random_state=seed, **(seds_params or {}))
+    out["model"] = model_name
+    if model_name == "clfds":
+        model = CLFDS(random_state=seed, **(seds_params or {}))
+    else:
+        model = SEDS(random_state=seed, **(seds_params or {}))
     t0 = time.perf_counter()
-    model.fit(Xtr, Vtr)
+    model.fit(Xtr, Vtr, dt=dt)
     out["fit_time"] = time.perf_counter() - t0
-    out["certificate"] = model.certificate()
-    out["certified"] = bool(model.certificate() <= -model.margin_ < 0)
-    out["n_components"] = int(len(model.weights_))
+    if model_name == "clfds":
+        out["certificate"] = float("nan")       # the command certifies V̇ < 0 by construction
+        out["certified"] = True
+        out["n_components"] = int(model.n_components)
+    else:
+        out["certificate"] = model.certificate()
+        out["certified"] = bool(model.certificate() <= -model.margin_ < 0)
+        out["n_components"] = int(len(model.weights_))
 
     def seds_roll(starts, h, n):
         return model.rollout(starts, h, n_steps=n, tol=0)
@@ -105,27 +137,42 @@ def run_shape(name, n_starts=1000, max_steps=20000, seed=0, seds_params=None):
         if idx:
             out[split] = _scores(model.predict, seds_roll, [X[i] for i in idx], [V[i] for i in idx], dt)
 
-    # convergence from random starts in a box twice the demonstrations' extent
+    # convergence from random starts in a box twice the demonstrations' extent, within 3 T
     allx = np.concatenate(Xtr)
     lo, hi = allx.min(axis=0), allx.max(axis=0)
     extent = float(np.max(hi - lo))
     rng = np.random.default_rng(seed)
     starts = 0.5 * (lo + hi) + rng.uniform(-1, 1, size=(n_starts, allx.shape[1])) * (hi - lo)
-    h = 0.5 / max(float(np.max(np.linalg.norm(model.A_, ord=2, axis=(1, 2)))), 1e-12)
+    duration = float(np.mean([(len(p) - 1) * dt for p in Xtr]))
+    h = dt
+    if model_name == "seds":
+        h = min(dt, 0.5 / max(float(np.max(np.linalg.norm(model.A_, ord=2, axis=(1, 2)))), 1e-12))
+    n_steps = min(int(np.ceil(3.0 * duration / h)), max_steps)
     tol = 0.01 * extent
     t0 = time.perf_counter()
     x = starts
     steps = 0
-    while steps < max_steps:
-        chunk = min(500, max_steps - steps)
-        x = model.rollout(x, h, n_steps=chunk, tol=tol)[:, -1]
+    while steps < n_steps:
+        chunk = min(500, n_steps - steps)
+        x = model.rollout(x, h, n_steps=chunk)[:, -1]
         steps += chunk
-        if np.all(np.linalg.norm(x - model.target_, axis=1) <= tol):
-            break
     dist = np.linalg.norm(x - model.target_, axis=1)
     out["convergence"] = {"n_starts": n_starts, "converged": int(np.sum(dist <= tol)),
                           "max_final_distance_over_extent": float(dist.max() / extent),
-                          "steps": steps, "step": h, "time": time.perf_counter() - t0}
+                          "steps": steps, "step": h, "horizon_over_duration": steps * h / duration,
+                          "time": time.perf_counter() - t0}
+    if model_name == "clfds":
+        far = model.target_ + rng.uniform(-5, 5, size=(10_000, allx.shape[1])) * extent
+        dense = model.target_ + rng.uniform(-1, 1, size=(10_000, allx.shape[1])) * 2 * extent
+        r2 = np.sum((dense - model.target_) ** 2, axis=1)
+        out["lyapunov"] = {"vdot_far_max": float(np.max(model.lyapunov_derivative(far))),
+                           "value_over_r2_min": float(np.min(model.lyapunov_.value(dense) / r2)),
+                           "lower_bound": model.lyapunov_.lower_bound(),
+                           "train_violation": model.lyapunov_.violation_}
+        xs, vs = np.concatenate([X[i] for i in (test or train)]), np.concatenate([V[i] for i in (test or train)])
+        from ds.metrics import velocity_rmse
+
+        out["own_gmr_rmse"] = velocity_rmse(model.gmr(xs), vs)
 
     # plain unconstrained GMR, same K, same scaling
     t0 = time.perf_counter()
@@ -148,6 +195,7 @@ def run_shape(name, n_starts=1000, max_steps=20000, seed=0, seds_params=None):
     for split, idx in (("train", train), ("test", test)):
         if idx:
             out["gmr"][split] = _scores(gmr_f, gmr_roll, [X[i] for i in idx], [V[i] for i in idx], dt)
+    out["query"] = _query_ratio(model.predict, gmr_f, Xtr[0][len(Xtr[0]) // 3][None])
     return out
 
 
@@ -174,6 +222,13 @@ def summarise(results):
             for metric in ("rmse", "direction", "dtw", "area"):
                 summary[f"{method}_{split}_{metric}"] = _mean_std(single, *prefix, split, metric)
     summary["gmr_fit_time_median"] = float(np.median([r["gmr"]["fit_time"] for r in results]))
+    summary["model"] = results[0].get("model", "seds") if results else "seds"
+    summary["query_ratio_max"] = float(np.max([r["query"]["ratio"] for r in results]))
+    summary["converged_fraction_min"] = float(np.min([r["convergence"]["converged"] / r["convergence"]["n_starts"]
+                                                      for r in results]))
+    if all("lyapunov" in r for r in results):
+        summary["vdot_far_max"] = float(np.max([r["lyapunov"]["vdot_far_max"] for r in results]))
+        summary["value_over_r2_min"] = float(np.min([r["lyapunov"]["value_over_r2_min"] for r in results]))
     return summary
 
 
@@ -201,7 +256,8 @@ def print_table(results, summary, file=sys.stdout):
     print(f"{'method':42s} {'RMSE':>14s} {'direction':>16s} {'DTW':>16s} {'area':>16s}", file=file)
     cfg = "defaults" if s.get("seds_params", "defaults") == "defaults" else \
         ", ".join(f"{k}={v}" for k, v in s["seds_params"].items())
-    for label, key in ((f"SEDS (ours, {cfg}), train", "seds_train"), (f"SEDS (ours, {cfg}), test", "seds_test"),
+    mname = {"seds": "SEDS", "clfds": "CLFDS"}[s.get("model", "seds")]
+    for label, key in ((f"{mname} (ours, {cfg}), train", "seds_train"), (f"{mname} (ours, {cfg}), test", "seds_test"),
                        ("plain GMR (unconstrained), train", "gmr_train"), ("plain GMR (unconstrained), test", "gmr_test")):
         print(f"{label:42s} {_fmt(s[key + '_rmse']):>14s} {_fmt(s[key + '_direction'], 3):>16s} "
               f"{_fmt(s[key + '_dtw'], 0):>16s} {_fmt(s[key + '_area'], 0):>16s}", file=file)
@@ -212,7 +268,12 @@ def print_table(results, summary, file=sys.stdout):
     print("", file=file)
     print(f"fit time per shape (GMM included): median {s['fit_time_median']:.3f} s, max {s['fit_time_max']:.3f} s; "
           f"GMR median {s['gmr_fit_time_median']:.3f} s", file=file)
-    print(f"certified: {s['all_certified']}; all random starts converged: {s['all_converged']}", file=file)
+    print(f"certified: {s['all_certified']}; all random starts converged within 3 T: {s['all_converged']} "
+          f"(smallest converged fraction {s['converged_fraction_min']:.3f}); one-point query cost over GMR's: "
+          f"max {s['query_ratio_max']:.2f}", file=file)
+    if "vdot_far_max" in s:
+        print(f"learned V: max V-dot at 10^4 far points per shape {s['vdot_far_max']:.3g}; "
+              f"min V/|x|^2 on a dense sample {s['value_over_r2_min']:.3g}", file=file)
 
 
 def main(argv=None):
@@ -223,8 +284,9 @@ def main(argv=None):
     parser.add_argument("--jobs", type=int, default=1, help="parallel jobs over shapes (joblib)")
     parser.add_argument("--json", default=None, help="write the results to this JSON file")
     parser.add_argument("--n-starts", type=int, default=1000, help="random starts of the convergence check")
-    parser.add_argument("--max-steps", type=int, default=20000, help="step limit of the convergence check")
+    parser.add_argument("--max-steps", type=int, default=20000, help="step limit of the convergence check (3 T)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--model", default="seds", choices=("seds", "clfds"), help="the certified model")
     parser.add_argument("--n-components", type=int, default=None, help="override SEDS's default K")
     parser.add_argument("--objective", default=None, choices=("mse", "likelihood"))
     parser.add_argument("--no-refine", action="store_true")
@@ -233,17 +295,19 @@ def main(argv=None):
     params = {}
     if args.n_components is not None:
         params["n_components"] = args.n_components
+    if args.model == "clfds" and (args.objective is not None or args.no_refine):
+        parser.error("--objective and --no-refine are options of --model seds")
     if args.objective is not None:
         params["objective"] = args.objective
     if args.no_refine:
         params["refine"] = False
     t0 = time.perf_counter()
     if args.jobs == 1:
-        results = [run_shape(n, args.n_starts, args.max_steps, args.seed, params) for n in names]
+        results = [run_shape(n, args.n_starts, args.max_steps, args.seed, params, args.model) for n in names]
     else:
         from joblib import Parallel, delayed
 
-        results = Parallel(n_jobs=args.jobs)(delayed(run_shape)(n, args.n_starts, args.max_steps, args.seed, params)
+        results = Parallel(n_jobs=args.jobs)(delayed(run_shape)(n, args.n_starts, args.max_steps, args.seed, params, args.model)
                                              for n in names)
     summary = summarise(results)
     summary["wall_time"] = time.perf_counter() - t0

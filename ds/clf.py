@@ -60,7 +60,7 @@ __all__ = ["WSAQF", "CLFDS", "wsaqf_value", "wsaqf_gradient"]
 _MIN_EIG_P0 = 0.25      # P₀ = (1 − a) d LLᵀ/trace(LLᵀ) + a I: trace d and λ_min(P₀) ≥ a (a bounded condition
 #                         number: a decreasing V then keeps a path within √(cond) of its start's distance)
 _MAX_SAMPLES = 400      # at most about this many samples enter the Lyapunov fit
-_REG = 3e-2            # weight of the penalty Σ_l ‖P_l‖²_F (scaled coordinates, trace P₀ = d)
+_REG = 1e-3            # weight of the penalty Σ_l ‖P_l‖²_F (scaled coordinates, trace P₀ = d)
 _END_TOL = 1e-2         # demos "end at a common point" within this fraction of the data extent
 
 
@@ -449,7 +449,9 @@ class CLFDS(DynamicalSystem):
         self.extent_ = extent
         self.radius_ = float(np.max(np.linalg.norm(x, axis=1)))
         self.position_gmm_ = gmm.marginal(np.arange(d))
-        self.density_floor_ = float(np.percentile(self.position_gmm_.log_likelihood(x / s_x), 1.0))
+        self._density_cache = None
+        self.scale_ = np.array([s_x, s_v])
+        self.density_floor_ = float(np.percentile(self._log_density(Xall), 1.0))
         self.stabilizer_params_ = {"kappa_xi": kappa * s_v, "kappa_xidot": 0.0, "sigma_xi": sigma / s_x,
                                    "sigma_xidot": 1.0 / s_v, "tau": np.pi / (band * s_v), "rate": rate / T}
         self.n_features_in_ = d
@@ -495,23 +497,67 @@ class CLFDS(DynamicalSystem):
         return self._F(check_points(X, self.n_features_in_))
 
     def _F(self, X):
+        """F on validated rows: GMR, the gradient of V, the rate weight and the command.
+
+        The command is :func:`ds.stabilizer.command_core` with κ_ξ̇ = 0, written out here in
+        plain numpy (ordinary norms: the scaled norms of :mod:`ds.scaled` cost more than the
+        GMR of a single point); the tests check that the two agree.
+        """
+        p = self.stabilizer_params_
         f = self._gmr(X)
+        x = X - self.target_
         lyap = self.lyapunov_
-        g = wsaqf_gradient(X - self.target_, lyap.P0_, lyap.P_, lyap.mu_)
-        params = self.stabilizer_params_
-        rate = params["rate"]
-        if rate > 0:
-            # the rate acts away from the demonstrations: 0 where the GMM's density of the
-            # positions is that of the data (log-density above its 1st percentile on the
-            # training samples), λ where it is lower by d nats or more, a smoothstep between
-            t = np.clip((self.density_floor_ - self._log_density(X)) / self.n_features_in_, 0.0, 1.0)
-            rate = rate * (t * t * (3.0 - 2.0 * t))
-        u, _ = command_core(X, f, self.target_, params["kappa_xi"], params["kappa_xidot"], params["sigma_xi"],
-                            params["sigma_xidot"], params["tau"], gradient=g, rate=rate)
+        g = wsaqf_gradient(x, lyap.P0_, lyap.P_, lyap.mu_)
+        r = np.sqrt(np.einsum("ij,ij->i", x, x))
+        gn = np.sqrt(np.einsum("ij,ij->i", g, g))
+        gh = g / np.where(gn > 0.0, gn, 1.0)[:, None]
+        alpha = np.einsum("ij,ij->i", gh, f)
+        excess = alpha + self.rate_weight(X, validated=True) * r
+        tau = p["tau"]
+        phi = np.where(excess > 0.0, 1.0, 0.5 * (1.0 + np.cos(tau * np.clip(excess, -np.pi / tau, 0.0))))
+        phi = np.where(excess < -np.pi / tau, 0.0, phi)
+        rho = p["kappa_xi"] * np.exp(-p["sigma_xi"] * r)
+        u = -(phi * (excess + rho))[:, None] * gh
+        at_target = r == 0.0
+        if at_target.any():
+            u[at_target] = -f[at_target]
         return f + u
 
+    def rate_weight(self, X, validated=False):
+        """λ(ξ), the rate of the command at each point, (n, d) -> (n,).
+
+        0 where the GMM's density of the positions is that of the data (log-density above its
+        1st percentile on the training samples), λ = ``rate``/T where it is lower by d nats or
+        more, a smoothstep between: continuous in ξ, so the command stays continuous.
+        """
+        if not validated:
+            self._check_fitted()
+            X = check_points(X, self.n_features_in_)
+        lam = self.stabilizer_params_["rate"]
+        if lam == 0:
+            return np.zeros(len(X))
+        t = np.clip((self.density_floor_ - self._log_density(X)) / self.n_features_in_, 0.0, 1.0)
+        return lam * (t * t * (3.0 - 2.0 * t))
+
     def _log_density(self, X):
-        return self.position_gmm_.log_likelihood((X - self.target_) / self.scale_[0])
+        """log p(ξ) of the positions' mixture (scaled coordinates, constants dropped)."""
+        Y = (X - self.target_) / self.scale_[0]
+        means, W, c = self._density_terms
+        z = np.einsum("kij,nkj->nki", W, Y[:, None, :] - means[None])
+        e = c[None] - 0.5 * np.einsum("nki,nki->nk", z, z)
+        top = e.max(axis=1)
+        return top + np.log(np.sum(np.exp(e - top[:, None]), axis=1))
+
+    @property
+    def _density_terms(self):
+        terms = getattr(self, "_density_cache", None)
+        if terms is None:
+            gm = self.position_gmm_
+            L = np.linalg.cholesky(gm.covariances_)
+            W = np.linalg.inv(L)                                   # Σ_k⁻¹ = W_kᵀ W_k
+            c = np.log(gm.weights_) - np.sum(np.log(np.diagonal(L, axis1=1, axis2=2)), axis=1)
+            terms = self._density_cache = (gm.means_, W, c)
+        return terms
 
     def _field(self):
         self._check_fitted()
@@ -555,6 +601,7 @@ class CLFDS(DynamicalSystem):
         model.radius_ = float(params["radius_"])
         model.density_floor_ = float(params["density_floor_"])
         model.position_gmm_ = model.gmm_.marginal(np.arange(model.target_.shape[0]))
+        model._density_cache = None
         model.stabilizer_params_ = dict(params["stabilizer_params_"])
         model.n_features_in_ = model.target_.shape[0]
         return model

@@ -64,7 +64,7 @@ import time
 import numpy as np
 
 from ds.base import STEP_RULES, DynamicalSystem
-from ds.lyapunov import certificate as _certificate, estimate_lyapunov
+from ds.lyapunov import certificate as _certificate, demonstration_duration, estimate_lyapunov
 from ds.seds_mixture import precision_factors, residual_covariances, responsibilities
 from ds.seds_refine import refine
 from ds.seds_sdp import solve_stable_systems
@@ -102,6 +102,14 @@ class SEDS(DynamicalSystem):
         in the data's units, with trace(P) = d). Then V̇ ≤ −margin_ ‖ξ − ξ*‖², so V
         decays at least at the rate margin_/λ_max(P): a larger margin guarantees
         faster convergence far from the data at a small cost in accuracy.
+    rate : float
+        Required convergence rate in the demonstrations' time scale, ≥ 0: the certified
+        margin is at least ``rate``/T, T the demonstrations' mean duration (``duration_``,
+        :func:`ds.lyapunov.demonstration_duration`; exact when ``fit`` is given ``dt``), so
+        V(ξ(t)) ≤ V(ξ(0)) exp(−rate · t / (T λ_max(P))) along every path, whatever the
+        data's units. The default 1.5 makes every rollout from a box twice the
+        demonstrations' extent reach 1% of the extent within 3 T on LASA (issue 22);
+        0 keeps only ``margin``.
     refine : bool
         Run the nonconvex refinement after the convex initialisation.
     max_iter : int
@@ -131,7 +139,9 @@ class SEDS(DynamicalSystem):
     gmm_ : probmp.gmm.GaussianMixture
         Joint mixture over [ξ, ξ̇], dimensions 0..d−1 positions, d..2d−1 velocities.
     margin_ : float
-        Certified margin in the data's units.
+        Certified margin in the data's units: max(margin · s_v/s_x, rate/T).
+    duration_ : float
+        T, the demonstrations' mean duration (s).
     extent_ : float
         Largest range of the training positions over the dimensions.
     fit_time_ : float
@@ -153,12 +163,13 @@ class SEDS(DynamicalSystem):
 
     rollout_method = "rk4"
 
-    def __init__(self, n_components=15, objective="likelihood", lyapunov="learned", margin=5e-2,
+    def __init__(self, n_components=15, objective="likelihood", lyapunov="learned", margin=5e-2, rate=1.5,
                  refine=True, max_iter=100, solver="CLARABEL", random_state=None):
         self.n_components = n_components
         self.objective = objective
         self.lyapunov = lyapunov
         self.margin = margin
+        self.rate = rate
         self.refine = refine
         self.max_iter = max_iter
         self.solver = solver
@@ -175,6 +186,7 @@ class SEDS(DynamicalSystem):
             raise ValueError(f"lyapunov must be 'learned' or 'identity', got {self.lyapunov!r}")
         if check_positive(self.margin, "margin") > _MAX_MARGIN:
             raise ValueError(f"margin must be <= {_MAX_MARGIN:g} (relative to the data's rate), got {self.margin!r}")
+        check_positive(self.rate, "rate", strict=False)
         if not isinstance(self.max_iter, (int, np.integer)) or self.max_iter < 0:
             raise ValueError(f"max_iter must be a non-negative integer, got {self.max_iter!r}")
         if not isinstance(self.solver, str):
@@ -194,7 +206,7 @@ class SEDS(DynamicalSystem):
         return X
 
     # -------------------------------------------------------------------- fit
-    def fit(self, X, Xdot, target=None) -> "SEDS":
+    def fit(self, X, Xdot, target=None, dt=None) -> "SEDS":
         """Fit the model to demonstrations.
 
         Parameters
@@ -206,6 +218,9 @@ class SEDS(DynamicalSystem):
         target : array_like (d,), optional
             Target ξ*. By default the demonstrations' common end point; they must
             all end within 1% of the data's extent of each other, else ``ValueError``.
+        dt : float, optional
+            Sampling step of the demonstrations, for their duration T (the time scale of
+            ``rate``); estimated from the samples by default.
 
         Returns
         -------
@@ -254,7 +269,9 @@ class SEDS(DynamicalSystem):
             raise ValueError("the demonstrations must move: positions all at the target or velocities all zero")
         x = x / s_x
         v = Vall / s_v
-        margin = float(self.margin)
+        duration = demonstration_duration(X, Xdot, dt)
+        # the margin in the scaled units: the larger of margin and rate/T (times s_x/s_v)
+        margin = min(max(float(self.margin), float(self.rate) * s_x / (s_v * duration)), _MAX_MARGIN)
 
         # 1. EM on [x, v]
         from probmp.gmm import GaussianMixture
@@ -299,7 +316,7 @@ class SEDS(DynamicalSystem):
         fitted = {"weights_": weights / weights.sum(), "means_": s_x * means + target,
                   "covariances_": s_x**2 * covs, "A_": rate * A, "P_": P,
                   "target_": np.asarray(target, dtype=float), "noise_": s_v**2 * noise,
-                  "margin_": margin * rate, "extent_": extent, "n_features_in_": d, "n_iter_": n_iter}
+                  "margin_": margin * rate, "extent_": extent, "duration_": duration, "n_features_in_": d, "n_iter_": n_iter}
         worst = _certificate(fitted["A_"], fitted["P_"])
         if not worst <= -fitted["margin_"]:
             raise RuntimeError(f"SEDS fit produced a model whose certificate {worst:.3g} fails the required "
@@ -445,7 +462,8 @@ class SEDS(DynamicalSystem):
             params["random_state"] = int(params["random_state"])
         params.update(n_components=int(self.n_components), margin=float(self.margin),
                       max_iter=int(self.max_iter), refine=bool(self.refine),
-                      margin_=float(self.margin_), extent_=float(self.extent_), n_iter_=int(self.n_iter_))
+                      rate=float(self.rate), margin_=float(self.margin_), extent_=float(self.extent_),
+                      duration_=float(self.duration_), n_iter_=int(self.n_iter_))
         arrays = {"weights": self.weights_, "means": self.means_, "covariances": self.covariances_,
                   "A": self.A_, "P": self.P_, "target": self.target_, "noise": self.noise_}
         return params, arrays
@@ -454,6 +472,7 @@ class SEDS(DynamicalSystem):
     def from_state(cls, params, arrays):
         own = {k: params[k] for k in ("n_components", "objective", "lyapunov", "margin", "refine",
                                       "max_iter", "solver", "random_state")}
+        own["rate"] = params.get("rate", 0.0)           # files of the previous layout: margin only
         model = cls(**own)
         cls._check_params(model)          # the class's own checks, on the instance built here
         model.weights_ = check_array(arrays["weights"], "weights", ndim=1)
@@ -467,6 +486,7 @@ class SEDS(DynamicalSystem):
         model.noise_ = check_array(arrays["noise"], "noise", shape=(K, d, d))
         model.margin_ = float(params["margin_"])
         model.extent_ = float(params["extent_"])
+        model.duration_ = float(params.get("duration_", float("nan")))
         model.n_iter_ = int(params["n_iter_"])
         model.n_features_in_ = d
         cls._finalize(model)
