@@ -16,6 +16,8 @@ from importlib import import_module
 _EXPORTS = {
     "DynamicalSystem": "ds.base",
     "SEDS": "ds.seds",
+    "CLFDS": "ds.clf",
+    "WSAQF": "ds.clf",
     "Stabilized": "ds.stabilizer",
     "activation": "ds.stabilizer",
     "stabilizing_command": "ds.stabilizer",

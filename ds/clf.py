@@ -49,22 +49,24 @@ import time
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from ds.base import DynamicalSystem
+from ds.base import STEP_RULES, DynamicalSystem
 from ds.lyapunov import demonstration_duration, estimate_lyapunov
-from ds.stabilizer import check_points, command_core
+from ds.stabilizer import check_points
 from probmp.io import register
 from probmp.validation import check_array, check_demos, check_fitted, check_int, check_positive, check_random_state
 
-__all__ = ["WSAQF", "CLFDS", "wsaqf_value", "wsaqf_gradient"]
+__all__ = ["WSAQF", "CLFDS"]
 
 _MIN_EIG_P0 = 0.25      # P₀ = (1 − a) d LLᵀ/trace(LLᵀ) + a I: trace d and λ_min(P₀) ≥ a (a bounded condition
 #                         number: a decreasing V then keeps a path within √(cond) of its start's distance)
 _MAX_SAMPLES = 400      # at most about this many samples enter the Lyapunov fit
 _REG = 1e-3            # weight of the penalty Σ_l ‖P_l‖²_F (scaled coordinates, trace P₀ = d)
+_DENSITY_SLACK = 2.0    # nats below the data's 1st-percentile log-density before the rate term starts
+_MAX_SUBSTEPS = 16     # finest subdivision of a rollout step along which V would increase
 _END_TOL = 1e-2         # demos "end at a common point" within this fraction of the data extent
 
 
-def wsaqf_value(x, P0, P, mu):
+def _wsaqf_value(x, P0, P, mu):
     """V(x) of the WSAQF, x relative to the target.
 
     Parameters
@@ -89,9 +91,9 @@ def wsaqf_value(x, P0, P, mu):
     return v
 
 
-def wsaqf_gradient(x, P0, P, mu):
+def _wsaqf_gradient(x, P0, P, mu):
     """∇V(x) of the WSAQF (analytic), x relative to the target; same arguments as
-    :func:`wsaqf_value`; returns (n, d)."""
+    :func:`_wsaqf_value`; returns (n, d)."""
     g = 2.0 * x @ P0
     if len(P):
         Px = np.einsum("lij,nj->lni", P, x)                      # P_l x
@@ -124,7 +126,7 @@ def _unpack(theta, d, L):
 
 def _objective(theta, x, vhat, w, margin, d, L):
     P0, P, mu = _unpack(theta, d, L)
-    g = wsaqf_gradient(x, P0, P, mu)
+    g = _wsaqf_gradient(x, P0, P, mu)
     gn = np.sqrt(np.einsum("ij,ij->i", g, g))
     cos = np.einsum("ij,ij->i", g, vhat) / np.maximum(gn, 1e-300)
     # the penalty keeps the asymmetric terms from dominating P₀ (a steep, narrow valley of V
@@ -243,7 +245,7 @@ class WSAQF(BaseEstimator):
                 best = (J, theta)
         J, theta = best
         P0, P, mu = _unpack(theta, d, L)
-        g = wsaqf_gradient(x, P0, P, mu)
+        g = _wsaqf_gradient(x, P0, P, mu)
         self.violation_ = float(np.mean(np.einsum("ij,ij->i", g, v) > 0))
         self.objective_ = J
         # back to the data's units: V_data(ξ) = V(x/s), exactly
@@ -262,13 +264,13 @@ class WSAQF(BaseEstimator):
         """V(ξ), (n, d) -> (n,); 0 only at the target."""
         self._check_fitted()
         X = check_points(X, self.n_features_in_)
-        return wsaqf_value(X - self.target_, self.P0_, self.P_, self.mu_)
+        return _wsaqf_value(X - self.target_, self.P0_, self.P_, self.mu_)
 
     def gradient(self, X):
         """∇V(ξ) (analytic), (n, d) -> (n, d); zero only at the target."""
         self._check_fitted()
         X = check_points(X, self.n_features_in_)
-        return wsaqf_gradient(X - self.target_, self.P0_, self.P_, self.mu_)
+        return _wsaqf_gradient(X - self.target_, self.P0_, self.P_, self.mu_)
 
     def lower_bound(self):
         """λ_min(P₀): V(ξ) ≥ λ_min(P₀)‖ξ − ξ*‖² (positive definite, radially unbounded)."""
@@ -499,7 +501,7 @@ class CLFDS(DynamicalSystem):
     def _F(self, X):
         """F on validated rows: GMR, the gradient of V, the rate weight and the command.
 
-        The command is :func:`ds.stabilizer.command_core` with κ_ξ̇ = 0, written out here in
+        The command is :func:`ds.stabilizer.stabilizing_command` with κ_ξ̇ = 0 and the rate λ(ξ), written out here in
         plain numpy (ordinary norms: the scaled norms of :mod:`ds.scaled` cost more than the
         GMR of a single point); the tests check that the two agree.
         """
@@ -507,7 +509,7 @@ class CLFDS(DynamicalSystem):
         f = self._gmr(X)
         x = X - self.target_
         lyap = self.lyapunov_
-        g = wsaqf_gradient(x, lyap.P0_, lyap.P_, lyap.mu_)
+        g = _wsaqf_gradient(x, lyap.P0_, lyap.P_, lyap.mu_)
         r = np.sqrt(np.einsum("ij,ij->i", x, x))
         gn = np.sqrt(np.einsum("ij,ij->i", g, g))
         gh = g / np.where(gn > 0.0, gn, 1.0)[:, None]
@@ -526,9 +528,11 @@ class CLFDS(DynamicalSystem):
     def rate_weight(self, X, validated=False):
         """λ(ξ), the rate of the command at each point, (n, d) -> (n,).
 
-        0 where the GMM's density of the positions is that of the data (log-density above its
-        1st percentile on the training samples), λ = ``rate``/T where it is lower by d nats or
-        more, a smoothstep between: continuous in ξ, so the command stays continuous.
+        0 where the GMM's density of the positions is near that of the data (log-density
+        above its 1st percentile on the training samples less 2 nats), λ = ``rate``/T where it
+        is lower by a further 2d nats or more, a smoothstep between: continuous in ξ, so the
+        command stays continuous. The demonstrations keep their GMR; far from them the
+        command enforces V̇ ≤ −λ‖∇V‖‖ξ − ξ*‖.
         """
         if not validated:
             self._check_fitted()
@@ -536,7 +540,8 @@ class CLFDS(DynamicalSystem):
         lam = self.stabilizer_params_["rate"]
         if lam == 0:
             return np.zeros(len(X))
-        t = np.clip((self.density_floor_ - self._log_density(X)) / self.n_features_in_, 0.0, 1.0)
+        t = np.clip((self.density_floor_ - _DENSITY_SLACK - self._log_density(X)) / (2.0 * self.n_features_in_),
+                    0.0, 1.0)
         return lam * (t * t * (3.0 - 2.0 * t))
 
     def _log_density(self, X):
@@ -562,6 +567,45 @@ class CLFDS(DynamicalSystem):
     def _field(self):
         self._check_fitted()
         return self._F
+
+    def _V(self, X):
+        lyap = self.lyapunov_
+        return _wsaqf_value(X - self.target_, lyap.P0_, lyap.P_, lyap.mu_)
+
+    def _step(self, X, dt, method, field):
+        """One output step of length dt; steps that would increase V are redone with substeps.
+
+        The exact flow decreases the learned V strictly, so a step that increases it is an
+        integration error — typically a fixed step chattering across a narrow valley of V,
+        where its gradient turns over a short distance; such start points are re-integrated
+        over the same dt with 2, 4, 8 or 16 substeps until V decreases on every
+        substep (the rule of :class:`ds.seds.SEDS`).
+        """
+        rule = STEP_RULES[method]
+        V0 = self._V(X)
+        floor = self._V_floor(dt)
+        new = rule(field, X, dt)
+        bad = (self._V(new) > V0) & (V0 > floor)
+        n_sub = 1
+        while np.any(bad) and n_sub < _MAX_SUBSTEPS:
+            n_sub *= 2
+            idx = np.flatnonzero(bad)
+            y, Vy = X[idx], V0[idx]
+            ok = np.ones(len(idx), dtype=bool)
+            for _ in range(n_sub):
+                y = rule(field, y, dt / n_sub)
+                Vn = self._V(y)
+                ok &= ~((Vn > Vy) & (Vy > floor))
+                Vy = Vn
+            new[idx] = y
+            bad[idx] = ~ok
+        return new
+
+    def _V_floor(self, dt):
+        # V below this is "at the target": the command's finite-time approach (speed κ_ξ
+        # there) makes a fixed step chatter within about κ_ξ·dt of it
+        r = 2.0 * self.stabilizer_params_["kappa_xi"] * dt
+        return float(np.linalg.eigvalsh(self.lyapunov_.P0_)[-1]) * r * r
 
     def lyapunov_derivative(self, X):
         """V̇ = ∇V(ξ)ᵀ F(ξ) for the learned V, shape (n,)."""

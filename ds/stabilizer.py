@@ -85,7 +85,7 @@ from ds.base import DynamicalSystem
 from ds.scaled import row_norms, unit_rows
 from probmp.validation import check_array, check_positive
 
-__all__ = ["activation", "stabilizing_command", "command_core", "Stabilized", "as_field", "evaluate_field",
+__all__ = ["activation", "stabilizing_command", "Stabilized", "as_field", "evaluate_field",
            "check_stabilizer_params", "check_points", "check_lyapunov"]
 
 
@@ -281,10 +281,10 @@ def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xi
     xi_dot = fX if xi_dot is None else check_array(xi_dot, "xi_dot", shape=X.shape)
     gradient = None if gradient is None else check_array(gradient, "gradient", shape=X.shape)
     rate = check_positive(rate, "rate", strict=False)
-    return command_core(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot, gradient, rate)
+    return _command_core(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot, gradient, rate)
 
 
-def command_core(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot=None, gradient=None,
+def _command_core(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot=None, gradient=None,
                  rate=0.0):
     """:func:`stabilizing_command` on arrays that are already validated (no checks).
 

@@ -1113,3 +1113,19 @@ def test_bad_input_is_refused_naming_the_argument(name, index, data):
             raise AssertionError(f"{name}: {case.arg!r} bad -> {type(err).__name__}: {err} "
                                  f"(expected {'/'.join(e.__name__ for e in case.exc)})") from err
     raise AssertionError(f"{name}: accepted a bad {case.arg!r} ({kwargs!r:.300}) and returned {result!r:.200}")
+CASES.update({  # ds.clf, ds.stabilizer, ds.lyapunov (issue 22)
+    "ds.clf.WSAQF": [
+        C("X", lambda X: ds.WSAQF(max_iter=1).fit([X], [np.ones((10, 2))]), X=nonfinite(10, 2)),
+        C("n_asymmetric", lambda k: ds.WSAQF(n_asymmetric=k).fit(*demos2d()), k=bad_count(0)),
+        unfitted(lambda: ds.WSAQF().value(np.zeros((1, 2))))],
+    "ds.clf.CLFDS": [
+        C("X", lambda X: ds.CLFDS(2).fit([X], [np.ones((10, 2))]), X=nonfinite(10, 2)),
+        C("n_components", lambda k: ds.CLFDS(k).fit(*demos2d()), k=bad_count(1)),
+        C("dt", lambda dt: ds.CLFDS(2, n_init=1).fit(*demos2d(), dt=dt),
+          dt=bad_positive().filter(lambda v: v is not None)),
+        unfitted(lambda: ds.CLFDS().predict(np.zeros((1, 2))))],
+    "ds.stabilizer.check_lyapunov": [C("mylyap", lambda v: ds.stabilizer.check_lyapunov(v, "mylyap"),
+                                       v=not_callable().filter(lambda v: v is not None))],
+    "ds.lyapunov.demonstration_duration": [C("dt", lambda dt: ds.lyapunov.demonstration_duration([np.ones((3, 2))], [np.ones((3, 2))], dt),
+                                             dt=bad_positive().filter(lambda v: v is not None))],
+})

@@ -1,0 +1,170 @@
+"""Tests of ds.clf: the learned Lyapunov function (WSAQF) and CLFDS (issue 22)."""
+
+import numpy as np
+import pytest
+from sklearn.exceptions import NotFittedError
+
+from ds.clf import CLFDS, WSAQF
+from ds.datasets.lasa import load_lasa
+from ds.stabilizer import Stabilized, stabilizing_command
+
+
+def lasa(name, step=4):
+    shape = load_lasa(name)
+    X = [p[::step] for p in shape.positions]
+    V = [v[::step] for v in shape.velocities]
+    return X, V, float(shape.dt) * step
+
+
+@pytest.fixture(scope="module")
+def bended():
+    X, V, dt = lasa("BendedLine")
+    model = CLFDS(n_components=8, n_init=1, random_state=0).fit(X[:4], V[:4], dt=dt)
+    return model, X, V, dt
+
+
+def random_wsaqf(rng, d, L=3):
+    """A fitted-looking WSAQF with random parameters (P₀ ≻ 0, P_l ⪰ 0)."""
+    v = WSAQF(n_asymmetric=L)
+    A = rng.normal(size=(d, d))
+    v.P0_ = A @ A.T + 0.1 * np.eye(d)
+    B = rng.normal(size=(L, d, d))
+    v.P_ = B @ np.swapaxes(B, 1, 2)
+    v.mu_ = rng.normal(size=(L, d))
+    v.target_ = rng.normal(size=d)
+    v.n_features_in_ = d
+    v.violation_ = v.objective_ = 0.0
+    return v
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_wsaqf_gradient_is_the_derivative_and_v_is_positive_definite(d):
+    rng = np.random.default_rng(d)
+    for _ in range(3):
+        V = random_wsaqf(rng, d)
+        X = V.target_ + rng.normal(size=(200, d)) * 3
+        h = 1e-6
+        num = np.stack([(V.value(X + h * e) - V.value(X - h * e)) / (2 * h) for e in np.eye(d)], axis=1)
+        np.testing.assert_allclose(V.gradient(X), num, rtol=1e-5, atol=1e-5 * np.abs(num).max())
+        # positive definite, radially unbounded, gradient zero only at the target (module docstring)
+        dense = V.target_ + rng.uniform(-10, 10, (20_000, d))
+        x = dense - V.target_
+        r2 = np.sum(x * x, axis=1)
+        lam = V.lower_bound()
+        assert lam > 0
+        assert np.all(V.value(dense) >= lam * r2 * (1 - 1e-12))
+        assert np.all(np.einsum("ij,ij->i", V.gradient(dense), x) >= 2 * lam * r2 * (1 - 1e-12))
+        assert V.value(V.target_[None])[0] == 0.0
+
+
+def test_learned_v_decreases_along_demos_where_a_quadratic_cannot():
+    from ds.lyapunov import estimate_lyapunov
+
+    X, V, _ = lasa("BendedLine")
+    v = WSAQF(n_init=1, random_state=0).fit(X[:4], V[:4])
+    x, xd = np.concatenate(X[:4]) - v.target_, np.concatenate(V[:4])
+    P = estimate_lyapunov(x, xd)
+    quad_violation = np.mean(np.einsum("ij,jk,ik->i", x, P, xd) > 0)
+    assert v.violation_ < 0.5 * quad_violation, (v.violation_, quad_violation)
+    assert v.lower_bound() > 0
+    # same random_state, same V, bit for bit
+    w = WSAQF(n_init=1, random_state=0).fit(X[:4], V[:4])
+    np.testing.assert_array_equal(w.P_, v.P_)
+
+
+def test_generalised_stabilizer_decreases_any_v():
+    rng = np.random.default_rng(5)
+    A = np.array([[0.3, 2.0], [-2.0, 0.3]])          # an unstable spiral
+    for _ in range(3):
+        V = random_wsaqf(rng, 2)
+        target = V.target_
+
+        def f(X):
+            return (X - target) @ A.T + np.sin(X)
+
+        F = Stabilized(f, target, kappa_xi=0.2, tau=5.0, lyapunov=V)
+        X = target + rng.uniform(-20, 20, (10_000, 2))
+        assert np.all(F.lyapunov_derivative(X) < 0)
+        # zero wherever f already decreases V with the margin π/τ along the unit gradient
+        g = V.gradient(X)
+        alpha = np.einsum("ij,ij->i", g / np.linalg.norm(g, axis=1, keepdims=True), f(X))
+        keep = alpha < -np.pi / 5.0
+        assert keep.sum() > 100
+        np.testing.assert_array_equal(F.predict(X)[keep], f(X)[keep])
+        # the rate term: V̇ ≤ −λ‖∇V‖‖ξ − ξ*‖
+        u, _ = stabilizing_command(X, f(X), target, 0.2, 0.0, 1.0, 1.0, 5.0, gradient=g, rate=0.7)
+        vdot = np.einsum("ij,ij->i", g, f(X) + u)
+        bound = -0.7 * np.linalg.norm(g, axis=1) * np.linalg.norm(X - target, axis=1)
+        assert np.all(vdot <= bound * (1 - 1e-9))
+
+
+def test_quadratic_v_is_the_reports_command_bit_for_bit():
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=(500, 3)) * 4
+    fX = rng.normal(size=(500, 3)) * 2
+    target = np.array([0.5, -1.0, 2.0])
+    a = stabilizing_command(X, fX, target, 0.3, 0.2, 1.0, 0.5, 4.0)
+    b = stabilizing_command(X, fX, target, 0.3, 0.2, 1.0, 0.5, 4.0, gradient=X - target)
+    np.testing.assert_array_equal(a[0], b[0])
+    with pytest.raises(TypeError, match="lyapunov"):
+        Stabilized(lambda X: -X, np.zeros(2), lyapunov="V").predict(np.ones((1, 2)))
+
+
+def test_clfds_is_stable_far_away_and_agrees_with_the_stabilizer(bended):
+    model, X, V, dt = bended
+    rng = np.random.default_rng(0)
+    extent = model.extent_
+    far = model.target_ + rng.uniform(-5, 5, (10_000, 2)) * extent
+    assert np.all(model.lyapunov_derivative(far) < 0)
+    # the lean command of CLFDS is the generalised stabilizing command with the rate λ(ξ)
+    Q = np.concatenate([far[:300], np.concatenate(X)[::7]])
+    p = model.stabilizer_params_
+    u, _ = stabilizing_command(Q, model.gmr(Q), model.target_, p["kappa_xi"], 0.0, p["sigma_xi"], 1.0, p["tau"],
+                               gradient=model.lyapunov_.gradient(Q), rate=model.rate_weight(Q))
+    np.testing.assert_allclose(model.predict(Q), model.gmr(Q) + u, rtol=1e-9, atol=1e-9 * np.abs(u).max())
+    np.testing.assert_allclose(model.command(Q), u, rtol=1e-9, atol=1e-9 * np.abs(u).max())
+    np.testing.assert_array_equal(model.predict(model.target_), np.zeros((1, 2)))
+
+
+def test_clfds_rollouts_converge_within_three_durations(bended):
+    model, X, V, dt = bended
+    allx = np.concatenate(X[:4])
+    lo, hi = allx.min(axis=0), allx.max(axis=0)
+    rng = np.random.default_rng(1)
+    starts = 0.5 * (lo + hi) + rng.uniform(-1, 1, (100, 2)) * (hi - lo)
+    T = np.mean([(len(p) - 1) * dt for p in X[:4]])
+    assert model.duration_ == pytest.approx(T)
+    paths = model.rollout(starts, dt, n_steps=int(np.ceil(3 * T / dt)))
+    d = np.linalg.norm(paths[:, -1] - model.target_, axis=1)
+    assert np.all(d <= 0.01 * model.extent_), (np.sum(d > 0.01 * model.extent_), d.max() / model.extent_)
+    # V never increases along the returned paths (the V-monotone step rule), above the floor
+    Vp = model.lyapunov_.value(paths.reshape(-1, 2)).reshape(paths.shape[:2])
+    inc = np.diff(Vp, axis=1) > 0
+    assert not np.any(inc & (Vp[:, :-1] > 1e-6 * Vp[:, 0:1]))
+
+
+def test_clfds_accuracy_on_the_demos_is_that_of_gmr(bended):
+    from ds.metrics import velocity_rmse
+
+    model, X, V, _ = bended
+    x, v = np.concatenate(X[4:]), np.concatenate(V[4:])
+    ours, gmr = velocity_rmse(model.predict(x), v), velocity_rmse(model.gmr(x), v)
+    assert ours <= 1.1 * gmr, (ours, gmr)
+
+
+def test_clfds_contract_and_model_file(tmp_path):
+    from probmp import io
+
+    X, V, dt = lasa("Angle", step=8)
+    with pytest.raises(NotFittedError):
+        CLFDS().predict(np.zeros((1, 2)))
+    a = CLFDS(n_components=4, n_init=1, random_state=3).fit(X[:3], V[:3], dt=dt)
+    b = CLFDS(n_components=4, n_init=1, random_state=3).fit(X[:3], V[:3], dt=dt)
+    Q = np.concatenate(X)[::5]
+    np.testing.assert_array_equal(a.predict(Q), b.predict(Q))
+    io.save(a, tmp_path / "clf.npz")
+    c = io.load(tmp_path / "clf.npz")
+    np.testing.assert_allclose(c.predict(Q), a.predict(Q), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(c.lyapunov_.value(Q), a.lyapunov_.value(Q), rtol=1e-12)
+    with pytest.raises(ValueError, match="common end point"):
+        CLFDS(n_components=2).fit([X[0], X[1][:-20]], [V[0], V[1][:-20]])
