@@ -107,7 +107,7 @@ class SEDS(DynamicalSystem):
         margin is at least ``rate``/T, T the demonstrations' mean duration (``duration_``,
         :func:`ds.lyapunov.demonstration_duration`; exact when ``fit`` is given ``dt``), so
         V(ξ(t)) ≤ V(ξ(0)) exp(−rate · t / (T λ_max(P))) along every path, whatever the
-        data's units. The default 1.5 makes every rollout from a box twice the
+        data's units. The default 1.0 makes every rollout from a box twice the
         demonstrations' extent reach 1% of the extent within 3 T on LASA (issue 22);
         0 keeps only ``margin``.
     refine : bool
@@ -163,7 +163,7 @@ class SEDS(DynamicalSystem):
 
     rollout_method = "rk4"
 
-    def __init__(self, n_components=15, objective="likelihood", lyapunov="learned", margin=5e-2, rate=1.5,
+    def __init__(self, n_components=15, objective="likelihood", lyapunov="learned", margin=5e-2, rate=1.0,
                  refine=True, max_iter=100, solver="CLARABEL", random_state=None):
         self.n_components = n_components
         self.objective = objective

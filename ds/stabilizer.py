@@ -263,8 +263,8 @@ def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xi
         ∇V at the rows of X for a general Lyapunov function V (module docstring); by default
         ξ − ξ*, the gradient of V = ½‖ξ − ξ*‖² (Eqs. 4-7). A zero row (other than at the
         target) leaves f unchanged there.
-    rate : float
-        λ ≥ 0 (1/time), the rate term of the module docstring: the command acts on
+    rate : float or array_like (n,)
+        λ ≥ 0 (1/time, or one per row), the rate term of the module docstring: the command acts on
         α' = α + λ‖ξ − ξ*‖ instead of α, so V̇ ≤ −λ‖∇V‖‖ξ − ξ*‖. 0 (the default) is the
         report's command.
 
@@ -280,7 +280,10 @@ def stabilizing_command(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xi
     fX = check_array(fX, "fX", shape=X.shape)
     xi_dot = fX if xi_dot is None else check_array(xi_dot, "xi_dot", shape=X.shape)
     gradient = None if gradient is None else check_array(gradient, "gradient", shape=X.shape)
-    rate = check_positive(rate, "rate", strict=False)
+    rate = check_positive(rate, "rate", strict=False) if np.ndim(rate) == 0 else \
+        check_array(rate, "rate", shape=(X.shape[0],))
+    if np.ndim(rate) and np.any(rate < 0):
+        raise ValueError("rate must be >= 0 at every row")
     return _command_core(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, tau, xi_dot, gradient, rate)
 
 
@@ -289,9 +292,8 @@ def _command_core(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, t
     """:func:`stabilizing_command` on arrays that are already validated (no checks).
 
     The fast path of a caller that validated its inputs once (a rollout, a 1 kHz loop);
-    same arguments and results as :func:`stabilizing_command`, except that ``rate`` may
-    also be an (n,) array of non-negative rates, one per row (a rate that varies
-    continuously with ξ keeps V̇ ≤ −λ(ξ)‖∇V‖‖ξ − ξ*‖).
+    same arguments and results as :func:`stabilizing_command` (``rate`` may be an (n,)
+    array: a rate that varies continuously with ξ keeps V̇ ≤ −λ(ξ)‖∇V‖‖ξ − ξ*‖).
     """
     if xi_dot is None:
         xi_dot = fX

@@ -208,7 +208,7 @@ def test_clone_and_params_follow_scikit_learn():
     X, V, _ = _synthetic(2, seed=3)
     model = SEDS(n_components=3, refine=False, margin=0.1, random_state=5).fit(X, V)
     params = model.get_params()
-    assert params == {"n_components": 3, "objective": "likelihood", "lyapunov": "learned", "margin": 0.1,
+    assert params == {"n_components": 3, "objective": "likelihood", "lyapunov": "learned", "margin": 0.1, "rate": 1.0,
                       "refine": False, "max_iter": 100, "solver": "CLARABEL", "random_state": 5}
     fresh = clone(model)
     assert fresh.get_params() == params and not hasattr(fresh, "A_")
@@ -366,3 +366,28 @@ def test_rollout_keeps_lyapunov_decrease_for_large_steps(method):
     Vs = model.lyapunov_function(paths.reshape(-1, 2)).reshape(paths.shape[:2])
     assert np.all(np.diff(Vs, axis=1) <= 1e-12 * (1 + Vs[:, :-1]))
     assert np.all(np.linalg.norm(paths[:, -1] - target, axis=1) <= 1e-3 * model.extent_)
+
+
+def test_certified_rate_is_in_the_demonstrations_time_scale():
+    """Issue 22: SEDS(random_state=0) on Line left 52 of 300 random starts (box twice the extent)
+    more than 1% of the extent from the target after 3 T with the margin 0.05 s_v/s_x alone;
+    the rate 1/T brings every start in."""
+    from ds.datasets.lasa import load_lasa
+
+    shape = load_lasa("Line")
+    X = [p[::2] for p in shape.positions[:4]]
+    V = [v[::2] for v in shape.velocities[:4]]
+    dt = 2 * float(shape.dt)
+    model = SEDS(random_state=0).fit(X, V, dt=dt)
+    T = np.mean([(len(p) - 1) * dt for p in X])
+    assert model.duration_ == pytest.approx(T)
+    assert model.margin_ >= 1.0 / T * (1 - 1e-12)
+    assert model.certificate() <= -model.margin_
+    allx = np.concatenate(X)
+    lo, hi = allx.min(axis=0), allx.max(axis=0)
+    extent = float(np.max(hi - lo))
+    starts = 0.5 * (lo + hi) + np.random.default_rng(0).uniform(-1, 1, (300, 2)) * (hi - lo)
+    h = min(dt, 0.5 / np.max(np.linalg.norm(model.A_, ord=2, axis=(1, 2))))
+    end = model.rollout(starts, h, n_steps=int(np.ceil(3 * T / h)))[:, -1]
+    d = np.linalg.norm(end - model.target_, axis=1)
+    assert np.all(d <= 0.01 * extent), (np.sum(d > 0.01 * extent), d.max() / extent)

@@ -178,7 +178,7 @@ def test_params_and_clone_follow_scikit_learn():
     target = [0.5, -0.5]
     F = Stabilized(f, target, kappa_xi=0.3, tau=4.0)
     assert F.get_params() == {"f": f, "target": target, "kappa_xi": 0.3, "kappa_xidot": 0.1, "sigma_xi": 1.0,
-                              "sigma_xidot": 1.0, "tau": 4.0}
+                              "sigma_xidot": 1.0, "tau": 4.0, "lyapunov": None}
     assert F.target is target                     # stored unchanged
     G = clone(F)
     X = np.random.default_rng(0).normal(size=(20, 2))
