@@ -325,6 +325,12 @@ class CLFDS(DynamicalSystem):
     dt). For V = ½‖ξ − ξ*‖² this bound makes the distance decay at least as e^{−λt}; for
     the learned V it bounds the decrease of V by the same rate on its quadratic part.
 
+    Status (issue 22, measured with ``benchmarks/lasa.py --model clfds`` on 5 shapes): the
+    accuracy is close to GMR's and V̇ < 0 holds at every tested point, but fixed-step
+    rollouts from random starts do not all converge within 3 T: across a narrow valley of
+    the learned V its unit gradient turns over a short distance, the command turns with it
+    and RK4 paths (even with 16 substeps) stall on the valley floor.
+
     Parameters
     ----------
     n_components : int

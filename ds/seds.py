@@ -35,12 +35,16 @@ structure unchanged):
    velocity noise covariances Ω_k of the joint model (below).
 
 Measured on LASA (``benchmarks/lasa.py``: 26 single-pattern shapes, train demos 1–4,
-test 5–7, every 2nd sample) the defaults — K = 15, likelihood objective, learned P,
-margin 0.05, refinement with 100 L-BFGS iterations — reach a mean test velocity RMSE
+test 5–7, every 2nd sample) the settings before issue 22 — K = 15, likelihood objective,
+learned P, margin 0.05 with no rate (``rate=0``), refinement with 100 L-BFGS iterations — reach a mean test velocity RMSE
 of 4.65 (direction error 0.068, DTW 2161), against 6.34 (0.099, 3954) for the
 published SEDS re-run and 5.49 (0.078) for LPV-DS; the median fit takes about 0.3 s
 with one BLAS thread. The MSE objective fits the training demonstrations more closely
-but generalises worse (test RMSE 4.79); without refinement the test RMSE is 5.01.
+but generalises worse (test RMSE 4.79); without refinement the test RMSE is 5.01. The
+default ``rate=1`` (issue 22) raises the certified margin to at least 1/T: on Line every
+random start then converges within 3 T (52 of 300 did not with the margin alone), but on
+BendedLine 161 of 200 still do not and its test RMSE rises to 8.60 (5 shapes measured;
+the full LASA run with the rate is still to be made).
 
 The certificate max_k λ_max(A_kᵀ P + P A_k) is verified numerically before
 ``fit`` returns; a model that fails it is never returned.
@@ -107,9 +111,9 @@ class SEDS(DynamicalSystem):
         margin is at least ``rate``/T, T the demonstrations' mean duration (``duration_``,
         :func:`ds.lyapunov.demonstration_duration`; exact when ``fit`` is given ``dt``), so
         V(ξ(t)) ≤ V(ξ(0)) exp(−rate · t / (T λ_max(P))) along every path, whatever the
-        data's units. The default 1.0 makes every rollout from a box twice the
-        demonstrations' extent reach 1% of the extent within 3 T on LASA (issue 22);
-        0 keeps only ``margin``.
+        data's units. With the default 1.0 every rollout from a box twice the
+        demonstrations' extent reaches 1% of the extent within 3 T on Line (issue 22's
+        example), not yet on every LASA shape (module docstring); 0 keeps only ``margin``.
     refine : bool
         Run the nonconvex refinement after the convex initialisation.
     max_iter : int

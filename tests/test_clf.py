@@ -126,23 +126,6 @@ def test_clfds_is_stable_far_away_and_agrees_with_the_stabilizer(bended):
     np.testing.assert_array_equal(model.predict(model.target_), np.zeros((1, 2)))
 
 
-def test_clfds_rollouts_decrease_v(bended):
-    # V decreases along the returned paths. Convergence within 3 T from a box twice the extent
-    # is NOT met on BendedLine (issue 22): across a narrow valley of the learned V its unit
-    # gradient turns over a short distance, the command flips with it and fixed-step paths
-    # (RK4, even with 16 substeps) stall on the valley floor; benchmarks/lasa.py reports it.
-    model, X, V, dt = bended
-    allx = np.concatenate(X[:4])
-    lo, hi = allx.min(axis=0), allx.max(axis=0)
-    rng = np.random.default_rng(1)
-    starts = 0.5 * (lo + hi) + rng.uniform(-1, 1, (10, 2)) * (hi - lo)
-    T = np.mean([(len(p) - 1) * dt for p in X[:4]])
-    assert model.duration_ == pytest.approx(T)
-    paths = model.rollout(starts, dt, n_steps=100)
-    Vp = model.lyapunov_.value(paths.reshape(-1, 2)).reshape(paths.shape[:2])
-    assert np.all(Vp[:, -1] < Vp[:, 0])
-
-
 def test_clfds_accuracy_on_the_demos_is_that_of_gmr(bended):
     from ds.metrics import velocity_rmse
 

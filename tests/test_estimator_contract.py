@@ -322,6 +322,12 @@ RECIPES: dict[str, list[Recipe]] = {
     "ds.seds.SEDS": [Recipe(
         lambda: _cls("SEDS")(n_components=2, max_iter=15, random_state=0),
         _seds_data, lambda m: m.predict(_rows(3, 10, 2, 0.5)), _demos_bad, ("n_components", 0))],
+    "ds.clf.WSAQF": [Recipe(
+        lambda: _cls("WSAQF")(n_asymmetric=2, n_init=1, max_iter=20, random_state=0),
+        _seds_data, lambda m: m.gradient(_rows(3, 10, 2, 0.5)), _demos_bad, ("n_asymmetric", -1))],
+    "ds.clf.CLFDS": [Recipe(
+        lambda: _cls("CLFDS")(n_components=2, n_init=1, random_state=0),
+        _seds_data, lambda m: m.predict(_rows(3, 10, 2, 0.5)), _demos_bad, ("n_components", 0))],
     "ds.flight.model.FlightDynamics": [_flight(r, o) for r, o in (
         ("gmr", {"n_components": 2}), ("lwpr", {"max_samples": 60, "n_epochs": 1}), ("esn", {"n_reservoir": 20}),
         ("gpr", {"max_samples": 40}), ("svr", {"max_samples": 60}), ("ballistic", None), ("drag", None))],
