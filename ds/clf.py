@@ -40,6 +40,10 @@ scaled as :class:`ds.seds.SEDS` scales its data), made globally asymptotically s
 the stabilizing command for the learned V (:func:`ds.stabilizer.stabilizing_command`, the
 report's Eqs. 4-7 generalised), with the rate term that fixes the guaranteed decrease in
 the demonstrations' time scale (see :class:`CLFDS`).
+
+The module holds one concept — a learned V and the DS it certifies — and is longer than
+the usual 500 lines because CLFDS writes its one-point command out (the query-cost budget)
+and carries its own V-monotone step rule and model-file state.
 """
 
 from __future__ import annotations

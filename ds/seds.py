@@ -35,16 +35,18 @@ structure unchanged):
    velocity noise covariances Ω_k of the joint model (below).
 
 Measured on LASA (``benchmarks/lasa.py``: 26 single-pattern shapes, train demos 1–4,
-test 5–7, every 2nd sample) the settings before issue 22 — K = 15, likelihood objective,
+test 5–7, every 2nd sample) the defaults — K = 15, likelihood objective,
 learned P, margin 0.05 with no rate (``rate=0``), refinement with 100 L-BFGS iterations — reach a mean test velocity RMSE
 of 4.65 (direction error 0.068, DTW 2161), against 6.34 (0.099, 3954) for the
 published SEDS re-run and 5.49 (0.078) for LPV-DS; the median fit takes about 0.3 s
 with one BLAS thread. The MSE objective fits the training demonstrations more closely
-but generalises worse (test RMSE 4.79); without refinement the test RMSE is 5.01. The
-default ``rate=1`` (issue 22) raises the certified margin to at least 1/T: on Line every
-random start then converges within 3 T (52 of 300 did not with the margin alone), but on
-BendedLine 161 of 200 still do not and its test RMSE rises to 8.60 (5 shapes measured;
-the full LASA run with the rate is still to be made).
+but generalises worse (test RMSE 4.79); without refinement the test RMSE is 5.01. 
+``rate=1`` (issue 22) raises the certified margin to at least 1/T: on Line every random
+start then converges within 3 T (52 of 300 did not with the margin alone), but on
+BendedLine 161 of 200 still do not, and the mean test RMSE over BendedLine,
+DoubleBendedLine, Leaf_1, Leaf_2 and Line is 5.35 (BendedLine 8.60 against 6.03 without
+the rate); so the default stays ``rate=0`` until a rate that meets issue 22's convergence
+line on every shape is found at an acceptable cost.
 
 The certificate max_k λ_max(A_kᵀ P + P A_k) is verified numerically before
 ``fit`` returns; a model that fails it is never returned.
@@ -111,9 +113,10 @@ class SEDS(DynamicalSystem):
         margin is at least ``rate``/T, T the demonstrations' mean duration (``duration_``,
         :func:`ds.lyapunov.demonstration_duration`; exact when ``fit`` is given ``dt``), so
         V(ξ(t)) ≤ V(ξ(0)) exp(−rate · t / (T λ_max(P))) along every path, whatever the
-        data's units. With the default 1.0 every rollout from a box twice the
-        demonstrations' extent reaches 1% of the extent within 3 T on Line (issue 22's
-        example), not yet on every LASA shape (module docstring); 0 keeps only ``margin``.
+        data's units. With 1.0 every rollout from a box twice the demonstrations'
+        extent reaches 1% of the extent within 3 T on Line (issue 22's example), not yet on
+        every LASA shape, at a cost in accuracy (module docstring); the default 0 keeps only
+        ``margin`` (the fits before issue 22, unchanged).
     refine : bool
         Run the nonconvex refinement after the convex initialisation.
     max_iter : int
@@ -167,7 +170,7 @@ class SEDS(DynamicalSystem):
 
     rollout_method = "rk4"
 
-    def __init__(self, n_components=15, objective="likelihood", lyapunov="learned", margin=5e-2, rate=1.0,
+    def __init__(self, n_components=15, objective="likelihood", lyapunov="learned", margin=5e-2, rate=0.0,
                  refine=True, max_iter=100, solver="CLARABEL", random_state=None):
         self.n_components = n_components
         self.objective = objective

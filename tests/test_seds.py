@@ -208,7 +208,7 @@ def test_clone_and_params_follow_scikit_learn():
     X, V, _ = _synthetic(2, seed=3)
     model = SEDS(n_components=3, refine=False, margin=0.1, random_state=5).fit(X, V)
     params = model.get_params()
-    assert params == {"n_components": 3, "objective": "likelihood", "lyapunov": "learned", "margin": 0.1, "rate": 1.0,
+    assert params == {"n_components": 3, "objective": "likelihood", "lyapunov": "learned", "margin": 0.1, "rate": 0.0,
                       "refine": False, "max_iter": 100, "solver": "CLARABEL", "random_state": 5}
     fresh = clone(model)
     assert fresh.get_params() == params and not hasattr(fresh, "A_")
@@ -378,7 +378,7 @@ def test_certified_rate_is_in_the_demonstrations_time_scale():
     X = [p[::2] for p in shape.positions[:4]]
     V = [v[::2] for v in shape.velocities[:4]]
     dt = 2 * float(shape.dt)
-    model = SEDS(random_state=0).fit(X, V, dt=dt)
+    model = SEDS(rate=1.0, random_state=0).fit(X, V, dt=dt)
     T = np.mean([(len(p) - 1) * dt for p in X])
     assert model.duration_ == pytest.approx(T)
     assert model.margin_ >= 1.0 / T * (1 - 1e-12)
