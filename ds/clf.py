@@ -329,9 +329,12 @@ class CLFDS(DynamicalSystem):
     dt). For V = ½‖ξ − ξ*‖² this bound makes the distance decay at least as e^{−λt}; for
     the learned V it bounds the decrease of V by the same rate on its quadratic part.
 
-    Status (issue 22, measured with ``benchmarks/lasa.py --model clfds`` on 5 shapes): the
-    accuracy is close to GMR's and V̇ < 0 holds at every tested point, but fixed-step
-    rollouts from random starts do not all converge within 3 T: across a narrow valley of
+    Status (issue 22, measured with ``benchmarks/lasa.py --model clfds --n-starts 200`` on
+    BendedLine, DoubleBendedLine, Leaf_1, Leaf_2 and Line): mean test velocity RMSE 2.86
+    against 2.81 for the benchmark's GMR (DTW 674 against 1875), V̇ < 0 at all 10⁴ far
+    points of every shape, one-point query at most 2.46 × GMR's; but fixed-step rollouts
+    from random starts do not all converge within 3 T (BendedLine 40/200, Leaf_1 193/200,
+    the others 200/200): across a narrow valley of
     the learned V its unit gradient turns over a short distance, the command turns with it
     and RK4 paths (even with 16 substeps) stall on the valley floor.
 
