@@ -27,9 +27,11 @@ For every learner: test RMSE mean ± std over the seeds, fit time (median over s
 time to predict 10⁴ points (seed 0). Then
 
 * the **ELM fit timing**: fit on 10⁴ samples (planar3 inputs) with 300 hidden units, our ELM
-  (GCV ridge, and a given ridge) against the peer ELMs, interleaved, best of 3 each;
-  ``elm_fit_speedup`` = fastest peer ELM's time / our default ELM's time; and our ELM's fit on
-  8000 × 300 (target ≤ 0.1 s on one core);
+  (GCV ridge, and a given ridge) against the peer ELMs, interleaved, best of 5 each;
+  ``elm_fit_speedup`` = fastest peer ELM's time / our default ELM's time, both in process CPU
+  time (one BLAS thread: one core's work, little disturbed by other processes on a shared
+  machine; the wall-clock ratio is printed beside); and our ELM's fit on 8000 × 300 (target
+  ≤ 0.1 s on one core, judged on CPU time, wall clock and the load average printed beside);
 * the **sensitivity sweep** on planar3 (500 training, 1000 test points, seed 0): hidden size
   {50, 200, 1000} × ridge {1e-8, 1e-4, 1} × input scaling {0.1, 1, 5} (27 settings; quick mode:
   hidden {50, 200}); ``sweep_spread`` = standard deviation of the test RMSE over the sweep, with
@@ -196,6 +198,15 @@ def timed(f):
     return out, time.perf_counter() - t
 
 
+def timed_cpu(f):
+    """``(wall, cpu)`` seconds of ``f()``: the process's CPU time is one core's work when BLAS
+    runs one thread, and on a shared machine it is far less disturbed by other processes than
+    the wall clock."""
+    t, c = time.perf_counter(), time.process_time()
+    f()
+    return time.perf_counter() - t, time.process_time() - c
+
+
 # ---------------------------------------------------------------- the study
 def compare(seeds):
     results = {}
@@ -240,28 +251,49 @@ def fit_timing():
                   "ours ELM (ridge 1e-6)": lambda: ELM(N_HIDDEN, ridge=1e-6, random_state=0),
                   "hpelm": lambda: hpelm_elm(0), "pyrcn ELM": lambda: pyrcn_elm(0)}
     best = {k: np.inf for k in candidates}
+    best_cpu = {k: np.inf for k in candidates}
     errors = {}
-    for _ in range(3):
+    for _ in range(5):
         for k, make in candidates.items():
             if k in errors:
                 continue
             try:
-                best[k] = min(best[k], timed(lambda: make().fit(X, Y))[1])
+                wall, cpu = timed_cpu(lambda: make().fit(X, Y))
+                best[k], best_cpu[k] = min(best[k], wall), min(best_cpu[k], cpu)
             except Exception as exc:
                 errors[k] = f"{type(exc).__name__}: {exc}"[:300]
     X8, Y8 = X[:8000], Y[:8000]
-    t8 = {k: min(timed(lambda: ELM(N_HIDDEN, random_state=0, **kw).fit(X8, Y8))[1] for _ in range(5))
-          for k, kw in (("gcv", {}), ("ridge_1e-6", {"ridge": 1e-6}))}
-    peers = [best[k] for k in ("hpelm", "pyrcn ELM") if np.isfinite(best[k])]
-    out = {"fit_s_1e4x300": {k: (v if np.isfinite(v) else None) for k, v in best.items()}, "errors": errors,
-           "fit_s_8000x300": t8}
-    out["elm_fit_speedup"] = float(min(peers) / best["ours ELM (GCV ridge)"]) if peers else None
-    out["elm_fit_speedup_given_ridge"] = float(min(peers) / best["ours ELM (ridge 1e-6)"]) if peers else None
+    t8, t8_cpu = {}, {}
+    for k, kw in (("gcv", {}), ("ridge_1e-6", {"ridge": 1e-6})):
+        runs = [timed_cpu(lambda: ELM(N_HIDDEN, random_state=0, **kw).fit(X8, Y8)) for _ in range(7)]
+        t8[k], t8_cpu[k] = min(r[0] for r in runs), min(r[1] for r in runs)
+    fin = lambda d: {k: (v if np.isfinite(v) else None) for k, v in d.items()}
+    peer_keys = [k for k in ("hpelm", "pyrcn ELM") if np.isfinite(best[k])]
+    out = {"fit_s_1e4x300": fin(best), "fit_cpu_s_1e4x300": fin(best_cpu), "errors": errors,
+           "fit_s_8000x300": t8, "fit_cpu_s_8000x300": t8_cpu, "uptime": _uptime(),
+           "speedup_clock": "process CPU time (one BLAS thread), best of 5 interleaved; wall-clock ratios beside"}
+    if peer_keys:
+        out["elm_fit_speedup"] = float(min(best_cpu[k] for k in peer_keys) / best_cpu["ours ELM (GCV ridge)"])
+        out["elm_fit_speedup_given_ridge"] = float(min(best_cpu[k] for k in peer_keys) / best_cpu["ours ELM (ridge 1e-6)"])
+        out["elm_fit_speedup_wall"] = float(min(best[k] for k in peer_keys) / best["ours ELM (GCV ridge)"])
+    else:
+        out["elm_fit_speedup"] = out["elm_fit_speedup_given_ridge"] = out["elm_fit_speedup_wall"] = None
     for k, v in best.items():
-        print(f"  fit 1e4 x 300: {k:24s} {v:.3f} s" if np.isfinite(v) else f"  fit 1e4 x 300: {k:24s} FAILED {errors.get(k)}")
-    print(f"  elm_fit_speedup (fastest peer / ours, GCV) = {out['elm_fit_speedup']}  (given ridge: {out['elm_fit_speedup_given_ridge']})")
-    print(f"  fit 8000 x 300: GCV {t8['gcv']:.3f} s, given ridge {t8['ridge_1e-6']:.3f} s (target <= 0.1 s)")
+        print(f"  fit 1e4 x 300: {k:24s} wall {v:.3f} s, CPU {best_cpu[k]:.3f} s" if np.isfinite(v)
+              else f"  fit 1e4 x 300: {k:24s} FAILED {errors.get(k)}")
+    print(f"  elm_fit_speedup (fastest peer / ours, GCV, CPU time) = {out['elm_fit_speedup']}  (given ridge: "
+          f"{out['elm_fit_speedup_given_ridge']}; wall clock: {out['elm_fit_speedup_wall']})  [{out['uptime']}]")
+    print(f"  fit 8000 x 300: GCV CPU {t8_cpu['gcv']:.3f} s (wall {t8['gcv']:.3f} s), given ridge CPU "
+          f"{t8_cpu['ridge_1e-6']:.3f} s (wall {t8['ridge_1e-6']:.3f} s) (target <= 0.1 s)")
     return out
+
+
+def _uptime():
+    try:
+        with open("/proc/loadavg") as fh:
+            return "load average " + " ".join(fh.read().split()[:3])
+    except OSError:
+        return "load average unknown"
 
 
 def sweep(hidden):
@@ -330,9 +362,11 @@ def main():
               f"{'met' if ok else 'MISSED'}")
     sp = timing["elm_fit_speedup"]
     print(f"  ELM fit speedup vs fastest peer ELM: {sp} (need >= 2): {'met' if sp and sp >= 2 else 'MISSED'}")
-    t8 = timing["fit_s_8000x300"]
-    print(f"  fit 8000 x 300: {t8['gcv']:.3f} s (GCV), {t8['ridge_1e-6']:.3f} s (given ridge), need <= 0.1 s: "
-          f"{'met' if t8['ridge_1e-6'] <= 0.1 else 'MISSED'} (given ridge), {'met' if t8['gcv'] <= 0.1 else 'MISSED'} (GCV)")
+    t8, t8w = timing["fit_cpu_s_8000x300"], timing["fit_s_8000x300"]
+    print(f"  fit 8000 x 300 (one core, CPU time): {t8['gcv']:.3f} s (GCV), {t8['ridge_1e-6']:.3f} s (given ridge), "
+          f"need <= 0.1 s: {'met' if t8['ridge_1e-6'] <= 0.1 else 'MISSED'} (given ridge), "
+          f"{'met' if t8['gcv'] <= 0.1 else 'MISSED'} (GCV); wall clock {t8w['gcv']:.3f} / {t8w['ridge_1e-6']:.3f} s "
+          f"at {timing['uptime']}")
     for name, m in moments.items():
         print(f"  IP moments {name}: {'met' if m['mean_rel_err'] <= 0.1 and m['var_rel_err'] <= 0.1 else 'MISSED'}")
 

@@ -16,13 +16,17 @@ from sklearn.base import BaseEstimator
 from probmp.validation import check_array, check_fitted, check_int, check_positive, check_random_state
 
 from .plasticity import ACTIVATIONS
-from .readout import centered_ridge
+from .readout import centered_ridge, centered_ridge_blocks
 
 __all__ = ["MAX_HIDDEN", "RandomFeatureRegressor"]
 
 
 #: Upper bound on the number of hidden units (a sanity check on the size argument).
 MAX_HIDDEN = 100_000
+
+#: Rows of hidden states computed at a time during ``fit`` (the Cholesky readout never holds
+#: the whole hidden-state matrix; a block of 1024 × 300 states stays in cache).
+FIT_BLOCK = 1024
 
 
 class RandomFeatureRegressor(BaseEstimator, ABC):
@@ -33,7 +37,8 @@ class RandomFeatureRegressor(BaseEstimator, ABC):
     biases by IP (:meth:`_plasticity`). Fitted attributes common to all: ``n_features_in_``,
     ``n_outputs_``, ``x_mean_``, ``x_scale_`` (n_in,), ``W_in_`` (n_in, N), ``c_`` (N,) (drawn
     biases of the synaptic sums), ``gain_``, ``bias_`` (N,), ``coef_`` (N, n_out),
-    ``intercept_`` (n_out,), ``alpha_`` (the ridge penalty used).
+    ``intercept_`` (n_out,), ``alpha_`` (the absolute ridge penalty used: ``ridge`` times the
+    centred hidden features' mean variance, :func:`probmp.regression.readout.centered_ridge`).
     """
 
     _ARRAYS = ("x_mean", "x_scale", "W_in", "c", "gain", "bias", "coef", "intercept")
@@ -119,8 +124,13 @@ class RandomFeatureRegressor(BaseEstimator, ABC):
         weights["gain"], weights["bias"] = np.ones(N), np.zeros(N)
         if self.ip is not None:
             weights["gain"], weights["bias"] = self._plasticity(U, weights, rng)
-        H = self._hidden(U, weights)
-        coef, intercept, alpha = centered_ridge(H, Y, self.ridge, self.solver, overwrite=True)
+        if self.solver == "svd":
+            H = self._hidden(U, weights)
+            coef, intercept, alpha = centered_ridge(H, Y, self.ridge, "svd", overwrite=True, relative=True)
+        else:  # the hidden states in blocks of rows, added to the Gram matrix while in cache
+            blocks = ((slice(i, i + FIT_BLOCK), self._hidden(U[i:i + FIT_BLOCK], weights))
+                      for i in range(0, U.shape[0], FIT_BLOCK))
+            coef, intercept, alpha = centered_ridge_blocks(blocks, Y, self.ridge, relative=True)
         if not (np.all(np.isfinite(coef)) and np.all(np.isfinite(intercept))):
             raise ValueError("X: the hidden states or the readout are not finite (inputs or weights too large)")
         # assign only once everything succeeded (a failed fit changes nothing)

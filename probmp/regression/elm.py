@@ -44,8 +44,11 @@ class ELM(RandomFeatureRegressor):
     bias_scaling : float
         Deviation of the drawn biases of the synaptic sums.
     ridge : float or "gcv"
-        Ridge penalty of the readout, or ``"gcv"`` to choose it by generalised
-        cross-validation over :data:`probmp.regression.readout.GCV_GRID`.
+        Ridge penalty of the readout in units of the centred hidden features' mean variance
+        (so that it regularises tanh features and the narrower outputs of IP-adapted units
+        alike; ``alpha_`` holds the absolute penalty), or ``"gcv"`` to choose it by
+        generalised cross-validation over :data:`probmp.regression.readout.GCV_GRID` (in the
+        same units).
     solver : {"cholesky", "svd"}
     ip : None, "online" or "batch"
         Intrinsic plasticity of the hidden gains and biases before the readout is fitted.
@@ -106,7 +109,11 @@ class ELM(RandomFeatureRegressor):
     def _hidden(self, U, weights, jacobian=False):
         W_in, c, gain, bias = weights["W_in"], weights["c"], weights["gain"], weights["bias"]
         plain = not jacobian and np.all(gain == 1.0) and not np.any(bias)
-        if plain:  # fold c into the bias and skip the unit gain; blocks of rows stay in cache
+        if plain and U.shape[0] <= 2048:  # fold c into the bias and skip the unit gain, in place
+            S = U @ W_in
+            S += c
+            return activate(S, self.activation, out=S)
+        if plain:  # blocks of rows stay in cache
             H = np.empty((U.shape[0], W_in.shape[1]))
             for i in range(0, U.shape[0], 2048):
                 S = U[i:i + 2048] @ W_in

@@ -41,14 +41,15 @@ ACTIVATIONS = ("tanh", "logistic")
 BATCH_IP_REFINE = 3
 
 
-def activate(x, activation):
-    """``f(x)`` elementwise: ``tanh`` or the logistic function (a new array).
+def activate(x, activation, out=None):
+    """``f(x)`` elementwise: ``tanh`` or the logistic function (a new array, or into ``out``,
+    which may be ``x`` itself).
 
     ``tanh(x) = 1 − 2 / (exp(2x) + 1)``, evaluated so (it is faster than ``np.tanh``; equal to
     it within 4e-16)."""
     if activation != "tanh":
-        return expit(x)
-    E = np.multiply(x, 2.0)
+        return expit(x) if out is None else expit(x, out=out)
+    E = np.multiply(x, 2.0, out=out)
     with np.errstate(over="ignore"):
         np.exp(E, out=E)
     E += 1.0

@@ -16,6 +16,17 @@ generalised cross-validation score (Golub, Heath & Wahba 1979)
 for every λ of a grid at the cost of one decomposition. :func:`centered_ridge` is the
 scikit-learn ``Ridge(fit_intercept=True)`` problem (features and targets centred, the
 intercept not penalised).
+
+With ``relative=True`` (what the random-feature learners use) the penalty is given in units
+of the centred features' mean variance ``v̄ = tr(H_cᵀH_c) / (n N)``: the problem solved is
+ridge with penalty ``λ`` on the features ``H_c / √v̄``, i.e. ``W = (H_cᵀH_c + λ v̄ I)⁻¹ H_cᵀY``
+on the features themselves. The readout is then invariant to a common rescaling of the
+features, so one ``λ`` regularises equally strongly whether a hidden layer's outputs vary by
+±1 (plain ``tanh``, ``v̄ ≈ 0.45``) or by ±0.2 (logistic units after intrinsic plasticity,
+``v̄ ≈ 0.03``). A single scalar (not a per-feature standardisation) keeps the penalty isotropic
+in feature space, so near-constant units are not amplified. The penalty returned is the
+absolute one, ``λ v̄``, for which scikit-learn's ``Ridge(alpha=λ v̄)`` on the features gives
+the same readout.
 """
 
 from __future__ import annotations
@@ -23,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import linalg as sla
 
-__all__ = ["GCV_GRID", "ridge_solve", "gcv_ridge", "centered_ridge"]
+__all__ = ["GCV_GRID", "ridge_solve", "gcv_ridge", "centered_ridge", "centered_ridge_blocks"]
 
 #: Default grid of ridge penalties searched by generalised cross-validation.
 GCV_GRID = np.logspace(-10, 2, 25)
@@ -86,15 +97,18 @@ def gcv_ridge(H, Y, alphas=None, gram=None, return_eig=False):
     eig : tuple (ndarray (N,), ndarray (N, N)), only with ``return_eig``
     """
     alphas = GCV_GRID if alphas is None else np.asarray(alphas, dtype=float)
-    n = H.shape[0]
     G, HtY = (H.T @ H, H.T @ Y) if gram is None else gram
+    return _gcv_gram(G, HtY, H.shape[0], float(np.sum(Y * Y)), alphas, return_eig)
+
+
+def _gcv_gram(G, HtY, n, total, alphas, return_eig=False):
+    """:func:`gcv_ridge` from ``G = HᵀH``, ``HtY = HᵀY``, ``n`` and ``total = ‖Y‖²``."""
     s2, V = sla.eigh(G, driver="evd", check_finite=False)
     s2 = np.clip(s2, 0.0, None)
     P = V.T @ HtY                            # = S Uᵀ Y
     keep = s2 > s2.max() * 1e-14 if s2.max() > 0 else np.zeros_like(s2, dtype=bool)
     s2k = s2[keep]
     UtY2 = P[keep] ** 2 / s2k[:, None]       # (Uᵀ Y)² per direction
-    total = float(np.sum(Y * Y))
     captured = float(UtY2.sum())
     per_dir = UtY2.sum(axis=1)
     shrink = alphas[:, None] / (s2k[None, :] + alphas[:, None])       # (k, r)
@@ -105,7 +119,7 @@ def gcv_ridge(H, Y, alphas=None, gram=None, return_eig=False):
     return (best, scores, (s2, V)) if return_eig else (best, scores)
 
 
-def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False):
+def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False, relative=False):
     """Ridge readout with an unpenalised intercept, as scikit-learn's ``Ridge``.
 
     Parameters
@@ -116,13 +130,17 @@ def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False):
     solver : {"cholesky", "svd"}
     overwrite : bool
         Centre ``H`` in place (saves a copy; ``H`` is changed).
+    relative : bool
+        ``ridge`` (and the GCV grid) in units of the centred features' mean variance ``v̄``
+        (the module's docstring); the absolute penalty is ``ridge * v̄``.
 
     Returns
     -------
     coef : ndarray (N, n_out)
     intercept : ndarray (n_out,)
     alpha : float
-        The penalty used (chosen by GCV when ``ridge="gcv"``).
+        The absolute penalty used (chosen by GCV when ``ridge="gcv"``): ``coef`` solves
+        ``(H_cᵀH_c + alpha I) coef = H_cᵀY_c``.
     """
     h_mean = H.mean(axis=0)
     y_mean = Y.mean(axis=0)
@@ -130,17 +148,73 @@ def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False):
     if overwrite:
         Hc -= h_mean
     Yc = Y - y_mean
+    n, N = Hc.shape
     if solver == "svd":
-        alpha = gcv_ridge(Hc, Yc)[0] if isinstance(ridge, str) else float(ridge)
+        unit = float(np.einsum("ij,ij->", Hc, Hc)) / (n * N) if relative else 1.0
+        unit = unit if unit > 0 else 1.0
+        alpha = gcv_ridge(Hc, Yc, GCV_GRID * unit)[0] if isinstance(ridge, str) else float(ridge) * unit
         coef = ridge_solve(Hc, Yc, alpha, "svd")
     else:
         G = Hc.T @ Hc
         HtY = Hc.T @ Yc
+        unit = float(np.trace(G)) / (n * N) if relative else 1.0
+        unit = unit if unit > 0 else 1.0
         eig = None
         if isinstance(ridge, str):
-            alpha, _, eig = gcv_ridge(Hc, Yc, gram=(G, HtY), return_eig=True)
+            alpha, _, eig = gcv_ridge(Hc, Yc, GCV_GRID * unit, gram=(G, HtY), return_eig=True)
         else:
-            alpha = float(ridge)
+            alpha = float(ridge) * unit
         G[np.diag_indices_from(G)] += alpha
         coef = _spd_solve(G, HtY, eig, alpha)
+    return coef, y_mean - h_mean @ coef, alpha
+
+
+def centered_ridge_blocks(blocks, Y, ridge="gcv", relative=False):
+    """:func:`centered_ridge` (Cholesky) from the features given as blocks of rows, never held
+    whole: each block is shifted by the first block's column means and added to the Gram
+    matrix while it is in cache; the centred Gram is ``G − n d dᵀ`` with ``d`` the remaining
+    mean shift (small, so the correction loses no precision).
+
+    Parameters
+    ----------
+    blocks : iterable of (slice, ndarray (rows, N))
+        The features of the rows ``Y[slice]``, covering all rows of ``Y`` once (the blocks
+        may be modified).
+    Y : ndarray (n, n_out)
+    ridge : float or "gcv"
+    relative : bool
+        As :func:`centered_ridge`.
+
+    Returns
+    -------
+    coef, intercept, alpha
+        As :func:`centered_ridge`.
+    """
+    y_mean = Y.mean(axis=0)
+    Yc = Y - y_mean
+    n = Y.shape[0]
+    G = HtY = shift = sums = None
+    for rows, Hb in blocks:
+        if G is None:
+            shift = Hb.mean(axis=0)
+            G = np.zeros((Hb.shape[1], Hb.shape[1]))
+            HtY = np.zeros((Hb.shape[1], Y.shape[1]))
+            sums = np.zeros(Hb.shape[1])
+        Hb -= shift
+        sums += Hb.sum(axis=0)
+        G += Hb.T @ Hb
+        HtY += Hb.T @ Yc[rows]
+    d = sums / n
+    G -= n * np.outer(d, d)                  # Σ (h − m)(h − m)ᵀ with m = shift + d
+    h_mean = shift + d                       # (Σ yc = 0, so HtY needs no correction)
+    N = G.shape[0]
+    unit = float(np.trace(G)) / (n * N) if relative else 1.0
+    unit = unit if unit > 0 else 1.0
+    eig = None
+    if isinstance(ridge, str):
+        alpha, _, eig = _gcv_gram(G, HtY, n, float(np.sum(Yc * Yc)), GCV_GRID * unit, return_eig=True)
+    else:
+        alpha = float(ridge) * unit
+    G[np.diag_indices_from(G)] += alpha
+    coef = _spd_solve(G, HtY, eig, alpha)
     return coef, y_mean - h_mean @ coef, alpha

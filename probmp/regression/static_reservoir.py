@@ -79,6 +79,7 @@ class StaticReservoir(RandomFeatureRegressor):
     tol : float
         With ``tol > 0``, an input stops settling once its state changes by at most ``tol``.
     ridge : float or "gcv"
+        As :class:`probmp.regression.elm.ELM` (in units of the final states' mean variance).
     solver : {"cholesky", "svd"}
     ip : None, "online" or "batch"
     ip_mean, ip_std, ip_learning_rate : float
