@@ -15,8 +15,13 @@ Learners (ours): ``MLP`` (scikit-learn's ``MLPRegressor(hidden_layer_sizes=(100,
 max_iter=500)`` on standardised inputs), ``ELM`` (300 tanh units, GCV ridge), ``ELM+IP``
 (300 logistic units, online IP of Triesch, η = 0.005, 3 epochs), ``ELM+BIP`` (300 logistic
 units, batch IP after Neumann & Steil), ``static RC`` (300 tanh units, spectral radius 0.9,
-density 0.1, input clamped 10 steps, GCV ridge), ``static RC+IP`` (the same with batch IP, 3
-rounds). Peers, where installed (inputs standardised as for ours, otherwise their defaults):
+density 0.1, input clamped 10 steps, GCV ridge), ``static RC+IP`` (the same with logistic
+units and batch IP toward the exponential target, 3 rounds: the Fermi units and exponential
+target of Neumann & Steil's batch IP; with tanh units the Gaussian target of deviation 0.3
+puts every unit in its near-linear range, and the readout of near-linear states needs a tiny
+ridge, so the sweep's spread was 1.5× the plain ELM's). The ridge of ours is in units of the
+hidden features' mean variance (:func:`probmp.regression.readout.centered_ridge`,
+``relative=True``). Peers, where installed (inputs standardised as for ours, otherwise their defaults):
 ``hpelm`` (``ELM`` with 300 tanh neurons; it has no seed: numpy's global seed is set),
 ``pyrcn`` (``ELMRegressor`` with 300 tanh units, and with ``BatchIntrinsicPlasticity``),
 ``reservoirpy`` (``Reservoir`` and ``IPReservoir``, 300 units, spectral radius 0.9, each input
@@ -129,7 +134,8 @@ OURS = {
                                      random_state=seed, **kw),
     "ELM+BIP": lambda seed, **kw: ELM(N_HIDDEN, activation="logistic", ip="batch", random_state=seed, **kw),
     "static RC": lambda seed, **kw: StaticReservoir(N_HIDDEN, n_steps=N_STEPS, random_state=seed, **kw),
-    "static RC+IP": lambda seed, **kw: StaticReservoir(N_HIDDEN, n_steps=N_STEPS, ip="batch", random_state=seed, **kw),
+    "static RC+IP": lambda seed, **kw: StaticReservoir(N_HIDDEN, n_steps=N_STEPS, activation="logistic", ip="batch",
+                                                       random_state=seed, **kw),
 }
 
 
