@@ -36,8 +36,9 @@ from scipy import linalg as sla
 
 __all__ = ["GCV_GRID", "ridge_solve", "gcv_ridge", "centered_ridge", "centered_ridge_blocks"]
 
-#: Default grid of ridge penalties searched by generalised cross-validation.
-GCV_GRID = np.logspace(-10, 2, 25)
+#: Default grid of ridge penalties searched by generalised cross-validation (four per decade;
+#: in units of the features' mean variance where the learners use it).
+GCV_GRID = np.logspace(-10, 2, 49)
 
 
 def ridge_solve(H, Y, alpha, solver="cholesky"):
