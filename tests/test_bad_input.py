@@ -859,6 +859,10 @@ CASES.update({
     "probmp.regression.plasticity.target_quantiles": [C("p", lambda p: probmp.regression.plasticity.target_quantiles(p, "tanh", 0.0, 0.2),
                                                         p=st.one_of(nonfinite(3), st.just(np.array([0.0, 0.5, 1.0]))))],
     "probmp.regression.readout.centered_ridge": [C("H", lambda H: probmp.regression.readout.centered_ridge(H, np.zeros((10, 1))), H=nonfinite(10, 3))],
+    "probmp.regression.readout.centered_ridge_blocks": [
+        C("blocks", lambda H: probmp.regression.readout.centered_ridge_blocks([(slice(0, 10), H)], np.zeros((10, 1))),
+          H=st.one_of(nonfinite(10, 3), st.just(np.zeros((4, 3))))),
+        C("Y", lambda Y: probmp.regression.readout.centered_ridge_blocks([(slice(0, 10), np.zeros((10, 3)))], Y), Y=nonfinite(10, 1))],
     "probmp.regression.readout.gcv_ridge": [C("H", lambda H: probmp.regression.readout.gcv_ridge(H, np.zeros((10, 1))), H=nonfinite(10, 3))],
     "probmp.regression.readout.ridge_solve": [C("alpha", lambda a: probmp.regression.readout.ridge_solve(np.ones((10, 3)), np.zeros((10, 1)), a),
                                                 a=bad_positive(strict=False))],
