@@ -52,8 +52,11 @@ import robots.ik_reference  # noqa: F401
 import robots.workspace  # noqa: F401
 
 MAX_EXAMPLES = 10
-#: seconds one call may take: a bad size that is not refused must not hang the suite
-CALL_LIMIT = 5
+#: seconds one call may take: a bad size that is not refused must not hang the suite. Generous,
+#: because on a fresh checkout (no numba cache) a call may compile its kernels first — 5-10 s on
+#: a loaded machine — and an alarm that interrupts numba's compiler can leave the process unable
+#: to compile again (seen as a crashed worker in CI).
+CALL_LIMIT = 60
 BAD = (ValueError, TypeError)
 
 
