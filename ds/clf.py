@@ -54,7 +54,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from ds.base import STEP_RULES, DynamicalSystem
-from ds.lyapunov import demonstration_duration, estimate_lyapunov
+from ds.lyapunov import demonstration_duration, descending_step, estimate_lyapunov
 from ds.stabilizer import check_points
 from probmp.io import register
 from probmp.validation import check_array, check_demos, check_fitted, check_int, check_positive, check_random_state
@@ -594,25 +594,7 @@ class CLFDS(DynamicalSystem):
         over the same dt with 2, 4, 8 or 16 substeps until V decreases on every
         substep (the rule of :class:`ds.seds.SEDS`).
         """
-        rule = STEP_RULES[method]
-        V0 = self._V(X)
-        floor = self._V_floor(dt)
-        new = rule(field, X, dt)
-        bad = (self._V(new) > V0) & (V0 > floor)
-        n_sub = 1
-        while np.any(bad) and n_sub < _MAX_SUBSTEPS:
-            n_sub *= 2
-            idx = np.flatnonzero(bad)
-            y, Vy = X[idx], V0[idx]
-            ok = np.ones(len(idx), dtype=bool)
-            for _ in range(n_sub):
-                y = rule(field, y, dt / n_sub)
-                Vn = self._V(y)
-                ok &= ~((Vn > Vy) & (Vy > floor))
-                Vy = Vn
-            new[idx] = y
-            bad[idx] = ~ok
-        return new
+        return descending_step(STEP_RULES[method], field, X, dt, self._V, self._V_floor(dt), _MAX_SUBSTEPS)
 
     def _V_floor(self, dt):
         # V below this is "at the target": the command's finite-time approach (speed κ_ξ

@@ -35,6 +35,7 @@ __all__ = [
     "shift_to_margin",
     "solve_cvxpy",
     "demonstration_duration",
+    "descending_step",
 ]
 
 logger = logging.getLogger(__name__)
@@ -378,3 +379,50 @@ def demonstration_duration(X, Xdot, dt=None) -> float:
     if not len(ratios):
         raise ValueError("Xdot holds no moving samples: the demonstrations' duration cannot be estimated; pass dt")
     return float(np.mean(n - 1) * np.median(ratios))
+
+
+def descending_step(rule, field, X, dt, V, floor, max_substeps):
+    """One integration step of length ``dt`` that does not let a Lyapunov function increase.
+
+    The exact flow of a certified DS decreases V strictly, so a step that increases it is an
+    integration error (typically a fixed step chattering across a sharp switch between
+    Gaussians, or across a narrow valley of a learned V). Such start points are re-integrated
+    over the same ``dt`` with 2, 4, … up to ``max_substeps`` substeps until V decreases on
+    every substep; points with V at or below ``floor`` count as at the target.
+
+    Parameters
+    ----------
+    rule : callable ``rule(field, X, dt) -> ndarray (n, d)``
+        One step of an integration rule (e.g. ``ds.base.STEP_RULES["rk4"]``).
+    field : callable ``field(X) -> ndarray (n, d)``
+    X : ndarray (n, d)
+    dt : float
+        > 0.
+    V : callable ``V(X) -> ndarray (n,)``
+    floor : float
+    max_substeps : int
+        The finest subdivision (a power of two).
+
+    Returns
+    -------
+    ndarray (n, d)
+    """
+    if not (dt > 0 and np.isfinite(dt)):
+        raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
+    V0 = V(X)
+    new = rule(field, X, dt)
+    bad = (V(new) > V0) & (V0 > floor)
+    n_sub = 1
+    while np.any(bad) and n_sub < max_substeps:
+        n_sub *= 2
+        idx = np.flatnonzero(bad)
+        y, Vy = X[idx], V0[idx]
+        ok = np.ones(len(idx), dtype=bool)
+        for _ in range(n_sub):
+            y = rule(field, y, dt / n_sub)
+            Vn = V(y)
+            ok &= ~((Vn > Vy) & (Vy > floor))
+            Vy = Vn
+        new[idx] = y
+        bad[idx] = ~ok
+    return new

@@ -70,7 +70,7 @@ import time
 import numpy as np
 
 from ds.base import STEP_RULES, DynamicalSystem
-from ds.lyapunov import certificate as _certificate, demonstration_duration, estimate_lyapunov
+from ds.lyapunov import certificate as _certificate, demonstration_duration, descending_step, estimate_lyapunov
 from ds.seds_mixture import precision_factors, residual_covariances, responsibilities
 from ds.seds_refine import refine
 from ds.seds_sdp import solve_stable_systems
@@ -440,24 +440,7 @@ class SEDS(DynamicalSystem):
         dt with 2, 4, …, up to ``_MAX_SUBSTEPS`` substeps until V decreases on every
         substep.
         """
-        rule, floor = STEP_RULES[method], self._V_floor
-        V0 = self._V(x)
-        new = rule(f, x, dt)
-        bad = (self._V(new) > V0) & (V0 > floor)
-        n_sub = 1
-        while np.any(bad) and n_sub < _MAX_SUBSTEPS:
-            n_sub *= 2
-            idx = np.flatnonzero(bad)
-            y, Vy = x[idx], V0[idx]
-            ok = np.ones(len(idx), dtype=bool)
-            for _ in range(n_sub):
-                y = rule(f, y, dt / n_sub)
-                Vn = self._V(y)
-                ok &= ~((Vn > Vy) & (Vy > floor))
-                Vy = Vn
-            new[idx] = y
-            bad[idx] = ~ok
-        return new
+        return descending_step(STEP_RULES[method], f, x, dt, self._V, self._V_floor, _MAX_SUBSTEPS)
 
     # --------------------------------------------------------------------- io
     def to_state(self):

@@ -1152,4 +1152,7 @@ CASES.update({  # ds.clf, ds.stabilizer, ds.lyapunov (issue 22)
                                        v=not_callable().filter(lambda v: v is not None))],
     "ds.lyapunov.demonstration_duration": [C("dt", lambda dt: ds.lyapunov.demonstration_duration([np.ones((3, 2))], [np.ones((3, 2))], dt),
                                              dt=bad_positive().filter(lambda v: v is not None))],
+    "ds.lyapunov.descending_step": [C("dt", lambda dt: ds.lyapunov.descending_step(
+        ds.base.STEP_RULES["euler"], lambda X: -X, np.ones((2, 2)), dt, lambda X: (X * X).sum(1), 0.0, 4),
+        dt=st.one_of(nonfinite_scalar(), st.sampled_from([0.0, -0.1])))],
 })
