@@ -150,6 +150,7 @@ def stable_matrices(L, N, P_inv, margin) -> np.ndarray:
     -------
     A : ndarray (K, d, d)
     """
+    margin = check_positive(margin, "margin", strict=False)
     d = L.shape[-1]
     M = -(L @ np.swapaxes(L, -1, -2)) - 0.5 * margin * np.eye(d) + (N - np.swapaxes(N, -1, -2))
     return P_inv @ M
@@ -173,6 +174,7 @@ def stable_factors(A, P, margin):
     N : ndarray (K, d, d)
         Strictly upper triangular, half the skew part of P A_k above the diagonal.
     """
+    margin = check_positive(margin, "margin", strict=False)
     M = P @ A
     sym = 0.5 * (M + np.swapaxes(M, -1, -2))
     skew = 0.5 * (M - np.swapaxes(M, -1, -2))
@@ -201,6 +203,7 @@ def shift_to_margin(A, P, margin) -> np.ndarray:
     A : ndarray (K, d, d)
     """
     A, P = _check_AP(A, P)
+    margin = check_positive(margin, "margin", strict=False)
     viol = np.clip(lyapunov_margins(A, P) + margin, 0.0, None)
     # a hair more than the violation, so the result is on the safe side after round-off
     viol = np.where(viol > 0, viol * (1 + 1e-6) + 1e-12 * max(margin, 1e-300), 0.0)
@@ -235,6 +238,10 @@ def solve_cvxpy(problem, solver: str = "CLARABEL", what: str = "convex program")
     """
     import cvxpy as cp
 
+    if not isinstance(problem, cp.Problem):
+        raise TypeError(f"problem must be a cvxpy.Problem, got {type(problem).__name__}")
+    if not isinstance(solver, str):
+        raise TypeError(f"solver must be a solver name (str), got {type(solver).__name__}")
     tried = []
     for name in dict.fromkeys([solver.upper(), "SCS"]):
         try:

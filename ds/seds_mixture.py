@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ds.scaled import pow2_scale, row_scales
+from probmp.validation import check_array
 
 __all__ = ["LOG_2PI", "MARGIN_SAFETY", "precision_factors", "log_gaussian", "responsibilities",
            "residual_covariances"]
@@ -34,10 +35,21 @@ def precision_factors(cov):
     Returns
     -------
     W : ndarray (K, d, d)
+
+    Raises
+    ------
+    ValueError
+        If ``cov`` is not finite, not (K, d, d), or a covariance is not positive definite.
     """
-    prec = np.linalg.inv(cov)
-    prec = 0.5 * (prec + np.swapaxes(prec, 1, 2))
-    return np.linalg.cholesky(prec)
+    cov = check_array(cov, "cov", ndim=3)
+    if cov.shape[1] != cov.shape[2]:
+        raise ValueError(f"cov must have shape (K, d, d), got {cov.shape}")
+    try:
+        prec = np.linalg.inv(cov)
+        prec = 0.5 * (prec + np.swapaxes(prec, 1, 2))
+        return np.linalg.cholesky(prec)
+    except np.linalg.LinAlgError as exc:
+        raise ValueError(f"cov must hold positive definite covariances ({exc})") from None
 
 
 def log_gaussian(x, means, W):
@@ -54,6 +66,20 @@ def log_gaussian(x, means, W):
     -------
     ndarray (n, K)
     """
+    _check_points(x)
+    return _log_gaussian(x, means, W)
+
+
+def _check_points(x):
+    """Cheap check (these run per step of a rollout): x is a finite (n, d) array."""
+    if not isinstance(x, np.ndarray) or x.ndim != 2:
+        x = check_array(x, "x", ndim=2)
+    if not np.isfinite(x).all():
+        raise ValueError("x contains NaN or inf")
+    return x
+
+
+def _log_gaussian(x, means, W):
     delta = x.T[None] - means[:, :, None]                               # (K, d, n)
     z = np.swapaxes(W, 1, 2) @ delta
     logdet = np.log(np.diagonal(W, axis1=1, axis2=2)).sum(axis=1)
@@ -77,8 +103,9 @@ def responsibilities(x, log_weights, means, W):
     h : ndarray (n, K)
         Rows sum to 1.
     """
+    x = _check_points(x)
     with np.errstate(over="ignore", invalid="ignore"):
-        ll = log_gaussian(x, means, W) + log_weights
+        ll = _log_gaussian(x, means, W) + log_weights
     far = ~np.isfinite(ll).any(axis=1) | np.isnan(ll).any(axis=1)
     if np.any(far):          # squared distances overflowed: recompute those rows in scaled form
         ll[far] = _far_log_terms(x[far], log_weights, means, W)
@@ -120,6 +147,8 @@ def residual_covariances(x, v, h, A, reg):
     -------
     ndarray (K, d, d)
     """
+    x = check_array(x, "x", ndim=2)
+    v = check_array(v, "v", shape=x.shape)
     e = v[:, None, :] - np.einsum("kde,ne->nkd", A, x)
     w = h / np.maximum(h.sum(axis=0), 1e-300)
     omega = np.einsum("nk,nkd,nke->kde", w, e, e)

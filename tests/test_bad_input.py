@@ -1060,14 +1060,6 @@ def test_every_export_has_a_case():
 #: bad input, or refuses it without naming the argument. Each is expected to fail until its
 #: module is fixed; then it is removed from this list (a case that passes shows as XPASS).
 KNOWN_GAPS: set[str] = {
-    'ds.lyapunov.shift_to_margin[0]',
-    'ds.lyapunov.solve_cvxpy[0]',
-    'ds.lyapunov.stable_factors[0]',
-    'ds.lyapunov.stable_matrices[0]',
-    'ds.seds_mixture.log_gaussian[0]',
-    'ds.seds_mixture.precision_factors[0]',
-    'ds.seds_mixture.residual_covariances[0]',
-    'ds.seds_mixture.responsibilities[0]',
     'ds.seds_refine.Packer[0]',
     'ds.seds_refine.refine[0]',
     'ds.seds_refine.refine_objective[0]',
