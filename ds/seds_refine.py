@@ -23,6 +23,7 @@ from scipy.special import softmax
 
 from ds.lyapunov import stable_factors, stable_matrices
 from ds.seds_mixture import LOG_2PI, MARGIN_SAFETY, precision_factors
+from probmp.validation import check_array, check_int, check_positive
 
 __all__ = ["Packer", "refine_objective", "refine", "MAX_PRECISION_FACTOR"]
 
@@ -51,6 +52,8 @@ class Packer:
     """
 
     def __init__(self, K, d, with_noise, with_P=False):
+        K = check_int(K, "K", minimum=1, maximum=10**6)
+        d = check_int(d, "d", minimum=1, maximum=10**4)
         self.K, self.d = K, d
         self.il = np.tril_indices(d)
         self.iu = np.triu_indices(d, 1)
@@ -138,7 +141,26 @@ def refine_objective(theta, packer, xT, vT, P_inv, margin, objective):
     ``xT`` and ``vT`` are the (d, n) transposed data. Arrays are laid out (K, d, n),
     so that every contraction is a batched matrix product and every reduction
     runs over contiguous rows.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a ``packer`` that is not a :class:`Packer`, a non-finite ``theta`` or one of the
+        wrong size, ``xT``/``vT`` that are not finite (d, n) arrays, or an unknown ``objective``.
     """
+    if not isinstance(packer, Packer):
+        raise TypeError(f"packer must be a Packer, got {type(packer).__name__}")
+    theta = check_array(theta, "theta", shape=(int(packer.offsets[-1]),))
+    xT = check_array(xT, "xT", shape=(packer.d, None))
+    vT = check_array(vT, "vT", shape=xT.shape)
+    margin = check_positive(margin, "margin", strict=False)
+    if objective not in ("mse", "likelihood"):
+        raise ValueError(f"objective must be 'mse' or 'likelihood', got {objective!r}")
+    return _refine_objective(theta, packer, xT, vT, P_inv, margin, objective)
+
+
+def _refine_objective(theta, packer, xT, vT, P_inv, margin, objective):
+    """:func:`refine_objective` without the checks (the L-BFGS-B inner loop)."""
     p = packer.unpack(theta)
     d, n = xT.shape
     alpha, mu, W, L, N = p["alpha"], p["mu"], p["W"], p["L"], p["N"]
@@ -237,6 +259,13 @@ def refine(x, v, P, margin, weights, means, W, A, noise, objective, learn_P, max
     n_iter : int
         L-BFGS-B iterations taken.
     """
+    max_iter = check_int(max_iter, "max_iter", minimum=1, maximum=10**7)
+    margin = check_positive(margin, "margin", strict=False)
+    if objective not in ("mse", "likelihood"):
+        raise ValueError(f"objective must be 'mse' or 'likelihood', got {objective!r}")
+    x = check_array(x, "x", ndim=2)
+    v = check_array(v, "v", shape=x.shape)
+    A = check_array(A, "A", shape=(None, x.shape[1], x.shape[1]))
     K, d = A.shape[0], A.shape[1]
     likelihood = objective == "likelihood"
     packer = Packer(K, d, likelihood, learn_P)
@@ -250,7 +279,7 @@ def refine(x, v, P, margin, weights, means, W, A, noise, objective, learn_P, max
     vT = np.ascontiguousarray(v.T)
     lo, hi = packer.bounds(MAX_PRECISION_FACTOR)
     theta0 = np.clip(theta0, lo, hi)
-    res = minimize(refine_objective, theta0, args=(packer, xT, vT, P_inv, m_fit, objective),
+    res = minimize(_refine_objective, theta0, args=(packer, xT, vT, P_inv, m_fit, objective),
                    jac=True, method="L-BFGS-B", bounds=list(zip(lo, hi)),
                    options={"maxiter": int(max_iter)})
     theta = res.x if np.all(np.isfinite(res.x)) and np.isfinite(res.fun) else theta0

@@ -22,6 +22,7 @@ import numpy as np
 
 from ds.lyapunov import lyapunov_margins, shift_to_margin, solve_cvxpy
 from ds.seds_mixture import MARGIN_SAFETY
+from probmp.validation import check_array, check_positive
 
 __all__ = ["solve_stable_systems"]
 
@@ -64,6 +65,14 @@ def solve_stable_systems(x, v, h, P, margin, solver, ridge=1e-6):
     """
     import cvxpy as cp
 
+    x = check_array(x, "x", ndim=2)
+    v = check_array(v, "v", shape=x.shape)
+    h = check_array(h, "h", shape=(x.shape[0], None))
+    P = check_array(P, "P", shape=(x.shape[1], x.shape[1]))
+    margin = check_positive(margin, "margin", strict=False)
+    ridge = check_positive(ridge, "ridge", strict=False)
+    if not isinstance(solver, str):
+        raise TypeError(f"solver must be a solver name (str), got {type(solver).__name__}")
     n, d = x.shape
     K = h.shape[1]
     m = K * d * d

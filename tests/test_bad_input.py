@@ -1060,12 +1060,7 @@ def test_every_export_has_a_case():
 #: bad input, or refuses it without naming the argument. Each is expected to fail until its
 #: module is fixed; then it is removed from this list (a case that passes shows as XPASS).
 KNOWN_GAPS: set[str] = {
-    'ds.seds_refine.Packer[0]',
-    'ds.seds_refine.refine[0]',
-    'ds.seds_refine.refine_objective[0]',
-    'ds.seds_sdp.solve_stable_systems[0]',
     'robots.catch_planner.IKCatchSearch[0]',
-    'robots.workspace.ReachableSpace[0]',
     'robots.workspace.babble[0]',
     'robots.workspace.features_to_poses[0]',
     'robots.workspace.grasp_demonstrations[0]',
