@@ -46,7 +46,7 @@ import numpy as np
 
 from probmp.io import pack, register, unpack
 from probmp.rotations import quat_to_matrix
-from probmp.validation import check_array, check_fitted, check_int
+from probmp.validation import check_array, check_fitted, check_int, check_positive
 from robots.workspace import GraspableSpace, ReachableSpace, check_poses, features_to_poses, poses_to_features
 
 __all__ = ["CatchPlan", "CatchPlanner", "IKCatchSearch", "IKCatchResult", "throws_toward"]
@@ -419,6 +419,8 @@ class IKCatchSearch:
                  random_state=0):
         from scipy.spatial import cKDTree
 
+        if not (callable(getattr(robot, "fk", None)) and callable(getattr(robot, "check_q", None))):
+            raise TypeError(f"robot must be a robots.plant.Robot (with fk and check_q), got {type(robot).__name__}")
         self.robot = robot
         self.grasps = check_poses(grasps, "grasps", tol=1e-4)
         self.tree = None
@@ -428,9 +430,10 @@ class IKCatchSearch:
         self.reach_tree = None
         if reach_positions is not None:
             self.reach_tree = cKDTree(check_array(reach_positions, "reach_positions", shape=(None, 3)))
-        self.reach_margin = float(reach_margin)
-        self.tol_pos, self.tol_rot = float(tol_pos), float(tol_rot)
-        self.restarts, self.max_iter = int(restarts), int(max_iter)
+        self.reach_margin = check_positive(reach_margin, "reach_margin", strict=False)
+        self.tol_pos, self.tol_rot = check_positive(tol_pos, "tol_pos"), check_positive(tol_rot, "tol_rot")
+        self.restarts = check_int(restarts, "restarts", minimum=0, maximum=10**4)
+        self.max_iter = check_int(max_iter, "max_iter", minimum=1, maximum=10**7)
         self.random_state = random_state
 
     def reach(self, target):

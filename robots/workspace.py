@@ -129,7 +129,9 @@ def check_poses(poses, name: str = "poses", tol: float = 1e-6) -> np.ndarray:
 
 
 def poses_to_features(poses) -> np.ndarray:
-    """Hand poses (n, 4, 4) -> features (n, 9) = (p, R e_x, R e_y) (not validated).
+    """Hand poses (n, 4, 4) -> features (n, 9) = (p, R e_x, R e_y).
+
+    Only shape and finiteness are checked (orthonormality is :func:`check_poses`'s job).
 
     Parameters
     ----------
@@ -139,7 +141,7 @@ def poses_to_features(poses) -> np.ndarray:
     -------
     ndarray (n, 9)
     """
-    P = np.asarray(poses, float)
+    P = check_array(poses, "poses", shape=(None, 4, 4))
     return np.concatenate([P[:, :3, 3], P[:, :3, 0], P[:, :3, 1]], axis=1)
 
 
@@ -153,11 +155,22 @@ def features_to_poses(Z) -> np.ndarray:
     Returns
     -------
     ndarray (n, 4, 4)
+
+    Raises
+    ------
+    ValueError
+        If ``Z`` is not a finite (n, 9) array, or a row's two directions are zero or parallel.
     """
-    Z = np.asarray(Z, float)
-    a = Z[:, 3:6] / np.linalg.norm(Z[:, 3:6], axis=1, keepdims=True)
+    Z = check_array(Z, "Z", shape=(None, 9))
+    na = np.linalg.norm(Z[:, 3:6], axis=1, keepdims=True)
+    if np.any(na == 0) or not np.all(np.isfinite(na)):
+        raise ValueError("Z: the direction Z[:, 3:6] must be nonzero (and finite) in every row")
+    a = Z[:, 3:6] / na
     b = Z[:, 6:9] - np.sum(a * Z[:, 6:9], axis=1, keepdims=True) * a
-    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    nb = np.linalg.norm(b, axis=1, keepdims=True)
+    if np.any(nb == 0) or not np.all(np.isfinite(nb)):
+        raise ValueError("Z: the directions Z[:, 3:6] and Z[:, 6:9] must not be parallel")
+    b /= nb
     T = np.zeros((len(Z), 4, 4))
     T[:, :3, 0], T[:, :3, 1] = a, b
     T[:, 0, 2] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
@@ -209,7 +222,7 @@ def babble(robot, chain: str, n_samples: int, random_state=None):
     rob = _load_robot(robot) if isinstance(robot, str) else robot
     if (rob.name, chain) not in CHAINS:
         raise ValueError(f"chain must be one of {[c for r, c in CHAINS if r == rob.name]} for {rob.name}, got {chain!r}")
-    n_samples = check_int(n_samples, "n_samples", minimum=1)
+    n_samples = check_int(n_samples, "n_samples", minimum=1, maximum=10**7)
     rng = check_random_state(random_state)
     idx = [rob.joint_names.index(j) for j in CHAINS[(rob.name, chain)]]
     Q = np.tile(rob.home, (n_samples, 1))
@@ -375,7 +388,7 @@ def grasp_demonstrations(obj: str, n: int, random_state=None) -> np.ndarray:
     """
     if obj not in _TEACHER:
         raise ValueError(f"obj must be one of {GRASP_OBJECTS}, got {obj!r}")
-    n = check_int(n, "n", minimum=1)
+    n = check_int(n, "n", minimum=1, maximum=10**7)
     rng = check_random_state(random_state)
     kind, s_lo, s_hi, dist = _TEACHER[obj]
     dist = dist + 0.005 * rng.standard_normal(n)

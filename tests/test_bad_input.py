@@ -1059,13 +1059,7 @@ def test_every_export_has_a_case():
 #: Cases that fail today (issue 13 is open for them): the entry point does not yet refuse that
 #: bad input, or refuses it without naming the argument. Each is expected to fail until its
 #: module is fixed; then it is removed from this list (a case that passes shows as XPASS).
-KNOWN_GAPS: set[str] = {
-    'robots.catch_planner.IKCatchSearch[0]',
-    'robots.workspace.babble[0]',
-    'robots.workspace.features_to_poses[0]',
-    'robots.workspace.grasp_demonstrations[0]',
-    'robots.workspace.poses_to_features[0]',
-}
+KNOWN_GAPS: set[str] = set()
 
 
 def _params():
