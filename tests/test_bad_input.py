@@ -1056,18 +1056,10 @@ def test_every_export_has_a_case():
     assert all(CASES[name] for name in CASES)
 
 
-#: Cases that fail today (issue 13 is open for them): the entry point does not yet refuse that
-#: bad input, or refuses it without naming the argument. Each is expected to fail until its
-#: module is fixed; then it is removed from this list (a case that passes shows as XPASS).
-KNOWN_GAPS: set[str] = set()
-
-
 def _params():
     for name in sorted(CASES):
         for i, case in enumerate(CASES[name]):
             marks = [pytest.mark.robots] if case.robots else []
-            if f"{name}[{i}]" in KNOWN_GAPS:
-                marks.append(pytest.mark.xfail(reason="issue 13: not validated yet", strict=False))
             yield pytest.param(name, i, id=f"{name}[{i}]", marks=marks)
 
 
