@@ -57,6 +57,7 @@ def test_wsaqf_gradient_is_the_derivative_and_v_is_positive_definite(d):
         assert V.value(V.target_[None])[0] == 0.0
 
 
+@pytest.mark.lasa
 def test_learned_v_decreases_along_demos_where_a_quadratic_cannot():
     from ds.lyapunov import estimate_lyapunov
 
@@ -110,6 +111,7 @@ def test_quadratic_v_is_the_reports_command_bit_for_bit():
         Stabilized(lambda X: -X, np.zeros(2), lyapunov="V").predict(np.ones((1, 2)))
 
 
+@pytest.mark.lasa
 def test_clfds_is_stable_far_away_and_agrees_with_the_stabilizer(bended):
     model, X, V, dt = bended
     rng = np.random.default_rng(0)
@@ -126,6 +128,7 @@ def test_clfds_is_stable_far_away_and_agrees_with_the_stabilizer(bended):
     np.testing.assert_array_equal(model.predict(model.target_), np.zeros((1, 2)))
 
 
+@pytest.mark.lasa
 def test_clfds_accuracy_on_the_demos_is_that_of_gmr(bended):
     from ds.metrics import velocity_rmse
 
@@ -135,6 +138,7 @@ def test_clfds_accuracy_on_the_demos_is_that_of_gmr(bended):
     assert ours <= 1.1 * gmr, (ours, gmr)
 
 
+@pytest.mark.lasa
 def test_clfds_contract_and_model_file(tmp_path):
     from probmp import io
 

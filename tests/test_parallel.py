@@ -92,6 +92,7 @@ def cluster():
     assert cl.status.name == "closed"
 
 
+@pytest.mark.lasa
 def test_lasa_and_viapoint_grids_on_a_local_cluster_equal_the_serial_run_bit_for_bit(cluster):
     workers = cluster.scheduler_info()["workers"]
     assert len(workers) == 2 and all(w["nthreads"] == 1 for w in workers.values())

@@ -368,6 +368,7 @@ def test_rollout_keeps_lyapunov_decrease_for_large_steps(method):
     assert np.all(np.linalg.norm(paths[:, -1] - target, axis=1) <= 1e-3 * model.extent_)
 
 
+@pytest.mark.lasa
 def test_certified_rate_is_in_the_demonstrations_time_scale():
     """Issue 22: SEDS(random_state=0) on Line left 52 of 300 random starts (box twice the extent)
     more than 1% of the extent from the target after 3 T with the margin 0.05 s_v/s_x alone;
