@@ -308,7 +308,7 @@ def main(argv=None):
     options = dict(parallel_options(args), desc="LASA shapes")
     t0 = time.perf_counter()
     if args.compare_serial:
-        results, record = compare_to_serial(run_shape, jobs, ignore={"fit_time", "time"}, **options)
+        results, record = compare_to_serial(run_shape, jobs, ignore={"fit_time", "time", "query"}, **options)
         where = f"on {args.scheduler}" if args.scheduler else f"{args.jobs} jobs"
         print(f"serial {record['serial_s']:.1f} s, {where} {record['parallel_s']:.1f} s: speed-up "
               f"{record['speedup']:.2f}x, numbers identical: {record['identical']} (load average "
