@@ -9,12 +9,11 @@ Run: ``python figures/fig01_activation.py --out DIR`` (writes DIR/fig01_activati
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
 
 import numpy as np
 
 from ds.stabilizer import activation
+from _common import figure_parser, pyplot, save
 
 TAUS = (1.0, 2.0, 5.0, 10.0)
 
@@ -35,15 +34,10 @@ def measure(taus=TAUS, eps=1e-9):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="probmp-figures", help="output folder")
+    parser = figure_parser(__doc__)
     args = parser.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     rows, max_jump, monotone = measure()
     print("tau  phi(-2)  phi(-pi/(2tau))  phi(-0.1)  phi(0)  phi(0.5)  jump@0  jump@-pi/tau")
@@ -60,10 +54,7 @@ def main(argv=None):
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    path = out / "fig01_activation.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    print(f"wrote {path}")
+    save(fig, args.out, "fig01_activation", dpi=120)
     print(f"fig01_activation: taus={list(TAUS)}, max jump at 0 and -pi/tau = {max_jump:.1e}, "
           f"range [0, 1], monotone={monotone}")
 

@@ -10,14 +10,13 @@ Run: ``python figures/fig02_placing.py --out DIR`` (writes DIR/fig02_placing.png
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 
 from robots.placing import experiment_settings, run_experiment
 from probmp import quick_mode
+from _common import figure_parser, pyplot, save
 
 
 def draw(ax_top, ax_side, result):
@@ -47,8 +46,7 @@ def draw(ax_top, ax_side, result):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="probmp-figures", help="output folder")
+    parser = figure_parser(__doc__)
     parser.add_argument("--mode", choices=("drake", "task"), default=None,
                         help="closed loop in Drake (default when installed) or task-space integration")
     parser.add_argument("--n-test", type=int, default=None, help="number of reproductions")
@@ -59,8 +57,6 @@ def main(argv=None):
     if args.n_test:
         settings["n_test"] = args.n_test
     mode, n_test = settings["mode"], settings["n_test"]
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
     r = run_experiment(**settings)
@@ -76,18 +72,13 @@ def main(argv=None):
     print(f"of these, entering a bucket at the plate's place from above: {r['base_bucket']}/{n_test}")
     print(f"run time {elapsed:.1f} s")
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4.2))
     draw(a1, a2, r)
     fig.suptitle("Placing on a plate: kinesthetic demonstrations and GMR reproductions (WAM)")
     fig.tight_layout()
-    path = out / "fig02_placing.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    print(f"wrote {path}")
+    save(fig, args.out, "fig02_placing", dpi=120)
     print(f"fig02_placing: {mode}, 7 demos, GMR K=7, plate reached {r['base_plate']}/{n_test}, "
           f"median final error {1e3 * np.median(finals):.1f} mm")
 

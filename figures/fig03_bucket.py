@@ -11,14 +11,13 @@ Run: ``python figures/fig03_bucket.py --out DIR`` (writes DIR/fig03_bucket.png).
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 
 from robots.placing import experiment_settings, run_experiment
 from probmp import quick_mode
+from _common import figure_parser, pyplot, save
 
 
 def draw_bucket(ax, sc, view):
@@ -51,8 +50,7 @@ def panel(ax, sc, trajs, color, label, view, teach_X=None):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="probmp-figures", help="output folder")
+    parser = figure_parser(__doc__)
     parser.add_argument("--mode", choices=("drake", "task"), default=None,
                         help="closed loop in Drake (default when installed) or task-space integration")
     parser.add_argument("--n-teach", type=int, default=None, help="teaching episodes")
@@ -64,8 +62,6 @@ def main(argv=None):
         if getattr(args, key):
             settings[key] = getattr(args, key)
     mode, n_teach, n_test = settings["mode"], settings["n_teach"], settings["n_test"]
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
     r = run_experiment(**settings)
@@ -81,9 +77,7 @@ def main(argv=None):
     print(f"correction switched off: {r['plate_again_reached']}/{n_test} reach the plate")
     print(f"run time {elapsed:.1f} s")
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
     for row, view in enumerate(("side", "top")):
@@ -97,10 +91,7 @@ def main(argv=None):
     axes[0, 1].set_title("(b) interactive correction")
     axes[0, 2].set_title(f"(c) GMR + LWPR: {r['corrected_bucket']}/{n_test} in the bucket")
     fig.tight_layout()
-    path = out / "fig03_bucket.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    print(f"wrote {path}")
+    save(fig, args.out, "fig03_bucket", dpi=110)
     print(f"fig03_bucket: {mode}, bucket before {r['base_bucket']}/{n_test}, after {r['corrected_bucket']}/{n_test}, "
           f"correction off plate {r['plate_again_reached']}/{n_test}, {r['n_receptive_fields']} RFs")
 

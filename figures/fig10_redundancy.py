@@ -16,9 +16,7 @@ Run: ``python figures/fig10_redundancy.py --out DIR`` (writes DIR/fig10_redundan
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -26,6 +24,7 @@ from probmp import quick_mode
 from robots import load
 from robots.redundancy_scene import ELBOW, default_scene, teacher_posture
 from robots.redundancy_study import StudySettings, run_paths, split_paths, summarize, teach_and_learn
+from _common import figure_parser, pyplot, save
 
 METHODS = ("reservoir", "dls", "dls_explicit")
 COLORS = {"reservoir": "tab:green", "dls": "tab:red", "dls_explicit": "tab:purple"}
@@ -42,14 +41,11 @@ def box_edges(ax, box, **kw):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default=".")
+    parser = figure_parser(__doc__)
     args = parser.parse_args(argv)
     quick = quick_mode()
     settings = StudySettings(teach_seconds=9.0 if quick else 60.0, n_heldout=1, n_taught=1,
                              path_seconds=2.0 if quick else 3.0, stride=10 if quick else 20)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     robot = load("kuka_lwr4")
     scene = default_scene()
@@ -65,9 +61,7 @@ def main(argv=None):
               f"{s['clearance_min_mm_heldout']:.0f} mm, open loop median {s['err_open_mm_median_heldout']:.1f} mm, closed "
               f"loop median {s['err_closed_mm_median_heldout']:.2f} mm; taught: collision-free {s['collision_free_taught']:.0%}")
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from robots.render import draw
 
@@ -144,10 +138,8 @@ def main(argv=None):
     ax.legend(fontsize=7)
     fig.suptitle("Learned redundancy resolution on the KUKA LWR 4+: teaching the elbow to avoid an overhead cabinet")
     fig.tight_layout()
-    path = out / "fig10_redundancy.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    print(f"wrote {path}; run time {time.perf_counter() - t0:.1f} s")
+    save(fig, args.out, "fig10_redundancy", dpi=110)
+    print(f"run time {time.perf_counter() - t0:.1f} s")
     s, d = summary["reservoir"], summary["dls"]
     print(f"fig10_redundancy: learned collision-free {s['collision_free_heldout']:.0%} held-out vs DLS "
           f"{d['collision_free_heldout']:.0%}, closed-loop median {s['err_closed_mm_median']:.2f} mm, open loop held-out "

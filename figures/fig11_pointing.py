@@ -16,14 +16,13 @@ Usage: ``python figures/fig11_pointing.py [--out DIR]``.
 
 from __future__ import annotations
 
-import argparse
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from probmp import quick_mode
 from robots.pointing import LEARNERS, PointingScene, learner, object_positions
+from _common import figure_parser, pyplot, save
 
 ARM_FRAMES = ("r_shoulder_1", "r_upper_arm", "r_elbow_1", "r_forearm", "r_wrist_1", "r_hand_dh_frame")
 
@@ -39,8 +38,7 @@ def _arrow(ax, a, b, at, label, color="k"):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="probmp-figures")
+    parser = figure_parser(__doc__)
     args = parser.parse_args(argv)
     quick = quick_mode()
     warnings.filterwarnings("ignore", message=".*lbfgs failed to converge.*")
@@ -78,10 +76,7 @@ def main(argv=None):
             for h in hidden]
         print(f"{name:<13} Mapping 1 median [deg] vs hidden {hidden}: " + ", ".join(f"{v:.2f}" for v in curves[name]))
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig = plt.figure(figsize=(15, 4.6))
     ax = fig.add_subplot(1, 3, 1)
@@ -136,11 +131,7 @@ def main(argv=None):
     ax.set_title("(c) error against hidden size", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "fig11_pointing.png"
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
+    save(fig, args.out, "fig11_pointing", dpi=110)
     best = min(curves, key=lambda n: min(curves[n]))
     print(f"fig11_pointing: Mapping 1 (ELM) {np.median(e1):.2f} deg, Mapping 2 (ELM) {np.median(e2):.2f} mm, "
           f"calibrated {res['cal_4b']:.2f} deg / miscalibrated {res['mis_4b']:.2f} deg, best learner {best} "

@@ -14,40 +14,29 @@ no SEDS refinement).
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
 
 import numpy as np
 
 from probmp import quick_mode
-from robots.bimanual import Modulation
 from robots.bimanual_execution import evaluate_execution
-from robots.bimanual_experiment import teach_and_learn
+from robots.bimanual_experiment import FIGURE_PLACEMENTS, figure_setup
+from _common import figure_parser, pyplot, save
 
-#: one reachable new placement per skill (checked by the reach oracle in the benchmark's ranges)
-NEW = {"lift": Modulation(speed=1.5, shift=(0.006, -0.011, -0.006), angle=np.radians(4.0), scale=1.15),
-       "stir": Modulation(speed=0.7, shift=(0.004, 0.010, 0.008), angle=np.radians(-3.5), scale=0.85),
-       "lift_and_place": Modulation(speed=1.3, shift=(-0.008, -0.006, -0.007), angle=np.radians(3.0), scale=0.88)}
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="probmp-figures")
+    parser = figure_parser(__doc__)
     args = parser.parse_args(argv)
-    quick = quick_mode()
-    setup = teach_and_learn(n_demos=3 if quick else 4, random_state=0, refine=not quick)
+    setup = figure_setup(quick_mode())
     seq, arms, stick = setup["sequencer"], setup["arms"], setup["tutor"].stick
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.5))
     summary = []
     for j, (name, demos) in enumerate(setup["demos"].items()):
         base = seq.run([name], setup["separated"])
-        sep = seq.run([(name, NEW[name])], setup["separated"], check_reach=False)
-        hol = seq.run([(name, NEW[name])], setup["holistic"], check_reach=False)
+        sep = seq.run([(name, FIGURE_PLACEMENTS[name])], setup["separated"], check_reach=False)
+        hol = seq.run([(name, FIGURE_PLACEMENTS[name])], setup["holistic"], check_reach=False)
         e_sep, e_hol = (evaluate_execution(x, arms, stick) for x in (sep, hol))
         t_sep, t_hol = np.median(e_sep["tool_error_mm"]), np.median(e_hol["tool_error_mm"])
         summary.append((name, t_sep, t_hol))
@@ -83,12 +72,7 @@ def main(argv=None):
                              f"holistic {t_hol:.1f} mm", fontsize=9)
     axes[0, 0].legend(fontsize=7, loc="best")
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "fig12_bimanual.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    print(f"wrote {path}")
+    save(fig, args.out, "fig12_bimanual", dpi=120)
     print("fig12: new-placement tool error separated/holistic [mm]: "
           + ", ".join(f"{n} {s:.2f}/{h:.1f}" for n, s, h in summary))
 

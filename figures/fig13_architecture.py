@@ -26,20 +26,15 @@ demonstrations, no SEDS refinement).
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
 
 import numpy as np
 
 from probmp import quick_mode
-from robots.bimanual import Modulation
 from robots.bimanual_execution import evaluate_execution
-from robots.bimanual_experiment import TAUGHT, teach_and_learn
+from robots.bimanual_experiment import FIGURE_PLACEMENTS, TAUGHT, figure_setup
 from robots.bimanual_tutor import default_skill
+from _common import figure_parser, pyplot, save
 
-NEW = {"lift": Modulation(speed=1.5, shift=(0.006, -0.011, -0.006), angle=np.radians(4.0), scale=1.15),
-       "stir": Modulation(speed=0.7, shift=(0.004, 0.010, 0.008), angle=np.radians(-3.5), scale=0.85),
-       "lift_and_place": Modulation(speed=1.3, shift=(-0.008, -0.006, -0.007), angle=np.radians(3.0), scale=0.88)}
 
 
 def level_errors(setup, random_state=7):
@@ -78,11 +73,9 @@ def level_errors(setup, random_state=7):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="probmp-figures")
+    parser = figure_parser(__doc__)
     args = parser.parse_args(argv)
-    quick = quick_mode()
-    setup = teach_and_learn(n_demos=3 if quick else 4, random_state=0, refine=not quick)
+    setup = figure_setup(quick_mode())
     seq, arms, stick = setup["sequencer"], setup["arms"], setup["tutor"].stick
     lev = level_errors(setup)
     for k, v in lev.items():
@@ -90,12 +83,9 @@ def main(argv=None):
     bars = {}
     for key in ("separated", "open_loop", "holistic"):
         bars[key] = [float(np.median(evaluate_execution(seq.run([(n, m)], setup[key], check_reach=False), arms,
-                                                        stick)["tool_error_mm"])) for n, m in NEW.items()]
+                                                        stick)["tool_error_mm"])) for n, m in FIGURE_PLACEMENTS.items()]
         print(f"new placements, tool error [mm], {key:9s}: " + ", ".join(f"{v:.2f}" for v in bars[key]))
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.patches import FancyBboxPatch
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 6.2), gridspec_kw={"width_ratios": [1.35, 1]})
@@ -120,21 +110,16 @@ def main(argv=None):
     for y in (8.45, 6.75, 5.05, 3.35):
         ax.annotate("", xy=(5, y - 0.55), xytext=(5, y), arrowprops={"arrowstyle": "->", "color": "0.3"})
     ax.set_title("Fig. 13: the skill architecture, each level's measured error (held-out demonstrations)", fontsize=10)
-    x = np.arange(len(NEW))
+    x = np.arange(len(FIGURE_PLACEMENTS))
     for i, (key, color) in enumerate((("separated", "tab:blue"), ("open_loop", "tab:cyan"), ("holistic", "tab:red"))):
         bx.bar(x + (i - 1) * 0.27, bars[key], 0.27, color=color, label=key.replace("_", " "))
-    bx.set_xticks(x, list(NEW))
+    bx.set_xticks(x, list(FIGURE_PLACEMENTS))
     bx.set_yscale("log")
     bx.set_ylabel("median tool-constraint error | ‖p_r − p_l‖ − L | [mm]")
     bx.set_title("new placements (shift, rotation, scale, speed)", fontsize=10)
     bx.legend(fontsize=8)
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "fig13_architecture.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    print(f"wrote {path}")
+    save(fig, args.out, "fig13_architecture", dpi=120)
     print(f"fig13: held-out errors primitive {lev['primitive']:.2f} mm, expansion {lev['expansion']:.2f} mm, "
           f"redundancy {lev['learned_map']:.2f}/{lev['dls']:.3f} mm (map/DLS), holistic {lev['holistic']:.2f} mm; "
           f"new placements separated {np.median(bars['separated']):.2f} vs holistic {np.median(bars['holistic']):.1f} mm")

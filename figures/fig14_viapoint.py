@@ -14,29 +14,16 @@ with PROBMP_QUICK=1 the budget is 4000 episodes per method instead of 20000).
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
-from pathlib import Path
-
-from probmp import quick_mode
 from probmp.experiments.viapoint import ViaPointSettings, evaluate, learn_primitives, variance_profile
 from probmp.tasks.viapoint import ViaPointTask
+from _common import pyplot, save, search_figure_arguments
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="probmp-figures")
-    parser.add_argument("--episodes", type=int, default=None)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    settings = ViaPointSettings.for_mode(quick_mode())
-    if args.episodes is not None:
-        settings = dataclasses.replace(settings, max_episodes=args.episodes)
+    args, settings = search_figure_arguments(__doc__, ViaPointSettings, argv)
     budget, n_eval = settings.max_episodes, settings.eval_episodes
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     task = ViaPointTask()
     learned = learn_primitives(task, settings, random_state=args.seed)
@@ -75,14 +62,9 @@ def main(argv=None):
             axes[1, c].set_xlabel("time [s]")
     fig.suptitle(f"Via-point task (our reconstruction of Fig. 14): DMP vs PMP, CMA-ES with {budget} episodes each")
     fig.tight_layout()
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / "fig14_viapoint.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, args.out, "fig14_viapoint", dpi=110)
     (dn, dout, dprof), (pn, pout, pprof) = rows
     ratio = pout.costs.mean() / dout.costs.mean()
-    print(f"wrote {path}")
     print(f"fig14_viapoint: DMP {dout.costs.mean():.0f} ± {dout.costs.std():.0f}, PMP {pout.costs.mean():.0f} ± "
           f"{pout.costs.std():.0f} (ratio {ratio:.3f}); var@via DMP {dprof['at_via']:.4f} PMP {pprof['at_via']:.4f}; "
           f"max var after via DMP {dprof['max_after_via']:.4f} PMP {pprof['max_after_via']:.4f}; budget {budget}")

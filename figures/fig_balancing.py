@@ -14,31 +14,18 @@ with PROBMP_QUICK=1: 800 episodes per method and 50 evaluation episodes per stre
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
-from pathlib import Path
-
 import numpy as np
 
-from probmp import quick_mode
 from probmp.experiments.balancing import BalancingSettings, evaluate, learn_balancing
 from probmp.tasks.balancing import BalancingTask
+from _common import pyplot, save, search_figure_arguments
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="probmp-figures")
-    parser.add_argument("--episodes", type=int, default=None)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    settings = BalancingSettings.for_mode(quick_mode())
-    if args.episodes is not None:
-        settings = dataclasses.replace(settings, max_episodes=args.episodes)
+    args, settings = search_figure_arguments(__doc__, BalancingSettings, argv)
     budget, strengths = settings.max_episodes, settings.push_strengths
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     task = BalancingTask()
     learned = learn_balancing(task, settings, random_state=args.seed)
@@ -80,13 +67,8 @@ def main(argv=None):
     ax[2].legend(fontsize=8)
     fig.suptitle(f"Pushed 4-link pendulum: PMP (learned dynamics) vs DMP tracking, {budget} episodes each")
     fig.tight_layout()
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / "fig_balancing.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, args.out, "fig_balancing", dpi=110)
     unseen = np.array(strengths) > task.push_range[1]
-    print(f"wrote {path}")
     print(f"fig_balancing: upright rate on unseen pushes (40-150 N] PMP {sweeps['PMP']['upright_rate'][unseen].mean():.2f} "
           f"vs DMP {sweeps['DMP']['upright_rate'][unseen].mean():.2f} (fall rate PMP "
           f"{sweeps['PMP']['fall_rate'][unseen].mean():.2f} vs DMP {sweeps['DMP']['fall_rate'][unseen].mean():.2f}); 80 N example fell: PMP "

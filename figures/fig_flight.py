@@ -13,8 +13,6 @@ Usage: ``python figures/fig_flight.py [--out DIR]`` (``PROBMP_QUICK=1``: small d
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
 
 import numpy as np
 
@@ -22,14 +20,14 @@ from ds.flight import evaluate_predictions
 from ds.flight.experiment import DIRTY_SENSOR, DT, DURATION, HORIZONS, LEARNED, MODELS, fit_models, n_throws
 from robots.throws import MocapSensor, make_dataset
 from probmp import quick_mode
+from _common import figure_parser, pyplot, save
 
 COLORS = {"ballistic": "tab:gray", "drag": "tab:brown", "gmr": "tab:blue", "gpr": "tab:purple",
           "svr": "tab:olive", "lwpr": "tab:orange", "esn": "tab:green"}
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="probmp-figures")
+    parser = figure_parser(__doc__)
     args = parser.parse_args(argv)
     quick = quick_mode()
     n_train, n_test = n_throws(quick)
@@ -40,9 +38,7 @@ def main(argv=None):
     ev = evaluate_predictions(models, models["esn"], test_throws, test_meas, HORIZONS, dt=DT, first_frame=12, frame_stride=4)
     med = {m: np.median(ev["position"][m], axis=0) for m in models}
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4.3))
     # one throw, the start frame at 0.15 s
@@ -77,11 +73,7 @@ def main(argv=None):
     ax1.grid(True, which="both", alpha=0.3)
     ax1.legend(fontsize=8)
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "fig_flight.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, args.out, "fig_flight", dpi=120)
 
     print(f"hammer: {n_train} training throws, {n_test} test throws (30% dropped frames, 2% outliers), {len(ev['starts'])} predictions")
     print("median grasp-point error [m] per horizon " + " ".join(f"{h:.1f}s" for h in HORIZONS))
@@ -90,7 +82,6 @@ def main(argv=None):
     i5 = HORIZONS.index(0.5)
     best = min(LEARNED, key=lambda m: med[m][i5])
     ratio = med["ballistic"][i5] / med[best][i5]
-    print(f"wrote {path}")
     print(f"fig_flight: hammer 0.5 s grasp-point error: gravity-only {med['ballistic'][i5]:.3f} m, "
           f"drag {med['drag'][i5]:.3f} m, best learned {best} {med[best][i5]:.3f} m ({ratio:.1f}x better)")
 

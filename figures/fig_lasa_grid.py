@@ -21,34 +21,24 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 from probmp import quick_mode
+from _common import figure_parser, handwriting_for_figure, pyplot, save
 
 QUICK_SHAPES = ["Angle", "GShape", "Sshape", "Multi_Models_1"]
 QUICK_EMBEDDED_SHAPES = ["Arc", "Wave", "Corner", "Fork"]
 
 
 def main(argv=None):
-    from ds.datasets import handwriting_data
-
-    parser = argparse.ArgumentParser(description="LASA streamplot grid of SEDS")
-    parser.add_argument("--out", default="probmp-figures")
+    parser = figure_parser("LASA streamplot grid of SEDS")
     parser.add_argument("--shapes", nargs="*", default=None)
     args = parser.parse_args(argv)
     quick = quick_mode()
-    data = handwriting_data()  # LASA where found, else the embedded set; raises if PROBMP_REQUIRE_DATA=1
-    print(data.describe(), flush=True)
-    if data.is_embedded:
-        print(f"(why: {data.reason})", flush=True)
+    data = handwriting_for_figure()  # LASA where found, else the embedded set; raises if PROBMP_REQUIRE_DATA=1
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from ds.metrics import velocity_rmse
     from ds.plotting import demo_extent, streamplot
@@ -89,13 +79,8 @@ def main(argv=None):
     fig.suptitle(f"SEDS on {data.label}" + ("  (LASA data not found: set PROBMP_LASA_DIR for the real data)"
                                              if data.is_embedded else ""), fontsize=10)
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "fig_lasa_grid.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, args.out, "fig_lasa_grid", dpi=110)
     test = [r[2] for r in rows if np.isfinite(r[2])]
-    print(f"wrote {path}")
     print(f"fig_lasa_grid: {len(rows)} shapes, all certified: {all(r[3] < 0 for r in rows)}, "
           f"mean train RMSE {np.mean([r[1] for r in rows]):.2f}, "
           f"mean test RMSE {np.mean(test) if test else float('nan'):.2f} ({len(test)} single-pattern shapes), "

@@ -7,23 +7,18 @@ the iCub against IIT's URDF-derived DH table of the right arm), and the reach of
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
-from pathlib import Path
 from probmp import quick_mode
+from _common import figure_parser, pyplot, save
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", default="probmp-figures")
+    parser = figure_parser(__doc__)
     args = parser.parse_args(argv)
     quick = quick_mode()
     os.environ.setdefault("MPLBACKEND", "Agg")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     import numpy as np
 
     import robots
@@ -87,11 +82,8 @@ def main(argv=None) -> None:
             ax.view_init(elev=15, azim=200)
     fig.suptitle("Drake plant models drawn from their primitive geometry (three poses each)")
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out / "fig_robots.png", dpi=110)
-    plt.close(fig)
-    print(f"wrote {out / 'fig_robots.png'} in {time.perf_counter() - start:.1f} s")
+    save(fig, args.out, "fig_robots", dpi=110)
+    print(f"run time {time.perf_counter() - start:.1f} s")
     print("fig_robots: " + "; ".join(summary))
 
 

@@ -29,10 +29,17 @@ from robots.bimanual_execution import HolisticArchitecture, SeparatedArchitectur
 from robots.bimanual_tutor import GRASP_POSTURE, Tutor, default_skill, random_skill
 from robots.dual_arm import ARMS, DualArm
 
-__all__ = ["TAUGHT", "teach_and_learn", "draw_placement", "reachable", "detection_study", "placement_study"]
+__all__ = ["TAUGHT", "FIGURE_PLACEMENTS", "teach_and_learn", "figure_setup", "draw_placement", "reachable", "detection_study", "placement_study"]
 
 #: name -> (kind, guiding hand)
 TAUGHT = {"lift": ("discrete", "right"), "stir": ("periodic", "left"), "lift_and_place": ("sequence", "right")}
+
+#: One reachable new placement per skill (checked by the reach oracle in the benchmark's ranges),
+#: shown by Figs. 12 and 13.
+FIGURE_PLACEMENTS = {
+    "lift": Modulation(speed=1.5, shift=(0.006, -0.011, -0.006), angle=np.radians(4.0), scale=1.15),
+    "stir": Modulation(speed=0.7, shift=(0.004, 0.010, 0.008), angle=np.radians(-3.5), scale=0.85),
+    "lift_and_place": Modulation(speed=1.3, shift=(-0.008, -0.006, -0.007), angle=np.radians(3.0), scale=0.88)}
 
 
 def teach_and_learn(n_demos: int = 4, random_state=0, refine: bool = True, tutor=None) -> dict:
@@ -58,6 +65,14 @@ def teach_and_learn(n_demos: int = 4, random_state=0, refine: bool = True, tutor
             "separated": SeparatedArchitecture(arms, redundancy),
             "open_loop": SeparatedArchitecture(arms, redundancy, refine_iter=0),
             "holistic": HolisticArchitecture.learn(demos, arms), "sequencer": Sequencer(skills)}
+
+
+def figure_setup(quick: bool) -> dict:
+    """The skills of Figs. 12 and 13: :func:`teach_and_learn` with 4 demonstrations and SEDS
+    refinement, or in quick mode 3 demonstrations without refinement (``random_state`` 0)."""
+    if not isinstance(quick, (bool, np.bool_)):
+        raise TypeError(f"quick must be a bool, got {type(quick).__name__}")
+    return teach_and_learn(n_demos=3 if quick else 4, random_state=0, refine=not quick)
 
 
 def draw_placement(rng) -> Modulation:

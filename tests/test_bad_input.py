@@ -996,6 +996,7 @@ CASES.update((lambda arms: {  # robots.dual_arm, robots.bimanual*, ds.limit_cycl
     "robots.bimanual_experiment.reachable": [C("arms", lambda a: robots.bimanual_experiment.reachable(a, {}), a=not_callable())],
     "robots.bimanual_experiment.detection_study": [C("tutor", lambda t: robots.bimanual_experiment.detection_study(t), t=not_callable())],
     "robots.bimanual_experiment.placement_study": [C("setup", lambda k: robots.bimanual_experiment.placement_study(k), k=not_callable())],
+    "robots.bimanual_experiment.figure_setup": [C("quick", lambda q: robots.bimanual_experiment.figure_setup(q), q=not_callable())],
 })(fixture(lambda: robots.dual_arm.DualArm())))
 NO_INPUT.update({  # issue 20: result records, built by the learning phase and the sequencer
     "robots.bimanual.Analysis": "a result record returned by analyse, not built from user input",

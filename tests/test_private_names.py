@@ -71,7 +71,10 @@ def _private(name: str) -> bool:
 def _resolve_from(path: Path, node: ast.ImportFrom) -> str:
     """Absolute dotted module of ``from <module> import ...`` in ``path``."""
     if not node.level:
-        return node.module or ""
+        module = node.module or ""
+        if _package_of(path) in SCRIPTS and (path.parent / f"{module.split('.')[0]}.py").is_file():
+            return f"{_package_of(path)}.{module}"  # a script's sibling (its folder is first on sys.path)
+        return module
     pkg = _package_of(path).split(".")
     pkg = pkg[: len(pkg) - (node.level - 1)]
     return ".".join(pkg + ([node.module] if node.module else []))
