@@ -22,7 +22,11 @@ scene. Training times are printed in seconds and as a ratio to a ridge regressio
 ``Ridge``) fitted on the same data in this process, one BLAS thread.
 
 Usage: ``python benchmarks/redundancy.py [--teach S] [--relearn S] [--heldout N] [--taught N]
-[--json PATH]`` (``PROBMP_QUICK=1``: 9 s of teaching, 2 + 1 paths).
+[--json PATH] [--jobs N] [--scheduler ADDRESS] [--compare-serial]`` (``PROBMP_QUICK=1``: 9 s of
+teaching, 2 + 1 paths). The test paths are the grid: with ``--jobs``/``--scheduler`` each path
+(every method on it) is one job of :func:`probmp.parallel.run_jobs`, the Drake plant and the
+clearance query built once per worker; ``--compare-serial`` also runs the default scene's paths
+serially and checks the numbers are identical.
 """
 
 from __future__ import annotations
@@ -34,14 +38,45 @@ import time
 import numpy as np
 
 from probmp import quick_mode
+from probmp.parallel import Job, add_parallel_arguments, compare_to_serial, parallel_options, run_jobs, worker_local
 from robots import load
 from robots.redundancy import LEARNERS
-from robots.redundancy_scene import default_scene, reconfigured_scene
+from robots.redundancy_scene import Clearance, default_scene, reconfigured_scene
 from robots.redundancy_study import (METHODS, fit_learners, run_paths, split_paths, study_settings, summarize,
                                      teach_and_learn, training_set)
 
 KEYS = ("collision_free_heldout", "collision_free_taught", "clearance_min_mm_heldout", "err_open_mm_median_heldout",
         "err_open_mm_max_heldout", "err_closed_mm_median", "err_closed_mm_max", "joint_distance_median_heldout")
+
+
+SCENES = {"default": default_scene, "reconfigured": reconfigured_scene}
+
+
+def world(scene_name):
+    """(robot, scene, clearance query) of a named scene: built once per process (Drake does not pickle)."""
+    robot = load("kuka_lwr4")
+    scene = SCENES[scene_name]()
+    return robot, scene, Clearance(robot, scene)
+
+
+def path_job(scene_name, region, kind, P, t, models, methods):
+    """One job of the grid: every method on one test path (:func:`robots.redundancy_study.run_paths`)."""
+    robot, scene, clearance = worker_local(world, scene_name)
+    return run_paths(robot, scene, models, t, {region: [(kind, P)]}, methods=methods, clearance=clearance)
+
+
+def run_grid(scene_name, models, t, paths, methods, options, compare=False):
+    """All paths × methods, as jobs; the results in :func:`run_paths`'s order (and the serial record)."""
+    jobs = [Job((scene_name, region, i), (scene_name, region, kind, P, t, models, tuple(methods)))
+            for region, items in paths.items() for i, (kind, P) in enumerate(items)]
+    record = None
+    if compare:
+        per_job, record = compare_to_serial(path_job, jobs, desc=f"paths ({scene_name})", **options)
+        print(f"grid of {len(jobs)} paths, serial {record['serial_s']:.1f} s, parallel {record['parallel_s']:.1f} s: "
+              f"speed-up {record['speedup']:.2f}x, identical: {record['identical']}")
+    else:
+        per_job = run_jobs(path_job, jobs, desc=f"paths ({scene_name})", **options)
+    return [r for results in per_job for r in results], record
 
 
 def ridge_seconds(X, Q):
@@ -78,7 +113,9 @@ def main(argv=None):
     parser.add_argument("--taught", type=int, default=None, help="taught-region test paths (default 10)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", metavar="PATH")
+    add_parallel_arguments(parser)
     args = parser.parse_args(argv)
+    options = parallel_options(args)
     quick = quick_mode()
     settings = study_settings(quick)
     if not quick:
@@ -88,8 +125,7 @@ def main(argv=None):
         if val is not None:
             setattr(settings, attr, val)
     print(f"settings: {settings}")
-    robot = load("kuka_lwr4")
-    scene = default_scene()
+    robot, scene, _ = worker_local(world, "default")
     start = time.perf_counter()
     exploration, models, fit_s = teach_and_learn(robot, scene, settings.teach_seconds, settings.stride, random_state=args.seed)
     X, Q = training_set(exploration, settings.stride)
@@ -102,14 +138,14 @@ def main(argv=None):
     t, paths = split_paths(scene, exploration, settings, random_state=args.seed + 1)
     print(f"paths: {len(paths['heldout'])} held-out (>= {settings.min_distance * 100:.0f} cm from every teaching sample), "
           f"{len(paths['taught'])} taught, {settings.path_seconds:.1f} s each")
-    results = run_paths(robot, scene, models, t, paths, methods=METHODS)
+    results, parallel = run_grid("default", models, t, paths, METHODS, options, compare=args.compare_serial)
     summary = summarize(results, METHODS)
     table(summary, "default scene (overhead cabinet)")
     best = best_learner(summary)
     print(f"learned = {best}")
 
     # ------------------------------------------------------------------ reconfiguration
-    new_scene = reconfigured_scene()
+    new_scene = worker_local(world, "reconfigured")[1]
     t_r0 = time.perf_counter()
     from robots.redundancy import explore
 
@@ -127,12 +163,12 @@ def main(argv=None):
     t2, paths2 = split_paths(new_scene, new_ex, settings_re, random_state=args.seed + 2)
     stale = {f"{best}_stale": models[best]}
     re_models = {best: new_models[best]}
-    res_new = run_paths(robot, new_scene, re_models, t2, paths2, methods=(best, "dls"))
+    res_new = run_grid("reconfigured", re_models, t2, paths2, (best, "dls"), options)[0]
     from robots.redundancy_study import PathResult
 
     res_stale = [PathResult(f"{best}_stale", r.region, r.kind, r.clearance, r.err_open, r.err_closed, r.joint_distance,
-                            r.execution) for r in run_paths(robot, new_scene, {best: stale[f"{best}_stale"]}, t2, paths2,
-                                                            methods=(best,))]
+                            r.execution) for r in run_grid("reconfigured", {best: stale[f"{best}_stale"]}, t2, paths2,
+                                                           (best,), options)[0]]
     re_summary = summarize(res_new + res_stale)
     table(re_summary, "reconfigured scene (wall panel), relearned vs stale")
     print(f"reconfiguration wall time (teaching simulation + relearning): {time.perf_counter() - t_r0:.1f} s")
@@ -140,7 +176,7 @@ def main(argv=None):
     out = {"settings": settings.__dict__, "split": "three taught slabs across y, two held-out slabs between them; "
            f"held-out paths >= {settings.min_distance} m from every teaching sample",
            "train_s": fit_s, "ridge_baseline_s": base_s, "learned_learner": best,
-           "elbow_error_mm_median": float(np.median(exploration.elbow_error) * 1e3)}
+           "elbow_error_mm_median": float(np.median(exploration.elbow_error) * 1e3), "parallel": parallel}
     for m in METHODS:
         out[m] = dict(summary[m])
         out[m]["relearn_s"] = relearn_s.get(m)  # None for the DLS baselines: nothing to learn (dls_explicit: re-model by hand)
