@@ -16,7 +16,7 @@ from sklearn.base import BaseEstimator
 from probmp.validation import check_array, check_fitted, check_int, check_positive, check_random_state
 
 from .plasticity import ACTIVATIONS
-from .readout import centered_ridge, centered_ridge_blocks
+from .readout import centered_ridge, centered_ridge_blocks, centered_ridge_stats
 
 __all__ = ["MAX_HIDDEN", "RandomFeatureRegressor"]
 
@@ -105,6 +105,15 @@ class RandomFeatureRegressor(BaseEstimator, ABC):
     def _plasticity(self, U, weights, rng):
         """Gains and biases (N,) after IP on the standardised training inputs U."""
 
+    def _has_fast_stats(self):
+        """Whether :meth:`_readout_stats` is available (the compiled ELM layer)."""
+        return False
+
+    def _readout_stats(self, U, Yc, weights):
+        """``(G, HtY, sums, shift)`` of the shifted hidden states ``F = H − shift``:
+        ``FᵀF``, ``Fᵀ Yc``, the column sums of ``F`` (:func:`probmp.regression.readout.centered_ridge_stats`)."""
+        raise NotImplementedError
+
     def _weights(self):
         return {k: getattr(self, k + "_") for k in self._ARRAYS if k not in ("x_mean", "x_scale", "coef", "intercept")}
 
@@ -127,6 +136,11 @@ class RandomFeatureRegressor(BaseEstimator, ABC):
         if self.solver == "svd":
             H = self._hidden(U, weights)
             coef, intercept, alpha = centered_ridge(H, Y, self.ridge, "svd", overwrite=True, relative=True)
+        elif self._has_fast_stats():  # compiled: hidden rows, shift, sums and HᵀY in one pass
+            y_mean = Y.mean(axis=0)
+            Yc = Y - y_mean
+            G, HtY, sums, shift = self._readout_stats(U, Yc, weights)
+            coef, intercept, alpha = centered_ridge_stats(G, HtY, sums, shift, Yc, y_mean, self.ridge, relative=True)
         else:  # the hidden states in blocks of rows, added to the Gram matrix while in cache
             blocks = ((slice(i, i + FIT_BLOCK), self._hidden(U[i:i + FIT_BLOCK], weights))
                       for i in range(0, U.shape[0], FIT_BLOCK))

@@ -25,7 +25,8 @@ import numpy as np
 
 from probmp import io
 
-from ._random_features import RandomFeatureRegressor
+from ._random_features import FIT_BLOCK, RandomFeatureRegressor
+from ._random_features_kernels import hidden_block_stats, hidden_layer
 from .plasticity import BATCH_IP_REFINE, activate, activation_derivative, default_target, ip_batch, ip_online
 
 __all__ = ["ELM"]
@@ -106,26 +107,50 @@ class ELM(RandomFeatureRegressor):
         return ip_online(S, weights["gain"], weights["bias"], self.activation, mean, std,
                          self.ip_learning_rate, self.ip_epochs, rng)
 
+    def _has_fast_stats(self):
+        return True
+
+    def _readout_stats(self, U, Yc, weights):
+        W_in, c, gain, bias = (np.ascontiguousarray(weights[k], dtype=float) for k in ("W_in", "c", "gain", "bias"))
+        U = np.ascontiguousarray(U, dtype=float)
+        Yc = np.ascontiguousarray(Yc, dtype=float)
+        logistic = self.activation == "logistic"
+        n, N = U.shape[0], W_in.shape[1]
+        m = min(n, FIT_BLOCK)
+        F = np.empty((m, N))                    # the first block: its mean is the shift (the centring
+        hidden_layer(U[:m], W_in, c, gain, bias, logistic, F)   # then loses no precision)
+        shift = F.mean(axis=0)
+        F -= shift
+        sums = F.sum(axis=0)
+        HtY_t = Yc[:m].T @ F
+        G = F.T @ F
+        for i in range(m, n, FIT_BLOCK):
+            F = F[:min(FIT_BLOCK, n - i)]
+            hidden_block_stats(U[i:i + FIT_BLOCK], W_in, c, gain, bias, logistic, shift, Yc[i:i + FIT_BLOCK], F,
+                               sums, HtY_t)
+            G += F.T @ F
+        return G, HtY_t.T.copy(), sums, shift
+
     def _hidden(self, U, weights, jacobian=False):
         W_in, c, gain, bias = weights["W_in"], weights["c"], weights["gain"], weights["bias"]
-        plain = not jacobian and np.all(gain == 1.0) and not np.any(bias)
-        if plain and U.shape[0] <= 2048:  # fold c into the bias and skip the unit gain, in place
-            S = U @ W_in
-            S += c
-            return activate(S, self.activation, out=S)
-        if plain:  # blocks of rows stay in cache
+        if not jacobian:  # the compiled layer (the numpy lines below are its reference)
             H = np.empty((U.shape[0], W_in.shape[1]))
-            for i in range(0, U.shape[0], 2048):
-                S = U[i:i + 2048] @ W_in
-                S += c
-                H[i:i + 2048] = activate(S, self.activation)
+            hidden_layer(np.ascontiguousarray(U, dtype=float), np.ascontiguousarray(W_in, dtype=float),
+                         np.ascontiguousarray(c, dtype=float), np.ascontiguousarray(gain, dtype=float),
+                         np.ascontiguousarray(bias, dtype=float), self.activation == "logistic", H)
             return H
-        S = U @ W_in
-        S += c
-        S *= gain
-        S += bias
-        H = activate(S, self.activation)
-        if not jacobian:
-            return H
+        H = self._hidden_numpy(U, weights)
         D = activation_derivative(H, self.activation) * gain          # (n, N)
         return H, D[:, None, :] * W_in[None, :, :]
+
+    def _hidden_numpy(self, U, weights):
+        """The hidden states ``f(gain ⊙ (U W_in + c) + bias)`` (n, N) of standardised inputs ``U``
+        (n, n_in) in numpy: the reference of the compiled layer
+        (:func:`probmp.regression._random_features_kernels.hidden_layer`), which agrees with it
+        to a few units in the last place (``tests/test_elm.py``). ``weights``: the dict of
+        ``W_in``, ``c``, ``gain``, ``bias``."""
+        S = U @ weights["W_in"]
+        S += weights["c"]
+        S *= weights["gain"]
+        S += weights["bias"]
+        return activate(S, self.activation, out=S)

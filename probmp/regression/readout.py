@@ -36,7 +36,7 @@ from scipy import linalg as sla
 
 from probmp.validation import check_array, check_float
 
-__all__ = ["GCV_GRID", "ridge_solve", "gcv_ridge", "centered_ridge", "centered_ridge_blocks"]
+__all__ = ["GCV_GRID", "ridge_solve", "gcv_ridge", "centered_ridge", "centered_ridge_blocks", "centered_ridge_stats"]
 
 _SOLVERS = ("cholesky", "svd")
 
@@ -251,6 +251,36 @@ def centered_ridge_blocks(blocks, Y, ridge="gcv", relative=False):
         HtY += Hb.T @ Yc[rows]
     if covered != n:
         raise ValueError(f"blocks must cover the {n} rows of Y once, got {covered} rows")
+    return centered_ridge_stats(G, HtY, sums, shift, Yc, y_mean, ridge, relative)
+
+
+def centered_ridge_stats(G, HtY, sums, shift, Yc, y_mean, ridge="gcv", relative=False):
+    """The tail of :func:`centered_ridge_blocks`: the readout from the accumulated sums of the
+    shifted features ``F = H − shift``, for callers that accumulate them themselves (the ELM's
+    compiled hidden layer, :func:`probmp.regression._random_features_kernels.hidden_block_stats`).
+
+    Parameters
+    ----------
+    G : ndarray (N, N)
+        ``FᵀF`` (modified: it becomes the penalised centred Gram matrix).
+    HtY : ndarray (N, n_out)
+        ``Fᵀ Yc``.
+    sums : ndarray (N,)
+        Column sums of ``F``.
+    shift : ndarray (N,)
+    Yc : ndarray (n, n_out)
+        The centred targets.
+    y_mean : ndarray (n_out,)
+    ridge : float or "gcv"
+    relative : bool
+        As :func:`centered_ridge`.
+
+    Returns
+    -------
+    coef, intercept, alpha
+        As :func:`centered_ridge`.
+    """
+    n = Yc.shape[0]
     d = sums / n
     G -= n * np.outer(d, d)                  # Σ (h − m)(h − m)ᵀ with m = shift + d
     h_mean = shift + d                       # (Σ yc = 0, so HtY needs no correction)
