@@ -16,10 +16,12 @@ max_iter=500)`` on standardised inputs), ``ELM`` (300 tanh units, GCV ridge), ``
 (300 logistic units, online IP of Triesch, η = 0.005, 3 epochs), ``ELM+BIP`` (300 logistic
 units, batch IP after Neumann & Steil), ``static RC`` (300 tanh units, spectral radius 0.9,
 density 0.1, input clamped 10 steps, GCV ridge), ``static RC+IP`` (the same with logistic
-units and batch IP toward the exponential target, 3 rounds: the Fermi units and exponential
-target of Neumann & Steil's batch IP; with tanh units the Gaussian target of deviation 0.3
-puts every unit in its near-linear range, and the readout of near-linear states needs a tiny
-ridge, so the sweep's spread was 1.5× the plain ELM's). The ridge of ours is in units of the
+units and Triesch's online IP toward the exponential target of mean 0.2, η = 0.005, 3 passes,
+one step of the rule per input on the settled state: the outputs the readout sees. Batch IP
+here fits every unit's threshold to the same quantile of its input — for the ELM all
+hyperplanes then share one offset from the data's centre (``ELM+BIP``'s best RMSE is 17× the
+plain ELM's) — and with tanh units the Gaussian target of deviation 0.3 puts every unit in
+its near-linear range: the sweep's spread was 1.5× the plain ELM's). The ridge of ours is in units of the
 hidden features' mean variance (:func:`probmp.regression.readout.centered_ridge`,
 ``relative=True``). Peers, where installed (inputs standardised as for ours, otherwise their defaults):
 ``hpelm`` (``ELM`` with 300 tanh neurons; it has no seed: numpy's global seed is set),
@@ -134,8 +136,8 @@ OURS = {
                                      random_state=seed, **kw),
     "ELM+BIP": lambda seed, **kw: ELM(N_HIDDEN, activation="logistic", ip="batch", random_state=seed, **kw),
     "static RC": lambda seed, **kw: StaticReservoir(N_HIDDEN, n_steps=N_STEPS, random_state=seed, **kw),
-    "static RC+IP": lambda seed, **kw: StaticReservoir(N_HIDDEN, n_steps=N_STEPS, activation="logistic", ip="batch",
-                                                       random_state=seed, **kw),
+    "static RC+IP": lambda seed, **kw: StaticReservoir(N_HIDDEN, n_steps=N_STEPS, activation="logistic", ip="online",
+                                                       ip_learning_rate=0.005, ip_epochs=3, random_state=seed, **kw),
 }
 
 

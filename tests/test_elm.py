@@ -157,6 +157,20 @@ def test_ip_hidden_outputs_match_the_target_moments(activation, ip, kw):
     assert abs(H0.var() - t_var) > 0.1 * t_var or abs(H0.mean() - t_mean) > 0.1 * np.sqrt(t_var)
 
 
+def test_static_reservoir_online_ip_brings_the_settled_states_to_the_target():
+    """Online IP of the static reservoir (Triesch's rule on the settled state of each input):
+    the final states that the readout sees have the target's mean and variance (10 %)."""
+    X, Y = _data(600)
+    kw = dict(n_hidden=60, activation="logistic", n_steps=6, random_state=2)
+    m = StaticReservoir(ip="online", ip_learning_rate=0.005, ip_epochs=3, **kw).fit(X, Y)
+    t_mean, t_var = target_moments("logistic")
+    H = m.transform(X)
+    assert abs(H.mean() - t_mean) <= 0.1 * np.sqrt(t_var)
+    assert abs(H.var() - t_var) <= 0.1 * t_var
+    H0 = StaticReservoir(**kw).fit(X, Y).transform(X)
+    assert abs(H0.var() - t_var) > 0.1 * t_var or abs(H0.mean() - t_mean) > 0.1 * np.sqrt(t_var)
+
+
 def test_target_distributions():
     p = (np.arange(1000) + 0.5) / 1000
     q = target_quantiles(p, "logistic", 0.2)

@@ -15,8 +15,11 @@ state feeds the ridge readout (:mod:`probmp.regression.readout`). The Jacobian f
 recursion: ``dh_k/du = diag(f'_k a) (W_in + dh_{k−1}/du W)`` (row form).
 
 Intrinsic plasticity (:mod:`probmp.regression.plasticity`) adapts the gains ``a`` and biases
-``b`` before the readout is fitted: ``ip="online"`` applies the online rule at every settling
-step of every training input (shuffled, ``ip_epochs`` passes); ``ip="batch"`` alternates
+``b`` before the readout is fitted: ``ip="online"`` settles the reservoir on each training
+input (shuffled, ``ip_epochs`` passes) and applies one step of the online rule to the settled
+state — the state the readout sees, so that its distribution is the one brought to the target
+(an update at every settling step would also fit the transients from ``h_0 = 0``: the final
+states' variance then missed the target by 45 % after one pass on the planar-arm benchmark); ``ip="batch"`` alternates
 ``ip_epochs`` times between settling the reservoir on all training inputs and the batch IP fit
 of each unit's final synaptic sums.
 """
@@ -199,5 +202,6 @@ class StaticReservoir(RandomFeatureRegressor):
                 for _ in range(int(self.n_steps)):
                     s = drive[i] + h @ W
                     h = activate(a * s + b, self.activation)
-                    ip_step(s, h, a, b, self.activation, mean, std, self.ip_learning_rate)
+                # one step of the rule on the settled state: the outputs that the readout sees
+                ip_step(s, h, a, b, self.activation, mean, std, self.ip_learning_rate)
         return a, b
