@@ -514,9 +514,11 @@ def learner(name, n_hidden=100, ridge="gcv", random_state=None):
         ``MLP``: scikit-learn's ``MLPRegressor`` (one hidden tanh layer of ``n_hidden`` units,
         L-BFGS for at most 500 iterations, L2 penalty ``ridge`` (1e-4 for ``"gcv"``)) between input and output
         standardisation; ``ELM``: :class:`probmp.regression.ELM`, tanh; ``ELM+IP``: logistic
-        units with batch intrinsic plasticity; ``static RC``: :class:`probmp.regression.StaticReservoir`
+        units with Triesch's online intrinsic plasticity (exponential target of mean 0.2,
+        η = 0.005, 3 passes); ``static RC``: :class:`probmp.regression.StaticReservoir`
         (spectral radius 0.9, density 0.1, 10 settling steps); ``static RC+IP``: the same with
-        batch IP.
+        logistic units and the same online IP on the settled states — the IP learners of the
+        learners' benchmark (``benchmarks/learners.py``).
     n_hidden : int
     ridge : float or "gcv"
         The readout's ridge penalty (random-feature learners).
@@ -545,8 +547,10 @@ def learner(name, n_hidden=100, ridge="gcv", random_state=None):
     if name == "ELM":
         return ELM(n_hidden, ridge=ridge, random_state=random_state)
     if name == "ELM+IP":
-        return ELM(n_hidden, activation="logistic", ip="batch", ridge=ridge, random_state=random_state)
+        return ELM(n_hidden, activation="logistic", ip="online", ip_learning_rate=0.005, ip_epochs=3, ridge=ridge,
+                   random_state=random_state)
     if name == "static RC":
         return StaticReservoir(n_hidden, n_steps=10, ridge=ridge, random_state=random_state)
-    return StaticReservoir(n_hidden, n_steps=10, ip="batch", ridge=ridge, random_state=random_state)
+    return StaticReservoir(n_hidden, n_steps=10, activation="logistic", ip="online", ip_learning_rate=0.005, ip_epochs=3,
+                           ridge=ridge, random_state=random_state)
 
