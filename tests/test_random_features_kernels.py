@@ -62,3 +62,15 @@ def test_elm_one_pass_readout_equals_the_blocked_and_dense_readouts(kw):
     # the dense readout centres exactly, the one-pass one by a shift and a rank-one correction: equal
     # up to the conditioning of the IP features' Gram matrix (~1e-9 in the outputs here)
     np.testing.assert_allclose(m.predict(X), H @ coef2 + intercept2, rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("activation", ["tanh", "logistic"])
+def test_activate_affine_equals_numpy_reference(activation):
+    from probmp.regression._random_features_kernels import activate_affine
+
+    rng = np.random.default_rng(5)
+    S = 10.0 * rng.standard_normal((300, 41))
+    gain, bias = rng.uniform(0.05, 6.0, 41), rng.standard_normal(41)
+    ref = activate(gain * S + bias, activation)
+    activate_affine(S, gain, bias, activation == "logistic")
+    np.testing.assert_allclose(S, ref, rtol=0, atol=2e-15)

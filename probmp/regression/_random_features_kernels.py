@@ -25,7 +25,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["hidden_layer", "hidden_block_stats"]
+__all__ = ["hidden_layer", "hidden_block_stats", "activate_affine"]
 
 _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
@@ -137,3 +137,33 @@ def hidden_block_stats(U, W_in, c, gain, bias, logistic, shift, Yc, out, sums, H
             acc = HtY_t[o]
             for j in range(N):
                 acc[j] += y * row[j]
+
+
+@numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def activate_affine(S, gain, bias, logistic):
+    """``S ← f(gain ⊙ S + bias)`` in place, row by row (``S`` (n, N) C-contiguous; ``gain``,
+    ``bias`` (N,)): the activation of :func:`hidden_layer` for synaptic sums computed elsewhere
+    (the static reservoir's settling steps). Reference:
+    ``probmp.regression.plasticity.activate(gain * S + bias, activation)``."""
+    n, N = S.shape
+    v = np.empty(N)
+    t = np.empty(N)
+    scale = -1.0 if logistic else 2.0
+    for i in range(n):
+        row = S[i]
+        for j in range(N):
+            v[j] = scale * (gain[j] * row[j] + bias[j])
+        _exp_parts(v, row, t)
+        rb = row.view(np.int64)
+        tb = t.view(np.int64)
+        for j in range(N):
+            rb[j] += (tb[j] - _MAGIC_BITS) << 52
+        if logistic:
+            for j in range(N):
+                row[j] = 1.0 / (1.0 + row[j])
+        else:
+            for j in range(N):
+                row[j] = 1.0 - 2.0 / (row[j] + 1.0)
+        for j in range(N):
+            if v[j] != v[j]:
+                row[j] = np.nan

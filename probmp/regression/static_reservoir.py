@@ -32,6 +32,7 @@ from probmp import io
 from probmp.validation import MAX_ELEMENTS, check_float, check_int, check_positive
 
 from ._random_features import RandomFeatureRegressor
+from ._random_features_kernels import activate_affine
 from .plasticity import BATCH_IP_REFINE, activate, activation_derivative, default_target, ip_batch, ip_step
 
 __all__ = ["StaticReservoir", "sparse_recurrent"]
@@ -160,18 +161,23 @@ class StaticReservoir(RandomFeatureRegressor):
         S = drive
         J = np.zeros((n, U.shape[1], N)) if jacobian else None
         every = tol == 0
+        logistic = self.activation == "logistic"
+        gain, bias = np.ascontiguousarray(gain, dtype=float), np.ascontiguousarray(bias, dtype=float)
         active = slice(None) if every else np.arange(n)
         for _ in range(int(self.n_steps)):
             hs = h if every else h[active]
             s = hs @ W
             s += drive if every else drive[active]
-            h_new = activate(gain * s + bias, self.activation)
-            if jacobian:
-                D = activation_derivative(h_new, self.activation) * gain
-                J[active] = (weights["W_in"][None] + J[active] @ W) * D[:, None, :]
             if return_sums:
                 S = S.copy() if S is drive else S
                 S[active] = s
+            if not s.flags.c_contiguous:
+                s = np.ascontiguousarray(s)
+            activate_affine(s, gain, bias, logistic)     # compiled: activate(gain * s + bias) in place
+            h_new = s
+            if jacobian:
+                D = activation_derivative(h_new, self.activation) * gain
+                J[active] = (weights["W_in"][None] + J[active] @ W) * D[:, None, :]
             if every:
                 h = h_new
                 continue
