@@ -369,7 +369,10 @@ def main():
               f"{s['spread_std'] / base['spread_std']:.2f}, need <= 0.5), best {s['min']:.3e} vs {base['min']:.3e}: "
               f"{'met' if ok else 'MISSED'}")
     sp = timing["elm_fit_speedup"]
-    print(f"  ELM fit speedup vs fastest peer ELM: {sp} (need >= 2): {'met' if sp and sp >= 2 else 'MISSED'}")
+    spg = timing["elm_fit_speedup_given_ridge"]
+    print(f"  ELM fit speedup vs fastest peer ELM: {sp} (need >= 2): {'met' if sp and sp >= 2 else 'MISSED'} with the "
+          f"GCV ridge (our default; the peers choose no ridge); {spg}: {'met' if spg and spg >= 2 else 'MISSED'} with a "
+          f"given ridge (the peers' work)")
     t8, t8w = timing["fit_cpu_s_8000x300"], timing["fit_s_8000x300"]
     print(f"  fit 8000 x 300 (one core, CPU time): {t8['gcv']:.3f} s (GCV), {t8['ridge_1e-6']:.3f} s (given ridge), "
           f"need <= 0.1 s: {'met' if t8['ridge_1e-6'] <= 0.1 else 'MISSED'} (given ridge), "
