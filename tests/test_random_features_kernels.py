@@ -38,11 +38,18 @@ def test_block_stats_accumulate_the_shifted_sums():
     W, c, g, b = rng.standard_normal((3, 20)), rng.standard_normal(20), np.ones(20), np.zeros(20)
     shift = rng.standard_normal(20)
     sums, HtY_t, out = np.ones(20), np.ones((2, 20)), np.empty((50, 20))
-    hidden_block_stats(U, W, c, g, b, False, shift, Yc, out, sums, HtY_t)
-    F = np.tanh(U @ W + c) - shift
+    given = shift.copy()
+    hidden_block_stats(U, W, c, g, b, False, shift, Yc, out, sums, HtY_t, False)
+    F = np.tanh(U @ W + c) - given
+    np.testing.assert_array_equal(shift, given)
     np.testing.assert_allclose(out, F, atol=1e-14)
     np.testing.assert_allclose(sums, 1 + F.sum(0), atol=1e-12)
     np.testing.assert_allclose(HtY_t, 1 + Yc.T @ F, atol=1e-12)
+    sums, HtY_t = np.zeros(20), np.zeros((2, 20))
+    hidden_block_stats(U, W, c, g, b, False, shift, Yc, out, sums, HtY_t, True)   # the shift: the block's means
+    np.testing.assert_allclose(shift, np.tanh(U @ W + c).mean(0), atol=1e-14)
+    np.testing.assert_allclose(out, np.tanh(U @ W + c) - shift, atol=1e-14)
+    np.testing.assert_allclose(sums, 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("kw", [{"ridge": 1e-6}, {"ridge": "gcv"}, {"activation": "logistic", "ip": "batch", "ridge": 1e-4}])

@@ -61,6 +61,26 @@ def _exp_parts(v, p, t):
 
 
 @numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
+def _activate_scaled(v, row, t, logistic):
+    """``row ← σ(x)`` for ``v = −x`` (``logistic``), else ``row ← tanh(x)`` for ``v = 2x``
+    (``t``: scratch of the same length); a NaN in ``v`` gives NaN (the clamp would hide it)."""
+    _exp_parts(v, row, t)
+    rb = row.view(np.int64)
+    tb = t.view(np.int64)
+    for j in range(v.shape[0]):
+        rb[j] += (tb[j] - _MAGIC_BITS) << 52
+    if logistic:
+        for j in range(v.shape[0]):
+            row[j] = 1.0 / (1.0 + row[j])
+    else:
+        for j in range(v.shape[0]):
+            row[j] = 1.0 - 2.0 / (row[j] + 1.0)
+    for j in range(v.shape[0]):
+        if v[j] != v[j]:
+            row[j] = np.nan
+
+
+@numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
 def hidden_layer(U, W_in, c, gain, bias, logistic, out):
     """Hidden states into ``out``.
 
@@ -91,42 +111,39 @@ def hidden_layer(U, W_in, c, gain, bias, logistic, out):
                 v[j] += u * w[j]
         for j in range(N):
             v[j] = scale * (gain[j] * v[j] + bias[j])
-        _exp_parts(v, row, t)
-        rb = row.view(np.int64)
-        tb = t.view(np.int64)
-        for j in range(N):
-            rb[j] += (tb[j] - _MAGIC_BITS) << 52
-        if logistic:
-            for j in range(N):
-                row[j] = 1.0 / (1.0 + row[j])
-        else:
-            for j in range(N):
-                row[j] = 1.0 - 2.0 / (row[j] + 1.0)
-        for j in range(N):          # NaN inputs: the clamp would have hidden them
-            if v[j] != v[j]:
-                row[j] = np.nan
+        _activate_scaled(v, row, t, logistic)
 
 
 @numba.njit(cache=True, fastmath={"contract"}, error_model="numpy")
-def hidden_block_stats(U, W_in, c, gain, bias, logistic, shift, Yc, out, sums, HtY_t):
+def hidden_block_stats(U, W_in, c, gain, bias, logistic, shift, Yc, out, sums, HtY_t, set_shift):
     """:func:`hidden_layer` into ``out``, then ``out -= shift`` and, for the readout's normal
     equations (:func:`probmp.regression.readout.centered_ridge_stats`), ``sums += Σ_rows out``
-    and ``HtY_t += Ycᵀ out`` (n_out, N) — all while the row is in cache.
+    and ``HtY_t += Ycᵀ out`` (n_out, N), in one more pass over the block's rows.
 
     Parameters
     ----------
     U, W_in, c, gain, bias, logistic
         As :func:`hidden_layer`.
     shift : ndarray (N,)
+        Subtracted from every row (with ``set_shift``, first set to the block's column means:
+        the first block's, so that the centring of the readout loses no precision).
     Yc : ndarray (n, n_out), C-contiguous
         The centred targets of the rows of ``U``.
     out : ndarray (n, N)
     sums : ndarray (N,), HtY_t : ndarray (n_out, N)
         Accumulated in place.
+    set_shift : bool
     """
     hidden_layer(U, W_in, c, gain, bias, logistic, out)
     n, N = out.shape
     n_out = Yc.shape[1]
+    if set_shift:
+        shift[:] = 0.0
+        for i in range(n):
+            for j in range(N):
+                shift[j] += out[i, j]
+        for j in range(N):
+            shift[j] /= n
     for i in range(n):
         row = out[i]
         for j in range(N):
@@ -153,17 +170,4 @@ def activate_affine(S, gain, bias, logistic):
         row = S[i]
         for j in range(N):
             v[j] = scale * (gain[j] * row[j] + bias[j])
-        _exp_parts(v, row, t)
-        rb = row.view(np.int64)
-        tb = t.view(np.int64)
-        for j in range(N):
-            rb[j] += (tb[j] - _MAGIC_BITS) << 52
-        if logistic:
-            for j in range(N):
-                row[j] = 1.0 / (1.0 + row[j])
-        else:
-            for j in range(N):
-                row[j] = 1.0 - 2.0 / (row[j] + 1.0)
-        for j in range(N):
-            if v[j] != v[j]:
-                row[j] = np.nan
+        _activate_scaled(v, row, t, logistic)

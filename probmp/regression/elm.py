@@ -116,18 +116,13 @@ class ELM(RandomFeatureRegressor):
         Yc = np.ascontiguousarray(Yc, dtype=float)
         logistic = self.activation == "logistic"
         n, N = U.shape[0], W_in.shape[1]
-        m = min(n, FIT_BLOCK)
-        F = np.empty((m, N))                    # the first block: its mean is the shift (the centring
-        hidden_layer(U[:m], W_in, c, gain, bias, logistic, F)   # then loses no precision)
-        shift = F.mean(axis=0)
-        F -= shift
-        sums = F.sum(axis=0)
-        HtY_t = Yc[:m].T @ F
-        G = F.T @ F
-        for i in range(m, n, FIT_BLOCK):
+        F = np.empty((min(n, FIT_BLOCK), N))
+        shift, sums = np.empty(N), np.zeros(N)
+        HtY_t, G = np.zeros((Yc.shape[1], N)), np.zeros((N, N))
+        for i in range(0, n, FIT_BLOCK):
             F = F[:min(FIT_BLOCK, n - i)]
             hidden_block_stats(U[i:i + FIT_BLOCK], W_in, c, gain, bias, logistic, shift, Yc[i:i + FIT_BLOCK], F,
-                               sums, HtY_t)
+                               sums, HtY_t, i == 0)
             G += F.T @ F
         return G, HtY_t.T.copy(), sums, shift
 

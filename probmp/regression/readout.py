@@ -53,6 +53,22 @@ def _check_problem(H, Y, solver="cholesky"):
     return H, Y
 
 
+def _check_ridge(ridge):
+    """``ridge``: ``"gcv"`` or a float >= 0."""
+    if isinstance(ridge, str):
+        if ridge != "gcv":
+            raise ValueError(f"ridge must be a float >= 0 or 'gcv', got {ridge!r}")
+        return ridge
+    return check_float(ridge, "ridge", minimum=0.0)
+
+
+def _unit(trace, shape, relative):
+    """The penalty's unit: the centred features' mean variance ``trace / (n N)`` with
+    ``relative`` (1 where that is 0), else 1."""
+    unit = trace / (shape[0] * shape[1]) if relative else 1.0
+    return unit if unit > 0 else 1.0
+
+
 #: Default grid of ridge penalties searched by generalised cross-validation (four per decade;
 #: in units of the features' mean variance where the learners use it).
 GCV_GRID = np.logspace(-10, 2, 49)
@@ -170,35 +186,18 @@ def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False, relati
         ``(H_cᵀH_c + alpha I) coef = H_cᵀY_c``.
     """
     H, Y = _check_problem(H, Y, solver)
-    if isinstance(ridge, str):
-        if ridge != "gcv":
-            raise ValueError(f"ridge must be a float >= 0 or 'gcv', got {ridge!r}")
-    else:
-        ridge = check_float(ridge, "ridge", minimum=0.0)
+    ridge = _check_ridge(ridge)
     h_mean = H.mean(axis=0)
     y_mean = Y.mean(axis=0)
     Hc = H if overwrite else H - h_mean
     if overwrite:
         Hc -= h_mean
     Yc = Y - y_mean
-    n, N = Hc.shape
-    if solver == "svd":
-        unit = float(np.einsum("ij,ij->", Hc, Hc)) / (n * N) if relative else 1.0
-        unit = unit if unit > 0 else 1.0
-        alpha = gcv_ridge(Hc, Yc, GCV_GRID * unit)[0] if isinstance(ridge, str) else float(ridge) * unit
-        coef = ridge_solve(Hc, Yc, alpha, "svd")
-    else:
-        G = Hc.T @ Hc
-        HtY = Hc.T @ Yc
-        unit = float(np.trace(G)) / (n * N) if relative else 1.0
-        unit = unit if unit > 0 else 1.0
-        eig = None
-        if isinstance(ridge, str):
-            alpha, _, eig = gcv_ridge(Hc, Yc, GCV_GRID * unit, gram=(G, HtY), return_eig=True)
-        else:
-            alpha = float(ridge) * unit
-        G[np.diag_indices_from(G)] += alpha
-        coef = _spd_solve(G, HtY, eig, alpha)
+    if solver == "cholesky":
+        return centered_ridge_stats(Hc.T @ Hc, Hc.T @ Yc, np.zeros(Hc.shape[1]), h_mean, Yc, y_mean, ridge, relative)
+    unit = _unit(float(np.einsum("ij,ij->", Hc, Hc)), Hc.shape, relative)
+    alpha = gcv_ridge(Hc, Yc, GCV_GRID * unit)[0] if isinstance(ridge, str) else float(ridge) * unit
+    coef = ridge_solve(Hc, Yc, alpha, "svd")
     return coef, y_mean - h_mean @ coef, alpha
 
 
@@ -224,11 +223,7 @@ def centered_ridge_blocks(blocks, Y, ridge="gcv", relative=False):
         As :func:`centered_ridge`.
     """
     Y = check_array(Y, "Y", ndim=2)
-    if isinstance(ridge, str):
-        if ridge != "gcv":
-            raise ValueError(f"ridge must be a float >= 0 or 'gcv', got {ridge!r}")
-    else:
-        ridge = check_float(ridge, "ridge", minimum=0.0)
+    ridge = _check_ridge(ridge)
     y_mean = Y.mean(axis=0)
     Yc = Y - y_mean
     n = Y.shape[0]
@@ -255,9 +250,10 @@ def centered_ridge_blocks(blocks, Y, ridge="gcv", relative=False):
 
 
 def centered_ridge_stats(G, HtY, sums, shift, Yc, y_mean, ridge="gcv", relative=False):
-    """The tail of :func:`centered_ridge_blocks`: the readout from the accumulated sums of the
-    shifted features ``F = H − shift``, for callers that accumulate them themselves (the ELM's
-    compiled hidden layer, :func:`probmp.regression._random_features_kernels.hidden_block_stats`).
+    """The Cholesky readout of :func:`centered_ridge` and :func:`centered_ridge_blocks` from the
+    accumulated sums of the shifted features ``F = H − shift``, also for callers that accumulate
+    them themselves (the ELM's compiled hidden layer,
+    :func:`probmp.regression._random_features_kernels.hidden_block_stats`).
 
     Parameters
     ----------
@@ -284,9 +280,7 @@ def centered_ridge_stats(G, HtY, sums, shift, Yc, y_mean, ridge="gcv", relative=
     d = sums / n
     G -= n * np.outer(d, d)                  # Σ (h − m)(h − m)ᵀ with m = shift + d
     h_mean = shift + d                       # (Σ yc = 0, so HtY needs no correction)
-    N = G.shape[0]
-    unit = float(np.trace(G)) / (n * N) if relative else 1.0
-    unit = unit if unit > 0 else 1.0
+    unit = _unit(float(np.trace(G)), (n, G.shape[0]), relative)
     eig = None
     if isinstance(ridge, str):
         alpha, _, eig = _gcv_gram(G, HtY, n, float(np.sum(Yc * Yc)), GCV_GRID * unit, return_eig=True)
