@@ -13,7 +13,11 @@ Three mappings, each drawn afresh for every seed (training set 1000 points, test
 
 Learners (ours): ``MLP`` (scikit-learn's ``MLPRegressor(hidden_layer_sizes=(100,),
 max_iter=500)`` on standardised inputs), ``ELM`` (300 tanh units, GCV ridge), ``ELM+IP``
-(300 logistic units, online IP of Triesch, η = 0.005, 3 epochs), ``ELM+BIP`` (300 logistic
+(300 logistic units, online IP of Triesch toward the exponential target of mean 0.3, η = 0.02,
+3 epochs; chosen among means {0.1, 0.2, 0.3} × η {0.005, 0.02} × {3, 10} epochs on the sweep
+of planar3 data drawn with seed 12, not the benchmark's, and confirmed on seeds 13 and 14: the
+sweep's spread 0.38–0.42× the plain ELM's there, against 0.49–0.58× with mean 0.2,
+η = 0.005), ``ELM+BIP`` (300 logistic
 units, batch IP after Neumann & Steil), ``static RC`` (300 tanh units, spectral radius 0.9,
 density 0.1, input clamped 10 steps, GCV ridge), ``static RC+IP`` (the same with logistic
 units and Triesch's online IP toward the exponential target of mean 0.2, η = 0.005, 3 passes,
@@ -136,8 +140,8 @@ def mlp(seed):
 OURS = {
     "MLP": mlp,
     "ELM": lambda seed, **kw: ELM(N_HIDDEN, random_state=seed, **kw),
-    "ELM+IP": lambda seed, **kw: ELM(N_HIDDEN, activation="logistic", ip="online", ip_learning_rate=0.005, ip_epochs=3,
-                                     random_state=seed, **kw),
+    "ELM+IP": lambda seed, **kw: ELM(N_HIDDEN, activation="logistic", ip="online", ip_mean=0.3, ip_learning_rate=0.02,
+                                     ip_epochs=3, random_state=seed, **kw),
     "ELM+BIP": lambda seed, **kw: ELM(N_HIDDEN, activation="logistic", ip="batch", random_state=seed, **kw),
     "static RC": lambda seed, **kw: StaticReservoir(N_HIDDEN, n_steps=N_STEPS, random_state=seed, **kw),
     "static RC+IP": lambda seed, **kw: StaticReservoir(N_HIDDEN, n_steps=N_STEPS, activation="logistic", ip="online",

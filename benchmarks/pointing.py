@@ -26,7 +26,11 @@ Protocol (:mod:`robots.pointing` describes the scene, the tutor and the errors):
 * **Out of view**: objects far to the side are projected; ``look_and_point`` reports them
   and points at none.
 
-Usage: ``OPENBLAS_NUM_THREADS=1 python benchmarks/pointing.py [--seeds 0 1 ...] [--json PATH]``.
+Usage: ``OPENBLAS_NUM_THREADS=1 python benchmarks/pointing.py [--seeds 0 1 ...] [--json PATH] [--jobs N]
+[--scheduler ADDRESS] [--compare-serial]``. With ``--jobs``/``--scheduler`` each seed (every
+learner on every mapping, and the calibrated pipelines) and each cell of the IP sweep is one job
+of :func:`probmp.parallel.run_jobs` (the scene and a seed's split built once per worker);
+``--compare-serial`` also runs both grids serially and checks the numbers are identical.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ import warnings
 import numpy as np
 
 from probmp import quick_mode
+from probmp.parallel import Job, add_parallel_arguments, compare_to_serial, parallel_options, run_jobs, worker_local
 from robots.pointing import LEARNERS, PointingScene, Stick, learner, object_positions
 
 SWEEP_HIDDEN = (25, 50, 100, 200, 400)
@@ -62,50 +67,80 @@ def errors(scene, model_1, model_2, test, X_test=None):
     return e1, e2
 
 
+def seed_split(seed):
+    """(scene, train, test) of a seed: built once per worker process."""
+    scene = worker_local(PointingScene)
+    return (scene,) + split(scene, seed)
+
+
+def seed_job(seed):
+    """One job: every learner on Mappings 1, 2 and 3 + learned 4 for one seed's split, and the
+    calibrated pipeline with the true and the miscalibrated camera model (per-seed medians)."""
+    scene, train, test = worker_local(seed_split, seed)
+    out = {"sizes": [len(train), train.dropped, len(test), test.dropped], "learners": {}}
+    Xc_train = scene.eyes.triangulate(train.pixels)
+    Xc_test = scene.eyes.triangulate(test.pixels)
+    for name in LEARNERS:
+        m1 = learner(name, random_state=seed).fit(train.pixels, train.joints)
+        m2 = learner(name, random_state=seed).fit(train.pixels, train.hand)
+        e1, e2 = errors(scene, m1, m2, test)
+        m3 = learner(name, random_state=seed).fit(Xc_train, train.joints)
+        m4 = learner(name, random_state=seed).fit(Xc_train, train.hand)
+        e3, e4 = errors(scene, m3, m4, test, Xc_test)
+        out["learners"][name] = {"mapping1": float(np.median(e1)), "mapping2": float(np.median(e2)),
+                                 "first": float(np.median(e1[test.layer == 0])),
+                                 "mapping34b_learned": float(np.median(e3)), "mapping34a_learned": float(np.median(e4))}
+    for key, eyes in (("calibrated", scene.eyes), ("miscalibrated", scene.eyes.perturbed(np.deg2rad(1.0), 1.02))):
+        q, _ = scene.calibrated_pointing(test.pixels, eyes)
+        e = scene.pointing_error_deg(q, test.objects)
+        h = scene.calibrated_gesture(test.pixels, eyes)
+        out[key] = {"mapping34b_deg": float(np.median(e)), "mapping34b_first_deg": float(np.median(e[test.layer == 0])),
+                    "mapping34a_mm": float(1000 * np.median(np.linalg.norm(h - test.hand, axis=1)))}
+    return out
+
+
+def sweep_job(name, n_hidden, ridge, seed):
+    """One cell of the IP sweep: Mapping 1's median held-out error [deg]."""
+    scene, train, test = worker_local(seed_split, seed)
+    model = learner(name, n_hidden, ridge, random_state=seed).fit(train.pixels, train.joints)
+    return float(np.median(scene.pointing_error_deg(model.predict(test.pixels), test.objects)))
+
+
+def run_grid(fn, jobs, options, desc, compare):
+    """``run_jobs`` (or, with ``compare``, ``compare_to_serial``): (results, record or None)."""
+    if compare:
+        results, record = compare_to_serial(fn, jobs, desc=desc, **options)
+        print(f"{desc}: {len(jobs)} jobs, serial {record['serial_s']:.1f} s, parallel {record['parallel_s']:.1f} s: "
+              f"speed-up {record['speedup']:.2f}x, identical: {record['identical']}", flush=True)
+        return results, record
+    return run_jobs(fn, jobs, desc=desc, **options), None
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", type=int, nargs="+")
     parser.add_argument("--json", metavar="PATH")
+    add_parallel_arguments(parser)
     args = parser.parse_args(argv)
+    options = parallel_options(args)
     quick = quick_mode()
     seeds = args.seeds if args.seeds else list(range(2 if quick else 10))
     warnings.filterwarnings("ignore", message=".*lbfgs failed to converge.*")
     t_start = time.perf_counter()
-    scene = PointingScene()
-    table = {m: {name: [] for name in LEARNERS} for m in ("mapping1", "mapping2", "mapping34b_learned",
-                                                          "mapping34a_learned")}
-    first = {name: [] for name in LEARNERS}
-    cal = {"mapping34b_deg": [], "mapping34a_mm": [], "mapping34b_first_deg": []}
-    miscal = {k: [] for k in cal}
-    wrong = scene.eyes.perturbed(np.deg2rad(1.0), 1.02)
-    sizes = []
-    for seed in seeds:
-        train, test = split(scene, seed)
-        sizes.append((len(train), train.dropped, len(test), test.dropped))
-        Xc_train = scene.eyes.triangulate(train.pixels)
-        Xc_test = scene.eyes.triangulate(test.pixels)
-        for name in LEARNERS:
-            m1 = learner(name, random_state=seed).fit(train.pixels, train.joints)
-            m2 = learner(name, random_state=seed).fit(train.pixels, train.hand)
-            e1, e2 = errors(scene, m1, m2, test)
-            table["mapping1"][name].append(np.median(e1))
-            table["mapping2"][name].append(np.median(e2))
-            first[name].append(np.median(e1[test.layer == 0]))
-            m3 = learner(name, random_state=seed).fit(Xc_train, train.joints)
-            m4 = learner(name, random_state=seed).fit(Xc_train, train.hand)
-            e3, e4 = errors(scene, m3, m4, test, Xc_test)
-            table["mapping34b_learned"][name].append(np.median(e3))
-            table["mapping34a_learned"][name].append(np.median(e4))
-        for out, eyes in ((cal, scene.eyes), (miscal, wrong)):
-            q, _ = scene.calibrated_pointing(test.pixels, eyes)
-            e = scene.pointing_error_deg(q, test.objects)
-            out["mapping34b_deg"].append(np.median(e))
-            out["mapping34b_first_deg"].append(np.median(e[test.layer == 0]))
-            h = scene.calibrated_gesture(test.pixels, eyes)
-            out["mapping34a_mm"].append(1000 * np.median(np.linalg.norm(h - test.hand, axis=1)))
-        print(f"seed {seed}: teaching {len(train)} (dropped {train.dropped}), test {len(test)} "
-              f"(dropped {test.dropped}); M1 ELM {table['mapping1']['ELM'][-1]:.2f} deg, "
-              f"M2 ELM {table['mapping2']['ELM'][-1]:.2f} mm ({time.perf_counter() - t_start:.0f} s)", flush=True)
+    scene = worker_local(PointingScene)
+    per_seed, record_seeds = run_grid(seed_job, [Job(seed, (seed,)) for seed in seeds], options, "seeds",
+                                      args.compare_serial)
+    table = {m: {name: [r["learners"][name][m] for r in per_seed] for name in LEARNERS}
+             for m in ("mapping1", "mapping2", "mapping34b_learned", "mapping34a_learned")}
+    first = {name: [r["learners"][name]["first"] for r in per_seed] for name in LEARNERS}
+    cal = {k: [r["calibrated"][k] for r in per_seed] for k in per_seed[0]["calibrated"]}
+    miscal = {k: [r["miscalibrated"][k] for r in per_seed] for k in per_seed[0]["miscalibrated"]}
+    sizes = [tuple(r["sizes"]) for r in per_seed]
+    for seed, r in zip(seeds, per_seed):
+        print(f"seed {seed}: teaching {r['sizes'][0]} (dropped {r['sizes'][1]}), test {r['sizes'][2]} "
+              f"(dropped {r['sizes'][3]}); M1 ELM {r['learners']['ELM']['mapping1']:.2f} deg, "
+              f"M2 ELM {r['learners']['ELM']['mapping2']:.2f} mm")
+    print(f"({time.perf_counter() - t_start:.0f} s)", flush=True)
     med = {m: {name: float(np.median(v)) for name, v in row.items()} for m, row in table.items()}
     best1 = min(LEARNERS, key=lambda n: med["mapping1"][n])
     best2 = min(LEARNERS, key=lambda n: med["mapping2"][n])
@@ -122,15 +157,15 @@ def main(argv=None):
           f"best Mapping 2: {best2} {med['mapping2'][best2]:.2f} mm (target <= 10)")
 
     # ---------------------------------------------------------------- IP sweep
-    train, test = split(scene, seeds[0])
+    _, train, test = worker_local(seed_split, seeds[0])
     hidden = SWEEP_HIDDEN[:3] if quick else SWEEP_HIDDEN
-    sweep, ratios = {}, {}
-    for pair in IP_PAIRS:
-        for name in pair:
-            sweep[name] = [[float(np.median(scene.pointing_error_deg(
-                learner(name, h, r, random_state=seeds[0]).fit(train.pixels, train.joints).predict(test.pixels),
-                test.objects))) for r in SWEEP_RIDGE] for h in hidden]
-        ratios[pair[1]] = float(np.std(sweep[pair[1]]) / np.std(sweep[pair[0]]))
+    names = [name for pair in IP_PAIRS for name in pair]
+    cells = [(name, h, r) for name in names for h in hidden for r in SWEEP_RIDGE]
+    values, record_sweep = run_grid(sweep_job, [Job(c, c + (seeds[0],)) for c in cells], options, "IP sweep",
+                                    args.compare_serial)
+    cell = dict(zip(cells, values))
+    sweep = {name: [[cell[name, h, r] for r in SWEEP_RIDGE] for h in hidden] for name in names}
+    ratios = {pair[1]: float(np.std(sweep[pair[1]]) / np.std(sweep[pair[0]])) for pair in IP_PAIRS}
     ip_spread_ratio = float(np.mean(list(ratios.values())))
     for name, E in sweep.items():
         E = np.asarray(E)
@@ -173,6 +208,7 @@ def main(argv=None):
         "adaptation": adapt, "relearn_s": adapt["stick"]["relearn_s"],
         "out_of_view_reported": n_reported, "out_of_view_total": len(far_side),
         "wall_s": time.perf_counter() - t_start,
+        "parallel": {"seeds": record_seeds, "ip_sweep": record_sweep} if args.compare_serial else None,
     }
     if args.json:
         with open(args.json, "w") as fh:

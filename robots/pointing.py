@@ -517,8 +517,11 @@ def learner(name, n_hidden=100, ridge="gcv", random_state=None):
         units with Triesch's online intrinsic plasticity (exponential target of mean 0.2,
         η = 0.005, 3 passes); ``static RC``: :class:`probmp.regression.StaticReservoir`
         (spectral radius 0.9, density 0.1, 10 settling steps); ``static RC+IP``: the same with
-        logistic units and the same online IP on the settled states — the IP learners of the
-        learners' benchmark (``benchmarks/learners.py``).
+        logistic units and the same online IP on the settled states — static RC+IP as in the
+        learners' benchmark (``benchmarks/learners.py``), whose ELM+IP aims at mean 0.3 with
+        η = 0.02 (chosen on the planar arm; on a pointing split the benchmark does not use,
+        seed 7, that setting's hidden-size × ridge spread was 1.23× the plain ELM's, this
+        one's 0.90×).
     n_hidden : int
     ridge : float or "gcv"
         The readout's ridge penalty (random-feature learners).
