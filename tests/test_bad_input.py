@@ -1129,3 +1129,15 @@ CASES.update({  # ds.clf, ds.stabilizer, ds.lyapunov (issue 22)
         ds.base.STEP_RULES["euler"], lambda X: -X, np.ones((2, 2)), dt, lambda X: (X * X).sum(1), 0.0, 4),
         dt=st.one_of(nonfinite_scalar(), st.sampled_from([0.0, -0.1])))],
 })
+CASES.update({  # probmp.regression.readout (issue 15)
+    "probmp.regression.readout.centered_ridge_stats": [
+        C("G", lambda G: probmp.regression.readout.centered_ridge_stats(G, np.zeros((3, 1)), np.zeros(3), np.zeros(3),
+                                                                        np.zeros((10, 1)), np.zeros(1)),
+          G=st.one_of(nonfinite(3, 3), st.just(np.eye(3)[:2]))),
+        C("HtY", lambda B: probmp.regression.readout.centered_ridge_stats(np.eye(3), B, np.zeros(3), np.zeros(3),
+                                                                          np.zeros((10, 1)), np.zeros(1)),
+          B=st.one_of(nonfinite(3, 1), st.just(np.zeros((2, 1))))),
+        C("ridge", lambda r: probmp.regression.readout.centered_ridge_stats(np.eye(3), np.zeros((3, 1)), np.zeros(3),
+                                                                            np.zeros(3), np.zeros((10, 1)), np.zeros(1), r),
+          r=st.one_of(st.just("loo"), st.just(-1.0), nonfinite_scalar()))],
+})

@@ -275,12 +275,27 @@ def centered_ridge_stats(G, HtY, sums, shift, Yc, y_mean, ridge="gcv", relative=
     -------
     coef, intercept, alpha
         As :func:`centered_ridge`.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For NaN or inf, or shapes that do not agree, naming the argument.
     """
-    n = Yc.shape[0]
+    G = check_array(G, "G", ndim=2)
+    N = G.shape[0]
+    if G.shape != (N, N):
+        raise ValueError(f"G must be square, got shape {G.shape}")
+    Yc = check_array(Yc, "Yc", ndim=2)
+    n, n_out = Yc.shape
+    HtY = check_array(HtY, "HtY", shape=(N, n_out))
+    sums = check_array(sums, "sums", shape=(N,))
+    shift = check_array(shift, "shift", shape=(N,))
+    y_mean = check_array(y_mean, "y_mean", shape=(n_out,))
+    ridge = _check_ridge(ridge)
     d = sums / n
     G -= n * np.outer(d, d)                  # Σ (h − m)(h − m)ᵀ with m = shift + d
     h_mean = shift + d                       # (Σ yc = 0, so HtY needs no correction)
-    unit = _unit(float(np.trace(G)), (n, G.shape[0]), relative)
+    unit = _unit(float(np.trace(G)), (n, N), relative)
     eig = None
     if isinstance(ridge, str):
         alpha, _, eig = _gcv_gram(G, HtY, n, float(np.sum(Yc * Yc)), GCV_GRID * unit, return_eig=True)
