@@ -36,7 +36,7 @@ from scipy import linalg as sla
 
 from probmp.validation import check_array, check_float
 
-__all__ = ["GCV_GRID", "ridge_solve", "gcv_ridge", "centered_ridge", "centered_ridge_blocks"]
+__all__ = ["GCV_GRID", "ridge_solve", "gcv_ridge", "centered_ridge", "centered_ridge_blocks", "centered_ridge_stats"]
 
 _SOLVERS = ("cholesky", "svd")
 
@@ -51,6 +51,22 @@ def _check_problem(H, Y, solver="cholesky"):
     if solver not in _SOLVERS:
         raise ValueError(f"solver must be one of {_SOLVERS}, got {solver!r}")
     return H, Y
+
+
+def _check_ridge(ridge):
+    """``ridge``: ``"gcv"`` or a float >= 0."""
+    if isinstance(ridge, str):
+        if ridge != "gcv":
+            raise ValueError(f"ridge must be a float >= 0 or 'gcv', got {ridge!r}")
+        return ridge
+    return check_float(ridge, "ridge", minimum=0.0)
+
+
+def _unit(trace, shape, relative):
+    """The penalty's unit: the centred features' mean variance ``trace / (n N)`` with
+    ``relative`` (1 where that is 0), else 1."""
+    unit = trace / (shape[0] * shape[1]) if relative else 1.0
+    return unit if unit > 0 else 1.0
 
 
 #: Default grid of ridge penalties searched by generalised cross-validation (four per decade;
@@ -170,35 +186,18 @@ def centered_ridge(H, Y, ridge="gcv", solver="cholesky", overwrite=False, relati
         ``(H_cᵀH_c + alpha I) coef = H_cᵀY_c``.
     """
     H, Y = _check_problem(H, Y, solver)
-    if isinstance(ridge, str):
-        if ridge != "gcv":
-            raise ValueError(f"ridge must be a float >= 0 or 'gcv', got {ridge!r}")
-    else:
-        ridge = check_float(ridge, "ridge", minimum=0.0)
+    ridge = _check_ridge(ridge)
     h_mean = H.mean(axis=0)
     y_mean = Y.mean(axis=0)
     Hc = H if overwrite else H - h_mean
     if overwrite:
         Hc -= h_mean
     Yc = Y - y_mean
-    n, N = Hc.shape
-    if solver == "svd":
-        unit = float(np.einsum("ij,ij->", Hc, Hc)) / (n * N) if relative else 1.0
-        unit = unit if unit > 0 else 1.0
-        alpha = gcv_ridge(Hc, Yc, GCV_GRID * unit)[0] if isinstance(ridge, str) else float(ridge) * unit
-        coef = ridge_solve(Hc, Yc, alpha, "svd")
-    else:
-        G = Hc.T @ Hc
-        HtY = Hc.T @ Yc
-        unit = float(np.trace(G)) / (n * N) if relative else 1.0
-        unit = unit if unit > 0 else 1.0
-        eig = None
-        if isinstance(ridge, str):
-            alpha, _, eig = gcv_ridge(Hc, Yc, GCV_GRID * unit, gram=(G, HtY), return_eig=True)
-        else:
-            alpha = float(ridge) * unit
-        G[np.diag_indices_from(G)] += alpha
-        coef = _spd_solve(G, HtY, eig, alpha)
+    if solver == "cholesky":
+        return centered_ridge_stats(Hc.T @ Hc, Hc.T @ Yc, np.zeros(Hc.shape[1]), h_mean, Yc, y_mean, ridge, relative)
+    unit = _unit(float(np.einsum("ij,ij->", Hc, Hc)), Hc.shape, relative)
+    alpha = gcv_ridge(Hc, Yc, GCV_GRID * unit)[0] if isinstance(ridge, str) else float(ridge) * unit
+    coef = ridge_solve(Hc, Yc, alpha, "svd")
     return coef, y_mean - h_mean @ coef, alpha
 
 
@@ -224,11 +223,7 @@ def centered_ridge_blocks(blocks, Y, ridge="gcv", relative=False):
         As :func:`centered_ridge`.
     """
     Y = check_array(Y, "Y", ndim=2)
-    if isinstance(ridge, str):
-        if ridge != "gcv":
-            raise ValueError(f"ridge must be a float >= 0 or 'gcv', got {ridge!r}")
-    else:
-        ridge = check_float(ridge, "ridge", minimum=0.0)
+    ridge = _check_ridge(ridge)
     y_mean = Y.mean(axis=0)
     Yc = Y - y_mean
     n = Y.shape[0]
@@ -251,12 +246,56 @@ def centered_ridge_blocks(blocks, Y, ridge="gcv", relative=False):
         HtY += Hb.T @ Yc[rows]
     if covered != n:
         raise ValueError(f"blocks must cover the {n} rows of Y once, got {covered} rows")
+    return centered_ridge_stats(G, HtY, sums, shift, Yc, y_mean, ridge, relative)
+
+
+def centered_ridge_stats(G, HtY, sums, shift, Yc, y_mean, ridge="gcv", relative=False):
+    """The Cholesky readout of :func:`centered_ridge` and :func:`centered_ridge_blocks` from the
+    accumulated sums of the shifted features ``F = H − shift``, also for callers that accumulate
+    them themselves (the ELM's compiled hidden layer,
+    :func:`probmp.regression._random_features_kernels.hidden_block_stats`).
+
+    Parameters
+    ----------
+    G : ndarray (N, N)
+        ``FᵀF`` (modified: it becomes the penalised centred Gram matrix).
+    HtY : ndarray (N, n_out)
+        ``Fᵀ Yc``.
+    sums : ndarray (N,)
+        Column sums of ``F``.
+    shift : ndarray (N,)
+    Yc : ndarray (n, n_out)
+        The centred targets.
+    y_mean : ndarray (n_out,)
+    ridge : float or "gcv"
+    relative : bool
+        As :func:`centered_ridge`.
+
+    Returns
+    -------
+    coef, intercept, alpha
+        As :func:`centered_ridge`.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For NaN or inf, or shapes that do not agree, naming the argument.
+    """
+    G = check_array(G, "G", ndim=2)
+    N = G.shape[0]
+    if G.shape != (N, N):
+        raise ValueError(f"G must be square, got shape {G.shape}")
+    Yc = check_array(Yc, "Yc", ndim=2)
+    n, n_out = Yc.shape
+    HtY = check_array(HtY, "HtY", shape=(N, n_out))
+    sums = check_array(sums, "sums", shape=(N,))
+    shift = check_array(shift, "shift", shape=(N,))
+    y_mean = check_array(y_mean, "y_mean", shape=(n_out,))
+    ridge = _check_ridge(ridge)
     d = sums / n
     G -= n * np.outer(d, d)                  # Σ (h − m)(h − m)ᵀ with m = shift + d
     h_mean = shift + d                       # (Σ yc = 0, so HtY needs no correction)
-    N = G.shape[0]
-    unit = float(np.trace(G)) / (n * N) if relative else 1.0
-    unit = unit if unit > 0 else 1.0
+    unit = _unit(float(np.trace(G)), (n, N), relative)
     eig = None
     if isinstance(ridge, str):
         alpha, _, eig = _gcv_gram(G, HtY, n, float(np.sum(Yc * Yc)), GCV_GRID * unit, return_eig=True)
