@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numba
 from numba import njit, prange
 
 _OPTS = dict(cache=True, nogil=True, fastmath=False)
@@ -111,51 +112,6 @@ def _set_jacobian(qidx, p, ax_w, org_w, J):
         J[3, c] = a1 * d2 - a2 * d1
         J[4, c] = a2 * d0 - a0 * d2
         J[5, c] = a0 * d1 - a1 * d0
-
-
-@njit(**_OPTS)
-def fk_batch(pre, axes, qidx, post, Q, T):
-    """Poses T (m, 4, 4) of the chain's end for configurations Q (m, n)."""
-    k = axes.shape[0]
-    R = np.empty((3, 3))
-    p = np.empty(3)
-    dummy = np.empty((k, 3))
-    for m in range(Q.shape[0]):
-        _chain_pass(pre, axes, qidx, post, Q[m], R, p, dummy, dummy, False)
-        for i in range(3):
-            for j in range(3):
-                T[m, i, j] = R[i, j]
-            T[m, i, 3] = p[i]
-            T[m, 3, i] = 0.0
-        T[m, 3, 3] = 1.0
-
-
-@njit(**_OPTS)
-def fk_jacobian_batch(pre, axes, qidx, post, Q, T, J):
-    """Poses T (m, 4, 4) and Jacobians J (m, 6, n) (rows [ω; v]) for configurations Q (m, n)."""
-    k = axes.shape[0]
-    R = np.empty((3, 3))
-    p = np.empty(3)
-    ax_w = np.empty((k, 3))
-    org_w = np.empty((k, 3))
-    n = Q.shape[1]
-    on_chain = np.zeros(n, np.bool_)
-    for jt in range(k):
-        on_chain[qidx[jt]] = True
-    for m in range(Q.shape[0]):
-        _chain_pass(pre, axes, qidx, post, Q[m], R, p, ax_w, org_w, True)
-        for i in range(3):
-            for j in range(3):
-                T[m, i, j] = R[i, j]
-            T[m, i, 3] = p[i]
-            T[m, 3, i] = 0.0
-        T[m, 3, 3] = 1.0
-        Jm = J[m]
-        for c in range(n):
-            if not on_chain[c]:
-                for r in range(6):
-                    Jm[r, c] = 0.0
-        _set_jacobian(qidx, p, ax_w, org_w, Jm)
 
 
 # ---------------------------------------------------------------------------------- damped step
@@ -395,130 +351,6 @@ def rotation_error(Rt, R, out):
     out[0], out[1], out[2] = w0 * f, w1 * f, w2 * f
 
 
-# ---------------------------------------------------------------------------------- IK
-@njit(**_OPTS)
-def ik_attempt(pre, axes, qidx, post, p_t, R_t, use_rot, q_start, lo, hi, posture, null_gain, tol_pos,
-               tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter, best_q, best_v):
-    """One attempt of the DLS IK of :func:`robots.ik_reference.solve_reference` from ``q_start``.
-
-    ``best_q`` (n,) and ``best_v`` = [score, pos error, rot error, total iterations] (4,) carry the
-    best iterate over the attempts (updated in place). Returns True when the tolerance was met.
-    """
-    n = q_start.shape[0]
-    k = axes.shape[0]
-    q = q_start.copy()
-    R = np.empty((3, 3))
-    p = np.empty(3)
-    ax_w = np.empty((k, 3))
-    org_w = np.empty((k, 3))
-    J6 = np.zeros((6, n))
-    r = 6 if use_rot else 3
-    Jt = np.empty((r, n))
-    e = np.empty(r)
-    er_v = np.empty(3)
-    nv = np.empty(n)
-    nvf = np.empty(n)
-    dq = np.empty(n)
-    q_new = np.empty(n)
-    free = np.empty(n, np.bool_)
-    work = np.empty((5, r, r))
-    use_nv = null_gain > 0
-    attempt_best = np.inf
-    since = 0
-    for _it in range(max_iter):
-        best_v[3] += 1.0
-        _chain_pass(pre, axes, qidx, post, q, R, p, ax_w, org_w, True)
-        J6[:, :] = 0.0
-        _fill_jacobian(qidx, p, ax_w, org_w, J6)
-        e0, e1, e2 = p_t[0] - p[0], p_t[1] - p[1], p_t[2] - p[2]
-        ep = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        if use_rot:
-            rotation_error(R_t, R, er_v)
-            er = math.sqrt(er_v[0] * er_v[0] + er_v[1] * er_v[1] + er_v[2] * er_v[2])
-        else:
-            er = 0.0
-        score = ep + 0.1 * er
-        if score < best_v[0]:
-            best_v[0], best_v[1], best_v[2] = score, ep, er
-            best_q[:] = q
-        if ep < tol_pos and er < tol_rot:
-            return True
-        if score < 0.99 * attempt_best:
-            attempt_best, since = score, 0
-        else:
-            since += 1
-            if since >= stall_iter:
-                return False
-        if ep > 0.2:
-            f = 0.2 / ep
-            e0, e1, e2 = e0 * f, e1 * f, e2 * f
-        off = 0
-        if use_rot:
-            f = 0.5 / er if er > 0.5 else 1.0
-            e[0], e[1], e[2] = er_v[0] * f, er_v[1] * f, er_v[2] * f
-            off = 3
-        e[off], e[off + 1], e[off + 2] = e0, e1, e2
-        if use_nv:
-            for c in range(n):
-                nv[c] = null_gain * (posture[c] - q[c])
-        for c in range(n):
-            free[c] = True
-        scale = min(1.0, score / 0.02)
-        for _clamp in range(3):
-            for c in range(n):
-                fc = 1.0 if free[c] else 0.0
-                for i in range(r):
-                    Jt[i, c] = J6[6 - r + i, c] * fc
-                nvf[c] = nv[c] * fc if use_nv else 0.0
-            damped_step(Jt, e, lambda_max, epsilon, nvf, use_nv, scale, dq, work)
-            big = 0.0
-            for c in range(n):
-                if not free[c]:
-                    dq[c] = 0.0
-                a = abs(dq[c])
-                if a > big:
-                    big = a
-            if big > max_step:
-                f = max_step / big
-                for c in range(n):
-                    dq[c] *= f
-            any_out = False
-            for c in range(n):
-                q_new[c] = q[c] + dq[c]
-                out = (q_new[c] < lo[c] and dq[c] < 0) or (q_new[c] > hi[c] and dq[c] > 0)
-                if out and free[c]:
-                    any_out = True
-                    free[c] = False
-            if not any_out:
-                break
-        for c in range(n):
-            v = q_new[c]
-            q[c] = lo[c] if v < lo[c] else (hi[c] if v > hi[c] else v)
-    return False
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def ik_batch(pre, axes, qidx, post, P_t, R_t, use_rot, starts, lo, hi, posture, null_gain, tol_pos, tol_rot,
-             max_iter, lambda_max, epsilon, max_step, stall_iter, best_q, best_v, success):
-    """One attempt for each of m targets (P_t (m, 3), R_t (m, 3, 3)) from starts (m, n), postures (m, n);
-    best_q (m, n), best_v (m, 4) and success (m,) as :func:`ik_attempt`'s, updated in place."""
-    for m in prange(P_t.shape[0]):
-        success[m] = ik_attempt(pre, axes, qidx, post, P_t[m], R_t[m], use_rot, starts[m], lo, hi, posture[m],
-                                null_gain, tol_pos, tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter,
-                                best_q[m], best_v[m])
-
-
-@njit(**_OPTS)
-def ik_batch_serial(pre, axes, qidx, post, P_t, R_t, use_rot, starts, lo, hi, posture, null_gain, tol_pos, tol_rot,
-             max_iter, lambda_max, epsilon, max_step, stall_iter, best_q, best_v, success):
-    """One attempt for each of m targets (P_t (m, 3), R_t (m, 3, 3)) from starts (m, n), postures (m, n);
-    best_q (m, n), best_v (m, 4) and success (m,) as :func:`ik_attempt`'s, updated in place."""
-    for m in range(P_t.shape[0]):
-        success[m] = ik_attempt(pre, axes, qidx, post, P_t[m], R_t[m], use_rot, starts[m], lo, hi, posture[m],
-                                null_gain, tol_pos, tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter,
-                                best_q[m], best_v[m])
-
-
 @njit(**_OPTS)
 def dls_velocity_step(pre, axes, qidx, post, q, xdot, orientation, lambda_max, epsilon, nv, use_nv, inv_vlim,
                       limit_velocity):
@@ -657,13 +489,536 @@ def pose_status_batch(T):
     return -1
 
 
+# ---------------------------------------------------------------------------------- z-form chain
+# The batched kinematics and the IK run on the chain of robots.chain.KinematicChain.z_arrays: every
+# joint about its frame's +z, pre · Rz(q_0) · post_0 · Rz(q_1) · post_1 ⋯ (one rotation of two
+# columns per joint; joint j's world axis is the third column of the running rotation).
+_INV_PIO2 = 6.36619772367581382433e-01  # 2/π
+_PIO2_1 = 1.57079632673412561417e00  # the first 33 bits of π/2 (k · _PIO2_1 exact for |k| < 2^20)
+_PIO2_1T = 6.07710050650619224932e-11  # π/2 − _PIO2_1
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+SINCOS_LIMIT = 1e5  # |θ| below which _sincos is within an ulp or two of libm (else libm is called)
+_B = 64  # configurations per block of the batched kinematics
+
+
+@njit(**_OPTS)
+def _sincos(th):
+    """(sin θ, cos θ) without a library call, so that a loop of them vectorises: θ = k π/2 + x with
+    |x| <= π/4 (two-part Cody–Waite reduction, exact for |θ| < SINCOS_LIMIT), then fdlibm's kernel
+    polynomials of sin and cos on x (< 1 ulp) and the quadrant k mod 4."""
+    kf = math.floor(th * _INV_PIO2 + 0.5)
+    x = (th - kf * _PIO2_1) - kf * _PIO2_1T
+    z = x * x
+    sn = x + z * x * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    cs = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
+    quad = kf & 3
+    s_out = cs if (quad & 1) else sn
+    c_out = sn if (quad & 1) else cs
+    if quad & 2:
+        s_out = -s_out
+    if (quad + 1) & 2:
+        c_out = -c_out
+    return s_out, c_out
+
+
+@njit(**_OPTS)
+def _chain_pass_z(pre, qidx, post, q, R, p, J6, want):
+    """Pose (R (3, 3), p (3,)) of the z-form chain's end at q (n,); with ``want`` the chain's
+    Jacobian J6 (6, k) (column j for joint j, rows [a; a × (p − o)])."""
+    r00, r01, r02, p0 = pre[0, 0], pre[0, 1], pre[0, 2], pre[0, 3]
+    r10, r11, r12, p1 = pre[1, 0], pre[1, 1], pre[1, 2], pre[1, 3]
+    r20, r21, r22, p2 = pre[2, 0], pre[2, 1], pre[2, 2], pre[2, 3]
+    k = qidx.shape[0]
+    for jt in range(k):
+        if want:
+            J6[0, jt], J6[1, jt], J6[2, jt] = r02, r12, r22
+            J6[3, jt], J6[4, jt], J6[5, jt] = p0, p1, p2
+        th = q[qidx[jt]]
+        if abs(th) < SINCOS_LIMIT:
+            s, c = _sincos(th)
+        else:
+            s, c = math.sin(th), math.cos(th)
+        r00, r01 = c * r00 + s * r01, -s * r00 + c * r01
+        r10, r11 = c * r10 + s * r11, -s * r10 + c * r11
+        r20, r21 = c * r20 + s * r21, -s * r20 + c * r21
+        P00, P01, P02, P03 = post[jt, 0, 0], post[jt, 0, 1], post[jt, 0, 2], post[jt, 0, 3]
+        P10, P11, P12, P13 = post[jt, 1, 0], post[jt, 1, 1], post[jt, 1, 2], post[jt, 1, 3]
+        P20, P21, P22, P23 = post[jt, 2, 0], post[jt, 2, 1], post[jt, 2, 2], post[jt, 2, 3]
+        p0 = r00 * P03 + r01 * P13 + r02 * P23 + p0
+        p1 = r10 * P03 + r11 * P13 + r12 * P23 + p1
+        p2 = r20 * P03 + r21 * P13 + r22 * P23 + p2
+        r00, r01, r02 = (r00 * P00 + r01 * P10 + r02 * P20, r00 * P01 + r01 * P11 + r02 * P21,
+                         r00 * P02 + r01 * P12 + r02 * P22)
+        r10, r11, r12 = (r10 * P00 + r11 * P10 + r12 * P20, r10 * P01 + r11 * P11 + r12 * P21,
+                         r10 * P02 + r11 * P12 + r12 * P22)
+        r20, r21, r22 = (r20 * P00 + r21 * P10 + r22 * P20, r20 * P01 + r21 * P11 + r22 * P21,
+                         r20 * P02 + r21 * P12 + r22 * P22)
+    R[0, 0], R[0, 1], R[0, 2], p[0] = r00, r01, r02, p0
+    R[1, 0], R[1, 1], R[1, 2], p[1] = r10, r11, r12, p1
+    R[2, 0], R[2, 1], R[2, 2], p[2] = r20, r21, r22, p2
+    if want:
+        for jt in range(k):
+            a0, a1, a2 = J6[0, jt], J6[1, jt], J6[2, jt]
+            d0, d1, d2 = p0 - J6[3, jt], p1 - J6[4, jt], p2 - J6[5, jt]
+            J6[3, jt] = a1 * d2 - a2 * d1
+            J6[4, jt] = a2 * d0 - a0 * d2
+            J6[5, jt] = a0 * d1 - a1 * d0
+
+
+@njit(**_OPTS)
+def _fk_block(pre, qidx, post, Q, b0, nb, T, J, want, W, SC, AO):
+    """Poses T[b0:b0+nb] (and with ``want`` Jacobians J[b0:b0+nb], the chain's columns) of a block of
+    nb <= _B configurations, structure of arrays: each loop runs over the block's configurations
+    (SIMD lanes). W (12 _B,) holds the running rotation (row-major, 9 _B) and position (3 _B);
+    SC (2 _B,) the sines and cosines; AO (6 k _B,) the joints' world axes and origins."""
+    for r in range(3):
+        for c in range(3):
+            v = pre[r, c]
+            for i in range(nb):
+                W[(3 * r + c) * _B + i] = v
+        v = pre[r, 3]
+        for i in range(nb):
+            W[(9 + r) * _B + i] = v
+    k = qidx.shape[0]
+    for jt in range(k):
+        col = qidx[jt]
+        for i in range(nb):
+            th = Q[b0 + i, col]
+            s, c = _sincos(th)
+            SC[i], SC[_B + i] = s, c
+        for i in range(nb):
+            th = Q[b0 + i, col]
+            if not abs(th) < SINCOS_LIMIT:
+                SC[i], SC[_B + i] = math.sin(th), math.cos(th)
+        if want:
+            base = 6 * jt * _B
+            for d in range(3):
+                for i in range(nb):
+                    AO[base + d * _B + i] = W[(3 * d + 2) * _B + i]
+                    AO[base + (3 + d) * _B + i] = W[(9 + d) * _B + i]
+        P00, P01, P02, P03 = post[jt, 0, 0], post[jt, 0, 1], post[jt, 0, 2], post[jt, 0, 3]
+        P10, P11, P12, P13 = post[jt, 1, 0], post[jt, 1, 1], post[jt, 1, 2], post[jt, 1, 3]
+        P20, P21, P22, P23 = post[jt, 2, 0], post[jt, 2, 1], post[jt, 2, 2], post[jt, 2, 3]
+        for r in range(3):
+            for i in range(nb):
+                s, c = SC[i], SC[_B + i]
+                x0, x1, x2 = W[3 * r * _B + i], W[(3 * r + 1) * _B + i], W[(3 * r + 2) * _B + i]
+                x0, x1 = c * x0 + s * x1, -s * x0 + c * x1
+                W[(9 + r) * _B + i] = x0 * P03 + x1 * P13 + x2 * P23 + W[(9 + r) * _B + i]
+                W[3 * r * _B + i] = x0 * P00 + x1 * P10 + x2 * P20
+                W[(3 * r + 1) * _B + i] = x0 * P01 + x1 * P11 + x2 * P21
+                W[(3 * r + 2) * _B + i] = x0 * P02 + x1 * P12 + x2 * P22
+    for i in range(nb):
+        m = b0 + i
+        for r in range(3):
+            T[m, r, 0] = W[3 * r * _B + i]
+            T[m, r, 1] = W[(3 * r + 1) * _B + i]
+            T[m, r, 2] = W[(3 * r + 2) * _B + i]
+            T[m, r, 3] = W[(9 + r) * _B + i]
+            T[m, 3, r] = 0.0
+        T[m, 3, 3] = 1.0
+    if want:
+        for jt in range(k):
+            col = qidx[jt]
+            base = 6 * jt * _B
+            for i in range(nb):
+                m = b0 + i
+                a0, a1, a2 = AO[base + i], AO[base + _B + i], AO[base + 2 * _B + i]
+                d0 = W[9 * _B + i] - AO[base + 3 * _B + i]
+                d1 = W[10 * _B + i] - AO[base + 4 * _B + i]
+                d2 = W[11 * _B + i] - AO[base + 5 * _B + i]
+                J[m, 0, col] = a0
+                J[m, 1, col] = a1
+                J[m, 2, col] = a2
+                J[m, 3, col] = a1 * d2 - a2 * d1
+                J[m, 4, col] = a2 * d0 - a0 * d2
+                J[m, 5, col] = a0 * d1 - a1 * d0
+
+
 @njit(cache=True, nogil=True, parallel=True)
-def fk_jacobian_batch_parallel(pre, axes, qidx, post, Q, T, J):
-    """:func:`fk_jacobian_batch` with the configurations spread over numba's threads (blocks of
-    256 configurations, each with its own work arrays; the same numbers)."""
-    m_all = Q.shape[0]
-    nblk = (m_all + 255) // 256
+def fk_jacobian_batch(pre, qidx, post, Q, T, J, want):
+    """Poses T (m, 4, 4) and, with ``want``, Jacobians J (m, 6, n) (rows [ω; v]; zero columns for
+    the joints off the chain) of the z-form chain for configurations Q (m, n), in blocks of _B
+    configurations spread over numba's threads (the caller sets their number; one thread runs the
+    blocks in order, the same numbers)."""
+    m_all, n = Q.shape
+    k = qidx.shape[0]
+    nblk = (m_all + _B - 1) // _B
     for b in prange(nblk):
-        lo = b * 256
-        hi = min(m_all, lo + 256)
-        fk_jacobian_batch(pre, axes, qidx, post, Q[lo:hi], T[lo:hi], J[lo:hi])
+        b0 = b * _B
+        nb = min(_B, m_all - b0)
+        W = np.empty(12 * _B)
+        SC = np.empty(2 * _B)
+        AO = np.empty(6 * k * _B)
+        if want:
+            for c in range(n):
+                on = False
+                for jt in range(k):
+                    if qidx[jt] == c:
+                        on = True
+                if not on:
+                    for i in range(nb):
+                        for r in range(6):
+                            J[b0 + i, r, c] = 0.0
+        _fk_block(pre, qidx, post, Q, b0, nb, T, J, want, W, SC, AO)
+
+
+# ---------------------------------------------------------------------------------- IK
+@njit(**_OPTS)
+def _chol_d(A, shift, L, d):
+    """Cholesky factor L of A + shift I (lower, in place) and d (r,) the reciprocals of its diagonal
+    (the solves multiply instead of divide); False when not positive definite."""
+    r = A.shape[0]
+    for i in range(r):
+        for j in range(i + 1):
+            s = A[i, j] + (shift if i == j else 0.0)
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                if not s > 0.0:
+                    return False
+                L[i, i] = math.sqrt(s)
+                d[i] = 1.0 / L[i, i]
+            else:
+                L[i, j] = s * d[j]
+    return True
+
+
+@njit(**_OPTS)
+def _solve_d(L, d, b, y):
+    """y = (L Lᵀ)⁻¹ b with d the reciprocals of L's diagonal (y may be b)."""
+    r = L.shape[0]
+    for i in range(r):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s * d[i]
+    for i in range(r - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, r):
+            s -= L[k, i] * y[k]
+        y[i] = s * d[i]
+
+
+@njit(**_OPTS)
+def _inv_trace(L, d, x):
+    """tr((L Lᵀ)⁻¹) = ‖L⁻¹‖_F² (x (r,) work space)."""
+    r = L.shape[0]
+    tr = 0.0
+    for j in range(r):  # column j of L⁻¹
+        x[j] = d[j]
+        tr += x[j] * x[j]
+        for i in range(j + 1, r):
+            s = 0.0
+            for k in range(j, i):
+                s += L[i, k] * x[k]
+            x[i] = -s * d[i]
+            tr += x[i] * x[i]
+    return tr
+
+
+@njit(**_OPTS)
+def _ik_step_singular(Jf, qidx, free, e, nv, use_nv, lam2, thr, dq, A, L, d, y, V, B, w, t):
+    """:func:`_ik_step` where A = Jf Jfᵀ is singular to rounding (σ_min² <= thr; typically joints at
+    their limits left fewer free columns than rows, or dependent ones), with λ² > 0 from σ_min.
+
+    dq = Jfᵀ (A + λ² I)⁻¹ e plus nv less its projection on the row space of Jf (the pseudo-inverse
+    over the eigenpairs of A with w > thr, as the SVD reference's σ > 1e-9: an eigenvalue of A
+    that is 0 comes out of rounding near 1e-16 ‖A‖, so thr = max(1e-18, 1e-14 tr A)). Where the k'
+    free columns are independent (every eigenvalue of the k' × k' Gram matrix Jfᵀ Jf, the nonzero
+    ones of A, above thr: a Cholesky test) that projection is all of nv's free chain part, so those
+    joints get no null-space motion; otherwise the projection is computed from A's eigenvectors
+    (cyclic Jacobi). False where λ² <= 0 (the caller runs :func:`damped_step`)."""
+    r, k = Jf.shape
+    if not lam2 > 0.0 or not _chol_d(A, lam2, L, d):
+        return False
+    independent = True
+    if use_nv:
+        kf = 0
+        for j in range(k):
+            if free[qidx[j]]:
+                kf += 1
+        independent = kf <= r
+        if independent:
+            G = np.empty((kf, kf))
+            LG = np.empty((kf, kf))
+            dG = np.empty(kf)
+            a = 0
+            for j in range(k):
+                if not free[qidx[j]]:
+                    continue
+                bb = 0
+                for j2 in range(j + 1):
+                    if not free[qidx[j2]]:
+                        continue
+                    s = 0.0
+                    for i in range(r):
+                        s += Jf[i, j] * Jf[i, j2]
+                    G[a, bb] = s
+                    G[bb, a] = s
+                    bb += 1
+                a += 1
+            independent = _chol_d(G, -thr, LG, dG)
+    _solve_d(L, d, e, y)
+    n = dq.shape[0]
+    for c in range(n):
+        dq[c] = nv[c] if use_nv else 0.0
+    if use_nv and not independent:  # y -= Σ_{w_k > thr} u_k u_kᵀ Jf nv / w_k
+        _jacobi_eigh(A, w, V, B, True)
+        for i in range(r):
+            s = 0.0
+            for j in range(k):
+                s += Jf[i, j] * nv[qidx[j]]
+            t[i] = s
+        for kk in range(r):
+            if w[kk] > thr:
+                s = 0.0
+                for i in range(r):
+                    s += V[i, kk] * t[i]
+                s /= w[kk]
+                for i in range(r):
+                    y[i] -= s * V[i, kk]
+    for j in range(k):
+        s = 0.0
+        for i in range(r):
+            s += Jf[i, j] * y[i]
+        c = qidx[j]
+        dq[c] = s if (use_nv and independent) else dq[c] + s  # independent: no null-space part at free chain joints
+    return True
+
+
+@njit(**_OPTS)
+def _ik_step(J6, r0, qidx, free, e, nv, use_nv, lambda_max, epsilon, scale, dq, Jf, A, L0, d0, L, d, y, b, V, B, w,
+             t):
+    """The damped step of :func:`damped_step` for the chain's columns only (J6 (6, k), rows r0: of
+    the task, columns of joints not ``free`` zeroed): dq (n,) = Jfᵀ (A + λ² I)⁻¹ e + nv − Jfᵀ A⁻¹ Jf nv
+    (nv (n,) already zero at joints that are not free; joints off the chain get nv).
+
+    The same step as :func:`damped_step`, with less work: A = Jf Jfᵀ is factored first (L0); its
+    ‖L0⁻¹‖_F² = tr(A⁻¹) = Σ 1/σ_i² bounds σ_min² >= 1/tr(A⁻¹), so where 1/tr(A⁻¹) > ε² the step is
+    undamped without a second factorisation, and then the two solves are one, dq = nv + Jfᵀ A⁻¹
+    (e − Jf nv); otherwise the Cholesky test of A − ε² I decides, and Newton's iteration for σ_min²
+    (:func:`_smallest_eigenvalue`) starts from its first step, 1/tr(A⁻¹), with L0 kept for the
+    null-space solve; A singular to rounding (σ_min² at most thr, see there) goes to
+    :func:`_ik_step_singular`. Returns False (dq not written) where λ² would be 0 with σ_min < ε
+    (λ_max = 0) or ε² <= 1e-18: the caller runs :func:`damped_step`. V, B (r, r), w, t (r,) are
+    work space."""
+    r, k = Jf.shape
+    for j in range(k):
+        fc = free[qidx[j]]
+        for i in range(r):
+            Jf[i, j] = J6[r0 + i, j] if fc else 0.0
+    for i in range(r):
+        for jj in range(i + 1):
+            s = 0.0
+            for c in range(k):
+                s += Jf[i, c] * Jf[jj, c]
+            A[i, jj] = s
+            A[jj, i] = s
+    eps2 = epsilon * epsilon
+    if not eps2 > 1e-18:
+        return False
+    trA = 0.0
+    for i in range(r):
+        trA += A[i, i]
+    thr = max(1e-18, 1e-14 * trA)  # eigenvalues of A at or below: 0 to rounding (see _ik_step_singular)
+    if not _chol_d(A, 0.0, L0, d0):  # A singular to rounding: σ_min = 0, λ² = scale λ_max²
+        return _ik_step_singular(Jf, qidx, free, e, nv, use_nv, scale * lambda_max * lambda_max, thr, dq, A, L, d,
+                                 y, V, B, w, t)
+    tr = _inv_trace(L0, d0, y)
+    if tr * eps2 < 1.0 or _chol_d(A, -eps2, L, d):  # every σ² > ε²: no damping, one solve
+        for i in range(r):
+            s = e[i]
+            if use_nv:
+                for j in range(k):
+                    s -= Jf[i, j] * nv[qidx[j]]
+            b[i] = s
+        _solve_d(L0, d0, b, y)
+    else:
+        mu = 1.0 / tr  # Newton's first step on det(A − μ I) from μ = 0 (see _smallest_eigenvalue)
+        for _it in range(100):
+            if not _chol_d(A, -mu, L, d):
+                break
+            step = 1.0 / _inv_trace(L, d, y)
+            mu += step
+            if step <= 1e-15 * mu:
+                break
+        emin = mu
+        lam2 = scale * (1.0 - emin / eps2) * lambda_max * lambda_max
+        if not lam2 > 0.0:
+            return False
+        if emin <= thr:
+            return _ik_step_singular(Jf, qidx, free, e, nv, use_nv, lam2, thr, dq, A, L, d, y, V, B, w, t)
+        if not _chol_d(A, lam2, L, d):
+            return False
+        _solve_d(L, d, e, y)
+        if use_nv:
+            for i in range(r):
+                s = 0.0
+                for j in range(k):
+                    s += Jf[i, j] * nv[qidx[j]]
+                b[i] = s
+            _solve_d(L0, d0, b, b)
+            for i in range(r):
+                y[i] -= b[i]
+    n = dq.shape[0]
+    for c in range(n):
+        dq[c] = nv[c] if use_nv else 0.0
+    for j in range(k):
+        s = 0.0
+        for i in range(r):
+            s += Jf[i, j] * y[i]
+        dq[qidx[j]] += s
+    return True
+
+
+@njit(**_OPTS)
+def ik_attempt(pre, qidx, post, p_t, R_t, use_rot, q_start, lo, hi, posture, null_gain, tol_pos,
+               tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter, best_q, best_v):
+    """One attempt of the DLS IK of :func:`robots.ik_reference.solve_reference` from ``q_start``, on the
+    z-form chain (pre, qidx, post; its joints distinct).
+
+    ``best_q`` (n,) and ``best_v`` = [score, pos error, rot error, total iterations] (4,) carry the
+    best iterate over the attempts (updated in place). Returns True when the tolerance was met.
+    """
+    n = q_start.shape[0]
+    k = qidx.shape[0]
+    q = q_start.copy()
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    J6 = np.empty((6, k))
+    r = 6 if use_rot else 3
+    r0 = 6 - r
+    Jf = np.empty((r, k))
+    A = np.empty((r, r))
+    L0 = np.empty((r, r))
+    L = np.empty((r, r))
+    d0 = np.empty(r)
+    d = np.empty(r)
+    y = np.empty(r)
+    b = np.empty(r)
+    V = np.empty((r, r))
+    B = np.empty((r, r))
+    w = np.empty(r)
+    t = np.empty(r)
+    e = np.empty(r)
+    er_v = np.empty(3)
+    nv = np.zeros(n)
+    dq = np.empty(n)
+    q_new = np.empty(n)
+    free = np.empty(n, np.bool_)
+    Jg = np.empty((r, n))
+    nvg = np.empty(n)
+    work = np.empty((5, r, r))
+    use_nv = null_gain > 0
+    attempt_best = np.inf
+    since = 0
+    for _it in range(max_iter):
+        best_v[3] += 1.0
+        _chain_pass_z(pre, qidx, post, q, R, p, J6, True)
+        e0, e1, e2 = p_t[0] - p[0], p_t[1] - p[1], p_t[2] - p[2]
+        ep = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        if use_rot:
+            rotation_error(R_t, R, er_v)
+            er = math.sqrt(er_v[0] * er_v[0] + er_v[1] * er_v[1] + er_v[2] * er_v[2])
+        else:
+            er = 0.0
+        score = ep + 0.1 * er
+        if score < best_v[0]:
+            best_v[0], best_v[1], best_v[2] = score, ep, er
+            best_q[:] = q
+        if ep < tol_pos and er < tol_rot:
+            return True
+        if score < 0.99 * attempt_best:
+            attempt_best, since = score, 0
+        else:
+            since += 1
+            if since >= stall_iter:
+                return False
+        if ep > 0.2:
+            f = 0.2 / ep
+            e0, e1, e2 = e0 * f, e1 * f, e2 * f
+        off = 0
+        if use_rot:
+            f = 0.5 / er if er > 0.5 else 1.0
+            e[0], e[1], e[2] = er_v[0] * f, er_v[1] * f, er_v[2] * f
+            off = 3
+        e[off], e[off + 1], e[off + 2] = e0, e1, e2
+        for c in range(n):
+            free[c] = True
+            nv[c] = null_gain * (posture[c] - q[c]) if use_nv else 0.0
+        scale = min(1.0, score / 0.02)
+        for _clamp in range(3):
+            if not _ik_step(J6, r0, qidx, free, e, nv, use_nv, lambda_max, epsilon, scale, dq, Jf, A, L0, d0, L, d,
+                            y, b, V, B, w, t):
+                for c in range(n):  # the general step on the full (r, n) Jacobian
+                    for i in range(r):
+                        Jg[i, c] = 0.0
+                for j in range(k):
+                    if free[qidx[j]]:
+                        for i in range(r):
+                            Jg[i, qidx[j]] = J6[r0 + i, j]
+                for c in range(n):
+                    nvg[c] = nv[c]
+                damped_step(Jg, e, lambda_max, epsilon, nvg, use_nv, scale, dq, work)
+            big = 0.0
+            for c in range(n):
+                if not free[c]:
+                    dq[c] = 0.0
+                a = abs(dq[c])
+                if a > big:
+                    big = a
+            if big > max_step:
+                f = max_step / big
+                for c in range(n):
+                    dq[c] *= f
+            any_out = False
+            for c in range(n):
+                q_new[c] = q[c] + dq[c]
+                out = (q_new[c] < lo[c] and dq[c] < 0) or (q_new[c] > hi[c] and dq[c] > 0)
+                if out and free[c]:
+                    any_out = True
+                    free[c] = False
+                    nv[c] = 0.0
+            if not any_out:
+                break
+        for c in range(n):
+            v = q_new[c]
+            q[c] = lo[c] if v < lo[c] else (hi[c] if v > hi[c] else v)
+    return False
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def ik_batch(pre, qidx, post, P_t, R_t, use_rot, starts, lo, hi, posture, null_gain, tol_pos, tol_rot,
+             max_iter, lambda_max, epsilon, max_step, stall_iter, best_q, best_v, success):
+    """One attempt for each of m targets (P_t (m, 3), R_t (m, 3, 3)) from starts (m, n), postures (m, n);
+    best_q (m, n), best_v (m, 4) and success (m,) as :func:`ik_attempt`'s, updated in place. The
+    targets are spread over numba's threads (the caller sets their number; each target's iteration
+    is the same as alone)."""
+    for m in prange(P_t.shape[0]):
+        success[m] = ik_attempt(pre, qidx, post, P_t[m], R_t[m], use_rot, starts[m], lo, hi, posture[m],
+                                null_gain, tol_pos, tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter,
+                                best_q[m], best_v[m])
+
+
+def call(kernel, parallel, *args):
+    """``kernel(*args)`` for a kernel compiled with ``parallel=True``: on numba's threads with
+    ``parallel``, else on one thread (numba's thread count set to 1 for the call and restored).
+    One compiled kernel serves both (numba's disk cache keys a function by its bytecode and
+    signature, not by its ``parallel`` flag, so one Python function compiled twice would share,
+    and corrupt, one cache entry)."""
+    if parallel:
+        return kernel(*args)
+    old = numba.get_num_threads()
+    if old == 1:
+        return kernel(*args)
+    numba.set_num_threads(1)
+    try:
+        return kernel(*args)
+    finally:
+        numba.set_num_threads(old)

@@ -361,6 +361,46 @@ class KinematicChain:
                         np.asarray(qidx, dtype=np.int64), np.ascontiguousarray(np.reshape(post, (-1, 4, 4))))
         return self._arrays
 
+    def z_arrays(self):
+        """The chain with every joint turned about its frame's +z axis: the arrays of the batched kernels.
+
+        A joint about the unit axis a is S Rz(q) Sᵀ with S a rotation that takes z to a
+        (Rodrigues' formula; S = I for a = z, diag(1, −1, −1) for a = −z); the S and Sᵀ are folded
+        into the constant transforms around the joint. The chain is then
+        ``pre · Rz(q_0) · post_0 · Rz(q_1) · post_1 ⋯`` and the world axis of joint j is the third
+        column of the running rotation before its Rz — one rotation of two columns per joint
+        (computed once).
+
+        Returns
+        -------
+        pre : ndarray (4, 4)
+        qidx : ndarray (k,) of int64
+        post : ndarray (k, 4, 4)
+        """
+        cached = getattr(self, "_z_arrays", None)
+        if cached is not None:
+            return cached
+        pre, axes, qidx, post = self.arrays()
+        S = np.empty((len(qidx), 4, 4))
+        z = np.array([0.0, 0.0, 1.0])
+        for j, a in enumerate(axes):
+            S[j] = np.eye(4)
+            v = np.cross(z, a)
+            s, c = float(np.linalg.norm(v)), float(a[2])
+            if s < 1e-15:
+                if c < 0:
+                    S[j, :3, :3] = np.diag([1.0, -1.0, -1.0])
+            else:
+                K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+                S[j, :3, :3] = np.eye(3) + K + K @ K * ((1.0 - c) / s**2)
+        pre_z, post_z = pre.copy(), post.copy()
+        for j in range(len(qidx)):
+            if j == 0:
+                pre_z = pre @ S[0]
+            post_z[j] = S[j].T @ post[j] @ (S[j + 1] if j + 1 < len(qidx) else np.eye(4))
+        self._z_arrays = (np.ascontiguousarray(pre_z), qidx, np.ascontiguousarray(post_z))
+        return self._z_arrays
+
     def _configurations(self, Q, n_q):
         Q = np.asarray(Q, dtype=float)
         if Q.ndim == 1:
@@ -391,9 +431,9 @@ class KinematicChain:
         """
         from robots import _chain_kernels as kern
 
-        Q, _ = self._configurations(Q, n_q)
+        Q, n_q = self._configurations(Q, n_q)
         T = np.empty((Q.shape[0], 4, 4))
-        kern.fk_batch(*self.arrays(), Q, T)
+        kern.call(kern.fk_jacobian_batch, False, *self.z_arrays(), Q, T, np.empty((0, 6, n_q)), False)
         return T
 
     def fk_jacobian(self, Q, n_q: int | None = None, parallel: bool = False):
@@ -422,7 +462,7 @@ class KinematicChain:
         Q, n_q = self._configurations(Q, n_q)
         T = np.empty((Q.shape[0], 4, 4))
         J = np.empty((Q.shape[0], 6, n_q))
-        (kern.fk_jacobian_batch_parallel if parallel else kern.fk_jacobian_batch)(*self.arrays(), Q, T, J)
+        kern.call(kern.fk_jacobian_batch, bool(parallel), *self.z_arrays(), Q, T, J, True)
         return J, T
 
 

@@ -549,7 +549,7 @@ def solve(robot, target, q0=None, frame: str | None = None, orientation: bool = 
     q = np.clip(q, lo, hi)
     post = q.copy() if posture is None else robot.check_q(posture, "posture", single=True)
     R_k = np.eye(3) if R_t is None else np.ascontiguousarray(R_t)
-    arrays = chain.arrays()
+    arrays = chain.z_arrays()
     best_q, best_v = q.copy(), np.array([np.inf, np.inf, np.inf, 0.0])
     rng = None
     attempt = 0
@@ -651,15 +651,15 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
         if post.ndim == 2 and post.shape[0] != m:
             raise ValueError(f"posture must have shape ({n},) or ({m}, {n}), got {post.shape}")
         post = np.ascontiguousarray(np.broadcast_to(post, (m, n)))
-    arrays = chain.arrays()
+    arrays = chain.z_arrays()
     best_q = Q0.copy()
     best_v = np.zeros((m, 4))
     best_v[:, :3] = np.inf
     success = np.zeros(m, bool)
     n_restarts = np.zeros(m, int)
     opts = (null_gain, tol_pos, tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter)
-    batch = kern.ik_batch if parallel else kern.ik_batch_serial
-    batch(*arrays, P, Rs, use_rot, Q0, lo, hi, post, *opts, best_q, best_v, success)
+    parallel = bool(parallel)
+    kern.call(kern.ik_batch, parallel, *arrays, P, Rs, use_rot, Q0, lo, hi, post, *opts, best_q, best_v, success)
     rng = None
     for attempt in range(1, restarts + 1):
         idx = np.flatnonzero(~success)
@@ -669,8 +669,8 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
             rng = check_random_state(random_state)
         starts = rng.uniform(lo, hi, size=(idx.size, n))
         bq, bv, ok = best_q[idx], best_v[idx], np.zeros(idx.size, bool)
-        batch(*arrays, P[idx], Rs[idx], use_rot, starts, lo, hi, np.ascontiguousarray(post[idx]), *opts,
-                      bq, bv, ok)
+        kern.call(kern.ik_batch, parallel, *arrays, P[idx], Rs[idx], use_rot, starts, lo, hi,
+                  np.ascontiguousarray(post[idx]), *opts, bq, bv, ok)
         best_q[idx], best_v[idx], success[idx], n_restarts[idx] = bq, bv, ok, attempt
     info = IKBatchInfo(success.copy(), best_v[:, 1].copy(), best_v[:, 2].copy(), best_v[:, 3].astype(int),
                        n_restarts)
