@@ -31,6 +31,7 @@ import numba
 from numba import njit, prange
 
 _OPTS = dict(cache=True, nogil=True, fastmath=False)
+_INLINE = dict(_OPTS, inline="always")  # small helpers of the IK iteration: no call, no reference counts
 
 
 @njit(**_OPTS)
@@ -311,7 +312,7 @@ def damped_step(J, e, lambda_max, epsilon, nv, use_nv, scale, dq, work):
             _pinv_accumulate(J, V, w, Jn, -1.0, dq, y)
 
 
-@njit(**_OPTS)
+@njit(**_INLINE)
 def rotation_error(Rt, R, out):
     """out (3,) = rotation vector of Rt Rᵀ (as :func:`robots.ik.rotation_error`)."""
     # E = Rt Rᵀ in scalars (no allocation on the iteration's path)
@@ -504,7 +505,7 @@ SINCOS_LIMIT = 1e5  # |θ| below which _sincos is within an ulp or two of libm (
 _B = 64  # configurations per block of the batched kinematics
 
 
-@njit(**_OPTS)
+@njit(**_INLINE)
 def _sincos(th):
     """(sin θ, cos θ) without a library call, so that a loop of them vectorises: θ = k π/2 + x with
     |x| <= π/4 (two-part Cody–Waite reduction, exact for |θ| < SINCOS_LIMIT), then fdlibm's kernel
@@ -526,7 +527,7 @@ def _sincos(th):
     return s_out, c_out
 
 
-@njit(**_OPTS)
+@njit(**_INLINE)
 def _chain_pass_z(pre, qidx, post, q, R, p, J6, want):
     """Pose (R (3, 3), p (3,)) of the z-form chain's end at q (n,); with ``want`` the chain's
     Jacobian J6 (6, k) (column j for joint j, rows [a; a × (p − o)])."""
@@ -669,7 +670,7 @@ def fk_jacobian_batch(pre, qidx, post, Q, T, J, want):
 
 
 # ---------------------------------------------------------------------------------- IK
-@njit(**_OPTS)
+@njit(**_INLINE)
 def _chol_d(A, shift, L, d):
     """Cholesky factor L of A + shift I (lower, in place) and d (r,) the reciprocals of its diagonal
     (the solves multiply instead of divide); False when not positive definite."""
@@ -689,7 +690,7 @@ def _chol_d(A, shift, L, d):
     return True
 
 
-@njit(**_OPTS)
+@njit(**_INLINE)
 def _solve_d(L, d, b, y):
     """y = (L Lᵀ)⁻¹ b with d the reciprocals of L's diagonal (y may be b)."""
     r = L.shape[0]
@@ -705,7 +706,7 @@ def _solve_d(L, d, b, y):
         y[i] = s * d[i]
 
 
-@njit(**_OPTS)
+@njit(**_INLINE)
 def _inv_trace(L, d, x):
     """tr((L Lᵀ)⁻¹) = ‖L⁻¹‖_F² (x (r,) work space)."""
     r = L.shape[0]
@@ -792,7 +793,7 @@ def _ik_step_singular(Jf, qidx, free, e, nv, use_nv, lam2, thr, dq, A, L, d, y, 
     return True
 
 
-@njit(**_OPTS)
+@njit(**_INLINE)
 def _ik_step(J6, r0, qidx, free, e, nv, use_nv, lambda_max, epsilon, scale, dq, Jf, A, L0, d0, L, d, y, b, V, B, w,
              t):
     """The damped step of :func:`damped_step` for the chain's columns only (J6 (6, k), rows r0: of

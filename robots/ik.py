@@ -582,8 +582,11 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
     """Solve the IK of :func:`solve` for many targets at once, each converging on its own.
 
     Every target runs the iteration of :func:`solve` (same arguments, same stopping rules) in
-    one compiled pass over all targets; targets that did not converge get their next attempt
-    from random configurations in the next pass (one draw (n_failed, n_q) per pass).
+    one compiled pass over all targets; targets that did not converge get their next attempt in
+    the next pass: the first three from the solutions of their nearest, second and third nearest
+    solved targets (:func:`_neighbour_starts`), the others from random configurations (one draw
+    (n_failed, n_q) per pass). A target solved in its first attempt gets :func:`solve`'s
+    configuration.
 
     Parameters
     ----------
@@ -665,9 +668,13 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
         idx = np.flatnonzero(~success)
         if idx.size == 0:
             break
-        if rng is None:
-            rng = check_random_state(random_state)
-        starts = rng.uniform(lo, hi, size=(idx.size, n))
+        starts = None
+        if attempt <= _NEIGHBOUR_RESTARTS:
+            starts = _neighbour_starts(P, Rs if use_rot else None, success, best_q, idx, attempt - 1)
+        if starts is None:
+            if rng is None:
+                rng = check_random_state(random_state)
+            starts = rng.uniform(lo, hi, size=(idx.size, n))
         bq, bv, ok = best_q[idx], best_v[idx], np.zeros(idx.size, bool)
         kern.call(kern.ik_batch, parallel, *arrays, P[idx], Rs[idx], use_rot, starts, lo, hi,
                   np.ascontiguousarray(post[idx]), *opts, bq, bv, ok)
@@ -682,6 +689,54 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
                       f"(indices {bad[:10].tolist()}{' ...' if bad.size > 10 else ''}; tolerances {tol_pos:g} m, "
                       f"{tol_rot:g} rad); pass return_info=True to get the best configurations", best_q, info)
     return best_q
+
+
+_NEIGHBOUR_RESTARTS = 3  # restarts of solve_batch from the solutions of the nearest solved targets
+
+
+def _neighbour_starts(P, R, solved, Q, idx, rank: int):
+    """Start configurations for the targets ``idx``: the solution of each one's ``rank``-th nearest
+    solved target (0 the nearest), or None when fewer than ``rank + 1`` targets are solved.
+
+    The distance of two targets is the one of the IK's score, ‖p − p'‖ + 0.1 θ, with the angle θ
+    between the orientations (R R'ᵀ) measured by 2 sin(θ/2) = ‖R − R'‖_F / √2 (positions only
+    when ``R`` is None). A neighbouring target's solution is a start near the right branch of the
+    inverse kinematics, where a uniformly random start is not: :func:`solve_batch` restarts from
+    these before it draws random ones.
+
+    Parameters
+    ----------
+    P : ndarray (m, 3)
+        Target positions.
+    R : ndarray (m, 3, 3) or None
+        Target orientations.
+    solved : ndarray (m,) of bool
+    Q : ndarray (m, n_q)
+        The solutions (rows of solved targets are read).
+    idx : ndarray (f,) of int
+        The targets to start.
+    rank : int
+
+    Returns
+    -------
+    ndarray (f, n_q) or None
+    """
+    good = np.flatnonzero(solved)
+    if good.size <= rank or idx.size == 0:
+        return None
+    d2 = (np.einsum("ij,ij->i", P[idx], P[idx])[:, None] + np.einsum("ij,ij->i", P[good], P[good])[None, :]
+          - 2.0 * P[idx] @ P[good].T)
+    d = np.sqrt(np.maximum(d2, 0.0))
+    if R is not None:  # ‖R − R'‖_F² = 2 (3 − tr(R R'ᵀ)) = 8 sin²(θ/2)
+        tr = R[idx].reshape(idx.size, 9) @ R[good].reshape(good.size, 9).T
+        d += 0.1 * np.sqrt(np.maximum(2.0 * (3.0 - tr), 0.0) / 2.0)
+    if rank + 1 < good.size:
+        near = np.argpartition(d, rank + 1, axis=1)[:, : rank + 1]
+        order = np.argsort(np.take_along_axis(d, near, axis=1), axis=1, kind="stable")
+        pick = np.take_along_axis(near, order, axis=1)[:, rank]
+    else:
+        pick = np.argsort(d, axis=1, kind="stable")[:, rank]
+    return np.ascontiguousarray(Q[good[pick]])
 
 
 def solve_drake(robot, target, q0=None, frame: str | None = None, tol_pos: float = 1e-4,

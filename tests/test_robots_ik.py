@@ -343,3 +343,44 @@ def test_dls_velocity_lean_path_checks_what_it_skips(robot_map):
                            ((q, xd), {"posture": bad_p, "null_gain": 0.5}, "posture")):
         with pytest.raises(ValueError, match=name):
             ik.dls_velocity(robot, *args, **kw)
+
+
+def test_compiled_ik_step_equals_the_svd_reference_with_clamped_and_dependent_columns():
+    """The IK kernel's damped step (robots._chain_kernels._ik_step: the chain's columns, one
+    factorisation when undamped, the rank-deficient null space) equals the SVD reference
+    damped_pinv_solve_svd on (J · free): full rank undamped and damped, clamped columns leaving A
+    singular, and free columns that are dependent (two equal axes) — with and without the
+    null-space vector and for 3 and 6 task rows. Off-chain joints get the null-space vector."""
+    from robots import _chain_kernels as kern
+    from robots.ik import damped_pinv_solve_svd
+
+    rng = np.random.default_rng(7)
+    n, k = 9, 7
+    qidx = np.array([0, 2, 3, 4, 5, 7, 8])  # joints 1 and 6 are off the chain
+    cases = 0
+    for trial in range(400):
+        J6 = rng.normal(size=(6, k)) * rng.choice([1.0, 0.2, 0.03])
+        if trial % 4 == 1:
+            J6[:, 3] = J6[:, 1]  # dependent columns
+        if trial % 4 == 2:
+            J6[:, 5] = 0.5 * J6[:, 2] - J6[:, 0]
+        free = np.ones(n, bool)
+        free[rng.choice(qidx, trial % 4, replace=False)] = False
+        r = 6 if trial % 3 else 3
+        use_nv = trial % 5 != 0
+        nv = rng.normal(size=n) * free if use_nv else np.zeros(n)
+        e = rng.normal(size=r)
+        scale = float(rng.uniform(0.05, 1.0))
+        dq = np.empty(n)
+        work = [np.empty((r, k)), *(np.empty((r, r)) for _ in range(2)), np.empty(r), np.empty((r, r)),
+                *(np.empty(r) for _ in range(3)), np.empty((r, r)), np.empty((r, r)), np.empty(r), np.empty(r)]
+        Jf, A, L0, d0, L, d, y, b, V, B, w, t = work
+        ok = kern._ik_step(np.ascontiguousarray(J6), 6 - r, qidx, free, e, nv, use_nv, 0.05, 0.05, scale, dq,
+                           Jf, A, L0, d0, L, d, y, b, V, B, w, t)
+        assert ok
+        Jfull = np.zeros((r, n))
+        Jfull[:, qidx] = J6[6 - r:]
+        ref = damped_pinv_solve_svd(Jfull * free, e, 0.05, 0.05, nv if use_nv else None, scale)
+        np.testing.assert_allclose(dq, ref, rtol=0, atol=1e-9 * max(1.0, np.abs(ref).max()))
+        cases += 1
+    assert cases == 400

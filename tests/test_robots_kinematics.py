@@ -466,3 +466,62 @@ def test_compiled_kinematics_on_threads_equal_the_serial_kernel(icub):
     Jp, Tp = chain.fk_jacobian(Q, robot.n_q, parallel=True)
     np.testing.assert_array_equal(Jp, J)
     np.testing.assert_array_equal(Tp, T)
+
+
+def test_branch_free_sincos_equals_libm_and_large_angles_take_libm():
+    """The kernels' polynomial sin/cos (what lets the batched kinematics vectorise) is within 2 ulp
+    of 1 of libm's below SINCOS_LIMIT, every quadrant and the k·π/2 boundaries included; the FK of
+    configurations beyond the limit (libm there) still equals the numpy reference."""
+    import math
+
+    from numba import njit
+
+    from robots import _chain_kernels as kern
+    from robots.chain import KinematicChain
+
+    @njit
+    def both(th, out):
+        for i in range(th.shape[0]):
+            out[i, 0], out[i, 1] = kern._sincos(th[i])
+
+    rng = np.random.default_rng(3)
+    k = np.arange(-40, 41)
+    th = np.concatenate([rng.uniform(-10, 10, 20000), rng.uniform(-kern.SINCOS_LIMIT, kern.SINCOS_LIMIT, 2000),
+                         k * (math.pi / 2), k * (math.pi / 2) + 1e-9, k * (math.pi / 4), [0.0, -0.0]])
+    out = np.empty((th.size, 2))
+    both(th, out)
+    assert np.abs(out[:, 0] - np.sin(th)).max() <= 4.5e-16
+    assert np.abs(out[:, 1] - np.cos(th)).max() <= 4.5e-16
+    ops = [("rot", 0, np.array([0.0, 0.0, 1.0])), ("const", np.eye(4)), ("rot", 1, np.array([0.6, 0.0, 0.8]))]
+    chain = KinematicChain(ops)
+    Q = np.array([[3e5, -2e6], [1.0, 1e5 + 0.5], [-7.0, 2.0]])
+    J, T = chain.fk_jacobian(Q, 2)
+    J_ref, T_ref = chain.jacobian(Q, 2)
+    np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(T, T_ref, rtol=0, atol=1e-12)
+
+
+def test_z_form_chain_turns_every_joint_about_z(arms, icub):
+    """z_arrays folds each joint's axis into the constant transforms: pre · Rz(q_0) · post_0 ⋯ equals
+    the chain at random configurations (the iCub's chain has axes off ±z), and the batched
+    kinematics of any number of configurations (blocks of 64 and a remainder) equal the reference."""
+    from robots.chain import chain_for
+
+    for robot in (arms["kuka_lwr4"], arms["barrett_wam"], icub):
+        chain = chain_for(robot)
+        pre, qidx, post = chain.z_arrays()
+        assert post.shape == (len(chain.q_index), 4, 4) and qidx.tolist() == chain.q_index
+        Q = robot.random_configurations(131, random_state=4)
+        for q in Q[:5]:
+            X = pre.copy()
+            for j, i in enumerate(qidx):
+                c, s = np.cos(q[i]), np.sin(q[i])
+                Rz = np.eye(4)
+                Rz[:2, :2] = [[c, -s], [s, c]]
+                X = X @ Rz @ post[j]
+            np.testing.assert_allclose(X, chain.evaluate(q[None])[0], rtol=0, atol=1e-12)
+        J, T = chain.fk_jacobian(Q, robot.n_q)
+        J_ref, T_ref = chain.jacobian(Q, robot.n_q)
+        np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(chain.fk_batch(Q, robot.n_q), T_ref, rtol=0, atol=1e-12)
+        assert chain.fk_jacobian(Q[:0], robot.n_q)[0].shape == (0, 6, robot.n_q)
