@@ -7,7 +7,7 @@ torso and the right arm (10 joints). Measured, on the same targets in the same p
 
 * ours, single target: ``robots.ik.solve`` from ``robot.home`` (its compiled iteration),
   interleaved target by target with the C++ peer;
-* ours, batched: ``robots.ik.solve_batch`` on all targets at once (median of 3 runs; serial,
+* ours, batched: ``robots.ik.solve_batch`` on all targets at once (median of 5 runs; serial,
   and with ``parallel=True`` on numba's threads, the same configurations);
 * the peers (when roboticstoolbox-python is installed — an optional peer, ``pip install
   roboticstoolbox-python``): its C++ ``ETS.ik_LM`` and its Python ``ETS.ikine_LM``
@@ -16,7 +16,11 @@ torso and the right arm (10 joints). Measured, on the same targets in the same p
   not reproduce Drake's forward kinematics (the iCub: its non-z joint axes), on an ETS built
   from the same Drake chain (printed and stored as ``peer_model``);
 * Drake's ``InverseKinematics`` on the first ``--n-drake`` targets (the old baseline);
-* the kinematics: compiled FK + Jacobian of 10⁴ configurations (and the numpy reference), one
+* with ``--baseline-kernels REV``: the batched IK pass (one attempt per target from home) and the
+  FK + Jacobian of 10⁴ configurations of ``robots/_chain_kernels.py`` at that git revision beside
+  the current code (``solve_batch(..., restarts=0)``, its checks included), on the same inputs,
+  CPU medians of 5 (``pass_speedup_vs_baseline``, ``fk_jacobian_speedup_vs_baseline``);
+* the kinematics: compiled FK + Jacobian of 10⁴ configurations (medians of 5; and the numpy reference), one
   velocity-level DLS step ``robots.ik.dls_velocity`` (and its Drake-Jacobian path); the FK +
   Jacobian kernel also over numba's threads (``fk_jacobian_1e4_parallel_ms``).
 
@@ -32,6 +36,7 @@ of all ``--n`` when fewer), ``batch_success``, ``fk_jacobian_1e4_ms``, ``dls_ste
 
     python benchmarks/ik.py --n 1000 --json ik.json
     python benchmarks/ik.py --n 300 --n-drake 0 --before 97e0c2e
+    python benchmarks/ik.py --n 1000 --baseline-kernels 1d3c7eb --json ik.json
 """
 
 from __future__ import annotations
@@ -112,6 +117,70 @@ def _peer(robot, chain):
     return ets, idx, note
 
 
+def _baseline_kernels(rev: str):
+    """robots/_chain_kernels.py at git revision ``rev`` as a module (compiled here, not cached on
+    disk), or None where it is missing or lacks the kernels compared (``ik_batch_serial`` and
+    ``fk_jacobian_batch`` on ``chain.arrays()``, the layout before the z-form chain)."""
+    from robots_revision import exec_module, git_show
+
+    src = git_show(rev, "robots/_chain_kernels.py")
+    if src is None or "def ik_batch_serial(" not in src:
+        return None
+    src = src.replace("cache=True", "cache=False")
+    return exec_module(f"robots_chain_kernels_at_{rev}", src, f"<git {rev}:robots/_chain_kernels.py>")
+
+
+def _compare_kernels(robot, chain, base, T, Q4):
+    """One IK attempt from ``robot.home`` for every target T (m, 4, 4) (``solve_batch`` with
+    ``restarts=0``, solve's defaults, its input checks included) and FK + Jacobian of Q4 (10⁴, n):
+    the current code and the baseline kernels (called directly) on the same inputs, CPU time of
+    this process (medians of 5, one thread)."""
+    from robots import ik
+
+    m, n = T.shape[0], robot.n_q
+    P, Rs = np.ascontiguousarray(T[:, :3, 3]), np.ascontiguousarray(T[:, :3, :3])
+    Q0 = np.ascontiguousarray(np.broadcast_to(robot.home, (m, n)))
+    opts = (0.1, 1e-4, 1e-3, 100, 0.05, 0.05, 0.3, 10)
+
+    def new():
+        c0 = time.process_time()
+        _, info = ik.solve_batch(robot, T, restarts=0, return_info=True)
+        return time.process_time() - c0, int(info.iterations.sum()), int(info.success.sum())
+
+    def old():
+        best_q, best_v, ok = Q0.copy(), np.zeros((m, 4)), np.zeros(m, bool)
+        best_v[:, :3] = np.inf
+        c0 = time.process_time()
+        base.ik_batch_serial(*chain.arrays(), P, Rs, True, Q0, robot.lower, robot.upper, Q0, *opts, best_q, best_v,
+                             ok)
+        return time.process_time() - c0, int(best_v[:, 3].sum()), int(ok.sum())
+
+    new(), old()  # compiled
+    t_new, t_old = [], []
+    for _ in range(5):
+        t, it_new, ok_new = new()
+        t_new.append(t)
+        t, it_old, ok_old = old()
+        t_old.append(t)
+    J, T4 = np.empty((Q4.shape[0], 6, n)), np.empty((Q4.shape[0], 4, 4))
+    base.fk_jacobian_batch(*chain.arrays(), Q4[:2], T4[:2], J[:2])
+    f_new, f_old = [], []
+    for _ in range(5):
+        c0 = time.process_time()
+        chain.fk_jacobian(Q4, n)
+        f_new.append(time.process_time() - c0)
+        c0 = time.process_time()
+        J, T4 = np.empty((Q4.shape[0], 6, n)), np.empty((Q4.shape[0], 4, 4))
+        base.fk_jacobian_batch(*chain.arrays(), Q4, T4, J)
+        f_old.append(time.process_time() - c0)
+    med = lambda x: 1e3 * float(np.median(x))  # noqa: E731
+    return {"pass_cpu_ms": med(t_new), "pass_baseline_cpu_ms": med(t_old),
+            "pass_speedup_vs_baseline": med(t_old) / med(t_new), "pass_iterations": it_new,
+            "pass_baseline_iterations": it_old, "pass_success": ok_new, "pass_baseline_success": ok_old,
+            "fk_jacobian_1e4_new_cpu_ms": med(f_new), "fk_jacobian_1e4_baseline_cpu_ms": med(f_old),
+            "fk_jacobian_speedup_vs_baseline": med(f_old) / med(f_new)}
+
+
 def _uptime() -> str:
     """The machine's load averages (1, 5, 15 min), to read the wall times by: a shared machine's
     wall times grow with its load, CPU times much less."""
@@ -130,6 +199,9 @@ def main(argv=None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-peer", action="store_true", help="skip roboticstoolbox even when installed")
     parser.add_argument("--before", default="", help="git revision of robots/ik.py to compare with ('' to skip)")
+    parser.add_argument("--baseline-kernels", default="",
+                        help="git revision of robots/_chain_kernels.py whose batched IK pass and FK + Jacobian run "
+                             "beside the current ones on the same inputs ('' to skip)")
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -143,6 +215,9 @@ def main(argv=None) -> None:
     from robots.chain import chain_for
 
     old = load_robots_revision(args.before) if args.before else None
+    base_kern = _baseline_kernels(args.baseline_kernels) if args.baseline_kernels else None
+    if args.baseline_kernels and base_kern is None:
+        print(f"(no baseline-kernel columns: robots/_chain_kernels.py at {args.baseline_kernels!r} not usable)")
     if args.before and old is None:
         print(f"(no 'before' columns: robots/ik.py at {args.before!r} could not be loaded from git)")
 
@@ -203,7 +278,7 @@ def main(argv=None) -> None:
         # batched
         nb = min(args.n, 1000)
         b_wall, b_cpu = [], []
-        for _ in range(3):
+        for _ in range(5):
             t0, c0 = time.perf_counter(), time.process_time()
             Qb, binfo = ik.solve_batch(robot, T[:nb], random_state=args.seed, return_info=True)
             b_wall.append(time.perf_counter() - t0)
@@ -238,6 +313,8 @@ def main(argv=None) -> None:
             fkp_wall.append(time.perf_counter() - t0)
             fkp_cpu.append(time.process_time() - c0)
         assert np.array_equal(J4, chain.fk_jacobian(Q4, robot.n_q)[0])
+        if base_kern is not None:
+            row_base = _compare_kernels(robot, chain, base_kern, T[:nb], Q4)
         xd = np.array([0.05, -0.02, 0.03])
         qs = robot.random_configurations(200, random_state=args.seed + 2)
         ik.dls_velocity(robot, qs[0], xd)
@@ -272,9 +349,9 @@ def main(argv=None) -> None:
                "batch_runs_ms": [1e3 * t for t in b_wall],
                "batch_1000_parallel_ms": med(bp_wall), "batch_1000_parallel_cpu_ms": med(bp_cpu),
                "numba_threads": numba.get_num_threads(), "batch_success": b_ok / nb,
-               "fk_jacobian_1e4_ms": 1e3 * min(fk_wall), "fk_jacobian_1e4_cpu_ms": 1e3 * min(fk_cpu),
-               "fk_jacobian_1e4_numpy_ms": 1e3 * fk_ref, "fk_jacobian_1e4_parallel_ms": 1e3 * min(fkp_wall),
-               "fk_jacobian_1e4_parallel_cpu_ms": 1e3 * min(fkp_cpu), "uptime": _uptime(),
+               "fk_jacobian_1e4_ms": med(fk_wall), "fk_jacobian_1e4_cpu_ms": med(fk_cpu),
+               "fk_jacobian_1e4_numpy_ms": 1e3 * fk_ref, "fk_jacobian_1e4_parallel_ms": med(fkp_wall),
+               "fk_jacobian_1e4_parallel_cpu_ms": med(fkp_cpu), "uptime": _uptime(),
                "dls_step_us": 1e3 * med(dls), "dls_step_cpu_us": 1e6 * dls_cpu, "dls_step_drake_jacobian_us": 1e3 * med(dls_drake),
                "drake_n": args.n_drake, "drake_success": d_ok / max(args.n_drake, 1), "drake_median_ms": med(d_times),
                "peer_model": peer_note}
@@ -285,6 +362,9 @@ def main(argv=None) -> None:
                         "peer_python_success": pp_ok / max(len(pp_times), 1)})
             row["speedup_vs_peer"] = row["peer_median_ms"] / row["median_ms"]
             row["speedup_vs_peer_cpu"] = row["peer_median_cpu_ms"] / row["median_cpu_ms"]
+        if base_kern is not None:
+            row.update(row_base)
+            row["baseline_kernels_revision"] = args.baseline_kernels
         if old is not None:
             row.update({"before_revision": args.before, "before_success": old_ok / args.n,
                         "before_median_ms": med(old_times), "max_joint_difference_to_before_rad": old_diff})
@@ -310,6 +390,14 @@ def main(argv=None) -> None:
               f"{r['fk_jacobian_1e4_parallel_ms']:.2f} ms, cpu {r['fk_jacobian_1e4_parallel_cpu_ms']:.2f} ms); "
               f"DLS step cpu {r['dls_step_cpu_us']:.1f} us, with Drake's Jacobian {r['dls_step_drake_jacobian_us']:.1f} us; median cpu ratio vs peer "
               f"{r.get('speedup_vs_peer_cpu', float('nan')):.2f}")
+    if base_kern is not None:
+        for r in rows:
+            print(f"{r['robot']} vs kernels at {args.baseline_kernels} (same targets, CPU ms, medians of 5): one IK pass "
+                  f"over {r['batch_n']} targets {r['pass_cpu_ms']:.1f} vs {r['pass_baseline_cpu_ms']:.1f} "
+                  f"({r['pass_speedup_vs_baseline']:.2f}x; {r['pass_iterations']} vs {r['pass_baseline_iterations']} "
+                  f"iterations, {r['pass_success']} vs {r['pass_baseline_success']} reached); FK + J 1e4 "
+                  f"{r['fk_jacobian_1e4_new_cpu_ms']:.2f} vs {r['fk_jacobian_1e4_baseline_cpu_ms']:.2f} "
+                  f"({r['fk_jacobian_speedup_vs_baseline']:.2f}x)")
     if old is not None:
         for r in rows:
             print(f"before ({args.before}) {r['robot']}: success {r['before_success']:.3f}, median "

@@ -482,6 +482,16 @@ def dls_velocity_checked(pre, axes, qidx, post, q, xdot, orientation, lambda_max
 
 
 @njit(**_OPTS)
+def clip(q, lo, hi):
+    """A new array min(max(q, lo), hi) (q, lo, hi (n,); np.clip's numbers)."""
+    out = np.empty_like(q)
+    for c in range(q.shape[0]):
+        v = q[c]
+        out[c] = lo[c] if v < lo[c] else (hi[c] if v > hi[c] else v)
+    return out
+
+
+@njit(**_OPTS)
 def pose_status_batch(T):
     """:func:`pose_status` of each pose T (m, 4, 4): the index of the first bad pose, or −1."""
     for m in range(T.shape[0]):
@@ -881,41 +891,33 @@ def _ik_step(J6, r0, qidx, free, e, nv, use_nv, lambda_max, epsilon, scale, dq, 
 @njit(**_OPTS)
 def ik_attempt(pre, qidx, post, p_t, R_t, use_rot, q_start, lo, hi, posture, null_gain, tol_pos,
                tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter, best_q, best_v):
-    """One attempt of the DLS IK of :func:`robots.ik_reference.solve_reference` from ``q_start``, on the
-    z-form chain (pre, qidx, post; its joints distinct).
+    """One attempt of the DLS IK of :func:`robots.ik_reference.solve_reference` from ``q_start`` (clipped
+    into [lo, hi]), on the z-form chain (pre, qidx, post; its joints distinct).
 
     ``best_q`` (n,) and ``best_v`` = [score, pos error, rot error, total iterations] (4,) carry the
     best iterate over the attempts (updated in place). Returns True when the tolerance was met.
     """
     n = q_start.shape[0]
     k = qidx.shape[0]
-    q = q_start.copy()
-    R = np.empty((3, 3))
-    p = np.empty(3)
-    J6 = np.empty((6, k))
     r = 6 if use_rot else 3
     r0 = 6 - r
+    rr = np.empty((5, r, r))  # a few allocations per attempt, views of them below
+    A, L0, L, V, B = rr[0], rr[1], rr[2], rr[3], rr[4]
+    vr = np.empty((7, r))
+    d0, d, y, b, w, t, e = vr[0], vr[1], vr[2], vr[3], vr[4], vr[5], vr[6]
+    vn = np.empty((5, n))
+    q, nv, dq, q_new, nvg = vn[0], vn[1], vn[2], vn[3], vn[4]
+    s3 = np.empty((5, 3))
+    R, p, er_v = s3[0:3], s3[3], s3[4]
+    J6 = np.empty((6, k))
     Jf = np.empty((r, k))
-    A = np.empty((r, r))
-    L0 = np.empty((r, r))
-    L = np.empty((r, r))
-    d0 = np.empty(r)
-    d = np.empty(r)
-    y = np.empty(r)
-    b = np.empty(r)
-    V = np.empty((r, r))
-    B = np.empty((r, r))
-    w = np.empty(r)
-    t = np.empty(r)
-    e = np.empty(r)
-    er_v = np.empty(3)
-    nv = np.zeros(n)
-    dq = np.empty(n)
-    q_new = np.empty(n)
-    free = np.empty(n, np.bool_)
     Jg = np.empty((r, n))
-    nvg = np.empty(n)
-    work = np.empty((5, r, r))
+    free = np.empty(n, np.bool_)
+    work = rr  # damped_step's work space (A and the factors are recomputed at the next step)
+    for c in range(n):
+        v = q_start[c]
+        q[c] = lo[c] if v < lo[c] else (hi[c] if v > hi[c] else v)
+        nv[c] = 0.0
     use_nv = null_gain > 0
     attempt_best = np.inf
     since = 0

@@ -56,6 +56,7 @@ __all__ = ["solve", "solve_batch", "solve_drake", "check_target", "IKError", "IK
            "rotation_error", "IKInfo"]
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
+_EYE3 = np.eye(3)  # the kernels' unused orientation of a position target (never written)
 
 
 @dataclass
@@ -69,6 +70,11 @@ class IKInfo:
     restarts: int
 
     def __post_init__(self):
+        if (self.success.__class__ is bool and self.pos_error.__class__ is float and self.pos_error >= 0.0
+                and self.rot_error.__class__ is float and self.rot_error >= 0.0 and self.iterations.__class__ is int
+                and 0 <= self.iterations <= MAX_STEPS and self.restarts.__class__ is int
+                and 0 <= self.restarts <= MAX_STEPS):
+            return  # the checks below, for the Python numbers solve() passes, cheaper
         if not isinstance(self.success, (bool, np.bool_)):
             raise TypeError(f"success must be a bool, got {self.success!r}")
         for name in ("pos_error", "rot_error"):   # >= 0 (inf where nothing was evaluated)
@@ -546,9 +552,9 @@ def solve(robot, target, q0=None, frame: str | None = None, orientation: bool = 
      stall_iter) = _check_options(null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step,
                                   stall_iter)
     lo, hi = robot.lower, robot.upper
-    q = np.clip(q, lo, hi)
+    q = kern.clip(q, lo, hi)  # np.clip, compiled (a few µs less per solve)
     post = q.copy() if posture is None else robot.check_q(posture, "posture", single=True)
-    R_k = np.eye(3) if R_t is None else np.ascontiguousarray(R_t)
+    R_k = _EYE3 if R_t is None else R_t
     arrays = chain.z_arrays()
     best_q, best_v = q.copy(), np.array([np.inf, np.inf, np.inf, 0.0])
     rng = None
