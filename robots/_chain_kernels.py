@@ -519,21 +519,22 @@ _B = 64  # configurations per block of the batched kinematics
 def _sincos(th):
     """(sin θ, cos θ) without a library call, so that a loop of them vectorises: θ = k π/2 + x with
     |x| <= π/4 (two-part Cody–Waite reduction, exact for |θ| < SINCOS_LIMIT), then fdlibm's kernel
-    polynomials of sin and cos on x (< 1 ulp) and the quadrant k mod 4."""
-    kf = math.floor(th * _INV_PIO2 + 0.5)
+    polynomials of sin and cos on x (< 1 ulp) and the quadrant k mod 4 — all in floating point (k
+    and k mod 4 as doubles, the quadrant's swaps and signs as selects: AVX2 has no vector
+    conversion between int64 and double, which kept the loop scalar)."""
+    kf = np.floor(th * _INV_PIO2 + 0.5)
     x = (th - kf * _PIO2_1) - kf * _PIO2_1T
     z = x * x
     sn = x + z * x * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
     hz = 0.5 * z
     w = 1.0 - hz
     cs = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6))))))
-    quad = kf & 3
-    s_out = cs if (quad & 1) else sn
-    c_out = sn if (quad & 1) else cs
-    if quad & 2:
-        s_out = -s_out
-    if (quad + 1) & 2:
-        c_out = -c_out
+    qm = kf - 4.0 * np.floor(kf * 0.25)  # k mod 4 in {0, 1, 2, 3}, exact
+    odd = (qm == 1.0) | (qm == 3.0)
+    s_out = cs if odd else sn
+    c_out = sn if odd else cs
+    s_out = -s_out if qm >= 2.0 else s_out
+    c_out = -c_out if ((qm == 1.0) | (qm == 2.0)) else c_out
     return s_out, c_out
 
 
@@ -582,11 +583,14 @@ def _chain_pass_z(pre, qidx, post, q, R, p, J6, want):
 
 
 @njit(**_OPTS)
-def _fk_block(pre, qidx, post, Q, b0, nb, T, J, want, W, SC, AO):
+def _fk_block(pre, qidx, post, Q, b0, nb, T, J, want, W, SC, AO, off):
     """Poses T[b0:b0+nb] (and with ``want`` Jacobians J[b0:b0+nb], the chain's columns) of a block of
     nb <= _B configurations, structure of arrays: each loop runs over the block's configurations
     (SIMD lanes). W (12 _B,) holds the running rotation (row-major, 9 _B) and position (3 _B);
-    SC (2 _B,) the sines and cosines; AO (6 k _B,) the joints' world axes and origins."""
+    SC (3 _B,) the sines, the cosines and the joint's angles (copied out of Q's strided column, so
+    that the sincos loop vectorises; zero past nb); AO (6 k _B,) the joints' world axes and
+    origins; off the columns of J off the chain (zeroed). J is written configuration by
+    configuration (each one's 6 n numbers before the next one's)."""
     for r in range(3):
         for c in range(3):
             v = pre[r, c]
@@ -599,11 +603,13 @@ def _fk_block(pre, qidx, post, Q, b0, nb, T, J, want, W, SC, AO):
     for jt in range(k):
         col = qidx[jt]
         for i in range(nb):
-            th = Q[b0 + i, col]
-            s, c = _sincos(th)
-            SC[i], SC[_B + i] = s, c
+            SC[2 * _B + i] = Q[b0 + i, col]
+        for i in range(_B):
+            s, c = _sincos(SC[2 * _B + i])
+            SC[i] = s
+            SC[_B + i] = c
         for i in range(nb):
-            th = Q[b0 + i, col]
+            th = SC[2 * _B + i]
             if not abs(th) < SINCOS_LIMIT:
                 SC[i], SC[_B + i] = math.sin(th), math.cos(th)
         if want:
@@ -634,11 +640,14 @@ def _fk_block(pre, qidx, post, Q, b0, nb, T, J, want, W, SC, AO):
             T[m, 3, r] = 0.0
         T[m, 3, 3] = 1.0
     if want:
-        for jt in range(k):
-            col = qidx[jt]
-            base = 6 * jt * _B
-            for i in range(nb):
-                m = b0 + i
+        for i in range(nb):
+            m = b0 + i
+            for c in off:
+                for r in range(6):
+                    J[m, r, c] = 0.0
+            for jt in range(k):
+                col = qidx[jt]
+                base = 6 * jt * _B
                 a0, a1, a2 = AO[base + i], AO[base + _B + i], AO[base + 2 * _B + i]
                 d0 = W[9 * _B + i] - AO[base + 3 * _B + i]
                 d1 = W[10 * _B + i] - AO[base + 4 * _B + i]
@@ -660,23 +669,17 @@ def fk_jacobian_batch(pre, qidx, post, Q, T, J, want):
     m_all, n = Q.shape
     k = qidx.shape[0]
     nblk = (m_all + _B - 1) // _B
+    on = np.zeros(n, np.bool_)
+    for jt in range(k):
+        on[qidx[jt]] = True
+    off = np.flatnonzero(~on)
     for b in prange(nblk):
         b0 = b * _B
         nb = min(_B, m_all - b0)
         W = np.empty(12 * _B)
-        SC = np.empty(2 * _B)
+        SC = np.zeros(3 * _B)
         AO = np.empty(6 * k * _B)
-        if want:
-            for c in range(n):
-                on = False
-                for jt in range(k):
-                    if qidx[jt] == c:
-                        on = True
-                if not on:
-                    for i in range(nb):
-                        for r in range(6):
-                            J[b0 + i, r, c] = 0.0
-        _fk_block(pre, qidx, post, Q, b0, nb, T, J, want, W, SC, AO)
+        _fk_block(pre, qidx, post, Q, b0, nb, T, J, want, W, SC, AO, off)
 
 
 # ---------------------------------------------------------------------------------- IK
