@@ -5,8 +5,9 @@ scalar helpers, and a kernel calls only kernels of its own module.)
 
 The numpy references they are tested against: :meth:`robots.chain.KinematicChain.evaluate` /
 :meth:`~robots.chain.KinematicChain.jacobian` (forward kinematics and the geometric Jacobian),
-:func:`robots.ik.damped_pinv_solve_svd` (the damped step) and :func:`robots.ik_reference.solve_reference`
-(the IK iteration). Read those first; these kernels compute the same with loops over scalars.
+:func:`robots.ik.damped_pinv_solve_svd` (the damped step), :func:`robots.ik_reference.solve_reference`
+(the IK iteration) and :func:`robots.ik_reference.neighbour_starts_reference` (the restarts'
+nearest solved targets). Read those first; these kernels compute the same with loops over scalars.
 
 A chain is passed as four arrays (see :meth:`robots.chain.KinematicChain.arrays`):
 ``pre`` (4, 4), the constant transform before the first joint; ``axes`` (k, 3) the joints' unit
@@ -1010,6 +1011,47 @@ def ik_batch(pre, qidx, post, P_t, R_t, use_rot, starts, lo, hi, posture, null_g
         success[m] = ik_attempt(pre, qidx, post, P_t[m], R_t[m], use_rot, starts[m], lo, hi, posture[m],
                                 null_gain, tol_pos, tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter,
                                 best_q[m], best_v[m])
+
+
+@njit(**_OPTS)
+def nearest_solved(P, R, use_rot, good, idx, rank, pick):
+    """pick (f,) = for each target idx[i], the position in ``good`` of its ``rank``-th nearest target
+    among ``good`` (0 the nearest; ties to the earlier one): the search of
+    :func:`robots.ik_reference.neighbour_starts_reference`, distance ‖p − p'‖ + 0.1 √(3 − tr(R R'ᵀ))
+    (positions only without ``use_rot``), P (m, 3), R (m, 3, 3), good (g,) with g > rank, idx (f,).
+
+    A target whose position alone is farther than the current ``rank``-th distance is passed over
+    without its square roots (most of them, once rank + 1 are held)."""
+    kk = rank + 1
+    bd = np.empty(kk)
+    bj = np.empty(kk, np.int64)
+    for i in range(idx.shape[0]):
+        a = idx[i]
+        p0, p1, p2 = P[a, 0], P[a, 1], P[a, 2]
+        held = 0
+        for jj in range(good.shape[0]):
+            b = good[jj]
+            x0, x1, x2 = p0 - P[b, 0], p1 - P[b, 1], p2 - P[b, 2]
+            d2 = x0 * x0 + x1 * x1 + x2 * x2
+            if held == kk and d2 > bd[kk - 1] * bd[kk - 1] * (1.0 + 1e-12):
+                continue
+            d = math.sqrt(d2)
+            if use_rot:
+                tr = 0.0
+                for u in range(3):
+                    for v in range(3):
+                        tr += R[a, u, v] * R[b, u, v]
+                d += 0.1 * math.sqrt(max(3.0 - tr, 0.0))
+            if held == kk and not d < bd[kk - 1]:
+                continue
+            pos = held if held < kk else kk - 1  # insertion, the list sorted by distance
+            while pos > 0 and d < bd[pos - 1]:
+                bd[pos], bj[pos] = bd[pos - 1], bj[pos - 1]
+                pos -= 1
+            bd[pos], bj[pos] = d, jj
+            if held < kk:
+                held += 1
+        pick[i] = bj[rank]
 
 
 def call(kernel, parallel, *args):

@@ -705,8 +705,10 @@ def _neighbour_starts(P, R, solved, Q, idx, rank: int):
     solved target (0 the nearest), or None when fewer than ``rank + 1`` targets are solved.
 
     The distance of two targets is the one of the IK's score, ‖p − p'‖ + 0.1 θ, with the angle θ
-    between the orientations (R R'ᵀ) measured by 2 sin(θ/2) = ‖R − R'‖_F / √2 (positions only
-    when ``R`` is None). A neighbouring target's solution is a start near the right branch of the
+    between the orientations (R R'ᵀ) measured by 2 sin(θ/2) = ‖R − R'‖_F / √2 = √(3 − tr(R R'ᵀ))
+    (positions only when ``R`` is None); ties go to the earlier target. Compiled
+    (:func:`robots._chain_kernels.nearest_solved`); the numpy reference is
+    :func:`robots.ik_reference.neighbour_starts_reference`. A neighbouring target's solution is a start near the right branch of the
     inverse kinematics, where a uniformly random start is not: :func:`solve_batch` restarts from
     these before it draws random ones.
 
@@ -727,21 +729,14 @@ def _neighbour_starts(P, R, solved, Q, idx, rank: int):
     -------
     ndarray (f, n_q) or None
     """
+    from robots import _chain_kernels as kern
+
     good = np.flatnonzero(solved)
     if good.size <= rank or idx.size == 0:
         return None
-    d2 = (np.einsum("ij,ij->i", P[idx], P[idx])[:, None] + np.einsum("ij,ij->i", P[good], P[good])[None, :]
-          - 2.0 * P[idx] @ P[good].T)
-    d = np.sqrt(np.maximum(d2, 0.0))
-    if R is not None:  # ‖R − R'‖_F² = 2 (3 − tr(R R'ᵀ)) = 8 sin²(θ/2)
-        tr = R[idx].reshape(idx.size, 9) @ R[good].reshape(good.size, 9).T
-        d += 0.1 * np.sqrt(np.maximum(2.0 * (3.0 - tr), 0.0) / 2.0)
-    if rank + 1 < good.size:
-        near = np.argpartition(d, rank + 1, axis=1)[:, : rank + 1]
-        order = np.argsort(np.take_along_axis(d, near, axis=1), axis=1, kind="stable")
-        pick = np.take_along_axis(near, order, axis=1)[:, rank]
-    else:
-        pick = np.argsort(d, axis=1, kind="stable")[:, rank]
+    pick = np.empty(idx.size, np.int64)  # the search of robots.ik_reference.neighbour_starts_reference, compiled
+    kern.nearest_solved(P, _EYE3[None] if R is None else R, R is not None, good, np.asarray(idx, np.int64), rank,
+                        pick)
     return np.ascontiguousarray(Q[good[pick]])
 
 

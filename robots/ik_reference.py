@@ -17,7 +17,7 @@ from probmp.validation import check_random_state
 from robots.chain import chain_for
 from robots.ik import IKInfo, check_target, damped_pinv_solve, rotation_error
 
-__all__ = ["solve_reference"]
+__all__ = ["solve_reference", "neighbour_starts_reference"]
 
 
 def solve_reference(robot, target, q0=None, frame: str | None = None, orientation: bool = True, posture=None,
@@ -96,3 +96,33 @@ def solve_reference(robot, target, q0=None, frame: str | None = None, orientatio
             break
     success = best[2] < tol_pos and best[3] < tol_rot
     return best[1], IKInfo(bool(success), float(best[2]), float(best[3]), total, attempt)
+
+
+def neighbour_starts_reference(P, R, solved, Q, idx, rank: int):
+    """The restarts' start configurations of :func:`robots.ik.solve_batch` in numpy: the solution of
+    each target's ``rank``-th nearest solved target (0 the nearest; ties to the earlier target), or
+    None when fewer than ``rank + 1`` targets are solved; the distance ‖p − p'‖ + 0.1 √(3 − tr(R R'ᵀ))
+    (= 0.1 · 2 sin(θ/2), θ the angle between the orientations; positions only when ``R`` is None).
+
+    Parameters
+    ----------
+    P : ndarray (m, 3)
+    R : ndarray (m, 3, 3) or None
+    solved : ndarray (m,) of bool
+    Q : ndarray (m, n_q)
+    idx : ndarray (f,) of int
+    rank : int
+
+    Returns
+    -------
+    ndarray (f, n_q) or None
+    """
+    good = np.flatnonzero(solved)
+    if good.size <= rank or len(idx) == 0:
+        return None
+    d = np.sqrt(np.sum((P[idx][:, None, :] - P[good][None, :, :]) ** 2, axis=2))
+    if R is not None:
+        tr = np.einsum("iuv,juv->ij", R[idx], R[good])
+        d += 0.1 * np.sqrt(np.maximum(3.0 - tr, 0.0))
+    pick = np.argsort(d, axis=1, kind="stable")[:, rank]
+    return np.ascontiguousarray(Q[good[pick]])

@@ -384,3 +384,37 @@ def test_compiled_ik_step_equals_the_svd_reference_with_clamped_and_dependent_co
         np.testing.assert_allclose(dq, ref, rtol=0, atol=1e-9 * max(1.0, np.abs(ref).max()))
         cases += 1
     assert cases == 400
+
+
+def test_compiled_nearest_solved_targets_equal_the_numpy_reference():
+    """solve_batch's restart starts (robots.ik._neighbour_starts, the compiled search) are the ones of
+    robots.ik_reference.neighbour_starts_reference: for poses and positions, ranks 0-2, with exact
+    ties (repeated targets, the earlier one wins) and too few solved targets (None)."""
+    from scipy.spatial.transform import Rotation
+
+    from robots.ik import _neighbour_starts
+    from robots.ik_reference import neighbour_starts_reference
+
+    rng = np.random.default_rng(5)
+    m = 400
+    P = rng.uniform(-1, 1, (m, 3))
+    R = Rotation.random(m, random_state=5).as_matrix()
+    P[200:220], R[200:220] = P[100:120], R[100:120]  # exact ties
+    P[220:230] = P[100:110] + 1e-3  # near ones
+    Q = rng.normal(size=(m, 7))
+    solved = rng.uniform(size=m) < 0.7
+    solved[100:120] = solved[200:220] = True
+    idx = np.flatnonzero(~solved)
+    for Rk in (R, None):
+        for rank in range(3):
+            got = _neighbour_starts(P, Rk, solved, Q, idx, rank)
+            ref = neighbour_starts_reference(P, Rk, solved, Q, idx, rank)
+            np.testing.assert_array_equal(got, ref)
+        # a solved target's nearest solved target is itself; its twin comes second
+        twins = np.arange(100, 120)
+        np.testing.assert_array_equal(_neighbour_starts(P, Rk, solved, Q, twins, 0), Q[twins])
+        np.testing.assert_array_equal(_neighbour_starts(P, Rk, solved, Q, twins, 1), Q[twins + 100])
+    few = np.zeros(m, bool)
+    few[:2] = True
+    assert _neighbour_starts(P, R, few, Q, idx, 2) is None and neighbour_starts_reference(P, R, few, Q, idx, 2) is None
+    assert _neighbour_starts(P, R, few, Q, idx, 1) is not None
