@@ -17,7 +17,7 @@ from probmp.validation import check_random_state
 from robots.chain import chain_for
 from robots.ik import IKInfo, check_target, damped_pinv_solve, rotation_error
 
-__all__ = ["solve_reference", "neighbour_starts_reference"]
+__all__ = ["solve_reference"]  # neighbour_starts_reference: a test reference of solve_batch's helper, not exported
 
 
 def solve_reference(robot, target, q0=None, frame: str | None = None, orientation: bool = True, posture=None,
