@@ -708,9 +708,9 @@ def _neighbour_starts(P, R, solved, Q, idx, rank: int):
     between the orientations (R R'ᵀ) measured by 2 sin(θ/2) = ‖R − R'‖_F / √2 = √(3 − tr(R R'ᵀ))
     (positions only when ``R`` is None); ties go to the earlier target. Compiled
     (:func:`robots._chain_kernels.nearest_solved`); the numpy reference is
-    :func:`robots.ik_reference.neighbour_starts_reference`. A neighbouring target's solution is a start near the right branch of the
-    inverse kinematics, where a uniformly random start is not: :func:`solve_batch` restarts from
-    these before it draws random ones.
+    :func:`robots.ik_reference.neighbour_starts_reference`. A neighbouring target's solution is a
+    start near the right branch of the inverse kinematics, where a uniformly random start is not:
+    :func:`solve_batch` restarts from these before it draws random ones.
 
     Parameters
     ----------
