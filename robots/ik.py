@@ -57,6 +57,7 @@ __all__ = ["solve", "solve_batch", "solve_drake", "check_target", "IKError", "IK
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
 _EYE3 = np.eye(3)  # the kernels' unused orientation of a position target (never written)
+_F64 = np.dtype(np.float64)  # native float64: the fast paths test `x.dtype is _F64` (other dtypes: full checks)
 
 
 @dataclass
@@ -296,14 +297,14 @@ def damped_solve_xyz(J: np.ndarray, x: float, y: float, z: float, lambda_max: fl
 def _fast_vector(x, n):
     """x itself when it is already a finite float64 vector (n,) (the check of a 1 kHz caller's
     arrays, without copies); otherwise None and the caller runs the full check."""
-    if x.__class__ is np.ndarray and x.dtype == np.float64 and x.shape == (n,) and math.isfinite(x.sum()):
+    if x.__class__ is np.ndarray and x.dtype is _F64 and x.shape == (n,) and math.isfinite(x.sum()):
         return x
     return None
 
 
 def _fast_shape(x, n):
     """Whether x is a float64 ndarray (n,) (its finiteness left to the compiled kernel)."""
-    return x.__class__ is np.ndarray and x.dtype == np.float64 and x.shape == (n,)
+    return x.__class__ is np.ndarray and x.dtype is _F64 and x.shape == (n,)
 
 
 def _fast_float(x, strict):
@@ -449,7 +450,7 @@ def check_target(target, orientation: bool = True):
         For NaN/inf, a wrong shape, a rotation block that is not orthonormal with determinant
         +1 (to 1e-6), or a last row other than [0, 0, 0, 1].
     """
-    if target.__class__ is np.ndarray and target.dtype == np.float64 and target.shape == (4, 4):
+    if target.__class__ is np.ndarray and target.dtype is _F64 and target.shape == (4, 4):
         from robots._chain_kernels import pose_status
 
         if pose_status(target) == 0:  # the checks below, compiled
