@@ -56,6 +56,8 @@ __all__ = ["solve", "solve_batch", "solve_drake", "check_target", "IKError", "IK
            "rotation_error", "IKInfo"]
 
 _TWO_PI_3 = 2.0 * math.pi / 3.0
+_EYE3 = np.eye(3)  # the kernels' unused orientation of a position target (never written)
+_F64 = np.dtype(np.float64)  # native float64: the fast paths test `x.dtype is _F64` (other dtypes: full checks)
 
 
 @dataclass
@@ -69,6 +71,11 @@ class IKInfo:
     restarts: int
 
     def __post_init__(self):
+        if (self.success.__class__ is bool and self.pos_error.__class__ is float and self.pos_error >= 0.0
+                and self.rot_error.__class__ is float and self.rot_error >= 0.0 and self.iterations.__class__ is int
+                and 0 <= self.iterations <= MAX_STEPS and self.restarts.__class__ is int
+                and 0 <= self.restarts <= MAX_STEPS):
+            return  # the checks below, for the Python numbers solve() passes, cheaper
         if not isinstance(self.success, (bool, np.bool_)):
             raise TypeError(f"success must be a bool, got {self.success!r}")
         for name in ("pos_error", "rot_error"):   # >= 0 (inf where nothing was evaluated)
@@ -290,14 +297,14 @@ def damped_solve_xyz(J: np.ndarray, x: float, y: float, z: float, lambda_max: fl
 def _fast_vector(x, n):
     """x itself when it is already a finite float64 vector (n,) (the check of a 1 kHz caller's
     arrays, without copies); otherwise None and the caller runs the full check."""
-    if x.__class__ is np.ndarray and x.dtype == np.float64 and x.shape == (n,) and math.isfinite(x.sum()):
+    if x.__class__ is np.ndarray and x.dtype is _F64 and x.shape == (n,) and math.isfinite(x.sum()):
         return x
     return None
 
 
 def _fast_shape(x, n):
     """Whether x is a float64 ndarray (n,) (its finiteness left to the compiled kernel)."""
-    return x.__class__ is np.ndarray and x.dtype == np.float64 and x.shape == (n,)
+    return x.__class__ is np.ndarray and x.dtype is _F64 and x.shape == (n,)
 
 
 def _fast_float(x, strict):
@@ -443,7 +450,7 @@ def check_target(target, orientation: bool = True):
         For NaN/inf, a wrong shape, a rotation block that is not orthonormal with determinant
         +1 (to 1e-6), or a last row other than [0, 0, 0, 1].
     """
-    if target.__class__ is np.ndarray and target.dtype == np.float64 and target.shape == (4, 4):
+    if target.__class__ is np.ndarray and target.dtype is _F64 and target.shape == (4, 4):
         from robots._chain_kernels import pose_status
 
         if pose_status(target) == 0:  # the checks below, compiled
@@ -546,10 +553,10 @@ def solve(robot, target, q0=None, frame: str | None = None, orientation: bool = 
      stall_iter) = _check_options(null_gain, tol_pos, tol_rot, max_iter, restarts, lambda_max, epsilon, max_step,
                                   stall_iter)
     lo, hi = robot.lower, robot.upper
-    q = np.clip(q, lo, hi)
+    q = kern.clip(q, lo, hi)  # np.clip, compiled (a few µs less per solve)
     post = q.copy() if posture is None else robot.check_q(posture, "posture", single=True)
-    R_k = np.eye(3) if R_t is None else np.ascontiguousarray(R_t)
-    arrays = chain.arrays()
+    R_k = _EYE3 if R_t is None else R_t
+    arrays = chain.z_arrays()
     best_q, best_v = q.copy(), np.array([np.inf, np.inf, np.inf, 0.0])
     rng = None
     attempt = 0
@@ -582,8 +589,11 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
     """Solve the IK of :func:`solve` for many targets at once, each converging on its own.
 
     Every target runs the iteration of :func:`solve` (same arguments, same stopping rules) in
-    one compiled pass over all targets; targets that did not converge get their next attempt
-    from random configurations in the next pass (one draw (n_failed, n_q) per pass).
+    one compiled pass over all targets; targets that did not converge get their next attempt in
+    the next pass: the first three from the solutions of their nearest, second and third nearest
+    solved targets (:func:`_neighbour_starts`), the others from random configurations (one draw
+    (n_failed, n_q) per pass). A target solved in its first attempt gets :func:`solve`'s
+    configuration.
 
     Parameters
     ----------
@@ -651,26 +661,30 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
         if post.ndim == 2 and post.shape[0] != m:
             raise ValueError(f"posture must have shape ({n},) or ({m}, {n}), got {post.shape}")
         post = np.ascontiguousarray(np.broadcast_to(post, (m, n)))
-    arrays = chain.arrays()
+    arrays = chain.z_arrays()
     best_q = Q0.copy()
     best_v = np.zeros((m, 4))
     best_v[:, :3] = np.inf
     success = np.zeros(m, bool)
     n_restarts = np.zeros(m, int)
     opts = (null_gain, tol_pos, tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter)
-    batch = kern.ik_batch if parallel else kern.ik_batch_serial
-    batch(*arrays, P, Rs, use_rot, Q0, lo, hi, post, *opts, best_q, best_v, success)
+    parallel = bool(parallel)
+    kern.call(kern.ik_batch, parallel, *arrays, P, Rs, use_rot, Q0, lo, hi, post, *opts, best_q, best_v, success)
     rng = None
     for attempt in range(1, restarts + 1):
         idx = np.flatnonzero(~success)
         if idx.size == 0:
             break
-        if rng is None:
-            rng = check_random_state(random_state)
-        starts = rng.uniform(lo, hi, size=(idx.size, n))
+        starts = None
+        if attempt <= _NEIGHBOUR_RESTARTS:
+            starts = _neighbour_starts(P, Rs if use_rot else None, success, best_q, idx, attempt - 1)
+        if starts is None:
+            if rng is None:
+                rng = check_random_state(random_state)
+            starts = rng.uniform(lo, hi, size=(idx.size, n))
         bq, bv, ok = best_q[idx], best_v[idx], np.zeros(idx.size, bool)
-        batch(*arrays, P[idx], Rs[idx], use_rot, starts, lo, hi, np.ascontiguousarray(post[idx]), *opts,
-                      bq, bv, ok)
+        kern.call(kern.ik_batch, parallel, *arrays, P[idx], Rs[idx], use_rot, starts, lo, hi,
+                  np.ascontiguousarray(post[idx]), *opts, bq, bv, ok)
         best_q[idx], best_v[idx], success[idx], n_restarts[idx] = bq, bv, ok, attempt
     info = IKBatchInfo(success.copy(), best_v[:, 1].copy(), best_v[:, 2].copy(), best_v[:, 3].astype(int),
                        n_restarts)
@@ -682,6 +696,49 @@ def solve_batch(robot, targets, q0=None, frame: str | None = None, orientation: 
                       f"(indices {bad[:10].tolist()}{' ...' if bad.size > 10 else ''}; tolerances {tol_pos:g} m, "
                       f"{tol_rot:g} rad); pass return_info=True to get the best configurations", best_q, info)
     return best_q
+
+
+_NEIGHBOUR_RESTARTS = 3  # restarts of solve_batch from the solutions of the nearest solved targets
+
+
+def _neighbour_starts(P, R, solved, Q, idx, rank: int):
+    """Start configurations for the targets ``idx``: the solution of each one's ``rank``-th nearest
+    solved target (0 the nearest), or None when fewer than ``rank + 1`` targets are solved.
+
+    The distance of two targets is the one of the IK's score, ‖p − p'‖ + 0.1 θ, with the angle θ
+    between the orientations (R R'ᵀ) measured by 2 sin(θ/2) = ‖R − R'‖_F / √2 = √(3 − tr(R R'ᵀ))
+    (positions only when ``R`` is None); ties go to the earlier target. Compiled
+    (:func:`robots._chain_kernels.nearest_solved`); the numpy reference is
+    :func:`robots.ik_reference.neighbour_starts_reference`. A neighbouring target's solution is a
+    start near the right branch of the inverse kinematics, where a uniformly random start is not:
+    :func:`solve_batch` restarts from these before it draws random ones.
+
+    Parameters
+    ----------
+    P : ndarray (m, 3)
+        Target positions.
+    R : ndarray (m, 3, 3) or None
+        Target orientations.
+    solved : ndarray (m,) of bool
+    Q : ndarray (m, n_q)
+        The solutions (rows of solved targets are read).
+    idx : ndarray (f,) of int
+        The targets to start.
+    rank : int
+
+    Returns
+    -------
+    ndarray (f, n_q) or None
+    """
+    from robots import _chain_kernels as kern
+
+    good = np.flatnonzero(solved)
+    if good.size <= rank or idx.size == 0:
+        return None
+    pick = np.empty(idx.size, np.int64)  # the search of robots.ik_reference.neighbour_starts_reference, compiled
+    kern.nearest_solved(P, _EYE3[None] if R is None else R, R is not None, good, np.asarray(idx, np.int64), rank,
+                        pick)
+    return np.ascontiguousarray(Q[good[pick]])
 
 
 def solve_drake(robot, target, q0=None, frame: str | None = None, tol_pos: float = 1e-4,
