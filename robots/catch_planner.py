@@ -46,7 +46,7 @@ import numpy as np
 
 from probmp.io import pack, register, unpack
 from probmp.rotations import quat_to_matrix
-from probmp.validation import check_array, check_fitted, check_int, check_positive
+from probmp.validation import check_array, check_fitted, check_float, check_int, check_positive
 from robots.workspace import GraspableSpace, ReachableSpace, check_poses, features_to_poses, poses_to_features
 
 __all__ = ["CatchPlan", "CatchPlanner", "IKCatchSearch", "IKCatchResult", "throws_toward"]
@@ -75,6 +75,9 @@ class CatchPlan:
         The best seed score per candidate time (−inf where excluded by the time to reach).
     wrist_log_likelihood : float
         log p_W alone.
+    turn_angle : float
+        Rotation angle [rad] between the current hand orientation (``plan``'s ``hand_pose``)
+        and the catch's; NaN when no hand pose was given or no candidate is feasible.
     """
 
     catchable: bool
@@ -86,6 +89,17 @@ class CatchPlan:
     grasp_log_likelihood: float
     candidate_scores: np.ndarray
     wrist_log_likelihood: float = float("nan")
+    turn_angle: float = float("nan")
+
+
+def _turn_angles(R_hand, ex, ey):
+    """Rotation angles [rad] between R_hand (3, 3) and the frames with axes ex, ey (…, 3) (ez = ex × ey).
+
+    trace(R_handᵀ R) = Σ_i e_i^hand · e_i, angle = arccos((trace − 1) / 2).
+    """
+    ez = np.cross(ex, ey)
+    tr = ex @ R_hand[:, 0] + ey @ R_hand[:, 1] + ez @ R_hand[:, 2]
+    return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))
 
 
 class _Mixture:
@@ -221,8 +235,21 @@ class CatchPlanner:
                 raise ValueError(f"time_to_reach must be a number >= 0 or a callable, got {time_to_reach!r}")
         return t, R, p, (t - now) >= ttr
 
+    @staticmethod
+    def _check_turn(hand_pose, turn_weight):
+        """(R_hand (3, 3) or None, turn_weight float): None when the turn term is off."""
+        w = check_float(turn_weight, "turn_weight", minimum=0.0)
+        if hand_pose is None:
+            return None, w
+        H = check_array(hand_pose, "hand_pose")
+        if H.shape != (4, 4):
+            raise ValueError(f"hand_pose must be one (4, 4) homogeneous pose or None, got shape {H.shape}")
+        H = check_poses(H, "hand_pose", tol=1e-4)[0]
+        return (H[:3, :3] if w > 0 else None), w
+
     # ------------------------------------------------------------ the planner
-    def plan(self, times, object_poses, now: float = 0.0, time_to_reach=0.0) -> CatchPlan:
+    def plan(self, times, object_poses, now: float = 0.0, time_to_reach=0.0, hand_pose=None,
+             turn_weight: float = 0.0) -> CatchPlan:
         """Best catch (time, hand pose, score) along a predicted trajectory, and whether it is catchable.
 
         Parameters
@@ -239,12 +266,24 @@ class CatchPlanner:
         time_to_reach : float or callable
             Seconds the arm needs to get there: a number, or ``f(positions (T, 3)) -> (T,)``;
             candidate times t with t − now < time_to_reach are excluded.
+        hand_pose : array_like (4, 4), optional
+            The hand's current pose in the world (closed-loop re-planning). With
+            ``turn_weight`` > 0, candidates are penalised by how far the hand must turn.
+        turn_weight : float
+            Score penalty per radian of rotation angle between ``hand_pose``'s orientation and
+            a candidate's (≥ 0), subtracted in the choice of each time's seed, in the ranking
+            of the times to refine, in the refinement's seed-or-step choice and in the final
+            pick. Many grasps are equivalent up to a turn about the object's axis; the penalty
+            makes re-planning keep the one nearest the hand. 0 or ``hand_pose`` None: no
+            penalty (the plan is bit-identical to one without these arguments). The reported
+            scores (``score``, ``candidate_scores``) stay the log densities, without the penalty.
 
         Returns
         -------
         CatchPlan
         """
         t, R, p, feasible = self._check_inputs(times, object_poses, now, time_to_reach)
+        R_hand, w_turn = self._check_turn(hand_pose, turn_weight)
         scores = np.full(t.size, -np.inf)
         idx = np.flatnonzero(feasible)
         if idx.size == 0:
@@ -259,25 +298,47 @@ class CatchPlanner:
         A[:, :, 3] += p[:, None]
         A = A.reshape(n * Kg, 12)
         pre = self._w.log_density(A[:, 9:]).reshape(n, Kg) + self._g_at_own
+        turn = None
+        if R_hand is not None:  # the turn penalty of every seed
+            turn = w_turn * _turn_angles(R_hand, A[:, 3:6], A[:, 6:9]).reshape(n, Kg)
+            pre_sel = pre - turn
+        else:
+            pre_sel = pre
         # the 9-D term for the best seeds of each time by the wrist and grasp terms
         k = min(self.n_seeds, Kg)
-        cols = np.argpartition(-pre, k - 1, axis=1)[:, :k] if k < Kg else np.broadcast_to(np.arange(Kg), (n, Kg))
+        cols = np.argpartition(-pre_sel, k - 1, axis=1)[:, :k] if k < Kg else np.broadcast_to(np.arange(Kg), (n, Kg))
         rows = (np.arange(n)[:, None] * Kg + cols).reshape(-1)
         sA = (self._r.log_density(A[rows, :9]) + pre.reshape(-1)[rows]).reshape(n, k)
-        jA = sA.argmax(1)
-        scores[idx] = sA[np.arange(n), jA]
+        if turn is None:
+            jA = sA.argmax(1)
+            scores[idx] = sA[np.arange(n), jA]
+            rank = scores[idx]
+        else:
+            sP = sA - turn.reshape(-1)[rows].reshape(n, k)
+            jA = sP.argmax(1)
+            scores[idx] = sA[np.arange(n), jA]
+            rank = sP[np.arange(n), jA]
         # stage 2: refine the best times
         m = min(self.n_refine, n)
-        top = np.argsort(-scores[idx], kind="stable")[:m]
+        top = np.argsort(-rank, kind="stable")[:m]
         Z = A[rows.reshape(n, k)[top, jA[top]], :9]
-        Z, lr, lw, lg = self._refine(Z, R[top], p[top])
+        Z, lr, lw, lg = self._refine(Z, R[top], p[top], R_hand, w_turn)
         total = lr + lw + lg
+        ang = _turn_angles(R_hand, Z[:, 3:6], Z[:, 6:9]) if R_hand is not None else None
+        sel = total - w_turn * ang if ang is not None else total
         ok = (lr >= self.reachable.threshold_) & (lw >= self.reachable.wrist_threshold_) & (lg >= self.graspable.threshold_)
-        pick = int(np.argmax(np.where(ok, total, -np.inf))) if ok.any() else int(np.argmax(total))
+        pick = int(np.argmax(np.where(ok, sel, -np.inf))) if ok.any() else int(np.argmax(sel))
         k = int(idx[top[pick]])
         pose = features_to_poses(Z[pick:pick + 1])[0]
+        if hand_pose is None:
+            angle = float("nan")
+        elif ang is not None:
+            angle = float(ang[pick])
+        else:
+            H = np.asarray(hand_pose, float)[:3, :3]
+            angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
         return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick] + lw[pick]),
-                         float(lg[pick]), scores, float(lw[pick]))
+                         float(lg[pick]), scores, float(lw[pick]), angle)
 
     @staticmethod
     def _project(Z):
@@ -298,7 +359,7 @@ class CatchPlanner:
         rows[:, 0] -= p
         return np.matmul(rows, R).reshape(-1, 9)
 
-    def _refine(self, Z, R, p):
+    def _refine(self, Z, R, p, R_hand=None, w_turn=0.0):
         """Fixed-point steps of the product density at times with object frames (R, p); projected.
 
         Per step, with the hand's approach axis e_z = e_x × e_y frozen, the wrist centre
@@ -336,7 +397,10 @@ class CatchPlanner:
         Zb = np.concatenate([Z0, Z])
         Rb, pb = np.concatenate([R, R]), np.concatenate([p, p])
         lr, lw, lg = self._scores(Zb, Rb, pb)
-        better = (lr[m:] + lw[m:] + lg[m:]) >= (lr[:m] + lw[:m] + lg[:m])
+        tot = lr + lw + lg
+        if R_hand is not None:
+            tot = tot - w_turn * _turn_angles(R_hand, Zb[:, 3:6], Zb[:, 6:9])
+        better = tot[m:] >= tot[:m]
         pick = np.where(better, np.arange(m, 2 * m), np.arange(m))
         return Zb[pick], lr[pick], lw[pick], lg[pick]
 

@@ -156,3 +156,58 @@ def test_throws_toward_aims_at_the_box():
     assert 2.8 < x0[0] < 3.2
     with pytest.raises(ValueError, match="obj"):
         throws_toward("anvil", 1, [0, 0, 0], [1, 1, 1], [1, 0, 0])
+
+
+def _turned(obj, hand, degrees):
+    """The hand pose turned by ``degrees`` about the object's axis (z of its frame)."""
+    c, s = np.cos(np.deg2rad(degrees)), np.sin(np.deg2rad(degrees))
+    Rz = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+    return obj @ Rz @ np.linalg.inv(obj) @ hand
+
+
+def _angle(Ra, Rb):
+    return np.arccos(np.clip(0.5 * (np.trace(Ra.T @ Rb) - 1.0), -1.0, 1.0))
+
+
+def test_turn_weight_zero_or_no_hand_pose_is_bit_identical(planner):
+    t, poses, hand = _object_at_best_grasp(planner)
+    a = planner.plan(t, poses, 0.3, 0.05)
+    for kw in ({"hand_pose": hand, "turn_weight": 0.0}, {"hand_pose": None, "turn_weight": 5.0}):
+        b = planner.plan(t, poses, 0.3, 0.05, **kw)
+        assert (a.index, a.catchable, a.score) == (b.index, b.catchable, b.score)
+        np.testing.assert_array_equal(a.hand_pose, b.hand_pose)
+        np.testing.assert_array_equal(a.candidate_scores, b.candidate_scores)
+    assert np.isnan(a.turn_angle)
+    # with a hand pose but no weight, the angle is reported
+    b = planner.plan(t, poses, 0.3, 0.05, hand_pose=hand)
+    assert b.turn_angle == pytest.approx(_angle(hand[:3, :3], a.hand_pose[:3, :3]), abs=1e-9)
+
+
+def test_turn_weight_keeps_the_grasp_nearest_the_current_hand(planner):
+    """Grasps of the hammer's handle are equivalent up to a turn about its axis (±80°)."""
+    t, poses, hand = _object_at_best_grasp(planner)
+    obj = poses[np.argmin(np.abs(t - 0.5))]
+    free, turned = [], []
+    for deg in (0.0, 60.0, 120.0):
+        H = _turned(obj, hand, deg)
+        a = planner.plan(t, poses, 0.3, 0.05, hand_pose=H)
+        b = planner.plan(t, poses, 0.3, 0.05, hand_pose=H, turn_weight=5.0)
+        assert a.catchable and b.catchable
+        assert b.turn_angle == pytest.approx(_angle(H[:3, :3], b.hand_pose[:3, :3]), abs=1e-9)
+        free.append(a.turn_angle)
+        turned.append(b.turn_angle)
+        # the penalised pick trades at most its penalty saving in log density
+        assert a.score - b.score <= 5.0 * (a.turn_angle - b.turn_angle) + 1e-9
+    free, turned = np.array(free), np.array(turned)
+    assert np.all(turned <= free + 1e-9)
+    assert np.all(free - turned > np.deg2rad(10.0))  # 16°→5°, 76°→57°, 136°→117° at this seed
+
+
+def test_turn_arguments_are_checked(planner):
+    t, poses, hand = _object_at_best_grasp(planner)
+    for bad in (hand[:3], np.full((4, 4), np.nan), 2.0 * hand, "pose"):
+        with pytest.raises((ValueError, TypeError), match="hand_pose"):
+            planner.plan(t, poses, hand_pose=bad, turn_weight=1.0)
+    for w in (-1.0, np.nan, np.inf):
+        with pytest.raises(ValueError, match="turn_weight"):
+            planner.plan(t, poses, hand_pose=hand, turn_weight=w)
