@@ -1043,6 +1043,13 @@ CASES.update({  # ds.cds, ds.timed, robots.hand, robots.catching (issue 17)
     "robots.catching.draw_catch": [C("outcome", lambda o: robots.catching.draw_catch(None, None, o), o=not_callable())],
 })
 NO_INPUT["robots.catching.CatchOutcome"] = "a result record returned by CatchingSystem.run, not built from user input"
+CASES.update({  # robots.workspace split into robots.pose_features, reachable_space, graspable_space (issue 16)
+    **{"robots." + new + "." + name: CASES.pop("robots.workspace." + name) for new, names in {
+        "pose_features": ("check_poses", "features_to_poses", "poses_to_features"),
+        "reachable_space": ("ReachableSpace", "babble", "bic_scores", "outside_poses", "wrist_offset", "wrist_points"),
+        "graspable_space": ("GraspableSpace", "grasp_demonstrations", "in_grasp_region")}.items() for name in names},
+    "robots.pose_features.random_rotations": [C("n", lambda n: robots.workspace.random_rotations(n), n=bad_count(0))],
+})
 
 
 # ------------------------------------------------------------------ tests

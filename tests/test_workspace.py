@@ -169,3 +169,40 @@ def test_model_files_round_trip(icub_space, tmp_path):
     g2 = io.load(io.save(gs, tmp_path / "grasp"))
     D = grasp_demonstrations("hammer", 20, random_state=1)
     np.testing.assert_array_equal(g2.log_likelihood(D), gs.log_likelihood(D))
+
+
+def test_the_split_modules_and_files_of_the_old_module_name(icub_space, tmp_path):
+    """robots.workspace re-exports the three modules; a file naming robots.workspace.* still loads."""
+    import hashlib
+    import json
+
+    import robots.graspable_space as gsm
+    import robots.pose_features as pf
+    import robots.reachable_space as rsm
+    import robots.workspace as ws
+
+    assert ws.ReachableSpace is rsm.ReachableSpace and ws.GraspableSpace is gsm.GraspableSpace
+    assert ws.poses_to_features is pf.poses_to_features and ws.grasp_demonstrations is gsm.grasp_demonstrations
+    assert set(ws.__all__) >= set(rsm.__all__) | set(gsm.__all__) | set(pf.__all__)
+    R = pf.random_rotations(200, random_state=0)
+    np.testing.assert_allclose(np.einsum("nji,njk->nik", R, R), np.tile(np.eye(3), (200, 1, 1)), atol=1e-12)
+    assert np.allclose(np.linalg.det(R), 1.0) and abs(R[:, 2, 2].mean()) < 0.1  # no preferred axis
+    # a model file of the layout before the split (class named robots.workspace.ReachableSpace)
+    path = io.save(icub_space, tmp_path / "rs")
+    with np.load(path) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    header = json.loads(arrays.pop("__header__").tobytes().decode())
+    header.pop("sha256")
+    assert header["model"]["class"] == "robots.reachable_space.ReachableSpace"
+    header["model"]["class"] = "robots.workspace.ReachableSpace"
+    sha = hashlib.sha256(json.dumps(header, sort_keys=True).encode())
+    for k in sorted(arrays):
+        sha.update(k.encode())
+        sha.update(np.ascontiguousarray(arrays[k]).tobytes())
+    header["sha256"] = sha.hexdigest()
+    old = tmp_path / "old.npz"
+    np.savez(old, __header__=np.frombuffer(json.dumps(header).encode(), np.uint8), **arrays)
+    loaded = io.load(old)
+    P = babble("icub", "right_arm", 20, random_state=1)[1]
+    assert type(loaded) is ReachableSpace
+    np.testing.assert_array_equal(loaded.log_likelihood(P), icub_space.log_likelihood(P))

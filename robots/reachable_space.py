@@ -1,0 +1,416 @@
+"""Reachable space of an arm: a Gaussian mixture over the hand poses motor babbling reaches (Fig. 6).
+
+Report Sec. 1.2.2 (Fig. 6; Kim, Shukla & Billard, "Catching objects in flight", IEEE T-RO
+2014): instead of solving inverse kinematics, the robot keeps a density of the hand poses it
+can reach, learned by motor babbling (joints uniform in their limits, batched forward
+kinematics), over the pose features of :mod:`robots.pose_features`, together with a 3-D
+mixture of the wrist centres (:class:`ReachableSpace`'s Notes). :mod:`robots.catch_planner`
+combines it with the object's :mod:`robots.graspable_space` along a predicted flight.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from probmp.gmm import GaussianMixture
+from probmp.io import pack, register, unpack
+from probmp.validation import check_array, check_fitted, check_int, check_random_state
+from robots.pose_features import PoseMixture, check_poses, features_to_poses, poses_to_features, random_rotations
+
+__all__ = ["CHAINS", "WRIST_JOINTS", "babble", "wrist_offset", "wrist_points", "bic_scores", "outside_poses",
+           "ReachableSpace"]
+
+#: (robot, chain) -> the joints the babbling moves (the others stay at ``robot.home``).
+CHAINS = {
+    ("icub", "right_arm"): ("r_shoulder_pitch", "r_shoulder_roll", "r_shoulder_yaw", "r_elbow",
+                            "r_wrist_prosup", "r_wrist_pitch", "r_wrist_yaw"),
+    ("icub", "right_arm_torso"): ("torso_pitch", "torso_roll", "torso_yaw", "r_shoulder_pitch",
+                                  "r_shoulder_roll", "r_shoulder_yaw", "r_elbow", "r_wrist_prosup",
+                                  "r_wrist_pitch", "r_wrist_yaw"),
+    ("kuka_lwr4", "arm"): ("joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6", "joint_7"),
+}
+#: (robot, chain) -> the last joints of the chain, whose axes meet in one point (the wrist centre).
+WRIST_JOINTS = {("icub", "right_arm"): 3, ("icub", "right_arm_torso"): 3, ("kuka_lwr4", "arm"): 3}
+
+
+@functools.lru_cache(maxsize=4)
+def _load_robot(name: str):
+    from robots.plant import load
+
+    return load(name)
+
+
+# ---------------------------------------------------------------- representation
+
+
+# ---------------------------------------------------------------- babbling
+def babble(robot, chain: str, n_samples: int, random_state=None):
+    """Motor babbling: joints of ``chain`` uniform within their limits, the others at home.
+
+    Parameters
+    ----------
+    robot : str or robots.plant.Robot
+        ``"icub"`` or ``"kuka_lwr4"`` (or a loaded robot of that name).
+    chain : str
+        A chain of :data:`CHAINS` for that robot.
+    n_samples : int
+    random_state : None, int or Generator
+
+    Returns
+    -------
+    Q : ndarray (n_samples, n_q)
+        Configurations.
+    poses : ndarray (n_samples, 4, 4)
+        Hand poses (the robot's default frame) by batched forward kinematics.
+    """
+    rob = _load_robot(robot) if isinstance(robot, str) else robot
+    if (rob.name, chain) not in CHAINS:
+        raise ValueError(f"chain must be one of {[c for r, c in CHAINS if r == rob.name]} for {rob.name}, got {chain!r}")
+    n_samples = check_int(n_samples, "n_samples", minimum=1, maximum=10**7)
+    rng = check_random_state(random_state)
+    idx = [rob.joint_names.index(j) for j in CHAINS[(rob.name, chain)]]
+    Q = np.tile(rob.home, (n_samples, 1))
+    Q[:, idx] = rng.uniform(rob.lower[idx], rob.upper[idx], size=(n_samples, len(idx)))
+    return Q, rob.fk(Q)
+
+
+@functools.lru_cache(maxsize=8)
+def _wrist_offset(robot: str, chain: str) -> tuple:
+    rob = _load_robot(robot)
+    idx = [rob.joint_names.index(j) for j in CHAINS[(robot, chain)]]
+    wrist = idx[-WRIST_JOINTS[(robot, chain)]:]
+    rng = np.random.default_rng(0)
+    rows, rhs = [], []
+    for _ in range(4):  # four arm postures, the wrist moved through 50 configurations each
+        Q = np.tile(rob.home, (50, 1))
+        Q[:, idx] = rng.uniform(rob.lower[idx], rob.upper[idx])
+        Q[:, wrist] = rng.uniform(rob.lower[wrist], rob.upper[wrist], (50, len(wrist)))
+        X = rob.fk(Q)
+        # p_i + R_i c = w (one w per posture):  [R_i, -I] (c, w) = -p_i
+        A = np.zeros((50, 3, 3 + 12))
+        A[:, :, :3] = X[:, :3, :3]
+        A[:, :, 3 + 3 * len(rows):6 + 3 * len(rows)] = -np.eye(3)
+        rows.append(A.reshape(-1, 15))
+        rhs.append(-X[:, :3, 3].reshape(-1))
+    A, b = np.concatenate(rows), np.concatenate(rhs)
+    sol = np.linalg.lstsq(A, b, rcond=None)[0]
+    resid = np.abs(A @ sol - b).max()
+    if resid > 1e-4:
+        raise ValueError(f"the wrist joints of {robot}'s {chain} do not meet in one point (residual {resid:.2g} m)")
+    return tuple(float(v) for v in sol[:3])
+
+
+def wrist_offset(robot: str, chain: str) -> np.ndarray:
+    """The wrist centre in the hand frame: the point of the hand that the wrist joints do not move.
+
+    The last :data:`WRIST_JOINTS` joints of the chain have axes that meet in one point (a
+    spherical wrist: the LWR 4+'s joints 5–7, the iCub's prosupination, pitch and yaw); that
+    point c (hand frame) is found by least squares over wrist motions at four arm postures
+    (ValueError when the axes do not meet within 0.1 mm; the iCub's meet within 5 µm).
+
+    Parameters
+    ----------
+    robot : {"icub", "kuka_lwr4"}
+    chain : str
+        A chain of :data:`CHAINS`.
+
+    Returns
+    -------
+    ndarray (3,)
+        c [m], in the robot's default hand frame.
+    """
+    if (robot, chain) not in CHAINS:
+        raise ValueError(f"robot and chain must be one of {sorted(CHAINS)}, got {(robot, chain)!r}")
+    return np.array(_wrist_offset(robot, chain))
+
+
+def wrist_points(poses, offset) -> np.ndarray:
+    """Wrist centres w = p + R c of hand poses.
+
+    Parameters
+    ----------
+    poses : array_like (n, 4, 4)
+        Finite homogeneous poses (the rotation blocks are not checked for orthonormality).
+    offset : array_like (3,)
+        c, the wrist centre in the hand frame (:func:`wrist_offset`).
+
+    Returns
+    -------
+    ndarray (n, 3)
+    """
+    P = check_array(poses, "poses", ndim=3)
+    if P.shape[1:] != (4, 4):
+        raise ValueError(f"poses must have shape (n, 4, 4), got {P.shape}")
+    c = check_array(offset, "offset", shape=(3,))
+    return P[:, :3, 3] + P[:, :3, :3] @ c
+
+
+def bic_scores(Z, candidates, covariance_type: str = "full", reg_covar: float = 1e-4, random_state=None) -> dict:
+    """Bayesian information criterion of mixtures of each size in ``candidates`` on features Z.
+
+    BIC = −2 Σ log p(z_i) + n_params log n, n_params = (K − 1) + K D + K D (D + 1) / 2.
+
+    Parameters
+    ----------
+    Z : array_like (n, D)
+    candidates : sequence of int
+    covariance_type, reg_covar, random_state
+        As :class:`probmp.gmm.GaussianMixture`.
+
+    Returns
+    -------
+    dict
+        K -> BIC (the best K is ``min(scores, key=scores.get)``).
+    """
+    Z = check_array(Z, "Z", ndim=2)
+    n, D = Z.shape
+    out = {}
+    for K in candidates:
+        K = check_int(K, "candidates", minimum=1)
+        gmm = GaussianMixture(K, covariance_type=covariance_type, reg_covar=reg_covar, max_iter=200,
+                              random_state=random_state).fit(Z)
+        n_params = (K - 1) + K * D + K * D * (D + 1) / 2
+        out[K] = float(-2.0 * gmm.log_likelihood(Z).sum() + n_params * np.log(n))
+    return out
+
+
+def outside_poses(positions, n: int, margin: float = 0.05, random_state=None) -> np.ndarray:
+    """Poses truly outside a workspace: uniform positions in the reached box enlarged by 30%,
+    kept when farther than ``margin`` from every reached position, with uniform orientations.
+
+    Parameters
+    ----------
+    positions : array_like (m, 3)
+        Reached hand positions (a dense babbling).
+    n : int
+    margin : float
+        [m]
+    random_state : None, int or Generator
+
+    Returns
+    -------
+    ndarray (n, 4, 4)
+    """
+    from scipy.spatial import cKDTree
+
+    X = check_array(positions, "positions", shape=(None, 3))
+    n = check_int(n, "n", minimum=1)
+    rng = check_random_state(random_state)
+    lo, hi = X.min(0), X.max(0)
+    c, h = 0.5 * (lo + hi), 0.65 * (hi - lo)
+    tree = cKDTree(X)
+    kept = []
+    while sum(len(k) for k in kept) < n:
+        P = rng.uniform(c - h, c + h, size=(4 * n, 3))
+        d, _ = tree.query(P)
+        kept.append(P[d > margin])
+    P = np.concatenate(kept)[:n]
+    T = np.zeros((n, 4, 4))
+    T[:, :3, :3] = random_rotations(n, rng)
+    T[:, :3, 3] = P
+    T[:, 3, 3] = 1.0
+    return T
+
+
+@register
+class ReachableSpace(PoseMixture):
+    """Gaussian mixture of the hand poses an arm reaches, learned by motor babbling (Fig. 6).
+
+    Parameters
+    ----------
+    robot : {"icub", "kuka_lwr4"}
+    chain : str
+        A chain of :data:`CHAINS`: ``"right_arm"`` or ``"right_arm_torso"`` (iCub), ``"arm"`` (LWR).
+    n_components : int
+        Gaussians of the mixture (10 as in Fig. 6; :func:`bic_scores` gives BIC's choice).
+    n_samples : int
+        Babbled configurations when ``fit`` is given no poses.
+    holdout : float in (0, 0.9)
+        Fraction of the poses held out to calibrate :attr:`threshold_`.
+    keep : float in [0.5, 1)
+        The threshold keeps this fraction of the held-out (reachable) poses.
+    covariance_type, reg_covar, max_iter
+        As :class:`probmp.gmm.GaussianMixture`.
+    random_state : None, int or Generator
+    wrist_components : int
+        Gaussians of the wrist-centre mixture (see Notes).
+
+    Attributes
+    ----------
+    gmm_ : probmp.gmm.GaussianMixture
+        The mixture over z = (p, R e_x, R e_y) (9,) (:mod:`robots.pose_features`).
+    threshold_ : float
+        Log-density level of reachability (the held-out (1 − keep)-quantile).
+    holdout_log_likelihood_ : float
+        Mean log density of the held-out poses.
+    n_train_ : int
+    frame_ : str
+        The hand frame of the poses.
+    wrist_offset_ : ndarray (3,)
+        The wrist centre c in the hand frame (:func:`wrist_offset`).
+    wrist_gmm_ : probmp.gmm.GaussianMixture
+        The mixture over wrist centres w = p + R c (3,).
+    wrist_threshold_ : float
+        Its held-out (1 − keep)-quantile.
+
+    Notes
+    -----
+    **Why a second mixture over the wrist centre.** Measured on grasp poses along simulated
+    throws, labelled by DLS IK (the benchmark's targets), the 9-D mixture separates reachable
+    from unreachable poses barely better than chance (ROC AUC 0.68–0.72 for the LWR 4+ with 10
+    to 100 Gaussians; a random forest on 2000 labelled poses does no better): near the edge
+    of the workspace, whether a pose is reached depends on where its *wrist centre* is, and in
+    the 9-D features that is a thin, orientation-dependent shell that smooth Gaussians spread
+    over. Both arms have a spherical wrist (the axes of the last three joints meet in one
+    point c of the hand frame), so the set of wrist centres w = p + R c is fixed by the joints
+    before the wrist, whatever the hand's orientation: a 3-D mixture of the babbled wrist
+    centres scores the same poses with AUC 0.83–0.90. The two are kept together: a pose is
+    reachable (:meth:`contains`) when both its 9-D density (orientation given position,
+    Fig. 6g) and its wrist-centre density reach their thresholds, and the catch planner adds
+    the two log densities. w transforms like a position under a change of frame, so the
+    planner carries it along a flight in closed form.
+    """
+
+    def __init__(self, robot="icub", chain="right_arm", n_components=10, n_samples=20000, holdout=0.2,
+                 keep=0.99, covariance_type="full", reg_covar=1e-4, max_iter=200, random_state=None,
+                 wrist_components=20):
+        self.robot = robot
+        self.chain = chain
+        self.n_components = n_components
+        self.n_samples = n_samples
+        self.holdout = holdout
+        self.keep = keep
+        self.covariance_type = covariance_type
+        self.reg_covar = reg_covar
+        self.max_iter = max_iter
+        self.random_state = random_state
+        self.wrist_components = wrist_components
+
+    def fit(self, X=None) -> "ReachableSpace":
+        """Learn the mixture from hand poses, by default from a fresh motor babbling.
+
+        Parameters
+        ----------
+        X : array_like (n, 4, 4), optional
+            Reached hand poses in the robot's world frame; None: :func:`babble` ``n_samples``
+            configurations of ``chain`` (uniform in the joint limits) and take their poses.
+
+        Returns
+        -------
+        self
+        """
+        if (self.robot, self.chain) not in CHAINS:
+            raise ValueError(f"robot and chain must be one of {sorted(CHAINS)}, got {(self.robot, self.chain)!r}")
+        rng = check_random_state(self.random_state)
+        if X is None:
+            check_int(self.n_samples, "n_samples", minimum=10)
+            _, X = babble(self.robot, self.chain, self.n_samples, random_state=rng)
+        X = check_poses(X, "X", tol=1e-4)
+        Kw = check_int(self.wrist_components, "wrist_components", minimum=1)
+        self.frame_ = _load_robot(self.robot).default_frame if self.robot in ("icub", "kuka_lwr4") else ""
+        train, hold = split = self.split_holdout(len(X), rng)
+        self.fit_features(poses_to_features(X), rng, split)
+        self.wrist_offset_ = wrist_offset(self.robot, self.chain)
+        W = wrist_points(X, self.wrist_offset_)
+        if len(train) < Kw:
+            raise ValueError(f"wrist_components={Kw} is larger than the training poses ({len(train)})")
+        self.wrist_gmm_ = GaussianMixture(Kw, covariance_type=self.covariance_type, reg_covar=0.1 * self.reg_covar,
+                                          max_iter=self.max_iter, random_state=rng).fit(W[train])
+        self.wrist_threshold_ = float(np.quantile(self.wrist_gmm_.log_likelihood(W[hold]), 1.0 - self.keep))
+        return self
+
+    def wrist_log_likelihood(self, poses) -> np.ndarray:
+        """Log density of the poses' wrist centres w = p + R c under :attr:`wrist_gmm_`.
+
+        Parameters
+        ----------
+        poses : array_like (n, 4, 4) or (4, 4)
+
+        Returns
+        -------
+        ndarray (n,)
+        """
+        check_fitted(self, "wrist_gmm_")
+        P = check_poses(poses, "poses", tol=1e-4)
+        return self.wrist_gmm_.log_likelihood(wrist_points(P, self.wrist_offset_))
+
+    def contains(self, poses) -> np.ndarray:
+        """Whether each pose passes both thresholds: the 9-D density and the wrist-centre density.
+
+        Parameters
+        ----------
+        poses : array_like (n, 4, 4) or (4, 4)
+
+        Returns
+        -------
+        ndarray (n,) of bool
+        """
+        return (self.log_likelihood(poses) >= self.threshold_) & (self.wrist_log_likelihood(poses) >= self.wrist_threshold_)
+
+    def orientation_given_position(self, position) -> GaussianMixture:
+        """p(R e_x, R e_y | p): the mixture over the 6 orientation features at one position (GMR).
+
+        Parameters
+        ----------
+        position : array_like (3,)
+
+        Returns
+        -------
+        probmp.gmm.GaussianMixture
+            Over 6 dimensions.
+        """
+        check_fitted(self, "gmm_")
+        x = check_array(position, "position", shape=(3,))
+        return self.gmm_.condition([0, 1, 2], x)
+
+    def mean_orientation(self, positions) -> np.ndarray:
+        """The GMR orientation E[(R e_x, R e_y) | p], made a rotation (Gram–Schmidt), per position.
+
+        Parameters
+        ----------
+        positions : array_like (n, 3)
+
+        Returns
+        -------
+        ndarray (n, 3, 3)
+        """
+        check_fitted(self, "gmm_")
+        P = check_array(positions, "positions", shape=(None, 3))
+        mean = self.gmm_.regress(P, [0, 1, 2])
+        return features_to_poses(np.concatenate([P, mean], 1))[:, :3, :3]
+
+    def position_log_likelihood(self, positions) -> np.ndarray:
+        """Log density of the position marginal (any orientation).
+
+        Parameters
+        ----------
+        positions : array_like (n, 3)
+
+        Returns
+        -------
+        ndarray (n,)
+        """
+        check_fitted(self, "gmm_")
+        return self.gmm_.marginal([0, 1, 2]).log_likelihood(check_array(positions, "positions", shape=(None, 3)))
+
+    def to_state(self):
+        check_fitted(self, "wrist_gmm_")
+        params, arrays = self.mixture_state({"frame": self.frame_, "wrist_offset": [float(v) for v in self.wrist_offset_],
+                                      "wrist_threshold": self.wrist_threshold_})
+        entry, more = pack(self.wrist_gmm_, "wrist_gmm")
+        params["wrist_gmm"] = entry
+        return params, arrays | more
+
+    @classmethod
+    def from_state(cls, params, arrays):
+        params = dict(params)
+        wrist = unpack(params.pop("wrist_gmm"), arrays, "wrist_gmm")
+        if not isinstance(wrist, GaussianMixture) or wrist.n_features_in_ != 3:
+            raise ValueError("model file: the wrist mixture must be a GaussianMixture over 3 coordinates")
+        model = cls.from_mixture_state(params, arrays, ["frame", "wrist_offset", "wrist_threshold"])
+        model.wrist_gmm_ = wrist
+        model.wrist_offset_ = np.array(model.wrist_offset_, float)
+        model.wrist_threshold_ = float(model.wrist_threshold_)
+        return model
