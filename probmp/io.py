@@ -78,6 +78,8 @@ MOVED_CLASSES: dict[str, str] = {
     "ds.reservoir.EchoStateNetwork": "probmp.regression.esn.EchoStateNetwork",
     "probmp.pmp.LinearFeedbackPolicy": "probmp.feedback.LinearFeedbackPolicy",
     "ds.flight.FlightDynamics": "ds.flight.model.FlightDynamics",
+    "robots.workspace.ReachableSpace": "robots.reachable_space.ReachableSpace",
+    "robots.workspace.GraspableSpace": "robots.graspable_space.GraspableSpace",
 }
 
 
