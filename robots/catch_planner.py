@@ -17,15 +17,20 @@ optimiser:
 
 1. **seeds**, for all candidate times at once: every graspable component mean, made a pose
    in the object frame once, carried to the world at t (rotation and wrist centre by one
-   batched product; its graspable term is precomputed); the wrist term of all T·K_g seeds and
-   the 9-D term of the ``n_seeds`` best of each time are batched evaluations; the best seed
-   of each time scores it;
+   batched product; its graspable term is precomputed); the wrist term of all T·K_g seeds;
+   the ``n_times`` best times by their best seed's wrist + graspable term are kept (the
+   cheap 3-D term prunes before any 9-D evaluation); the 9-D term of the ``n_seeds`` best
+   seeds of each kept time; the best seed of each kept time scores it;
 2. **refinement** of the ``n_refine`` best times by ``n_iter`` fixed-point (mean-shift) steps
    of the product of the three mixtures, z ← (Σ_k γ_k Λ_k)⁻¹ Σ_k γ_k Λ_k μ_k over the
    reachable components, the wrist components (linear in z once the approach axis is frozen
    for the step) and the transformed graspable ones (γ the responsibilities), each step
    followed by the Gram–Schmidt projection back onto poses (the seed is kept where the
    projected steps did not improve it).
+
+Both stages run in compiled kernels (:mod:`robots._catch_planner_kernels`, loops over scalars:
+a plan costs a few numpy calls instead of a few hundred); ``compiled=False`` runs the numpy
+reference written here, which the tests compare them with.
 
 The best refined pose is the catch; the object is **catchable** when that pose passes the
 three calibrated thresholds (pose, wrist centre, grasp) and its time is reachable in time:
@@ -72,7 +77,8 @@ class CatchPlan:
         log p_R + log p_W: the reachable space's 9-D and wrist-centre log densities.
     grasp_log_likelihood : float
     candidate_scores : ndarray (T,)
-        The best seed score per candidate time (−inf where excluded by the time to reach).
+        The best seed score per candidate time (−inf where excluded by the time to reach or
+        pruned by ``n_times``).
     wrist_log_likelihood : float
         log p_W alone.
     turn_angle : float
@@ -110,15 +116,16 @@ class _Mixture:
         K, d = self.means.shape
         L = np.linalg.cholesky(gmm.covariances_)
         Linv = np.linalg.inv(L)
+        self.linv = np.ascontiguousarray(np.tril(Linv))  # lower triangular (the compiled kernels use it)
         # all whitening maps stacked: L_k⁻¹ (z − μ_k) = (z @ Wᵀ)_k − L_k⁻¹ μ_k, one GEMM for all k
         self.white_stack_T = np.ascontiguousarray(Linv.reshape(K * d, d).T)  # (d, K·d)
         self.white_offsets = np.einsum("kij,kj->ki", Linv, self.means).reshape(K * d)
         # −½ × the block sums of the squared whitened coordinates, as one more GEMM (a numpy
         # reduction over a short last axis is several times slower)
         self.block_sum = np.kron(np.eye(K), np.full((d, 1), -0.5))  # (K·d, K)
-        self.precisions = np.einsum("kji,kjl->kil", Linv, Linv)
+        self.precisions = np.ascontiguousarray(np.einsum("kji,kjl->kil", Linv, Linv))
         self.precisions_flat = np.ascontiguousarray(self.precisions.reshape(K, d * d))
-        self.prec_means = np.einsum("kij,kj->ki", self.precisions, self.means)
+        self.prec_means = np.ascontiguousarray(np.einsum("kij,kj->ki", self.precisions, self.means))
         self.log_c = np.log(gmm.weights_) - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 0.5 * d * _LOG_2PI
 
     def log_terms(self, Z):
@@ -163,6 +170,11 @@ class CatchPlanner:
         Seeds per candidate time whose 9-D reachable density is evaluated: the best by the
         wrist-centre and graspable terms (all of them when ``n_seeds`` ≥ the graspable
         components).
+    n_times : int or None
+        Candidate times whose 9-D term is evaluated: the best by their best seed's wrist-centre
+        and graspable terms (None: all). The others keep ``candidate_scores`` −inf.
+    compiled : bool
+        Run the compiled kernels (default) or the numpy reference (same results to ~1e-12).
 
     Notes
     -----
@@ -170,7 +182,8 @@ class CatchPlanner:
     gives the method.
     """
 
-    def __init__(self, reachable, graspable, n_refine: int = 3, n_iter: int = 2, n_seeds: int = 12):
+    def __init__(self, reachable, graspable, n_refine: int = 3, n_iter: int = 2, n_seeds: int = 12,
+                 n_times: int | None = None, compiled: bool = True):
         if not isinstance(reachable, ReachableSpace):
             raise TypeError(f"reachable must be a ReachableSpace, got {type(reachable).__name__}")
         if not isinstance(graspable, GraspableSpace):
@@ -182,6 +195,10 @@ class CatchPlanner:
         self.n_refine = check_int(n_refine, "n_refine", minimum=1)
         self.n_iter = check_int(n_iter, "n_iter", minimum=0)
         self.n_seeds = check_int(n_seeds, "n_seeds", minimum=1)
+        self.n_times = None if n_times is None else check_int(n_times, "n_times", minimum=1)
+        if not isinstance(compiled, (bool, np.bool_)):
+            raise TypeError(f"compiled must be a bool, got {type(compiled).__name__}")
+        self.compiled = bool(compiled)
         self._r = _Mixture(reachable.gmm_)
         self._w = _Mixture(reachable.wrist_gmm_)
         self._c = np.array(reachable.wrist_offset_, float)
@@ -290,46 +307,37 @@ class CatchPlanner:
             nan = np.full((4, 4), np.nan)
             return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
         R, p = R[idx], p[idx]
-        n, Kg = idx.size, len(self._g.means)
-        # stage 1: seeds (the graspable means carried to the world at every candidate time):
-        # rows (p, R e_x, R e_y, w) of every mean, rotated by R_t in one batched product
-        A = np.matmul(self._g_rows_flat, R.transpose(0, 2, 1)).reshape(n, Kg, 4, 3)
-        A[:, :, 0] += p[:, None]
-        A[:, :, 3] += p[:, None]
-        A = A.reshape(n * Kg, 12)
-        pre = self._w.log_density(A[:, 9:]).reshape(n, Kg) + self._g_at_own
-        turn = None
-        if R_hand is not None:  # the turn penalty of every seed
-            turn = w_turn * _turn_angles(R_hand, A[:, 3:6], A[:, 6:9]).reshape(n, Kg)
-            pre_sel = pre - turn
+        use_turn = R_hand is not None
+        if self.compiled:
+            from robots import _catch_planner_kernels as kern
+
+            r, w, g = self._r, self._w, self._g
+            keep, sc, rank, Zs = kern.seed_stage(R, p, self._g_rows, self._g_at_own, w.means, w.linv, w.log_c,
+                                                 r.means, r.linv, r.log_c, self.n_times or idx.size, self.n_seeds,
+                                                 R_hand if use_turn else np.eye(3), w_turn, use_turn)
         else:
-            pre_sel = pre
-        # the 9-D term for the best seeds of each time by the wrist and grasp terms
-        k = min(self.n_seeds, Kg)
-        cols = np.argpartition(-pre_sel, k - 1, axis=1)[:, :k] if k < Kg else np.broadcast_to(np.arange(Kg), (n, Kg))
-        rows = (np.arange(n)[:, None] * Kg + cols).reshape(-1)
-        sA = (self._r.log_density(A[rows, :9]) + pre.reshape(-1)[rows]).reshape(n, k)
-        if turn is None:
-            jA = sA.argmax(1)
-            scores[idx] = sA[np.arange(n), jA]
-            rank = scores[idx]
-        else:
-            sP = sA - turn.reshape(-1)[rows].reshape(n, k)
-            jA = sP.argmax(1)
-            scores[idx] = sA[np.arange(n), jA]
-            rank = sP[np.arange(n), jA]
+            keep, sc, rank, Zs = self._seed_stage(R, p, R_hand, w_turn)
+        idx, R, p = idx[keep], R[keep], p[keep]
+        scores[idx] = sc
         # stage 2: refine the best times
-        m = min(self.n_refine, n)
-        top = np.argsort(-rank, kind="stable")[:m]
-        Z = A[rows.reshape(n, k)[top, jA[top]], :9]
-        Z, lr, lw, lg = self._refine(Z, R[top], p[top], R_hand, w_turn)
+        top = np.argsort(-rank, kind="stable")[:min(self.n_refine, idx.size)]
+        if self.compiled:
+            Z, lr, lw, lg = kern.refine(Zs[top], R[top], p[top], self._c, r.means, r.linv, r.log_c, r.precisions,
+                                        r.prec_means, w.means, w.linv, w.log_c, w.precisions, w.prec_means,
+                                        g.means, g.linv, g.log_c, g.precisions, g.prec_means, self.n_iter,
+                                        R_hand if use_turn else np.eye(3), w_turn, use_turn)
+        else:
+            Z, lr, lw, lg = self._refine(Zs[top], R[top], p[top], R_hand, w_turn)
         total = lr + lw + lg
         ang = _turn_angles(R_hand, Z[:, 3:6], Z[:, 6:9]) if R_hand is not None else None
         sel = total - w_turn * ang if ang is not None else total
         ok = (lr >= self.reachable.threshold_) & (lw >= self.reachable.wrist_threshold_) & (lg >= self.graspable.threshold_)
         pick = int(np.argmax(np.where(ok, sel, -np.inf))) if ok.any() else int(np.argmax(sel))
         k = int(idx[top[pick]])
-        pose = features_to_poses(Z[pick:pick + 1])[0]
+        z = Z[pick]  # already a pose's features (projected)
+        pose = np.eye(4)
+        pose[:3, 0], pose[:3, 1], pose[:3, 3] = z[3:6], z[6:9], z[:3]
+        pose[:3, 2] = (z[4] * z[8] - z[5] * z[7], z[5] * z[6] - z[3] * z[8], z[3] * z[7] - z[4] * z[6])
         if hand_pose is None:
             angle = float("nan")
         elif ang is not None:
@@ -339,6 +347,40 @@ class CatchPlanner:
             angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
         return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick] + lw[pick]),
                          float(lg[pick]), scores, float(lw[pick]), angle)
+
+    def _seed_stage(self, R, p, R_hand, w_turn):
+        """Stage 1 (numpy reference of :func:`robots._catch_planner_kernels.seed_stage`).
+
+        Returns the kept times (ascending indices into R, p), their best seed's score, its
+        score minus the turn penalty, and its features (n_kept, 9).
+        """
+        n, Kg = len(R), len(self._g.means)
+        # the graspable means carried to the world at every candidate time: rows
+        # (p, R e_x, R e_y, w) of every mean, rotated by R_t in one batched product
+        A = np.matmul(self._g_rows_flat, R.transpose(0, 2, 1)).reshape(n, Kg, 4, 3)
+        A[:, :, 0] += p[:, None]
+        A[:, :, 3] += p[:, None]
+        A = A.reshape(n * Kg, 12)
+        pre = self._w.log_density(A[:, 9:]).reshape(n, Kg) + self._g_at_own
+        turn = np.zeros((n, Kg))
+        if R_hand is not None:  # the turn penalty of every seed
+            turn = w_turn * _turn_angles(R_hand, A[:, 3:6], A[:, 6:9]).reshape(n, Kg)
+        pre_sel = pre - turn
+        # prune the times by their best seed's wrist and grasp terms (no 9-D evaluation yet)
+        keep = np.arange(n)
+        if self.n_times is not None and self.n_times < n:
+            keep = np.sort(np.argsort(-pre_sel.max(1), kind="stable")[:self.n_times])
+        A = A.reshape(n, Kg, 12)[keep]
+        pre, pre_sel, turn, n = pre[keep], pre_sel[keep], turn[keep], keep.size
+        # the 9-D term for the best seeds of each kept time by the wrist and grasp terms
+        k = min(self.n_seeds, Kg)
+        cols = np.argsort(-pre_sel, axis=1, kind="stable")[:, :k]
+        rows = np.arange(n)[:, None]
+        sA = self._r.log_density(A[rows, cols, :9].reshape(-1, 9)).reshape(n, k) + pre[rows, cols]
+        sP = sA - turn[rows, cols]
+        jA = sP.argmax(1)
+        i = np.arange(n)
+        return keep, sA[i, jA], sP[i, jA], A[i, cols[i, jA], :9]
 
     @staticmethod
     def _project(Z):
@@ -418,12 +460,13 @@ class CatchPlanner:
         er, ar = pack(self.reachable, "reachable")
         eg, ag = pack(self.graspable, "graspable")
         return {"reachable": er, "graspable": eg, "n_refine": self.n_refine, "n_iter": self.n_iter,
-                "n_seeds": self.n_seeds}, ar | ag
+                "n_seeds": self.n_seeds, "n_times": self.n_times, "compiled": self.compiled}, ar | ag
 
     @classmethod
     def from_state(cls, params, arrays):
         return cls(unpack(params["reachable"], arrays, "reachable"), unpack(params["graspable"], arrays, "graspable"),
-                   n_refine=params["n_refine"], n_iter=params["n_iter"], n_seeds=params.get("n_seeds", 12))
+                   n_refine=params["n_refine"], n_iter=params["n_iter"], n_seeds=params.get("n_seeds", 12),
+                   n_times=params.get("n_times"), compiled=params.get("compiled", True))
 
 
 @dataclass

@@ -104,6 +104,10 @@ def test_bad_input_names_the_argument(planner):
         planner.plan(t, poses, now=np.nan)
     with pytest.raises(TypeError, match="graspable"):
         CatchPlanner(planner.reachable, planner.reachable)
+    with pytest.raises(ValueError, match="n_times"):
+        CatchPlanner(planner.reachable, planner.graspable, n_times=0)
+    with pytest.raises(TypeError, match="compiled"):
+        CatchPlanner(planner.reachable, planner.graspable, compiled="yes")
 
 
 def test_model_file_round_trip(planner, tmp_path):
@@ -211,3 +215,30 @@ def test_turn_arguments_are_checked(planner):
     for w in (-1.0, np.nan, np.inf):
         with pytest.raises(ValueError, match="turn_weight"):
             planner.plan(t, poses, hand_pose=hand, turn_weight=w)
+
+
+@pytest.mark.parametrize("kw", [{}, {"n_times": 6, "n_seeds": 3, "n_refine": 2, "n_iter": 1}], ids=["all-times", "pruned"])
+def test_compiled_kernels_agree_with_the_numpy_reference(planner, workspace_box, kw):
+    """robots._catch_planner_kernels against CatchPlanner(compiled=False), with and without the turn term."""
+    lo, hi = workspace_box
+    c, h = 0.5 * (lo + hi), 0.4 * (hi - lo)
+    throws = throws_toward("hammer", 6, c - h, c + h, [-1.0, 0.0, 0.0], random_state=5)
+    ref = CatchPlanner(planner.reachable, planner.graspable, compiled=False, **kw)
+    fast = CatchPlanner(planner.reachable, planner.graspable, **kw)
+    hand = babble("icub", "right_arm_torso", 1, random_state=2)[1][0]
+    n_catchable = 0
+    for th in throws:
+        idx = np.linspace(40, len(th.t) - 1, 50).astype(int)
+        for extra in ({}, {"hand_pose": hand, "turn_weight": 2.0}):
+            a = ref.plan(th.t[idx], th.state[idx], now=0.3, time_to_reach=0.2, **extra)
+            b = fast.plan(th.t[idx], th.state[idx], now=0.3, time_to_reach=0.2, **extra)
+            assert (a.index, a.catchable) == (b.index, b.catchable)
+            np.testing.assert_allclose(b.hand_pose, a.hand_pose, atol=1e-9)
+            assert b.score == pytest.approx(a.score, abs=1e-9)
+            np.testing.assert_array_equal(np.isneginf(a.candidate_scores), np.isneginf(b.candidate_scores))
+            f = np.isfinite(a.candidate_scores)
+            np.testing.assert_allclose(b.candidate_scores[f], a.candidate_scores[f], atol=1e-9)
+            n_catchable += a.catchable
+    assert n_catchable >= 2
+    if "n_times" in kw:  # pruned: only n_times candidate times carry a score
+        assert np.isfinite(a.candidate_scores).sum() <= kw["n_times"]

@@ -1,0 +1,334 @@
+"""Compiled (numba) kernels of :class:`robots.catch_planner.CatchPlanner`.
+
+The numpy reference they are tested against is ``CatchPlanner(..., compiled=False)``
+(:meth:`robots.catch_planner.CatchPlanner.plan` with its ``_refine``): read that first. These
+kernels compute the same two stages with loops over scalars, so that a plan costs a few
+numpy-call overheads instead of a few hundred:
+
+* :func:`seed_stage`: the graspable means carried to the world at every candidate time, their
+  wrist-centre term (+ the precomputed graspable term, − the turn penalty), the ``n_times`` best
+  times by it, the 9-D reachable term of the ``n_seeds`` best seeds of each kept time, the best
+  seed per kept time;
+* :func:`refine`: the fixed-point (mean-shift) steps of the product of the three mixtures, each
+  projected back onto poses, and the final three log densities (the seed kept where the steps
+  did not improve it).
+
+A mixture is passed as ``means`` (K, d), ``linv`` (K, d, d) — the inverses of the lower
+Cholesky factors of the covariances (lower triangular) — and ``log_c`` (K,) = log π_k −
+Σ log diag L_k − d/2 log 2π; the refinement also takes the precisions (K, d, d) and the
+precision-weighted means (K, d).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_OPTS = dict(cache=True, nogil=True, fastmath=False)
+_CUT = -50.0  # log-terms this far below the largest are not exponentiated
+
+
+@njit(**_OPTS)
+def _log_terms(z, means, linv, log_c, out):
+    """out[k] = log π_k N(z; μ_k, Σ_k); returns max_k out[k]."""
+    K, d = means.shape
+    best = -np.inf
+    for k in range(K):
+        s = 0.0
+        for i in range(d):
+            acc = 0.0
+            for j in range(i + 1):
+                acc += linv[k, i, j] * (z[j] - means[k, j])
+            s += acc * acc
+        v = log_c[k] - 0.5 * s
+        out[k] = v
+        if v > best:
+            best = v
+    return best
+
+
+@njit(**_OPTS)
+def _log_terms3(z, means, linv, log_c, out):
+    """:func:`_log_terms` for d = 3, unrolled."""
+    best = -np.inf
+    for k in range(means.shape[0]):
+        a0 = z[0] - means[k, 0]
+        a1 = z[1] - means[k, 1]
+        a2 = z[2] - means[k, 2]
+        u0 = linv[k, 0, 0] * a0
+        u1 = linv[k, 1, 0] * a0 + linv[k, 1, 1] * a1
+        u2 = linv[k, 2, 0] * a0 + linv[k, 2, 1] * a1 + linv[k, 2, 2] * a2
+        v = log_c[k] - 0.5 * (u0 * u0 + u1 * u1 + u2 * u2)
+        out[k] = v
+        if v > best:
+            best = v
+    return best
+
+
+@njit(**_OPTS)
+def _log_density(z, means, linv, log_c, buf):
+    if means.shape[1] == 3:
+        m = _log_terms3(z, means, linv, log_c, buf)
+    else:
+        m = _log_terms(z, means, linv, log_c, buf)
+    tot = 0.0
+    for k in range(means.shape[0]):
+        if buf[k] - m > _CUT:  # exp(−50) < 2e-22: below the sum's (≥ 1) last bit
+            tot += math.exp(buf[k] - m)
+    return m + math.log(tot)
+
+
+@njit(**_OPTS)
+def _responsibilities(z, means, linv, log_c, buf):
+    """buf <- the responsibilities γ_k of z."""
+    if means.shape[1] == 3:
+        m = _log_terms3(z, means, linv, log_c, buf)
+    else:
+        m = _log_terms(z, means, linv, log_c, buf)
+    tot = 0.0
+    K = means.shape[0]
+    for k in range(K):
+        buf[k] = math.exp(buf[k] - m) if buf[k] - m > _CUT else 0.0
+        tot += buf[k]
+    for k in range(K):
+        buf[k] /= tot
+
+
+@njit(**_OPTS)
+def _turn(R_hand, ex, ey):
+    """Rotation angle between R_hand and the frame (ex, ey, ex × ey)."""
+    ez0 = ex[1] * ey[2] - ex[2] * ey[1]
+    ez1 = ex[2] * ey[0] - ex[0] * ey[2]
+    ez2 = ex[0] * ey[1] - ex[1] * ey[0]
+    tr = (ex[0] * R_hand[0, 0] + ex[1] * R_hand[1, 0] + ex[2] * R_hand[2, 0]
+          + ey[0] * R_hand[0, 1] + ey[1] * R_hand[1, 1] + ey[2] * R_hand[2, 1]
+          + ez0 * R_hand[0, 2] + ez1 * R_hand[1, 2] + ez2 * R_hand[2, 2])
+    c = 0.5 * (tr - 1.0)
+    if c > 1.0:
+        c = 1.0
+    elif c < -1.0:
+        c = -1.0
+    return math.acos(c)
+
+
+@njit(**_OPTS)
+def seed_stage(R, p, g_rows, g_at_own, w_means, w_linv, w_logc, r_means, r_linv, r_logc,
+               n_times, n_seeds, R_hand, w_turn, use_turn):
+    """Stage 1 over the n feasible times (R (n, 3, 3), p (n, 3)).
+
+    Returns
+    -------
+    keep : (n_kept,) int64
+        The kept times (ascending indices into R, p).
+    score : (n_kept,)
+        The best seed's log p_R + log p_W + log p_G.
+    rank : (n_kept,)
+        The same minus the turn penalty (= score without it).
+    Z : (n_kept, 9)
+        The best seed's features.
+    """
+    n = R.shape[0]
+    Kg = g_rows.shape[0]
+    seeds = np.empty((n, Kg, 12))
+    pre = np.empty((n, Kg))
+    sel = np.empty((n, Kg))
+    best = np.empty(n)
+    wbuf = np.empty(w_means.shape[0])
+    rbuf = np.empty(r_means.shape[0])
+    for i in range(n):
+        bi = -np.inf
+        for j in range(Kg):
+            for r in range(4):
+                for a in range(3):
+                    acc = 0.0
+                    for b in range(3):
+                        acc += R[i, a, b] * g_rows[j, r, b]
+                    if r == 0 or r == 3:
+                        acc += p[i, a]
+                    seeds[i, j, 3 * r + a] = acc
+            v = _log_density(seeds[i, j, 9:12], w_means, w_linv, w_logc, wbuf) + g_at_own[j]
+            pre[i, j] = v
+            if use_turn:
+                v -= w_turn * _turn(R_hand, seeds[i, j, 3:6], seeds[i, j, 6:9])
+            sel[i, j] = v
+            if v > bi:
+                bi = v
+        best[i] = bi
+    if n_times < n:
+        keep = np.sort(np.argsort(-best, kind="mergesort")[:n_times])
+    else:
+        keep = np.arange(n)
+    nk = keep.size
+    k = min(n_seeds, Kg)
+    score = np.empty(nk)
+    rank = np.empty(nk)
+    Z = np.empty((nk, 9))
+    for ii in range(nk):
+        i = keep[ii]
+        cols = np.argsort(-sel[i], kind="mergesort")[:k]
+        bs, br, bj = -np.inf, -np.inf, cols[0]
+        for c in range(k):
+            j = cols[c]
+            s = _log_density(seeds[i, j, :9], r_means, r_linv, r_logc, rbuf) + pre[i, j]
+            s_sel = s - (pre[i, j] - sel[i, j])
+            if s_sel > br:
+                bs, br, bj = s, s_sel, j
+        score[ii] = bs
+        rank[ii] = br
+        for a in range(9):
+            Z[ii, a] = seeds[i, bj, a]
+    return keep, score, rank, Z
+
+
+@njit(**_OPTS)
+def _project(z, out):
+    """out (12,) <- (p, a, b, a × b): the nearest pose's features (Gram–Schmidt) and e_z."""
+    na = math.sqrt(z[3] * z[3] + z[4] * z[4] + z[5] * z[5])
+    for i in range(3):
+        out[i] = z[i]
+        out[3 + i] = z[3 + i] / na
+    d = out[3] * z[6] + out[4] * z[7] + out[5] * z[8]
+    for i in range(3):
+        out[6 + i] = z[6 + i] - d * out[3 + i]
+    nb = math.sqrt(out[6] * out[6] + out[7] * out[7] + out[8] * out[8])
+    for i in range(3):
+        out[6 + i] /= nb
+    out[9] = out[4] * out[8] - out[5] * out[7]
+    out[10] = out[5] * out[6] - out[3] * out[8]
+    out[11] = out[3] * out[7] - out[4] * out[6]
+
+
+@njit(**_OPTS)
+def _terms(zz, Rm, pm, c, r_means, r_linv, r_logc, w_means, w_linv, w_logc, g_means, g_linv, g_logc,
+           rbuf, wbuf, gbuf, wpt, zo):
+    """(log p_R, log p_W, log p_G) of the projected features zz (12,) at the object frame (Rm, pm)."""
+    for a in range(3):
+        wpt[a] = zz[a] + c[0] * zz[3 + a] + c[1] * zz[6 + a] + c[2] * zz[9 + a]
+    for blk in range(3):
+        for a in range(3):
+            acc = 0.0
+            for b in range(3):
+                v = zz[3 * blk + b] - (pm[b] if blk == 0 else 0.0)
+                acc += Rm[b, a] * v
+            zo[3 * blk + a] = acc
+    return (_log_density(zz, r_means, r_linv, r_logc, rbuf), _log_density(wpt, w_means, w_linv, w_logc, wbuf),
+            _log_density(zo, g_means, g_linv, g_logc, gbuf))
+
+
+@njit(**_OPTS)
+def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w_logc, w_prec, w_pm,
+           g_means, g_linv, g_logc, g_prec, g_pm, n_iter, R_hand, w_turn, use_turn):
+    """Stage 2 for m rows (Z (m, 9) seeds at object frames R (m, 3, 3), p (m, 3)).
+
+    Returns
+    -------
+    Zout : (m, 9)
+        The better (by total − turn penalty) of the projected seed and the refined pose.
+    lr, lw, lg : (m,)
+        Its three log densities.
+    """
+    m = Z.shape[0]
+    Kr, Kw, Kg = r_means.shape[0], w_means.shape[0], g_means.shape[0]
+    rbuf, wbuf, gbuf = np.empty(Kr), np.empty(Kw), np.empty(Kg)
+    wpt, zo = np.empty(3), np.empty(9)
+    Zout = np.empty((m, 9))
+    lr, lw, lg = np.empty(m), np.empty(m), np.empty(m)
+    z0 = np.empty(12)
+    z = np.empty(12)
+    al = np.array([1.0, c[0], c[1]])
+    H = np.empty((9, 9))
+    h = np.empty(9)
+    H3 = np.empty((3, 3))
+    h3 = np.empty(3)
+    Gs = np.empty((9, 9))
+    gs = np.empty(9)
+    for row in range(m):
+        Rm, pm = R[row], p[row]
+        _project(Z[row], z0)
+        z[:] = z0
+        for _ in range(n_iter):
+            for a in range(3):
+                wpt[a] = z[a] + c[0] * z[3 + a] + c[1] * z[6 + a] + c[2] * z[9 + a]
+            for blk in range(3):
+                for a in range(3):
+                    acc = 0.0
+                    for b in range(3):
+                        acc += Rm[b, a] * (z[3 * blk + b] - (pm[b] if blk == 0 else 0.0))
+                    zo[3 * blk + a] = acc
+            _responsibilities(z, r_means, r_linv, r_logc, rbuf)
+            _responsibilities(wpt, w_means, w_linv, w_logc, wbuf)
+            _responsibilities(zo, g_means, g_linv, g_logc, gbuf)
+            H[:] = 0.0
+            h[:] = 0.0
+            for k in range(Kr):
+                g = rbuf[k]
+                for i in range(9):
+                    h[i] += g * r_pm[k, i]
+                    for j in range(9):
+                        H[i, j] += g * r_prec[k, i, j]
+            H3[:] = 0.0
+            h3[:] = 0.0
+            for k in range(Kw):
+                g = wbuf[k]
+                for i in range(3):
+                    h3[i] += g * w_pm[k, i]
+                    for j in range(3):
+                        H3[i, j] += g * w_prec[k, i, j]
+            for i in range(3):  # h3 -= H3 (c_z e_z)
+                acc = 0.0
+                for j in range(3):
+                    acc += H3[i, j] * c[2] * z[9 + j]
+                h3[i] -= acc
+            for bi in range(3):
+                for bj in range(3):
+                    f = al[bi] * al[bj]
+                    for i in range(3):
+                        for j in range(3):
+                            H[3 * bi + i, 3 * bj + j] += f * H3[i, j]
+                for i in range(3):
+                    h[3 * bi + i] += al[bi] * h3[i]
+            Gs[:] = 0.0
+            gs[:] = 0.0
+            for k in range(Kg):
+                g = gbuf[k]
+                for i in range(9):
+                    gs[i] += g * g_pm[k, i]
+                    for j in range(9):
+                        Gs[i, j] += g * g_prec[k, i, j]
+            # Hg = B Gs Bᵀ (B = diag(R, R, R)); h += B gs + Hg (p, 0, 0)
+            for bi in range(3):
+                for bj in range(3):
+                    for i in range(3):
+                        for j in range(3):
+                            acc = 0.0
+                            for a in range(3):
+                                for b in range(3):
+                                    acc += Rm[i, a] * Gs[3 * bi + a, 3 * bj + b] * Rm[j, b]
+                            H[3 * bi + i, 3 * bj + j] += acc
+                            if bj == 0:
+                                h[3 * bi + i] += acc * pm[j]
+                for i in range(3):
+                    acc = 0.0
+                    for a in range(3):
+                        acc += Rm[i, a] * gs[3 * bi + a]
+                    h[3 * bi + i] += acc
+            zn = np.linalg.solve(H, h)
+            _project(zn, z)
+        t0 = _terms(z0, Rm, pm, c, r_means, r_linv, r_logc, w_means, w_linv, w_logc, g_means, g_linv, g_logc,
+                    rbuf, wbuf, gbuf, wpt, zo)
+        t1 = _terms(z, Rm, pm, c, r_means, r_linv, r_logc, w_means, w_linv, w_logc, g_means, g_linv, g_logc,
+                    rbuf, wbuf, gbuf, wpt, zo)
+        s0 = t0[0] + t0[1] + t0[2]
+        s1 = t1[0] + t1[1] + t1[2]
+        if use_turn:
+            s0 -= w_turn * _turn(R_hand, z0[3:6], z0[6:9])
+            s1 -= w_turn * _turn(R_hand, z[3:6], z[6:9])
+        if s1 >= s0:
+            Zout[row] = z[:9]
+            lr[row], lw[row], lg[row] = t1
+        else:
+            Zout[row] = z0[:9]
+            lr[row], lw[row], lg[row] = t0
+    return Zout, lr, lw, lg
