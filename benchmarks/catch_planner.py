@@ -12,9 +12,12 @@ pose, 1 restart, 50 iterations) finds a reachable grasp, or the IK (4 restarts, 
 iterations) reaches the planner's pose and that pose lies in the
 teacher's grasp region (a witness). ``ik_success``: among throws the planner calls catchable,
 the fraction whose planned pose the IK reaches within 1 cm and 10° (inside the joint limits)
-and which lies in the grasp region. Timings: the planner's median over 5 repetitions per
-throw (wall clock and CPU time of this process), the IK search's wall clock, both per throw on
-the same candidates in this run; ``speedup_vs_ik`` = median IK time / median planner time.
+and which lies in the grasp region. Timings: CPU time of this process (one BLAS thread; the
+machine is shared, so wall clock is reported beside it): the planner's median over 5
+repetitions per throw (after one call that loads its compiled kernels), the IK search's once
+per throw, both on the same candidates in this run; ``decision_ms_median`` is the planner's
+median CPU time, ``speedup_vs_ik`` = median IK CPU time / median planner CPU time (the
+``*_wall_*`` keys: the same in wall clock).
 
 Usage: ``python benchmarks/catch_planner.py [--throws N] [--json PATH] [--plot PATH]``
 (``PROBMP_QUICK=1``: 6 throws per object, smaller babbling).
@@ -67,7 +70,8 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
     lo, hi = Xdense.min(0), Xdense.max(0)
     c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
     throws = throws_toward(obj, n_throws, c - h, c + h, ROBOTS[robot_name][1], random_state=seed)
-    dec, truth, reach_ok, t_plan, t_cpu, t_ik, ik_only, region = [], [], [], [], [], [], [], []
+    dec, truth, reach_ok, t_plan, t_cpu, t_ik, t_ik_cpu, ik_only, region = [], [], [], [], [], [], [], [], []
+    planner.plan(*candidates(throws[0]), now=NOW, time_to_reach=TIME_TO_REACH)  # compiled kernels loaded
     for th in throws:
         t, s = candidates(th)
         wall, cpu = [], []
@@ -78,8 +82,9 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
             cpu.append(time.process_time() - c0)
         t_plan.append(np.median(wall))
         t_cpu.append(np.median(cpu))
-        w0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         res = search.search(t, s, now=NOW, time_to_reach=TIME_TO_REACH)
+        t_ik_cpu.append(time.process_time() - c0)
         t_ik.append(time.perf_counter() - w0)
         witness = None
         if plan.catchable:
@@ -103,10 +108,12 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
            "ik_success": float(np.mean(reach_ok)) if reach_ok else float("nan"),
            "ik_reached": float(np.mean(ik_only)) if ik_only else float("nan"),
            "in_grasp_region": float(np.mean(region)) if region else float("nan"),
-           "decision_ms_median": 1e3 * float(np.median(t_plan)),
-           "decision_cpu_ms_median": 1e3 * float(np.median(t_cpu)),
-           "ik_ms_median": 1e3 * float(np.median(t_ik)),
-           "speedup_vs_ik": float(np.median(t_ik) / np.median(t_plan))}
+           "decision_ms_median": 1e3 * float(np.median(t_cpu)),
+           "decision_wall_ms_median": 1e3 * float(np.median(t_plan)),
+           "ik_ms_median": 1e3 * float(np.median(t_ik_cpu)),
+           "ik_wall_ms_median": 1e3 * float(np.median(t_ik)),
+           "speedup_vs_ik": float(np.median(t_ik_cpu) / np.median(t_cpu)),
+           "speedup_vs_ik_wall": float(np.median(t_ik) / np.median(t_plan))}
     return out
 
 
@@ -238,14 +245,14 @@ def main(argv=None):
                       f"({r['false_accept_pose_only']:.3f}) | {r['bic']:.4g}")
             res["sizes"] = table
             res["bic_choice"] = best
-        print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | decision ms (cpu) | IK ms | speedup")
+        print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | decision cpu ms (wall) | IK cpu ms | speedup (wall)")
         for i, obj in enumerate(args.objects):
             r = run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed=100 + i, keep_grasp=args.keep_grasp,
                            verify_restarts=args.verify_restarts)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
-                  f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['decision_ms_median']:6.3f} ({r['decision_cpu_ms_median']:.3f}) | "
-                  f"{r['ik_ms_median']:7.0f} | {r['speedup_vs_ik']:.0f}x", flush=True)
+                  f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['decision_ms_median']:6.3f} ({r['decision_wall_ms_median']:.3f}) | "
+                  f"{r['ik_ms_median']:9.1f} | {r['speedup_vs_ik']:.1f}x ({r['speedup_vs_ik_wall']:.1f}x)", flush=True)
         results[robot_name] = res
         if robot_name == "icub" and args.plot:
             results["convergence"] = convergence(rs, args.plot)

@@ -13,10 +13,11 @@ numpy-call overheads instead of a few hundred:
   projected back onto poses, and the final three log densities (the seed kept where the steps
   did not improve it).
 
-A mixture is passed as ``means`` (K, d), ``linv`` (K, d, d) — the inverses of the lower
+A mixture is passed in a transposed layout, the component index last (the innermost loops
+run over components): ``means`` (d, K), ``linv`` (d, d, K) — the inverses of the lower
 Cholesky factors of the covariances (lower triangular) — and ``log_c`` (K,) = log π_k −
 Σ log diag L_k − d/2 log 2π; the refinement also takes the precisions (K, d, d) and the
-precision-weighted means (K, d).
+precision-weighted means (K, d) (component index first).
 """
 
 from __future__ import annotations
@@ -31,36 +32,31 @@ _CUT = -50.0  # log-terms this far below the largest are not exponentiated
 
 
 @njit(**_OPTS)
-def _log_terms(z, means, linv, log_c, out):
-    """out[k] = log π_k N(z; μ_k, Σ_k); returns max_k out[k]."""
-    K, d = means.shape
+def _log_terms(z, means_t, linv_t, log_c, out):
+    """out[k] = log π_k N(z; μ_k, Σ_k) for a mixture in the transposed layout (the component
+    index last, so that the innermost loops run over components); returns max_k out[k].
+    ``out`` is (d + 2, K) scratch; row 0 receives the terms."""
+    d, K = means_t.shape
+    diff = out[2:]
+    acc = out[1]
+    out = out[0]
+    for k in range(K):
+        out[k] = 0.0
+    for j in range(d):
+        zj = z[j]
+        for k in range(K):
+            diff[j, k] = zj - means_t[j, k]
+    for i in range(d):
+        for k in range(K):
+            acc[k] = 0.0
+        for j in range(i + 1):
+            for k in range(K):
+                acc[k] += linv_t[i, j, k] * diff[j, k]
+        for k in range(K):
+            out[k] += acc[k] * acc[k]
     best = -np.inf
     for k in range(K):
-        s = 0.0
-        for i in range(d):
-            acc = 0.0
-            for j in range(i + 1):
-                acc += linv[k, i, j] * (z[j] - means[k, j])
-            s += acc * acc
-        v = log_c[k] - 0.5 * s
-        out[k] = v
-        if v > best:
-            best = v
-    return best
-
-
-@njit(**_OPTS)
-def _log_terms3(z, means, linv, log_c, out):
-    """:func:`_log_terms` for d = 3, unrolled."""
-    best = -np.inf
-    for k in range(means.shape[0]):
-        a0 = z[0] - means[k, 0]
-        a1 = z[1] - means[k, 1]
-        a2 = z[2] - means[k, 2]
-        u0 = linv[k, 0, 0] * a0
-        u1 = linv[k, 1, 0] * a0 + linv[k, 1, 1] * a1
-        u2 = linv[k, 2, 0] * a0 + linv[k, 2, 1] * a1 + linv[k, 2, 2] * a2
-        v = log_c[k] - 0.5 * (u0 * u0 + u1 * u1 + u2 * u2)
+        v = log_c[k] - 0.5 * out[k]
         out[k] = v
         if v > best:
             best = v
@@ -69,31 +65,27 @@ def _log_terms3(z, means, linv, log_c, out):
 
 @njit(**_OPTS)
 def _log_density(z, means, linv, log_c, buf):
-    if means.shape[1] == 3:
-        m = _log_terms3(z, means, linv, log_c, buf)
-    else:
-        m = _log_terms(z, means, linv, log_c, buf)
+    m = _log_terms(z, means, linv, log_c, buf)
+    t = buf[0]
     tot = 0.0
-    for k in range(means.shape[0]):
-        if buf[k] - m > _CUT:  # exp(−50) < 2e-22: below the sum's (≥ 1) last bit
-            tot += math.exp(buf[k] - m)
+    for k in range(means.shape[1]):
+        if t[k] - m > _CUT:  # exp(−50) < 2e-22: below the sum's (≥ 1) last bit
+            tot += math.exp(t[k] - m)
     return m + math.log(tot)
 
 
 @njit(**_OPTS)
 def _responsibilities(z, means, linv, log_c, buf):
-    """buf <- the responsibilities γ_k of z."""
-    if means.shape[1] == 3:
-        m = _log_terms3(z, means, linv, log_c, buf)
-    else:
-        m = _log_terms(z, means, linv, log_c, buf)
+    """buf[0] <- the responsibilities γ_k of z (buf: (d + 2, K) scratch)."""
+    m = _log_terms(z, means, linv, log_c, buf)
+    t = buf[0]
     tot = 0.0
-    K = means.shape[0]
+    K = means.shape[1]
     for k in range(K):
-        buf[k] = math.exp(buf[k] - m) if buf[k] - m > _CUT else 0.0
-        tot += buf[k]
+        t[k] = math.exp(t[k] - m) if t[k] - m > _CUT else 0.0
+        tot += t[k]
     for k in range(K):
-        buf[k] /= tot
+        t[k] /= tot
 
 
 @njit(**_OPTS)
@@ -135,8 +127,8 @@ def seed_stage(R, p, g_rows, g_at_own, w_means, w_linv, w_logc, r_means, r_linv,
     pre = np.empty((n, Kg))
     sel = np.empty((n, Kg))
     best = np.empty(n)
-    wbuf = np.empty(w_means.shape[0])
-    rbuf = np.empty(r_means.shape[0])
+    wbuf = np.empty((w_means.shape[0] + 2, w_means.shape[1]))
+    rbuf = np.empty((r_means.shape[0] + 2, r_means.shape[1]))
     for i in range(n):
         bi = -np.inf
         for j in range(Kg):
@@ -230,8 +222,10 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
         Its three log densities.
     """
     m = Z.shape[0]
-    Kr, Kw, Kg = r_means.shape[0], w_means.shape[0], g_means.shape[0]
-    rbuf, wbuf, gbuf = np.empty(Kr), np.empty(Kw), np.empty(Kg)
+    Kr, Kw, Kg = r_means.shape[1], w_means.shape[1], g_means.shape[1]
+    rbuf = np.empty((r_means.shape[0] + 2, Kr))
+    wbuf = np.empty((w_means.shape[0] + 2, Kw))
+    gbuf = np.empty((g_means.shape[0] + 2, Kg))
     wpt, zo = np.empty(3), np.empty(9)
     Zout = np.empty((m, 9))
     lr, lw, lg = np.empty(m), np.empty(m), np.empty(m)
@@ -263,7 +257,7 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
             H[:] = 0.0
             h[:] = 0.0
             for k in range(Kr):
-                g = rbuf[k]
+                g = rbuf[0, k]
                 for i in range(9):
                     h[i] += g * r_pm[k, i]
                     for j in range(9):
@@ -271,7 +265,7 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
             H3[:] = 0.0
             h3[:] = 0.0
             for k in range(Kw):
-                g = wbuf[k]
+                g = wbuf[0, k]
                 for i in range(3):
                     h3[i] += g * w_pm[k, i]
                     for j in range(3):
@@ -292,7 +286,7 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
             Gs[:] = 0.0
             gs[:] = 0.0
             for k in range(Kg):
-                g = gbuf[k]
+                g = gbuf[0, k]
                 for i in range(9):
                     gs[i] += g * g_pm[k, i]
                     for j in range(9):

@@ -116,7 +116,9 @@ class _Mixture:
         K, d = self.means.shape
         L = np.linalg.cholesky(gmm.covariances_)
         Linv = np.linalg.inv(L)
-        self.linv = np.ascontiguousarray(np.tril(Linv))  # lower triangular (the compiled kernels use it)
+        # the compiled kernels' layout: component index last; L⁻¹ lower triangular
+        self.means_t = np.ascontiguousarray(self.means.T)
+        self.linv_t = np.ascontiguousarray(np.tril(Linv).transpose(1, 2, 0))
         # all whitening maps stacked: L_k⁻¹ (z − μ_k) = (z @ Wᵀ)_k − L_k⁻¹ μ_k, one GEMM for all k
         self.white_stack_T = np.ascontiguousarray(Linv.reshape(K * d, d).T)  # (d, K·d)
         self.white_offsets = np.einsum("kij,kj->ki", Linv, self.means).reshape(K * d)
@@ -312,8 +314,8 @@ class CatchPlanner:
             from robots import _catch_planner_kernels as kern
 
             r, w, g = self._r, self._w, self._g
-            keep, sc, rank, Zs = kern.seed_stage(R, p, self._g_rows, self._g_at_own, w.means, w.linv, w.log_c,
-                                                 r.means, r.linv, r.log_c, self.n_times or idx.size, self.n_seeds,
+            keep, sc, rank, Zs = kern.seed_stage(R, p, self._g_rows, self._g_at_own, w.means_t, w.linv_t, w.log_c,
+                                                 r.means_t, r.linv_t, r.log_c, self.n_times or idx.size, self.n_seeds,
                                                  R_hand if use_turn else np.eye(3), w_turn, use_turn)
         else:
             keep, sc, rank, Zs = self._seed_stage(R, p, R_hand, w_turn)
@@ -322,9 +324,9 @@ class CatchPlanner:
         # stage 2: refine the best times
         top = np.argsort(-rank, kind="stable")[:min(self.n_refine, idx.size)]
         if self.compiled:
-            Z, lr, lw, lg = kern.refine(Zs[top], R[top], p[top], self._c, r.means, r.linv, r.log_c, r.precisions,
-                                        r.prec_means, w.means, w.linv, w.log_c, w.precisions, w.prec_means,
-                                        g.means, g.linv, g.log_c, g.precisions, g.prec_means, self.n_iter,
+            Z, lr, lw, lg = kern.refine(Zs[top], R[top], p[top], self._c, r.means_t, r.linv_t, r.log_c, r.precisions,
+                                        r.prec_means, w.means_t, w.linv_t, w.log_c, w.precisions, w.prec_means,
+                                        g.means_t, g.linv_t, g.log_c, g.precisions, g.prec_means, self.n_iter,
                                         R_hand if use_turn else np.eye(3), w_turn, use_turn)
         else:
             Z, lr, lw, lg = self._refine(Zs[top], R[top], p[top], R_hand, w_turn)
