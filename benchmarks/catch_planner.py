@@ -12,7 +12,10 @@ pose, 1 restart, 50 iterations) finds a reachable grasp, or the IK (4 restarts, 
 iterations) reaches the planner's pose and that pose lies in the
 teacher's grasp region (a witness). ``ik_success``: among throws the planner calls catchable,
 the fraction whose planned pose the IK reaches within 1 cm and 10° (inside the joint limits)
-and which lies in the grasp region. Timings: CPU time of this process (one BLAS thread; the
+and which lies in the grasp region. The planner prunes to the ``--n-times`` (12) best candidate
+times by the wrist-centre and graspable terms before the 9-D term; ``same_as_unpruned``: the
+fraction of throws where its decision and catch time equal those of ``CatchPlanner`` on all
+times. Timings: CPU time of this process (one BLAS thread; the
 machine is shared, so wall clock is reported beside it): the planner's median over 5
 repetitions per throw (after one call that loads its compiled kernels), the IK search's once
 per throw, both on the same candidates in this run; ``decision_ms_median`` is the planner's
@@ -61,16 +64,17 @@ def size_table(robot, chain, n_samples, X_out, rng_seed=0):
     return rows
 
 
-def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp, verify_restarts):
+def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp, verify_restarts, n_times):
     gs = GraspableSpace(obj, keep=keep_grasp, random_state=0).fit()
-    planner = CatchPlanner(rs, gs)
+    planner = CatchPlanner(rs, gs, n_times=n_times)
+    unpruned = CatchPlanner(rs, gs)  # all candidate times: the pruning's check
     grasps = grasp_demonstrations(obj, 8, random_state=1000 + seed)
     search = IKCatchSearch(rob, grasps, Qb, Xb, reach_positions=Xdense, restarts=1, max_iter=50)
     verify = IKCatchSearch(rob, grasps, Qb, Xb, restarts=verify_restarts, max_iter=100)
     lo, hi = Xdense.min(0), Xdense.max(0)
     c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
     throws = throws_toward(obj, n_throws, c - h, c + h, ROBOTS[robot_name][1], random_state=seed)
-    dec, truth, reach_ok, t_plan, t_cpu, t_ik, t_ik_cpu, ik_only, region = [], [], [], [], [], [], [], [], []
+    dec, truth, reach_ok, t_plan, t_cpu, t_ik, t_ik_cpu, ik_only, region, same = [], [], [], [], [], [], [], [], [], []
     planner.plan(*candidates(throws[0]), now=NOW, time_to_reach=TIME_TO_REACH)  # compiled kernels loaded
     for th in throws:
         t, s = candidates(th)
@@ -99,6 +103,8 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
             ik_only.append(bool(info.success))
             region.append(in_region)
         dec.append(plan.catchable)
+        full = unpruned.plan(t, s, now=NOW, time_to_reach=TIME_TO_REACH)
+        same.append(full.catchable == plan.catchable and full.index == plan.index)
         truth.append(res.catchable or bool(witness))
     dec, truth = np.array(dec), np.array(truth)
     tp = int((dec & truth).sum())
@@ -108,6 +114,7 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
            "ik_success": float(np.mean(reach_ok)) if reach_ok else float("nan"),
            "ik_reached": float(np.mean(ik_only)) if ik_only else float("nan"),
            "in_grasp_region": float(np.mean(region)) if region else float("nan"),
+           "same_as_unpruned": float(np.mean(same)),
            "decision_ms_median": 1e3 * float(np.median(t_cpu)),
            "decision_wall_ms_median": 1e3 * float(np.median(t_plan)),
            "ik_ms_median": 1e3 * float(np.median(t_ik_cpu)),
@@ -205,6 +212,9 @@ def main(argv=None):
                         help="decision threshold: held-out demonstrated grasps it keeps (default 0.95)")
     parser.add_argument("--verify-restarts", type=int, default=4,
                         help="restarts of the IK that checks the planner's pose (100 iterations each; default 4)")
+    parser.add_argument("--n-times", type=int, default=12,
+                        help="CatchPlanner's n_times: candidate times whose 9-D reachable term is evaluated, "
+                             "the best by the wrist-centre and graspable terms (default 12; 0: all)")
     parser.add_argument("--convergence-only", action="store_true", help="only the tracker-update run (iCub)")
     parser.add_argument("--json", metavar="PATH")
     parser.add_argument("--plot", metavar="PATH", default="catch_convergence.png")
@@ -215,7 +225,8 @@ def main(argv=None):
     results = {"settings": {"throws_per_object": n_throws, "candidate_times": N_CANDIDATES, "now": NOW,
                             "time_to_reach": TIME_TO_REACH, "babbling": n_babble,
                             "keep_reach": args.keep_reach, "reachable_components": args.components,
-                            "wrist_components": args.wrist_components, "keep_grasp": args.keep_grasp}}
+                            "wrist_components": args.wrist_components, "keep_grasp": args.keep_grasp,
+                            "n_times": args.n_times or None}}
     from robots.plant import load
 
     if args.convergence_only:
@@ -245,13 +256,13 @@ def main(argv=None):
                       f"({r['false_accept_pose_only']:.3f}) | {r['bic']:.4g}")
             res["sizes"] = table
             res["bic_choice"] = best
-        print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | decision cpu ms (wall) | IK cpu ms | speedup (wall)")
+        print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | same as unpruned | decision cpu ms (wall) | IK cpu ms | speedup (wall)")
         for i, obj in enumerate(args.objects):
             r = run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed=100 + i, keep_grasp=args.keep_grasp,
-                           verify_restarts=args.verify_restarts)
+                           verify_restarts=args.verify_restarts, n_times=args.n_times or None)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
-                  f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['decision_ms_median']:6.3f} ({r['decision_wall_ms_median']:.3f}) | "
+                  f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['same_as_unpruned']:5.3f} | {r['decision_ms_median']:6.3f} ({r['decision_wall_ms_median']:.3f}) | "
                   f"{r['ik_ms_median']:9.1f} | {r['speedup_vs_ik']:.1f}x ({r['speedup_vs_ik_wall']:.1f}x)", flush=True)
         results[robot_name] = res
         if robot_name == "icub" and args.plot:

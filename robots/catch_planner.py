@@ -237,7 +237,7 @@ class CatchPlanner:
             n = np.sqrt(np.einsum("ij,ij->i", q, q))
             if np.abs(n - 1.0).max() > 1e-3:
                 raise ValueError("object_poses: orientations must be unit quaternions (|q| = 1 within 1e-3)")
-            R, p = quat_to_matrix(q / n[:, None]), X[:, :3]
+            R, p = quat_to_matrix(q / n[:, None], check=False), X[:, :3]  # finite, unit: checked above
         else:
             raise ValueError(f"object_poses must be ({t.size}, 4, 4) poses or ({t.size}, >=7) states "
                              f"(position, quaternion w x y z, ...), got shape {X.shape}")
@@ -257,6 +257,8 @@ class CatchPlanner:
     @staticmethod
     def _check_turn(hand_pose, turn_weight):
         """(R_hand (3, 3) or None, turn_weight float): None when the turn term is off."""
+        if hand_pose is None and type(turn_weight) is float and turn_weight == 0.0:
+            return None, 0.0  # the default, valid: the plan's common path skips the checks
         w = check_float(turn_weight, "turn_weight", minimum=0.0)
         if hand_pose is None:
             return None, w
