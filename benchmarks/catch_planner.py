@@ -20,7 +20,13 @@ machine is shared, so wall clock is reported beside it): the planner's median ov
 repetitions per throw (after one call that loads its compiled kernels), the IK search's once
 per throw, both on the same candidates in this run; ``decision_ms_median`` is the planner's
 median CPU time, ``speedup_vs_ik`` = median IK CPU time / median planner CPU time (the
-``*_wall_*`` keys: the same in wall clock).
+``*_wall_*`` keys: the same in wall clock). That IK search skips, without IK, grasp targets
+farther than 3 cm from every hand position of a dense babbling (a k-d tree: itself a
+reachability model) and stops at the first success; ``speedup_vs_ik_plain`` is the ratio
+against the same search without that pre-filter (DLS IK at every sampled grasp pose until
+the first success, as the issue describes the baseline), timed on the first
+``--plain-ik-throws`` (20) throws per object (``ik_plain_same_decision``: the fraction where it
+decides as the pre-filtered search).
 
 Usage: ``python benchmarks/catch_planner.py [--throws N] [--json PATH] [--plot PATH]``
 (``PROBMP_QUICK=1``: 6 throws per object, smaller babbling).
@@ -64,17 +70,20 @@ def size_table(robot, chain, n_samples, X_out, rng_seed=0):
     return rows
 
 
-def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp, verify_restarts, n_times):
+def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp, verify_restarts, n_times,
+               n_plain):
     gs = GraspableSpace(obj, keep=keep_grasp, random_state=0).fit()
     planner = CatchPlanner(rs, gs, n_times=n_times)
     unpruned = CatchPlanner(rs, gs)  # all candidate times: the pruning's check
     grasps = grasp_demonstrations(obj, 8, random_state=1000 + seed)
     search = IKCatchSearch(rob, grasps, Qb, Xb, reach_positions=Xdense, restarts=1, max_iter=50)
+    plain = IKCatchSearch(rob, grasps, Qb, Xb, restarts=1, max_iter=50)  # no reach pre-filter
     verify = IKCatchSearch(rob, grasps, Qb, Xb, restarts=verify_restarts, max_iter=100)
     lo, hi = Xdense.min(0), Xdense.max(0)
     c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
     throws = throws_toward(obj, n_throws, c - h, c + h, ROBOTS[robot_name][1], random_state=seed)
     dec, truth, reach_ok, t_plan, t_cpu, t_ik, t_ik_cpu, ik_only, region, same = [], [], [], [], [], [], [], [], [], []
+    t_plain, plain_same = [], []
     planner.plan(*candidates(throws[0]), now=NOW, time_to_reach=TIME_TO_REACH)  # compiled kernels loaded
     for th in throws:
         t, s = candidates(th)
@@ -90,6 +99,11 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
         res = search.search(t, s, now=NOW, time_to_reach=TIME_TO_REACH)
         t_ik_cpu.append(time.process_time() - c0)
         t_ik.append(time.perf_counter() - w0)
+        if len(t_plain) < n_plain:
+            c0 = time.process_time()
+            res_plain = plain.search(t, s, now=NOW, time_to_reach=TIME_TO_REACH)
+            t_plain.append(time.process_time() - c0)
+            plain_same.append(res_plain.catchable == res.catchable)
         witness = None
         if plan.catchable:
             _, info = verify.reach(plan.hand_pose)
@@ -120,7 +134,12 @@ def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_gr
            "ik_ms_median": 1e3 * float(np.median(t_ik_cpu)),
            "ik_wall_ms_median": 1e3 * float(np.median(t_ik)),
            "speedup_vs_ik": float(np.median(t_ik_cpu) / np.median(t_cpu)),
-           "speedup_vs_ik_wall": float(np.median(t_ik) / np.median(t_plan))}
+           "speedup_vs_ik_wall": float(np.median(t_ik) / np.median(t_plan)),
+           "ik_plain_throws": len(t_plain)}
+    if t_plain:
+        m = 1e3 * float(np.median(t_plain))
+        out.update(ik_plain_ms_median=m, speedup_vs_ik_plain=m / out["decision_ms_median"],
+                   ik_plain_same_decision=float(np.mean(plain_same)))
     return out
 
 
@@ -212,6 +231,10 @@ def main(argv=None):
                         help="decision threshold: held-out demonstrated grasps it keeps (default 0.95)")
     parser.add_argument("--verify-restarts", type=int, default=4,
                         help="restarts of the IK that checks the planner's pose (100 iterations each; default 4)")
+    parser.add_argument("--babbling", type=int, default=None,
+                        help="motor-babbling samples the reachable spaces are fitted on (default 20000; quick: 8000)")
+    parser.add_argument("--plain-ik-throws", type=int, default=20,
+                        help="throws per object on which the IK search without its reach pre-filter is timed (default 20)")
     parser.add_argument("--n-times", type=int, default=12,
                         help="CatchPlanner's n_times: candidate times whose 9-D reachable term is evaluated, "
                              "the best by the wrist-centre and graspable terms (default 12; 0: all)")
@@ -221,7 +244,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     quick = quick_mode()
     n_throws = args.throws or (6 if quick else 200)
-    n_babble = 8000 if quick else 20000
+    n_babble = args.babbling or (8000 if quick else 20000)
     results = {"settings": {"throws_per_object": n_throws, "candidate_times": N_CANDIDATES, "now": NOW,
                             "time_to_reach": TIME_TO_REACH, "babbling": n_babble,
                             "keep_reach": args.keep_reach, "reachable_components": args.components,
@@ -256,14 +279,16 @@ def main(argv=None):
                       f"({r['false_accept_pose_only']:.3f}) | {r['bic']:.4g}")
             res["sizes"] = table
             res["bic_choice"] = best
-        print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | same as unpruned | decision cpu ms (wall) | IK cpu ms | speedup (wall)")
+        print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | same as unpruned | decision cpu ms (wall) | IK cpu ms | speedup (wall) | IK no pre-filter cpu ms | speedup")
         for i, obj in enumerate(args.objects):
             r = run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed=100 + i, keep_grasp=args.keep_grasp,
-                           verify_restarts=args.verify_restarts, n_times=args.n_times or None)
+                           verify_restarts=args.verify_restarts, n_times=args.n_times or None,
+                           n_plain=args.plain_ik_throws)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
                   f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['same_as_unpruned']:5.3f} | {r['decision_ms_median']:6.3f} ({r['decision_wall_ms_median']:.3f}) | "
-                  f"{r['ik_ms_median']:9.1f} | {r['speedup_vs_ik']:.1f}x ({r['speedup_vs_ik_wall']:.1f}x)", flush=True)
+                  f"{r['ik_ms_median']:9.1f} | {r['speedup_vs_ik']:.1f}x ({r['speedup_vs_ik_wall']:.1f}x) | "
+                  f"{r.get('ik_plain_ms_median', float('nan')):9.1f} | {r.get('speedup_vs_ik_plain', float('nan')):.0f}x", flush=True)
         results[robot_name] = res
         if robot_name == "icub" and args.plot:
             results["convergence"] = convergence(rs, args.plot)
