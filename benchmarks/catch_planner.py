@@ -71,8 +71,8 @@ def size_table(robot, chain, n_samples, X_out, rng_seed=0):
 
 
 def run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp, verify_restarts, n_times,
-               n_plain):
-    gs = GraspableSpace(obj, keep=keep_grasp, random_state=0).fit()
+               n_plain, grasp_components):
+    gs = GraspableSpace(obj, n_components=grasp_components, keep=keep_grasp, random_state=0).fit()
     planner = CatchPlanner(rs, gs, n_times=n_times)
     unpruned = CatchPlanner(rs, gs)  # all candidate times: the pruning's check
     grasps = grasp_demonstrations(obj, 8, random_state=1000 + seed)
@@ -227,6 +227,8 @@ def main(argv=None):
                         help="Gaussians of the reachable space's wrist-centre mixture (default 20)")
     parser.add_argument("--keep-reach", type=float, default=0.9,
                         help="decision thresholds: held-out reachable poses (and wrist centres) they keep (default 0.9)")
+    parser.add_argument("--grasp-components", type=int, default=12,
+                        help="Gaussians of each graspable space (default 12)")
     parser.add_argument("--keep-grasp", type=float, default=0.95,
                         help="decision threshold: held-out demonstrated grasps it keeps (default 0.95)")
     parser.add_argument("--verify-restarts", type=int, default=4,
@@ -249,7 +251,7 @@ def main(argv=None):
                             "time_to_reach": TIME_TO_REACH, "babbling": n_babble,
                             "keep_reach": args.keep_reach, "reachable_components": args.components,
                             "wrist_components": args.wrist_components, "keep_grasp": args.keep_grasp,
-                            "n_times": args.n_times or None}}
+                            "n_times": args.n_times or None, "grasp_components": args.grasp_components}}
     from robots.plant import load
 
     if args.convergence_only:
@@ -283,7 +285,7 @@ def main(argv=None):
         for i, obj in enumerate(args.objects):
             r = run_object(robot_name, rob, rs, obj, n_throws, Qb, Xb, Xdense, seed=100 + i, keep_grasp=args.keep_grasp,
                            verify_restarts=args.verify_restarts, n_times=args.n_times or None,
-                           n_plain=args.plain_ik_throws)
+                           n_plain=args.plain_ik_throws, grasp_components=args.grasp_components)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
                   f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['same_as_unpruned']:5.3f} | {r['decision_ms_median']:6.3f} ({r['decision_wall_ms_median']:.3f}) | "
