@@ -64,8 +64,28 @@ def _log_terms(z, means_t, linv_t, log_c, out):
 
 
 @njit(**_OPTS)
+def _log_terms3(z, means_t, linv_t, log_c, out):
+    """:func:`_log_terms` for d = 3, unrolled (one pass over the components)."""
+    t = out[0]
+    z0, z1, z2 = z[0], z[1], z[2]
+    best = -np.inf
+    for k in range(means_t.shape[1]):
+        a0 = z0 - means_t[0, k]
+        a1 = z1 - means_t[1, k]
+        a2 = z2 - means_t[2, k]
+        u0 = linv_t[0, 0, k] * a0
+        u1 = linv_t[1, 0, k] * a0 + linv_t[1, 1, k] * a1
+        u2 = linv_t[2, 0, k] * a0 + linv_t[2, 1, k] * a1 + linv_t[2, 2, k] * a2
+        v = log_c[k] - 0.5 * (u0 * u0 + u1 * u1 + u2 * u2)
+        t[k] = v
+        if v > best:
+            best = v
+    return best
+
+
+@njit(**_OPTS)
 def _log_density(z, means, linv, log_c, buf):
-    m = _log_terms(z, means, linv, log_c, buf)
+    m = _log_terms3(z, means, linv, log_c, buf) if means.shape[0] == 3 else _log_terms(z, means, linv, log_c, buf)
     t = buf[0]
     tot = 0.0
     for k in range(means.shape[1]):
@@ -77,7 +97,7 @@ def _log_density(z, means, linv, log_c, buf):
 @njit(**_OPTS)
 def _responsibilities(z, means, linv, log_c, buf):
     """buf[0] <- the responsibilities γ_k of z (buf: (d + 2, K) scratch)."""
-    m = _log_terms(z, means, linv, log_c, buf)
+    m = _log_terms3(z, means, linv, log_c, buf) if means.shape[0] == 3 else _log_terms(z, means, linv, log_c, buf)
     t = buf[0]
     tot = 0.0
     K = means.shape[1]
