@@ -17,15 +17,20 @@ optimiser:
 
 1. **seeds**, for all candidate times at once: every graspable component mean, made a pose
    in the object frame once, carried to the world at t (rotation and wrist centre by one
-   batched product; its graspable term is precomputed); the wrist term of all T·K_g seeds and
-   the 9-D term of the ``n_seeds`` best of each time are batched evaluations; the best seed
-   of each time scores it;
+   batched product; its graspable term is precomputed); the wrist term of all T·K_g seeds;
+   the ``n_times`` best times by their best seed's wrist + graspable term are kept (the
+   cheap 3-D term prunes before any 9-D evaluation); the 9-D term of the ``n_seeds`` best
+   seeds of each kept time; the best seed of each kept time scores it;
 2. **refinement** of the ``n_refine`` best times by ``n_iter`` fixed-point (mean-shift) steps
    of the product of the three mixtures, z ← (Σ_k γ_k Λ_k)⁻¹ Σ_k γ_k Λ_k μ_k over the
    reachable components, the wrist components (linear in z once the approach axis is frozen
    for the step) and the transformed graspable ones (γ the responsibilities), each step
    followed by the Gram–Schmidt projection back onto poses (the seed is kept where the
    projected steps did not improve it).
+
+Both stages run in compiled kernels (:mod:`robots._catch_planner_kernels`, loops over scalars:
+a plan costs a few numpy calls instead of a few hundred); ``compiled=False`` runs the numpy
+reference written here, which the tests compare them with.
 
 The best refined pose is the catch; the object is **catchable** when that pose passes the
 three calibrated thresholds (pose, wrist centre, grasp) and its time is reachable in time:
@@ -46,7 +51,7 @@ import numpy as np
 
 from probmp.io import pack, register, unpack
 from probmp.rotations import quat_to_matrix
-from probmp.validation import check_array, check_fitted, check_int, check_positive
+from probmp.validation import check_array, check_fitted, check_float, check_int, check_positive
 from robots.workspace import GraspableSpace, ReachableSpace, check_poses, features_to_poses, poses_to_features
 
 __all__ = ["CatchPlan", "CatchPlanner", "IKCatchSearch", "IKCatchResult", "throws_toward"]
@@ -72,9 +77,13 @@ class CatchPlan:
         log p_R + log p_W: the reachable space's 9-D and wrist-centre log densities.
     grasp_log_likelihood : float
     candidate_scores : ndarray (T,)
-        The best seed score per candidate time (−inf where excluded by the time to reach).
+        The best seed score per candidate time (−inf where excluded by the time to reach or
+        pruned by ``n_times``).
     wrist_log_likelihood : float
         log p_W alone.
+    turn_angle : float
+        Rotation angle [rad] between the current hand orientation (``plan``'s ``hand_pose``)
+        and the catch's; NaN when no hand pose was given or no candidate is feasible.
     """
 
     catchable: bool
@@ -86,6 +95,17 @@ class CatchPlan:
     grasp_log_likelihood: float
     candidate_scores: np.ndarray
     wrist_log_likelihood: float = float("nan")
+    turn_angle: float = float("nan")
+
+
+def _turn_angles(R_hand, ex, ey):
+    """Rotation angles [rad] between R_hand (3, 3) and the frames with axes ex, ey (…, 3) (ez = ex × ey).
+
+    trace(R_handᵀ R) = Σ_i e_i^hand · e_i, angle = arccos((trace − 1) / 2).
+    """
+    ez = np.cross(ex, ey)
+    tr = ex @ R_hand[:, 0] + ey @ R_hand[:, 1] + ez @ R_hand[:, 2]
+    return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))
 
 
 class _Mixture:
@@ -96,15 +116,18 @@ class _Mixture:
         K, d = self.means.shape
         L = np.linalg.cholesky(gmm.covariances_)
         Linv = np.linalg.inv(L)
+        # the compiled kernels' layout: component index last; L⁻¹ lower triangular
+        self.means_t = np.ascontiguousarray(self.means.T)
+        self.linv_t = np.ascontiguousarray(np.tril(Linv).transpose(1, 2, 0))
         # all whitening maps stacked: L_k⁻¹ (z − μ_k) = (z @ Wᵀ)_k − L_k⁻¹ μ_k, one GEMM for all k
         self.white_stack_T = np.ascontiguousarray(Linv.reshape(K * d, d).T)  # (d, K·d)
         self.white_offsets = np.einsum("kij,kj->ki", Linv, self.means).reshape(K * d)
         # −½ × the block sums of the squared whitened coordinates, as one more GEMM (a numpy
         # reduction over a short last axis is several times slower)
         self.block_sum = np.kron(np.eye(K), np.full((d, 1), -0.5))  # (K·d, K)
-        self.precisions = np.einsum("kji,kjl->kil", Linv, Linv)
+        self.precisions = np.ascontiguousarray(np.einsum("kji,kjl->kil", Linv, Linv))
         self.precisions_flat = np.ascontiguousarray(self.precisions.reshape(K, d * d))
-        self.prec_means = np.einsum("kij,kj->ki", self.precisions, self.means)
+        self.prec_means = np.ascontiguousarray(np.einsum("kij,kj->ki", self.precisions, self.means))
         self.log_c = np.log(gmm.weights_) - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 0.5 * d * _LOG_2PI
 
     def log_terms(self, Z):
@@ -149,6 +172,11 @@ class CatchPlanner:
         Seeds per candidate time whose 9-D reachable density is evaluated: the best by the
         wrist-centre and graspable terms (all of them when ``n_seeds`` ≥ the graspable
         components).
+    n_times : int or None
+        Candidate times whose 9-D term is evaluated: the best by their best seed's wrist-centre
+        and graspable terms (None: all). The others keep ``candidate_scores`` −inf.
+    compiled : bool
+        Run the compiled kernels (default) or the numpy reference (same results to ~1e-12).
 
     Notes
     -----
@@ -156,7 +184,8 @@ class CatchPlanner:
     gives the method.
     """
 
-    def __init__(self, reachable, graspable, n_refine: int = 3, n_iter: int = 2, n_seeds: int = 12):
+    def __init__(self, reachable, graspable, n_refine: int = 3, n_iter: int = 2, n_seeds: int = 12,
+                 n_times: int | None = None, compiled: bool = True):
         if not isinstance(reachable, ReachableSpace):
             raise TypeError(f"reachable must be a ReachableSpace, got {type(reachable).__name__}")
         if not isinstance(graspable, GraspableSpace):
@@ -168,6 +197,10 @@ class CatchPlanner:
         self.n_refine = check_int(n_refine, "n_refine", minimum=1)
         self.n_iter = check_int(n_iter, "n_iter", minimum=0)
         self.n_seeds = check_int(n_seeds, "n_seeds", minimum=1)
+        self.n_times = None if n_times is None else check_int(n_times, "n_times", minimum=1)
+        if not isinstance(compiled, (bool, np.bool_)):
+            raise TypeError(f"compiled must be a bool, got {type(compiled).__name__}")
+        self.compiled = bool(compiled)
         self._r = _Mixture(reachable.gmm_)
         self._w = _Mixture(reachable.wrist_gmm_)
         self._c = np.array(reachable.wrist_offset_, float)
@@ -204,7 +237,7 @@ class CatchPlanner:
             n = np.sqrt(np.einsum("ij,ij->i", q, q))
             if np.abs(n - 1.0).max() > 1e-3:
                 raise ValueError("object_poses: orientations must be unit quaternions (|q| = 1 within 1e-3)")
-            R, p = quat_to_matrix(q / n[:, None]), X[:, :3]
+            R, p = quat_to_matrix(q / n[:, None], check=False), X[:, :3]  # finite, unit: checked above
         else:
             raise ValueError(f"object_poses must be ({t.size}, 4, 4) poses or ({t.size}, >=7) states "
                              f"(position, quaternion w x y z, ...), got shape {X.shape}")
@@ -221,8 +254,23 @@ class CatchPlanner:
                 raise ValueError(f"time_to_reach must be a number >= 0 or a callable, got {time_to_reach!r}")
         return t, R, p, (t - now) >= ttr
 
+    @staticmethod
+    def _check_turn(hand_pose, turn_weight):
+        """(R_hand (3, 3) or None, turn_weight float): None when the turn term is off."""
+        if hand_pose is None and type(turn_weight) is float and turn_weight == 0.0:
+            return None, 0.0  # the default, valid: the plan's common path skips the checks
+        w = check_float(turn_weight, "turn_weight", minimum=0.0)
+        if hand_pose is None:
+            return None, w
+        H = check_array(hand_pose, "hand_pose")
+        if H.shape != (4, 4):
+            raise ValueError(f"hand_pose must be one (4, 4) homogeneous pose or None, got shape {H.shape}")
+        H = check_poses(H, "hand_pose", tol=1e-4)[0]
+        return (H[:3, :3] if w > 0 else None), w
+
     # ------------------------------------------------------------ the planner
-    def plan(self, times, object_poses, now: float = 0.0, time_to_reach=0.0) -> CatchPlan:
+    def plan(self, times, object_poses, now: float = 0.0, time_to_reach=0.0, hand_pose=None,
+             turn_weight: float = 0.0) -> CatchPlan:
         """Best catch (time, hand pose, score) along a predicted trajectory, and whether it is catchable.
 
         Parameters
@@ -239,45 +287,104 @@ class CatchPlanner:
         time_to_reach : float or callable
             Seconds the arm needs to get there: a number, or ``f(positions (T, 3)) -> (T,)``;
             candidate times t with t − now < time_to_reach are excluded.
+        hand_pose : array_like (4, 4), optional
+            The hand's current pose in the world (closed-loop re-planning). With
+            ``turn_weight`` > 0, candidates are penalised by how far the hand must turn.
+        turn_weight : float
+            Score penalty per radian of rotation angle between ``hand_pose``'s orientation and
+            a candidate's (≥ 0), subtracted in the choice of each time's seed, in the ranking
+            of the times to refine, in the refinement's seed-or-step choice and in the final
+            pick. Many grasps are equivalent up to a turn about the object's axis; the penalty
+            makes re-planning keep the one nearest the hand. 0 or ``hand_pose`` None: no
+            penalty (the plan is bit-identical to one without these arguments). The reported
+            scores (``score``, ``candidate_scores``) stay the log densities, without the penalty.
 
         Returns
         -------
         CatchPlan
         """
         t, R, p, feasible = self._check_inputs(times, object_poses, now, time_to_reach)
+        R_hand, w_turn = self._check_turn(hand_pose, turn_weight)
         scores = np.full(t.size, -np.inf)
         idx = np.flatnonzero(feasible)
         if idx.size == 0:
             nan = np.full((4, 4), np.nan)
             return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
         R, p = R[idx], p[idx]
-        n, Kg = idx.size, len(self._g.means)
-        # stage 1: seeds (the graspable means carried to the world at every candidate time):
-        # rows (p, R e_x, R e_y, w) of every mean, rotated by R_t in one batched product
+        use_turn = R_hand is not None
+        if self.compiled:
+            from robots import _catch_planner_kernels as kern
+
+            r, w, g = self._r, self._w, self._g
+            keep, sc, rank, Zs = kern.seed_stage(R, p, self._g_rows, self._g_at_own, w.means_t, w.linv_t, w.log_c,
+                                                 r.means_t, r.linv_t, r.log_c, self.n_times or idx.size, self.n_seeds,
+                                                 R_hand if use_turn else np.eye(3), w_turn, use_turn)
+        else:
+            keep, sc, rank, Zs = self._seed_stage(R, p, R_hand, w_turn)
+        idx, R, p = idx[keep], R[keep], p[keep]
+        scores[idx] = sc
+        # stage 2: refine the best times
+        top = np.argsort(-rank, kind="stable")[:min(self.n_refine, idx.size)]
+        if self.compiled:
+            Z, lr, lw, lg = kern.refine(Zs[top], R[top], p[top], self._c, r.means_t, r.linv_t, r.log_c, r.precisions,
+                                        r.prec_means, w.means_t, w.linv_t, w.log_c, w.precisions, w.prec_means,
+                                        g.means_t, g.linv_t, g.log_c, g.precisions, g.prec_means, self.n_iter,
+                                        R_hand if use_turn else np.eye(3), w_turn, use_turn)
+        else:
+            Z, lr, lw, lg = self._refine(Zs[top], R[top], p[top], R_hand, w_turn)
+        total = lr + lw + lg
+        ang = _turn_angles(R_hand, Z[:, 3:6], Z[:, 6:9]) if R_hand is not None else None
+        sel = total - w_turn * ang if ang is not None else total
+        ok = (lr >= self.reachable.threshold_) & (lw >= self.reachable.wrist_threshold_) & (lg >= self.graspable.threshold_)
+        pick = int(np.argmax(np.where(ok, sel, -np.inf))) if ok.any() else int(np.argmax(sel))
+        k = int(idx[top[pick]])
+        z = Z[pick]  # already a pose's features (projected)
+        pose = np.eye(4)
+        pose[:3, 0], pose[:3, 1], pose[:3, 3] = z[3:6], z[6:9], z[:3]
+        pose[:3, 2] = (z[4] * z[8] - z[5] * z[7], z[5] * z[6] - z[3] * z[8], z[3] * z[7] - z[4] * z[6])
+        if hand_pose is None:
+            angle = float("nan")
+        elif ang is not None:
+            angle = float(ang[pick])
+        else:
+            H = np.asarray(hand_pose, float)[:3, :3]
+            angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
+        return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick] + lw[pick]),
+                         float(lg[pick]), scores, float(lw[pick]), angle)
+
+    def _seed_stage(self, R, p, R_hand, w_turn):
+        """Stage 1 (numpy reference of :func:`robots._catch_planner_kernels.seed_stage`).
+
+        Returns the kept times (ascending indices into R, p), their best seed's score, its
+        score minus the turn penalty, and its features (n_kept, 9).
+        """
+        n, Kg = len(R), len(self._g.means)
+        # the graspable means carried to the world at every candidate time: rows
+        # (p, R e_x, R e_y, w) of every mean, rotated by R_t in one batched product
         A = np.matmul(self._g_rows_flat, R.transpose(0, 2, 1)).reshape(n, Kg, 4, 3)
         A[:, :, 0] += p[:, None]
         A[:, :, 3] += p[:, None]
         A = A.reshape(n * Kg, 12)
         pre = self._w.log_density(A[:, 9:]).reshape(n, Kg) + self._g_at_own
-        # the 9-D term for the best seeds of each time by the wrist and grasp terms
+        turn = np.zeros((n, Kg))
+        if R_hand is not None:  # the turn penalty of every seed
+            turn = w_turn * _turn_angles(R_hand, A[:, 3:6], A[:, 6:9]).reshape(n, Kg)
+        pre_sel = pre - turn
+        # prune the times by their best seed's wrist and grasp terms (no 9-D evaluation yet)
+        keep = np.arange(n)
+        if self.n_times is not None and self.n_times < n:
+            keep = np.sort(np.argsort(-pre_sel.max(1), kind="stable")[:self.n_times])
+        A = A.reshape(n, Kg, 12)[keep]
+        pre, pre_sel, turn, n = pre[keep], pre_sel[keep], turn[keep], keep.size
+        # the 9-D term for the best seeds of each kept time by the wrist and grasp terms
         k = min(self.n_seeds, Kg)
-        cols = np.argpartition(-pre, k - 1, axis=1)[:, :k] if k < Kg else np.broadcast_to(np.arange(Kg), (n, Kg))
-        rows = (np.arange(n)[:, None] * Kg + cols).reshape(-1)
-        sA = (self._r.log_density(A[rows, :9]) + pre.reshape(-1)[rows]).reshape(n, k)
-        jA = sA.argmax(1)
-        scores[idx] = sA[np.arange(n), jA]
-        # stage 2: refine the best times
-        m = min(self.n_refine, n)
-        top = np.argsort(-scores[idx], kind="stable")[:m]
-        Z = A[rows.reshape(n, k)[top, jA[top]], :9]
-        Z, lr, lw, lg = self._refine(Z, R[top], p[top])
-        total = lr + lw + lg
-        ok = (lr >= self.reachable.threshold_) & (lw >= self.reachable.wrist_threshold_) & (lg >= self.graspable.threshold_)
-        pick = int(np.argmax(np.where(ok, total, -np.inf))) if ok.any() else int(np.argmax(total))
-        k = int(idx[top[pick]])
-        pose = features_to_poses(Z[pick:pick + 1])[0]
-        return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick] + lw[pick]),
-                         float(lg[pick]), scores, float(lw[pick]))
+        cols = np.argsort(-pre_sel, axis=1, kind="stable")[:, :k]
+        rows = np.arange(n)[:, None]
+        sA = self._r.log_density(A[rows, cols, :9].reshape(-1, 9)).reshape(n, k) + pre[rows, cols]
+        sP = sA - turn[rows, cols]
+        jA = sP.argmax(1)
+        i = np.arange(n)
+        return keep, sA[i, jA], sP[i, jA], A[i, cols[i, jA], :9]
 
     @staticmethod
     def _project(Z):
@@ -298,7 +405,7 @@ class CatchPlanner:
         rows[:, 0] -= p
         return np.matmul(rows, R).reshape(-1, 9)
 
-    def _refine(self, Z, R, p):
+    def _refine(self, Z, R, p, R_hand=None, w_turn=0.0):
         """Fixed-point steps of the product density at times with object frames (R, p); projected.
 
         Per step, with the hand's approach axis e_z = e_x × e_y frozen, the wrist centre
@@ -336,7 +443,10 @@ class CatchPlanner:
         Zb = np.concatenate([Z0, Z])
         Rb, pb = np.concatenate([R, R]), np.concatenate([p, p])
         lr, lw, lg = self._scores(Zb, Rb, pb)
-        better = (lr[m:] + lw[m:] + lg[m:]) >= (lr[:m] + lw[:m] + lg[:m])
+        tot = lr + lw + lg
+        if R_hand is not None:
+            tot = tot - w_turn * _turn_angles(R_hand, Zb[:, 3:6], Zb[:, 6:9])
+        better = tot[m:] >= tot[:m]
         pick = np.where(better, np.arange(m, 2 * m), np.arange(m))
         return Zb[pick], lr[pick], lw[pick], lg[pick]
 
@@ -354,12 +464,13 @@ class CatchPlanner:
         er, ar = pack(self.reachable, "reachable")
         eg, ag = pack(self.graspable, "graspable")
         return {"reachable": er, "graspable": eg, "n_refine": self.n_refine, "n_iter": self.n_iter,
-                "n_seeds": self.n_seeds}, ar | ag
+                "n_seeds": self.n_seeds, "n_times": self.n_times, "compiled": self.compiled}, ar | ag
 
     @classmethod
     def from_state(cls, params, arrays):
         return cls(unpack(params["reachable"], arrays, "reachable"), unpack(params["graspable"], arrays, "graspable"),
-                   n_refine=params["n_refine"], n_iter=params["n_iter"], n_seeds=params.get("n_seeds", 12))
+                   n_refine=params["n_refine"], n_iter=params["n_iter"], n_seeds=params.get("n_seeds", 12),
+                   n_times=params.get("n_times"), compiled=params.get("compiled", True))
 
 
 @dataclass
