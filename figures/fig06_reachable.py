@@ -13,13 +13,12 @@ Usage: ``python figures/fig06_reachable.py [--out DIR] [--torso]`` (``PROBMP_QUI
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
-
 import numpy as np
 
+from _common import figure_parser, pyplot, save
 from probmp import quick_mode
-from robots.workspace import ReachableSpace, babble, bic_scores, poses_to_features, wrist_points
+from robots.pose_features import poses_to_features
+from robots.reachable_space import ReachableSpace, babble, bic_scores, wrist_points
 
 POSITION = np.array([-0.2, 0.2, 0.45])
 
@@ -33,8 +32,7 @@ def sphere_grid(n_az=90, n_el=45):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="probmp-figures")
+    parser = figure_parser(__doc__)
     parser.add_argument("--torso", action="store_true", help="the right arm with the torso")
     args = parser.parse_args(argv)
     quick = quick_mode()
@@ -53,10 +51,7 @@ def main(argv=None):
     print(f"position {POSITION.tolist()}: position log-density {pos.log_likelihood(POSITION[None])[0]:.2f} "
           f"(1% quantile of babbled positions {level:.2f})")
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig = plt.figure(figsize=(18, 3.4))
     ax = fig.add_subplot(1, 6, 1, projection="3d")
@@ -108,11 +103,7 @@ def main(argv=None):
     print(f"wrist-centre mixture: {rs.wrist_components} Gaussians, c = {np.round(rs.wrist_offset_, 4).tolist()} m in the hand "
           f"frame, threshold {rs.wrist_threshold_:.2f}; babbled poses both mixtures accept: {rs.contains(X).mean():.3f}")
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "fig06_reachable.png"
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
+    save(fig, args.out, "fig06_reachable", dpi=110)
     print(f"fig06_reachable: iCub {chain}, {rs.n_components} Gaussians (BIC: {best}), held-out log-likelihood "
           f"{rs.holdout_log_likelihood_:.2f}, threshold {rs.threshold_:.2f}; wrist centre {rs.wrist_components} "
           f"Gaussians, threshold {rs.wrist_threshold_:.2f}")

@@ -12,18 +12,15 @@ Usage: ``python figures/fig07_graspable.py [--out DIR] [--obj NAME]``.
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
-
 import numpy as np
 
+from _common import figure_parser, pyplot, save
 from probmp import quick_mode
-from robots.workspace import GraspableSpace, grasp_demonstrations
+from robots.graspable_space import GraspableSpace, grasp_demonstrations
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="probmp-figures")
+    parser = figure_parser(__doc__)
     parser.add_argument("--obj", default="hammer")
     args = parser.parse_args(argv)
     n = 1500 if quick_mode() else 3000
@@ -32,10 +29,7 @@ def main(argv=None):
     keep = gs.contains(D).mean()
     print(f"{args.obj}: {gs.n_components} Gaussians from {gs.n_train_} demonstrations; held-out mean log-likelihood "
           f"{gs.holdout_log_likelihood_:.2f}, threshold {gs.threshold_:.2f}; fresh demonstrations kept {keep:.3f}")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     pos = gs.gmm_.marginal([0, 1, 2])
     P = D[:, :3, 3]
@@ -66,11 +60,7 @@ def main(argv=None):
     a.set_ylabel("elevation [deg]")
     a.set_title("(c) closing direction of the fingers")
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"fig07_graspable{'' if args.obj == 'hammer' else '_' + args.obj}.png"
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
+    save(fig, args.out, f"fig07_graspable{'' if args.obj == 'hammer' else '_' + args.obj}", dpi=110)
     print(f"fig07_graspable: {args.obj}, {gs.n_components} Gaussians, held-out log-likelihood "
           f"{gs.holdout_log_likelihood_:.2f}, fresh demonstrations kept {keep:.3f}")
 
