@@ -18,10 +18,22 @@ Report Sec. 1.2.3 (Kim, Shukla & Billard, T-RO 2014). One throw of :mod:`robots.
 5. :func:`robots.sim.simulate`: damped-least-squares IK of the task velocity, inverse
    dynamics and the discrete Drake plant at 1 kHz.
 
-Coupling distance. The CDS couples the fingers to the distance Φ of the hand to the target;
-in catching the hand and the object meet at T, so Φ = ‖x − x*‖ + v_ref (T − t)⁺: the hand's
-own distance plus the object's remaining time at the demonstrations' approach speed
-``coupling_speed`` (the distance a human hand would still have to travel at that moment).
+Coupling distance. The CDS couples the fingers to the distance Φ of the hand to its target;
+in catching the target of the grasp is the object, which comes to the hand: Φ = v_ref (τ − L)⁺
+with τ = T − t + (x − x*)·v/‖v‖² the time until the object's grasp point (velocity v at the
+catch) reaches the hand's current position x (x* the catch position), i.e. the object's distance
+to the hand at the speed ``coupling_speed`` of the human demonstrations' reach, so the fingers
+close on the predicted intercept, corrected by where the hand really is. L is the finger loop's
+lag, calibrated once (:meth:`CatchingSystem.closure_lag`): with the hand on the object's path
+the crossings of the blocking closure and of ``close_level`` lie symmetrically around contact.
+
+Catch selection. Grasps equivalent up to a rotation about the object's axis are the same
+catch for the grasp region; the hand turns at a limited speed (joint speed limits). So the
+candidate times handed to the planner are those whose least turn from the current hand
+(:meth:`CatchingSystem.least_turn`) fits ``turn_rate`` × the time left, and the planned grasp is
+replaced by its equivalent that the hand turns to least among those in the reachable space
+(:meth:`CatchingSystem.choose_grasp`). The committed catch is carried along the improving
+prediction at exactly its time T (the predicted state interpolated at T).
 
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
 closure reaches ``close_level``. The catch succeeds when, at that step, the hand pose in the
@@ -90,6 +102,10 @@ class CatchSettings:
         Closure at which the fingers count as closed.
     coupling_speed : float
         v_ref of the coupling distance [m/s] (module docstring).
+    turn_rate : float
+        The hand's feasible turning speed [rad/s] for the catch selection: candidate times whose
+        least rotation from the current hand (over the equivalent grasps) exceeds ``turn_rate``
+        times the time left are not handed to the planner (0: every time is handed over).
     exponent, max_speed, max_acceleration : float
         Of :class:`ds.timed.TimedReach`.
     rot_exponent, max_omega : float
@@ -118,7 +134,8 @@ class CatchSettings:
     min_frames: int = 5
     freeze_before: float = 0.06
     close_level: float = 0.6
-    coupling_speed: float = 0.03
+    coupling_speed: float = 1.0
+    turn_rate: float = 2.0
     exponent: float = 2.0
     max_speed: float = 1.5
     max_acceleration: float = 25.0
@@ -138,6 +155,7 @@ class CatchSettings:
                      "timer_lead", "kp", "commit_window", "close_level"):
             check_positive(getattr(self, name), name)
         check_positive(self.time_to_reach, "time_to_reach", strict=False)
+        check_positive(self.turn_rate, "turn_rate", strict=False)
         check_positive(self.freeze_before, "freeze_before", strict=False)
         check_float(self.exponent, "exponent", minimum=1.0)
         check_float(self.rot_exponent, "rot_exponent", minimum=0.1)
@@ -212,6 +230,33 @@ def object_poses(throw: Throw) -> np.ndarray:
     return P
 
 
+
+def _state_at(times, S, T):
+    """The predicted flight state (13,) at time T: rows of S (n, 13) interpolated linearly between the
+    two neighbouring times (the quaternion on the same hemisphere, renormalised)."""
+    j = int(np.clip(np.searchsorted(times, T) - 1, 0, len(times) - 2))
+    w = min(max((T - times[j]) / (times[j + 1] - times[j]), 0.0), 1.0)
+    a, b = S[j], S[j + 1].copy()
+    if a[3:7] @ b[3:7] < 0.0:
+        b[3:7] = -b[3:7]
+    x = (1.0 - w) * a + w * b
+    x[3:7] /= np.linalg.norm(x[3:7])
+    return x
+
+
+def _pose_of_state(x):
+    """The object's frame (4, 4) of a flight state (position, unit quaternion, ...)."""
+    O = np.eye(4)
+    O[:3, :3], O[:3, 3] = quat_to_matrix(x[3:7]), x[:3]
+    return O
+
+
+def _rotation_angles(R, M):
+    """Angles [rad] between one rotation R (3, 3) and rotations M (..., 3, 3)."""
+    tr = np.einsum("ab,...ab->...", R, M)
+    return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))
+
+
 class CatchingSystem:
     """The closed catching loop of one robot and one object (module docstring).
 
@@ -249,6 +294,11 @@ class CatchingSystem:
         grid = np.linspace(0.0, 1.0, 401)
         self._psi_grid = grid
         self._psi = cds.desired_fingers(grid)[:, 0]
+        from robots.workspace import grasp_demonstrations
+
+        # a sample of the demonstrated grasp orientations (the object frame), for the least turn
+        self._grasp_R = np.ascontiguousarray(grasp_demonstrations(obj, 96, random_state=7)[:, :3, :3])
+        self.close_lag_ = self.closure_lag()
 
     def with_settings(self, **changes) -> "CatchingSystem":
         """A copy of the system with some settings changed (the ablations)."""
@@ -322,18 +372,24 @@ class CatchingSystem:
                 idx = np.linspace(0, len(times) - 1, s.n_candidates).round().astype(int)
                 times, S = times[idx], S[idx]
             S[:, 3:7] /= np.linalg.norm(S[:, 3:7], axis=1, keepdims=True)
+            R_hand = st["X_log"][-1][:3, :3] if st["X_log"] else rest_pose[:3, :3]
             if st["plan"] is not None:
                 # committed to a catch (time T, grasp G = the hand in the object's frame): carry the
-                # grasp along the improved prediction of the object's pose at T; re-plan only when
-                # the carried pose leaves the reachable space
-                j = int(np.argmin(np.abs(times - st["T"])))
-                O = np.eye(4)
-                O[:3, :3], O[:3, 3] = quat_to_matrix(S[j, 3:7]), S[j, :3]
-                pose = O @ st["grasp"]
-                if abs(times[j] - st["T"]) <= s.commit_window and self.planner.reachable.contains(pose[None])[0]:
-                    self._commit(st, reach, pose, st["T"], t, st["grasp"])
-                    st["frame_s"].append(time.perf_counter() - t0)
-                    return
+                # grasp along the improved prediction of the object's pose at exactly T (interpolated);
+                # re-plan only when the carried pose leaves the reachable space
+                T = st["T"]
+                if times[0] <= T <= times[-1]:
+                    x_T = _state_at(times, S, T)
+                    pose = _pose_of_state(x_T) @ st["grasp"]
+                    if self.planner.reachable.contains(pose[None])[0]:
+                        self._commit(st, reach, pose, T, t, st["grasp"], x_T[7:10])
+                        st["frame_s"].append(time.perf_counter() - t0)
+                        return
+            # the candidate times the hand can turn to in time (over the equivalent grasps)
+            if s.turn_rate > 0:
+                ok = self.least_turn(R_hand, S[:, 3:7]) <= s.turn_rate * (times - t)
+                if ok.sum() >= 2:
+                    times, S = times[ok], S[ok]
             if s.selection == "ik":
                 catchable = False
                 if st["n_plans"] % s.ik_every == 0 or st["plan"] is None:
@@ -344,9 +400,9 @@ class CatchingSystem:
                 catchable, T, pose, k_plan = plan.catchable, plan.time, plan.hand_pose, plan.index
             st["n_plans"] += 1
             if catchable:
-                O = np.eye(4)
-                O[:3, :3], O[:3, 3] = quat_to_matrix(S[k_plan, 3:7]), S[k_plan, :3]
-                self._commit(st, reach, pose, T, t, np.linalg.solve(O, pose))
+                O = _pose_of_state(S[k_plan])
+                grasp = self.choose_grasp(np.linalg.solve(O, pose), O, R_hand)
+                self._commit(st, reach, O @ grasp, T, t, grasp, S[k_plan, 7:10])
             if st["n_plans"] % 5 == 1:
                 st["predicted"].append((t, times.copy(), S[:, :3].copy()))
             st["frame_s"].append(time.perf_counter() - t0)
@@ -359,6 +415,7 @@ class CatchingSystem:
         f_slave = single_point_field(slave)
         c_star = slave.target_.copy()
         alpha, beta = self.cds.alpha, self.cds.beta
+        lag = self.close_lag_
         last = {"k": -1}
 
         def ds(t, x):
@@ -381,7 +438,9 @@ class CatchingSystem:
             c = st["c"]
             if st["plan"] is not None and not st["safe"]:
                 if s.coupled:
-                    phi = float(np.linalg.norm(p - reach.target_)) + s.coupling_speed * max(T - t, 0.0)
+                    vT = st["vT"]
+                    tau = T - t + float((p - reach.target_) @ vT) / max(float(vT @ vT), 1e-6)
+                    phi = s.coupling_speed * max(tau - lag, 0.0)
                     target_c = np.interp(min(phi, 1.0), psi_grid, psi)
                     rate = alpha * f_slave(c_star + beta * (np.array([c]) - target_c))[0]
                 else:
@@ -420,10 +479,91 @@ class CatchingSystem:
         return out
 
     @staticmethod
-    def _commit(st, reach, pose, T, t, grasp):
+    def _commit(st, reach, pose, T, t, grasp, velocity):
         st["plan"], st["T"], st["R"], st["grasp"] = pose, T, pose[:3, :3], grasp
+        st["vT"] = np.asarray(velocity, dtype=float).copy()
         reach.set_target(pose[:3, 3], T, t)
         st["targets"].append([t, *pose[:3, 3]])
+
+    # ------------------------------------------------------------ grasp choice and finger timing
+    def least_turn(self, R_hand, quaternions) -> np.ndarray:
+        """The least rotation [rad] from the hand orientation to a demonstrated grasp of the object at
+        each predicted orientation (a sample of 96 demonstrated grasps; a lower bound of the turn a
+        catch at that time asks for).
+
+        Parameters
+        ----------
+        R_hand : ndarray (3, 3)
+        quaternions : ndarray (n, 4)
+            The object's predicted unit quaternions (w, x, y, z).
+
+        Returns
+        -------
+        ndarray (n,)
+        """
+        M = np.einsum("kab,jbc->kjac", quat_to_matrix(quaternions), self._grasp_R)
+        return _rotation_angles(np.asarray(R_hand, float), M).min(axis=1)
+
+    def choose_grasp(self, grasp, object_pose, R_hand, n: int = 72) -> np.ndarray:
+        """Among the grasps equivalent to ``grasp`` — rotations about the object's axis (its z), which
+        the grasp region treats alike — the one the hand turns to least, among those whose world
+        pose the reachable space contains (``grasp`` itself when none other qualifies).
+
+        Parameters
+        ----------
+        grasp : ndarray (4, 4)
+            The planned hand pose in the object's frame.
+        object_pose : ndarray (4, 4)
+            The object's frame at the catch.
+        R_hand : ndarray (3, 3)
+            The hand's current orientation.
+        n : int
+            Rotations tried (a grid over the full turn).
+
+        Returns
+        -------
+        ndarray (4, 4)
+            The chosen hand pose in the object's frame.
+        """
+        a = np.linspace(-np.pi, np.pi, n, endpoint=False)
+        Rz = np.zeros((n, 4, 4))
+        Rz[:, 0, 0] = Rz[:, 1, 1] = np.cos(a)
+        Rz[:, 1, 0], Rz[:, 0, 1] = np.sin(a), -np.sin(a)
+        Rz[:, 2, 2] = Rz[:, 3, 3] = 1.0
+        G = Rz @ grasp
+        ok = in_grasp_region(self.obj, G, tol_pos=0.005, tol_rot=np.deg2rad(5.0)) | (np.abs(a) < 1e-12)
+        W = object_pose @ G[ok]
+        ok_reach = self.planner.reachable.contains(W)
+        if not ok_reach.any():
+            return grasp
+        turn = _rotation_angles(np.asarray(R_hand, float), W[:, :3, :3])
+        return G[ok][int(np.argmin(np.where(ok_reach, turn, np.inf)))]
+
+    def closure_lag(self) -> float:
+        """The calibrated lag L [s] of the finger loop: with the hand on the object's path, the
+        fingers (CDS slave through the coupling Φ = v_ref (τ − L)⁺, from rest) reach the closing
+        levels symmetrically around the contact time: the midpoint of the crossings of
+        min(blocking, close_level) and close_level falls at τ = 0 (module docstring)."""
+        s, dt = self.settings, self.settings.dt
+        levels = (min(self.hand.blocking_closure(self.width), s.close_level), s.close_level)
+        from ds.timed import single_point_field
+
+        f = single_point_field(self.cds.slave)
+        c_star = self.cds.slave.target_.copy()
+        T, c, cross = 0.8, 0.3, [math.nan, math.nan]
+        for k in range(int(1.6 / dt)):
+            t = k * dt
+            phi = s.coupling_speed * max(T - t, 0.0)
+            target = np.interp(min(phi, 1.0), self._psi_grid, self._psi)
+            c = self.hand.step(c, self.cds.alpha * f(c_star + self.cds.beta * (np.array([c]) - target))[0], dt)
+            for i, lv in enumerate(levels):
+                if math.isnan(cross[i]) and c >= lv:
+                    cross[i] = t
+            if not math.isnan(cross[1]):
+                break
+        if math.isnan(cross[1]):
+            raise ValueError("the fingers of this coupled DS never reach close_level with the hand on target")
+        return 0.5 * (cross[0] + cross[1]) - T
 
     # ------------------------------------------------------------ judging
     def grasp_state(self, throw: Throw, t, X):
@@ -555,7 +695,7 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     flight = {"learned": FlightDynamics("esn", random_state=random_state).fit(meas),
               "ballistic": FlightDynamics("ballistic").fit(meas)}
     H, F = reach_grasp_demonstrations(8, random_state=random_state)
-    cds = CoupledDS.from_demonstrations(H, F, 0.01, alpha=8.0, beta=1.0, random_state=random_state)
+    cds = CoupledDS.from_demonstrations(H, F, 0.01, alpha=20.0, beta=1.0, random_state=random_state)
     Qb, Xb = babble(robot, chain, 3000 if quick else 8000, random_state=random_state + 3)
     ik = None
     if with_ik:
