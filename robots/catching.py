@@ -20,10 +20,11 @@ Report Sec. 1.2.3 (Kim, Shukla & Billard, T-RO 2014). One throw of :mod:`robots.
 
 Coupling distance. The CDS couples the fingers to the distance Φ of the hand to its target;
 in catching the target of the grasp is the object, which comes to the hand: Φ = v_ref (τ − L)⁺
-with τ = T − t + (x − x*)·v/‖v‖² the time until the object's grasp point (velocity v at the
-catch) reaches the hand's current position x (x* the catch position), i.e. the object's distance
-to the hand at the speed ``coupling_speed`` of the human demonstrations' reach, so the fingers
-close on the predicted intercept, corrected by where the hand really is. L is the finger loop's
+with τ = T − t + (x − x*(t))·w/‖w‖² the time until the object's grasp point reaches the hand:
+T on the planned motion x*(t) of the reach, shifted by the hand's deviation from it along the
+relative velocity w of object and hand at the catch; v_ref τ is the object's distance to the
+hand at the speed ``coupling_speed`` of the human demonstrations' reach, so the fingers close
+on the predicted intercept, corrected by where the hand really is. L is the finger loop's
 lag, calibrated once (:meth:`CatchingSystem.closure_lag`): with the hand on the object's path
 the crossings of the blocking closure and of ``close_level`` lie symmetrically around contact.
 
@@ -106,6 +107,13 @@ class CatchSettings:
         The hand's feasible turning speed [rad/s] for the catch selection: candidate times whose
         least rotation from the current hand (over the equivalent grasps) exceeds ``turn_rate``
         times the time left are not handed to the planner (0: every time is handed over).
+    match_speed, match_max, match_time : float
+        The hand passes the catch point moving along with the object: ``match_speed`` × its speed,
+        at most ``match_max`` [m/s], reached over the last ``match_time`` [s]
+        (:meth:`CatchingSystem.reach_target`; ``match_speed=0``: the hand arrives at rest).
+    turn_weight : float
+        The planner's score penalty per radian of turn from the current hand
+        (:meth:`robots.catch_planner.CatchPlanner.plan`).
     exponent, max_speed, max_acceleration : float
         Of :class:`ds.timed.TimedReach`.
     rot_exponent, max_omega : float
@@ -136,6 +144,10 @@ class CatchSettings:
     close_level: float = 0.6
     coupling_speed: float = 1.0
     turn_rate: float = 2.0
+    match_speed: float = 0.0
+    match_max: float = 1.5
+    match_time: float = 0.15
+    turn_weight: float = 5.0
     exponent: float = 2.0
     max_speed: float = 1.5
     max_acceleration: float = 25.0
@@ -156,6 +168,10 @@ class CatchSettings:
             check_positive(getattr(self, name), name)
         check_positive(self.time_to_reach, "time_to_reach", strict=False)
         check_positive(self.turn_rate, "turn_rate", strict=False)
+        check_positive(self.turn_weight, "turn_weight", strict=False)
+        check_positive(self.match_speed, "match_speed", strict=False)
+        check_positive(self.match_max, "match_max")
+        check_positive(self.match_time, "match_time")
         check_positive(self.freeze_before, "freeze_before", strict=False)
         check_float(self.exponent, "exponent", minimum=1.0)
         check_float(self.rot_exponent, "rot_exponent", minimum=0.1)
@@ -396,7 +412,10 @@ class CatchingSystem:
                     res = self.ik_search.search(times, S, now=t, time_to_reach=s.time_to_reach)
                     catchable, T, pose, k_plan = res.catchable, res.time, res.hand_pose, res.index
             else:
-                plan = self.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach)
+                H = np.eye(4)
+                H[:3, :3] = R_hand
+                plan = self.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach, hand_pose=H,
+                                         turn_weight=s.turn_weight)
                 catchable, T, pose, k_plan = plan.catchable, plan.time, plan.hand_pose, plan.index
             st["n_plans"] += 1
             if catchable:
@@ -437,9 +456,15 @@ class CatchingSystem:
             T = st["T"]
             c = st["c"]
             if st["plan"] is not None and not st["safe"]:
+                vT = st["vT"]
+                if 0.0 <= T - t < s.match_time + dt:
+                    x_star, v_star = self.reach_target(st["plan"][:3, 3], vT, T, t)
+                    reach.set_target(x_star, T, t, v_star)
                 if s.coupled:
-                    vT = st["vT"]
-                    tau = T - t + float((p - reach.target_) @ vT) / max(float(vT @ vT), 1e-6)
+                    # the time until the object's grasp point reaches the hand: T on the planned motion,
+                    # shifted by the hand's deviation from it along the relative velocity at T
+                    w = st["w"]
+                    tau = T - t + float((p - reach.target_at(t)) @ w) / max(float(w @ w), 1e-9)
                     phi = s.coupling_speed * max(tau - lag, 0.0)
                     target_c = np.interp(min(phi, 1.0), psi_grid, psi)
                     rate = alpha * f_slave(c_star + beta * (np.array([c]) - target_c))[0]
@@ -478,12 +503,42 @@ class CatchingSystem:
         out.target_pose = None if st["plan"] is None else np.array(st["plan"])
         return out
 
-    @staticmethod
-    def _commit(st, reach, pose, T, t, grasp, velocity):
+    def _commit(self, st, reach, pose, T, t, grasp, velocity):
+        """Commit to a catch: its pose, time, grasp (the object frame) and the object's velocity at T."""
         st["plan"], st["T"], st["R"], st["grasp"] = pose, T, pose[:3, :3], grasp
         st["vT"] = np.asarray(velocity, dtype=float).copy()
-        reach.set_target(pose[:3, 3], T, t)
+        x_star, v_star = self.reach_target(pose[:3, 3], st["vT"], T, t)
+        reach.set_target(x_star, T, t, v_star)
+        st["w"] = st["vT"] - self.reach_target(pose[:3, 3], st["vT"], T, T)[1]   # the relative velocity at T
         st["targets"].append([t, *pose[:3, 3]])
+
+    def reach_target(self, position, velocity, T: float, t: float):
+        """The reach's target x*(t) and its velocity ẋ*(t): the catch position, approached along the
+        object's path in the last ``match_time`` before T so that the hand passes it at T moving with
+        ``match_speed`` × the object's velocity (at most ``match_max``), which lengthens the time the
+        object stays in the grasp volume.
+
+        With u the hand's velocity at T and τ = min((T − t)⁺, τ_m): ẋ* = u (1 − τ/τ_m) and
+        x* = p − u (τ − τ²/(2τ_m)) (x* = p − u τ_m / 2, at rest, until the last τ_m).
+
+        Parameters
+        ----------
+        position, velocity : ndarray (3,)
+            The catch position p and the object's velocity there.
+        T, t : float
+            The catch time and now [s].
+
+        Returns
+        -------
+        (ndarray (3,), ndarray (3,))
+        """
+        s = self.settings
+        speed = float(np.linalg.norm(velocity))
+        if s.match_speed <= 0.0 or speed == 0.0:
+            return position, np.zeros(3)
+        u = velocity * (min(s.match_speed * speed, s.match_max) / speed)
+        tau = min(max(T - t, 0.0), s.match_time)
+        return position - u * (tau - tau * tau / (2.0 * s.match_time)), u * (1.0 - tau / s.match_time)
 
     # ------------------------------------------------------------ grasp choice and finger timing
     def least_turn(self, R_hand, quaternions) -> np.ndarray:
@@ -506,8 +561,10 @@ class CatchingSystem:
 
     def choose_grasp(self, grasp, object_pose, R_hand, n: int = 72) -> np.ndarray:
         """Among the grasps equivalent to ``grasp`` — rotations about the object's axis (its z), which
-        the grasp region treats alike — the one the hand turns to least, among those whose world
-        pose the reachable space contains (``grasp`` itself when none other qualifies).
+        the grasp region treats alike — the best by the reachable space's log densities (pose and
+        wrist centre: postures away from the joint limits) less ``turn_weight`` × the turn from the
+        hand, among those whose world pose the reachable space contains (``grasp`` itself when
+        none qualifies).
 
         Parameters
         ----------
@@ -533,11 +590,13 @@ class CatchingSystem:
         G = Rz @ grasp
         ok = in_grasp_region(self.obj, G, tol_pos=0.005, tol_rot=np.deg2rad(5.0)) | (np.abs(a) < 1e-12)
         W = object_pose @ G[ok]
-        ok_reach = self.planner.reachable.contains(W)
+        reach = self.planner.reachable
+        ok_reach = reach.contains(W)
         if not ok_reach.any():
             return grasp
         turn = _rotation_angles(np.asarray(R_hand, float), W[:, :3, :3])
-        return G[ok][int(np.argmin(np.where(ok_reach, turn, np.inf)))]
+        score = reach.log_likelihood(W) + reach.wrist_log_likelihood(W) - self.settings.turn_weight * turn
+        return G[ok][int(np.argmax(np.where(ok_reach, score, -np.inf)))]
 
     def closure_lag(self) -> float:
         """The calibrated lag L [s] of the finger loop: with the hand on the object's path, the
