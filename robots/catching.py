@@ -72,7 +72,7 @@ from robots.ik import rotation_error
 from robots.throws import MocapSensor, Throw
 from robots.workspace import in_grasp_region
 
-__all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "object_poses", "build_system",
+__all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "object_poses", "build_system", "ready_posture",
            "ground_truth_catchable", "demo_throw", "draw_catch"]
 
 #: The failure causes, in the order they are checked.
@@ -315,6 +315,11 @@ class CatchingSystem:
         # a sample of the demonstrated grasp orientations (the object frame), for the least turn
         self._grasp_R = np.ascontiguousarray(grasp_demonstrations(obj, 96, random_state=7)[:, :3, :3])
         self.close_lag_ = self.closure_lag()
+
+    def with_rest(self, rest) -> "CatchingSystem":
+        """A copy of the system with another start and safe posture ``rest`` (n_q,)."""
+        return CatchingSystem(self.robot, self.obj, self.planner, self.flight_models, self.cds, self.hand,
+                              self.settings, self.ik_search, rest)
 
     def with_settings(self, **changes) -> "CatchingSystem":
         """A copy of the system with some settings changed (the ablations)."""
@@ -767,7 +772,66 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     P = P[P @ front >= np.quantile(P @ front, 0.5)]      # the front half of the workspace
     c, h = 0.5 * (P.min(0) + P.max(0)), 0.25 * (P.max(0) - P.min(0))
     system = CatchingSystem(robot, obj, planner, flight, cds, hand_for(robot_name), settings, ik)
-    return system, (c - h, c + h, front)
+    aim = (c - h, c + h, front)
+    rest = ready_posture(system, aim, n_throws=24 if quick else 60, random_state=random_state + 11)
+    return system.with_rest(rest), aim
+
+
+def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int = 3, random_state=None) -> np.ndarray:
+    """A start (and safe) posture suited to the throws: the hand at the median catch position, in the
+    orientation nearest to all catch orientations.
+
+    ``n_throws`` sample throws at the aim box (:func:`robots.catch_planner.throws_toward`, their own
+    seed, never the benchmark's), planned on their true flights (``now`` = 0.1 s); each catchable
+    one gives a catch pose, and its equivalent grasps (:meth:`CatchingSystem.choose_grasp`) are
+    re-chosen for the current mean orientation ``n_iter`` times (the chordal mean: the rotation
+    nearest to the sum of the catch rotations, by SVD). The posture is the damped-least-squares IK
+    of that pose from the robot's home, with home as the null-space posture; the robot's home when
+    no sample is catchable or the IK does not converge to 2 cm / 0.2 rad.
+
+    Parameters
+    ----------
+    system : CatchingSystem
+    aim : (low (3,), high (3,), front (3,))
+        As returned by :func:`build_system`.
+    n_throws, n_iter : int
+    random_state : None, int or Generator
+
+    Returns
+    -------
+    ndarray (n_q,)
+    """
+    from robots.catch_planner import throws_toward
+    from robots.ik import solve
+
+    if not isinstance(system, CatchingSystem):
+        raise TypeError(f"system must be a CatchingSystem, got {type(system).__name__}")
+    n_throws = check_int(n_throws, "n_throws", minimum=1, maximum=10_000)
+    n_iter = check_int(n_iter, "n_iter", minimum=1, maximum=100)
+    lo, hi, front = aim
+    robot, s = system.robot, system.settings
+    throws = throws_toward(system.obj, n_throws, lo, hi, front, rate=100.0, random_state=random_state)
+    catches = []
+    for th in throws:
+        k = np.linspace(0, len(th.t) - 1, s.n_candidates).round().astype(int)
+        plan = system.planner.plan(th.t[k], th.state[k], now=0.1, time_to_reach=s.time_to_reach)
+        if plan.catchable:
+            O = _pose_of_state(th.state[k[plan.index]])
+            catches.append((O, np.linalg.solve(O, plan.hand_pose)))
+    home = robot.home.copy()
+    if not catches:
+        return home
+    R = robot.fk(home)[:3, :3]
+    for _ in range(n_iter):
+        W = np.array([O @ system.choose_grasp(G, O, R) for O, G in catches])
+        U, _, Vt = np.linalg.svd(W[:, :3, :3].sum(0))
+        R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    target = np.eye(4)
+    target[:3, :3], target[:3, 3] = R, np.median(W[:, :3, 3], axis=0)
+    q, info = solve(robot, target, q0=home, posture=home, restarts=5, return_info=True, random_state=0)
+    if info.pos_error > 0.02 or info.rot_error > 0.2:
+        return home
+    return q
 
 
 def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_now: float = 0.1) -> bool:
