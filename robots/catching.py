@@ -364,7 +364,8 @@ class CatchingSystem:
         rest_pose = self.robot.fk(self.rest)
         st = {"plan": None, "T": math.nan, "R": None, "c": 0.3, "n_frames": 0, "n_plans": 0, "tracking": True,
               "grasp": None, "safe": False, "c_log": [], "t_log": [], "X_log": [], "frame_s": [], "step_s": [],
-              "predicted": [], "targets": [], "ever_tracked": False}
+              "predicted": [], "targets": [], "ever_tracked": False,
+              "checked": None}
         duration = float(throw.t[-1])
 
         def safe(t):
@@ -385,6 +386,8 @@ class CatchingSystem:
             horizon = duration - t
             if horizon <= s.time_to_reach:
                 return
+            if st["plan"] is not None:   # committed: the prediction only up to the catch
+                horizon = min(horizon, st["T"] - t + 1.5 * s.pred_dt)
             times, S = tracker.predict(horizon, s.pred_dt)
             times, S = times.copy(), S.copy()
             S = S[1:]
@@ -394,6 +397,7 @@ class CatchingSystem:
                 times, S = times[idx], S[idx]
             S[:, 3:7] /= np.linalg.norm(S[:, 3:7], axis=1, keepdims=True)
             R_hand = st["X_log"][-1][:3, :3] if st["X_log"] else rest_pose[:3, :3]
+            carried = None
             if st["plan"] is not None:
                 # committed to a catch (time T, grasp G = the hand in the object's frame): carry the
                 # grasp along the improved prediction of the object's pose at exactly T (interpolated);
@@ -402,10 +406,18 @@ class CatchingSystem:
                 if times[0] <= T <= times[-1]:
                     x_T = _state_at(times, S, T)
                     pose = _pose_of_state(x_T) @ st["grasp"]
-                    if self.planner.reachable.contains(pose[None])[0]:
+                    # the reachable space's check (a few ms) only once the pose moved 3 cm / 0.2 rad
+                    # from the last pose it accepted
+                    ref = st["checked"]
+                    near = ref is not None and np.linalg.norm(pose[:3, 3] - ref[:3, 3]) < 0.03 and \
+                        _rotation_angles(pose[:3, :3], ref[None, :3, :3])[0] < 0.2
+                    if near or self.planner.reachable.contains(pose[None])[0]:
+                        if not near:
+                            st["checked"] = pose
                         self._commit(st, reach, pose, T, t, st["grasp"], x_T[7:10])
                         st["frame_s"].append(time.perf_counter() - t0)
                         return
+                    carried = (pose, T, x_T[7:10])
             # the candidate times the hand can turn to in time (over the equivalent grasps)
             if s.turn_rate > 0:
                 ok = self.least_turn(R_hand, S[:, 3:7]) <= s.turn_rate * (times - t)
@@ -427,6 +439,11 @@ class CatchingSystem:
                 O = _pose_of_state(S[k_plan])
                 grasp = self.choose_grasp(np.linalg.solve(O, pose), O, R_hand)
                 self._commit(st, reach, O @ grasp, T, t, grasp, S[k_plan, 7:10])
+                st["checked"] = st["plan"]
+            elif carried is not None:
+                # no catch in the reachable space any more: the committed catch is still carried along
+                # the prediction (the hand gets as near as it can), never left at a stale pose
+                self._commit(st, reach, carried[0], carried[1], t, st["grasp"], carried[2])
             if st["n_plans"] % 5 == 1:
                 st["predicted"].append((t, times.copy(), S[:, :3].copy()))
             st["frame_s"].append(time.perf_counter() - t0)
