@@ -26,7 +26,7 @@ relative velocity w of object and hand at the catch; v_ref τ is the object's di
 hand at the speed ``coupling_speed`` of the human demonstrations' reach, so the fingers close
 on the predicted intercept, corrected by where the hand really is. L is the finger loop's
 lag, calibrated once (:meth:`CatchingSystem.closure_lag`): with the hand on the object's path
-the crossings of the blocking closure and of ``close_level`` lie symmetrically around contact.
+the fingers close (reach ``close_at``) at contact.
 
 Catch selection. Grasps equivalent up to a rotation about the object's axis are the same
 catch for the grasp region; the hand turns at a limited speed (joint speed limits). So the
@@ -37,16 +37,18 @@ replaced by its equivalent that the hand turns to least among those in the reach
 prediction at exactly its time T (the predicted state interpolated at T).
 
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
-closure reaches ``close_level``. The catch succeeds when, at that step, the hand pose in the
-object's (true) frame lies in the object's grasp region (:func:`robots.workspace.in_grasp_region`
-with 2 cm and 20°: the object's grasp segment within 2 cm of the palm's grasp point, the hand
-within 20° of a demonstrated grasp orientation) and no finger hit the object before: a hit is
-a step before the closing at which the object is among the fingers (the region with
-``finger_length`` and 45°) but not in the grasp volume while the aperture is already smaller
-than the object (:data:`robots.hand.OBJECT_WIDTH`). A failure gets one cause, checked in this
-order: ``tracking_lost`` (the tracker never had an estimate), ``not_catchable`` (the planner
-never found a catch), ``fingers_hit``, ``late`` (the object was in the grasp volume before the
-fingers closed, or they never closed), ``posture_limits`` (the catch posture was not reached at
+closure reaches ``close_at`` = min(``close_level``, the blocking closure of the object's width
+:data:`robots.hand.OBJECT_WIDTH`): a handle narrower than the closed aperture is trapped at
+``close_level``; a wider object (the bottles on the LWR's hand) stops the fingers where the
+aperture equals its width, so the fingers are on it at that closure and cannot close further.
+The catch succeeds when, at that step, the hand pose in the object's (true) frame lies in the
+object's grasp region (:func:`robots.workspace.in_grasp_region` with 2 cm and 20°: the object's
+grasp segment within 2 cm of the palm's grasp point, the hand within 20° of a demonstrated grasp
+orientation). A failure gets one cause, checked in this order: ``tracking_lost`` (the tracker
+never had an estimate), ``not_catchable`` (the planner never found a catch), ``late`` (the
+object was in the grasp volume before the fingers closed, or they never closed),
+``fingers_hit`` (the fingers closed on the object among them — the region with
+``finger_length`` and 45° — but out of the grasp volume), ``posture_limits`` (the catch posture was not reached at
 T — more than 2 cm or 20° from the planned hand pose: too far from the start for the time left,
 or beyond the joint limits), ``torque_limit`` (the inverse dynamics asked for more
 than a joint's effort limit, estimated every 10 ms from the logged motion), ``missed`` (the
@@ -76,7 +78,7 @@ __all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "objec
            "ground_truth_catchable", "demo_throw", "draw_catch"]
 
 #: The failure causes, in the order they are checked.
-FAILURES = ("tracking_lost", "not_catchable", "fingers_hit", "late", "posture_limits", "torque_limit", "missed")
+FAILURES = ("tracking_lost", "not_catchable", "late", "fingers_hit", "posture_limits", "torque_limit", "missed")
 
 
 @dataclass
@@ -307,6 +309,8 @@ class CatchingSystem:
         self.settings = CatchSettings() if settings is None else settings
         self.rest = robot.home.copy() if rest is None else robot.check_q(rest, "rest", check_limits=True)
         self.width = OBJECT_WIDTH[obj]
+        #: the closure at which the fingers count as closed (module docstring)
+        self.close_at = min(self.hand.blocking_closure(self.width), self.settings.close_level)
         grid = np.linspace(0.0, 1.0, 401)
         self._psi_grid = grid
         self._psi = cds.desired_fingers(grid)[:, 0]
@@ -622,29 +626,22 @@ class CatchingSystem:
 
     def closure_lag(self) -> float:
         """The calibrated lag L [s] of the finger loop: with the hand on the object's path, the
-        fingers (CDS slave through the coupling Φ = v_ref (τ − L)⁺, from rest) reach the closing
-        levels symmetrically around the contact time: the midpoint of the crossings of
-        min(blocking, close_level) and close_level falls at τ = 0 (module docstring)."""
+        fingers (CDS slave through the coupling Φ = v_ref (τ − L)⁺, from rest) reach ``close_at``
+        at the contact time τ = 0 (module docstring)."""
         s, dt = self.settings, self.settings.dt
-        levels = (min(self.hand.blocking_closure(self.width), s.close_level), s.close_level)
         from ds.timed import single_point_field
 
         f = single_point_field(self.cds.slave)
         c_star = self.cds.slave.target_.copy()
-        T, c, cross = 0.8, 0.3, [math.nan, math.nan]
+        T, c = 0.8, 0.3
         for k in range(int(1.6 / dt)):
             t = k * dt
             phi = s.coupling_speed * max(T - t, 0.0)
             target = np.interp(min(phi, 1.0), self._psi_grid, self._psi)
             c = self.hand.step(c, self.cds.alpha * f(c_star + self.cds.beta * (np.array([c]) - target))[0], dt)
-            for i, lv in enumerate(levels):
-                if math.isnan(cross[i]) and c >= lv:
-                    cross[i] = t
-            if not math.isnan(cross[1]):
-                break
-        if math.isnan(cross[1]):
-            raise ValueError("the fingers of this coupled DS never reach close_level with the hand on target")
-        return 0.5 * (cross[0] + cross[1]) - T
+            if c >= self.close_at:
+                return t - T
+        raise ValueError("the fingers of this coupled DS never reach close_level with the hand on target")
 
     # ------------------------------------------------------------ judging
     def grasp_state(self, throw: Throw, t, X):
@@ -658,12 +655,11 @@ class CatchingSystem:
         return inside, among
 
     def _judge(self, throw, t, X, c, res, st) -> CatchOutcome:
-        s = self.settings
         n = min(len(t), len(X), len(c))
         t, X, c = t[:n], X[:n], c[:n]
         # orthonormalise the logged rotations (they are exact FK; guards rounding)
         inside, among = self.grasp_state(throw, t, X)
-        closed = np.flatnonzero(c >= s.close_level)
+        closed = np.flatnonzero(c >= self.close_at)
         k_close = int(closed[0]) if closed.size else -1
         T = st["T"] if st["plan"] is not None else math.nan
         pos_err = rot_err = math.nan
@@ -674,19 +670,17 @@ class CatchingSystem:
         base = dict(close_time=float(t[k_close]) if k_close >= 0 else math.nan, plan_time=float(T),
                     n_plans=st["n_plans"], position_error=pos_err, t=t, X=X, closure=c, q=res.q[:n])
         if k_close >= 0 and inside[k_close] and st["plan"] is not None and not st["safe"]:
-            hit = self._hits(among[:k_close], inside[:k_close], c[:k_close])
-            if not hit:
-                return CatchOutcome(True, None, **base)
+            return CatchOutcome(True, None, **base)
         # failure causes, in order
         was_inside = inside[:k_close].any() if k_close >= 0 else inside.any()
         if not st["ever_tracked"]:
             cause = "tracking_lost"
         elif st["plan"] is None or st["safe"]:
             cause = "not_catchable"
-        elif k_close >= 0 and self._hits(among[:k_close], inside[:k_close], c[:k_close]):
-            cause = "fingers_hit"
         elif was_inside:
             cause = "late"
+        elif k_close >= 0 and among[k_close]:
+            cause = "fingers_hit"
         elif pos_err > 0.02 or rot_err > np.deg2rad(20.0):
             cause = "posture_limits"
         elif self._over_torque(res, T):
@@ -696,10 +690,6 @@ class CatchingSystem:
         else:
             cause = "missed"
         return CatchOutcome(False, cause, **base)
-
-    def _hits(self, among, inside, c) -> bool:
-        blocked = c >= self.hand.blocking_closure(self.width)
-        return bool(np.any(among & ~inside & blocked))
 
     def torque_ratios(self, res, T, step: int = 10) -> np.ndarray:
         """max_j |τ_j| / effort_limit_j of the inverse-dynamics torque τ = M(q) q̈ + C(q, q̇) q̇ + τ_g(q)

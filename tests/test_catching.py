@@ -33,7 +33,7 @@ def test_closed_loop_runs_and_judges_honestly(icub):
     assert len(out.t) == len(out.X) == len(out.closure) > 900
     # the success judgement agrees with the object's true pose at the closing step
     inside, _ = system.grasp_state(throw, out.t, out.X)
-    k = np.flatnonzero(out.closure >= system.settings.close_level)
+    k = np.flatnonzero(out.closure >= system.close_at)
     if out.success:
         assert k.size and inside[k[0]]
     assert np.all(np.diff(out.closure) <= system.hand.max_rate * 1e-3 + 1e-12)   # the finger actuator's limit
