@@ -1,7 +1,7 @@
 """Catching in flight, closed loop (issue 17): success among catchable throws, failures, ablations, timing.
 
     python benchmarks/catching.py [--objects icub/hammer icub/racket kuka_lwr4/bottle_half]
-                                  [--throws N] [--no-ablations] [--json PATH]
+                                  [--throws N] [--no-ablations] [--seed S] [--json PATH]
 
 Per ``robot/object``: ``N`` throws aimed at the robot from 3 m (:func:`robots.catch_planner.throws_toward`
 into the box of :func:`robots.catching.build_system`); each throw is called **catchable** when the
@@ -14,7 +14,9 @@ search instead of the GMM planner), ``untimed`` (the plain DS, no timing) and ``
 (fingers closing on a timer). Timing, one BLAS thread: per sensor frame the tracker +
 prediction + planner; per control step the DS and finger update plus one damped-least-squares
 IK step (:func:`robots.ik.dls_velocity`, the controller's computation) measured apart; the real
-time factor of the 1 kHz Drake simulation (simulated / wall seconds).
+time factor of the 1 kHz Drake simulation (simulated / wall seconds). ``--seed S`` fits the
+models with ``random_state=S`` and draws the throws with ``S + 1`` (the settings were tuned on
+seed 0: another seed is a held-out check).
 
 ``hold_rate`` (the contact-simulation check of issue 17) is not implemented: the JSON holds
 null and the script says so.
@@ -103,11 +105,12 @@ def main(argv=None):
     ap.add_argument("--objects", nargs="+", default=list(DEFAULT))
     ap.add_argument("--throws", type=int, default=4 if quick else 100)
     ap.add_argument("--no-ablations", action="store_true")
+    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     out, timings = {}, []
     for key in args.objects:
-        res, timing = run_pair(key, args.throws, [] if args.no_ablations else list(ABLATIONS), quick)
+        res, timing = run_pair(key, args.throws, [] if args.no_ablations else list(ABLATIONS), quick, seed=args.seed)
         out[key] = res
         timings.append(timing)
     out["timing"] = {k: float(np.median([t[k] for t in timings])) for k in timings[0]}
