@@ -38,6 +38,11 @@ def test_closed_loop_runs_and_judges_honestly(icub):
         assert k.size and inside[k[0]]
     assert np.all(np.diff(out.closure) <= system.hand.max_rate * 1e-3 + 1e-12)   # the finger actuator's limit
     assert np.isfinite(out.real_time_factor) and out.sensor_frame_s.size > 0
+    if np.isfinite(out.plan_time):
+        # the committed catch is carried along the improving prediction up to the freeze before T
+        # (it was once left at the first plan's stale pose)
+        st = system.settings
+        assert out.targets[-1, 0] >= out.plan_time - st.freeze_before - 2.0 / st.sensor_rate
 
 
 def test_not_catchable_throw_goes_to_rest(icub):
