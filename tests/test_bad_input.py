@@ -1043,6 +1043,9 @@ CASES.update({  # ds.cds, ds.timed, robots.hand, robots.catching (issue 17)
     "robots.catching.draw_catch": [C("outcome", lambda o: robots.catching.draw_catch(None, None, o), o=not_callable())],
 })
 NO_INPUT["robots.catching.CatchOutcome"] = "a result record returned by CatchingSystem.run, not built from user input"
+CASES.update({  # robots.catching.ready_posture (issue 17)
+    "robots.catching.ready_posture": [C("system", lambda s: robots.catching.ready_posture(s, None), s=not_callable())],
+})
 CASES.update({  # robots.workspace split into robots.pose_features, reachable_space, graspable_space (issue 16)
     **{"robots." + new + "." + name: CASES.pop("robots.workspace." + name) for new, names in {
         "pose_features": ("check_poses", "features_to_poses", "poses_to_features"),
