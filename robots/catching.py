@@ -18,22 +18,37 @@ Report Sec. 1.2.3 (Kim, Shukla & Billard, T-RO 2014). One throw of :mod:`robots.
 5. :func:`robots.sim.simulate`: damped-least-squares IK of the task velocity, inverse
    dynamics and the discrete Drake plant at 1 kHz.
 
-Coupling distance. The CDS couples the fingers to the distance Φ of the hand to the target;
-in catching the hand and the object meet at T, so Φ = ‖x − x*‖ + v_ref (T − t)⁺: the hand's
-own distance plus the object's remaining time at the demonstrations' approach speed
-``coupling_speed`` (the distance a human hand would still have to travel at that moment).
+Coupling distance. The CDS couples the fingers to the distance Φ of the hand to its target;
+in catching the target of the grasp is the object, which comes to the hand: Φ = v_ref (τ − L)⁺
+with τ = T − t + (x − x*(t))·w/‖w‖² the time until the object's grasp point reaches the hand:
+T on the planned motion x*(t) of the reach, shifted by the hand's deviation from it along the
+relative velocity w of object and hand at the catch; v_ref τ is the object's distance to the
+hand at the speed ``coupling_speed`` of the human demonstrations' reach, so the fingers close
+on the predicted intercept, corrected by where the hand really is. L is the finger loop's
+lag, calibrated once (:meth:`CatchingSystem.closure_lag`): with the hand on the object's path
+the fingers close (reach ``close_at``) at contact.
+
+Catch selection. Grasps equivalent up to a rotation about the object's axis are the same
+catch for the grasp region; the hand turns at a limited speed (joint speed limits). So the
+candidate times handed to the planner are those whose least turn from the current hand
+(:meth:`CatchingSystem.least_turn`) fits ``turn_rate`` × the time left, and the planned grasp is
+replaced by its equivalent that the hand turns to least among those in the reachable space
+(:meth:`CatchingSystem.choose_grasp`). The committed catch is carried along the improving
+prediction at exactly its time T (the predicted state interpolated at T).
 
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
-closure reaches ``close_level``. The catch succeeds when, at that step, the hand pose in the
-object's (true) frame lies in the object's grasp region (:func:`robots.workspace.in_grasp_region`
-with 2 cm and 20°: the object's grasp segment within 2 cm of the palm's grasp point, the hand
-within 20° of a demonstrated grasp orientation) and no finger hit the object before: a hit is
-a step before the closing at which the object is among the fingers (the region with
-``finger_length`` and 45°) but not in the grasp volume while the aperture is already smaller
-than the object (:data:`robots.hand.OBJECT_WIDTH`). A failure gets one cause, checked in this
-order: ``tracking_lost`` (the tracker never had an estimate), ``not_catchable`` (the planner
-never found a catch), ``fingers_hit``, ``late`` (the object was in the grasp volume before the
-fingers closed, or they never closed), ``posture_limits`` (the catch posture was not reached at
+closure reaches ``close_at`` = min(``close_level``, the blocking closure of the object's width
+:data:`robots.hand.OBJECT_WIDTH`): a handle narrower than the closed aperture is trapped at
+``close_level``; a wider object (the bottles on the LWR's hand) stops the fingers where the
+aperture equals its width, so the fingers are on it at that closure and cannot close further.
+The catch succeeds when, at that step, the hand pose in the object's (true) frame lies in the
+object's grasp region (:func:`robots.workspace.in_grasp_region` with 2 cm and 20°: the object's
+grasp segment within 2 cm of the palm's grasp point, the hand within 20° of a demonstrated grasp
+orientation). A failure gets one cause, checked in this order: ``tracking_lost`` (the tracker
+never had an estimate), ``not_catchable`` (the planner never found a catch), ``late`` (the
+object was in the grasp volume before the fingers closed, or they never closed),
+``fingers_hit`` (the fingers closed on the object among them — the region with
+``finger_length`` and 45° — but out of the grasp volume), ``posture_limits`` (the catch posture was not reached at
 T — more than 2 cm or 20° from the planned hand pose: too far from the start for the time left,
 or beyond the joint limits), ``torque_limit`` (the inverse dynamics asked for more
 than a joint's effort limit, estimated every 10 ms from the logged motion), ``missed`` (the
@@ -59,11 +74,11 @@ from robots.ik import rotation_error
 from robots.throws import MocapSensor, Throw
 from robots.workspace import in_grasp_region
 
-__all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "object_poses", "build_system",
+__all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "object_poses", "build_system", "ready_posture",
            "ground_truth_catchable", "demo_throw", "draw_catch"]
 
 #: The failure causes, in the order they are checked.
-FAILURES = ("tracking_lost", "not_catchable", "fingers_hit", "late", "posture_limits", "torque_limit", "missed")
+FAILURES = ("tracking_lost", "not_catchable", "late", "fingers_hit", "posture_limits", "torque_limit", "missed")
 
 
 @dataclass
@@ -90,6 +105,20 @@ class CatchSettings:
         Closure at which the fingers count as closed.
     coupling_speed : float
         v_ref of the coupling distance [m/s] (module docstring).
+    turn_rate : float
+        The hand's feasible turning speed [rad/s] for the catch selection: candidate times whose
+        least rotation from the current hand (over the equivalent grasps) exceeds ``turn_rate``
+        times the time left are not handed to the planner (0: every time is handed over).
+    match_speed, match_max, match_time : float
+        The hand passes the catch point moving along with the object: ``match_speed`` × its speed,
+        at most ``match_max`` [m/s], reached over the last ``match_time`` [s]
+        (:meth:`CatchingSystem.reach_target`; ``match_speed=0``: the hand arrives at rest).
+    turn_weight : float
+        The planner's score penalty per radian of turn from the current hand
+        (:meth:`robots.catch_planner.CatchPlanner.plan`). 15 (was 5): on the LWR with the bottle,
+        whose catch orientations spread by about ±90° around the start posture's, the turn was the
+        main failure (catchable throws caught 1/8 with 5, 4/8 with 15, the benchmark's first 10
+        throws, seed 0; the iCub's hammer 1/5 and racket 4/5 unchanged).
     exponent, max_speed, max_acceleration : float
         Of :class:`ds.timed.TimedReach`.
     rot_exponent, max_omega : float
@@ -118,7 +147,12 @@ class CatchSettings:
     min_frames: int = 5
     freeze_before: float = 0.06
     close_level: float = 0.6
-    coupling_speed: float = 0.03
+    coupling_speed: float = 1.0
+    turn_rate: float = 2.0
+    match_speed: float = 0.0
+    match_max: float = 1.5
+    match_time: float = 0.15
+    turn_weight: float = 15.0
     exponent: float = 2.0
     max_speed: float = 1.5
     max_acceleration: float = 25.0
@@ -138,6 +172,11 @@ class CatchSettings:
                      "timer_lead", "kp", "commit_window", "close_level"):
             check_positive(getattr(self, name), name)
         check_positive(self.time_to_reach, "time_to_reach", strict=False)
+        check_positive(self.turn_rate, "turn_rate", strict=False)
+        check_positive(self.turn_weight, "turn_weight", strict=False)
+        check_positive(self.match_speed, "match_speed", strict=False)
+        check_positive(self.match_max, "match_max")
+        check_positive(self.match_time, "match_time")
         check_positive(self.freeze_before, "freeze_before", strict=False)
         check_float(self.exponent, "exponent", minimum=1.0)
         check_float(self.rot_exponent, "rot_exponent", minimum=0.1)
@@ -212,6 +251,33 @@ def object_poses(throw: Throw) -> np.ndarray:
     return P
 
 
+
+def _state_at(times, S, T):
+    """The predicted flight state (13,) at time T: rows of S (n, 13) interpolated linearly between the
+    two neighbouring times (the quaternion on the same hemisphere, renormalised)."""
+    j = int(np.clip(np.searchsorted(times, T) - 1, 0, len(times) - 2))
+    w = min(max((T - times[j]) / (times[j + 1] - times[j]), 0.0), 1.0)
+    a, b = S[j], S[j + 1].copy()
+    if a[3:7] @ b[3:7] < 0.0:
+        b[3:7] = -b[3:7]
+    x = (1.0 - w) * a + w * b
+    x[3:7] /= np.linalg.norm(x[3:7])
+    return x
+
+
+def _pose_of_state(x):
+    """The object's frame (4, 4) of a flight state (position, unit quaternion, ...)."""
+    O = np.eye(4)
+    O[:3, :3], O[:3, 3] = quat_to_matrix(x[3:7]), x[:3]
+    return O
+
+
+def _rotation_angles(R, M):
+    """Angles [rad] between one rotation R (3, 3) and rotations M (..., 3, 3)."""
+    tr = np.einsum("ab,...ab->...", R, M)
+    return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))
+
+
 class CatchingSystem:
     """The closed catching loop of one robot and one object (module docstring).
 
@@ -246,9 +312,21 @@ class CatchingSystem:
         self.settings = CatchSettings() if settings is None else settings
         self.rest = robot.home.copy() if rest is None else robot.check_q(rest, "rest", check_limits=True)
         self.width = OBJECT_WIDTH[obj]
+        #: the closure at which the fingers count as closed (module docstring)
+        self.close_at = min(self.hand.blocking_closure(self.width), self.settings.close_level)
         grid = np.linspace(0.0, 1.0, 401)
         self._psi_grid = grid
         self._psi = cds.desired_fingers(grid)[:, 0]
+        from robots.workspace import grasp_demonstrations
+
+        # a sample of the demonstrated grasp orientations (the object frame), for the least turn
+        self._grasp_R = np.ascontiguousarray(grasp_demonstrations(obj, 96, random_state=7)[:, :3, :3])
+        self.close_lag_ = self.closure_lag()
+
+    def with_rest(self, rest) -> "CatchingSystem":
+        """A copy of the system with another start and safe posture ``rest`` (n_q,)."""
+        return CatchingSystem(self.robot, self.obj, self.planner, self.flight_models, self.cds, self.hand,
+                              self.settings, self.ik_search, rest)
 
     def with_settings(self, **changes) -> "CatchingSystem":
         """A copy of the system with some settings changed (the ablations)."""
@@ -293,7 +371,8 @@ class CatchingSystem:
         rest_pose = self.robot.fk(self.rest)
         st = {"plan": None, "T": math.nan, "R": None, "c": 0.3, "n_frames": 0, "n_plans": 0, "tracking": True,
               "grasp": None, "safe": False, "c_log": [], "t_log": [], "X_log": [], "frame_s": [], "step_s": [],
-              "predicted": [], "targets": [], "ever_tracked": False}
+              "predicted": [], "targets": [], "ever_tracked": False,
+              "checked": None}
         duration = float(throw.t[-1])
 
         def safe(t):
@@ -314,6 +393,8 @@ class CatchingSystem:
             horizon = duration - t
             if horizon <= s.time_to_reach:
                 return
+            if st["plan"] is not None:   # committed: the prediction only up to the catch
+                horizon = min(horizon, st["T"] - t + 1.5 * s.pred_dt)
             times, S = tracker.predict(horizon, s.pred_dt)
             times, S = times.copy(), S.copy()
             S = S[1:]
@@ -322,31 +403,54 @@ class CatchingSystem:
                 idx = np.linspace(0, len(times) - 1, s.n_candidates).round().astype(int)
                 times, S = times[idx], S[idx]
             S[:, 3:7] /= np.linalg.norm(S[:, 3:7], axis=1, keepdims=True)
+            R_hand = st["X_log"][-1][:3, :3] if st["X_log"] else rest_pose[:3, :3]
+            carried = None
             if st["plan"] is not None:
                 # committed to a catch (time T, grasp G = the hand in the object's frame): carry the
-                # grasp along the improved prediction of the object's pose at T; re-plan only when
-                # the carried pose leaves the reachable space
-                j = int(np.argmin(np.abs(times - st["T"])))
-                O = np.eye(4)
-                O[:3, :3], O[:3, 3] = quat_to_matrix(S[j, 3:7]), S[j, :3]
-                pose = O @ st["grasp"]
-                if abs(times[j] - st["T"]) <= s.commit_window and self.planner.reachable.contains(pose[None])[0]:
-                    self._commit(st, reach, pose, st["T"], t, st["grasp"])
-                    st["frame_s"].append(time.perf_counter() - t0)
-                    return
+                # grasp along the improved prediction of the object's pose at exactly T (interpolated);
+                # re-plan only when the carried pose leaves the reachable space
+                T = st["T"]
+                if times[0] <= T <= times[-1]:
+                    x_T = _state_at(times, S, T)
+                    pose = _pose_of_state(x_T) @ st["grasp"]
+                    # the reachable space's check (a few ms) only once the pose moved 3 cm / 0.2 rad
+                    # from the last pose it accepted
+                    ref = st["checked"]
+                    near = ref is not None and np.linalg.norm(pose[:3, 3] - ref[:3, 3]) < 0.03 and \
+                        _rotation_angles(pose[:3, :3], ref[None, :3, :3])[0] < 0.2
+                    if near or self.planner.reachable.contains(pose[None])[0]:
+                        if not near:
+                            st["checked"] = pose
+                        self._commit(st, reach, pose, T, t, st["grasp"], x_T[7:10])
+                        st["frame_s"].append(time.perf_counter() - t0)
+                        return
+                    carried = (pose, T, x_T[7:10])
+            # the candidate times the hand can turn to in time (over the equivalent grasps)
+            if s.turn_rate > 0:
+                ok = self.least_turn(R_hand, S[:, 3:7]) <= s.turn_rate * (times - t)
+                if ok.sum() >= 2:
+                    times, S = times[ok], S[ok]
             if s.selection == "ik":
                 catchable = False
                 if st["n_plans"] % s.ik_every == 0 or st["plan"] is None:
                     res = self.ik_search.search(times, S, now=t, time_to_reach=s.time_to_reach)
                     catchable, T, pose, k_plan = res.catchable, res.time, res.hand_pose, res.index
             else:
-                plan = self.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach)
+                H = np.eye(4)
+                H[:3, :3] = R_hand
+                plan = self.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach, hand_pose=H,
+                                         turn_weight=s.turn_weight)
                 catchable, T, pose, k_plan = plan.catchable, plan.time, plan.hand_pose, plan.index
             st["n_plans"] += 1
             if catchable:
-                O = np.eye(4)
-                O[:3, :3], O[:3, 3] = quat_to_matrix(S[k_plan, 3:7]), S[k_plan, :3]
-                self._commit(st, reach, pose, T, t, np.linalg.solve(O, pose))
+                O = _pose_of_state(S[k_plan])
+                grasp = self.choose_grasp(np.linalg.solve(O, pose), O, R_hand)
+                self._commit(st, reach, O @ grasp, T, t, grasp, S[k_plan, 7:10])
+                st["checked"] = st["plan"]
+            elif carried is not None:
+                # no catch in the reachable space any more: the committed catch is still carried along
+                # the prediction (the hand gets as near as it can), never left at a stale pose
+                self._commit(st, reach, carried[0], carried[1], t, st["grasp"], carried[2])
             if st["n_plans"] % 5 == 1:
                 st["predicted"].append((t, times.copy(), S[:, :3].copy()))
             st["frame_s"].append(time.perf_counter() - t0)
@@ -359,6 +463,7 @@ class CatchingSystem:
         f_slave = single_point_field(slave)
         c_star = slave.target_.copy()
         alpha, beta = self.cds.alpha, self.cds.beta
+        lag = self.close_lag_
         last = {"k": -1}
 
         def ds(t, x):
@@ -380,8 +485,16 @@ class CatchingSystem:
             T = st["T"]
             c = st["c"]
             if st["plan"] is not None and not st["safe"]:
+                vT = st["vT"]
+                if 0.0 <= T - t < s.match_time + dt:
+                    x_star, v_star = self.reach_target(st["plan"][:3, 3], vT, T, t)
+                    reach.set_target(x_star, T, t, v_star)
                 if s.coupled:
-                    phi = float(np.linalg.norm(p - reach.target_)) + s.coupling_speed * max(T - t, 0.0)
+                    # the time until the object's grasp point reaches the hand: T on the planned motion,
+                    # shifted by the hand's deviation from it along the relative velocity at T
+                    w = st["w"]
+                    tau = T - t + float((p - reach.target_at(t)) @ w) / max(float(w @ w), 1e-9)
+                    phi = s.coupling_speed * max(tau - lag, 0.0)
                     target_c = np.interp(min(phi, 1.0), psi_grid, psi)
                     rate = alpha * f_slave(c_star + beta * (np.array([c]) - target_c))[0]
                 else:
@@ -419,11 +532,119 @@ class CatchingSystem:
         out.target_pose = None if st["plan"] is None else np.array(st["plan"])
         return out
 
-    @staticmethod
-    def _commit(st, reach, pose, T, t, grasp):
+    def _commit(self, st, reach, pose, T, t, grasp, velocity):
+        """Commit to a catch: its pose, time, grasp (the object frame) and the object's velocity at T."""
         st["plan"], st["T"], st["R"], st["grasp"] = pose, T, pose[:3, :3], grasp
-        reach.set_target(pose[:3, 3], T, t)
+        st["vT"] = np.asarray(velocity, dtype=float).copy()
+        x_star, v_star = self.reach_target(pose[:3, 3], st["vT"], T, t)
+        reach.set_target(x_star, T, t, v_star)
+        st["w"] = st["vT"] - self.reach_target(pose[:3, 3], st["vT"], T, T)[1]   # the relative velocity at T
         st["targets"].append([t, *pose[:3, 3]])
+
+    def reach_target(self, position, velocity, T: float, t: float):
+        """The reach's target x*(t) and its velocity ẋ*(t): the catch position, approached along the
+        object's path in the last ``match_time`` before T so that the hand passes it at T moving with
+        ``match_speed`` × the object's velocity (at most ``match_max``), which lengthens the time the
+        object stays in the grasp volume.
+
+        With u the hand's velocity at T and τ = min((T − t)⁺, τ_m): ẋ* = u (1 − τ/τ_m) and
+        x* = p − u (τ − τ²/(2τ_m)) (x* = p − u τ_m / 2, at rest, until the last τ_m).
+
+        Parameters
+        ----------
+        position, velocity : ndarray (3,)
+            The catch position p and the object's velocity there.
+        T, t : float
+            The catch time and now [s].
+
+        Returns
+        -------
+        (ndarray (3,), ndarray (3,))
+        """
+        s = self.settings
+        speed = float(np.linalg.norm(velocity))
+        if s.match_speed <= 0.0 or speed == 0.0:
+            return position, np.zeros(3)
+        u = velocity * (min(s.match_speed * speed, s.match_max) / speed)
+        tau = min(max(T - t, 0.0), s.match_time)
+        return position - u * (tau - tau * tau / (2.0 * s.match_time)), u * (1.0 - tau / s.match_time)
+
+    # ------------------------------------------------------------ grasp choice and finger timing
+    def least_turn(self, R_hand, quaternions) -> np.ndarray:
+        """The least rotation [rad] from the hand orientation to a demonstrated grasp of the object at
+        each predicted orientation (a sample of 96 demonstrated grasps; a lower bound of the turn a
+        catch at that time asks for).
+
+        Parameters
+        ----------
+        R_hand : ndarray (3, 3)
+        quaternions : ndarray (n, 4)
+            The object's predicted unit quaternions (w, x, y, z).
+
+        Returns
+        -------
+        ndarray (n,)
+        """
+        M = np.einsum("kab,jbc->kjac", quat_to_matrix(quaternions), self._grasp_R)
+        return _rotation_angles(np.asarray(R_hand, float), M).min(axis=1)
+
+    def choose_grasp(self, grasp, object_pose, R_hand, n: int = 72) -> np.ndarray:
+        """Among the grasps equivalent to ``grasp`` — rotations about the object's axis (its z), which
+        the grasp region treats alike — the best by the reachable space's log densities (pose and
+        wrist centre: postures away from the joint limits) less ``turn_weight`` × the turn from the
+        hand, among those whose world pose the reachable space contains (``grasp`` itself when
+        none qualifies).
+
+        Parameters
+        ----------
+        grasp : ndarray (4, 4)
+            The planned hand pose in the object's frame.
+        object_pose : ndarray (4, 4)
+            The object's frame at the catch.
+        R_hand : ndarray (3, 3)
+            The hand's current orientation.
+        n : int
+            Rotations tried (a grid over the full turn).
+
+        Returns
+        -------
+        ndarray (4, 4)
+            The chosen hand pose in the object's frame.
+        """
+        a = np.linspace(-np.pi, np.pi, n, endpoint=False)
+        Rz = np.zeros((n, 4, 4))
+        Rz[:, 0, 0] = Rz[:, 1, 1] = np.cos(a)
+        Rz[:, 1, 0], Rz[:, 0, 1] = np.sin(a), -np.sin(a)
+        Rz[:, 2, 2] = Rz[:, 3, 3] = 1.0
+        G = Rz @ grasp
+        ok = in_grasp_region(self.obj, G, tol_pos=0.005, tol_rot=np.deg2rad(5.0)) | (np.abs(a) < 1e-12)
+        W = object_pose @ G[ok]
+        reach = self.planner.reachable
+        ok_reach = reach.contains(W)
+        if not ok_reach.any():
+            return grasp
+        turn = _rotation_angles(np.asarray(R_hand, float), W[:, :3, :3])
+        score = reach.log_likelihood(W) + reach.wrist_log_likelihood(W) - self.settings.turn_weight * turn
+        return G[ok][int(np.argmax(np.where(ok_reach, score, -np.inf)))]
+
+    def closure_lag(self) -> float:
+        """The calibrated lag L [s] of the finger loop: with the hand on the object's path, the
+        fingers (CDS slave through the coupling Φ = v_ref (τ − L)⁺, from rest) reach ``close_at``
+        at the contact time τ = 0 (module docstring)."""
+        s, dt = self.settings, self.settings.dt
+        from ds.timed import single_point_field
+
+        f = single_point_field(self.cds.slave)
+        c_star = self.cds.slave.target_.copy()
+        T, c = 0.8, 0.3
+        for k in range(int(1.6 / dt)):
+            t = k * dt
+            phi = s.coupling_speed * max(T - t, 0.0)
+            target = np.interp(min(phi, 1.0), self._psi_grid, self._psi)
+            c = self.hand.step(c, self.cds.alpha * f(c_star + self.cds.beta * (np.array([c]) - target))[0], dt)
+            if c >= self.close_at:
+                return t - T
+        raise ValueError("the fingers of this coupled DS never reach close_level with the hand on target")
 
     # ------------------------------------------------------------ judging
     def grasp_state(self, throw: Throw, t, X):
@@ -437,12 +658,11 @@ class CatchingSystem:
         return inside, among
 
     def _judge(self, throw, t, X, c, res, st) -> CatchOutcome:
-        s = self.settings
         n = min(len(t), len(X), len(c))
         t, X, c = t[:n], X[:n], c[:n]
         # orthonormalise the logged rotations (they are exact FK; guards rounding)
         inside, among = self.grasp_state(throw, t, X)
-        closed = np.flatnonzero(c >= s.close_level)
+        closed = np.flatnonzero(c >= self.close_at)
         k_close = int(closed[0]) if closed.size else -1
         T = st["T"] if st["plan"] is not None else math.nan
         pos_err = rot_err = math.nan
@@ -453,19 +673,17 @@ class CatchingSystem:
         base = dict(close_time=float(t[k_close]) if k_close >= 0 else math.nan, plan_time=float(T),
                     n_plans=st["n_plans"], position_error=pos_err, t=t, X=X, closure=c, q=res.q[:n])
         if k_close >= 0 and inside[k_close] and st["plan"] is not None and not st["safe"]:
-            hit = self._hits(among[:k_close], inside[:k_close], c[:k_close])
-            if not hit:
-                return CatchOutcome(True, None, **base)
+            return CatchOutcome(True, None, **base)
         # failure causes, in order
         was_inside = inside[:k_close].any() if k_close >= 0 else inside.any()
         if not st["ever_tracked"]:
             cause = "tracking_lost"
         elif st["plan"] is None or st["safe"]:
             cause = "not_catchable"
-        elif k_close >= 0 and self._hits(among[:k_close], inside[:k_close], c[:k_close]):
-            cause = "fingers_hit"
         elif was_inside:
             cause = "late"
+        elif k_close >= 0 and among[k_close]:
+            cause = "fingers_hit"
         elif pos_err > 0.02 or rot_err > np.deg2rad(20.0):
             cause = "posture_limits"
         elif self._over_torque(res, T):
@@ -475,10 +693,6 @@ class CatchingSystem:
         else:
             cause = "missed"
         return CatchOutcome(False, cause, **base)
-
-    def _hits(self, among, inside, c) -> bool:
-        blocked = c >= self.hand.blocking_closure(self.width)
-        return bool(np.any(among & ~inside & blocked))
 
     def torque_ratios(self, res, T, step: int = 10) -> np.ndarray:
         """max_j |τ_j| / effort_limit_j of the inverse-dynamics torque τ = M(q) q̈ + C(q, q̇) q̇ + τ_g(q)
@@ -555,7 +769,7 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     flight = {"learned": FlightDynamics("esn", random_state=random_state).fit(meas),
               "ballistic": FlightDynamics("ballistic").fit(meas)}
     H, F = reach_grasp_demonstrations(8, random_state=random_state)
-    cds = CoupledDS.from_demonstrations(H, F, 0.01, alpha=8.0, beta=1.0, random_state=random_state)
+    cds = CoupledDS.from_demonstrations(H, F, 0.01, alpha=20.0, beta=1.0, random_state=random_state)
     Qb, Xb = babble(robot, chain, 3000 if quick else 8000, random_state=random_state + 3)
     ik = None
     if with_ik:
@@ -568,7 +782,66 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     P = P[P @ front >= np.quantile(P @ front, 0.5)]      # the front half of the workspace
     c, h = 0.5 * (P.min(0) + P.max(0)), 0.25 * (P.max(0) - P.min(0))
     system = CatchingSystem(robot, obj, planner, flight, cds, hand_for(robot_name), settings, ik)
-    return system, (c - h, c + h, front)
+    aim = (c - h, c + h, front)
+    rest = ready_posture(system, aim, n_throws=24 if quick else 60, random_state=random_state + 11)
+    return system.with_rest(rest), aim
+
+
+def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int = 3, random_state=None) -> np.ndarray:
+    """A start (and safe) posture suited to the throws: the hand at the median catch position, in the
+    orientation nearest to all catch orientations.
+
+    ``n_throws`` sample throws at the aim box (:func:`robots.catch_planner.throws_toward`, their own
+    seed, never the benchmark's), planned on their true flights (``now`` = 0.1 s); each catchable
+    one gives a catch pose, and its equivalent grasps (:meth:`CatchingSystem.choose_grasp`) are
+    re-chosen for the current mean orientation ``n_iter`` times (the chordal mean: the rotation
+    nearest to the sum of the catch rotations, by SVD). The posture is the damped-least-squares IK
+    of that pose from the robot's home, with home as the null-space posture; the robot's home when
+    no sample is catchable or the IK does not converge to 2 cm / 0.2 rad.
+
+    Parameters
+    ----------
+    system : CatchingSystem
+    aim : (low (3,), high (3,), front (3,))
+        As returned by :func:`build_system`.
+    n_throws, n_iter : int
+    random_state : None, int or Generator
+
+    Returns
+    -------
+    ndarray (n_q,)
+    """
+    from robots.catch_planner import throws_toward
+    from robots.ik import solve
+
+    if not isinstance(system, CatchingSystem):
+        raise TypeError(f"system must be a CatchingSystem, got {type(system).__name__}")
+    n_throws = check_int(n_throws, "n_throws", minimum=1, maximum=10_000)
+    n_iter = check_int(n_iter, "n_iter", minimum=1, maximum=100)
+    lo, hi, front = aim
+    robot, s = system.robot, system.settings
+    throws = throws_toward(system.obj, n_throws, lo, hi, front, rate=100.0, random_state=random_state)
+    catches = []
+    for th in throws:
+        k = np.linspace(0, len(th.t) - 1, s.n_candidates).round().astype(int)
+        plan = system.planner.plan(th.t[k], th.state[k], now=0.1, time_to_reach=s.time_to_reach)
+        if plan.catchable:
+            O = _pose_of_state(th.state[k[plan.index]])
+            catches.append((O, np.linalg.solve(O, plan.hand_pose)))
+    home = robot.home.copy()
+    if not catches:
+        return home
+    R = robot.fk(home)[:3, :3]
+    for _ in range(n_iter):
+        W = np.array([O @ system.choose_grasp(G, O, R) for O, G in catches])
+        U, _, Vt = np.linalg.svd(W[:, :3, :3].sum(0))
+        R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    target = np.eye(4)
+    target[:3, :3], target[:3, 3] = R, np.median(W[:, :3, 3], axis=0)
+    q, info = solve(robot, target, q0=home, posture=home, restarts=5, return_info=True, random_state=0)
+    if info.pos_error > 0.02 or info.rot_error > 0.2:
+        return home
+    return q
 
 
 def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_now: float = 0.1) -> bool:
