@@ -132,9 +132,6 @@ class CatchSettings:
         [s]
     ik_every : int
         The IK selection runs every ``ik_every`` frames (it is slow).
-    commit_window : float
-        Once a catch is planned, later plans only consider candidate times within this window
-        of the planned T [s] (the catch time is refined, not switched).
     kp : float
         Joint stiffness of the inverse-dynamics tracking [1/s²] (:func:`robots.sim.simulate`).
     """
@@ -165,11 +162,10 @@ class CatchSettings:
     timer_lead: float = 0.12
     ik_every: int = 4
     kp: float = 1600.0
-    commit_window: float = 0.05
 
     def __post_init__(self):
         for name in ("sensor_rate", "dt", "pred_dt", "coupling_speed", "max_speed", "max_acceleration", "max_omega",
-                     "timer_lead", "kp", "commit_window", "close_level"):
+                     "timer_lead", "kp", "close_level"):
             check_positive(getattr(self, name), name)
         check_positive(self.time_to_reach, "time_to_reach", strict=False)
         check_positive(self.turn_rate, "turn_rate", strict=False)
