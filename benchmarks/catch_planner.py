@@ -3,10 +3,10 @@ its convergence over tracker updates, and the reachable-space mixture vs its siz
 
 Per robot (the iCub's right arm with the torso, whose joints the library's IK moves too; the
 KUKA LWR 4+) and object (hammer, racket, the two bottles, the ball): throws from
-:func:`robots.catch_planner.throws_toward` aimed at the bounding box of the babbled hand positions,
+:func:`robots.throws.throws_toward` aimed at the bounding box of the babbled hand positions,
 released 3 m in front of the robot; 50 candidate catch times from 0.33 s to the end of the
 simulated flight (ground truth trajectory, the same candidates for both methods), ``now`` =
-0.3 s and a time to reach of 0.2 s. Ground truth: :class:`robots.catch_planner.IKCatchSearch`
+0.3 s and a time to reach of 0.2 s. Ground truth: :class:`robots.ik_catch_search.IKCatchSearch`
 (DLS IK at 8 demonstrated grasps per candidate time, warm-started from the nearest babbled
 pose, 1 restart, 50 iterations) finds a reachable grasp, or the IK (4 restarts, 100
 iterations) reaches the planner's pose and that pose lies in the
@@ -41,7 +41,9 @@ import time
 import numpy as np
 
 from probmp import quick_mode
-from robots.catch_planner import CatchPlanner, IKCatchSearch, throws_toward
+from robots.catch_planner import CatchPlanner
+from robots.ik_catch_search import IKCatchSearch
+from robots.throws import throws_toward
 from robots.workspace import (GRASP_OBJECTS, GraspableSpace, ReachableSpace, babble, grasp_demonstrations,
                               in_grasp_region, outside_poses, poses_to_features)
 
@@ -166,7 +168,6 @@ def convergence(rs, plot_path):
     tracker = FlightTracker(model)
     rate = 1.0 / (th.t[1] - th.t[0])
     cand = np.unique(np.linspace(np.searchsorted(th.t, NOW + 0.03), len(th.t) - 1, N_CANDIDATES).astype(int))
-    end = th.t[-1]
     rows = []
     for k, t_k in enumerate(meas.t):
         tracker.update(meas.z[k], t_k)

@@ -3,7 +3,7 @@
     python benchmarks/catching.py [--objects icub/hammer icub/racket kuka_lwr4/bottle_half]
                                   [--throws N] [--no-ablations] [--seed S] [--json PATH]
 
-Per ``robot/object``: ``N`` throws aimed at the robot from 3 m (:func:`robots.catch_planner.throws_toward`
+Per ``robot/object``: ``N`` throws aimed at the robot from 3 m (:func:`robots.throws.throws_toward`
 into the box of :func:`robots.catching.build_system`); each throw is called **catchable** when the
 IK catch search reaches a demonstrated grasp along its true flight
 (:func:`robots.catching.ground_truth_catchable`); every throw runs through the full closed loop
@@ -35,7 +35,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from probmp import quick_mode  # noqa: E402
-from robots.catch_planner import throws_toward  # noqa: E402
+from robots.throws import throws_toward  # noqa: E402
 from robots.catching import FAILURES, build_system, ground_truth_catchable  # noqa: E402
 
 ABLATIONS = {"ballistic": {"flight": "ballistic"}, "ik_planner": {"selection": "ik"},

@@ -283,12 +283,11 @@ class Sequencer:
         name, target_mod = items[0]
         skill = self.skills[name]
         xi = skill.start.copy()
-        rows_t, rows_xi, rows_m, rows_item, rows_skill, switches = [], [], [], [], [], [0.0]
+        rows_t, rows_xi, rows_m, rows_item, switches = [], [], [], [], [0.0]
         starts = [None]             # per item: the hand poses the previous item ended with, and when
         t, k_item, k_seg, t_seg, stopping, t_stop, cycles, last_phase = 0.0, 0, 0, 0.0, False, 0.0, 0.0, None
         while True:
             rows_t.append(t), rows_xi.append(xi.copy()), rows_m.append(m.copy()), rows_item.append(k_item)
-            rows_skill.append(name)
             if t >= max_time:
                 break
             if signal is not None:
@@ -336,7 +335,6 @@ class Sequencer:
             if done:
                 if k_item + 1 == len(items):
                     rows_t.append(t), rows_xi.append(xi.copy()), rows_m.append(m.copy()), rows_item.append(k_item)
-                    rows_skill.append(name)
                     break
                 # next item: start from the grasp point of the next skill's guiding hand, where the
                 # current skill holds it, re-expressed in the next skill's coordinates
@@ -352,7 +350,6 @@ class Sequencer:
         XI = np.array(rows_xi)
         M = np.array(rows_m)
         ITEM = np.array(rows_item)
-        names = np.array(rows_skill)
         Q = {a: np.zeros((len(T), 7)) for a in ARMS}
         raw = {a: np.zeros((len(T), 7)) for a in ARMS}
         cmd = {a: np.zeros((len(T), 7)) for a in ARMS}

@@ -38,9 +38,9 @@ candidate times t with t − now < ``time_to_reach`` (seconds, or a function of 
 position at t, a placeholder for the arm's DS of the next issue) are excluded before anything
 is evaluated.
 
-:class:`IKCatchSearch` is the baseline: damped-least-squares IK (:func:`robots.ik.solve`) at
-demonstrated grasp poses carried along the same candidate times — the ground truth of the
-decision and the reference for its speed.
+:class:`robots.ik_catch_search.IKCatchSearch` is the baseline: damped-least-squares IK
+(:func:`robots.ik.solve`) at demonstrated grasp poses carried along the same candidate times
+(:func:`candidate_poses`) — the ground truth of the decision and the reference for its speed.
 """
 
 from __future__ import annotations
@@ -51,12 +51,74 @@ import numpy as np
 
 from probmp.io import pack, register, unpack
 from probmp.rotations import quat_to_matrix
-from probmp.validation import check_array, check_fitted, check_float, check_int, check_positive
+from probmp.validation import check_array, check_fitted, check_float, check_int
 from robots.workspace import GraspableSpace, ReachableSpace, check_poses, features_to_poses, poses_to_features
 
-__all__ = ["CatchPlan", "CatchPlanner", "IKCatchSearch", "IKCatchResult", "throws_toward"]
+__all__ = ["CatchPlan", "CatchPlanner", "candidate_poses"]
 
 _LOG_2PI = np.log(2.0 * np.pi)
+
+
+def candidate_poses(times, object_poses, now: float = 0.0, time_to_reach=0.0):
+    """The checked candidates of a catch search: times, object poses and which times are in reach.
+
+    Shared by :meth:`CatchPlanner.plan` and its IK baseline
+    (:class:`robots.ik_catch_search.IKCatchSearch`), so both search the same candidates.
+
+    Parameters
+    ----------
+    times : array_like (T,)
+        Strictly increasing candidate times [s].
+    object_poses : array_like (T, 4, 4) or (T, >=7)
+        The predicted object poses, or states (position, unit quaternion w x y z, ...).
+    now : float
+        The current time [s].
+    time_to_reach : float >= 0 or callable
+        Seconds the arm needs, or a function of the object positions (T, 3) returning (T,) seconds.
+
+    Returns
+    -------
+    t : ndarray (T,)
+    R : ndarray (T, 3, 3)
+    p : ndarray (T, 3)
+    feasible : ndarray (T,) of bool
+        ``t - now >= time_to_reach``.
+    """
+    t = np.asarray(times, dtype=float)
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError(f"times must be a non-empty 1-D array, got shape {t.shape}")
+    if not np.isfinite(t).all():
+        raise ValueError("times contains NaN or inf")
+    if t.size > 1 and not (np.diff(t) > 0).all():
+        raise ValueError("times must be strictly increasing")
+    X = np.asarray(object_poses, dtype=float)
+    if X.shape == (t.size, 4, 4):
+        if not np.isfinite(X).all():
+            raise ValueError("object_poses contains NaN or inf")
+        R, p = check_poses(X, "object_poses", tol=1e-4)[:, :3, :3], X[:, :3, 3]
+    elif X.ndim == 2 and X.shape[0] == t.size and X.shape[1] >= 7:
+        if not np.isfinite(X[:, :7]).all():
+            raise ValueError("object_poses contains NaN or inf")
+        q = X[:, 3:7]
+        n = np.sqrt(np.einsum("ij,ij->i", q, q))
+        if np.abs(n - 1.0).max() > 1e-3:
+            raise ValueError("object_poses: orientations must be unit quaternions (|q| = 1 within 1e-3)")
+        R, p = quat_to_matrix(q / n[:, None], check=False), X[:, :3]  # finite, unit: checked above
+    else:
+        raise ValueError(f"object_poses must be ({t.size}, 4, 4) poses or ({t.size}, >=7) states "
+                         f"(position, quaternion w x y z, ...), got shape {X.shape}")
+    now = float(now)
+    if not np.isfinite(now):
+        raise ValueError("now must be finite")
+    if callable(time_to_reach):
+        ttr = np.asarray(time_to_reach(p), dtype=float)
+        if ttr.shape != t.shape or not np.isfinite(ttr).all():
+            raise ValueError(f"time_to_reach(positions) must return {t.shape} finite seconds, got {ttr.shape}")
+    else:
+        ttr = float(time_to_reach)
+        if not np.isfinite(ttr) or ttr < 0:
+            raise ValueError(f"time_to_reach must be a number >= 0 or a callable, got {time_to_reach!r}")
+    return t, R, p, (t - now) >= ttr
 
 
 @dataclass
@@ -217,44 +279,6 @@ class CatchPlanner:
 
     # ------------------------------------------------------------ input checks
     @staticmethod
-    def _check_inputs(times, object_poses, now, time_to_reach):
-        t = np.asarray(times, dtype=float)
-        if t.ndim != 1 or t.size == 0:
-            raise ValueError(f"times must be a non-empty 1-D array, got shape {t.shape}")
-        if not np.isfinite(t).all():
-            raise ValueError("times contains NaN or inf")
-        if t.size > 1 and not (np.diff(t) > 0).all():
-            raise ValueError("times must be strictly increasing")
-        X = np.asarray(object_poses, dtype=float)
-        if X.shape == (t.size, 4, 4):
-            if not np.isfinite(X).all():
-                raise ValueError("object_poses contains NaN or inf")
-            R, p = check_poses(X, "object_poses", tol=1e-4)[:, :3, :3], X[:, :3, 3]
-        elif X.ndim == 2 and X.shape[0] == t.size and X.shape[1] >= 7:
-            if not np.isfinite(X[:, :7]).all():
-                raise ValueError("object_poses contains NaN or inf")
-            q = X[:, 3:7]
-            n = np.sqrt(np.einsum("ij,ij->i", q, q))
-            if np.abs(n - 1.0).max() > 1e-3:
-                raise ValueError("object_poses: orientations must be unit quaternions (|q| = 1 within 1e-3)")
-            R, p = quat_to_matrix(q / n[:, None], check=False), X[:, :3]  # finite, unit: checked above
-        else:
-            raise ValueError(f"object_poses must be ({t.size}, 4, 4) poses or ({t.size}, >=7) states "
-                             f"(position, quaternion w x y z, ...), got shape {X.shape}")
-        now = float(now)
-        if not np.isfinite(now):
-            raise ValueError("now must be finite")
-        if callable(time_to_reach):
-            ttr = np.asarray(time_to_reach(p), dtype=float)
-            if ttr.shape != t.shape or not np.isfinite(ttr).all():
-                raise ValueError(f"time_to_reach(positions) must return {t.shape} finite seconds, got {ttr.shape}")
-        else:
-            ttr = float(time_to_reach)
-            if not np.isfinite(ttr) or ttr < 0:
-                raise ValueError(f"time_to_reach must be a number >= 0 or a callable, got {time_to_reach!r}")
-        return t, R, p, (t - now) >= ttr
-
-    @staticmethod
     def _check_turn(hand_pose, turn_weight):
         """(R_hand (3, 3) or None, turn_weight float): None when the turn term is off."""
         if hand_pose is None and type(turn_weight) is float and turn_weight == 0.0:
@@ -303,7 +327,7 @@ class CatchPlanner:
         -------
         CatchPlan
         """
-        t, R, p, feasible = self._check_inputs(times, object_poses, now, time_to_reach)
+        t, R, p, feasible = candidate_poses(times, object_poses, now, time_to_reach)
         R_hand, w_turn = self._check_turn(hand_pose, turn_weight)
         scores = np.full(t.size, -np.inf)
         idx = np.flatnonzero(feasible)
@@ -471,173 +495,3 @@ class CatchPlanner:
         return cls(unpack(params["reachable"], arrays, "reachable"), unpack(params["graspable"], arrays, "graspable"),
                    n_refine=params["n_refine"], n_iter=params["n_iter"], n_seeds=params.get("n_seeds", 12),
                    n_times=params.get("n_times"), compiled=params.get("compiled", True))
-
-
-@dataclass
-class IKCatchResult:
-    """Outcome of :meth:`IKCatchSearch.search`.
-
-    Attributes
-    ----------
-    catchable : bool
-    index : int
-        Index in ``times`` of the first reachable grasp (−1 if none).
-    time : float
-    hand_pose : ndarray (4, 4) or None
-    q : ndarray (n_q,) or None
-    n_solves : int
-        IK problems solved.
-    """
-
-    catchable: bool
-    index: int
-    time: float
-    hand_pose: np.ndarray | None
-    q: np.ndarray | None
-    n_solves: int
-
-
-class IKCatchSearch:
-    """IK-in-the-loop baseline: DLS IK at demonstrated grasps along the candidate times.
-
-    For each feasible candidate time in order and each grasp pose G (hand in the object frame),
-    the target X_t G is handed to :func:`robots.ik.solve` (``return_info=True``; a target
-    whose position is farther than ``reach_margin`` from every babbled hand position is skipped); the first success (``info.success``: within ``tol_pos``, ``tol_rot``, inside the joint
-    limits) makes the object catchable.
-
-    Parameters
-    ----------
-    robot : robots.plant.Robot
-    grasps : array_like (G, 4, 4)
-        Hand poses in the object frame (demonstrations).
-    seed_configurations, seed_poses : array_like (m, n_q), (m, 4, 4), optional
-        A babbling: each IK starts from the configuration whose pose is nearest the target
-        (in the pose features); default ``robot.home``.
-    reach_positions : array_like (m, 3), optional
-        Hand positions of a dense babbling: a target farther than ``reach_margin`` from all of
-        them is skipped without IK (no configuration reaches it).
-    reach_margin : float
-        [m]
-    tol_pos, tol_rot : float
-        IK success [m], [rad].
-    restarts, max_iter : int
-        Of :func:`robots.ik.solve`.
-    random_state : None, int or Generator
-    """
-
-    def __init__(self, robot, grasps, seed_configurations=None, seed_poses=None, reach_positions=None,
-                 reach_margin=0.03, tol_pos=0.01, tol_rot=np.deg2rad(10.0), restarts=2, max_iter=60,
-                 random_state=0):
-        from scipy.spatial import cKDTree
-
-        if not (callable(getattr(robot, "fk", None)) and callable(getattr(robot, "check_q", None))):
-            raise TypeError(f"robot must be a robots.plant.Robot (with fk and check_q), got {type(robot).__name__}")
-        self.robot = robot
-        self.grasps = check_poses(grasps, "grasps", tol=1e-4)
-        self.tree = None
-        if seed_configurations is not None:
-            self.seed_q = robot.check_q(seed_configurations, "seed_configurations")
-            self.tree = cKDTree(poses_to_features(check_poses(seed_poses, "seed_poses", tol=1e-4)))
-        self.reach_tree = None
-        if reach_positions is not None:
-            self.reach_tree = cKDTree(check_array(reach_positions, "reach_positions", shape=(None, 3)))
-        self.reach_margin = check_positive(reach_margin, "reach_margin", strict=False)
-        self.tol_pos, self.tol_rot = check_positive(tol_pos, "tol_pos"), check_positive(tol_rot, "tol_rot")
-        self.restarts = check_int(restarts, "restarts", minimum=0, maximum=10**4)
-        self.max_iter = check_int(max_iter, "max_iter", minimum=1, maximum=10**7)
-        self.random_state = random_state
-
-    def reach(self, target):
-        """IK towards one world pose (4, 4): ``(q, info)`` of :func:`robots.ik.solve`."""
-        from robots import ik
-
-        q0 = None
-        if self.tree is not None:
-            _, j = self.tree.query(poses_to_features(target[None])[0])
-            q0 = self.seed_q[j]
-        return ik.solve(self.robot, target, q0=q0, tol_pos=self.tol_pos, tol_rot=self.tol_rot,
-                        restarts=self.restarts, max_iter=self.max_iter, random_state=self.random_state,
-                        return_info=True)
-
-    def search(self, times, object_poses, now: float = 0.0, time_to_reach=0.0) -> IKCatchResult:
-        """The first (time, grasp) the IK reaches, over the same candidates as :meth:`CatchPlanner.plan`.
-
-        Parameters
-        ----------
-        times, object_poses, now, time_to_reach
-            As :meth:`CatchPlanner.plan`.
-
-        Returns
-        -------
-        IKCatchResult
-        """
-        t, R, p, feasible = CatchPlanner._check_inputs(times, object_poses, now, time_to_reach)
-        n_solves = 0
-        for k in np.flatnonzero(feasible):
-            X = np.eye(4)
-            X[:3, :3], X[:3, 3] = R[k], p[k]
-            targets = X @ self.grasps
-            if self.reach_tree is not None:
-                d, _ = self.reach_tree.query(targets[:, :3, 3], distance_upper_bound=self.reach_margin)
-                targets = targets[np.isfinite(d)]
-            for target in targets:
-                q, info = self.reach(target)
-                n_solves += 1
-                if info.success:
-                    return IKCatchResult(True, int(k), float(t[k]), target, q, n_solves)
-        return IKCatchResult(False, -1, float("nan"), None, None, n_solves)
-
-
-def throws_toward(obj: str, n: int, aim_low, aim_high, front, distance: float = 3.0,
-                  flight_time=(0.7, 0.9), rate: float = 120.0, random_state=None):
-    """Throws of :mod:`robots.throws` aimed at a box around a robot from ``distance`` in front of it.
-
-    Each throw aims (ballistically, before drag) its centre of mass at a point uniform in the
-    box [aim_low, aim_high], released ``distance`` metres away along ``front`` (horizontal)
-    at the same height, with a flight time uniform in ``flight_time``, a uniformly random
-    orientation and the object's spin range; it is simulated (drag, rotation) for the flight
-    time plus 0.15 s.
-
-    Parameters
-    ----------
-    obj : str
-        An object of :data:`robots.throws.OBJECTS`.
-    n : int
-    aim_low, aim_high : array_like (3,)
-    front : array_like (3,)
-        Direction from the robot to the thrower.
-    distance : float
-        [m]
-    flight_time : (float, float)
-        [s]
-    rate : float
-        Samples per second [Hz].
-    random_state : None, int or Generator
-
-    Returns
-    -------
-    list of robots.throws.Throw
-    """
-    from probmp.validation import check_random_state
-    from robots.throws import OBJECTS, simulate_throws
-
-    if obj not in OBJECTS:
-        raise ValueError(f"obj must be one of {sorted(OBJECTS)}, got {obj!r}")
-    n = check_int(n, "n", minimum=1)
-    lo, hi = check_array(aim_low, "aim_low", shape=(3,)), check_array(aim_high, "aim_high", shape=(3,))
-    d = check_array(front, "front", shape=(3,))
-    d = d / np.linalg.norm(d)
-    rng = check_random_state(random_state)
-    aim = rng.uniform(lo, hi, (n, 3))
-    T = rng.uniform(flight_time[0], flight_time[1], n)
-    start = aim + float(distance) * d
-    g = np.array([0.0, 0.0, -9.81])
-    v = (aim - start - 0.5 * g * T[:, None] ** 2) / T[:, None]
-    q = rng.standard_normal((n, 4))
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    axis = rng.standard_normal((n, 3))
-    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    w = axis * rng.uniform(*OBJECTS[obj].omega_range, (n, 1))
-    x0 = np.concatenate([start, v, q, w], 1)
-    duration = float(flight_time[1]) + 0.15
-    return simulate_throws(obj, n, duration=duration, rate=rate, initial_state=x0, random_state=rng)

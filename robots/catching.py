@@ -7,7 +7,7 @@ Report Sec. 1.2.3 (Kim, Shukla & Billard, T-RO 2014). One throw of :mod:`robots.
 2. the :class:`ds.flight.FlightTracker` with a fitted :class:`ds.flight.FlightDynamics`
    (learned, or the ballistic law for the ablation), and its predicted trajectory;
 3. the :class:`robots.catch_planner.CatchPlanner` (or, for the ablation, the IK-based
-   :class:`robots.catch_planner.IKCatchSearch`) over the predicted trajectory: the catch time
+   :class:`robots.ik_catch_search.IKCatchSearch`) over the predicted trajectory: the catch time
    T and the hand pose, re-planned at every sensor frame until ``freeze_before`` s before T;
 4. at the control rate (1 kHz), the **timed reach** (:class:`ds.timed.TimedReach` on the
    master DS of a :class:`ds.cds.CoupledDS`, or the plain DS for the ablation) towards the
@@ -288,7 +288,7 @@ class CatchingSystem:
     cds : ds.cds.CoupledDS
     hand : robots.hand.Hand
     settings : CatchSettings, optional
-    ik_search : robots.catch_planner.IKCatchSearch, optional
+    ik_search : robots.ik_catch_search.IKCatchSearch, optional
         For ``selection="ik"``.
     rest : array_like (n_q,), optional
         The start and safe posture (default ``robot.home``).
@@ -743,8 +743,9 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
         direction to the thrower.
     """
     from ds.cds import reach_grasp_demonstrations
-    from robots.catch_planner import CatchPlanner, IKCatchSearch
+    from robots.catch_planner import CatchPlanner
     from robots.hand import hand_for
+    from robots.ik_catch_search import IKCatchSearch
     from robots.plant import load
     from robots.throws import make_dataset
     from robots.workspace import GraspableSpace, ReachableSpace, babble, grasp_demonstrations
@@ -787,7 +788,7 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
     """A start (and safe) posture suited to the throws: the hand at the median catch position, in the
     orientation nearest to all catch orientations.
 
-    ``n_throws`` sample throws at the aim box (:func:`robots.catch_planner.throws_toward`, their own
+    ``n_throws`` sample throws at the aim box (:func:`robots.throws.throws_toward`, their own
     seed, never the benchmark's), planned on their true flights (``now`` = 0.1 s); each catchable
     one gives a catch pose, and its equivalent grasps (:meth:`CatchingSystem.choose_grasp`) are
     re-chosen for the current mean orientation ``n_iter`` times (the chordal mean: the rotation
@@ -807,7 +808,7 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
     -------
     ndarray (n_q,)
     """
-    from robots.catch_planner import throws_toward
+    from robots.throws import throws_toward
     from robots.ik import solve
 
     if not isinstance(system, CatchingSystem):
@@ -843,7 +844,7 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
 def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_now: float = 0.1) -> bool:
     """Whether a throw is catchable, decided on its **true** trajectory by the IK search.
 
-    The :class:`robots.catch_planner.IKCatchSearch` at demonstrated grasps along the true
+    The :class:`robots.ik_catch_search.IKCatchSearch` at demonstrated grasps along the true
     flight from ``t_now + time_to_reach`` on (the reference the planner is measured against).
     """
     if not isinstance(system, CatchingSystem):
@@ -859,7 +860,7 @@ def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_no
 def demo_throw(system: CatchingSystem, aim, n_tries: int = 8, random_state: int = 0) -> Throw:
     """The first of ``n_tries`` throws at the aim box whose true flight the planner calls catchable
     (the throws of the figures and the notebook; the benchmark takes every throw)."""
-    from robots.catch_planner import throws_toward
+    from robots.throws import throws_toward
 
     n_tries = check_int(n_tries, "n_tries", minimum=1, maximum=10_000)
     if not isinstance(system, CatchingSystem):

@@ -36,7 +36,7 @@ from probmp.rotations import quat_exp, quat_multiply, quat_normalize, quat_to_ma
 from probmp.validation import check_array, check_int, check_positive, check_random_state
 
 __all__ = ["GRAVITY", "AIR_DENSITY", "ObjectSpec", "OBJECTS", "Throw", "Measurements", "MocapSensor",
-           "simulate_throws", "make_dataset"]
+           "simulate_throws", "make_dataset", "throws_toward"]
 
 AIR_DENSITY = 1.2  # kg / m^3
 #: upper bound on frames x substeps x throws of one ``simulate_throws`` call (a sane size)
@@ -443,3 +443,55 @@ def make_dataset(obj, n_throws: int, duration: float = 1.1, sensor: MocapSensor 
     own = MocapSensor(sensor.rate, sensor.noise_position, sensor.noise_rotation, sensor.drop_rate,
                       sensor.outlier_rate, sensor.outlier_scale, rng)
     return throws, [own.measure(th) for th in throws]
+
+
+def throws_toward(obj: str, n: int, aim_low, aim_high, front, distance: float = 3.0,
+                  flight_time=(0.7, 0.9), rate: float = 120.0, random_state=None):
+    """Throws of :mod:`robots.throws` aimed at a box around a robot from ``distance`` in front of it.
+
+    Each throw aims (ballistically, before drag) its centre of mass at a point uniform in the
+    box [aim_low, aim_high], released ``distance`` metres away along ``front`` (horizontal)
+    at the same height, with a flight time uniform in ``flight_time``, a uniformly random
+    orientation and the object's spin range; it is simulated (drag, rotation) for the flight
+    time plus 0.15 s.
+
+    Parameters
+    ----------
+    obj : str
+        An object of :data:`robots.throws.OBJECTS`.
+    n : int
+    aim_low, aim_high : array_like (3,)
+    front : array_like (3,)
+        Direction from the robot to the thrower.
+    distance : float
+        [m]
+    flight_time : (float, float)
+        [s]
+    rate : float
+        Samples per second [Hz].
+    random_state : None, int or Generator
+
+    Returns
+    -------
+    list of robots.throws.Throw
+    """
+    if obj not in OBJECTS:
+        raise ValueError(f"obj must be one of {sorted(OBJECTS)}, got {obj!r}")
+    n = check_int(n, "n", minimum=1, maximum=10**6)
+    lo, hi = check_array(aim_low, "aim_low", shape=(3,)), check_array(aim_high, "aim_high", shape=(3,))
+    d = check_array(front, "front", shape=(3,))
+    d = d / np.linalg.norm(d)
+    rng = check_random_state(random_state)
+    aim = rng.uniform(lo, hi, (n, 3))
+    T = rng.uniform(flight_time[0], flight_time[1], n)
+    start = aim + float(distance) * d
+    g = np.array([0.0, 0.0, -9.81])
+    v = (aim - start - 0.5 * g * T[:, None] ** 2) / T[:, None]
+    q = rng.standard_normal((n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    axis = rng.standard_normal((n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    w = axis * rng.uniform(*OBJECTS[obj].omega_range, (n, 1))
+    x0 = np.concatenate([start, v, q, w], 1)
+    duration = float(flight_time[1]) + 0.15
+    return simulate_throws(obj, n, duration=duration, rate=rate, initial_state=x0, random_state=rng)

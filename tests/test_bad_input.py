@@ -26,7 +26,7 @@ import pkgutil
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 import pytest
@@ -46,6 +46,7 @@ import probmp.regression.plasticity  # noqa: F401
 import probmp.regression.readout  # noqa: F401
 import probmp.regression.static_reservoir  # noqa: F401
 import robots.catch_planner  # noqa: F401
+import robots.ik_catch_search  # noqa: F401
 import robots.catching  # noqa: F401
 import robots.hand  # noqa: F401
 import robots.ik_reference  # noqa: F401
@@ -893,8 +894,16 @@ CASES.update({
 })
 CASES.update({
     "robots.catch_planner.CatchPlanner": [C("reachable", lambda r: robots.catch_planner.CatchPlanner(r, None), r=not_callable())],
-    "robots.catch_planner.IKCatchSearch": [C("robot", lambda r: robots.catch_planner.IKCatchSearch(r, np.eye(4)[None]), r=not_callable())],
-    "robots.catch_planner.throws_toward": [C("n", lambda n: robots.catch_planner.throws_toward("ball", n, [0, 0, 0], [1, 1, 1], [1, 0, 0]),
+    "robots.catch_planner.candidate_poses": [
+        C("times", lambda t: robots.catch_planner.candidate_poses(t, np.tile(np.eye(4), (3, 1, 1))),
+          t=st.one_of(nonfinite(3), st.just(np.array([0.2, 0.1, 0.3])), st.just(np.zeros(0)))),
+        C("object_poses", lambda X: robots.catch_planner.candidate_poses([0.1, 0.2, 0.3], X),
+          X=st.one_of(nonfinite(3, 4, 4), st.just(2 * np.tile(np.eye(4), (3, 1, 1))), wrong_shape(3, 4, 4))),
+        C("time_to_reach", lambda r: robots.catch_planner.candidate_poses([0.1, 0.2], np.tile(np.eye(4), (2, 1, 1)),
+                                                                           time_to_reach=r),
+          r=st.one_of(nonfinite_scalar(), st.just(-0.1)))],
+    "robots.ik_catch_search.IKCatchSearch": [C("robot", lambda r: robots.ik_catch_search.IKCatchSearch(r, np.eye(4)[None]), r=not_callable())],
+    "robots.throws.throws_toward": [C("n", lambda n: robots.throws.throws_toward("ball", n, [0, 0, 0], [1, 1, 1], [1, 0, 0]),
                                              n=bad_count(1))],
     "robots.workspace.ReachableSpace": [
         C("n_samples", lambda n: robots.workspace.ReachableSpace(n_samples=n).fit(), robots=True, n=bad_count(1)),
@@ -914,7 +923,7 @@ CASES.update({
 CASES["ds.datasets.lasa.names_of_kind"] = [C("kind", lambda k: ds.datasets.lasa.names_of_kind(k, ["a"], ["b"]),
                                                 k=strings().filter(lambda s: s not in ("all", "single", "multi")))]
 NO_INPUT["robots.catch_planner.CatchPlan"] = "a result record returned by CatchPlanner.plan, not built from user input"
-NO_INPUT["robots.catch_planner.IKCatchResult"] = "a result record returned by IKCatchSearch.search, not built from user input"
+NO_INPUT["robots.ik_catch_search.IKCatchResult"] = "a result record returned by IKCatchSearch.search, not built from user input"
 CASES.update((lambda lwr, scene: {  # robots.redundancy, robots.redundancy_scene, robots.redundancy_study (issue 18)
     "robots.redundancy.explore": [C("duration", lambda d: robots.redundancy.explore(lwr(), scene(), duration=d), robots=True, d=bad_positive())],
     "robots.redundancy.execute": [C("x_des", lambda X: robots.redundancy.execute(lwr(), np.arange(5) * 0.01, X, np.zeros((5, 7))), robots=True,

@@ -5,7 +5,9 @@ import pytest
 
 from probmp import io
 from probmp.rotations import quat_to_matrix
-from robots.catch_planner import CatchPlanner, IKCatchSearch, throws_toward
+from robots.catch_planner import CatchPlanner
+from robots.ik_catch_search import IKCatchSearch
+from robots.throws import throws_toward
 from robots.workspace import GraspableSpace, ReachableSpace, babble, grasp_demonstrations
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from robots.catch_planner import throws_toward
+from robots.throws import throws_toward
 from robots.catching import FAILURES, CatchingSystem, build_system, object_poses
 from robots.hand import HANDS, hand_for
 from robots.throws import simulate_throws
