@@ -63,14 +63,17 @@ __all__ = ["WSAQF", "CLFDS"]
 
 _MIN_EIG_P0 = 0.25      # P₀ = (1 − a) d LLᵀ/trace(LLᵀ) + a I: trace d and λ_min(P₀) ≥ a (a bounded condition
 #                         number: a decreasing V then keeps a path within √(cond) of its start's distance)
+_CANDIDATES = 16        # random starts drawn per optimised start of the WSAQF fit
 _MAX_SAMPLES = 400      # at most about this many samples enter the Lyapunov fit
 _REG = 1e-3            # weight of the penalty Σ_l ‖P_l‖²_F (scaled coordinates, trace P₀ = d)
+_FACTOR_BOUND = 3.0     # |entries of the Cholesky factor of P_l| ≤ this (scaled coordinates): λ_max(P_l) ≤ d²·this²
+_LINEAR_BOUND = 16.0    # |entries of c_l = P_l μ_l| ≤ this (scaled coordinates, where λ_min(P₀) ≥ 1/4)
 _DENSITY_SLACK = 2.0    # nats below the data's 1st-percentile log-density before the rate term starts
 _MAX_SUBSTEPS = 16     # finest subdivision of a rollout step along which V would increase
 _END_TOL = 1e-2         # demos "end at a common point" within this fraction of the data extent
 
 
-def _wsaqf_value(x, P0, P, mu):
+def _wsaqf_value(x, P0, P, c):
     """V(x) of the WSAQF, x relative to the target.
 
     Parameters
@@ -81,8 +84,8 @@ def _wsaqf_value(x, P0, P, mu):
         Symmetric positive definite.
     P : ndarray (L, d, d)
         Symmetric positive semidefinite.
-    mu : ndarray (L, d)
-        Centres μ_l of the asymmetric terms (relative to the target).
+    c : ndarray (L, d)
+        Linear coefficients c_l = P_l μ_l of the asymmetric terms, ψ_l(x) = xᵀP_l x − c_lᵀx.
 
     Returns
     -------
@@ -90,26 +93,25 @@ def _wsaqf_value(x, P0, P, mu):
     """
     v = np.einsum("ni,ij,nj->n", x, P0, x)
     if len(P):
-        psi = np.einsum("ni,lij,lnj->ln", x, P, x[None] - mu[:, None])
+        psi = np.einsum("ni,lij,nj->ln", x, P, x) - c @ x.T
         v = v + np.sum(np.maximum(psi, 0.0) ** 2, axis=0)
     return v
 
 
-def _wsaqf_gradient(x, P0, P, mu):
+def _wsaqf_gradient(x, P0, P, c):
     """∇V(x) of the WSAQF (analytic), x relative to the target; same arguments as
     :func:`_wsaqf_value`; returns (n, d)."""
     g = 2.0 * x @ P0
     if len(P):
         Px = np.einsum("lij,nj->lni", P, x)                      # P_l x
-        Pmu = np.einsum("lij,lj->li", P, mu)                      # P_l μ_l
-        psi = np.einsum("ni,lni->ln", x, Px) - np.einsum("ni,li->ln", x, Pmu)
+        psi = np.einsum("ni,lni->ln", x, Px) - c @ x.T
         w = 2.0 * np.maximum(psi, 0.0)                            # (L, n)
-        g = g + np.einsum("ln,lni->ni", w, 2.0 * Px - Pmu[:, None, :])
+        g = g + np.einsum("ln,lni->ni", w, 2.0 * Px - c[:, None, :])
     return g
 
 
 def _unpack(theta, d, L):
-    """θ -> (P₀, P, μ): the parameterisation that keeps P₀ ≻ 0 (trace d) and P_l ⪰ 0."""
+    """θ -> (P₀, P, c): the parameterisation that keeps P₀ ≻ 0 (trace d) and P_l ⪰ 0."""
     tril = np.tril_indices(d)
     m = len(tril[0])
     C = np.zeros((d, d))
@@ -117,20 +119,20 @@ def _unpack(theta, d, L):
     M = C @ C.T
     P0 = (1.0 - _MIN_EIG_P0) * d * M / max(np.trace(M), 1e-300) + _MIN_EIG_P0 * np.eye(d)
     P = np.empty((L, d, d))
-    mu = np.empty((L, d))
+    c = np.empty((L, d))
     pos = m
     for l in range(L):
         C = np.zeros((d, d))
         C[tril] = theta[pos:pos + m]
         P[l] = C @ C.T
-        mu[l] = theta[pos + m:pos + m + d]
+        c[l] = theta[pos + m:pos + m + d]
         pos += m + d
-    return P0, P, mu
+    return P0, P, c
 
 
 def _objective(theta, x, vhat, w, margin, d, L):
-    P0, P, mu = _unpack(theta, d, L)
-    g = _wsaqf_gradient(x, P0, P, mu)
+    P0, P, c = _unpack(theta, d, L)
+    g = _wsaqf_gradient(x, P0, P, c)
     gn = np.sqrt(np.einsum("ij,ij->i", g, g))
     cos = np.einsum("ij,ij->i", g, vhat) / np.maximum(gn, 1e-300)
     # the penalty keeps the asymmetric terms from dominating P₀ (a steep, narrow valley of V
@@ -162,8 +164,8 @@ class WSAQF(BaseEstimator):
         P₀ in the data's units.
     P_ : ndarray (L, d, d)
         P_l in the data's units.
-    mu_ : ndarray (L, d)
-        μ_l relative to the target, in the data's units.
+    c_ : ndarray (L, d)
+        c_l = P_l μ_l, the linear coefficients of ψ_l (the target at the origin), data units.
     target_ : ndarray (d,)
         ξ*, the unique minimum.
     violation_ : float
@@ -173,6 +175,8 @@ class WSAQF(BaseEstimator):
     n_features_in_ : int
         d.
     """
+
+    state_version = 2   # 1 stored the centres μ_l ("mu"); 2 stores c_l = P_l μ_l ("c")
 
     def __init__(self, n_asymmetric=3, margin=0.1, n_init=2, max_iter=100, random_state=None):
         self.n_asymmetric = n_asymmetric
@@ -233,29 +237,46 @@ class WSAQF(BaseEstimator):
         P_lpv = estimate_lyapunov(x, v) if d > 1 else np.eye(1)
         C0 = np.linalg.cholesky(P_lpv + 1e-9 * np.eye(d))
         tril = np.tril_indices(d)
-        best = None
-        for trial in range(n_init):
+        # bounds that keep V well conditioned beside P₀: without them μ_l ran off far beyond
+        # the data (on BendedLine to 50 times its extent), ψ_l became nearly linear and its
+        # square a half-space cliff 10⁴ times steeper than xᵀP₀x, a crease narrower than a
+        # rollout step across which ∇V turned by 90° or more and fixed-step paths stalled.
+        # With c_l = P_l μ_l as the parameter, that half-space limit is reached with bounded
+        # parameters, and the bounds fix how steep it may be.
+        m_tril = len(tril[0])
+        bounds = [(None, None)] * m_tril
+        for _ in range(L):
+            bounds += [(-_FACTOR_BOUND, _FACTOR_BOUND)] * m_tril + [(-_LINEAR_BOUND, _LINEAR_BOUND)] * d
+        # the objective has many local minima: draw _CANDIDATES·n_init random starts and
+        # optimise the n_init with the lowest objective
+        starts = []
+        for _ in range(_CANDIDATES * n_init):
             theta = [C0[tril]]
             for _ in range(L):
                 C = np.eye(d) * rng.uniform(0.2, 1.0) + 0.1 * np.tril(rng.normal(size=(d, d)))
-                theta += [C[tril], x[rng.integers(len(x))]]
+                C = np.clip(C, -_FACTOR_BOUND, _FACTOR_BOUND)
+                theta += [C[tril], rng.uniform(-_LINEAR_BOUND, _LINEAR_BOUND, size=d)]
             theta = np.concatenate(theta)
+            starts.append((_objective(theta, x, vhat, w, margin, d, L), len(starts), theta))
+        starts.sort(key=lambda s: s[:2])
+        best = None
+        for _, _, theta in starts[:n_init]:
             if max_iter > 0:
                 res = minimize(_objective, theta, args=(x, vhat, w, margin, d, L), method="L-BFGS-B",
-                               options={"maxiter": max_iter})
+                               bounds=bounds, options={"maxiter": max_iter})
                 theta = res.x
             J = _objective(theta, x, vhat, w, margin, d, L)
             if best is None or J < best[0]:
                 best = (J, theta)
         J, theta = best
-        P0, P, mu = _unpack(theta, d, L)
-        g = _wsaqf_gradient(x, P0, P, mu)
+        P0, P, c = _unpack(theta, d, L)
+        g = _wsaqf_gradient(x, P0, P, c)
         self.violation_ = float(np.mean(np.einsum("ij,ij->i", g, v) > 0))
         self.objective_ = J
         # back to the data's units: V_data(ξ) = V(x/s), exactly
         self.P0_ = P0 / s**2
         self.P_ = P / s**2
-        self.mu_ = mu * s
+        self.c_ = c / s
         self.target_ = np.asarray(target, dtype=float)
         self.n_features_in_ = d
         return self
@@ -268,13 +289,13 @@ class WSAQF(BaseEstimator):
         """V(ξ), (n, d) -> (n,); 0 only at the target."""
         self._check_fitted()
         X = check_points(X, self.n_features_in_)
-        return _wsaqf_value(X - self.target_, self.P0_, self.P_, self.mu_)
+        return _wsaqf_value(X - self.target_, self.P0_, self.P_, self.c_)
 
     def gradient(self, X):
         """∇V(ξ) (analytic), (n, d) -> (n, d); zero only at the target."""
         self._check_fitted()
         X = check_points(X, self.n_features_in_)
-        return _wsaqf_gradient(X - self.target_, self.P0_, self.P_, self.mu_)
+        return _wsaqf_gradient(X - self.target_, self.P0_, self.P_, self.c_)
 
     def lower_bound(self):
         """λ_min(P₀): V(ξ) ≥ λ_min(P₀)‖ξ − ξ*‖² (positive definite, radially unbounded)."""
@@ -287,7 +308,16 @@ class WSAQF(BaseEstimator):
                   "max_iter": int(self.max_iter),
                   "random_state": self.random_state if isinstance(self.random_state, (int, type(None))) else None,
                   "violation_": self.violation_, "objective_": self.objective_}
-        return params, {"P0": self.P0_, "P": self.P_, "mu": self.mu_, "target": self.target_}
+        return params, {"P0": self.P0_, "P": self.P_, "c": self.c_, "target": self.target_}
+
+    @classmethod
+    def upgrade_state(cls, version, params, arrays):
+        """Layout 1 -> 2: the centres μ_l become the linear coefficients c_l = P_l μ_l."""
+        if version == 1:
+            arrays = dict(arrays)
+            mu = check_array(arrays.pop("mu"), "mu", ndim=2)
+            arrays["c"] = np.einsum("lij,lj->li", check_array(arrays["P"], "P", ndim=3), mu)
+        return params, arrays
 
     @classmethod
     def from_state(cls, params, arrays):
@@ -296,7 +326,7 @@ class WSAQF(BaseEstimator):
         d = target.shape[0]
         model.P0_ = check_array(arrays["P0"], "P0", shape=(d, d))
         model.P_ = check_array(arrays["P"], "P", shape=(None, d, d))
-        model.mu_ = check_array(arrays["mu"], "mu", shape=(len(model.P_), d))
+        model.c_ = check_array(arrays["c"], "c", shape=(len(model.P_), d))
         if np.linalg.eigvalsh(0.5 * (model.P0_ + model.P0_.T))[0] <= 0:
             raise ValueError("model file holds a WSAQF whose P0 is not positive definite")
         if len(model.P_) and np.linalg.eigvalsh(0.5 * (model.P_ + np.swapaxes(model.P_, 1, 2)))[:, 0].min() < \
@@ -522,7 +552,7 @@ class CLFDS(DynamicalSystem):
         f = self._gmr(X)
         x = X - self.target_
         lyap = self.lyapunov_
-        g = _wsaqf_gradient(x, lyap.P0_, lyap.P_, lyap.mu_)
+        g = _wsaqf_gradient(x, lyap.P0_, lyap.P_, lyap.c_)
         r = np.sqrt(np.einsum("ij,ij->i", x, x))
         gn = np.sqrt(np.einsum("ij,ij->i", g, g))
         gh = g / np.where(gn > 0.0, gn, 1.0)[:, None]
@@ -583,7 +613,7 @@ class CLFDS(DynamicalSystem):
 
     def _V(self, X):
         lyap = self.lyapunov_
-        return _wsaqf_value(X - self.target_, lyap.P0_, lyap.P_, lyap.mu_)
+        return _wsaqf_value(X - self.target_, lyap.P0_, lyap.P_, lyap.c_)
 
     def _step(self, X, dt, method, field):
         """One output step of length dt; steps that would increase V are redone with substeps.

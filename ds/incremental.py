@@ -30,7 +30,8 @@ import numpy as np
 from sklearn.exceptions import NotFittedError
 
 from ds.base import DynamicalSystem
-from ds.stabilizer import as_field, check_points, evaluate_field, check_stabilizer_params, stabilizing_command
+from ds.stabilizer import as_field, check_lyapunov, check_points, evaluate_field, check_stabilizer_params, \
+    stabilizing_command
 from probmp import io as _io
 from probmp.gmm import GaussianMixture
 from probmp.regression.lwpr import LWPR
@@ -181,6 +182,17 @@ class IncrementalDS(DynamicalSystem):
         receptive-field activation at ξ: l = 0 where no RF is active above a/4 (far from
         where the teacher intervened), the LWPR prediction where one is active above a.
         None uses LWPR's prediction unchanged.
+    lyapunov : None or fitted Lyapunov function with ``gradient(X)``, e.g. :class:`ds.clf.WSAQF`
+        The V that the stabilizing command makes decrease (:mod:`ds.stabilizer`, "Any Lyapunov
+        function"): None is the report's V = ½‖ξ − ξ*‖²; a learned V (fitted to the base's
+        demonstrations, its target ξ*) lets the corrected field move away from the target in
+        the Euclidean sense where the demonstrations do, and V̇ = ∇VᵀF < 0 still holds for
+        every ξ ≠ ξ* whatever the corrections are.
+    rate : float
+        λ ≥ 0 (1/s), the rate term of :func:`ds.stabilizer.stabilizing_command`: V̇ ≤
+        −λ‖∇V‖‖ξ − ξ*‖ everywhere, hence V(t) ≤ V(0) e^{−2λt} for V = ½‖ξ − ξ*‖² and for a
+        WSAQF (ξᵀ∇V ≥ 2V, :mod:`ds.clf`), whatever the corrections are. 0 (the default) is the
+        report's command, whose guaranteed inward speed κ_ξ exp(−σ_ξ‖ξ − ξ*‖) is slow far out.
 
     Attributes
     ----------
@@ -194,7 +206,7 @@ class IncrementalDS(DynamicalSystem):
     rollout_method = "euler"
 
     def __init__(self, base, target=None, kappa_xi=0.1, kappa_xidot=0.1, sigma_xi=1.0, sigma_xidot=1.0,
-                 tau=10.0, lwpr_params=None, fade_activation=0.2):
+                 tau=10.0, lwpr_params=None, fade_activation=0.2, lyapunov=None, rate=0.0):
         self.base = base
         self.target = target
         self.kappa_xi = kappa_xi
@@ -204,6 +216,8 @@ class IncrementalDS(DynamicalSystem):
         self.tau = tau
         self.lwpr_params = lwpr_params
         self.fade_activation = fade_activation
+        self.lyapunov = lyapunov
+        self.rate = rate
 
     # ------------------------------------------------------------- parameters
     def attractor(self) -> np.ndarray:
@@ -297,6 +311,7 @@ class IncrementalDS(DynamicalSystem):
         check_stabilizer_params(self.kappa_xi, self.kappa_xidot, self.sigma_xi, self.sigma_xidot, self.tau)
         if self.fade_activation is not None:
             check_positive(self.fade_activation, "fade_activation")
+        check_positive(self.rate, "rate", strict=False)
         X = self._check_X(X, "X")
         V = check_array(Xdot, "Xdot")
         if V.ndim == 1:
@@ -379,10 +394,13 @@ class IncrementalDS(DynamicalSystem):
         params = check_stabilizer_params(self.kappa_xi, self.kappa_xidot, self.sigma_xi, self.sigma_xidot,
                                          self.tau)
         f_field = self._unstabilized_field(context, use_correction)
+        grad = check_lyapunov(self.lyapunov)
+        rate = check_positive(self.rate, "rate", strict=False)
 
         def field(X):
             f = f_field(X)
-            u, _ = stabilizing_command(X, f, target, **params, xi_dot=xi_dot)
+            u, _ = stabilizing_command(X, f, target, **params, xi_dot=xi_dot,
+                                       gradient=None if grad is None else grad(X), rate=rate)
             return f + u
 
         return field
@@ -410,9 +428,12 @@ class IncrementalDS(DynamicalSystem):
     __call__ = predict
 
     def lyapunov_derivative(self, X, context="default", use_correction=True):
-        """V̇ = (ξ − ξ*)ᵀ ξ̇ for V = ½‖ξ − ξ*‖², shape (n,)."""
+        """V̇ = ∇V(ξ)ᵀ ξ̇, shape (n,): ∇V = ξ − ξ* for V = ½‖ξ − ξ*‖² (``lyapunov`` None), else
+        ``lyapunov.gradient``."""
         X = self._check_X(X, "X")
-        return np.einsum("ij,ij->i", X - self.attractor(), self._field(context, use_correction)(X))
+        grad = check_lyapunov(self.lyapunov)
+        g = X - self.attractor() if grad is None else np.asarray(grad(X), dtype=float)
+        return np.einsum("ij,ij->i", g, self._field(context, use_correction)(X))
 
     # ----------------------------------------------------------------- model io
     def to_state(self):
@@ -421,9 +442,14 @@ class IncrementalDS(DynamicalSystem):
             k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.lwpr_params.items()}
         params = {"kappa_xi": self.kappa_xi, "kappa_xidot": self.kappa_xidot, "sigma_xi": self.sigma_xi,
                   "sigma_xidot": self.sigma_xidot, "tau": self.tau, "lwpr_params": lwpr, "base": base_entry,
-                  "fade_activation": self.fade_activation, "target_from_base": self.target is None,
+                  "fade_activation": self.fade_activation, "rate": float(self.rate),
+                  "target_from_base": self.target is None,
                   "fitted": hasattr(self, "correction_models_"), "contexts": []}
         arrays["target"] = self.attractor()
+        if self.lyapunov is not None:
+            entry, arr = _io.pack(self.lyapunov, "lyapunov")
+            params["lyapunov"] = entry
+            arrays.update(arr)
         for i, (name, model) in enumerate(getattr(self, "correction_models_", {}).items()):
             entry, arr = _io.pack(model, f"ctx{i}")
             params["contexts"].append({"name": name, "model": entry})
@@ -439,7 +465,8 @@ class IncrementalDS(DynamicalSystem):
         target = None if params.get("target_from_base", False) else arrays["target"]
         model = cls(base, target=target, kappa_xi=params["kappa_xi"], kappa_xidot=params["kappa_xidot"],
                     sigma_xi=params["sigma_xi"], sigma_xidot=params["sigma_xidot"], tau=params["tau"],
-                    lwpr_params=lwpr, fade_activation=params["fade_activation"])
+                    lwpr_params=lwpr, fade_activation=params["fade_activation"], rate=params.get("rate", 0.0),
+                    lyapunov=_io.unpack(params["lyapunov"], arrays, "lyapunov") if params.get("lyapunov") else None)
         # files of the previous layout (no "fitted" entry) predicted with any context: fitted
         if params.get("fitted", True):
             model.correction_models_ = {ctx["name"]: _io.unpack(ctx["model"], arrays, f"ctx{i}")

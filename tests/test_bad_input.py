@@ -1129,3 +1129,6 @@ CASES.update({  # ds.clf, ds.stabilizer, ds.lyapunov (issue 22)
         ds.base.STEP_RULES["euler"], lambda X: -X, np.ones((2, 2)), dt, lambda X: (X * X).sum(1), 0.0, 4),
         dt=st.one_of(nonfinite_scalar(), st.sampled_from([0.0, -0.1])))],
 })
+CASES["ds.incremental.IncrementalDS"] += [  # the rate of the stabilizing command (issue 22)
+    C("rate", lambda r: ds.IncrementalDS(gmr_dynamics(), rate=r).predict(np.ones((1, 2)), context=None),
+      r=bad_positive(strict=False))]

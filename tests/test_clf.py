@@ -30,7 +30,7 @@ def random_wsaqf(rng, d, L=3):
     v.P0_ = A @ A.T + 0.1 * np.eye(d)
     B = rng.normal(size=(L, d, d))
     v.P_ = B @ np.swapaxes(B, 1, 2)
-    v.mu_ = rng.normal(size=(L, d))
+    v.c_ = np.einsum("lij,lj->li", v.P_, rng.normal(size=(L, d)))     # c_l = P_l μ_l
     v.target_ = rng.normal(size=d)
     v.n_features_in_ = d
     v.violation_ = v.objective_ = 0.0
@@ -155,3 +155,34 @@ def test_clfds_contract_and_model_file(tmp_path):
     np.testing.assert_allclose(c.lyapunov_.value(Q), a.lyapunov_.value(Q), rtol=1e-12)
     with pytest.raises(ValueError, match="common point"):
         CLFDS(n_components=2).fit([X[0], X[1][:-20]], [V[0], V[1][:-20]])
+
+
+def test_wsaqf_file_of_layout_1_is_upgraded():
+    # layout 1 stored the centres μ_l; V(x) = xᵀP₀x + Σ max(xᵀP_l(x − μ_l), 0)² is the same V
+    rng = np.random.default_rng(2)
+    v = random_wsaqf(rng, 2)
+    mu = rng.normal(size=(3, 2))
+    v.c_ = np.einsum("lij,lj->li", v.P_, mu)
+    params, arrays = v.to_state()
+    old = {k: a for k, a in arrays.items() if k != "c"}
+    old["mu"] = mu
+    w = WSAQF.from_state(*WSAQF.upgrade_state(1, params, old))
+    X = v.target_ + rng.normal(size=(100, 2)) * 3
+    x = X - v.target_
+    direct = np.einsum("ni,ij,nj->n", x, v.P0_, x) + sum(
+        np.maximum(np.einsum("ni,ij,nj->n", x, P, x - m), 0.0) ** 2 for P, m in zip(v.P_, mu))
+    np.testing.assert_allclose(w.value(X), direct, rtol=1e-12)
+
+
+@pytest.mark.lasa
+def test_clfds_rollouts_from_random_starts_converge_within_three_durations(bended):
+    """The stall of issue 22: with μ_l unbounded a steep crease of V stopped RK4 paths on BendedLine."""
+    model, X, V, dt = bended
+    allx = np.concatenate(X[:4])
+    lo, hi = allx.min(axis=0), allx.max(axis=0)
+    rng = np.random.default_rng(1)
+    starts = 0.5 * (lo + hi) + rng.uniform(-1, 1, (40, 2)) * (hi - lo)
+    n = int(np.ceil(3 * model.duration_ / dt))
+    end = model.rollout(starts, dt, n)[:, -1]
+    dist = np.linalg.norm(end - model.target_, axis=1)
+    assert np.all(dist <= 0.01 * model.extent_), (np.sum(dist > 0.01 * model.extent_), dist.max() / model.extent_)

@@ -280,3 +280,55 @@ def test_rollout_follows_the_protocol(gmr):
     g = model.rollout(starts, dt=0.02, n_steps=10)
     np.testing.assert_array_equal(g[:, 1], starts + 0.02 * model.predict(starts))
     assert model.rollout(starts[0], dt=0.02, n_steps=3000, tol=0.05).shape[0] < 3001
+
+
+def test_learned_lyapunov_function_inside_incremental_ds(tmp_path):
+    """IncrementalDS with a WSAQF: V̇ < 0 with any correction, and demos that move away from
+    the target (Euclidean) keep their GMR where the quadratic V bends them (issue 22); with a
+    rate λ, V decays at least as e^{−2λt} from any start, corrections included."""
+    from ds.clf import WSAQF
+
+    rng = np.random.default_rng(3)
+    X, V = [], []
+    t = np.linspace(0, 1, 120)[:, None]
+    s = 3 * t**2 - 2 * t**3     # the demos start and end at rest
+    for _ in range(4):        # up and over: ‖ξ‖ grows over the first third of every demo
+        start = np.array([-1.0, 0.3]) + rng.normal(0, 0.05, 2)
+        via = np.array([-0.6, 2.0]) + rng.normal(0, 0.05, 2)
+        path = (1 - s) ** 2 * start + 2 * (1 - s) * s * via
+        X.append(path)
+        V.append(np.gradient(path, t[:, 0], axis=0) / 2.0)      # 2 s per demo
+    base = GMRDynamics(n_components=6, random_state=0).fit(X, V)
+    lyap = WSAQF(n_init=1, random_state=0).fit(X, V, target=np.zeros(2))
+    learned = IncrementalDS(base, target=np.zeros(2), kappa_xi=0.2, lyapunov=lyap)
+    euclid = IncrementalDS(base, target=np.zeros(2), kappa_xi=0.2)
+    P, Vd = np.concatenate(X), np.concatenate(V)
+    away = np.einsum("ij,ij->i", P, Vd) > 0
+    assert away.mean() > 0.2
+    err_l = np.linalg.norm(learned.predict(P, context=None) - base.predict(P), axis=1)[away]
+    err_e = np.linalg.norm(euclid.predict(P, context=None) - base.predict(P), axis=1)[away]
+    assert np.mean(err_l) < 0.5 * np.mean(err_e), (np.mean(err_l), np.mean(err_e))
+    # a teacher's correction that pushes straight away from the target, trained online
+    Q = rng.uniform(-1.5, 1.5, (300, 2))
+    learned.partial_fit(Q, base.predict(Q) + 3.0 * Q)
+    far = rng.uniform(-20, 20, (5000, 2))
+    assert np.all(learned.lyapunov_derivative(far) < 0)
+    assert np.all(learned.lyapunov_derivative(Q) < 0)
+    # the rate: V̇ ≤ −λ‖∇V‖‖ξ − ξ*‖ ≤ −2λV at every point, so from starts around the data V
+    # falls by e^{−2λt}; without it the far starts crawl at κ_ξ exp(−σ_ξ‖ξ − ξ*‖)
+    learned.set_params(rate=0.5)
+    pts = np.concatenate([far, Q])
+    g = lyap.gradient(pts)
+    bound = -0.5 * np.linalg.norm(g, axis=1) * np.linalg.norm(pts, axis=1)
+    assert np.all(learned.lyapunov_derivative(pts) <= bound * (1 - 1e-9))
+    assert np.all(bound <= -2 * 0.5 * lyap.value(pts) * (1 - 1e-9))
+    starts = rng.uniform(-2, 2, (40, 2))
+    paths = learned.rollout(starts, 0.01, 1000)                # 10 s, 5 demo durations
+    v0, v_end = lyap.value(starts), lyap.value(paths[:, -1])
+    assert np.all(v_end <= np.maximum(v0 * np.exp(-2 * 0.5 * 10.0) * 1.05, lyap.value(np.full((1, 2), 0.02))))
+    assert np.all(np.linalg.norm(paths[:, -1], axis=1) < 0.02)
+    io.save(learned, tmp_path / "inc.npz")
+    back = io.load(tmp_path / "inc.npz")
+    assert back.rate == 0.5
+    np.testing.assert_allclose(back.predict(Q), learned.predict(Q), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(back.lyapunov_derivative(Q), learned.lyapunov_derivative(Q), rtol=1e-12)
