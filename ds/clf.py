@@ -628,9 +628,14 @@ class CLFDS(DynamicalSystem):
 
     def _V_floor(self, dt):
         # V below this is "at the target": the command's finite-time approach (speed κ_ξ
-        # there) makes a fixed step chatter within about κ_ξ·dt of it
+        # there) makes a fixed step chatter within about r = 2κ_ξ·dt of it. Near the target
+        # ψ_l(x) ≈ −c_lᵀx, so V(x) ≈ xᵀ(P₀ + Σ_l c_l c_lᵀ)x on the side where the terms are on:
+        # λ_max(P₀) alone put the floor 10²-10³ times too low, and every step redid the chattering
+        # points with all substeps (20 times the cost of the rollout)
         r = 2.0 * self.stabilizer_params_["kappa_xi"] * dt
-        return float(np.linalg.eigvalsh(self.lyapunov_.P0_)[-1]) * r * r
+        lyap = self.lyapunov_
+        H = lyap.P0_ + np.einsum("li,lj->ij", lyap.c_, lyap.c_)
+        return float(np.linalg.eigvalsh(H)[-1]) * r * r
 
     def lyapunov_derivative(self, X):
         """V̇ = ∇V(ξ)ᵀ F(ξ) for the learned V, shape (n,)."""
