@@ -19,11 +19,14 @@ Properties (checked analytically, and by the tests on dense samples):
 * positive definite and radially unbounded: V(x) ≥ λ_min(P₀)‖x‖², V(0) = 0;
 * the gradient vanishes only at the target: xᵀ∇V = 2xᵀP₀x + Σ_l 2 max(ψ_l, 0)(xᵀP_l x + ψ_l)
   ≥ 2λ_min(P₀)‖x‖² > 0 for x ≠ 0, since xᵀP_l(2x − μ_l) = xᵀP_l x + ψ_l; V has no other
-  critical point, so the stabilizing command of :mod:`ds.stabilizer` applies to it.
+  critical point, so the stabilizing command of :mod:`ds.stabilizer` applies to it;
+* xᵀ∇V ≥ 2V: xᵀ∇V − 2V = Σ_l 2 max(ψ_l, 0) xᵀP_l x ≥ 0. A bound V̇ ≤ −λ‖∇V‖‖x‖ (the
+  rate term of the command) therefore gives V̇ ≤ −λxᵀ∇V ≤ −2λV: V decays at least as
+  e^{−2λt}, as ½‖x‖² does for the report's V.
 
 Fitting (:class:`WSAQF`) is a constrained optimisation over P₀ ≻ 0 (normalised to
-trace d, λ_min(P₀) ≥ 1/4 in scaled coordinates), P_l ⪰ 0 and μ_l: the constraints hold by the parameterisation P = LLᵀ (+ εI for
-P₀), the start is the convex LPV-DS estimate of a quadratic P₀
+trace d, λ_min(P₀) ≥ 1/4 in scaled coordinates), P_l ⪰ 0 and c_l = P_l μ_l (bounded):
+the constraints hold by the parameterisation P = LLᵀ (+ εI for P₀), the start is the convex LPV-DS estimate of a quadratic P₀
 (:func:`ds.lyapunov.estimate_lyapunov`, cvxpy + Clarabel) and the nonconvex objective is
 minimised by scipy's L-BFGS-B from ``n_init`` starts. The objective is the speed-weighted
 mean squared violation of a decrease along the demonstrations,
@@ -356,8 +359,11 @@ class CLFDS(DynamicalSystem):
     model is GMR along the demonstrations wherever they decrease V. The rate is stated in
     the demonstrations' time scale: λ = ``rate`` / T, T the demonstrations' mean duration
     (``duration_``; estimated from the samples, or (n_i − 1)·``dt`` when ``fit`` is given
-    dt). For V = ½‖ξ − ξ*‖² this bound makes the distance decay at least as e^{−λt}; for
-    the learned V it bounds the decrease of V by the same rate on its quadratic part.
+    dt). Since ξᵀ∇V ≥ 2V for the WSAQF (module docstring), V̇ ≤ −λ(ξ)‖∇V‖‖ξ − ξ*‖ ≤
+    −2λ(ξ)V: where λ(ξ) is fully on (far from the data, :meth:`rate_weight`) V decays at
+    least as e^{−2·rate·t/T}, by e^{−12} over 3 T with the default ``rate`` = 2, and
+    ‖ξ − ξ*‖² ≤ V/λ_min(P₀). Near the data λ(ξ) fades to 0 and the demonstrations' own
+    time scale (GMR) takes over.
 
     Status (issue 22, measured with ``benchmarks/lasa.py --model clfds --n-starts 200`` on
     BendedLine, DoubleBendedLine, Leaf_1, Leaf_2 and Line): mean test velocity RMSE 2.86
@@ -377,7 +383,8 @@ class CLFDS(DynamicalSystem):
     lyapunov_margin : float
         ``margin`` of the WSAQF fit (cosine margin of the decrease along the demos).
     rate : float
-        λ·T ≥ 0, the guaranteed decrease rate in units of 1/T.
+        λ·T ≥ 0, the guaranteed rate in units of 1/T (T the demonstrations' mean duration):
+        V̇ ≤ −2·rate·V/T far from the data.
     kappa : float
         κ_ξ / s_v > 0 (s_v the RMS demonstrated speed): the inward speed the command imposes
         where f increases V, near the target.

@@ -55,6 +55,8 @@ def test_wsaqf_gradient_is_the_derivative_and_v_is_positive_definite(d):
         assert np.all(V.value(dense) >= lam * r2 * (1 - 1e-12))
         assert np.all(np.einsum("ij,ij->i", V.gradient(dense), x) >= 2 * lam * r2 * (1 - 1e-12))
         assert V.value(V.target_[None])[0] == 0.0
+        # xᵀ∇V ≥ 2V, so the command's V̇ ≤ −λ‖∇V‖‖x‖ gives V̇ ≤ −2λV (the rate in time units)
+        assert np.all(np.einsum("ij,ij->i", V.gradient(dense), x) >= 2 * V.value(dense) * (1 - 1e-12))
 
 
 @pytest.mark.lasa
@@ -118,6 +120,10 @@ def test_clfds_is_stable_far_away_and_agrees_with_the_stabilizer(bended):
     extent = model.extent_
     far = model.target_ + rng.uniform(-5, 5, (10_000, 2)) * extent
     assert np.all(model.lyapunov_derivative(far) < 0)
+    # the certificate in the demonstrations' time scale: V̇ ≤ −2λ(ξ)V, λ = rate/T far out
+    lam = model.rate_weight(far)
+    assert np.mean(lam == model.rate / model.duration_) > 0.9
+    assert np.all(model.lyapunov_derivative(far) <= -2 * lam * model.lyapunov_.value(far) * (1 - 1e-9))
     # the lean command of CLFDS is the generalised stabilizing command with the rate λ(ξ)
     Q = np.concatenate([far[:300], np.concatenate(X)[::7]])
     p = model.stabilizer_params_
