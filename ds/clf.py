@@ -631,18 +631,24 @@ class CLFDS(DynamicalSystem):
         over the same dt with 2, 4, 8 or 16 substeps until V decreases on every
         substep (the rule of :class:`ds.seds.SEDS`).
         """
-        return descending_step(STEP_RULES[method], field, X, dt, self._V, self._V_floor(dt), _MAX_SUBSTEPS)
+        speed = self.stabilizer_params_["kappa_xi"] + float(np.linalg.norm(self._gmr(self.target_[None])))
+        r_floor = 2.0 * speed * dt
+        return descending_step(STEP_RULES[method], field, X, dt, lambda Y: self._V_or_zero(Y, r_floor), 0.0,
+                               _MAX_SUBSTEPS)
 
-    def _V_floor(self, dt):
-        # V below this is "at the target": the command's finite-time approach (speed κ_ξ
-        # there) makes a fixed step chatter within about r = 2κ_ξ·dt of it. Near the target
-        # ψ_l(x) ≈ −c_lᵀx, so V(x) ≈ xᵀ(P₀ + Σ_l c_l c_lᵀ)x on the side where the terms are on:
-        # λ_max(P₀) alone put the floor 10²-10³ times too low, and every step redid the chattering
-        # points with all substeps (20 times the cost of the rollout)
-        r = 2.0 * self.stabilizer_params_["kappa_xi"] * dt
-        lyap = self.lyapunov_
-        H = lyap.P0_ + np.einsum("li,lj->ij", lyap.c_, lyap.c_)
-        return float(np.linalg.eigvalsh(H)[-1]) * r * r
+    def _V_or_zero(self, X, r_floor):
+        """V, but 0 within ``r_floor`` of the target: those points count as at the target.
+
+        Near the target F has the command's inward speed κ_ξ and GMR's own velocity there, so a
+        fixed step chatters within about r = 2(κ_ξ + ‖f(ξ*)‖)·dt of it. The cut is a distance: a floor on V instead
+        (λ_max(P₀)r²) missed the chattering points where the asymmetric terms are on
+        (V ≈ xᵀ(P₀ + Σ_l c_l c_lᵀ)x there, 10²-10³ times more), and every step redid them with
+        all substeps; λ_max(P₀ + Σ c_l c_lᵀ)r² reached 1% of the extent along P₀'s flat
+        direction, where paths then hovered (Trapezoid).
+        """
+        x = X - self.target_
+        v = self._V(X)
+        return np.where(np.einsum("ij,ij->i", x, x) <= r_floor * r_floor, 0.0, v)
 
     def lyapunov_derivative(self, X):
         """V̇ = ∇V(ξ)ᵀ F(ξ) for the learned V, shape (n,)."""
