@@ -365,14 +365,15 @@ class CLFDS(DynamicalSystem):
     ‖ξ − ξ*‖² ≤ V/λ_min(P₀). Near the data λ(ξ) fades to 0 and the demonstrations' own
     time scale (GMR) takes over.
 
-    Status (issue 22, measured with ``benchmarks/lasa.py --model clfds --n-starts 200`` on
-    BendedLine, DoubleBendedLine, Leaf_1, Leaf_2 and Line): mean test velocity RMSE 2.86
-    against 2.81 for the benchmark's GMR (DTW 674 against 1875), V̇ < 0 at all 10⁴ far
-    points of every shape, one-point query at most 2.46 × GMR's; but fixed-step rollouts
-    from random starts do not all converge within 3 T (BendedLine 40/200, Leaf_1 193/200,
-    the others 200/200): across a narrow valley of
-    the learned V its unit gradient turns over a short distance, the command turns with it
-    and RK4 paths (even with 16 substeps) stall on the valley floor.
+    Status (issue 22, ``benchmarks/lasa.py --model clfds --n-starts 100``, all 30 shapes, seed
+    0, loaded machine): mean test velocity RMSE over the 26 single-pattern shapes 4.12 against
+    4.03 for the benchmark's GMR in the same run (DTW 1345 against 2912); V̇ < 0 at all 10⁴
+    far points of every shape (max −0.0014); one-point query at most 2.31 × GMR's. Rollouts
+    from random starts in a box twice the extent reach 1% of it within 3 T on 23 of the 30
+    shapes (BendedLine and Leaf_1 1000/1000, and 200/200 for seeds 1-4); not on Line 32/100,
+    Saeghe 39/100, Trapezoid 88/100, LShape 92/100, NShape, WShape and Multi_Models_1 98/100:
+    there fixed-step RK4 paths stop where the unit gradient of V turns over less than a step
+    (a crease of the learned V), the V-monotone substeps included.
 
     Parameters
     ----------
