@@ -370,7 +370,8 @@ class CLFDS(DynamicalSystem):
     4.03 for the benchmark's GMR in the same run (DTW 1345 against 2912); V̇ < 0 at all 10⁴
     far points of every shape (max −0.0014); one-point query at most 2.31 × GMR's. Rollouts
     from random starts in a box twice the extent reach 1% of it within 3 T on 23 of the 30
-    shapes (BendedLine and Leaf_1 1000/1000, and 200/200 for seeds 1-4); not on Line 32/100,
+    shapes (with this step rule: 30/30 on 21 shapes, BendedLine and Leaf_1 1000/1000; 200/200
+    for seeds 1-4 with the previous floor on V); not on Line 32/100,
     Saeghe 39/100, Trapezoid 88/100, LShape 92/100, NShape, WShape and Multi_Models_1 98/100:
     there fixed-step RK4 paths stop where the unit gradient of V turns over less than a step
     (a crease of the learned V), the V-monotone substeps included.
