@@ -1161,3 +1161,6 @@ CASES.update({  # probmp.regression.readout (issue 15)
                                                                             np.zeros(3), np.zeros((10, 1)), np.zeros(1), r),
           r=st.one_of(st.just("loo"), st.just(-1.0), nonfinite_scalar()))],
 })
+CASES["ds.incremental.IncrementalDS"] += [  # the rate of the stabilizing command (issue 22)
+    C("rate", lambda r: ds.IncrementalDS(gmr_dynamics(), rate=r).predict(np.ones((1, 2)), context=None),
+      r=bad_positive(strict=False))]
