@@ -2,6 +2,7 @@
 
     python benchmarks/catching.py [--objects icub/hammer icub/racket kuka_lwr4/bottle_half]
                                   [--throws N] [--no-ablations] [--seed S] [--json PATH]
+                                  [--jobs N] [--scheduler ADDRESS] [--compare-serial]
 
 Per ``robot/object``: ``N`` throws aimed at the robot from 3 m (:func:`robots.throws.throws_toward`
 into the box of :func:`robots.catching.build_system`); each throw is called **catchable** when the
@@ -17,6 +18,10 @@ IK step (:func:`robots.ik.dls_velocity`, the controller's computation) measured 
 time factor of the 1 kHz Drake simulation (simulated / wall seconds). ``--seed S`` fits the
 models with ``random_state=S`` and draws the throws with ``S + 1`` (the settings were tuned on
 seed 0: another seed is a held-out check).
+
+Each throw (its ground truth, the full loop and the ablations) is one job of
+:func:`probmp.parallel.run_jobs` (``--jobs``, ``--scheduler``), the system built once per worker;
+the timings of a parallel run share the machine with the other workers.
 
 ``hold_rate`` (the contact-simulation check of issue 17) is not implemented: the JSON holds
 null and the script says so.
@@ -35,12 +40,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from probmp import quick_mode  # noqa: E402
-from robots.throws import throws_toward  # noqa: E402
+from probmp.parallel import Job, add_parallel_arguments, compare_to_serial, parallel_options, run_jobs, worker_local  # noqa: E402,E501
 from robots.catching import FAILURES, build_system, ground_truth_catchable  # noqa: E402
+from robots.throws import throws_toward  # noqa: E402
 
 ABLATIONS = {"ballistic": {"flight": "ballistic"}, "ik_planner": {"selection": "ik"},
              "untimed": {"timed": False}, "uncoupled": {"coupled": False}}
 DEFAULT = ("icub/hammer", "icub/racket", "kuka_lwr4/bottle_half")
+TIMINGS = ("sensor_frame_s", "control_step_s", "real_time_factor")  # measured, not compared with the serial run
 
 
 def _rate(ok, mask):
@@ -63,17 +70,34 @@ def control_step_ms(system, n=300):
     return 1e3 * float(np.median(ts))
 
 
-def run_pair(key, n_throws, ablations, quick, seed=0):
+def world(key, n_throws, quick, seed):
+    """The catching system of ``robot/object`` and its throws (built once per worker process)."""
     robot, obj = key.split("/")
     system, (lo, hi, front) = build_system(robot, obj, quick=quick, with_ik=True, random_state=seed)
-    throws = throws_toward(obj, n_throws, lo, hi, front, rate=1000.0, random_state=seed + 1)
-    catchable = np.array([ground_truth_catchable(system, th, system.ik_search) for th in throws])
-    outcomes = [system.run(th, random_state=seed + 100 + i) for i, th in enumerate(throws)]
-    ok = np.array([o.success for o in outcomes])
+    return system, throws_toward(obj, n_throws, lo, hi, front, rate=1000.0, random_state=seed + 1)
+
+
+def throw_job(key, i, n_throws, ablations, quick, seed):
+    """One throw of one robot/object: its ground truth, the full loop's outcome and the ablations' (if catchable)."""
+    system, throws = worker_local(world, key, n_throws, quick, seed)
+    throw = throws[i]
+    catchable = bool(ground_truth_catchable(system, throw, system.ik_search))
+    o = system.run(throw, random_state=seed + 100 + i)
+    abl = {name: bool(system.with_settings(**ABLATIONS[name]).run(throw, random_state=seed + 100 + i).success)
+           for name in ablations} if catchable else {}
+    return {"catchable": catchable, "success": bool(o.success), "cause": o.cause, "ablations": abl,
+            "sensor_frame_s": o.sensor_frame_s, "control_step_s": o.control_step_s,
+            "real_time_factor": float(o.real_time_factor)}
+
+
+def summarize(key, rows, n_throws, ablations, quick, seed):
+    """The success rate among catchable throws, failures and ablations of one robot/object; its timings."""
+    catchable = np.array([r["catchable"] for r in rows], dtype=bool)
+    ok = np.array([r["success"] for r in rows], dtype=bool)
     failures = {c: 0 for c in FAILURES}
-    for o, c in zip(outcomes, catchable):
-        if c and not o.success:
-            failures[o.cause] += 1
+    for r in rows:
+        if r["catchable"] and not r["success"]:
+            failures[r["cause"]] += 1
     result = {"success_rate": _rate(ok, catchable), "catchable_fraction": float(catchable.mean()),
               "n_throws": int(n_throws), "n_catchable": int(catchable.sum()),
               "caught_not_catchable": int((ok & ~catchable).sum()), "failures": failures,
@@ -82,17 +106,15 @@ def run_pair(key, n_throws, ablations, quick, seed=0):
           f"({100 * result['success_rate']:.0f} %), catchable fraction {result['catchable_fraction']:.2f}, "
           f"failures {failures}")
     for name in ablations:
-        variant = system.with_settings(**ABLATIONS[name])
-        sel = np.flatnonzero(catchable)
-        ok_a = np.array([variant.run(throws[i], random_state=seed + 100 + i).success for i in sel], dtype=bool)
-        result["ablations"][name] = float(ok_a.mean()) if len(sel) else float("nan")
+        ok_a = [r["ablations"][name] for r in rows if r["catchable"]]
+        result["ablations"][name] = float(np.mean(ok_a)) if ok_a else float("nan")
         print(f"  ablation {name:10s}: {100 * result['ablations'][name]:.0f} % of the catchable throws")
-    frame = np.concatenate([o.sensor_frame_s for o in outcomes if len(o.sensor_frame_s)])
-    step = np.concatenate([o.control_step_s for o in outcomes if len(o.control_step_s)])
+    frame = np.concatenate([r["sensor_frame_s"] for r in rows if len(r["sensor_frame_s"])])
+    step = np.concatenate([r["control_step_s"] for r in rows if len(r["control_step_s"])])
     timing = {"sensor_frame_ms": 1e3 * float(np.median(frame)),
               "ds_step_ms": 1e3 * float(np.median(step)),
-              "ik_step_ms": control_step_ms(system),
-              "realtime_factor": float(np.median([o.real_time_factor for o in outcomes]))}
+              "ik_step_ms": control_step_ms(worker_local(world, key, n_throws, quick, seed)[0]),
+              "realtime_factor": float(np.median([r["real_time_factor"] for r in rows]))}
     timing["control_step_ms"] = timing["ds_step_ms"] + timing["ik_step_ms"]
     print(f"  timing: sensor frame {timing['sensor_frame_ms']:.2f} ms, control step {timing['control_step_ms']:.3f} ms "
           f"(DS {timing['ds_step_ms']:.3f} + IK {timing['ik_step_ms']:.3f}), real-time factor {timing['realtime_factor']:.2f}")
@@ -107,10 +129,23 @@ def main(argv=None):
     ap.add_argument("--no-ablations", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default=None)
+    add_parallel_arguments(ap)
     args = ap.parse_args(argv)
+    ablations = () if args.no_ablations else tuple(ABLATIONS)
+    jobs = [Job((key, i), (key, i, args.throws, ablations, quick, args.seed))
+            for key in args.objects for i in range(args.throws)]
+    options = parallel_options(args)
     out, timings = {}, []
-    for key in args.objects:
-        res, timing = run_pair(key, args.throws, [] if args.no_ablations else list(ABLATIONS), quick, seed=args.seed)
+    if args.compare_serial:
+        rows, record = compare_to_serial(throw_job, jobs, desc="throws", ignore=TIMINGS, **options)
+        out["parallel"] = record
+        print(f"grid of {len(jobs)} throws, serial {record['serial_s']:.1f} s, parallel {record['parallel_s']:.1f} s: "
+              f"speed-up {record['speedup']:.2f}x with {record['n_jobs']} workers, identical: {record['identical']}")
+    else:
+        rows = run_jobs(throw_job, jobs, desc="throws", **options)
+    for j, key in enumerate(args.objects):
+        res, timing = summarize(key, rows[j * args.throws:(j + 1) * args.throws], args.throws, ablations, quick,
+                                args.seed)
         out[key] = res
         timings.append(timing)
     out["timing"] = {k: float(np.median([t[k] for t in timings])) for k in timings[0]}
@@ -118,7 +153,7 @@ def main(argv=None):
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)
-    rates = ", ".join(f"{k} {100 * v['success_rate']:.0f} %" for k, v in out.items() if k != "timing")
+    rates = ", ".join(f"{k} {100 * out[k]['success_rate']:.0f} %" for k in args.objects)
     print(f"catching: success among catchable throws {rates}; sensor frame {out['timing']['sensor_frame_ms']:.1f} ms, "
           f"control step {out['timing']['control_step_ms']:.2f} ms, real-time factor {out['timing']['realtime_factor']:.2f}")
     return out
