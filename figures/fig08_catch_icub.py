@@ -11,9 +11,7 @@ Usage: ``python figures/fig08_catch_icub.py [--out DIR]`` (``PROBMP_QUICK=1``: s
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
-
+from _common import figure_parser, pyplot, save
 from probmp import quick_mode
 from robots.catching import build_system, demo_throw, draw_catch
 
@@ -23,13 +21,8 @@ NUMBER = 8
 
 
 def main(argv=None, robot=ROBOT, objects=OBJECTS, number=NUMBER, name="fig08_catch_icub"):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="probmp-figures")
-    args = parser.parse_args(argv)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    args = figure_parser(__doc__).parse_args(argv)
+    plt = pyplot()
 
     quick = quick_mode()
     fig = plt.figure(figsize=(6 * len(objects), 5.5))
@@ -50,11 +43,7 @@ def main(argv=None, robot=ROBOT, objects=OBJECTS, number=NUMBER, name="fig08_cat
         if i == 0:
             ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{name}.png"
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
+    save(fig, args.out, name, dpi=110)
     print(f"fig{number:02d}: {robot} catching — " + ", ".join(lines))
 
 

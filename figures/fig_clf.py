@@ -21,11 +21,11 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
 import numpy as np
+
+from _common import figure_parser, handwriting_for_figure, pyplot, save
 from probmp import quick_mode
 
 SHAPES = ["BendedLine", "DoubleBendedLine", "Leaf_1", "Leaf_2"]
@@ -36,22 +36,12 @@ MODELS = ("SEDS", "CLFDS", "GMR")
 
 
 def main(argv=None):
-    from ds.datasets import handwriting_data
-
-    parser = argparse.ArgumentParser(description="CLFDS, SEDS and GMR streamplots on LASA shapes")
-    parser.add_argument("--out", default="probmp-figures")
+    parser = figure_parser("CLFDS, SEDS and GMR streamplots on LASA shapes")
     parser.add_argument("--shapes", nargs="*", default=None)
     args = parser.parse_args(argv)
     quick = quick_mode()
-    data = handwriting_data()  # LASA where found, else the embedded set; raises if PROBMP_REQUIRE_DATA=1
-    print(data.describe(), flush=True)
-    if data.is_embedded:
-        print(f"(why: {data.reason})", flush=True)
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    data = handwriting_for_figure()  # LASA where found, else the embedded set; raises if PROBMP_REQUIRE_DATA=1
+    plt = pyplot()
 
     from ds.clf import CLFDS
     from ds.metrics import velocity_rmse
@@ -96,13 +86,8 @@ def main(argv=None):
                  + ("  (LASA data not found: embedded shapes instead of BendedLine, DoubleBendedLine, "
                     "Leaf_1, Leaf_2; set PROBMP_LASA_DIR)" if data.is_embedded else ""), fontsize=9)
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "fig_clf.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save(fig, args.out, "fig_clf", dpi=110)
     mean = {m: float(np.mean([r[1][m] for r in rows])) for m in MODELS}
-    print(f"wrote {path}")
     print(f"fig_clf: {len(rows)} shapes, mean test RMSE SEDS {mean['SEDS']:.2f}, CLFDS {mean['CLFDS']:.2f}, "
           f"GMR {mean['GMR']:.2f}; CLFDS below SEDS on {sum(r[1]['CLFDS'] < r[1]['SEDS'] for r in rows)}/"
           f"{len(rows)}; data: {data.label}")
