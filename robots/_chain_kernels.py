@@ -102,22 +102,6 @@ def _fill_jacobian(qidx, p, ax_w, org_w, J):
 
 
 @njit(**_OPTS)
-def _set_jacobian(qidx, p, ax_w, org_w, J):
-    """The columns of the chain's joints of J (6, n): [a; a × (p − o)] (each joint once on a chain)."""
-    for jt in range(qidx.shape[0]):
-        c = qidx[jt]
-        a0, a1, a2 = ax_w[jt, 0], ax_w[jt, 1], ax_w[jt, 2]
-        d0, d1, d2 = p[0] - org_w[jt, 0], p[1] - org_w[jt, 1], p[2] - org_w[jt, 2]
-        J[0, c] = a0
-        J[1, c] = a1
-        J[2, c] = a2
-        J[3, c] = a1 * d2 - a2 * d1
-        J[4, c] = a2 * d0 - a0 * d2
-        J[5, c] = a0 * d1 - a1 * d0
-
-
-# ---------------------------------------------------------------------------------- damped step
-@njit(**_OPTS)
 def _cholesky(A, shift, L):
     """Cholesky factor L of A + shift I (lower, in place); False when not positive definite."""
     r = A.shape[0]
