@@ -35,6 +35,22 @@ _OPTS = dict(cache=True, nogil=True, fastmath=False)
 _INLINE = dict(_OPTS, inline="always")  # small helpers of the IK iteration: no call, no reference counts
 
 
+@njit(**_INLINE)
+def _post_multiply(post, jt, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2):
+    """The running pose (R, p) times joint ``jt``'s fixed transform after it, ``post[jt]`` (4, 4):
+    (R P_R, R P_p + p), returned as 12 scalars (kept in registers by the two chain passes)."""
+    P00, P01, P02, P03 = post[jt, 0, 0], post[jt, 0, 1], post[jt, 0, 2], post[jt, 0, 3]
+    P10, P11, P12, P13 = post[jt, 1, 0], post[jt, 1, 1], post[jt, 1, 2], post[jt, 1, 3]
+    P20, P21, P22, P23 = post[jt, 2, 0], post[jt, 2, 1], post[jt, 2, 2], post[jt, 2, 3]
+    p0 = r00 * P03 + r01 * P13 + r02 * P23 + p0
+    p1 = r10 * P03 + r11 * P13 + r12 * P23 + p1
+    p2 = r20 * P03 + r21 * P13 + r22 * P23 + p2
+    return (r00 * P00 + r01 * P10 + r02 * P20, r00 * P01 + r01 * P11 + r02 * P21, r00 * P02 + r01 * P12 + r02 * P22,
+            r10 * P00 + r11 * P10 + r12 * P20, r10 * P01 + r11 * P11 + r12 * P21, r10 * P02 + r11 * P12 + r12 * P22,
+            r20 * P00 + r21 * P10 + r22 * P20, r20 * P01 + r21 * P11 + r22 * P21, r20 * P02 + r21 * P12 + r22 * P22,
+            p0, p1, p2)
+
+
 @njit(**_OPTS)
 def _chain_pass(pre, axes, qidx, post, q, R, p, ax_w, org_w, want):
     """Pose (R (3, 3), p (3,)) of the chain's end for configuration q, filled in place; with
@@ -69,18 +85,8 @@ def _chain_pass(pre, axes, qidx, post, q, R, p, ax_w, org_w, want):
                              r10 * m02 + r11 * m12 + r12 * m22)
             r20, r21, r22 = (r20 * m00 + r21 * m10 + r22 * m20, r20 * m01 + r21 * m11 + r22 * m21,
                              r20 * m02 + r21 * m12 + r22 * m22)
-        P00, P01, P02, P03 = post[jt, 0, 0], post[jt, 0, 1], post[jt, 0, 2], post[jt, 0, 3]
-        P10, P11, P12, P13 = post[jt, 1, 0], post[jt, 1, 1], post[jt, 1, 2], post[jt, 1, 3]
-        P20, P21, P22, P23 = post[jt, 2, 0], post[jt, 2, 1], post[jt, 2, 2], post[jt, 2, 3]
-        p0 = r00 * P03 + r01 * P13 + r02 * P23 + p0
-        p1 = r10 * P03 + r11 * P13 + r12 * P23 + p1
-        p2 = r20 * P03 + r21 * P13 + r22 * P23 + p2
-        r00, r01, r02 = (r00 * P00 + r01 * P10 + r02 * P20, r00 * P01 + r01 * P11 + r02 * P21,
-                         r00 * P02 + r01 * P12 + r02 * P22)
-        r10, r11, r12 = (r10 * P00 + r11 * P10 + r12 * P20, r10 * P01 + r11 * P11 + r12 * P21,
-                         r10 * P02 + r11 * P12 + r12 * P22)
-        r20, r21, r22 = (r20 * P00 + r21 * P10 + r22 * P20, r20 * P01 + r21 * P11 + r22 * P21,
-                         r20 * P02 + r21 * P12 + r22 * P22)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = _post_multiply(
+            post, jt, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2)
     R[0, 0], R[0, 1], R[0, 2], p[0] = r00, r01, r02, p0
     R[1, 0], R[1, 1], R[1, 2], p[1] = r10, r11, r12, p1
     R[2, 0], R[2, 1], R[2, 2], p[2] = r20, r21, r22, p2
@@ -543,18 +549,8 @@ def _chain_pass_z(pre, qidx, post, q, R, p, J6, want):
         r00, r01 = c * r00 + s * r01, -s * r00 + c * r01
         r10, r11 = c * r10 + s * r11, -s * r10 + c * r11
         r20, r21 = c * r20 + s * r21, -s * r20 + c * r21
-        P00, P01, P02, P03 = post[jt, 0, 0], post[jt, 0, 1], post[jt, 0, 2], post[jt, 0, 3]
-        P10, P11, P12, P13 = post[jt, 1, 0], post[jt, 1, 1], post[jt, 1, 2], post[jt, 1, 3]
-        P20, P21, P22, P23 = post[jt, 2, 0], post[jt, 2, 1], post[jt, 2, 2], post[jt, 2, 3]
-        p0 = r00 * P03 + r01 * P13 + r02 * P23 + p0
-        p1 = r10 * P03 + r11 * P13 + r12 * P23 + p1
-        p2 = r20 * P03 + r21 * P13 + r22 * P23 + p2
-        r00, r01, r02 = (r00 * P00 + r01 * P10 + r02 * P20, r00 * P01 + r01 * P11 + r02 * P21,
-                         r00 * P02 + r01 * P12 + r02 * P22)
-        r10, r11, r12 = (r10 * P00 + r11 * P10 + r12 * P20, r10 * P01 + r11 * P11 + r12 * P21,
-                         r10 * P02 + r11 * P12 + r12 * P22)
-        r20, r21, r22 = (r20 * P00 + r21 * P10 + r22 * P20, r20 * P01 + r21 * P11 + r22 * P21,
-                         r20 * P02 + r21 * P12 + r22 * P22)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2 = _post_multiply(
+            post, jt, r00, r01, r02, r10, r11, r12, r20, r21, r22, p0, p1, p2)
     R[0, 0], R[0, 1], R[0, 2], p[0] = r00, r01, r02, p0
     R[1, 0], R[1, 1], R[1, 2], p[1] = r10, r11, r12, p1
     R[2, 0], R[2, 1], R[2, 2], p[2] = r20, r21, r22, p2
