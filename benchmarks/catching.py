@@ -47,7 +47,7 @@ from robots.throws import throws_toward  # noqa: E402
 ABLATIONS = {"ballistic": {"flight": "ballistic"}, "ik_planner": {"selection": "ik"},
              "untimed": {"timed": False}, "uncoupled": {"coupled": False}}
 DEFAULT = ("icub/hammer", "icub/racket", "kuka_lwr4/bottle_half")
-TIMINGS = ("sensor_frame_s", "control_step_s", "real_time_factor")  # measured, not compared with the serial run
+TIMINGS = ("sensor_frame_s", "control_step_s", "real_time_factor", "ik_step_ms")  # measured, not compared with the serial run
 
 
 def _rate(ok, mask):
@@ -87,10 +87,10 @@ def throw_job(key, i, n_throws, ablations, quick, seed):
            for name in ablations} if catchable else {}
     return {"catchable": catchable, "success": bool(o.success), "cause": o.cause, "ablations": abl,
             "sensor_frame_s": o.sensor_frame_s, "control_step_s": o.control_step_s,
-            "real_time_factor": float(o.real_time_factor)}
+            "real_time_factor": float(o.real_time_factor), "ik_step_ms": control_step_ms(system)}
 
 
-def summarize(key, rows, n_throws, ablations, quick, seed):
+def summarize(key, rows, n_throws, ablations):
     """The success rate among catchable throws, failures and ablations of one robot/object; its timings."""
     catchable = np.array([r["catchable"] for r in rows], dtype=bool)
     ok = np.array([r["success"] for r in rows], dtype=bool)
@@ -113,7 +113,7 @@ def summarize(key, rows, n_throws, ablations, quick, seed):
     step = np.concatenate([r["control_step_s"] for r in rows if len(r["control_step_s"])])
     timing = {"sensor_frame_ms": 1e3 * float(np.median(frame)),
               "ds_step_ms": 1e3 * float(np.median(step)),
-              "ik_step_ms": control_step_ms(worker_local(world, key, n_throws, quick, seed)[0]),
+              "ik_step_ms": float(np.median([r["ik_step_ms"] for r in rows])),
               "realtime_factor": float(np.median([r["real_time_factor"] for r in rows]))}
     timing["control_step_ms"] = timing["ds_step_ms"] + timing["ik_step_ms"]
     print(f"  timing: sensor frame {timing['sensor_frame_ms']:.2f} ms, control step {timing['control_step_ms']:.3f} ms "
@@ -144,8 +144,7 @@ def main(argv=None):
     else:
         rows = run_jobs(throw_job, jobs, desc="throws", **options)
     for j, key in enumerate(args.objects):
-        res, timing = summarize(key, rows[j * args.throws:(j + 1) * args.throws], args.throws, ablations, quick,
-                                args.seed)
+        res, timing = summarize(key, rows[j * args.throws:(j + 1) * args.throws], args.throws, ablations)
         out[key] = res
         timings.append(timing)
     out["timing"] = {k: float(np.median([t[k] for t in timings])) for k in timings[0]}
