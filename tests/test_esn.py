@@ -143,6 +143,8 @@ def test_compiled_single_input_path_equals_the_batched_path(n_in, density, leak,
         np.testing.assert_allclose(y1, Y[i], rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(J1, J[i], rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(esn.evaluate_static_one(Xq[i], jacobian=False), Y[i], rtol=0, atol=1e-12 * scale)
+        f, args = esn.static_kernel()   # the form compiled callers take: the same numbers
+        np.testing.assert_array_equal(f(np.ascontiguousarray(Xq[i]), args), esn.evaluate_static_one(Xq[i], jacobian=False))
     # the reference without the Jacobian gives the same outputs
     np.testing.assert_allclose(esn.evaluate_static(Xq), Y, rtol=0, atol=1e-12 * scale)
 

@@ -223,6 +223,26 @@ def test_single_state_integration_equals_the_batched_path(hammer, esn, method):
         assert _predict(model, x[:1], 0.5, method=method)[1].shape == batch[:1].shape
 
 
+def test_compiled_rollout_equals_the_scalar_path(hammer, esn):
+    """ds.flight._kernels.midpoint_rollout (a single state, a regressor with a compiled form) follows
+    the scalar midpoint path's arithmetic: the same numbers bit for bit, from tracked and random
+    states (inputs clipped, quaternions not unit); the batched numpy reference to rounding."""
+    from ds.flight.integration import integrate_midpoint, integrate_midpoint_scalar
+
+    rng = np.random.default_rng(13)
+    x = np.vstack([np.array([th.state[25] for th in hammer[1]]), _random_states(rng, 4)])
+    x[-2:, 3:7] *= 1.7
+    assert esn.regressor_.compiled_predict_one() is not None
+    for xi in x:
+        for dt, n in ((0.02, 40), (1 / 120, 7), (0.05, 0)):
+            out = esn.rollout(xi, dt, n)
+            np.testing.assert_array_equal(out, integrate_midpoint_scalar(esn._acc_floats, xi, dt, n))
+            np.testing.assert_allclose(out, integrate_midpoint(esn._acc_parts, xi[None], dt, n)[0], rtol=0, atol=1e-11)
+    # the other regressors have no compiled form (the scalar path)
+    for name in ("ballistic", "drag"):
+        assert FlightDynamics(name).fit(hammer[0][:2]).regressor_.compiled_predict_one() is None
+
+
 def test_integrators_converge_to_a_fine_reference(esn, hammer):
     S0 = np.array([th.state[25] for th in hammer[1]])
     _, ref = _predict(esn, S0, 0.5, dt=0.5 / 240)

@@ -6,6 +6,14 @@ reference of every kernel here (the same algorithm, written to be read), and
 tests/test_flight.py checks that kernel and reference agree on random inputs. The kernels
 are cached on disk: the first call in a fresh environment compiles them (about a second).
 
+:func:`midpoint_rollout` is the compiled single-trajectory path of the explicit midpoint rule
+(:func:`ds.flight.integration.integrate_midpoint`, its numpy reference, and
+:func:`~ds.flight.integration.integrate_midpoint_scalar`, the float path it follows operation
+for operation): the regressor enters as a compiled function ``predict_one(u, params) -> y``
+(:meth:`ds.flight.regressors.FlightRegressor.compiled_predict_one`). A function argument is not
+cached on disk by numba (and a cached kernel would not see a change in a function of another
+file), so it is compiled once per process and regressor kernel (a few seconds).
+
 The model kernels take the model's constants packed into one array ``c`` (39,)
 (:meth:`ds.flight.features.FeatureScaling.packed`): u_mean ``c[0:6]``, u_scale ``c[6:12]``,
 u_low ``c[12:18]``, u_high ``c[18:24]``, y_mean ``c[24:30]``, y_scale ``c[30:36]``,
@@ -19,7 +27,7 @@ import numba
 import numpy as np
 
 __all__ = ["features_one", "model_input", "model_linearization", "euler_linearization",
-           "pose_residual", "normalize_quaternion"]
+           "pose_residual", "normalize_quaternion", "midpoint_rollout"]
 
 
 @numba.njit(cache=True)
@@ -181,3 +189,83 @@ def normalize_quaternion(x):
     for i in range(3, 7):
         x[i] /= n
     return x
+
+
+@numba.njit
+def _acceleration(q, v, w, c, standardized, predict_one, params, acc):
+    """``acc`` (6,) <- (p̈, ω̇) of one state: quaternion q (4,) (normalised here), ṗ v (3,), ω w (3,);
+    the arithmetic of :meth:`ds.flight.model.FlightDynamics._acc_floats`, in the same order."""
+    n = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    qw, qx, qy, qz = q[0] * n, q[1] * n, q[2] * n, q[3] * n
+    r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)
+    r10, r11, r12 = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)
+    r20, r21, r22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+    u = np.empty(6)
+    u[0] = r00 * v[0] + r10 * v[1] + r20 * v[2]
+    u[1] = r01 * v[0] + r11 * v[1] + r21 * v[2]
+    u[2] = r02 * v[0] + r12 * v[1] + r22 * v[2]
+    u[3], u[4], u[5] = w[0], w[1], w[2]
+    if standardized:   # standardised and clipped to the training range
+        for b in range(6):
+            u[b] = min(max((u[b] - c[b]) / c[6 + b], c[12 + b]), c[18 + b])
+        y = predict_one(u, params) * c[30:36] + c[24:30]
+    else:              # physical units
+        y = predict_one(u, params)
+    acc[0] = c[36] + r00 * y[0] + r01 * y[1] + r02 * y[2]
+    acc[1] = c[37] + r10 * y[0] + r11 * y[1] + r12 * y[2]
+    acc[2] = c[38] + r20 * y[0] + r21 * y[1] + r22 * y[2]
+    acc[3], acc[4], acc[5] = y[3], y[4], y[5]
+
+
+@numba.njit
+def _multiply_exp(q, a, b, cc, out):
+    """``out`` (4,) <- q ⊗ exp((a, b, cc)) (:func:`probmp.rotations.quat_multiply_exp_scalar`)."""
+    theta = math.sqrt(a * a + b * b + cc * cc)
+    k = math.sin(0.5 * theta) / theta if theta > 1e-8 else 0.5
+    ew, ex, ey, ez = math.cos(0.5 * theta), k * a, k * b, k * cc
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    out[0] = w * ew - x * ex - y * ey - z * ez
+    out[1] = w * ex + x * ew + y * ez - z * ey
+    out[2] = w * ey - x * ez + y * ew + z * ex
+    out[3] = w * ez + x * ey - y * ex + z * ew
+
+
+@numba.njit
+def _normalize4(q):
+    n = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    for i in range(4):
+        q[i] *= n
+
+
+@numba.njit
+def midpoint_rollout(x0, dt, n_steps, c, standardized, predict_one, params):
+    """The explicit midpoint rule from one state x0 (13,): states (n_steps + 1, 13), quaternions
+    renormalised after every step (:func:`ds.flight.integration.integrate_midpoint_scalar`).
+
+    ``c`` (39,) the model's packed constants, ``standardized`` whether the regressor sees
+    standardised clipped inputs (outputs destandardised), ``predict_one(u (6,), params) -> y (6,)``
+    the regressor. A non-finite state propagates (the caller checks the result).
+    """
+    out = np.empty((n_steps + 1, 13))
+    p, q, v, w = x0[0:3].copy(), x0[3:7].copy(), x0[7:10].copy(), x0[10:13].copy()
+    _normalize4(q)
+    qm, vm, wm = np.empty(4), np.empty(3), np.empty(3)
+    a, a2 = np.empty(6), np.empty(6)
+    h = 0.5 * dt
+    out[0, 0:3], out[0, 3:7], out[0, 7:10], out[0, 10:13] = p, q, v, w
+    for i in range(n_steps):
+        _acceleration(q, v, w, c, standardized, predict_one, params, a)
+        _multiply_exp(q, h * w[0], h * w[1], h * w[2], qm)
+        for j in range(3):
+            vm[j] = v[j] + h * a[j]
+            wm[j] = w[j] + h * a[3 + j]
+        _acceleration(qm, vm, wm, c, standardized, predict_one, params, a2)
+        for j in range(3):
+            p[j] = p[j] + dt * vm[j]
+        _multiply_exp(q, dt * wm[0], dt * wm[1], dt * wm[2], q)
+        _normalize4(q)
+        for j in range(3):
+            v[j] = v[j] + dt * a2[j]
+            w[j] = w[j] + dt * a2[3 + j]
+        out[i + 1, 0:3], out[i + 1, 3:7], out[i + 1, 7:10], out[i + 1, 10:13] = p, q, v, w
+    return out

@@ -17,7 +17,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, clone
 
 from ds.base import MAX_ROLLOUT_VALUES
-from ds.flight._kernels import model_input, model_linearization
+from ds.flight._kernels import midpoint_rollout, model_input, model_linearization
 from ds.flight.derivatives import estimate_derivatives
 from ds.flight.features import (GRAVITY, Q, ROTATION_COEFFICIENTS, STATE_DIM, V, W, FeatureScaling,
                                 object_frame_inputs, object_frame_targets)
@@ -249,7 +249,11 @@ class FlightDynamics(BaseEstimator):
             Second-order schemes on R³ x SO(3): the explicit midpoint rule (two model
             evaluations per step) or the two-step Adams-Bashforth rule (one evaluation per
             step, about half the cost). A single state is integrated with the rule's fast
-            scalar path, several with its batched numpy reference (equal to rounding).
+            scalar path, several with its batched numpy reference (equal to rounding); a single
+            state under the midpoint rule with a regressor that has a compiled form
+            (:meth:`~ds.flight.regressors.FlightRegressor.compiled_predict_one`, the echo-state
+            network) in one compiled call, :func:`ds.flight._kernels.midpoint_rollout` (the
+            scalar path's arithmetic in the same order).
         tol : float
             Must be 0: a flight has no attractor to stop at.
 
@@ -269,7 +273,10 @@ class FlightDynamics(BaseEstimator):
         rule = INTEGRATORS[method]
         try:
             with np.errstate(over="ignore", invalid="ignore"):
-                if len(x) == 1:
+                compiled = self.regressor_.compiled_predict_one() if len(x) == 1 and method == "midpoint" else None
+                if compiled is not None:
+                    out = midpoint_rollout(x[0], dt, n_steps, self._consts, self._standardized, *compiled)
+                elif len(x) == 1:
                     out = rule.scalar(self._acc_floats, x[0], dt, n_steps)
                 else:
                     out = rule.reference(self._acc_parts, x, dt, n_steps)

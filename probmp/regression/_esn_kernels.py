@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["row_stride", "static_eval"]
+__all__ = ["row_stride", "static_eval", "static_output"]
 
 
 @numba.njit(cache=True)
@@ -123,3 +123,11 @@ def static_eval(x, M, Mx, w_ptr, w_row, w_val, a, n_settle, jacobian):
                 elif col < JY.shape[1]:
                     JY[o, col] = Mx[col, o] + P[k]
     return y, JY
+
+
+@numba.njit(cache=True)
+def static_output(x, args):
+    """:func:`static_eval`'s output ``y (n_out,)`` of one input ``x (n_in,)``, without the Jacobian,
+    with the constants after the input packed in one tuple ``args`` (the form a compiled caller
+    takes a regressor in, e.g. :func:`ds.flight._kernels.midpoint_rollout`)."""
+    return static_eval(x, *args, False)[0]

@@ -35,7 +35,7 @@ from sklearn.base import BaseEstimator
 from probmp import io
 from probmp.validation import MAX_ELEMENTS, check_array, check_fitted, check_int, check_positive, check_random_state
 
-from ._esn_kernels import row_stride, static_eval
+from ._esn_kernels import row_stride, static_eval, static_output
 from .readout import ridge_solve
 from .static_reservoir import sparse_recurrent
 
@@ -380,6 +380,20 @@ class EchoStateNetwork(BaseEstimator):
         integration; no checks)."""
         y, J = static_eval(x, *self._static_one_args(), jacobian)
         return (y, J) if jacobian else y
+
+    def static_kernel(self):
+        """The compiled single-input static output for compiled callers: ``(f, args)`` with ``f(x, args)``
+        a numba function returning ``y (n_out,)`` of one input ``x (n_in,)`` (float64, contiguous; no
+        checks), the numbers of :meth:`evaluate_static_one` without the Jacobian.
+
+        Returns
+        -------
+        f : numba dispatcher
+        args : tuple
+            The folded constants it takes (fixed while the network is fitted).
+        """
+        self._check_fitted()
+        return static_output, self._static_one_args()
 
     def jacobian(self, X):
         """Static mode: outputs and their Jacobians with respect to the inputs.

@@ -9,7 +9,9 @@ regressor protocol of ARCHITECTURE.md:
   ``jacobian(X) -> (n, 6, 6)`` and ``predict_with_jacobian(X) -> (Y, J)`` (central
   differences in the inputs unless the family has an analytic Jacobian);
 * the single-input fast paths of the EKF and of single-trajectory integration:
-  ``predict_one(x) -> (6,)`` and ``predict_with_jacobian_one(x) -> (y (6,), J (6, 6))``;
+  ``predict_one(x) -> (6,)`` and ``predict_with_jacobian_one(x) -> (y (6,), J (6, 6))``, and
+  ``compiled_predict_one() -> (f, params)`` or None, the compiled form of ``predict_one`` that the
+  compiled single-trajectory integration calls (the echo-state network has one);
 * scikit-learn's ``get_params``/``set_params`` (``sklearn.base.clone`` works),
   ``NotFittedError`` before ``fit``, fitted attributes ``n_features_in_`` and ``n_outputs_``;
 * probmp model files (``to_state``/``from_state``) with named fields.

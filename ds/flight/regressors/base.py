@@ -61,6 +61,15 @@ class FlightRegressor(BaseEstimator):
         Y, J = self.predict_with_jacobian(x[None])
         return np.ascontiguousarray(Y[0]), np.ascontiguousarray(J[0])
 
+    def compiled_predict_one(self):
+        """The compiled form of :meth:`predict_one` for compiled integrators, or None.
+
+        ``(f, params)`` with ``f(x (n_in,), params) -> (n_out,)`` a numba function (no checks), the
+        numbers of :meth:`predict_one`; None (the default) for a regressor without one, which the
+        integrators then evaluate through :meth:`predict_one` from Python
+        (:meth:`ds.flight.model.FlightDynamics.rollout`)."""
+        return None
+
     @classmethod
     def from_options(cls, options=None, **kwargs):
         """The regressor of an options dict (``FlightDynamics(name, regressor_options)``):

@@ -284,6 +284,11 @@ class ESNRegressor(FlightRegressor):
     def predict_one(self, x):
         return self.esn_.evaluate_static_one(x, jacobian=False)
 
+    def compiled_predict_one(self):
+        """:meth:`probmp.regression.esn.EchoStateNetwork.static_kernel`."""
+        self._check_fitted()
+        return self.esn_.static_kernel()
+
     def _fitted_state(self):
         entry, arrays = io.pack(self.esn_, "esn")
         return {"esn": entry}, arrays
