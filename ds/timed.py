@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 
+from ds._timed_kernels import mixture_field_one, timed_step
 from ds.base import DynamicalSystem
 from probmp.validation import check_array, check_float, check_positive
 
@@ -45,14 +46,29 @@ def _check_base(base):
     return base
 
 
+def _mixture_constants(base):
+    """The constants of :func:`ds._timed_kernels.mixture_field_one` of a fitted SEDS-like mixture
+    (its public fitted attributes), or None for any other DS."""
+    if not all(hasattr(base, a) for a in ("weights_", "means_", "covariances_", "A_", "target_")):
+        return None
+    mu = np.ascontiguousarray(base.means_, dtype=float)
+    L = np.linalg.cholesky(base.covariances_)
+    Linv = np.ascontiguousarray(np.linalg.inv(L))
+    d = mu.shape[1]
+    log_c = np.log(base.weights_) - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 0.5 * d * np.log(2 * np.pi)
+    return (mu, Linv, np.ascontiguousarray(log_c, dtype=float), np.ascontiguousarray(base.A_, dtype=float),
+            np.asarray(base.target_, dtype=float).copy())
+
+
 def single_point_field(base):
     """A fast single-point evaluator ``f(x (d,)) -> (d,)`` of a fitted SEDS-like mixture of linear systems.
 
     Built from the model's public fitted attributes (``weights_``, ``means_``,
     ``covariances_``, ``A_``, ``target_``): f(x) = Σ_k h_k(x) A_k (x − x*) with h the Gaussian
-    responsibilities, the formula of :meth:`ds.seds.SEDS.predict` (the tests compare them), in
-    a few small numpy operations instead of the batched path's validation — the control loop
-    calls it at 1 kHz. Any other DS falls back to ``base.predict``.
+    responsibilities, the formula of :meth:`ds.seds.SEDS.predict` (the tests compare them), in one
+    compiled call (:func:`ds._timed_kernels.mixture_field_one`) instead of the batched path's
+    validation — the control loop calls it at 1 kHz. ``x`` is not validated (a float array (d,)).
+    Any other DS falls back to ``base.predict``.
 
     Parameters
     ----------
@@ -63,25 +79,26 @@ def single_point_field(base):
     callable
     """
     _check_base(base)
-    if not all(hasattr(base, a) for a in ("weights_", "means_", "covariances_", "A_", "target_")):
+    consts = _mixture_constants(base)
+    if consts is None:
         return lambda x: np.asarray(base.predict(np.asarray(x, float)[None]), float)[0]
-    mu = np.ascontiguousarray(base.means_)
-    L = np.linalg.cholesky(base.covariances_)
-    Linv = np.ascontiguousarray(np.linalg.inv(L))
-    d = mu.shape[1]
-    log_c = np.log(base.weights_) - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 0.5 * d * np.log(2 * np.pi)
-    A = np.ascontiguousarray(base.A_)
-    target = np.asarray(base.target_, dtype=float).copy()
-    einsum, exp = np.einsum, np.exp
 
     def f(x):
-        w = einsum("kij,kj->ki", Linv, x - mu)
-        a = log_c - 0.5 * einsum("ki,ki->k", w, w)
-        h = exp(a - a.max())
-        h /= h.sum()
-        return einsum("k,kij,j->i", h, A, x - target)
+        return mixture_field_one(np.asarray(x, dtype=float), *consts)
 
     return f
+
+
+def _is_float(value) -> bool:
+    """A finite Python or numpy float (the per-step calls' common case, checked without the
+    general validator)."""
+    return isinstance(value, float) and math.isfinite(value)
+
+
+def _is_vector(value, d) -> bool:
+    """A finite float64 ndarray of shape (d,) (the per-step calls' common case)."""
+    return value.__class__ is np.ndarray and value.dtype == np.float64 and value.shape == (d,) and \
+        math.isfinite(value.sum())
 
 
 def timed_velocity(base, e, time_left, exponent: float = 2.0, min_cos: float = 0.7, tau_min: float = 0.05,
@@ -186,6 +203,7 @@ class TimedReach:
         self.d = int(np.asarray(base.attractor()).shape[0])
         self._f = single_point_field(base)
         self._origin = np.asarray(base.attractor(), dtype=float).copy()
+        self._mixture = _mixture_constants(base)   # the compiled step's base (None: the Python path)
         self.reset()
 
     def reset(self, velocity=None) -> None:
@@ -210,11 +228,16 @@ class TimedReach:
         target_velocity : array_like (d,), optional
             ẋ* (default zero).
         """
-        self.target_ = check_array(target, "target", shape=(self.d,)).copy()
-        self.arrival_time_ = check_float(arrival_time, "arrival_time")
-        self.set_time_ = check_float(t, "t")
-        self.target_velocity_ = (np.zeros(self.d) if target_velocity is None
-                                 else check_array(target_velocity, "target_velocity", shape=(self.d,)).copy())
+        d = self.d
+        # (the control loop's call: finite floats and float arrays pass without the general validator)
+        self.target_ = (target if _is_vector(target, d) else check_array(target, "target", shape=(d,))).copy()
+        self.arrival_time_ = float(arrival_time) if _is_float(arrival_time) else check_float(arrival_time, "arrival_time")
+        self.set_time_ = float(t) if _is_float(t) else check_float(t, "t")
+        if target_velocity is None:
+            self.target_velocity_ = np.zeros(d)
+        else:
+            self.target_velocity_ = (target_velocity if _is_vector(target_velocity, d)
+                                     else check_array(target_velocity, "target_velocity", shape=(d,))).copy()
 
     def remaining_fraction(self, time_left: float) -> float:
         """The fraction of the hand's deviation from the target that the timed law still leaves at T,
@@ -233,7 +256,7 @@ class TimedReach:
         float
             In (0, 1].
         """
-        tau = max(check_float(time_left, "time_left"), 0.0)
+        tau = max(float(time_left) if _is_float(time_left) else check_float(time_left, "time_left"), 0.0)
         if not self.timed:
             return 1.0
         c, m = self.exponent, self.tau_min
@@ -261,13 +284,23 @@ class TimedReach:
     def step(self, x, t: float, dt: float) -> np.ndarray:
         """The command at (x, t) after one control period dt: the desired velocity, its change clipped.
 
-        The control loop's call: x (d,) float and dt > 0 are not validated here (1 kHz).
+        The control loop's call: x (d,) float and dt > 0 are not validated here (1 kHz). On a
+        SEDS-like base (the mixture attributes of :func:`single_point_field`) one compiled call,
+        :func:`ds._timed_kernels.timed_step` (equal to the Python path below to rounding, tested);
+        on any other base, or without a target (desired velocity zero), :meth:`desired` and the
+        clipping in numpy.
 
         Returns
         -------
         ndarray (d,)
             The commanded velocity (also kept as ``command_``).
         """
+        if self._mixture is not None and self.target_ is not None:
+            self.command_ = timed_step(np.asarray(x, dtype=float), float(t), float(dt), self.command_, self.target_,
+                                       self.target_velocity_, self.set_time_, self.arrival_time_, self._origin,
+                                       *self._mixture, self.exponent, self.min_cos, self.tau_min, self.max_speed,
+                                       self.max_acceleration, self.timed, self.gain)
+            return self.command_.copy()
         dv = self.desired(x, t) - self.command_
         n = math.sqrt(dv @ dv)
         lim = self.max_acceleration * dt

@@ -19,6 +19,49 @@ def test_single_point_field_matches_predict(master):
     np.testing.assert_allclose(np.array([f(x) for x in X]), master.predict(X), rtol=1e-10, atol=1e-12)
 
 
+class _PredictOnly:
+    """The master behind predict alone: TimedReach takes its Python path (the compiled step's reference)."""
+
+    def __init__(self, base):
+        self.base = base
+
+    def predict(self, X):
+        return self.base.predict(X)
+
+    def attractor(self):
+        return self.base.attractor()
+
+
+@pytest.mark.parametrize("timed", [True, False])
+def test_compiled_step_equals_the_python_path(master, timed):
+    """TimedReach.step on a SEDS base (ds._timed_kernels.timed_step) and on the same field behind
+    predict only (TimedReach.desired in numpy) give the same commands to rounding, over random
+    positions, times, targets and moving targets, through the speed and acceleration clips."""
+    rng = np.random.default_rng(3)
+    fast, ref = (TimedReach(b, max_speed=1.0, max_acceleration=25.0, timed=timed, gain=4.0, tau_min=0.15)
+                 for b in (master, _PredictOnly(master)))
+    assert fast._mixture is not None and ref._mixture is None
+    x = rng.uniform(-0.4, 0.4, 3)
+    n_clipped = 0
+    for k in range(400):
+        t = k * 1e-3
+        if k % 50 == 0:
+            target, v, T = rng.uniform(-0.3, 0.3, 3), rng.uniform(-0.5, 0.5, 3), t + rng.uniform(-0.1, 0.8)
+            for r in (fast, ref):
+                r.set_target(target, T, t, v)
+        before = fast.command_.copy()
+        a, b = fast.step(x, t, 1e-3), ref.step(x, t, 1e-3)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+        n_clipped += np.isclose(np.linalg.norm(a - before), 25.0 * 1e-3, rtol=1e-9)   # the acceleration clip
+        x = x + 1e-3 * a + rng.normal(scale=1e-3, size=3)   # a perturbed hand
+    assert 20 < n_clipped < 380, n_clipped
+    # at the target itself (zero error) both give the target's velocity, reached under the clip
+    for r in (fast, ref):
+        r.command_ = r.target_velocity_.copy()
+    x = fast.target_at(t)
+    np.testing.assert_allclose(fast.step(x, t, 1e-3), ref.step(x, t, 1e-3), rtol=1e-12, atol=1e-14)
+
+
 def test_reaches_moving_target_at_requested_time_within_1cm(master):
     """Property over random starts, targets, target velocities and feasible times."""
     rng = np.random.default_rng(1)
