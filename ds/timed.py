@@ -60,7 +60,7 @@ def _mixture_constants(base):
             np.asarray(base.target_, dtype=float).copy())
 
 
-def single_point_field(base):
+def single_point_field(base, compiled: bool = True):
     """A fast single-point evaluator ``f(x (d,)) -> (d,)`` of a fitted SEDS-like mixture of linear systems.
 
     Built from the model's public fitted attributes (``weights_``, ``means_``,
@@ -73,6 +73,9 @@ def single_point_field(base):
     Parameters
     ----------
     base : ds.seds.SEDS or DynamicalSystem
+    compiled : bool
+        False: the same formula in a few numpy operations (the kernel's reference, and the
+        benchmarks' baseline; about 10x slower per call).
 
     Returns
     -------
@@ -82,11 +85,21 @@ def single_point_field(base):
     consts = _mixture_constants(base)
     if consts is None:
         return lambda x: np.asarray(base.predict(np.asarray(x, float)[None]), float)[0]
+    if compiled:
+        def f(x):
+            return mixture_field_one(np.asarray(x, dtype=float), *consts)
+        return f
+    mu, Linv, log_c, A, target = consts
+    einsum, exp = np.einsum, np.exp
 
-    def f(x):
-        return mixture_field_one(np.asarray(x, dtype=float), *consts)
+    def f_numpy(x):
+        w = einsum("kij,kj->ki", Linv, x - mu)
+        a = log_c - 0.5 * einsum("ki,ki->k", w, w)
+        h = exp(a - a.max())
+        h /= h.sum()
+        return einsum("k,kij,j->i", h, A, x - target)
 
-    return f
+    return f_numpy
 
 
 def _is_float(value) -> bool:
@@ -188,10 +201,14 @@ class TimedReach:
         ẋ* + gain · f(e)), the ablation of the catching benchmark.
     gain : float
         Speed-up of the plain DS when ``timed`` is False.
+    compiled : bool
+        True: :meth:`step` on a SEDS-like base in one compiled call; False: the numpy path
+        (:meth:`desired`, :func:`single_point_field` with ``compiled=False``), the kernels'
+        reference and the benchmarks' baseline (benchmarks/catch_timing.py).
     """
 
     def __init__(self, base, exponent=2.0, min_cos=0.7, tau_min=0.05, max_speed=1.5, max_acceleration=25.0,
-                 timed=True, gain=1.0):
+                 timed=True, gain=1.0, compiled=True):
         self.base = _check_base(base)
         self.exponent = check_float(exponent, "exponent", minimum=1.0)
         self.min_cos = check_float(min_cos, "min_cos", minimum=1e-3, maximum=1.0)
@@ -201,9 +218,11 @@ class TimedReach:
         self.timed = bool(timed)
         self.gain = check_positive(gain, "gain")
         self.d = int(np.asarray(base.attractor()).shape[0])
-        self._f = single_point_field(base)
+        self.compiled = bool(compiled)
+        self._f = single_point_field(base, compiled=self.compiled)
         self._origin = np.asarray(base.attractor(), dtype=float).copy()
-        self._mixture = _mixture_constants(base)   # the compiled step's base (None: the Python path)
+        # the compiled step's base (None: the numpy path)
+        self._mixture = _mixture_constants(base) if self.compiled else None
         self.reset()
 
     def reset(self, velocity=None) -> None:

@@ -237,6 +237,7 @@ def test_compiled_rollout_equals_the_scalar_path(hammer, esn):
         for dt, n in ((0.02, 40), (1 / 120, 7), (0.05, 0)):
             out = esn.rollout(xi, dt, n)
             np.testing.assert_array_equal(out, integrate_midpoint_scalar(esn._acc_floats, xi, dt, n))
+            np.testing.assert_array_equal(out, esn.rollout(xi, dt, n, compiled=False))
             np.testing.assert_allclose(out, integrate_midpoint(esn._acc_parts, xi[None], dt, n)[0], rtol=0, atol=1e-11)
     # the other regressors have no compiled form (the scalar path)
     for name in ("ballistic", "drag"):

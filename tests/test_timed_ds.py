@@ -15,8 +15,11 @@ def master():
 
 def test_single_point_field_matches_predict(master):
     X = np.random.default_rng(0).normal(size=(40, 3)) * 0.3
-    f = single_point_field(master)
-    np.testing.assert_allclose(np.array([f(x) for x in X]), master.predict(X), rtol=1e-10, atol=1e-12)
+    for compiled in (True, False):   # the kernel and its numpy reference
+        f = single_point_field(master, compiled)
+        np.testing.assert_allclose(np.array([f(x) for x in X]), master.predict(X), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(np.array([single_point_field(master)(x) for x in X]),
+                               np.array([single_point_field(master, False)(x) for x in X]), rtol=1e-13, atol=1e-15)
 
 
 class _PredictOnly:
@@ -38,20 +41,21 @@ def test_compiled_step_equals_the_python_path(master, timed):
     predict only (TimedReach.desired in numpy) give the same commands to rounding, over random
     positions, times, targets and moving targets, through the speed and acceleration clips."""
     rng = np.random.default_rng(3)
-    fast, ref = (TimedReach(b, max_speed=1.0, max_acceleration=25.0, timed=timed, gain=4.0, tau_min=0.15)
-                 for b in (master, _PredictOnly(master)))
-    assert fast._mixture is not None and ref._mixture is None
+    fast, ref, numpy_path = (TimedReach(b, max_speed=1.0, max_acceleration=25.0, timed=timed, gain=4.0, tau_min=0.15,
+                                        compiled=c) for b, c in ((master, True), (_PredictOnly(master), True), (master, False)))
+    assert fast._mixture is not None and ref._mixture is None and numpy_path._mixture is None
     x = rng.uniform(-0.4, 0.4, 3)
     n_clipped = 0
     for k in range(400):
         t = k * 1e-3
         if k % 50 == 0:
             target, v, T = rng.uniform(-0.3, 0.3, 3), rng.uniform(-0.5, 0.5, 3), t + rng.uniform(-0.1, 0.8)
-            for r in (fast, ref):
+            for r in (fast, ref, numpy_path):
                 r.set_target(target, T, t, v)
         before = fast.command_.copy()
         a, b = fast.step(x, t, 1e-3), ref.step(x, t, 1e-3)
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(numpy_path.step(x, t, 1e-3), a, rtol=1e-12, atol=1e-14)
         n_clipped += np.isclose(np.linalg.norm(a - before), 25.0 * 1e-3, rtol=1e-9)   # the acceleration clip
         x = x + 1e-3 * a + rng.normal(scale=1e-3, size=3)   # a perturbed hand
     assert 20 < n_clipped < 380, n_clipped

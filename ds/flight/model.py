@@ -236,7 +236,7 @@ class FlightDynamics(BaseEstimator):
         out = np.concatenate([x[:, V], qdot, a, wd], axis=1)
         return out[0] if single else out
 
-    def rollout(self, x0, dt, n_steps=1000, method="midpoint", tol=0.0):
+    def rollout(self, x0, dt, n_steps=1000, method="midpoint", tol=0.0, compiled=True):
         """Integrate the flight from one or many states (:mod:`ds.flight.integration`).
 
         Parameters
@@ -256,6 +256,9 @@ class FlightDynamics(BaseEstimator):
             scalar path's arithmetic in the same order).
         tol : float
             Must be 0: a flight has no attractor to stop at.
+        compiled : bool
+            False: never the compiled call (the scalar path, the same numbers; the benchmarks'
+            baseline).
 
         Returns
         -------
@@ -273,9 +276,10 @@ class FlightDynamics(BaseEstimator):
         rule = INTEGRATORS[method]
         try:
             with np.errstate(over="ignore", invalid="ignore"):
-                compiled = self.regressor_.compiled_predict_one() if len(x) == 1 and method == "midpoint" else None
-                if compiled is not None:
-                    out = midpoint_rollout(x[0], dt, n_steps, self._consts, self._standardized, *compiled)
+                kernel = (self.regressor_.compiled_predict_one() if compiled and len(x) == 1 and method == "midpoint"
+                          else None)
+                if kernel is not None:
+                    out = midpoint_rollout(x[0], dt, n_steps, self._consts, self._standardized, *kernel)
                 elif len(x) == 1:
                     out = rule.scalar(self._acc_floats, x[0], dt, n_steps)
                 else:

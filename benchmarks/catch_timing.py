@@ -1,0 +1,220 @@
+"""Timing of the closed-loop catch (issue 17's timing line), new paths against the reference paths in one process.
+
+    python benchmarks/catch_timing.py [--key icub/hammer] [--throws N] [--seed S] [--json PATH]
+
+One BLAS thread. The system is :func:`robots.catch_setup.build_system` (as benchmarks/catching.py
+builds it) and ``N`` throws of :func:`robots.throws.throws_toward`; a first catch compiles the
+kernels (not timed). Printed, and written to ``--json``:
+
+* ``sensor_frame_ms``: median per sensor frame of the tracker update and the flight prediction
+  (:class:`ds.flight.FlightTracker`: ``update`` then ``predict`` over the rest of the flight at the
+  loop's ``pred_dt``), replayed on each throw's mocap frames; ``sensor_frame_ms_old`` the same
+  with the reference prediction (``FlightDynamics.rollout(compiled=False)``, the scalar path),
+  alternating frame by frame; ``planner_ms`` the :class:`robots.catch_planner.CatchPlanner` on
+  those predictions, measured apart (the loop's candidate subsampling, the rest hand);
+  ``loop_sensor_frame_ms`` the loop's own median per frame (tracker, prediction and planner,
+  :attr:`robots.catching.CatchOutcome.sensor_frame_s`);
+* ``control_step_ms``: the DS part of a control step, the loop's own median
+  (:attr:`~robots.catching.CatchOutcome.control_step_s`: the timed reach, the coupling and the
+  fingers), plus ``ik_step_ms``, one damped-least-squares step (:func:`robots.ik.dls_velocity`,
+  position and orientation, at the rest posture); ``control_step_ms_old`` with the reference
+  paths;
+* ``realtime_factor``: simulated over wall seconds of the 1 kHz Drake simulation of each catch
+  (:attr:`~robots.catching.CatchOutcome.real_time_factor`), median over the throws;
+  ``realtime_factor_cpu``: the throw's duration over this process's CPU seconds in the whole
+  :meth:`~robots.catching.CatchingSystem.run` (judge included; insensitive to other processes'
+  load); ``_old`` with the reference paths; ``floor_realtime_factor`` (and ``_cpu``): the same
+  :func:`robots.sim.simulate` call with a zero DS (plant, inverse dynamics and the DLS
+  controller only), the bound the loop's Python work divides.
+
+The reference paths are the numpy/Python implementations of the compiled kernels (the code the
+kernels replaced, kept as their references): ``FlightDynamics.rollout(compiled=False)``,
+``TimedReach(compiled=False)`` and ``single_point_field(compiled=False)``, patched in as the
+defaults for the ``_old`` runs. Ratios are old / new (> 1: faster now).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import time
+from functools import partial, partialmethod
+from unittest import mock
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+import ds.timed  # noqa: E402
+from ds.flight import FlightDynamics, FlightTracker  # noqa: E402
+from ds.timed import TimedReach  # noqa: E402
+from probmp import quick_mode  # noqa: E402
+from robots.catch_setup import build_system  # noqa: E402
+from robots.throws import MocapSensor, throws_toward  # noqa: E402
+
+
+@contextlib.contextmanager
+def reference_paths():
+    """A context in which the loop runs on the reference (numpy/Python) paths."""
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(mock.patch.object(FlightDynamics, "rollout",
+                                              partialmethod(FlightDynamics.rollout, compiled=False)))
+        stack.enter_context(mock.patch.object(TimedReach, "__init__", partialmethod(TimedReach.__init__, compiled=False)))
+        stack.enter_context(mock.patch.object(ds.timed, "single_point_field",
+                                              partial(ds.timed.single_point_field, compiled=False)))
+        yield
+
+
+def replay_frames(system, throw, seed):
+    """Per frame (s): tracker update + prediction (new, old) and the planner, on one throw's frames."""
+    s = system.settings
+    meas = MocapSensor(rate=s.sensor_rate, random_state=seed).measure(throw)
+    model = system.flight_models[s.flight]
+    tracker = FlightTracker(model, backend="numpy")
+    duration = float(throw.t[-1])
+    rest = system.robot.fk(system.rest)
+    new, old, plan = [], [], []
+    for i in range(len(meas.t)):
+        t = float(meas.t[i])
+        t0 = time.perf_counter()
+        tracker.update(meas.z[i], t)
+        t_upd = time.perf_counter() - t0
+        if not tracker.initialized or duration - t <= s.time_to_reach:
+            continue
+        horizon = duration - t
+        t0 = time.perf_counter()
+        times, S = tracker.predict(horizon, s.pred_dt)
+        t_new = time.perf_counter() - t0
+        with reference_paths():
+            t0 = time.perf_counter()
+            _, S_old = tracker.predict(horizon, s.pred_dt)
+            t_old = time.perf_counter() - t0
+        if not np.array_equal(S, S_old):
+            raise AssertionError("the compiled prediction differs from the reference")
+        new.append(t_upd + t_new)
+        old.append(t_upd + t_old)
+        times, S = times[1:], S[1:].copy()
+        if len(times) > s.n_candidates:
+            idx = np.linspace(0, len(times) - 1, s.n_candidates).round().astype(int)
+            times, S = times[idx], S[idx]
+        S[:, 3:7] /= np.linalg.norm(S[:, 3:7], axis=1, keepdims=True)
+        H = np.eye(4)
+        H[:3, :3] = rest[:3, :3]
+        t0 = time.perf_counter()
+        system.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach, hand_pose=H, turn_weight=s.turn_weight)
+        plan.append(time.perf_counter() - t0)
+    return new, old, plan
+
+
+def ik_step_ms(system, n=300):
+    """Median ms of one DLS IK step (position + orientation) at the rest posture."""
+    from robots.ik import dls_velocity
+
+    q, xdot = system.rest.copy(), np.array([0.1, 0.2, 0.0, 0.3, -0.2, 0.1])
+    dls_velocity(system.robot, q, xdot, orientation=True)
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        dls_velocity(system.robot, q, xdot, orientation=True)
+        ts.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(ts))
+
+
+def catch(system, throw, seed):
+    """(outcome, CPU seconds of the run)."""
+    c0 = time.process_time()
+    o = system.run(throw, random_state=seed)
+    return o, time.process_time() - c0
+
+
+def floor(system, duration):
+    """(wall RTF, CPU RTF) of the loop's simulate call with a zero DS."""
+    from robots.sim import simulate
+
+    s = system.settings
+    zero = np.zeros((1, 3))
+    r = simulate(system.robot, lambda t, x: zero, duration, q0=system.rest, dt=s.dt, time_varying=True,
+                 orientation=lambda t, X: np.zeros(3), max_speed=s.max_speed + 0.5, null_gain=0.5,
+                 posture=system.rest, kp=s.kp)
+    return r.real_time_factor, duration / r.cpu_time
+
+
+def _med(x):
+    return float(np.median(np.concatenate([np.ravel(v) for v in x]))) if len(x) else float("nan")
+
+
+def main(argv=None):
+    quick = quick_mode()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--key", default="icub/hammer", help="robot/object")
+    ap.add_argument("--throws", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    robot, obj = args.key.split("/")
+    t0 = time.perf_counter()
+    system, (lo, hi, front) = build_system(robot, obj, quick=quick, random_state=args.seed)
+    throws = throws_toward(obj, args.throws + 1, lo, hi, front, rate=1000.0, random_state=args.seed + 1)
+    print(f"{args.key}: system built in {time.perf_counter() - t0:.0f} s")
+    catch(system, throws[0], args.seed + 100)          # compiles the kernels
+    with reference_paths():
+        catch(system, throws[0], args.seed + 100)
+    floor(system, 0.2)
+    rows = {"new": [], "old": []}
+    frames = {"new": [], "old": [], "plan": []}
+    floors = []
+    for i, throw in enumerate(throws[1:], start=1):
+        new, old, plan = replay_frames(system, throw, args.seed + 100 + i)
+        frames["new"].append(new)
+        frames["old"].append(old)
+        frames["plan"].append(plan)
+        for which in ("new", "old", "new", "old"):        # interleaved: the machine's load drifts
+            if which == "old":
+                with reference_paths():
+                    o, cpu = catch(system, throw, args.seed + 100 + i)
+            else:
+                o, cpu = catch(system, throw, args.seed + 100 + i)
+            rows[which].append({"rtf": o.real_time_factor, "rtf_cpu": float(throw.t[-1]) / cpu,
+                                "frame": o.sensor_frame_s, "step": o.control_step_s, "cause": o.cause})
+        floors.append(floor(system, float(throw.t[-1])))
+        print(f"throw {i}: {rows['new'][-1]['cause'] or 'caught'}; real-time factor {rows['new'][-1]['rtf']:.2f} "
+              f"(old {rows['old'][-1]['rtf']:.2f}), CPU {rows['new'][-1]['rtf_cpu']:.2f} (old {rows['old'][-1]['rtf_cpu']:.2f}); "
+              f"zero-DS floor {floors[-1][0]:.2f}, CPU {floors[-1][1]:.2f}")
+    ik = ik_step_ms(system)
+    out = {"key": args.key, "n_throws": args.throws,
+           "sensor_frame_ms": 1e3 * _med(frames["new"]), "sensor_frame_ms_old": 1e3 * _med(frames["old"]),
+           "planner_ms": 1e3 * _med(frames["plan"]),
+           "ik_step_ms": ik}
+    for which, suffix in (("new", ""), ("old", "_old")):
+        r = rows[which]
+        out["loop_sensor_frame_ms" + suffix] = 1e3 * _med([x["frame"] for x in r])
+        out["ds_step_ms" + suffix] = 1e3 * _med([x["step"] for x in r])
+        out["control_step_ms" + suffix] = out["ds_step_ms" + suffix] + ik
+        out["realtime_factor" + suffix] = float(np.median([x["rtf"] for x in r]))
+        out["realtime_factor_cpu" + suffix] = float(np.median([x["rtf_cpu"] for x in r]))
+    out["floor_realtime_factor"] = float(np.median([f[0] for f in floors]))
+    out["floor_realtime_factor_cpu"] = float(np.median([f[1] for f in floors]))
+    out["ratios"] = {k: (out[k + "_old"] / out[k] if k.startswith(("sensor", "loop", "control", "ds"))
+                         else out[k] / out[k + "_old"])
+                     for k in ("sensor_frame_ms", "loop_sensor_frame_ms", "ds_step_ms", "control_step_ms",
+                               "realtime_factor", "realtime_factor_cpu")}
+    print(f"sensor frame (tracker + prediction) {out['sensor_frame_ms']:.3f} ms (old {out['sensor_frame_ms_old']:.3f}, "
+          f"{out['ratios']['sensor_frame_ms']:.2f}x); planner {out['planner_ms']:.3f} ms; in the loop with the planner "
+          f"{out['loop_sensor_frame_ms']:.3f} ms (old {out['loop_sensor_frame_ms_old']:.3f})")
+    print(f"control step {out['control_step_ms']:.4f} ms = DS {out['ds_step_ms']:.4f} + IK {ik:.4f} "
+          f"(old DS {out['ds_step_ms_old']:.4f}, {out['ratios']['ds_step_ms']:.2f}x)")
+    print(f"real-time factor {out['realtime_factor']:.2f} (old {out['realtime_factor_old']:.2f}, "
+          f"{out['ratios']['realtime_factor']:.2f}x); CPU {out['realtime_factor_cpu']:.2f} "
+          f"(old {out['realtime_factor_cpu_old']:.2f}); zero-DS floor {out['floor_realtime_factor']:.2f}, "
+          f"CPU {out['floor_realtime_factor_cpu']:.2f}")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=1)
+    return out
+
+
+if __name__ == "__main__":
+    main()
