@@ -44,16 +44,21 @@ from __future__ import annotations
 
 import logging
 import math
-import struct
 import time
 from dataclasses import dataclass
-from operator import mul
 
 import numpy as np
 
 from probmp.validation import check_array, check_positive
 
 __all__ = ["SimResult", "simulate", "linear_ds", "build_diagram", "add_inverse_dynamics"]
+
+
+def _limit_and_integrate_reference(qdot, inv_vlim, lower, upper, dt, q_d):
+    """Numpy reference of :func:`robots._sim_kernels.limit_and_integrate`: the new ``(q_d, q̇_d)`` (n,) each."""
+    ratio = np.max(np.abs(qdot) * inv_vlim)
+    q_new = np.clip(q_d + dt * (qdot / ratio if ratio > 1.0 else qdot), lower, upper)
+    return q_new, (q_new - q_d) / dt
 
 logger = logging.getLogger(__name__)
 
@@ -131,14 +136,15 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
     from robots.ik import rotation_error
 
     n = robot.n_q
-    inv_vlim = (1.0 / robot.velocity_limits).tolist()
-    lo, hi = robot.lower.tolist(), robot.upper.tolist()
+    inv_vlim = np.ascontiguousarray(1.0 / robot.velocity_limits, dtype=float)
+    lo, hi = (np.ascontiguousarray(b, dtype=float) for b in (robot.lower, robot.upper))
     R_hold = robot.fk(q0, frame)[:3, :3] if orientation == "hold" else None
     # frame and shapes were validated once at build time. The kinematics and the damped step are the
     # compiled kernels of robots.chain / robots.ik (robots._chain_kernels) on the chain read once from the
     # robot's plant (robots.chain.chain_for), at the measured q of the input port: no Drake call per step
     # (the same model as the diagram's plant; equal to Drake's kinematics to rounding, see the tests)
     from robots import _chain_kernels as kern
+    from robots._sim_kernels import limit_and_integrate
     from robots.chain import chain_for
 
     chain_arrays = chain_for(robot, frame).arrays()
@@ -148,8 +154,8 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
     use_null = null_gain > 0
     position_only = orientation is None
     hold = orientation == "hold"
+    needs_time = time_varying or not (position_only or hold)   # a callable of t: t_k once per event
     concatenate, asarray, array, ndarray, float64 = np.concatenate, np.asarray, np.array, np.ndarray, np.dtype(float)
-    pack_state = struct.Struct(f"{2 * n}d").pack_into  # native doubles: [q_d, q̇_d] into the state vector
     # |ξ̇| > max_speed is decided on numpy's dot product, as always; the Python sum of squares (within a
     # few ulps of it) only skips that call when the speed is clearly below the limit
     speed2_below = max_speed**2 * (1.0 - 1e-6) if max_speed > 0 else -math.inf
@@ -199,7 +205,8 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
             fk_jac(*chain_arrays, q, J6, P)
             p = P[:3, 3].copy()
             pdot = None
-            r = ds(step_time(context), p[None]) if time_varying else ds(p[None])
+            t_k = step_time(context) if needs_time else 0.0
+            r = ds(t_k, p[None]) if time_varying else ds(p[None])
             if r.__class__ is ndarray and r.dtype is float64 and r.shape == (1, 3):
                 (x, y, z), = r.tolist()  # the numbers of asarray(r, float).reshape(3), fewer numpy calls
             else:
@@ -218,20 +225,12 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
                 if hold:
                     w = orientation_gain * rotation_error(R_hold, P[:3, :3], check=False)   # (1 kHz)
                 else:
-                    w = asarray(orientation(step_time(context), P.copy()), float).reshape(3)
+                    w = asarray(orientation(t_k, P.copy()), float).reshape(3)
                 qdot = damped_velocity(J6, concatenate([w, [x, y, z]]), True, lambda_max, 0.05, nv, use_null)
-            # velocity limit by uniform scaling, q_d <- clip(q_d + dt q̇_d, limits), q̇_d = Δq_d / dt: on
-            # Python floats (the same IEEE operations as numpy's; at 1 kHz, between Drake's steps, cheaper
-            # than a dozen small numpy calls for n <= 20)
-            ql = qdot.tolist()
-            ratio = max(map(mul, map(abs, ql), inv_vlim))
-            if ratio > 1.0:
-                ql = (qdot / ratio).tolist()
-            qd = xv[:n].tolist()
-            qn = [h if (v := a + dt * b) > h else (l if v < l else v) for a, b, l, h in zip(qd, ql, lo, hi)]
-            # written into the state's memory by struct (the doubles themselves; far cheaper than numpy's
-            # conversion of a 2n-float list)
-            pack_state(xv, 0, *qn, *[(a - b) / dt for a, b in zip(qn, qd)])
+            # velocity limit by uniform scaling, q_d <- clip(q_d + dt q̇_d, limits), q̇_d = Δq_d / dt, in place
+            # in the state's memory: one compiled call (robots._sim_kernels; its numpy reference
+            # _limit_and_integrate_reference gives the same numbers bit for bit)
+            limit_and_integrate(qdot, inv_vlim, lo, hi, dt, xv)
 
     ctrl = DsIkController()
     return ctrl
