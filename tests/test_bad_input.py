@@ -1058,6 +1058,14 @@ CASES.update({  # ds.cds, ds.timed, robots.hand, robots.catching (issue 17)
     "robots.catch_setup.draw_catch": [C("outcome", lambda o: robots.catch_setup.draw_catch(None, None, o), o=not_callable())],
 })
 NO_INPUT["robots.catching.CatchOutcome"] = "a result record returned by CatchingSystem.run, not built from user input"
+CASES.update({  # the timed reach's per-step checks and the ESN's compiled form (issue 17, timing)
+    "ds.timed.TimedReach": CASES["ds.timed.TimedReach"] + [
+        C("target", lambda x: ds.timed.TimedReach(seds()).set_target(x, 1.0, 0.0), x=nonfinite(2)),
+        C("arrival_time", lambda v: ds.timed.TimedReach(seds()).set_target(np.zeros(2), v, 0.0), v=nonfinite_scalar()),
+        C("target_velocity", lambda v: ds.timed.TimedReach(seds()).set_target(np.zeros(2), 1.0, 0.0, v), v=nonfinite(2))],
+    "probmp.regression.esn.EchoStateNetwork": CASES["probmp.regression.esn.EchoStateNetwork"] + [
+        unfitted(lambda: probmp.EchoStateNetwork(mode="static").static_kernel())],
+})
 CASES.update({  # robots.catch_setup.ready_posture (issue 17)
     "robots.catch_setup.ready_posture": [C("system", lambda s: robots.catch_setup.ready_posture(s, None), s=not_callable())],
     "robots.catching.object_symmetries": [C("obj", lambda o: robots.catching.object_symmetries(o), o=strings().map(lambda s: "zz" + s))],
