@@ -10,9 +10,11 @@ are cached on disk: the first call in a fresh environment compiles them (about a
 (:func:`ds.flight.integration.integrate_midpoint`, its numpy reference, and
 :func:`~ds.flight.integration.integrate_midpoint_scalar`, the float path it follows operation
 for operation): the regressor enters as a compiled function ``predict_one(u, params) -> y``
-(:meth:`ds.flight.regressors.FlightRegressor.compiled_predict_one`). A function argument is not
-cached on disk by numba (and a cached kernel would not see a change in a function of another
-file), so it is compiled once per process and regressor kernel (a few seconds).
+(:meth:`ds.flight.regressors.FlightRegressor.compiled_predict_one`), bound once per function by
+:func:`midpoint_rollout_for` (a dispatcher passed as an argument is typed anew at every call,
+about 50 µs). A function argument is not cached on disk by numba (and a cached kernel would not
+see a change in a function of another file), so it is compiled once per process and regressor
+kernel (a few seconds).
 
 The model kernels take the model's constants packed into one array ``c`` (39,)
 (:meth:`ds.flight.features.FeatureScaling.packed`): u_mean ``c[0:6]``, u_scale ``c[6:12]``,
@@ -27,7 +29,7 @@ import numba
 import numpy as np
 
 __all__ = ["features_one", "model_input", "model_linearization", "euler_linearization",
-           "pose_residual", "normalize_quaternion", "midpoint_rollout"]
+           "pose_residual", "normalize_quaternion", "midpoint_rollout", "midpoint_rollout_for"]
 
 
 @numba.njit(cache=True)
@@ -269,3 +271,19 @@ def midpoint_rollout(x0, dt, n_steps, c, standardized, predict_one, params):
             w[j] = w[j] + dt * a2[3 + j]
         out[i + 1, 0:3], out[i + 1, 3:7], out[i + 1, 7:10], out[i + 1, 10:13] = p, q, v, w
     return out
+
+
+_BOUND = {}
+
+
+def midpoint_rollout_for(predict_one):
+    """:func:`midpoint_rollout` with the regressor function ``predict_one`` bound:
+    ``rollout(x0, dt, n_steps, c, standardized, params)``, compiled once per process and function."""
+    rollout = _BOUND.get(predict_one)
+    if rollout is None:
+        @numba.njit
+        def rollout(x0, dt, n_steps, c, standardized, params):
+            return midpoint_rollout(x0, dt, n_steps, c, standardized, predict_one, params)
+
+        _BOUND[predict_one] = rollout
+    return rollout

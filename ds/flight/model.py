@@ -17,7 +17,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, clone
 
 from ds.base import MAX_ROLLOUT_VALUES
-from ds.flight._kernels import midpoint_rollout, model_input, model_linearization
+from ds.flight._kernels import midpoint_rollout_for, model_input, model_linearization
 from ds.flight.derivatives import estimate_derivatives
 from ds.flight.features import (GRAVITY, Q, ROTATION_COEFFICIENTS, STATE_DIM, V, W, FeatureScaling,
                                 object_frame_inputs, object_frame_targets)
@@ -183,6 +183,9 @@ class FlightDynamics(BaseEstimator):
                 g2 + r20 * y0 + r21 * y1 + r22 * y2, y3, y4, y5)
 
     def _check_state(self, state, name="state"):
+        if state.__class__ is np.ndarray and state.dtype == np.float64 and state.shape == (STATE_DIM,) and \
+                math.isfinite(state.sum()) and state[3:7] @ state[3:7] >= 1e-12:
+            return state[None], True   # one finite state, the per-frame call (the checks below, cheaply)
         x = check_array(state, name)
         single = x.ndim == 1
         x = np.atleast_2d(x)
@@ -267,29 +270,30 @@ class FlightDynamics(BaseEstimator):
         """
         self._check_fitted()
         x, single = self._check_state(x0, "x0")
-        dt = check_positive(dt, "dt")
-        n_steps = check_int(n_steps, "n_steps", minimum=0, maximum=MAX_ROLLOUT_VALUES // (STATE_DIM * len(x)) - 1)
+        dt = dt if isinstance(dt, float) and 0.0 < dt < math.inf else check_positive(dt, "dt")
+        n_max = MAX_ROLLOUT_VALUES // (STATE_DIM * len(x)) - 1
+        n_steps = n_steps if type(n_steps) is int and 0 <= n_steps <= n_max else \
+            check_int(n_steps, "n_steps", minimum=0, maximum=n_max)
         if not isinstance(method, str) or method not in INTEGRATORS:
             raise ValueError(f"method must be one of {sorted(INTEGRATORS)}, got {method!r}")
         if isinstance(tol, str) or not np.isscalar(tol) or tol != 0:
             raise ValueError(f"tol must be 0 for flight dynamics (no attractor to stop at), got {tol!r}")
         rule = INTEGRATORS[method]
-        try:
-            with np.errstate(over="ignore", invalid="ignore"):
-                kernel = (self.regressor_.compiled_predict_one() if compiled and len(x) == 1 and method == "midpoint"
-                          else None)
-                if kernel is not None:
-                    out = midpoint_rollout(x[0], dt, n_steps, self._consts, self._standardized, *kernel)
-                elif len(x) == 1:
-                    out = rule.scalar(self._acc_floats, x[0], dt, n_steps)
-                else:
-                    out = rule.reference(self._acc_parts, x, dt, n_steps)
-        except (ValueError, OverflowError, ZeroDivisionError) as exc:   # math on overflowed floats
-            out = np.array([np.nan])
-            cause = exc
+        kernel = self.regressor_.compiled_predict_one() if compiled and len(x) == 1 and method == "midpoint" else None
+        cause = None
+        if kernel is not None:   # (compiled: no numpy warnings, a non-finite result refused below)
+            out = midpoint_rollout_for(kernel[0])(x[0], dt, n_steps, self._consts, self._standardized, kernel[1])
         else:
-            cause = None
-        if not np.isfinite(out).all():
+            try:
+                with np.errstate(over="ignore", invalid="ignore"):
+                    if len(x) == 1:
+                        out = rule.scalar(self._acc_floats, x[0], dt, n_steps)
+                    else:
+                        out = rule.reference(self._acc_parts, x, dt, n_steps)
+            except (ValueError, OverflowError, ZeroDivisionError) as exc:   # math on overflowed floats
+                out = np.array([np.nan])
+                cause = exc
+        if not math.isfinite(out.sum()) and not np.isfinite(out).all():
             raise ValueError(f"the rollout left the representable range (NaN or inf) with dt={dt!r}, "
                              f"n_steps={n_steps}: the step or the horizon is too large") from cause
         return out if (single or len(x) > 1) else out[None]
