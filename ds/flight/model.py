@@ -256,7 +256,9 @@ class FlightDynamics(BaseEstimator):
             state under the midpoint rule with a regressor that has a compiled form
             (:meth:`~ds.flight.regressors.FlightRegressor.compiled_predict_one`, the echo-state
             network) in one compiled call, :func:`ds.flight._kernels.midpoint_rollout` (the
-            scalar path's arithmetic in the same order).
+            scalar path's arithmetic in the same order; for one state it is then faster than
+            ``"ab2"``'s Python path: 0.59 vs 1.11 ms for 0.8 s at dt = 0.025 on the hammer's ESN,
+            benchmarks/flight.py, loaded machine).
         tol : float
             Must be 0: a flight has no attractor to stop at.
         compiled : bool
