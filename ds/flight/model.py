@@ -24,7 +24,7 @@ from ds.flight.features import (GRAVITY, Q, ROTATION_COEFFICIENTS, STATE_DIM, V,
 from ds.flight.integration import INTEGRATORS, symplectic_euler_step
 from ds.flight.regressors import REGRESSORS, make_regressor
 from probmp import io
-from probmp.rotations import quat_exp, quat_multiply, quat_to_matrix_scalar
+from probmp.rotations import quat_multiply, quat_to_matrix_scalar
 from probmp.validation import check_array, check_fitted, check_int, check_positive, check_random_state
 
 __all__ = ["FlightDynamics"]

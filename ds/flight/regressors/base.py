@@ -8,8 +8,7 @@ import inspect
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from probmp import io
-from probmp.validation import check_array, check_fitted, check_int, check_random_state
+from probmp.validation import check_array, check_fitted, check_int
 
 __all__ = ["FlightRegressor", "subsample"]
 
