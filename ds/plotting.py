@@ -101,7 +101,7 @@ def streamplot(f, extent, demos=None, reproductions=None, target=None, ax=None,
     density : float
         Streamline density (matplotlib's ``density``).
     n_grid : int
-        Grid points per axis at which ``f`` is evaluated (>= 2).
+        Grid points per axis at which ``f`` is evaluated (2 to 10,000: the field is evaluated at n_grid² points).
     **stream_kw
         Passed on to ``Axes.streamplot`` (e.g. ``color``, ``linewidth``).
 
@@ -113,7 +113,7 @@ def streamplot(f, extent, demos=None, reproductions=None, target=None, ax=None,
     """
     ext = _check_extent(extent)
     density = check_positive(density, "density")
-    n_grid = check_int(n_grid, "n_grid", minimum=2)
+    n_grid = check_int(n_grid, "n_grid", minimum=2, maximum=10_000)
     predict = f.predict if hasattr(f, "predict") else f
     if not callable(predict):
         raise TypeError(f"f must be a callable or have a predict method, got {type(f).__name__}")

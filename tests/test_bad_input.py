@@ -511,7 +511,7 @@ CASES: dict[str, list[Case]] = {
     "probmp.regression.lwpr_reference.update": [
         C("x", lambda x: probmp.regression.lwpr_reference.update(probmp.regression.lwpr_reference.new_model(2, 1), x, np.zeros(1)),
           x=st.one_of(nonfinite(2), wrong_shape(2)))],
-    "probmp.rotations.quat_angle": [C("a", lambda a: probmp.rotations.quat_angle(a, Q), a=st.one_of(nonfinite(4), wrong_shape(4)))],
+    "probmp.rotations.quat_angle": [C("a", lambda a: probmp.rotations.quat_angle(a, Q), a=st.one_of(nonfinite(4), wrong_shape(4).filter(lambda a: a.shape[-1:] != (4,))))],
     "probmp.rotations.quat_conjugate": [C("q", lambda q: probmp.rotations.quat_conjugate(q), q=wrong_shape(4).filter(lambda a: a.shape[-1:] != (4,)))],
     "probmp.rotations.quat_exp": [C("v", lambda v: probmp.rotations.quat_exp(v), v=st.one_of(nonfinite(3), wrong_shape(3).filter(lambda a: a.shape[-1:] != (3,))))],
     "probmp.rotations.quat_log": [C("q", lambda q: probmp.rotations.quat_log(q), q=st.one_of(nonfinite(4), st.just(np.zeros(4))))],
