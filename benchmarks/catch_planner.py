@@ -18,7 +18,8 @@ fraction of throws where its decision and catch time equal those of ``CatchPlann
 times. For the iCub the reachable space keeps a reference babbling (``--reference``, 5e6
 poses, radius: the held-out 97.5% quantile) and the planner checks its best candidates against it (stage 3 of
 :mod:`robots.catch_planner`, no IK; its ``--n-check`` 64 best candidates), the mixtures' gates keeping
-99.9% (``--keep-reach``); the LWR decides on its mixtures alone, gates at 80% (:data:`ROBOT_DEFAULTS`
+99.9% (``--keep-reach``), and its candidates are not refined (``--n-iter`` 0: the graspable means
+carried along the flight; :data:`ROBOT_DEFAULTS` says why); the LWR decides on its mixtures alone, gates at 80% (:data:`ROBOT_DEFAULTS`
 says why). Each object's graspable space has 12 Gaussians, the ball's 20 (:data:`GRASP_COMPONENTS`). A throw the timed IK search calls uncatchable is
 searched again with ``--verify-restarts`` restarts and 100 iterations before it counts as
 uncatchable (``truth_found_by_strong_ik_only``: how many that second search found).
@@ -69,8 +70,15 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: 0.727-0.943 and 0.909-0.981 with 99% and 16; 24 times instead of 12: the same decisions; 6
 #: seeds per time instead of 12: hammer recall 0.773, ik_success 0.941); the LWR's gates at 80%
 #: (90%: ik_success hammer 0.940, racket 0.928; 80%: 0.950-0.987, recall 0.90-0.98).
-ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "n_times": 12, "n_check": 64},
-                  "kuka_lwr4": {"keep_reach": 0.8, "reference": 0, "n_times": 12, "n_check": 16}}
+#: The iCub plans with n_iter 0 (its candidates are the graspable means carried along the
+#: flight, not moved by the fixed-point steps): on 200 held-out throws per object (seeds
+#: 700-704) ik_success 0.952-0.987, precision 0.982-1.000, recall 0.866-0.969, against 0.856-0.994,
+#: 0.967-0.994, 0.910-0.988 with n_iter 2 — the steps pull the pose toward the 9-D mixture's
+#: interior and off the teacher's grasp region (racket: 93% in the region, 91% reached by the IK)
+#: where the reference check does not follow; a smaller radius instead (the 91.5% quantile)
+#: with n_iter 1-2: ik_success 0.916-0.939 on the racket, recall 0.854-0.875.
+ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "n_times": 12, "n_check": 64, "n_iter": 0},
+                  "kuka_lwr4": {"keep_reach": 0.8, "reference": 0, "n_times": 12, "n_check": 16, "n_iter": 2}}
 #: Gaussians of each object's graspable space: the ball's grasps (approach on the sphere, any
 #: roll) are a 3-D family that 12 Gaussians cut into chords — 42% of their means lie more than
 #: 1.5 cm inside the sphere, off the grasp region — while with 20 all means lie in the region.
@@ -102,11 +110,11 @@ def size_table(robot, chain, n_samples, X_out, rng_seed=0):
 
 
 def run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp, verify_restarts,
-               n_times, n_plain, grasp_components, n_seeds=12, n_check=16):
+               n_times, n_plain, grasp_components, n_seeds=12, n_check=16, n_iter=2):
     gs = GraspableSpace(obj, n_components=grasp_components, keep=keep_grasp, random_state=0).fit()
-    planner = CatchPlanner(rs, gs, n_times=n_times, n_seeds=n_seeds, n_check=n_check)
-    unpruned = CatchPlanner(rs, gs, n_seeds=n_seeds, n_check=n_check)  # all candidate times: the pruning's check
-    mixtures = CatchPlanner(rs_mixtures, gs, n_times=n_times, n_seeds=n_seeds)  # stages 1-2: the planner before stage 3
+    planner = CatchPlanner(rs, gs, n_times=n_times, n_seeds=n_seeds, n_check=n_check, n_iter=n_iter)
+    unpruned = CatchPlanner(rs, gs, n_seeds=n_seeds, n_check=n_check, n_iter=n_iter)  # all candidate times: the pruning's check
+    mixtures = CatchPlanner(rs_mixtures, gs, n_times=n_times, n_seeds=n_seeds, n_iter=n_iter)  # stages 1-2: the planner before stage 3
     grasps = grasp_demonstrations(obj, 8, random_state=1000 + seed)
     search = IKCatchSearch(rob, grasps, Qb, Xb, reach_positions=Xdense, restarts=1, max_iter=50)
     strong = IKCatchSearch(rob, grasps, Qb, Xb, reach_positions=Xdense, restarts=verify_restarts, max_iter=100)
@@ -319,6 +327,9 @@ def main(argv=None):
     parser.add_argument("--n-check", type=int, default=None,
                         help="CatchPlanner's n_check: candidates checked against the reference babbling "
                              "(default per robot: iCub 64; unused without a reference)")
+    parser.add_argument("--n-iter", type=int, default=None,
+                        help="CatchPlanner's n_iter: fixed-point steps of the refinement (default per robot, "
+                             "ROBOT_DEFAULTS: iCub 0, LWR 2)")
     parser.add_argument("--convergence-object", default="ball",
                         help="the object of the tracker-update run (default ball; hammer with --convergence-model esn)")
     parser.add_argument("--convergence-model", default="drag",
@@ -355,8 +366,9 @@ def main(argv=None):
             n_reference = min(n_reference, 200000)
         n_times = ROBOT_DEFAULTS[robot_name]["n_times"] if args.n_times is None else args.n_times
         n_check = ROBOT_DEFAULTS[robot_name]["n_check"] if args.n_check is None else args.n_check
+        n_iter = ROBOT_DEFAULTS[robot_name]["n_iter"] if args.n_iter is None else args.n_iter
         results["settings"][robot_name] = {"keep_reach": keep, "n_reference": n_reference, "n_times": n_times or None,
-                                           "n_check": n_check}
+                                           "n_check": n_check, "n_iter": n_iter}
         kw = dict(n_components=args.components, n_samples=n_babble, keep=keep,
                   wrist_components=args.wrist_components, random_state=0)
         rs = ReachableSpace(robot_name, chain, n_reference=n_reference, reference_keep=args.reference_keep, **kw).fit()
@@ -385,7 +397,7 @@ def main(argv=None):
         for i, obj in enumerate(args.objects):
             r = run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, seed=100 + i,
                            keep_grasp=args.keep_grasp, verify_restarts=args.verify_restarts,
-                           n_times=n_times or None, n_plain=args.plain_ik_throws, n_check=n_check,
+                           n_times=n_times or None, n_plain=args.plain_ik_throws, n_check=n_check, n_iter=n_iter,
                            grasp_components=args.grasp_components or GRASP_COMPONENTS.get(obj, 12), n_seeds=args.n_seeds)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
