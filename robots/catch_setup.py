@@ -104,8 +104,12 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
     one gives a catch pose, and its equivalent grasps (:meth:`CatchingSystem.choose_grasp`) are
     re-chosen for the current mean orientation ``n_iter`` times (the chordal mean: the rotation
     nearest to the sum of the catch rotations, by SVD). The posture is the damped-least-squares IK
-    of that pose from the robot's home, with home as the null-space posture; the robot's home when
-    no sample is catchable or the IK does not converge to 2 cm / 0.2 rad.
+    of that pose farthest from the joint limits (the least margin, as a fraction of each range, of the
+    joints that move the hand): the solutions from home, from the middle of the joint ranges and from
+    20 random starts (seed 0), with the middle of the ranges as the null-space posture; the robot's
+    home when no sample is catchable or no solution converges to 2 cm / 0.2 rad. The controller's
+    null-space task pulls towards this posture (:func:`robots.sim.simulate`), which was IK from home
+    with home as the posture before: the iCub's torso roll rested at 0.513 of its 0.52 rad limit.
 
     Parameters
     ----------
@@ -146,10 +150,20 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
         R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
     target = np.eye(4)
     target[:3, :3], target[:3, 3] = R, np.median(W[:, :3, 3], axis=0)
-    q, info = solve(robot, target, q0=home, posture=home, restarts=5, return_info=True, random_state=0)
-    if info.pos_error > 0.02 or info.rot_error > 0.2:
-        return home
-    return q
+    # the joints that move the hand: their posture attractor is the middle of their range, and of the IK
+    # solutions from home, that middle and 20 random starts the one farthest from its joint limits is taken
+    moving = np.linalg.norm(robot.jacobian(home), axis=0) > 1e-9
+    span = robot.upper - robot.lower
+    centre = np.where(moving, 0.5 * (robot.lower + robot.upper), home)
+    rng = np.random.default_rng(0)
+    starts = [home, centre] + [np.where(moving, robot.lower + rng.random(robot.n_q) * span, home) for _ in range(20)]
+    best, best_margin = home, -np.inf
+    for start in starts:
+        q, info = solve(robot, target, q0=start, posture=centre, restarts=0, max_iter=300, return_info=True)
+        margin = float(np.min((np.minimum(q - robot.lower, robot.upper - q) / span)[moving]))
+        if info.pos_error <= 0.02 and info.rot_error <= 0.2 and margin > best_margin:
+            best, best_margin = q, margin
+    return best
 
 
 def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_now: float = 0.1) -> bool:

@@ -145,7 +145,12 @@ class CatchSettings:
     exponent, max_speed, max_acceleration : float
         Of :class:`ds.timed.TimedReach`.
     rot_exponent, max_omega : float
-        The orientation DS's closing exponent and angular speed limit [rad/s].
+        The orientation DS's closing exponent and angular speed limit [rad/s]. ``max_omega`` 12 (was 4):
+        with 4 the cap bound while the joints had headroom (the iCub's hand turned at 3.7 rad/s towards
+        a catch 170° away and reached T 70° short); the joint speed limits are the controller's
+        (uniform scaling, :func:`robots.sim.simulate`). iCub with the hammer, 40 throws, seed 0: catchable
+        throws caught 7/20 with 4, 9/20 with 8, 10/20 with 12; held-out seed 2 7/15 → 8/15; the racket
+        (seed 0) 9/18 with 4, 8 and 12; the LWR with the bottle 18/34 (seed 0) with 4, 8 and 12.
     tau_min : float
         The floor of the time left τ in the timed reach (:class:`ds.timed.TimedReach`) and the
         orientation DS [s]: their gains c/τ stay at most c/``tau_min``. 0.15 (was 0.05): with 0.05
@@ -196,7 +201,7 @@ class CatchSettings:
     max_speed: float = 1.5
     max_acceleration: float = 25.0
     rot_exponent: float = 1.5
-    max_omega: float = 4.0
+    max_omega: float = 12.0
     timed: bool = True
     coupled: bool = True
     flight: str = "learned"
