@@ -649,7 +649,7 @@ class CatchingSystem:
             st["X_log"].append(X)
             if st["R"] is None:
                 return np.zeros(3)
-            err = rotation_error(st["R"], X[:3, :3])
+            err = rotation_error(st["R"], X[:3, :3], check=False)   # both rotations come from the loop
             tau = max(st["T"] - t, s.tau_min)
             w = s.rot_exponent * err / tau
             n = float(np.linalg.norm(w))
