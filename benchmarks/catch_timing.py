@@ -25,12 +25,13 @@ kernels (not timed). Printed, and written to ``--json``:
   :meth:`~robots.catching.CatchingSystem.run` (judge included; insensitive to other processes'
   load); ``_old`` with the reference paths; ``floor_realtime_factor`` (and ``_cpu``): the same
   :func:`robots.sim.simulate` call with a zero DS (plant, inverse dynamics and the DLS
-  controller only), the bound the loop's Python work divides.
+  controller only), the bound the loop's Python work divides (``_old``: ``compiled=False``,
+  the controller's update after the DS as separate calls, the same trajectory bit for bit).
 
 The reference paths are the numpy/Python implementations of the compiled kernels (the code the
 kernels replaced, kept as their references): ``FlightDynamics.rollout(compiled=False)``,
-``TimedReach(compiled=False)`` and ``single_point_field(compiled=False)``, patched in as the
-defaults for the ``_old`` runs. Ratios are old / new (> 1: faster now).
+``TimedReach(compiled=False)``, ``single_point_field(compiled=False)`` and
+``robots.sim.simulate(compiled=False)``, patched in as the defaults for the ``_old`` runs. Ratios are old / new (> 1: faster now).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import ds.timed  # noqa: E402
+import robots.sim  # noqa: E402
 from ds.flight import FlightDynamics, FlightTracker  # noqa: E402
 from ds.timed import TimedReach  # noqa: E402
 from probmp import quick_mode  # noqa: E402
@@ -65,6 +67,7 @@ def reference_paths():
         stack.enter_context(mock.patch.object(TimedReach, "__init__", partialmethod(TimedReach.__init__, compiled=False)))
         stack.enter_context(mock.patch.object(ds.timed, "single_point_field",
                                               partial(ds.timed.single_point_field, compiled=False)))
+        stack.enter_context(mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, compiled=False)))
         yield
 
 
@@ -130,15 +133,13 @@ def catch(system, throw, seed):
     return o, time.process_time() - c0
 
 
-def floor(system, duration):
+def floor(system, duration, compiled=True):
     """(wall RTF, CPU RTF) of the loop's simulate call with a zero DS."""
-    from robots.sim import simulate
-
     s = system.settings
     zero = np.zeros((1, 3))
-    r = simulate(system.robot, lambda t, x: zero, duration, q0=system.rest, dt=s.dt, time_varying=True,
-                 orientation=lambda t, X: np.zeros(3), max_speed=s.max_speed + 0.5, null_gain=0.5,
-                 posture=system.rest, kp=s.kp)
+    r = robots.sim.simulate(system.robot, lambda t, x: zero, duration, q0=system.rest, dt=s.dt, time_varying=True,
+                            orientation=lambda t, X: np.zeros(3), max_speed=s.max_speed + 0.5, null_gain=0.5,
+                            posture=system.rest, kp=s.kp, compiled=compiled)
     return r.real_time_factor, duration / r.cpu_time
 
 
@@ -163,9 +164,10 @@ def main(argv=None):
     with reference_paths():
         catch(system, throws[0], args.seed + 100)
     floor(system, 0.2)
+    floor(system, 0.2, compiled=False)
     rows = {"new": [], "old": []}
     frames = {"new": [], "old": [], "plan": []}
-    floors = []
+    floors, floors_old = [], []
     for i, throw in enumerate(throws[1:], start=1):
         new, old, plan = replay_frames(system, throw, args.seed + 100 + i)
         frames["new"].append(new)
@@ -179,10 +181,13 @@ def main(argv=None):
                 o, cpu = catch(system, throw, args.seed + 100 + i)
             rows[which].append({"rtf": o.real_time_factor, "rtf_cpu": float(throw.t[-1]) / cpu,
                                 "frame": o.sensor_frame_s, "step": o.control_step_s, "cause": o.cause})
-        floors.append(floor(system, float(throw.t[-1])))
+        for _ in range(2):                                  # interleaved
+            floors.append(floor(system, float(throw.t[-1])))
+            floors_old.append(floor(system, float(throw.t[-1]), compiled=False))
         print(f"throw {i}: {rows['new'][-1]['cause'] or 'caught'}; real-time factor {rows['new'][-1]['rtf']:.2f} "
               f"(old {rows['old'][-1]['rtf']:.2f}), CPU {rows['new'][-1]['rtf_cpu']:.2f} (old {rows['old'][-1]['rtf_cpu']:.2f}); "
-              f"zero-DS floor {floors[-1][0]:.2f}, CPU {floors[-1][1]:.2f}")
+              f"zero-DS floor {floors[-1][0]:.2f}, CPU {floors[-1][1]:.2f} (old {floors_old[-1][0]:.2f}, "
+              f"CPU {floors_old[-1][1]:.2f})")
     ik = ik_step_ms(system)
     out = {"key": args.key, "n_throws": args.throws,
            "sensor_frame_ms": 1e3 * _med(frames["new"]), "sensor_frame_ms_old": 1e3 * _med(frames["old"]),
@@ -195,12 +200,14 @@ def main(argv=None):
         out["control_step_ms" + suffix] = out["ds_step_ms" + suffix] + ik
         out["realtime_factor" + suffix] = float(np.median([x["rtf"] for x in r]))
         out["realtime_factor_cpu" + suffix] = float(np.median([x["rtf_cpu"] for x in r]))
-    out["floor_realtime_factor"] = float(np.median([f[0] for f in floors]))
-    out["floor_realtime_factor_cpu"] = float(np.median([f[1] for f in floors]))
+    for suffix, fl in (("", floors), ("_old", floors_old)):
+        out["floor_realtime_factor" + suffix] = float(np.median([f[0] for f in fl]))
+        out["floor_realtime_factor_cpu" + suffix] = float(np.median([f[1] for f in fl]))
     out["ratios"] = {k: (out[k + "_old"] / out[k] if k.startswith(("sensor", "loop", "control", "ds"))
                          else out[k] / out[k + "_old"])
                      for k in ("sensor_frame_ms", "loop_sensor_frame_ms", "ds_step_ms", "control_step_ms",
-                               "realtime_factor", "realtime_factor_cpu")}
+                               "realtime_factor", "realtime_factor_cpu", "floor_realtime_factor",
+                               "floor_realtime_factor_cpu")}
     print(f"sensor frame (tracker + prediction) {out['sensor_frame_ms']:.3f} ms (old {out['sensor_frame_ms_old']:.3f}, "
           f"{out['ratios']['sensor_frame_ms']:.2f}x); planner {out['planner_ms']:.3f} ms; in the loop with the planner "
           f"{out['loop_sensor_frame_ms']:.3f} ms (old {out['loop_sensor_frame_ms_old']:.3f})")
@@ -208,8 +215,10 @@ def main(argv=None):
           f"(old DS {out['ds_step_ms_old']:.4f}, {out['ratios']['ds_step_ms']:.2f}x)")
     print(f"real-time factor {out['realtime_factor']:.2f} (old {out['realtime_factor_old']:.2f}, "
           f"{out['ratios']['realtime_factor']:.2f}x); CPU {out['realtime_factor_cpu']:.2f} "
-          f"(old {out['realtime_factor_cpu_old']:.2f}); zero-DS floor {out['floor_realtime_factor']:.2f}, "
-          f"CPU {out['floor_realtime_factor_cpu']:.2f}")
+          f"(old {out['realtime_factor_cpu_old']:.2f}, {out['ratios']['realtime_factor_cpu']:.2f}x); zero-DS floor "
+          f"{out['floor_realtime_factor']:.2f} (old {out['floor_realtime_factor_old']:.2f}, "
+          f"{out['ratios']['floor_realtime_factor']:.2f}x), CPU {out['floor_realtime_factor_cpu']:.2f} "
+          f"(old {out['floor_realtime_factor_cpu_old']:.2f}, {out['ratios']['floor_realtime_factor_cpu']:.2f}x)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

@@ -60,6 +60,21 @@ def _limit_and_integrate_reference(qdot, inv_vlim, lower, upper, dt, q_d):
     q_new = np.clip(q_d + dt * (qdot / ratio if ratio > 1.0 else qdot), lower, upper)
     return q_new, (q_new - q_d) / dt
 
+
+def _joint_reference_step_reference(J6, w, vx, vy, vz, orientation, lambda_max, epsilon, null_gain, posture, q,
+                                    use_nv, inv_vlim, lower, upper, dt, xv):
+    """Reference of :func:`robots._sim_kernels.joint_reference_step`: the same update of
+    ``xv = [q_d, q̇_d]`` (2 n,) in place, as separate calls — the task and null-space vectors in
+    numpy, the compiled damped step and :func:`robots._sim_kernels.limit_and_integrate` (whose
+    numpy reference is :func:`_limit_and_integrate_reference`) — the controller's previous path."""
+    from robots._chain_kernels import damped_velocity
+    from robots._sim_kernels import limit_and_integrate
+
+    e = np.concatenate([w, [vx, vy, vz]]) if orientation else np.array((vx, vy, vz))
+    nv = null_gain * (posture - q) if use_nv else q
+    limit_and_integrate(damped_velocity(J6, e, orientation, lambda_max, epsilon, nv, use_nv),
+                        inv_vlim, lower, upper, dt, xv)
+
 logger = logging.getLogger(__name__)
 
 
@@ -130,7 +145,7 @@ def linear_ds(target, gain: float = 3.0):
 
 
 def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation, orientation_gain,
-                       time_varying, lambda_max, max_speed, plant=None, model_instance=None):
+                       time_varying, lambda_max, max_speed, plant=None, model_instance=None, compiled=True):
     from pydrake.systems.framework import BasicVector, LeafSystem
 
     from robots.ik import rotation_error
@@ -144,18 +159,20 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
     # robot's plant (robots.chain.chain_for), at the measured q of the input port: no Drake call per step
     # (the same model as the diagram's plant; equal to Drake's kinematics to rounding, see the tests)
     from robots import _chain_kernels as kern
-    from robots._sim_kernels import limit_and_integrate
+    from robots import _sim_kernels
     from robots.chain import chain_for
 
     chain_arrays = chain_for(robot, frame).arrays()
-    fk_jac, damped_velocity = kern.fk_jacobian_one, kern.damped_velocity
+    fk_jac = kern.fk_jacobian_one
+    step = _sim_kernels.joint_reference_step if compiled else _joint_reference_step_reference
+    no_w = np.zeros(3)
     J6, P = np.zeros((6, n)), np.eye(4)
     posture = np.asarray(posture, float)
     use_null = null_gain > 0
     position_only = orientation is None
     hold = orientation == "hold"
     needs_time = time_varying or not (position_only or hold)   # a callable of t: t_k once per event
-    concatenate, asarray, array, ndarray, float64 = np.concatenate, np.asarray, np.array, np.ndarray, np.dtype(float)
+    asarray, ndarray, float64 = np.asarray, np.ndarray, np.dtype(float)
     # |ξ̇| > max_speed is decided on numpy's dot product, as always; the Python sum of squares (within a
     # few ulps of it) only skips that call when the speed is clearly below the limit
     speed2_below = max_speed**2 * (1.0 - 1e-6) if max_speed > 0 else -math.inf
@@ -218,19 +235,18 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
                 sp = sqrt(pdot.dot(pdot))
                 if sp > max_speed:
                     x, y, z = (pdot * (max_speed / sp)).tolist()
-            nv = null_gain * (posture - q) if use_null else q
             if position_only:
-                qdot = damped_velocity(J6, array((x, y, z)), False, lambda_max, 0.05, nv, use_null)
+                w = no_w
+            elif hold:
+                w = orientation_gain * rotation_error(R_hold, P[:3, :3], check=False)   # (1 kHz)
             else:
-                if hold:
-                    w = orientation_gain * rotation_error(R_hold, P[:3, :3], check=False)   # (1 kHz)
-                else:
-                    w = asarray(orientation(t_k, P.copy()), float).reshape(3)
-                qdot = damped_velocity(J6, concatenate([w, [x, y, z]]), True, lambda_max, 0.05, nv, use_null)
-            # velocity limit by uniform scaling, q_d <- clip(q_d + dt q̇_d, limits), q̇_d = Δq_d / dt, in place
-            # in the state's memory: one compiled call (robots._sim_kernels; its numpy reference
-            # _limit_and_integrate_reference gives the same numbers bit for bit)
-            limit_and_integrate(qdot, inv_vlim, lo, hi, dt, xv)
+                w = asarray(orientation(t_k, P.copy()), float).reshape(3)
+            # the task vector, the null-space vector null_gain (posture − q), the damped step, the velocity
+            # limit by uniform scaling, q_d <- clip(q_d + dt q̇_d, limits) and q̇_d = Δq_d / dt, in place in the
+            # state's memory: one compiled call (robots._sim_kernels; its numpy reference
+            # _joint_reference_step_reference gives the same numbers bit for bit)
+            step(J6, w, x, y, z, not position_only, lambda_max, 0.05, null_gain, posture, q, use_null,
+                 inv_vlim, lo, hi, dt, xv)
 
     ctrl = DsIkController()
     return ctrl
@@ -317,14 +333,15 @@ def add_inverse_dynamics(builder, robot, kp, kd, state_port, desired_port):
 def build_diagram(robot, ds, q0=None, frame=None, dt: float = 1e-3, kp: float = 400.0, kd: float | None = None,
                   posture=None, null_gain: float = 0.0, orientation=None, orientation_gain: float = 2.0,
                   external_force=None, force_body: str | None = None, time_varying: bool = False,
-                  lambda_max: float = 0.05, max_speed: float = 1.0, log_period: float | None = None):
+                  lambda_max: float = 0.05, max_speed: float = 1.0, log_period: float | None = None,
+                  compiled: bool = True):
     """Build the closed-loop diagram (see the module docstring); returns a dict of its parts.
 
     Parameters
     ----------
     robot, ds, q0, frame, dt, kp, kd, posture, null_gain, orientation, orientation_gain
         As :func:`simulate`.
-    external_force, force_body, time_varying, lambda_max, max_speed, log_period
+    external_force, force_body, time_varying, lambda_max, max_speed, log_period, compiled
         As :func:`simulate`.
 
     Returns
@@ -369,7 +386,7 @@ def build_diagram(robot, ds, q0=None, frame=None, dt: float = 1e-3, kp: float = 
         raise ValueError(f"{robot.name}: the actuators are not in joint order")
     ctrl = builder.AddSystem(_controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation,
                                                 orientation_gain, time_varying, lambda_max, max_speed,
-                                                plant, instance))
+                                                plant, instance, compiled=bool(compiled)))
     torque_out = add_inverse_dynamics(builder, robot, kp, kd, plant.get_state_output_port(), ctrl.get_output_port(0))
     builder.Connect(torque_out, plant.get_actuation_input_port())
     builder.Connect(plant.get_state_output_port(), ctrl.get_input_port(0))
@@ -393,7 +410,7 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
              kp: float = 400.0, kd: float | None = None, posture=None, null_gain: float = 0.0,
              orientation=None, orientation_gain: float = 2.0, external_force=None,
              force_body: str | None = None, time_varying: bool = False, lambda_max: float = 0.05,
-             max_speed: float = 1.0, log_period: float | None = None) -> SimResult:
+             max_speed: float = 1.0, log_period: float | None = None, compiled: bool = True) -> SimResult:
     """Run the closed loop for ``duration`` seconds.
 
     Parameters
@@ -429,6 +446,9 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
         Commanded task speeds are clipped to this norm [m/s].
     log_period : float, optional
         Logging period (default ``dt``).
+    compiled : bool
+        The controller's update after the DS in one compiled call (default); False: its numpy
+        reference (the same trajectory bit for bit, slower; for the benchmarks' comparison).
 
     Returns
     -------
@@ -440,7 +460,7 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
     parts = build_diagram(robot, ds, q0=q0, frame=frame, dt=dt, kp=kp, kd=kd, posture=posture,
                           null_gain=null_gain, orientation=orientation, orientation_gain=orientation_gain,
                           external_force=external_force, force_body=force_body, time_varying=time_varying,
-                          lambda_max=lambda_max, max_speed=max_speed, log_period=log_period)
+                          lambda_max=lambda_max, max_speed=max_speed, log_period=log_period, compiled=compiled)
     diagram, plant, ctrl, log = parts["diagram"], parts["plant"], parts["controller"], parts["logger"]
     q0 = parts["q0"]
     n = robot.n_q

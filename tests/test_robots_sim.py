@@ -222,3 +222,63 @@ def test_joint_reference_kernel_equals_its_numpy_reference():
         n_scaled += np.max(np.abs(qdot) * inv_vlim) > 1.0
         n_clipped += np.any((q_ref == lower) | (q_ref == upper))
     assert 50 < n_scaled < 250 and n_clipped > 50, (n_scaled, n_clipped)
+
+
+def test_joint_reference_step_kernel_equals_its_reference():
+    """robots._sim_kernels.joint_reference_step (task vector, null-space vector, damped step and limits in
+    one compiled call) against robots.sim's reference of separate calls, bit for bit: with and without the
+    orientation rows and the null-space task, near singular Jacobians, the velocity and joint limits active."""
+    from robots._sim_kernels import joint_reference_step
+    from robots.sim import _joint_reference_step_reference
+
+    rng = np.random.default_rng(7)
+    n_scaled = n_clipped = 0
+    for i in range(300):
+        n = int(rng.integers(3, 21))
+        J6 = rng.normal(size=(6, n))
+        if i % 5 == 0:
+            J6[:, 1:] = J6[:, :1] * rng.normal(size=n - 1)   # rank one: the damping active
+        w = rng.normal(size=3)
+        vx, vy, vz = rng.normal(scale=rng.choice([0.1, 3.0]), size=3).tolist()
+        orientation, use_nv = bool(i % 2), bool(i % 3)
+        lower, upper = -rng.uniform(0.5, 2.0, n), rng.uniform(0.5, 2.0, n)
+        q = rng.uniform(lower, upper)
+        posture = rng.uniform(lower, upper)
+        inv_vlim = 1.0 / rng.uniform(0.5, 3.0, n)
+        xv = np.concatenate([rng.uniform(lower, upper), rng.normal(size=n)])
+        on = rng.random(n) < 0.2
+        xv[:n][on] = upper[on]
+        dt = float(rng.choice([1e-3, 0.05]))
+        args = (J6, w, vx, vy, vz, orientation, 0.05, 0.05, 0.5, posture, q, use_nv, inv_vlim, lower, upper, dt)
+        xv_ref = xv.copy()
+        joint_reference_step(*args, xv)
+        _joint_reference_step_reference(*args, xv_ref)
+        np.testing.assert_array_equal(xv, xv_ref)
+        n_scaled += np.any(np.abs(xv[n:]) > 1.0 / inv_vlim * (1 - 1e-12)) and dt == 1e-3
+        n_clipped += np.any((xv[:n] == lower) | (xv[:n] == upper))
+    assert n_scaled > 20 and n_clipped > 50, (n_scaled, n_clipped)
+
+
+def test_compiled_and_reference_controllers_simulate_the_same_trajectory(robot_map):
+    """simulate(compiled=True) (one compiled call after the DS) and compiled=False (separate calls) give the
+    same trajectory bit for bit: the iCub with a time-varying DS, an orientation callable, the null-space task
+    and joints at their limits; the WAM holding its orientation."""
+    from robots import sim
+
+    icub, wam = robot_map["icub"], robot_map["barrett_wam"]
+    x0 = icub.fk(icub.home)[:3, 3]
+
+    def ds(t, x):
+        return -6.0 * (x - (x0 + [0.25, -0.3 * np.cos(3 * t), 0.2]))
+
+    runs = [(icub, ds, dict(time_varying=True, orientation=lambda t, X: np.array([0.5, -1.0, 2.0]),
+                            max_speed=2.0, null_gain=0.5, kp=1600.0)),
+            (wam, sim.linear_ds(wam.fk(wam.home)[:3, 3] + [0.3, 0.2, -0.4], 8.0),
+             dict(orientation="hold", null_gain=1.0))]
+    for robot, f, kw in runs:
+        new = sim.simulate(robot, f, 0.4, **kw)
+        old = sim.simulate(robot, f, 0.4, compiled=False, **kw)
+        np.testing.assert_array_equal(new.q, old.q)
+        np.testing.assert_array_equal(new.v, old.v)
+        if robot is icub:
+            assert (np.isclose(new.q, icub.lower) | np.isclose(new.q, icub.upper)).any(), "no joint reached a limit"
