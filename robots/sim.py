@@ -177,12 +177,7 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
     # few ulps of it) only skips that call when the speed is clearly below the limit
     speed2_below = max_speed**2 * (1.0 - 1e-6) if max_speed > 0 else -math.inf
 
-    def step_time(context):
-        """t_k = k dt, the time of the plant step this event follows (Drake's periodic event times
-        are offset + k·period, so this is the time an event at offset 0 would see, bit for bit)."""
-        return round((context.get_time() - 0.5 * dt) / dt) * dt
-
-    sqrt = math.sqrt
+    sqrt, half_dt = math.sqrt, 0.5 * dt
 
     class DsIkController(LeafSystem):
         """Discrete DS -> DLS controller: state [q_d, q̇_d], input plant state, output desired state."""
@@ -222,7 +217,9 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
             fk_jac(*chain_arrays, q, J6, P)
             p = P[:3, 3].copy()
             pdot = None
-            t_k = step_time(context) if needs_time else 0.0
+            # t_k = k dt, the time of the plant step this event follows (Drake's periodic event times are
+            # offset + k·period, so this is the time an event at offset 0 would see, bit for bit)
+            t_k = round((context.get_time() - half_dt) / dt) * dt if needs_time else 0.0
             r = ds(t_k, p[None]) if time_varying else ds(p[None])
             if r.__class__ is ndarray and r.dtype is float64 and r.shape == (1, 3):
                 (x, y, z), = r.tolist()  # the numbers of asarray(r, float).reshape(3), fewer numpy calls
@@ -240,7 +237,9 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
             elif hold:
                 w = orientation_gain * rotation_error(R_hold, P[:3, :3], check=False)   # (1 kHz)
             else:
-                w = asarray(orientation(t_k, P.copy()), float).reshape(3)
+                w = orientation(t_k, P.copy())
+                if not (w.__class__ is ndarray and w.dtype is float64 and w.shape == (3,)):
+                    w = asarray(w, float).reshape(3)
             # the task vector, the null-space vector null_gain (posture − q), the damped step, the velocity
             # limit by uniform scaling, q_d <- clip(q_d + dt q̇_d, limits) and q̇_d = Δq_d / dt, in place in the
             # state's memory: one compiled call (robots._sim_kernels; its numpy reference
