@@ -26,7 +26,9 @@ kernels (not timed). Printed, and written to ``--json``:
   load); ``_old`` with the reference paths; ``floor_realtime_factor`` (and ``_cpu``): the same
   :func:`robots.sim.simulate` call with a zero DS (plant, inverse dynamics and the DLS
   controller only), the bound the loop's Python work divides (``_old``: ``compiled=False``,
-  the controller's update after the DS as separate calls, the same trajectory bit for bit).
+  the controller's update after the DS as separate calls, the same trajectory bit for bit);
+  ``plant_realtime_factor_cpu``: the plant and the inverse dynamics alone (a constant desired
+  state, no controller system), the part of the floor that is Drake's.
 
 The reference paths are the numpy/Python implementations of the compiled kernels (the code the
 kernels replaced, kept as their references): ``FlightDynamics.rollout(compiled=False)``,
@@ -143,6 +145,31 @@ def floor(system, duration, compiled=True):
     return r.real_time_factor, duration / r.cpu_time
 
 
+def plant_only(system, duration):
+    """CPU RTF of the loop's discrete plant and inverse dynamics alone, the desired state held at rest."""
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    robot, s, n = system.robot, system.settings, system.robot.n_q
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(MultibodyPlant(s.dt))
+    plant.SetUseSampledOutputPorts(False)   # as robots.sim.build_diagram
+    robot.add_to_plant(plant)
+    plant.Finalize()
+    src = builder.AddSystem(ConstantVectorSource(np.concatenate([system.rest, np.zeros(n)])))
+    tau = robots.sim.add_inverse_dynamics(builder, robot, s.kp, 2.0 * np.sqrt(s.kp), plant.get_state_output_port(),
+                                          src.get_output_port())
+    builder.Connect(tau, plant.get_actuation_input_port())
+    simulator = Simulator(builder.Build())
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), system.rest)
+    simulator.Initialize()
+    c0 = time.process_time()
+    simulator.AdvanceTo(duration)
+    return duration / (time.process_time() - c0)
+
+
 def _med(x):
     return float(np.median(np.concatenate([np.ravel(v) for v in x]))) if len(x) else float("nan")
 
@@ -167,7 +194,7 @@ def main(argv=None):
     floor(system, 0.2, compiled=False)
     rows = {"new": [], "old": []}
     frames = {"new": [], "old": [], "plan": []}
-    floors, floors_old = [], []
+    floors, floors_old, plants = [], [], []
     for i, throw in enumerate(throws[1:], start=1):
         new, old, plan = replay_frames(system, throw, args.seed + 100 + i)
         frames["new"].append(new)
@@ -184,6 +211,7 @@ def main(argv=None):
         for _ in range(2):                                  # interleaved
             floors.append(floor(system, float(throw.t[-1])))
             floors_old.append(floor(system, float(throw.t[-1]), compiled=False))
+            plants.append(plant_only(system, float(throw.t[-1])))
         print(f"throw {i}: {rows['new'][-1]['cause'] or 'caught'}; real-time factor {rows['new'][-1]['rtf']:.2f} "
               f"(old {rows['old'][-1]['rtf']:.2f}), CPU {rows['new'][-1]['rtf_cpu']:.2f} (old {rows['old'][-1]['rtf_cpu']:.2f}); "
               f"zero-DS floor {floors[-1][0]:.2f}, CPU {floors[-1][1]:.2f} (old {floors_old[-1][0]:.2f}, "
@@ -203,6 +231,7 @@ def main(argv=None):
     for suffix, fl in (("", floors), ("_old", floors_old)):
         out["floor_realtime_factor" + suffix] = float(np.median([f[0] for f in fl]))
         out["floor_realtime_factor_cpu" + suffix] = float(np.median([f[1] for f in fl]))
+    out["plant_realtime_factor_cpu"] = float(np.median(plants))
     out["ratios"] = {k: (out[k + "_old"] / out[k] if k.startswith(("sensor", "loop", "control", "ds"))
                          else out[k] / out[k + "_old"])
                      for k in ("sensor_frame_ms", "loop_sensor_frame_ms", "ds_step_ms", "control_step_ms",
@@ -218,7 +247,8 @@ def main(argv=None):
           f"(old {out['realtime_factor_cpu_old']:.2f}, {out['ratios']['realtime_factor_cpu']:.2f}x); zero-DS floor "
           f"{out['floor_realtime_factor']:.2f} (old {out['floor_realtime_factor_old']:.2f}, "
           f"{out['ratios']['floor_realtime_factor']:.2f}x), CPU {out['floor_realtime_factor_cpu']:.2f} "
-          f"(old {out['floor_realtime_factor_cpu_old']:.2f}, {out['ratios']['floor_realtime_factor_cpu']:.2f}x)")
+          f"(old {out['floor_realtime_factor_cpu_old']:.2f}, {out['ratios']['floor_realtime_factor_cpu']:.2f}x); "
+          f"plant + inverse dynamics alone CPU {out['plant_realtime_factor_cpu']:.2f}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)
