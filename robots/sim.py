@@ -14,7 +14,9 @@ Loop (all at ``dt`` = 1 ms by default):
    (optionally an angular velocity for the orientation), maps it to joint velocities with
    damped least squares (as :func:`robots.ik.dls_velocity`; kinematics and damped step are the
    compiled kernels of :mod:`robots.chain` on the chain read once from the plant, with an optional null-space
-   posture task, velocity limits by uniform scaling), and integrates the joint reference q_d ← clip(q_d + dt·q̇_d, limits);
+   posture task, velocity limits by uniform scaling), and integrates the joint reference q_d ← clip(q_d + dt·q̇_d, limits)
+   — two compiled calls per step around the Python callables, the kinematics before the DS and
+   everything after it in one (:mod:`robots._sim_kernels`);
 2. inverse dynamics (kp = 400, kd = 40 by default, Drake's ``InverseDynamics`` on the model's own
    continuous plant) turns (q_d, q̇_d) into joint torques τ = M(q)(kp e + kd ė) + C(q, q̇) − τ_g(q):
    the computation of Drake's ``InverseDynamicsController`` with ki = 0 (bit-identical), from
@@ -371,6 +373,8 @@ def build_diagram(robot, ds, q0=None, frame=None, dt: float = 1e-3, kp: float = 
         raise TypeError(f"ds must be a callable on (n, 3) positions, got {type(ds).__name__}")
     if orientation not in (None, "hold") and not callable(orientation):
         raise ValueError(f"orientation must be None, 'hold' or a callable (t, X) -> ω, got {orientation!r}")
+    if not isinstance(compiled, (bool, np.bool_)):
+        raise TypeError(f"compiled must be a bool, got {compiled!r}")
 
     builder = DiagramBuilder()
     plant = builder.AddSystem(MultibodyPlant(dt))

@@ -1066,6 +1066,11 @@ CASES.update({  # the timed reach's per-step checks and the ESN's compiled form 
     "probmp.regression.esn.EchoStateNetwork": CASES["probmp.regression.esn.EchoStateNetwork"] + [
         unfitted(lambda: probmp.EchoStateNetwork(mode="static").static_kernel())],
 })
+CASES.update({  # robots.sim: the controller's compiled or reference update (issue 17, timing)
+    "robots.sim.build_diagram": CASES["robots.sim.build_diagram"] + [
+        C("compiled", lambda c: robots.sim.build_diagram(wam(), robots.sim.linear_ds(np.zeros(3)), compiled=c), robots=True,
+          c=st.one_of(strings(), st.integers()))],
+})
 CASES.update({  # robots.catch_setup.ready_posture (issue 17)
     "robots.catch_setup.ready_posture": [C("system", lambda s: robots.catch_setup.ready_posture(s, None), s=not_callable())],
     "robots.catching.object_symmetries": [C("obj", lambda o: robots.catching.object_symmetries(o), o=strings().map(lambda s: "zz" + s))],
