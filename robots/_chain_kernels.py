@@ -6,8 +6,11 @@ scalar helpers, and a kernel calls only kernels of its own module.)
 The numpy references they are tested against: :meth:`robots.chain.KinematicChain.evaluate` /
 :meth:`~robots.chain.KinematicChain.jacobian` (forward kinematics and the geometric Jacobian),
 :func:`robots.ik.damped_pinv_solve_svd` (the damped step), :func:`robots.ik_reference.solve_reference`
-(the IK iteration) and :func:`robots.ik_reference.neighbour_starts_reference` (the restarts'
-nearest solved targets). Read those first; these kernels compute the same with loops over scalars.
+(the IK iteration), :func:`robots.ik_reference.neighbour_starts_reference` (the restarts'
+nearest solved targets) and :func:`robots.ik_reference.limit_aware_velocity_reference` (the
+controller's joint-limit-aware step, :func:`limit_aware_velocity`: the IK's clamping loop,
+:func:`_drop_outward`, on the controller's damped step). Read those first; these kernels compute
+the same with loops over scalars.
 
 A chain is passed as four arrays (see :meth:`robots.chain.KinematicChain.arrays`):
 ``pre`` (4, 4), the constant transform before the first joint; ``axes`` (k, 3) the joints' unit
@@ -365,15 +368,21 @@ def dls_velocity_step(pre, axes, qidx, post, q, xdot, orientation, lambda_max, e
     dq = np.empty(n)
     damped_step(Jt, xdot, lambda_max, epsilon, nv, use_nv, 1.0, dq, np.empty((5, r, r)))
     if limit_velocity:
-        ratio = 0.0
-        for c in range(n):
-            a = abs(dq[c]) * inv_vlim[c]
-            if a > ratio:
-                ratio = a
-        if ratio > 1.0:
-            for c in range(n):
-                dq[c] /= ratio
+        _scale_to_limits(dq, inv_vlim)
     return dq
+
+
+@njit(**_INLINE)
+def _scale_to_limits(dq, inv_vlim):
+    """dq (n,) /= max_i |dq_i| inv_vlim_i where that exceeds 1 (velocity limits by uniform scaling)."""
+    ratio = 0.0
+    for c in range(dq.shape[0]):
+        a = abs(dq[c]) * inv_vlim[c]
+        if a > ratio:
+            ratio = a
+    if ratio > 1.0:
+        for c in range(dq.shape[0]):
+            dq[c] /= ratio
 
 
 @njit(**_OPTS)
@@ -902,6 +911,99 @@ def _ik_step(J6, r0, qidx, free, e, nv, use_nv, lambda_max, epsilon, scale, dq, 
     return True
 
 
+@njit(**_INLINE)
+def _masked_jacobian(J6, r0, qidx, free, Jg):
+    """Jg (r, n) = the rows r0: of J6 (6, k) at the configuration columns qidx (k,) of the joints
+    that are ``free`` (n,) of bool, zero elsewhere (the joints at their limits leave the step)."""
+    r, n = Jg.shape
+    for c in range(n):
+        for i in range(r):
+            Jg[i, c] = 0.0
+    for j in range(qidx.shape[0]):
+        if free[qidx[j]]:
+            for i in range(r):
+                Jg[i, qidx[j]] = J6[r0 + i, j]
+
+
+@njit(**_INLINE)
+def _drop_outward(q, dq, h, lo, hi, free, nv, q_new):
+    """q_new (n,) = q + h dq; the free joints that it takes past a limit (lo, hi (n,)) while dq
+    pushes outward are no longer ``free`` and their nv (n,) is zeroed. True when any was dropped."""
+    any_out = False
+    for c in range(q.shape[0]):
+        q_new[c] = q[c] + h * dq[c]
+        out = (q_new[c] < lo[c] and dq[c] < 0) or (q_new[c] > hi[c] and dq[c] > 0)
+        if out and free[c]:
+            any_out = True
+            free[c] = False
+            nv[c] = 0.0
+    return any_out
+
+
+@njit(**_OPTS)
+def limit_aware_velocity(J6, e, orientation, q, lo, hi, dt, lambda_max, epsilon, nv, use_nv, inv_vlim,
+                         limit_velocity):
+    """The controller's damped step (:func:`damped_velocity`, then velocity limits by uniform scaling
+    as :func:`dls_velocity_step`) made joint-limit aware as the IK's clamping loop (:func:`ik_attempt`).
+
+    Each pass solves the damped step on the columns of the free joints (nv zeroed at the others),
+    zeroes the step of the joints that are not free and scales it to the velocity limits; the free
+    joints that q + dt dq would take past a limit while dq pushes outward (a joint at its limit, or
+    within dt |q̇| of it) are dropped and the step is solved again, at most n passes (after the
+    last one the joints dropped there get no motion too). Without such a joint the first pass is
+    returned: the numbers of :func:`damped_velocity` and the scaling, bit for bit.
+    Numpy reference: :func:`robots.ik_reference.limit_aware_velocity_reference`.
+
+    Parameters
+    ----------
+    J6 : ndarray (6, n)
+        The Jacobian, rows [ω; v] (:func:`fk_jacobian_one`); its last three rows without ``orientation``.
+    e : ndarray (3,) or (6,)
+        The task velocity (the twist [ω; v] with ``orientation``).
+    orientation : bool
+    q, lo, hi : ndarray (n,)
+        The configuration the step is integrated from (the controller's reference q_d) and the limits.
+    dt : float
+        The control period [s].
+    lambda_max, epsilon, nv, use_nv
+        As :func:`damped_step` (nv (n,), the null-space vector, read only).
+    inv_vlim : ndarray (n,)
+        Reciprocal velocity limits, used when ``limit_velocity``.
+    limit_velocity : bool
+
+    Returns
+    -------
+    ndarray (n,)
+        The joint velocities; none takes its joint past a limit in dt.
+    """
+    n = J6.shape[1]
+    r = 6 if orientation else 3
+    Jg = np.empty((r, n))
+    cols = np.arange(n)
+    free = np.ones(n, np.bool_)
+    nvf = nv.copy()
+    dq = np.empty(n)
+    q_new = np.empty(n)
+    work = np.empty((5, r, r))
+    settled = False
+    for _pass in range(n):
+        _masked_jacobian(J6, 6 - r, cols, free, Jg)
+        damped_step(Jg, e, lambda_max, epsilon, nvf, use_nv, 1.0, dq, work)
+        for c in range(n):
+            if not free[c]:
+                dq[c] = 0.0
+        if limit_velocity:
+            _scale_to_limits(dq, inv_vlim)
+        if not _drop_outward(q, dq, dt, lo, hi, free, nvf, q_new):
+            settled = True
+            break
+    if not settled:
+        for c in range(n):
+            if not free[c]:
+                dq[c] = 0.0
+    return dq
+
+
 @njit(**_OPTS)
 def ik_attempt(pre, qidx, post, p_t, R_t, use_rot, q_start, lo, hi, posture, null_gain, tol_pos,
                tol_rot, max_iter, lambda_max, epsilon, max_step, stall_iter, best_q, best_v):
@@ -973,13 +1075,7 @@ def ik_attempt(pre, qidx, post, p_t, R_t, use_rot, q_start, lo, hi, posture, nul
         for _clamp in range(3):
             if not _ik_step(J6, r0, qidx, free, e, nv, use_nv, lambda_max, epsilon, scale, dq, Jf, A, L0, d0, L, d,
                             y, b, V, B, w, t):
-                for c in range(n):  # the general step on the full (r, n) Jacobian
-                    for i in range(r):
-                        Jg[i, c] = 0.0
-                for j in range(k):
-                    if free[qidx[j]]:
-                        for i in range(r):
-                            Jg[i, qidx[j]] = J6[r0 + i, j]
+                _masked_jacobian(J6, r0, qidx, free, Jg)  # the general step on the full (r, n) Jacobian
                 for c in range(n):
                     nvg[c] = nv[c]
                 damped_step(Jg, e, lambda_max, epsilon, nvg, use_nv, scale, dq, work)
@@ -994,15 +1090,7 @@ def ik_attempt(pre, qidx, post, p_t, R_t, use_rot, q_start, lo, hi, posture, nul
                 f = max_step / big
                 for c in range(n):
                     dq[c] *= f
-            any_out = False
-            for c in range(n):
-                q_new[c] = q[c] + dq[c]
-                out = (q_new[c] < lo[c] and dq[c] < 0) or (q_new[c] > hi[c] and dq[c] > 0)
-                if out and free[c]:
-                    any_out = True
-                    free[c] = False
-                    nv[c] = 0.0
-            if not any_out:
+            if not _drop_outward(q, dq, 1.0, lo, hi, free, nv, q_new):
                 break
         for c in range(n):
             v = q_new[c]

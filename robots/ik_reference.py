@@ -5,6 +5,8 @@ chain's numpy kinematics (:meth:`robots.chain.KinematicChain.jacobian`) and the 
 damped step (:func:`robots.ik.damped_pinv_solve`); :func:`robots.ik.solve` runs the same
 iteration in the compiled kernel :func:`robots._chain_kernels.ik_attempt`, and the tests check
 that both give the same configurations. The method is described in :mod:`robots.ik`.
+:func:`limit_aware_velocity_reference` is the same clamping loop on the 1 kHz controller's step
+(the kernel :func:`robots._chain_kernels.limit_aware_velocity`).
 """
 
 from __future__ import annotations
@@ -15,9 +17,9 @@ import numpy as np
 
 from probmp.validation import check_random_state
 from robots.chain import chain_for
-from robots.ik import IKInfo, check_target, damped_pinv_solve, rotation_error
+from robots.ik import IKInfo, check_target, damped_pinv_solve, damped_pinv_solve_svd, rotation_error
 
-__all__ = ["solve_reference"]  # neighbour_starts_reference: a test reference of solve_batch's helper, not exported
+__all__ = ["solve_reference"]  # neighbour_starts_reference, limit_aware_velocity_reference: test references
 
 
 def solve_reference(robot, target, q0=None, frame: str | None = None, orientation: bool = True, posture=None,
@@ -87,7 +89,7 @@ def solve_reference(robot, target, q0=None, frame: str | None = None, orientatio
                 if big > max_step:
                     dq *= max_step / big
                 q_new = q + dq
-                out = ((q_new < lo) & (dq < 0)) | ((q_new > hi) & (dq > 0))
+                out = _outward(q_new, dq, lo, hi)
                 if not np.any(out & free):
                     break
                 free &= ~out
@@ -96,6 +98,47 @@ def solve_reference(robot, target, q0=None, frame: str | None = None, orientatio
             break
     success = best[2] < tol_pos and best[3] < tol_rot
     return best[1], IKInfo(bool(success), float(best[2]), float(best[3]), total, attempt)
+
+
+def _outward(q_new, dq, lo, hi):
+    """(n,) of bool: q_new is past a limit and dq pushes it outward."""
+    return ((q_new < lo) & (dq < 0)) | ((q_new > hi) & (dq > 0))
+
+
+def limit_aware_velocity_reference(J, e, q, lo, hi, dt, lambda_max: float = 0.05, epsilon: float = 0.05,
+                                   null_vector=None, velocity_limits=None):
+    """The joint-limit-aware controller step of :func:`robots._chain_kernels.limit_aware_velocity` in
+    numpy: the damped step (SVD form) on the free joints' columns, scaled to the velocity limits; the
+    joints that q + dt dq takes past a limit while dq pushes outward leave, and the step is solved
+    again (the clamping loop of :func:`solve_reference`), at most n passes.
+
+    Parameters
+    ----------
+    J : ndarray (r, n)
+        The task rows of the Jacobian (r = 3, or 6 with the rows [ω; v]).
+    e : ndarray (r,)
+    q, lo, hi : ndarray (n,)
+    dt : float
+    lambda_max, epsilon : float
+    null_vector : ndarray (n,) or None
+    velocity_limits : ndarray (n,) or None
+
+    Returns
+    -------
+    ndarray (n,)
+    """
+    free = np.ones(J.shape[1], bool)
+    for _ in range(J.shape[1]):
+        nv = None if null_vector is None else null_vector * free
+        dq = damped_pinv_solve_svd(J * free, e, lambda_max, epsilon, nv, check=False) * free
+        if velocity_limits is not None:
+            ratio = np.max(np.abs(dq) / velocity_limits)
+            dq = dq / ratio if ratio > 1.0 else dq
+        out = _outward(q + dt * dq, dq, lo, hi) & free
+        if not np.any(out):
+            return dq
+        free &= ~out
+    return dq * free
 
 
 def neighbour_starts_reference(P, R, solved, Q, idx, rank: int):
