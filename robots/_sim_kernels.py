@@ -2,8 +2,8 @@
 
 Private: :mod:`robots.sim` is the public module and holds the numpy references of the kernels
 (``_limit_and_integrate_reference``, the same algorithm in three numpy lines, and
-``_joint_reference_step_reference``, the task vector, the null-space vector, the damped step of
-:func:`robots._chain_kernels.damped_velocity` and the limits as separate calls);
+``_joint_reference_step_reference``, the task vector, the null-space vector,
+the joint-limit-aware damped step of :func:`robots._chain_kernels.limit_aware_velocity` and the limits as separate calls);
 tests/test_robots_sim.py checks that they agree bit for bit on random inputs, the velocity
 limit and the joint limits active. The controller calls :func:`joint_reference_step` at 1 kHz,
 between Drake's steps: one compiled call after the DS instead of five numpy and compiled calls.
@@ -12,7 +12,7 @@ between Drake's steps: one compiled call after the DS instead of five numpy and 
 import numba
 import numpy as np
 
-from robots._chain_kernels import damped_velocity
+from robots._chain_kernels import limit_aware_velocity
 
 __all__ = ["limit_and_integrate", "joint_reference_step"]
 
@@ -48,7 +48,8 @@ def joint_reference_step(J6, w, vx, vy, vz, orientation, lambda_max, epsilon, nu
 
     The task vector e = [ω; v] (6,) with ``orientation`` (``w`` (3,) the angular velocity), else
     v = (vx, vy, vz) (3,); the null-space vector ``null_gain (posture − q)`` (n,) when ``use_nv``
-    (else q, unused); the damped step q̇ of :func:`robots._chain_kernels.damped_velocity` on the
+    (else q, unused); the joint-limit-aware damped step q̇ of :func:`robots._chain_kernels.limit_aware_velocity`
+    (integrated from the reference q_d = ``xv[:n]``, scaled to the velocity limits) on the
     Jacobian ``J6`` (6, n) [ω; v] rows; then :func:`limit_and_integrate`.
     """
     if orientation:
@@ -59,5 +60,6 @@ def joint_reference_step(J6, w, vx, vy, vz, orientation, lambda_max, epsilon, nu
         e = np.empty(3)
         e[0], e[1], e[2] = vx, vy, vz
     nv = null_gain * (posture - q) if use_nv else q
-    qdot = damped_velocity(J6, e, orientation, lambda_max, epsilon, nv, use_nv)
+    qdot = limit_aware_velocity(J6, e, orientation, xv[:q.shape[0]], lower, upper, dt, lambda_max, epsilon, nv,
+                                use_nv, inv_vlim, True)
     limit_and_integrate(qdot, inv_vlim, lower, upper, dt, xv)

@@ -14,7 +14,9 @@ Loop (all at ``dt`` = 1 ms by default):
    (optionally an angular velocity for the orientation), maps it to joint velocities with
    damped least squares (as :func:`robots.ik.dls_velocity`; kinematics and damped step are the
    compiled kernels of :mod:`robots.chain` on the chain read once from the plant, with an optional null-space
-   posture task, velocity limits by uniform scaling), and integrates the joint reference q_d ← clip(q_d + dt·q̇_d, limits)
+   posture task, velocity limits by uniform scaling; joint-limit aware: a joint that the step would
+   push past its limit leaves the step, which is solved again on the others, as the IK's clamping
+   loop does), and integrates the joint reference q_d ← clip(q_d + dt·q̇_d, limits)
    — two compiled calls per step around the Python callables, the kinematics before the DS and
    everything after it in one (:mod:`robots._sim_kernels`);
 2. inverse dynamics (kp = 400, kd = 40 by default, Drake's ``InverseDynamics`` on the model's own
@@ -67,15 +69,18 @@ def _joint_reference_step_reference(J6, w, vx, vy, vz, orientation, lambda_max, 
                                     use_nv, inv_vlim, lower, upper, dt, xv):
     """Reference of :func:`robots._sim_kernels.joint_reference_step`: the same update of
     ``xv = [q_d, q̇_d]`` (2 n,) in place, as separate calls — the task and null-space vectors in
-    numpy, the compiled damped step and :func:`robots._sim_kernels.limit_and_integrate` (whose
-    numpy reference is :func:`_limit_and_integrate_reference`) — the controller's previous path."""
-    from robots._chain_kernels import damped_velocity
+    numpy, the compiled joint-limit-aware damped step (:func:`robots._chain_kernels.limit_aware_velocity`,
+    whose numpy reference is :func:`robots.ik_reference.limit_aware_velocity_reference`) and
+    :func:`robots._sim_kernels.limit_and_integrate` (whose numpy reference is
+    :func:`_limit_and_integrate_reference`)."""
+    from robots._chain_kernels import limit_aware_velocity
     from robots._sim_kernels import limit_and_integrate
 
     e = np.concatenate([w, [vx, vy, vz]]) if orientation else np.array((vx, vy, vz))
     nv = null_gain * (posture - q) if use_nv else q
-    limit_and_integrate(damped_velocity(J6, e, orientation, lambda_max, epsilon, nv, use_nv),
-                        inv_vlim, lower, upper, dt, xv)
+    qdot = limit_aware_velocity(J6, e, orientation, xv[:len(q)], lower, upper, dt, lambda_max, epsilon, nv, use_nv,
+                                inv_vlim, True)
+    limit_and_integrate(qdot, inv_vlim, lower, upper, dt, xv)
 
 logger = logging.getLogger(__name__)
 
@@ -242,8 +247,8 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
                 w = orientation(t_k, P.copy())
                 if not (w.__class__ is ndarray and w.dtype is float64 and w.shape == (3,)):
                     w = asarray(w, float).reshape(3)
-            # the task vector, the null-space vector null_gain (posture − q), the damped step, the velocity
-            # limit by uniform scaling, q_d <- clip(q_d + dt q̇_d, limits) and q̇_d = Δq_d / dt, in place in the
+            # the task vector, the null-space vector null_gain (posture − q), the joint-limit-aware damped
+            # step, the velocity limit by uniform scaling, q_d <- clip(q_d + dt q̇_d, limits) and q̇_d = Δq_d / dt, in place in the
             # state's memory: one compiled call (robots._sim_kernels; its numpy reference
             # _joint_reference_step_reference gives the same numbers bit for bit)
             step(J6, w, x, y, z, not position_only, lambda_max, 0.05, null_gain, posture, q, use_null,
