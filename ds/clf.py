@@ -103,14 +103,20 @@ def _wsaqf_value(x, P0, P, c):
     return v
 
 
-def _wsaqf_value_gradient(x, P0, P, c):
+def _wsaqf_value_gradient(x, P0, P, c, scale=None):
     """V(x) and ∇V(x) (analytic) of the WSAQF in one pass, x relative to the target; same
-    arguments as :func:`_wsaqf_value`; returns (n,) and (n, d)."""
+    arguments as :func:`_wsaqf_value`; returns (n,) and (n, d).
+
+    With ``scale`` (n,) s > 0, x holds directions x̃ = (ξ − ξ*)/s and the result is (Ṽ, ∇̃)
+    with V = s²Ṽ and ∇V = s∇̃: the formulas with P_l x̃ replaced by s P_l x̃ (ψ_l = s ψ̃_l).
+    """
     P0x = x @ P0
     v = np.einsum("ni,ni->n", x, P0x)
     g = 2.0 * P0x
     if len(P):
         Px = np.einsum("lij,nj->lni", P, x)                      # P_l x
+        if scale is not None:
+            Px = Px * scale[None, :, None]
         psi = np.maximum(np.einsum("ni,lni->ln", x, Px) - c @ x.T, 0.0)   # (L, n)
         v = v + np.sum(psi * psi, axis=0)
         g = g + np.einsum("ln,lni->ni", 2.0 * psi, 2.0 * Px - c[:, None, :])
@@ -662,8 +668,22 @@ class CLFDS(DynamicalSystem):
         f = self._gmr(X)
         x = X - self.target_
         lyap = self.lyapunov_
-        v, g = _wsaqf_value_gradient(x, lyap.P0_, lyap.P_, lyap.c_)
-        return f + decay_command(f, x, v, g, self.rate_.rate(v), p["kappa_xi"], p["sigma_xi"], p["tau"])
+        # on each row's direction x̃ = x/s (s = max|x|): ψ_l = s ψ̃_l with ψ̃_l = s x̃ᵀP_l x̃ − c_lᵀx̃, so
+        # V = s²Ṽ, ∇V = s∇̃ and V/‖∇V‖ = sṼ/‖∇̃‖ (Ṽ, ∇̃: the WSAQF's formulas with P_l scaled by s);
+        # points within 1e-300 of the target, where ‖x‖² and V underflow, keep their command
+        s = np.max(np.abs(x), axis=1)
+        s = np.where(s > 0.0, s, 1.0)
+        xt = x / s[:, None]
+        vt, gt = _wsaqf_value_gradient(xt, lyap.P0_, lyap.P_, lyap.c_, scale=s)
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            u = decay_command(f, xt, vt * s, gt, self.rate_.rate(vt * s * s), p["kappa_xi"], p["sigma_xi"],
+                              p["tau"], distance=s * np.sqrt(np.einsum("ij,ij->i", xt, xt)))
+            out = f + u
+        if not np.isfinite(out).all():
+            raise ValueError("X lies so far from the target that the certified decay's velocity exceeds the float "
+                             "range (V grows at least as ‖ξ − ξ*‖² and the rate ρ(V) as V^far_exponent); "
+                             "gmr(X) gives the unstabilized field there")
+        return out
 
     def decay(self, X):
         """ρ(V(ξ)) = ρ₀(V̄/V)^β, the rate the command enforces (V̇ ≤ −ρV), (n, d) -> (n,) in 1/s."""

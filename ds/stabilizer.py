@@ -348,7 +348,7 @@ def _command_core(X, fX, target, kappa_xi, kappa_xidot, sigma_xi, sigma_xidot, t
     return u, alpha
 
 
-def decay_command(fX, diff, value, gradient, decay, kappa_xi, sigma_xi, tau):
+def decay_command(fX, diff, value, gradient, decay, kappa_xi, sigma_xi, tau, distance=None):
     """The command with a decay term for any V, on validated rows, in plain numpy.
 
     The one-point query path of :class:`ds.clf.CLFDS` and :class:`ds.seds.SEDS`
@@ -371,11 +371,15 @@ def decay_command(fX, diff, value, gradient, decay, kappa_xi, sigma_xi, tau):
         ρ ≥ 0 (1/time): V̇ ≤ −ρV where the command acts.
     kappa_xi, sigma_xi, tau : float
         As in :func:`stabilizing_command`.
+    distance : ndarray (n,), optional
+        ‖ξ − ξ*‖ per row, for a caller that passes ``diff``, ``value`` and ``gradient`` on each
+        row's direction (scaled, so that points within 1e-300 of the target, where ‖ξ − ξ*‖²
+        underflows, keep their command); by default ‖diff‖.
 
     Returns
     -------
     u : ndarray (n, d)
-        −f(ξ*) at the target, so that F(ξ*) = 0.
+        −f(ξ*) at the target (distance 0), so that F(ξ*) = 0.
 
     Raises
     ------
@@ -384,7 +388,7 @@ def decay_command(fX, diff, value, gradient, decay, kappa_xi, sigma_xi, tau):
     """
     if not np.all(decay >= 0.0):
         raise ValueError("decay must be >= 0 at every row (a rate, 1/time)")
-    r = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+    r = np.sqrt(np.einsum("ij,ij->i", diff, diff)) if distance is None else distance
     gn = np.sqrt(np.einsum("ij,ij->i", gradient, gradient))
     gn = np.where(gn > 0.0, gn, 1.0)
     gh = gradient / gn[:, None]

@@ -249,3 +249,31 @@ def test_clfds_rollout_from_far_starts_where_the_rate_is_stiff_stays_finite_and_
     assert np.isfinite(path).all()
     v = np.stack([model.lyapunov_.value(path[:, k]) for k in range(path.shape[1])], axis=1)
     assert np.all(np.diff(v, axis=1) < 0)
+
+
+@pytest.mark.lasa
+def test_clfds_predict_at_extreme_scales():
+    """Within 1e-300 of the target ‖ξ − ξ*‖² and V underflow: the command is computed on each row's
+    direction (V = s²Ṽ), so such points get the limit velocity, which decreases V, not 0 (before
+    the fix: 0 below about 1e-160); so far out that the certified decay leaves the float range, a
+    clear error (before: NaN at 1e100, 'decay must be >= 0' at 1e200)."""
+    X, V, dt = lasa("Angle", step=8)
+    model = CLFDS(n_components=4, n_init=1, random_state=3).fit(X[:3], V[:3], target=np.zeros(2), dt=dt)
+    D = np.array([[1.0, -2.0], [3.0, 1.0], [-1.0, 0.5], [0.2, 0.7]])
+    ref = model.predict(D * 1e-100)             # V and ‖x‖² are normal numbers here
+    g = model.lyapunov_.gradient(D * 1e-100)
+    assert np.all(np.einsum("ij,ij->i", g, ref) < 0)
+    for scale in (1e-200, 1e-300, 1e-310):
+        F = model.predict(D * scale)
+        np.testing.assert_allclose(F, ref, rtol=1e-12)
+    np.testing.assert_array_equal(model.predict(np.zeros(2)), np.zeros((1, 2)))
+    # at ordinary scales the direction form is the plain formula (agreement with the stabilizer: above)
+    Q = D * 3.0
+    f = model.gmr(Q)
+    p = model.stabilizer_params_
+    from ds.stabilizer import decay_command
+    v, gq = model.lyapunov_.value(Q), model.lyapunov_.gradient(Q)
+    plain = f + decay_command(f, Q, v, gq, model.decay(Q), p["kappa_xi"], p["sigma_xi"], p["tau"])
+    np.testing.assert_allclose(model.predict(Q), plain, rtol=1e-12, atol=1e-12 * np.abs(plain).max())
+    with pytest.raises(ValueError, match="float range"):
+        model.predict(D * 1e200)
