@@ -724,7 +724,15 @@ class CLFDS(DynamicalSystem):
         V ≤ V_ε/4 are not checked, and no slack is allowed (``slack=0``): with the floor V_ε and the
         slack 0.5 the rollouts cost about 50 instead of about 200 field evaluations per row and step on
         Line, but 43 and 32 of 100 random starts ended just outside 1% of the extent (at most 1.16%)
-        on Sine with random_state 2 and 3.
+        on Sine with random_state 2 and 3. An error-controlled Dormand–Prince 5(4) step with a step
+        size per row (local error ≤ 10⁻⁶ of the extent + 10⁻⁴ of the distance to ξ*) cost about 44
+        field evaluations per row and step on Line (random_state 0) but was no honest integration
+        there: near a flat spot of the learned V (‖∇V‖ ≈ 0.015 against 0.3 around it, 6 units from
+        the target), where F turns by more than 90° over 0.05 units, accepted steps raised V by up
+        to 25% although the exact flow lowers it everywhere (the error estimate aliases a field
+        finer than its stages), and 16 of 20 random starts ended 10-14% of the extent away after
+        3 T; with the V-bound check added to its acceptance test 4 starts converged, in 638,000
+        calls of the field against 357,000 for 100 starts with the checked fixed step.
         """
         speed = self.stabilizer_params_["kappa_xi"] + float(np.linalg.norm(self._gmr(self.target_[None])))
         return self.rate_.step(STEP_RULES[method], field, X, dt, self._V, self.target_, 2.0 * speed * dt,
