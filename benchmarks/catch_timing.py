@@ -55,6 +55,7 @@ import ds.timed  # noqa: E402
 import robots.sim  # noqa: E402
 from ds.flight import FlightDynamics, FlightTracker  # noqa: E402
 from ds.timed import TimedReach  # noqa: E402
+from catching import control_step_ms  # noqa: E402  (benchmarks/catching.py, the sibling script: the same DLS step timing)
 from probmp import quick_mode  # noqa: E402
 from robots.catch_setup import build_system  # noqa: E402
 from robots.throws import MocapSensor, throws_toward  # noqa: E402
@@ -112,20 +113,6 @@ def replay_frames(system, throw, seed):
         system.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach, hand_pose=H, turn_weight=s.turn_weight)
         plan.append(time.perf_counter() - t0)
     return new, old, plan
-
-
-def ik_step_ms(system, n=300):
-    """Median ms of one DLS IK step (position + orientation) at the rest posture."""
-    from robots.ik import dls_velocity
-
-    q, xdot = system.rest.copy(), np.array([0.1, 0.2, 0.0, 0.3, -0.2, 0.1])
-    dls_velocity(system.robot, q, xdot, orientation=True)
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        dls_velocity(system.robot, q, xdot, orientation=True)
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(ts))
 
 
 def catch(system, throw, seed):
@@ -216,7 +203,7 @@ def main(argv=None):
               f"(old {rows['old'][-1]['rtf']:.2f}), CPU {rows['new'][-1]['rtf_cpu']:.2f} (old {rows['old'][-1]['rtf_cpu']:.2f}); "
               f"zero-DS floor {floors[-1][0]:.2f}, CPU {floors[-1][1]:.2f} (old {floors_old[-1][0]:.2f}, "
               f"CPU {floors_old[-1][1]:.2f})")
-    ik = ik_step_ms(system)
+    ik = control_step_ms(system)
     out = {"key": args.key, "n_throws": args.throws,
            "sensor_frame_ms": 1e3 * _med(frames["new"]), "sensor_frame_ms_old": 1e3 * _med(frames["old"]),
            "planner_ms": 1e3 * _med(frames["plan"]),
