@@ -60,6 +60,7 @@ import time
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from ds._clf_kernels import stabilized_field
 from ds.base import STEP_RULES, DynamicalSystem
 from ds.lyapunov import ShapedRate, demonstration_duration, estimate_lyapunov
 from ds.stabilizer import check_points, decay_command
@@ -658,7 +659,31 @@ class CLFDS(DynamicalSystem):
         return self._F(check_points(X, self.n_features_in_))
 
     def _F(self, X):
-        """F on validated rows: GMR, V and its gradient, and the command.
+        """F on validated rows (n, d): the compiled kernel (``ds._clf_kernels``), the numpy
+        reference (:meth:`field_reference`) on the rows it leaves (far GMR queries, overflow)."""
+        fitted = (self.gmm_, self.lyapunov_, self.rate_)
+        cached = getattr(self, "_kernel_fitted", (None,) * 3)
+        if any(a is not b for a, b in zip(cached, fitted)):         # the kernel's arguments, once per fit
+            terms = self.gmm_.conditional_terms(self._in, self._out)
+            lyap, rate, p = self.lyapunov_, self.rate_, self.stabilizer_params_
+            self._kernel_args = (self.target_, self.scale_[0], self.scale_[1], terms.input_means, terms.maps,
+                                 terms.log_norms, terms.output_means, lyap.P0_, lyap.P_, lyap.c_, rate.rho0,
+                                 rate.v_data, rate.v_eps / rate.v_data if rate.hold else 0.0, rate.exponent,
+                                 rate.far_exponent, p["kappa_xi"], p["sigma_xi"], p["tau"])
+            self._kernel_fitted = fitted
+        out = np.empty_like(X)
+        ok = stabilized_field(X, *self._kernel_args, out)
+        if not ok.all():
+            out[~ok] = self._F_reference(X[~ok])
+        return out
+
+    def field_reference(self, X):
+        """F(ξ) by the readable numpy path (the reference of the compiled :meth:`predict`), (n, d) -> (n, d)."""
+        self._check_fitted()
+        return self._F_reference(check_points(X, self.n_features_in_))
+
+    def _F_reference(self, X):
+        """F on validated rows in numpy: GMR, V and its gradient, and the command.
 
         The command is :func:`ds.stabilizer.stabilizing_command` with κ_ξ̇ = 0 and the decay
         ρ(V), written out in plain numpy (:func:`ds.stabilizer.decay_command`); the tests check

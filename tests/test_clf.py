@@ -277,3 +277,24 @@ def test_clfds_predict_at_extreme_scales():
     np.testing.assert_allclose(model.predict(Q), plain, rtol=1e-12, atol=1e-12 * np.abs(plain).max())
     with pytest.raises(ValueError, match="float range"):
         model.predict(D * 1e200)
+
+
+@pytest.mark.lasa
+@pytest.mark.parametrize("name, seed", [("BendedLine", 0), ("Sine", 3), ("Angle", 1)])
+def test_compiled_field_is_the_numpy_reference(name, seed):
+    """CLFDS.predict (the compiled kernel of ds._clf_kernels) equals field_reference (numpy) to
+    rounding, from the target's neighbourhood to far beyond the demonstrations, the target itself
+    included; rows the kernel leaves (far GMR queries) are the reference's."""
+    X, V, dt = lasa(name)
+    model = CLFDS(n_components=6, n_init=1, random_state=seed).fit(X[:4], V[:4], dt=dt)
+    rng = np.random.default_rng(seed)
+    Q = np.concatenate([model.target_ + rng.uniform(-1, 1, (200, 2)) * model.extent_ * scale
+                        for scale in (1e-250, 1e-6, 0.1, 1.0, 3.0, 100.0, 1e6)] + [model.target_[None]])
+    ref = model.field_reference(Q)
+    F = model.predict(Q)
+    row_scale = np.maximum(np.abs(ref).max(axis=1, keepdims=True), 1e-300)
+    assert np.max(np.abs(F - ref) / row_scale) < 1e-11
+    np.testing.assert_array_equal(F[-1], np.zeros(2))
+    # a refit is seen (the kernel's arguments are rebuilt per fit)
+    model.fit(X[1:4], V[1:4], dt=dt)
+    np.testing.assert_allclose(model.predict(Q[:50]), model.field_reference(Q[:50]), rtol=1e-11, atol=1e-12)
