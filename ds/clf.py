@@ -63,7 +63,7 @@ from sklearn.base import BaseEstimator
 from ds._clf_kernels import stabilized_field
 from ds.base import STEP_RULES, DynamicalSystem
 from ds.lyapunov import ShapedRate, demonstration_duration, estimate_lyapunov
-from ds.stabilizer import check_points, decay_command
+from ds.stabilizer import check_points, direction_form_field
 from probmp.io import register
 from probmp.validation import check_array, check_demos, check_fitted, check_int, check_positive, check_random_state
 
@@ -690,25 +690,14 @@ class CLFDS(DynamicalSystem):
         that the two agree.
         """
         p = self.stabilizer_params_
-        f = self._gmr(X)
-        x = X - self.target_
         lyap = self.lyapunov_
-        # on each row's direction x̃ = x/s (s = max|x|): ψ_l = s ψ̃_l with ψ̃_l = s x̃ᵀP_l x̃ − c_lᵀx̃, so
-        # V = s²Ṽ, ∇V = s∇̃ and V/‖∇V‖ = sṼ/‖∇̃‖ (Ṽ, ∇̃: the WSAQF's formulas with P_l scaled by s);
-        # points within 1e-300 of the target, where ‖x‖² and V underflow, keep their command
-        s = np.max(np.abs(x), axis=1)
-        s = np.where(s > 0.0, s, 1.0)
-        xt = x / s[:, None]
-        vt, gt = _wsaqf_value_gradient(xt, lyap.P0_, lyap.P_, lyap.c_, scale=s)
-        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-            u = decay_command(f, xt, vt * s, gt, self.rate_.rate(vt * s * s), p["kappa_xi"], p["sigma_xi"],
-                              p["tau"], distance=s * np.sqrt(np.einsum("ij,ij->i", xt, xt)))
-            out = f + u
-        if not np.isfinite(out).all():
-            raise ValueError("X lies so far from the target that the certified decay's velocity exceeds the float "
-                             "range (V grows at least as ‖ξ − ξ*‖² and the rate ρ(V) as V^far_exponent); "
-                             "gmr(X) gives the unstabilized field there")
-        return out
+
+        def value_gradient(xt, s):
+            # ψ_l = s ψ̃_l with ψ̃_l = s x̃ᵀP_l x̃ − c_lᵀx̃: the WSAQF's formulas with P_l scaled by s
+            return _wsaqf_value_gradient(xt, lyap.P0_, lyap.P_, lyap.c_, scale=s)
+
+        return direction_form_field(self._gmr(X), X - self.target_, value_gradient, self.rate_.rate,
+                                    p["kappa_xi"], p["sigma_xi"], p["tau"], bare="gmr")
 
     def decay(self, X):
         """ρ(V(ξ)) = ρ₀(V̄/V)^β, the rate the command enforces (V̇ ≤ −ρV), (n, d) -> (n,) in 1/s."""

@@ -91,7 +91,7 @@ from ds.lyapunov import ShapedRate, certificate as _certificate, demonstration_d
 from ds.seds_mixture import precision_factors, residual_covariances, responsibilities
 from ds.seds_refine import refine
 from ds.seds_sdp import solve_stable_systems
-from ds.stabilizer import decay_command
+from ds.stabilizer import direction_form_field
 from probmp.io import register
 from probmp.validation import check_array, check_demos, check_fitted, check_positive, check_random_state
 
@@ -583,23 +583,13 @@ class SEDS(DynamicalSystem):
         f = self._f(X)
         if self.rate_ is None:
             return f
-        # on each row's direction x̃ = x/s (s = max|x|): V = s²Ṽ and V/‖∇V‖ = sṼ/‖∇Ṽ‖, so
-        # points within 1e-300 of the target (where V underflows) get their command, not zero;
         # with κ_ξ = 0 the command uses ∇V only through its direction
-        x = X - self.target_
-        scale = np.max(np.abs(x), axis=1)
-        scale = np.where(scale > 0.0, scale, 1.0)
-        xt = x / scale[:, None]
-        Pxt = xt @ self.P_
-        vt = np.einsum("nd,nd->n", xt, Pxt)
-        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
-            u = decay_command(f, xt, vt * scale, 2.0 * Pxt, self.rate_.rate(vt * scale * scale), *self._command)
-            out = f + u
-        if not np.isfinite(out).all():
-            raise ValueError("X lies so far from the target that the certified decay's velocity exceeds the float "
-                             "range (V grows as ‖ξ − ξ*‖² and the rate ρ(V) as V^far_exponent); "
-                             "fitted_field(X) gives the bare SEDS field there")
-        return out
+        def value_gradient(xt, s):
+            Pxt = xt @ self.P_
+            return np.einsum("nd,nd->n", xt, Pxt), 2.0 * Pxt
+
+        return direction_form_field(f, X - self.target_, value_gradient, self.rate_.rate, *self._command,
+                                    bare="fitted_field")
 
     def _f(self, X):
         h = responsibilities(X, self._log_weights, self.means_, self._W)        # (n, K)

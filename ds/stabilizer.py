@@ -96,7 +96,7 @@ from ds.scaled import row_norms, unit_rows
 from probmp.validation import check_array, check_positive
 
 __all__ = ["activation", "stabilizing_command", "Stabilized", "as_field", "evaluate_field",
-           "check_stabilizer_params", "check_points", "check_lyapunov", "decay_command"]
+           "check_stabilizer_params", "check_points", "check_lyapunov", "decay_command", "direction_form_field"]
 
 
 def activation(alpha, tau):
@@ -398,6 +398,57 @@ def decay_command(fX, diff, value, gradient, decay, kappa_xi, sigma_xi, tau, dis
     if at_target.any():
         u[at_target] = -fX[at_target]
     return u
+
+
+def direction_form_field(f, diff, value_gradient, rate, kappa_xi, sigma_xi, tau, bare):
+    """F = f + u with :func:`decay_command` evaluated on each row's direction, for a V with
+    V(s x̃) = s² Ṽ_s(x̃) (a quadratic V, the WSAQF with P_l scaled by s).
+
+    On x̃ = (ξ − ξ*)/s, s = max|ξ − ξ*|, V = s²Ṽ, ∇V = s∇̃ and V/‖∇V‖ = sṼ/‖∇̃‖, so points within
+    1e-300 of the target, where ‖ξ − ξ*‖² and V underflow, keep their command instead of zero.
+
+    Parameters
+    ----------
+    f : ndarray (n, d)
+        f(ξ).
+    diff : ndarray (n, d)
+        ξ − ξ*.
+    value_gradient : callable
+        (x̃ (n, d), s (n,)) -> (Ṽ (n,), ∇̃ (n, d)).
+    rate : callable
+        V (n,) -> ρ(V) (n,), the certified decay rate.
+    kappa_xi, sigma_xi, tau : float
+        As in :func:`decay_command`.
+    bare : str
+        The method that gives the unstabilized field, named in the error.
+
+    Returns
+    -------
+    ndarray (n, d)
+
+    Raises
+    ------
+    ValueError
+        Where ``rate`` gives a negative or NaN rate, or F leaves the float range (V grows at
+        least as ‖ξ − ξ*‖², the rate as a power of V).
+    """
+    s = np.max(np.abs(diff), axis=1)
+    s = np.where(s > 0.0, s, 1.0)
+    xt = diff / s[:, None]
+    vt, gt = value_gradient(xt, s)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        rho = rate(vt * s * s)
+    if not np.all(rho >= 0.0):
+        raise ValueError("rate must give a rate >= 0 (1/time) at every row")
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        u = decay_command(f, xt, vt * s, gt, rho, kappa_xi, sigma_xi, tau,
+                          distance=s * np.sqrt(np.einsum("ij,ij->i", xt, xt)))
+        out = f + u
+    if not np.isfinite(out).all():
+        raise ValueError("X lies so far from the target that the certified decay's velocity exceeds the float "
+                         "range (V grows at least as ‖ξ − ξ*‖² and the rate ρ(V) as V^far_exponent); "
+                         f"{bare}(X) gives the unstabilized field there")
+    return out
 
 
 class Stabilized(DynamicalSystem):

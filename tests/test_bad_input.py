@@ -1203,6 +1203,11 @@ CASES.update({  # ds.clf.CLFDS's certified rate (issue 22)
         C("tolerance", lambda t: ds.CLFDS(2, n_init=1, tolerance=t).fit(*demos2d()),
           t=st.one_of(bad_positive(), st.floats(1.0, 10.0))),
         C("horizon", lambda h: ds.CLFDS(2, n_init=1, horizon=h).fit(*demos2d()), h=bad_positive())],
+    "ds.stabilizer.direction_form_field": [
+        C("rate", lambda r: ds.stabilizer.direction_form_field(
+            np.ones((2, 2)), np.ones((2, 2)), lambda xt, s: (np.ones(2), np.ones((2, 2))), lambda v: np.full(2, r),
+            0.1, 1.0, 1.0, bare="gmr"),
+          r=st.one_of(st.sampled_from([np.nan, -np.inf]), st.floats(-10.0, -0.01)))],
     "ds.seds.SEDS": CASES["ds.seds.SEDS"] + [
         C("horizon", lambda h: ds.SEDS(2, refine=False, horizon=h).fit(*demos2d()),
           h=bad_positive().filter(lambda v: v is not None))],
