@@ -6,28 +6,50 @@ contact (point contact, the discrete ``lagged`` SAP approximation, 1 ms) simulat
 
 * the **object** as a free rigid body with its mass, centre of mass and inertia
   (:data:`robots.throws.OBJECTS`), released at its **tracked** state (the
-  :class:`ds.flight.FlightTracker`'s estimate at the last sensor frame at least ``lead`` before the
-  fingers closed), under gravity; its collision shape is the grasped part only: a cylinder of the
-  object's width (:data:`robots.hand.OBJECT_WIDTH`) along its axis over the grasp segment and 5 cm
-  beyond (the hammer's head, the racket's frame and the bottle's neck are not modelled);
-* the **hand** at its pose at the release, fixed in the world (so the object's pose relative to
-  the hand at the release is the loop's; the hand's last 10–20 ms of motion, at most a few cm at
-  the timed reach's arrival, and the arm after the closure are not simulated): a palm box whose
-  face lies 3 mm behind the object's surface at the demonstrated grasp distance, and capsule
-  fingers hinged on the palm's two long edges (parallel to the object's axis), closing towards
-  each other — for the iCub's hand the index and middle fingers on one side and the thumb on the
-  other, for the Barrett-like hand of the LWR two fingers and the thumb. Each finger joint is a
-  PD-controlled actuator (Drake's implicit PD of the SAP solver) with an effort limit, following
-  the loop's closure c(t) until the closing step and then closing on at the hand's ``max_rate``.
-  The closure maps to the finger angle consistently with the loop's aperture model: at closure c
-  the opposing fingers touch a cylinder of diameter a(c) (:meth:`robots.hand.Hand.aperture`) on
-  the object's axis (:func:`finger_angle`), so the fingers meet the object where the loop's
-  judging says they close on it, and squeeze it with the effort limit beyond.
+  :class:`ds.flight.FlightTracker`'s estimate at the last sensor frame at least ``lead`` = 50 ms
+  before the fingers closed: the object is then still 20–30 cm out, clear of the hand, so its
+  whole entry between the closing fingers is simulated), under gravity; its collision shape is the
+  grasped part only: a cylinder of the object's width (:data:`robots.hand.OBJECT_WIDTH`) along its
+  axis over the grasp segment and 5 cm beyond (the hammer's head, the racket's frame and the
+  bottle's neck are not modelled);
+* the **hand** as the arm moved it, and compliant as the arm's controller makes it
+  (:class:`ArmImpedance`): a palm body on a six-joint chain (three slides along the world's axes,
+  then yaw, pitch and roll about the hand's axes at the release) whose implicit PD actuators, with
+  the reference's acceleration as feed-forward, pull it to the hand's **recorded trajectory** of
+  the closed-loop run (the loop's logged hand poses, held at the last one when the log ends), so
+  that without the object the hand moves as it did in the loop. Why compliant, and neither the
+  recorded motion imposed nor a velocity-matched hand: in the loop the hand reaches the catch
+  nearly at rest (``match_speed`` 0: 0.03–0.2 m/s) and the object comes in at 5–6 m/s, so the
+  arm takes the impact, and what it does then is set by its controller. The loop's arm is driven
+  by inverse dynamics, τ = M(q)(k_p e + k_d ė) + C − τ_g, which does not know the object, so a
+  force F at the hand accelerates it by J M⁻¹ Jᵀ F on top of its unloaded motion — to first order
+  a body of mass Λ = 1/(uᵀ J_v M⁻¹ J_vᵀ u) (u the impact direction) held to that motion by a
+  spring Λ k_p and a damper Λ k_d, gravity compensated, with the force the joints' effort limits
+  allow. An imposed motion (an infinitely stiff arm) overstates the impact, a velocity-matched
+  hand is a motion the loop did not make (the loop's ``match_speed`` setting does that, in the
+  loop); the previous version of this check fixed the hand 10 ms before the closure (hold rates
+  0.03 / 0.20 / 0.45, most objects already inside the fingers at the release);
+* the **fingers**: a palm box whose face lies 3 mm behind the object's surface at the
+  demonstrated grasp distance, and capsule fingers hinged on the palm's two long edges (parallel
+  to the object's axis), closing towards each other — for the iCub's hand the index and middle
+  fingers on one side and the thumb on the other, for the Barrett-like hand of the LWR two fingers
+  and the thumb. Each finger joint is a PD-controlled actuator (Drake's implicit PD of the SAP
+  solver) with an effort limit. Up to the closing step the fingers follow the loop's closure c(t)
+  with their **tips** a(c) apart (:meth:`robots.hand.Hand.aperture`, the thumb–finger distance of
+  the loop's aperture model), so an object narrower than a(c) passes between them into the hand;
+  then they close on at the hand's ``max_rate``, their angle going linearly from there to the
+  angle at which their lines meet on the object's axis (:func:`finger_angle` of aperture 0) when
+  the closure reaches 1, and squeeze the object with their effort limit when it blocks them. (The
+  previous mapping, the fingers' lines touching a cylinder of diameter a(c) on the axis, put the
+  7 cm fingertips of the iCub 3.4 cm apart already at the loop's start closure 0.3: an object
+  coming into the palm hit the tips.)
 
-Dimensions, gains, effort limits and friction are **estimated** (:data:`HOLD_FINGERS`), not
-measured. The grasp **holds** when, ``duration`` after the closing step, the palm's grasp point
-is within the fingers' reach (``finger_length``) of the object's grasp segment and the object
-moves at under 0.1 m/s (it neither slid out nor fell).
+Dimensions, gains, effort limits and friction of the fingers are **estimated**
+(:data:`HOLD_FINGERS`), not measured; the arm's impedance is computed from the robot's model at
+the catch posture (:meth:`ArmImpedance.of_robot`). The grasp **holds** when, over the
+``duration`` after the closing step, the object's grasp segment stays within the fingers' reach
+(``finger_length``) of the palm's grasp point at every step, and at the end it moves at under
+0.1 m/s relative to the palm (it neither slid out nor fell nor bounced off).
 """
 
 from __future__ import annotations
@@ -40,7 +62,8 @@ import numpy as np
 from probmp.validation import check_array, check_float, check_positive
 from robots.hand import OBJECT_WIDTH, Hand
 
-__all__ = ["HoldSettings", "HOLD_FINGERS", "HoldResult", "finger_angle", "grasp_holds", "grasp_geometry", "catch_holds"]
+__all__ = ["HoldSettings", "HOLD_FINGERS", "ArmImpedance", "HoldResult", "finger_angle", "grasp_holds",
+           "grasp_geometry", "catch_holds"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +112,88 @@ HOLD_FINGERS = {
 }
 
 
+@dataclass(frozen=True)
+class ArmImpedance:
+    """The arm behind the hand, as an object hitting the hand feels it (module docstring).
+
+    Parameters
+    ----------
+    mass : float
+        Effective mass of the hand along the impact [kg].
+    inertia : float
+        Effective rotational inertia of the hand [kg m²].
+    kp, kd : float
+        The controller's tracking gains per unit inertia [1/s²], [1/s]: stiffness ``mass`` × kp
+        [N/m], damping ``mass`` × kd [N s/m] (and ``inertia`` × kp, × kd about the axes).
+    force : tuple of 3 float
+        Force limits along the world's x, y, z [N].
+    torque : tuple of 3 float
+        Torque limits about the hand's z, y, x at the release [N m].
+    """
+
+    mass: float
+    inertia: float
+    kp: float
+    kd: float
+    force: tuple
+    torque: tuple
+
+    def __post_init__(self):
+        for name in ("mass", "inertia", "kp"):
+            check_positive(getattr(self, name), name)
+        check_positive(self.kd, "kd", strict=False)
+        for name in ("force", "torque"):
+            v = check_array(getattr(self, name), name, shape=(3,))
+            if np.any(v <= 0):
+                raise ValueError(f"{name} must be positive, got {v}")
+
+    @classmethod
+    def of_robot(cls, robot, q, kp: float, kd: float | None = None, direction=None) -> "ArmImpedance":
+        """The impedance of a robot's hand frame at posture ``q`` under the loop's inverse-dynamics
+        tracking (:func:`robots.sim.simulate`, kd default 2√kp).
+
+        With the Jacobian J = [J_ω; J_v] of the hand frame and the mass matrix M: mass
+        1/(uᵀ J_v M⁻¹ J_vᵀ u) along the unit ``direction`` u (3/trace(J_v M⁻¹ J_vᵀ) without one),
+        inertia 3/trace(J_ω M⁻¹ J_ωᵀ); the force limit along world axis i is the least
+        τ_max,j / |J_v,ij| over the joints j, the torque limits likewise with J_ω in the hand frame
+        (static estimates: the torques of gravity and of the motion are not subtracted).
+
+        Parameters
+        ----------
+        robot : robots.plant.Robot
+        q : array_like (n_q,)
+        kp : float
+        kd : float, optional
+        direction : array_like (3,), optional
+
+        Returns
+        -------
+        ArmImpedance
+        """
+        q = robot.check_q(q, single=True)
+        kp = check_positive(kp, "kp")
+        kd = 2.0 * math.sqrt(kp) if kd is None else check_positive(kd, "kd", strict=False)
+        J, X = robot.jacobian(q, return_pose=True)
+        A = J @ np.linalg.solve(robot.mass_matrix(q), J.T)
+        if direction is None:
+            mass = 3.0 / np.trace(A[3:, 3:])
+        else:
+            u = check_array(direction, "direction", shape=(3,))
+            n = float(np.linalg.norm(u))
+            if n == 0.0:
+                raise ValueError("direction must be nonzero")
+            u = u / n
+            mass = 1.0 / float(u @ A[3:, 3:] @ u)
+        effort = np.asarray(robot.effort_limits, float)
+
+        def limits(Jr):
+            with np.errstate(divide="ignore"):
+                return tuple(float(np.min(effort / np.abs(row))) for row in Jr)
+
+        Jw_hand = X[:3, :3].T @ J[:3]
+        return cls(float(mass), float(3.0 / np.trace(A[:3, :3])), kp, kd, limits(J[3:]), limits(Jw_hand[::-1]))
+
+
 @dataclass
 class HoldResult:
     """Outcome of the contact check.
@@ -101,11 +206,13 @@ class HoldResult:
     gap : ndarray (n,)
         Distance of the palm's grasp point to the object's grasp segment [m].
     speed : ndarray (n,)
-        The object's grasp-point speed [m/s].
+        The speed of the object's grasp point relative to the palm [m/s].
     penetration : float
         The deepest overlap of the object with the fingers or the palm at the release [m] (0: the
-        object was free of the hand; a few mm or more: the closing fingers were already in the
-        object, which the geometric judging of the loop does not see).
+        object was free of the hand).
+    hand_shift : float
+        The largest distance of the palm's grasp point from where the recorded motion puts it [m]
+        (how far the object pushed the compliant hand; 0 for a fixed hand).
     """
 
     held: bool
@@ -113,6 +220,7 @@ class HoldResult:
     gap: np.ndarray
     speed: np.ndarray
     penetration: float = 0.0
+    hand_shift: float = 0.0
 
 
 def finger_angle(aperture, pivot_offset: float, axis_height: float, radius: float) -> np.ndarray:
@@ -153,8 +261,31 @@ def _segment_distance(p, s_lo, s_hi):
     return np.linalg.norm(p - np.column_stack([np.zeros((len(p), 2)), z]), axis=1)
 
 
+def _hand_reference(H0, hand_motion):
+    """The hand's reference as the chain's coordinates: times (n,), [x, y, z, yaw, pitch, roll] (n, 6) of
+    the poses relative to the rotation R0 of ``H0`` (roll-pitch-yaw of R0ᵀ R, unwrapped), their rates and
+    their second derivatives."""
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    if hand_motion is None:
+        times, poses = np.zeros(1), H0[None]
+    else:
+        times, poses = hand_motion
+        times = check_array(times, "hand_motion times", ndim=1)
+        poses = check_array(poses, "hand_motion poses", shape=(len(times), 4, 4))
+        if len(times) > 1 and np.any(np.diff(times) <= 0):
+            raise ValueError("hand_motion times must increase")
+    R0 = H0[:3, :3]
+    rpy = np.array([RollPitchYaw(RotationMatrix(R0.T @ P[:3, :3])).vector() for P in poses])
+    s = np.column_stack([poses[:, :3, 3], np.unwrap(rpy[:, ::-1], axis=0)])
+    v = np.gradient(s, times, axis=0) if len(times) > 1 else np.zeros_like(s)
+    a = np.gradient(v, times, axis=0) if len(times) > 1 else np.zeros_like(s)
+    return times, s, v, a
+
+
 def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_distance: float,
-                segment: tuple, duration: float = 0.5, close_after: float = 0.0, dt: float = 1e-3) -> HoldResult:
+                segment: tuple, duration: float = 0.5, close_after: float = 0.0, dt: float = 1e-3,
+                hand_motion=None, arm: ArmImpedance | None = None) -> HoldResult:
     """Simulate the hand closing on the released object in Drake with contact (module docstring).
 
     Parameters
@@ -164,7 +295,7 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
     hand : robots.hand.Hand
         Its ``name`` is a key of :data:`HOLD_FINGERS`.
     hand_pose : array_like (4, 4)
-        The hand frame in the world (approach axis z), fixed.
+        The hand frame in the world (approach axis z) at the release.
     object_state : array_like (13,)
         The tracked flight state at the release: grasp point, unit quaternion (w, x, y, z,
         object → world), grasp-point velocity, angular velocity in the object frame.
@@ -180,19 +311,25 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
         The closing step's time after the release [s].
     dt : float
         Plant step [s].
+    hand_motion : (ndarray (n,), ndarray (n, 4, 4)), optional
+        The hand's recorded poses and their times after the release (held at the last pose
+        beyond); without it the reference stays at ``hand_pose``. Only with ``arm``.
+    arm : ArmImpedance, optional
+        The compliant arm that holds the hand on its reference; without it the hand is fixed
+        at ``hand_pose`` (a rigid arm at rest).
 
     Returns
     -------
     HoldResult
     """
-    from pydrake.geometry import Box, Capsule, Cylinder, ProximityProperties
-    from pydrake.geometry import AddContactMaterial
-    from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.geometry import (AddContactMaterial, Box, Capsule, CollisionFilterDeclaration, Cylinder,
+                                  GeometrySet, ProximityProperties)
+    from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.multibody.math import SpatialVelocity
     from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
-    from pydrake.multibody.tree import (FixedOffsetFrame, PdControllerGains, RevoluteJoint, RotationalInertia,
-                                       SpatialInertia, UnitInertia)
+    from pydrake.multibody.tree import (FixedOffsetFrame, PdControllerGains, PrismaticJoint, RevoluteJoint,
+                                       RotationalInertia, SpatialInertia, UnitInertia)
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
 
@@ -211,6 +348,11 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
     duration = check_positive(duration, "duration")
     close_after = check_float(close_after, "close_after", minimum=0.0)
     dt = check_positive(dt, "dt")
+    if arm is not None and not isinstance(arm, ArmImpedance):
+        raise TypeError(f"arm must be an ArmImpedance or None, got {type(arm).__name__}")
+    if arm is None and hand_motion is not None:
+        raise ValueError("hand_motion needs an arm (a fixed hand does not move)")
+    ref_t, ref_s, ref_v, ref_a = _hand_reference(H, hand_motion)
     spec, lay = OBJECTS[obj], HOLD_FINGERS[hand.name]
     r = 0.5 * OBJECT_WIDTH[obj]
 
@@ -219,14 +361,26 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
                                                           discrete_contact_approximation="lagged"), builder)
     props = ProximityProperties()
     AddContactMaterial(friction=CoulombFriction(lay.friction, lay.friction), properties=props)
-    X_WH = RigidTransform(RotationMatrix(H[:3, :3]), H[:3, 3])
     world = plant.world_body()
+    inst = plant.AddModelInstance("hand")   # gravity off: the arm's controller compensates the hand's weight
 
     # the palm: its face 3 mm behind the object's surface at the grasp distance
     z_face = g - r - 0.003
     half_open = 0.5 * hand.aperture_open
-    palm = plant.AddRigidBody("palm", SpatialInertia.SolidBoxWithMass(0.1, lay.palm_length, 2.0 * half_open, 0.02))
-    plant.WeldFrames(world.body_frame(), palm.body_frame(), X_WH)   # the fingers' parent: contact between them is filtered
+    if arm is None:
+        palm = plant.AddRigidBody("palm", inst, SpatialInertia.SolidBoxWithMass(0.1, lay.palm_length, 2.0 * half_open,
+                                                                                  0.02))
+        plant.WeldFrames(world.body_frame(), palm.body_frame(), RigidTransform(RotationMatrix(H[:3, :3]), H[:3, 3]))
+    else:   # the chain: slides along the world's x, y, z, then yaw, pitch, roll about the hand's axes at the release
+        palm = plant.AddRigidBody("palm", inst, SpatialInertia(arm.mass, np.zeros(3), UnitInertia.TriaxiallySymmetric(
+            arm.inertia / arm.mass)))
+        parent, chain = world.body_frame(), []
+        axes = [(PrismaticJoint, np.eye(3)[i]) for i in range(3)] + [(RevoluteJoint, np.eye(3)[i]) for i in (2, 1, 0)]
+        for i, (kind, axis) in enumerate(axes):
+            child = palm if i == 5 else plant.AddRigidBody(f"link_{i}", inst, SpatialInertia.SolidSphereWithMass(1e-3, 0.01))
+            chain.append(plant.AddJoint(kind(f"arm_{i}", parent, child.body_frame(), axis)))
+            parent = child.body_frame() if i != 2 else plant.AddFrame(FixedOffsetFrame(
+                "hand_release", child.body_frame(), RigidTransform(RotationMatrix(H[:3, :3]), np.zeros(3))))
     plant.RegisterCollisionGeometry(palm, RigidTransform([0.0, 0.0, z_face - 0.01]),
                                     Box(lay.palm_length, 2.0 * half_open + 2.0 * lay.radius, 0.02), "palm", props)
 
@@ -236,12 +390,12 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
     joints = []
     pivot_y = half_open + lay.radius
 
-    def angle(c):   # the closure's hinge angle (module docstring)
-        return float(finger_angle(hand.aperture(c), pivot_y, g - z_face, lay.radius))
+    def angle(c):   # the closure's hinge angle: the opposing fingertips a(c) apart (module docstring)
+        return math.asin(min(max((half_open - 0.5 * hand.aperture(c)) / L, 0.0), 1.0))
 
-    closed = angle(1.0)
+    closed = float(finger_angle(0.0, pivot_y, g - z_face, lay.radius))   # the fingers' lines meet on the axis
     for j, (x, side) in enumerate([(x, 1.0) for x in lay.finger_x] + [(x, -1.0) for x in lay.thumb_x]):
-        body = plant.AddRigidBody(f"finger_{j}", SpatialInertia(m_f, [0.0, 0.0, 0.5 * L], I_f))
+        body = plant.AddRigidBody(f"finger_{j}", inst, SpatialInertia(m_f, [0.0, 0.0, 0.5 * L], I_f))
         plant.RegisterCollisionGeometry(body, RigidTransform([0.0, 0.0, 0.5 * L]), Capsule(lay.radius, L),
                                         f"finger_{j}", props)
         frame = plant.AddFrame(FixedOffsetFrame(f"pivot_{j}", palm.body_frame(),
@@ -251,17 +405,25 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
         act = plant.AddJointActuator(f"act_{j}", joint, lay.effort)
         act.set_controller_gains(PdControllerGains(p=lay.kp, d=lay.kd))
         joints.append(joint)
+    if arm is not None:
+        for i, joint in enumerate(chain):
+            inertia, limit = (arm.mass, arm.force[i]) if i < 3 else (arm.inertia, arm.torque[i - 3])
+            act = plant.AddJointActuator(f"arm_act_{i}", joint, limit)
+            act.set_controller_gains(PdControllerGains(p=inertia * arm.kp, d=inertia * arm.kd))
+    plant.set_gravity_enabled(inst, False)
 
     # the object: a free body at the grasp point, its centre of mass at −grasp_offset
     com = -np.asarray(spec.grasp_offset, float)
     I_com = spec.inertia
     inertia = SpatialInertia.MakeFromCentralInertia(spec.mass, com, RotationalInertia(
         I_com[0, 0], I_com[1, 1], I_com[2, 2], I_com[0, 1], I_com[0, 2], I_com[1, 2]))
-    body = plant.AddRigidBody(obj, inertia)
+    body = plant.AddRigidBody(obj, plant.AddModelInstance("object"), inertia)
     lo, hi = s_lo - 0.05, s_hi + 0.05
     plant.RegisterCollisionGeometry(body, RigidTransform([0.0, 0.0, 0.5 * (lo + hi)]), Cylinder(r, hi - lo),
                                     obj, props)
     plant.Finalize()
+    hand_geometry = [gid for b in plant.GetBodyIndices(inst) for gid in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
+    scene.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(hand_geometry)))
     diagram = builder.Build()
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
@@ -273,30 +435,60 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
     c0 = float(np.clip(closure(0.0), 0.0, 1.0))
     for joint in joints:
         joint.set_angle(pctx, angle(c0))
-    plant.get_actuation_input_port().FixValue(pctx, np.zeros(plant.num_actuators()))
+    if arm is not None:
+        for i, joint in enumerate(chain):
+            (joint.set_translation if i < 3 else joint.set_angle)(pctx, ref_s[0, i])
+            (joint.set_translation_rate if i < 3 else joint.set_angular_rate)(pctx, ref_v[0, i])
+    actuation = plant.get_actuation_input_port()
+    actuation.FixValue(pctx, np.zeros(plant.num_actuators()))
+    feedforward = None if arm is None else np.array([arm.mass] * 3 + [arm.inertia] * 3)
     query = plant.get_geometry_query_input_port().Eval(pctx)
     depth = max([pair.depth for pair in query.ComputePointPairPenetration()], default=0.0)
-    desired = plant.get_desired_state_input_port(plant.GetModelInstanceByName("DefaultModelInstance"))
+    desired = plant.get_desired_state_input_port(inst)
 
-    palm_point = H[:3, 3] + g * H[:3, 2]
-    t_end, n_chunk = close_after + duration, 5
-    times, gaps, speeds = [], [], []
+    def reference(t):   # the chain's desired coordinates, rates and accelerations at t (held at the last pose)
+        if t >= ref_t[-1]:
+            return ref_s[-1], np.zeros(6), np.zeros(6)
+        return tuple(np.array([np.interp(t, ref_t, r[:, i]) for i in range(6)]) for r in (ref_s, ref_v, ref_a))
+
+    def palm_target(s):   # the palm's grasp point where the reference puts it
+        R = RotationMatrix(H[:3, :3]) @ RotationMatrix.MakeZRotation(s[3]) @ RotationMatrix.MakeYRotation(s[4]) \
+            @ RotationMatrix.MakeXRotation(s[5])
+        return s[:3] + g * R.matrix()[:, 2]
+
+    t_end, n_f = close_after + duration, len(joints)
+    times, gaps, speeds, shift = [], [], [], 0.0
     c_close = float(np.clip(closure(close_after), 0.0, 1.0))
+    theta_close = angle(c_close)
     t = 0.0
     while t < t_end - 1e-12:
-        c = closure(t) if t <= close_after else c_close + hand.max_rate * (t - close_after)
-        c = float(np.clip(c, 0.0, 1.0))
-        desired.FixValue(pctx, np.concatenate([np.full(len(joints), angle(c)), np.zeros(len(joints))]))
-        t = min(t + n_chunk * dt, t_end)
+        if t <= close_after:
+            theta = angle(float(np.clip(closure(t), 0.0, 1.0)))
+        else:   # closing on at max_rate, from the tips a(c) apart to the fingers meeting on the axis at c = 1
+            c = min(c_close + hand.max_rate * (t - close_after), 1.0)
+            theta = theta_close + (closed - theta_close) * (c - c_close) / max(1.0 - c_close, 1e-9)
+        s_ref, v_ref, a_ref = reference(t + dt)
+        q_d, v_d = np.full(n_f, theta), np.zeros(n_f)
+        if arm is not None:
+            q_d, v_d = np.concatenate([q_d, s_ref]), np.concatenate([v_d, v_ref])
+            actuation.FixValue(pctx, np.concatenate([np.zeros(n_f), feedforward * a_ref]))
+        desired.FixValue(pctx, np.concatenate([q_d, v_d]))
+        t = min(t + dt, t_end)
         sim.AdvanceTo(t)
-        X_WB = plant.EvalBodyPoseInWorld(pctx, body)
+        X_WB, X_WP = plant.EvalBodyPoseInWorld(pctx, body), plant.EvalBodyPoseInWorld(pctx, palm)
+        palm_point = X_WP.multiply(np.array([0.0, 0.0, g]))
         p_obj = X_WB.inverse().multiply(palm_point.reshape(3, 1)).reshape(1, 3)
+        V_palm = plant.EvalBodySpatialVelocityInWorld(pctx, palm).Shift(X_WB.translation() - X_WP.translation())
+        v_rel = plant.EvalBodySpatialVelocityInWorld(pctx, body).translational() - V_palm.translational()
         times.append(t)
         gaps.append(float(_segment_distance(p_obj, s_lo, s_hi)[0]))
-        speeds.append(float(np.linalg.norm(plant.EvalBodySpatialVelocityInWorld(pctx, body).translational())))
-    gaps, speeds = np.asarray(gaps), np.asarray(speeds)
-    held = bool(gaps[-1] <= hand.finger_length and speeds[-1] < 0.1)
-    return HoldResult(held, np.asarray(times), gaps, speeds, float(depth))
+        speeds.append(float(np.linalg.norm(v_rel)))
+        if arm is not None:
+            shift = max(shift, float(np.linalg.norm(palm_point - palm_target(s_ref))))
+    times, gaps, speeds = np.asarray(times), np.asarray(gaps), np.asarray(speeds)
+    hold = times >= close_after - 1e-9
+    held = bool(np.all(gaps[hold] <= hand.finger_length) and speeds[-1] < 0.1)
+    return HoldResult(held, times, gaps, speeds, float(depth), shift)
 
 
 def grasp_geometry(obj: str, n: int = 400) -> tuple:
@@ -315,12 +507,15 @@ def grasp_geometry(obj: str, n: int = 400) -> tuple:
     return float(np.median(np.linalg.norm(p[:, :2], axis=1))), (float(p[:, 2].min()), float(p[:, 2].max()))
 
 
-def catch_holds(system, outcome, lead: float = 0.01, duration: float = 0.5) -> HoldResult | None:
+def catch_holds(system, outcome, lead: float = 0.05, duration: float = 0.5) -> HoldResult | None:
     """The contact check of one successful catch of a :class:`robots.catching.CatchingSystem`.
 
     The object is released at the tracker's estimate of the last sensor frame at least ``lead``
-    before the closing step (``outcome.tracked_t``, ``outcome.tracked``); the hand is fixed at its
-    pose at the release; the fingers follow the loop's closure from the release.
+    before the closing step (``outcome.tracked_t``, ``outcome.tracked``); the hand follows its
+    logged poses from then on (``outcome.t``, ``outcome.X``) on the arm's impedance at the
+    posture of the closing step (:meth:`ArmImpedance.of_robot` with the loop's ``kp``, along the
+    tracked object's velocity relative to the hand at the release); the fingers follow the loop's
+    closure from the release.
 
     Parameters
     ----------
@@ -348,9 +543,14 @@ def catch_holds(system, outcome, lead: float = 0.01, duration: float = 0.5) -> H
         return None
     j = int(before[-1])
     t_r = float(outcome.tracked_t[j])
-    k_r = int(np.argmin(np.abs(outcome.t - t_r)))
-    t_log, c_log = np.asarray(outcome.t), np.asarray(outcome.closure)
+    t_log, c_log, X_log = np.asarray(outcome.t), np.asarray(outcome.closure), np.asarray(outcome.X)
+    k_r = int(np.argmin(np.abs(t_log - t_r)))
+    k_c = int(np.argmin(np.abs(t_log - t_c)))
+    x_r = np.asarray(outcome.tracked[j], float)
+    v_hand = (X_log[min(k_r + 1, len(t_log) - 1), :3, 3] - X_log[max(k_r - 1, 0), :3, 3]) / \
+        max(t_log[min(k_r + 1, len(t_log) - 1)] - t_log[max(k_r - 1, 0)], 1e-9)
+    arm = ArmImpedance.of_robot(system.robot, outcome.q[k_c], system.settings.kp, direction=x_r[7:10] - v_hand)
     dist, segment = grasp_geometry(system.obj)
-    return grasp_holds(system.obj, system.hand, outcome.X[k_r], outcome.tracked[j],
+    return grasp_holds(system.obj, system.hand, X_log[k_r], x_r,
                        lambda t: float(np.interp(t_r + t, t_log, c_log)), dist, segment, duration=duration,
-                       close_after=t_c - t_r)
+                       close_after=t_c - t_r, hand_motion=(t_log[k_r:] - t_log[k_r], X_log[k_r:]), arm=arm)
