@@ -50,6 +50,10 @@ the catch posture (:meth:`ArmImpedance.of_robot`). The grasp **holds** when, ove
 ``duration`` after the closing step, the object's grasp segment stays within the fingers' reach
 (``finger_length``) of the palm's grasp point at every step, and at the end it moves at under
 0.1 m/s relative to the palm (it neither slid out nor fell nor bounced off).
+
+The module is longer than the usual 500 lines: the contact model of the check (the object, the
+compliant hand and the fingers, with their estimated settings and why) is one concept, and most
+of its length is that documentation.
 """
 
 from __future__ import annotations
@@ -213,6 +217,11 @@ class HoldResult:
     hand_shift : float
         The largest distance of the palm's grasp point from where the recorded motion puts it [m]
         (how far the object pushed the compliant hand; 0 for a fixed hand).
+    approach : ndarray (3,)
+        The object's grasp-point velocity relative to the palm at the release, in the hand frame
+        [m/s]: x along the palm's long edges (the grasp axis), y across the fingers (towards the
+        +y fingers), z along the approach axis (negative: into the palm, through the fingers'
+        opening).
     """
 
     held: bool
@@ -221,6 +230,7 @@ class HoldResult:
     speed: np.ndarray
     penetration: float = 0.0
     hand_shift: float = 0.0
+    approach: np.ndarray = None
 
 
 def finger_angle(aperture, pivot_offset: float, axis_height: float, radius: float) -> np.ndarray:
@@ -445,6 +455,9 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
     query = plant.get_geometry_query_input_port().Eval(pctx)
     depth = max([pair.depth for pair in query.ComputePointPairPenetration()], default=0.0)
     desired = plant.get_desired_state_input_port(inst)
+    X_WP = plant.EvalBodyPoseInWorld(pctx, palm)
+    V_palm = plant.EvalBodySpatialVelocityInWorld(pctx, palm).Shift(x0[:3] - X_WP.translation())
+    approach = X_WP.rotation().matrix().T @ (x0[7:10] - V_palm.translational())
 
     def reference(t):   # the chain's desired coordinates, rates and accelerations at t (held at the last pose)
         if t >= ref_t[-1]:
@@ -488,7 +501,7 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
     times, gaps, speeds = np.asarray(times), np.asarray(gaps), np.asarray(speeds)
     hold = times >= close_after - 1e-9
     held = bool(np.all(gaps[hold] <= hand.finger_length) and speeds[-1] < 0.1)
-    return HoldResult(held, times, gaps, speeds, float(depth), shift)
+    return HoldResult(held, times, gaps, speeds, float(depth), shift, approach)
 
 
 def grasp_geometry(obj: str, n: int = 400) -> tuple:

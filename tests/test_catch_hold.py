@@ -41,7 +41,7 @@ def test_object_at_rest_in_the_closed_compliant_hand_stays_and_the_arm_gives_by_
     H, x, dist, seg = _in_hand(obj)
     res = grasp_holds(obj, hand, H, x, _closing(hand), dist, seg, duration=0.5, close_after=0.03, arm=ARM)
     assert res.held and res.gap.max() < 0.03 and res.speed[-1] < 0.05
-    assert np.ptp(res.gap[-20:]) < 1e-3
+    assert np.ptp(res.gap[-20:]) < 1e-3 and np.abs(res.approach).max() < 1e-9
     sag = OBJECTS[obj].mass * 9.81 / (ARM.mass * ARM.kp)
     assert 0.5 * sag < res.hand_shift < 3.0 * sag + 2e-3
 
@@ -83,6 +83,7 @@ def test_slow_object_is_caught_a_fast_one_bounces_off_a_resting_hand_not_a_hand_
         H, x, dist, seg = _in_hand("hammer", offset=(0.0, 0.0, speed * T), velocity=(0.0, 0.0, -speed))
         res = grasp_holds("hammer", hand, H, x, _closing(hand, 0.45), dist, seg, duration=0.5, close_after=T, arm=ARM)
         assert res.penetration == 0.0 and res.held == held
+        np.testing.assert_allclose(res.approach, [0.0, 0.0, -speed], atol=1e-9)   # into the palm
         assert res.gap[np.argmin(np.abs(res.t - T))] < 0.02   # in the grasp volume at the closing step
     t = np.arange(0.0, 0.3, 1e-3)
     P = np.tile(np.eye(4), (len(t), 1, 1))
@@ -91,7 +92,7 @@ def test_slow_object_is_caught_a_fast_one_bounces_off_a_resting_hand_not_a_hand_
     H, x, dist, seg = _in_hand("hammer", offset=(0.0, 0.0, 0.03), velocity=(0.0, 0.0, -6.0))
     res = grasp_holds("hammer", hand, H, x, _closing(hand, 0.45), dist, seg, duration=0.5, close_after=T,
                       hand_motion=(t, P), arm=ARM)
-    assert res.held
+    assert res.held and res.approach[2] == pytest.approx(-1.0, abs=0.03)   # 6 m/s against the hand's 5 m/s
 
 
 def test_arm_impedance_matches_the_robots_forward_dynamics():
