@@ -13,9 +13,11 @@ numpy-call overheads instead of a few hundred:
   projected back onto poses, and the final three log densities (the seed kept where the steps
   did not improve it).
 
-A mixture is passed in a transposed layout, the component index last (the innermost loops
-run over components): ``means`` (d, K), ``linv`` (d, d, K) — the inverses of the lower
-Cholesky factors of the covariances (lower triangular) — and ``log_c`` (K,) = log π_k −
+A mixture (over d = 3 or 9 features) is passed in a transposed layout, the component index
+last (the innermost loops run over components, written out for d = 3 and 9 so that the
+compiler vectorises them): ``means`` (d, K), ``tri`` (d (d + 1) / 2, K) — the lower triangles
+of the inverses L⁻¹ of the lower Cholesky factors of the covariances, row by row
+(L⁻¹₀₀, L⁻¹₁₀, L⁻¹₁₁, L⁻¹₂₀, ...) — and ``log_c`` (K,) = log π_k −
 Σ log diag L_k − d/2 log 2π; the refinement also takes the precisions (K, d, d) and the
 precision-weighted means (K, d) (component index first).
 """
@@ -27,85 +29,103 @@ import math
 import numpy as np
 from numba import njit
 
+from robots._reachable_space_kernels import first_within
+
 _OPTS = dict(cache=True, nogil=True, fastmath=False)
 _CUT = -50.0  # log-terms this far below the largest are not exponentiated
 
 
 @njit(**_OPTS)
-def _log_terms(z, means_t, linv_t, log_c, out):
-    """out[k] = log π_k N(z; μ_k, Σ_k) for a mixture in the transposed layout (the component
-    index last, so that the innermost loops run over components); returns max_k out[k].
-    ``out`` is (d + 2, K) scratch; row 0 receives the terms."""
-    d, K = means_t.shape
-    diff = out[2:]
-    acc = out[1]
-    out = out[0]
+def _terms3(z, means_t, tri, log_c, out):
+    """out[k] = log π_k N(z; μ_k, Σ_k), k < K, for a 3-D mixture; returns max_k out[k]."""
+    K = means_t.shape[1]
+    z0, z1, z2 = z[0], z[1], z[2]
     for k in range(K):
-        out[k] = 0.0
-    for j in range(d):
-        zj = z[j]
-        for k in range(K):
-            diff[j, k] = zj - means_t[j, k]
-    for i in range(d):
-        for k in range(K):
-            acc[k] = 0.0
-        for j in range(i + 1):
-            for k in range(K):
-                acc[k] += linv_t[i, j, k] * diff[j, k]
-        for k in range(K):
-            out[k] += acc[k] * acc[k]
+        a0 = z0 - means_t[0, k]
+        a1 = z1 - means_t[1, k]
+        a2 = z2 - means_t[2, k]
+        u0 = tri[0, k] * a0
+        u1 = tri[1, k] * a0 + tri[2, k] * a1
+        u2 = tri[3, k] * a0 + tri[4, k] * a1 + tri[5, k] * a2
+        out[k] = log_c[k] - 0.5 * (u0 * u0 + u1 * u1 + u2 * u2)
     best = -np.inf
     for k in range(K):
-        v = log_c[k] - 0.5 * out[k]
-        out[k] = v
-        if v > best:
-            best = v
+        if out[k] > best:
+            best = out[k]
     return best
 
 
 @njit(**_OPTS)
-def _log_terms3(z, means_t, linv_t, log_c, out):
-    """:func:`_log_terms` for d = 3, unrolled (one pass over the components)."""
-    t = out[0]
-    z0, z1, z2 = z[0], z[1], z[2]
-    best = -np.inf
+def _terms9(z, means_t, tri, log_c, out):
+    """:func:`_terms3` for a 9-D mixture: u = L⁻¹ (z − μ_k) row by row, written out (45 products) so
+    that the loop over the components is one straight block the compiler vectorises."""
+    z0, z1, z2, z3, z4, z5, z6, z7, z8 = z[0], z[1], z[2], z[3], z[4], z[5], z[6], z[7], z[8]
     for k in range(means_t.shape[1]):
         a0 = z0 - means_t[0, k]
         a1 = z1 - means_t[1, k]
         a2 = z2 - means_t[2, k]
-        u0 = linv_t[0, 0, k] * a0
-        u1 = linv_t[1, 0, k] * a0 + linv_t[1, 1, k] * a1
-        u2 = linv_t[2, 0, k] * a0 + linv_t[2, 1, k] * a1 + linv_t[2, 2, k] * a2
-        v = log_c[k] - 0.5 * (u0 * u0 + u1 * u1 + u2 * u2)
-        t[k] = v
-        if v > best:
-            best = v
+        a3 = z3 - means_t[3, k]
+        a4 = z4 - means_t[4, k]
+        a5 = z5 - means_t[5, k]
+        a6 = z6 - means_t[6, k]
+        a7 = z7 - means_t[7, k]
+        a8 = z8 - means_t[8, k]
+        u0 = tri[0, k] * a0
+        u1 = tri[1, k] * a0 + tri[2, k] * a1
+        u2 = tri[3, k] * a0 + tri[4, k] * a1 + tri[5, k] * a2
+        u3 = tri[6, k] * a0 + tri[7, k] * a1 + tri[8, k] * a2 + tri[9, k] * a3
+        u4 = tri[10, k] * a0 + tri[11, k] * a1 + tri[12, k] * a2 + tri[13, k] * a3 + tri[14, k] * a4
+        u5 = tri[15, k] * a0 + tri[16, k] * a1 + tri[17, k] * a2 + tri[18, k] * a3 + tri[19, k] * a4 \
+              + tri[20, k] * a5
+        u6 = tri[21, k] * a0 + tri[22, k] * a1 + tri[23, k] * a2 + tri[24, k] * a3 + tri[25, k] * a4 \
+              + tri[26, k] * a5 + tri[27, k] * a6
+        u7 = tri[28, k] * a0 + tri[29, k] * a1 + tri[30, k] * a2 + tri[31, k] * a3 + tri[32, k] * a4 \
+              + tri[33, k] * a5 + tri[34, k] * a6 + tri[35, k] * a7
+        u8 = tri[36, k] * a0 + tri[37, k] * a1 + tri[38, k] * a2 + tri[39, k] * a3 + tri[40, k] * a4 \
+              + tri[41, k] * a5 + tri[42, k] * a6 + tri[43, k] * a7 + tri[44, k] * a8
+        out[k] = log_c[k] - 0.5 * (u0 * u0 + u1 * u1 + u2 * u2 + u3 * u3 + u4 * u4 + u5 * u5 + u6 * u6 + u7 * u7 \
+                                   + u8 * u8)
+    best = -np.inf
+    for k in range(means_t.shape[1]):
+        if out[k] > best:
+            best = out[k]
     return best
 
 
 @njit(**_OPTS)
-def _log_density(z, means, linv, log_c, buf):
-    m = _log_terms3(z, means, linv, log_c, buf) if means.shape[0] == 3 else _log_terms(z, means, linv, log_c, buf)
-    t = buf[0]
+def _log_terms(z, means_t, tri, log_c, out):
+    """out[:K] <- log π_k N(z; μ_k, Σ_k) of a 3-D or 9-D mixture; returns their max."""
+    if means_t.shape[0] == 3:
+        return _terms3(z, means_t, tri, log_c, out)
+    return _terms9(z, means_t, tri, log_c, out)
+
+
+@njit(**_OPTS)
+def _log_sum(out, m, K):
+    """log Σ_k exp(out[k]) given m = max_k out[k]."""
     tot = 0.0
-    for k in range(means.shape[1]):
-        if t[k] - m > _CUT:  # exp(−50) < 2e-22: below the sum's (≥ 1) last bit
-            tot += math.exp(t[k] - m)
+    for k in range(K):
+        if out[k] - m > _CUT:  # exp(−50) < 2e-22: below the sum's (≥ 1) last bit
+            tot += math.exp(out[k] - m)
     return m + math.log(tot)
 
 
 @njit(**_OPTS)
-def _responsibilities(z, means, linv, log_c, buf):
-    """buf[0] <- the responsibilities γ_k of z (buf: (d + 2, K) scratch)."""
-    m = _log_terms3(z, means, linv, log_c, buf) if means.shape[0] == 3 else _log_terms(z, means, linv, log_c, buf)
-    t = buf[0]
+def _log_density(z, means, tri, log_c, buf):
+    return _log_sum(buf, _log_terms(z, means, tri, log_c, buf), means.shape[1])
+
+
+@njit(**_OPTS)
+def _responsibilities(z, means, tri, log_c, buf):
+    """buf[:K] <- the responsibilities γ_k of z (buf: (K,) scratch)."""
+    m = _log_terms(z, means, tri, log_c, buf)
     tot = 0.0
     K = means.shape[1]
     for k in range(K):
-        t[k] = math.exp(t[k] - m) if t[k] - m > _CUT else 0.0
-        tot += t[k]
+        buf[k] = math.exp(buf[k] - m) if buf[k] - m > _CUT else 0.0
+        tot += buf[k]
     for k in range(K):
-        t[k] /= tot
+        buf[k] /= tot
 
 
 @njit(**_OPTS)
@@ -135,7 +155,19 @@ def _motion(H, w_turn, w_move, z):
 
 
 @njit(**_OPTS)
-def seed_stage(R, p, g_rows, g_at_own, w_means, w_linv, w_logc, r_means, r_linv, r_logc,
+def _carry(R, p, g_rows, i, j, r0, r1, out):
+    """out[3 r : 3 r + 3] <- R_i g_rows[j, r] (+ p_i for the position rows 0 and 3), r0 <= r < r1."""
+    for r in range(r0, r1):
+        g0, g1, g2 = g_rows[j, r, 0], g_rows[j, r, 1], g_rows[j, r, 2]
+        for a in range(3):
+            v = R[i, a, 0] * g0 + R[i, a, 1] * g1 + R[i, a, 2] * g2
+            if r == 0 or r == 3:
+                v += p[i, a]
+            out[3 * r + a] = v
+
+
+@njit(**_OPTS)
+def seed_stage(R, p, g_rows, g_at_own, w_means, w_tri, w_logc, r_means, r_tri, r_logc,
                n_times, n_seeds, hand, w_turn, use_turn, w_move):
     """Stage 1 over the n feasible times (R (n, 3, 3), p (n, 3)).
 
@@ -143,8 +175,10 @@ def seed_stage(R, p, g_rows, g_at_own, w_means, w_linv, w_logc, r_means, r_linv,
     pose ``hand`` (4, 4) + w_move × its distance from the hand's position (:func:`_motion`).
 
     With ``n_times`` < n the times are ranked by their best seed's largest wrist-component
-    term (max_k log π_k N(w; μ_k, Σ_k), no exponential) + graspable term − turn penalty, and
-    the wrist-centre log density itself is evaluated for the seeds of the kept times only.
+    term (max_k log π_k N(w; μ_k, Σ_k), no exponential) + graspable term − turn penalty. The
+    wrist-centre terms of every seed are computed once (the ranking's maxima and, for the kept
+    times, the log densities); the seeds' other rows (position and orientation) only where
+    they are needed (the turn penalty, the kept times).
 
     Returns
     -------
@@ -165,42 +199,30 @@ def seed_stage(R, p, g_rows, g_at_own, w_means, w_linv, w_logc, r_means, r_linv,
     """
     n = R.shape[0]
     Kg = g_rows.shape[0]
-    seeds = np.empty((n, Kg, 12))
+    Kw = w_means.shape[1]
+    wterm = np.empty((n, Kg, Kw))  # the wrist-centre log-terms of every seed
+    wmax = np.empty((n, Kg))
     turn = np.zeros((n, Kg))
     hard = np.empty(n)
-    wbuf = np.empty((w_means.shape[0] + 2, w_means.shape[1]))
-    rbuf = np.empty((r_means.shape[0] + 2, r_means.shape[1]))
+    seed = np.empty(12)
     prune = n_times < n
     for i in range(n):
         bi = -np.inf
         for j in range(Kg):
-            for r in range(4):
-                for a in range(3):
-                    acc = 0.0
-                    for b in range(3):
-                        acc += R[i, a, b] * g_rows[j, r, b]
-                    if r == 0 or r == 3:
-                        acc += p[i, a]
-                    seeds[i, j, 3 * r + a] = acc
             if use_turn:
-                turn[i, j] = _motion(hand, w_turn, w_move, seeds[i, j])
-            if prune:
-                v = _log_terms3(seeds[i, j, 9:12], w_means, w_linv, w_logc, wbuf) + g_at_own[j] - turn[i, j]
-                if v > bi:
-                    bi = v
+                _carry(R, p, g_rows, i, j, 0, 4, seed)
+                turn[i, j] = _motion(hand, w_turn, w_move, seed)
+            else:
+                _carry(R, p, g_rows, i, j, 3, 4, seed)
+            wmax[i, j] = _terms3(seed[9:12], w_means, w_tri, w_logc, wterm[i, j])
+            v = wmax[i, j] + g_at_own[j] - turn[i, j]
+            if v > bi:
+                bi = v
         hard[i] = bi
     if prune:
         keep = np.sort(np.argsort(-hard, kind="mergesort")[:n_times])
     else:
         keep = np.arange(n)
-    # the wrist-centre density of every seed of the kept times
-    pre = np.empty((n, Kg))
-    sel = np.empty((n, Kg))
-    for ii in range(keep.size):
-        i = keep[ii]
-        for j in range(Kg):
-            pre[i, j] = _log_density(seeds[i, j, 9:12], w_means, w_linv, w_logc, wbuf) + g_at_own[j]
-            sel[i, j] = pre[i, j] - turn[i, j]
     nk = keep.size
     k = min(n_seeds, Kg)
     score = np.empty(nk)
@@ -209,27 +231,30 @@ def seed_stage(R, p, g_rows, g_at_own, w_means, w_linv, w_logc, r_means, r_linv,
     seed_Z = np.empty((nk, k, 9))
     seed_terms = np.empty((nk, k, 3))
     seed_rank = np.empty((nk, k))
+    pre = np.empty(Kg)
+    sel = np.empty(Kg)
+    rbuf = np.empty(r_means.shape[1])
     for ii in range(nk):
         i = keep[ii]
-        cols = np.argsort(-sel[i], kind="mergesort")[:k]
-        bs, br, bj = -np.inf, -np.inf, cols[0]
+        for j in range(Kg):  # the wrist-centre density of every seed of the kept time
+            pre[j] = _log_sum(wterm[i, j], wmax[i, j], Kw) + g_at_own[j]
+            sel[j] = pre[j] - turn[i, j]
+        cols = np.argsort(-sel, kind="mergesort")[:k]
+        br = -np.inf
         for c in range(k):
             j = cols[c]
-            lr = _log_density(seeds[i, j, :9], r_means, r_linv, r_logc, rbuf)
-            s = lr + pre[i, j]
-            s_sel = s - (pre[i, j] - sel[i, j])
-            for a in range(9):
-                seed_Z[ii, c, a] = seeds[i, j, a]
+            _carry(R, p, g_rows, i, j, 0, 3, seed_Z[ii, c])
+            lr = _log_density(seed_Z[ii, c], r_means, r_tri, r_logc, rbuf)
+            s = lr + pre[j]
+            s_sel = s - (pre[j] - sel[j])
             seed_terms[ii, c, 0] = lr
-            seed_terms[ii, c, 1] = pre[i, j] - g_at_own[j]
+            seed_terms[ii, c, 1] = pre[j] - g_at_own[j]
             seed_terms[ii, c, 2] = g_at_own[j]
             seed_rank[ii, c] = s_sel
-            if s_sel > br:
-                bs, br, bj = s, s_sel, j
-        score[ii] = bs
+            if c == 0 or s_sel > br:
+                score[ii], br = s, s_sel
+                Z[ii] = seed_Z[ii, c]
         rank[ii] = br
-        for a in range(9):
-            Z[ii, a] = seeds[i, bj, a]
     return keep, score, rank, Z, seed_Z, seed_terms, seed_rank
 
 
@@ -252,7 +277,7 @@ def _project(z, out):
 
 
 @njit(**_OPTS)
-def _terms(zz, Rm, pm, c, r_means, r_linv, r_logc, w_means, w_linv, w_logc, g_means, g_linv, g_logc,
+def _terms(zz, Rm, pm, c, r_means, r_tri, r_logc, w_means, w_tri, w_logc, g_means, g_tri, g_logc,
            rbuf, wbuf, gbuf, wpt, zo):
     """(log p_R, log p_W, log p_G) of the projected features zz (12,) at the object frame (Rm, pm)."""
     for a in range(3):
@@ -264,13 +289,13 @@ def _terms(zz, Rm, pm, c, r_means, r_linv, r_logc, w_means, w_linv, w_logc, g_me
                 v = zz[3 * blk + b] - (pm[b] if blk == 0 else 0.0)
                 acc += Rm[b, a] * v
             zo[3 * blk + a] = acc
-    return (_log_density(zz, r_means, r_linv, r_logc, rbuf), _log_density(wpt, w_means, w_linv, w_logc, wbuf),
-            _log_density(zo, g_means, g_linv, g_logc, gbuf))
+    return (_log_density(zz, r_means, r_tri, r_logc, rbuf), _log_density(wpt, w_means, w_tri, w_logc, wbuf),
+            _log_density(zo, g_means, g_tri, g_logc, gbuf))
 
 
 @njit(**_OPTS)
-def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w_logc, w_prec, w_pm,
-           g_means, g_linv, g_logc, g_prec, g_pm, n_iter, hand, w_turn, use_turn, w_move):
+def refine(Z, R, p, c, r_means, r_tri, r_logc, r_prec, r_pm, w_means, w_tri, w_logc, w_prec, w_pm,
+           g_means, g_tri, g_logc, g_prec, g_pm, n_iter, hand, w_turn, use_turn, w_move):
     """Stage 2 for m rows (Z (m, 9) seeds at object frames R (m, 3, 3), p (m, 3)).
 
     Returns
@@ -282,9 +307,7 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
     """
     m = Z.shape[0]
     Kr, Kw, Kg = r_means.shape[1], w_means.shape[1], g_means.shape[1]
-    rbuf = np.empty((r_means.shape[0] + 2, Kr))
-    wbuf = np.empty((w_means.shape[0] + 2, Kw))
-    gbuf = np.empty((g_means.shape[0] + 2, Kg))
+    rbuf, wbuf, gbuf = np.empty(Kr), np.empty(Kw), np.empty(Kg)
     wpt, zo = np.empty(3), np.empty(9)
     Zout = np.empty((m, 9))
     lr, lw, lg = np.empty(m), np.empty(m), np.empty(m)
@@ -310,13 +333,13 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
                     for b in range(3):
                         acc += Rm[b, a] * (z[3 * blk + b] - (pm[b] if blk == 0 else 0.0))
                     zo[3 * blk + a] = acc
-            _responsibilities(z, r_means, r_linv, r_logc, rbuf)
-            _responsibilities(wpt, w_means, w_linv, w_logc, wbuf)
-            _responsibilities(zo, g_means, g_linv, g_logc, gbuf)
+            _responsibilities(z, r_means, r_tri, r_logc, rbuf)
+            _responsibilities(wpt, w_means, w_tri, w_logc, wbuf)
+            _responsibilities(zo, g_means, g_tri, g_logc, gbuf)
             H[:] = 0.0
             h[:] = 0.0
             for k in range(Kr):
-                g = rbuf[0, k]
+                g = rbuf[k]
                 for i in range(9):
                     h[i] += g * r_pm[k, i]
                     for j in range(9):
@@ -324,7 +347,7 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
             H3[:] = 0.0
             h3[:] = 0.0
             for k in range(Kw):
-                g = wbuf[0, k]
+                g = wbuf[k]
                 for i in range(3):
                     h3[i] += g * w_pm[k, i]
                     for j in range(3):
@@ -345,7 +368,7 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
             Gs[:] = 0.0
             gs[:] = 0.0
             for k in range(Kg):
-                g = gbuf[0, k]
+                g = gbuf[k]
                 for i in range(9):
                     gs[i] += g * g_pm[k, i]
                     for j in range(9):
@@ -369,9 +392,9 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
                     h[3 * bi + i] += acc
             zn = np.linalg.solve(H, h)
             _project(zn, z)
-        t0 = _terms(z0, Rm, pm, c, r_means, r_linv, r_logc, w_means, w_linv, w_logc, g_means, g_linv, g_logc,
+        t0 = _terms(z0, Rm, pm, c, r_means, r_tri, r_logc, w_means, w_tri, w_logc, g_means, g_tri, g_logc,
                     rbuf, wbuf, gbuf, wpt, zo)
-        t1 = _terms(z, Rm, pm, c, r_means, r_linv, r_logc, w_means, w_linv, w_logc, g_means, g_linv, g_logc,
+        t1 = _terms(z, Rm, pm, c, r_means, r_tri, r_logc, w_means, w_tri, w_logc, g_means, g_tri, g_logc,
                     rbuf, wbuf, gbuf, wpt, zo)
         s0 = t0[0] + t0[1] + t0[2]
         s1 = t1[0] + t1[1] + t1[2]
@@ -385,3 +408,163 @@ def refine(Z, R, p, c, r_means, r_linv, r_logc, r_prec, r_pm, w_means, w_linv, w
             Zout[row] = z0[:9]
             lr[row], lw[row], lg[row] = t0
     return Zout, lr, lw, lg
+
+
+@njit(**_OPTS)
+def object_frames(t, X, now, ttr, R, p, feasible):
+    """:func:`robots.catch_planner.candidate_poses` for a number ``ttr``: the object frames R (T, 3, 3),
+    p (T, 3) and ``feasible`` (T,) written in place from the candidate times t (T,) and the object
+    poses X, (T, 4, 4) or states (T, >= 7) (position, quaternion w x y z, ...).
+
+    Returns 0, or 1 where candidate_poses would refuse the input (times not finite or not strictly
+    increasing, poses not finite, rotation blocks not orthonormal within 1e-4, quaternions not
+    unit within 1e-3): the caller then lets candidate_poses raise its error.
+    """
+    T = t.shape[0]
+    for i in range(T):
+        if not math.isfinite(t[i]) or (i > 0 and not t[i] > t[i - 1]):
+            return 1
+    if X.ndim == 3:
+        for i in range(T):
+            for a in range(4):
+                for b in range(4):
+                    if not math.isfinite(X[i, a, b]):
+                        return 1
+            err = 0.0
+            for a in range(3):
+                p[i, a] = X[i, a, 3]
+                for b in range(3):
+                    R[i, a, b] = X[i, a, b]
+                    acc = -1.0 if a == b else 0.0
+                    for c in range(3):
+                        acc += X[i, c, a] * X[i, c, b]
+                    err = max(err, abs(acc))
+            det = (R[i, 0, 0] * (R[i, 1, 1] * R[i, 2, 2] - R[i, 1, 2] * R[i, 2, 1])
+                   - R[i, 0, 1] * (R[i, 1, 0] * R[i, 2, 2] - R[i, 1, 2] * R[i, 2, 0])
+                   + R[i, 0, 2] * (R[i, 1, 0] * R[i, 2, 1] - R[i, 1, 1] * R[i, 2, 0]))
+            if err > 1e-4 or abs(det - 1.0) > 1e-4:
+                return 1
+    else:
+        for i in range(T):
+            for a in range(7):
+                if not math.isfinite(X[i, a]):
+                    return 1
+            n = math.sqrt(X[i, 3] ** 2 + X[i, 4] ** 2 + X[i, 5] ** 2 + X[i, 6] ** 2)
+            if abs(n - 1.0) > 1e-3:
+                return 1
+            w, x, y, z = X[i, 3] / n, X[i, 4] / n, X[i, 5] / n, X[i, 6] / n
+            R[i, 0, 0] = w * w + x * x - y * y - z * z
+            R[i, 0, 1] = 2.0 * (x * y - w * z)
+            R[i, 0, 2] = 2.0 * (x * z + w * y)
+            R[i, 1, 0] = 2.0 * (x * y + w * z)
+            R[i, 1, 1] = w * w - x * x + y * y - z * z
+            R[i, 1, 2] = 2.0 * (y * z - w * x)
+            R[i, 2, 0] = 2.0 * (x * z - w * y)
+            R[i, 2, 1] = 2.0 * (y * z + w * x)
+            R[i, 2, 2] = w * w - x * x - y * y + z * z
+            for a in range(3):
+                p[i, a] = X[i, a]
+    for i in range(T):
+        feasible[i] = (t[i] - now) >= ttr
+    return 0
+
+
+@njit(**_OPTS)
+def _gates(lr, lw, lg, thr):
+    return lr >= thr[0] and lw >= thr[1] and lg >= thr[2]
+
+
+@njit(**_OPTS)
+def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_pm, w_means, w_tri, w_logc,
+         w_prec, w_pm, g_means, g_tri, g_logc, g_prec, g_pm, thr, n_times, n_seeds, n_refine, n_iter,
+         hand, w_turn, use_turn, w_move, n_check, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims,
+         ref_r, scores, out):
+    """The whole of :meth:`robots.catch_planner.CatchPlanner.plan` after its input checks, in one call.
+
+    R (T, 3, 3), p (T, 3), feasible (T,): :func:`object_frames`; ``thr`` (3,) the gates (pose,
+    wrist centre, grasp); ``n_check`` 0: no reference check (stage 3), else the reference grid
+    of :mod:`robots._reachable_space_kernels` (``ref_*``). Writes ``scores`` (T,) (the best seed
+    score per time, −inf where not evaluated) and ``out`` (13,) = the catch's features (9,),
+    total, log p_R, log p_W, log p_G.
+
+    Returns
+    -------
+    catchable : bool
+    k : int
+        The catch's index into the times (−1: no time is feasible; ``out`` untouched).
+    """
+    T = R.shape[0]
+    for i in range(T):
+        scores[i] = -np.inf
+    idx = np.flatnonzero(feasible)
+    if idx.size == 0:
+        return False, -1
+    Rf, pf = R[idx], p[idx]
+    keep, sc, rank, Zs, sZ, sT, sR = seed_stage(Rf, pf, g_rows, g_at_own, w_means, w_tri, w_logc, r_means,
+                                                r_tri, r_logc, n_times, n_seeds, hand, w_turn, use_turn, w_move)
+    nk = keep.size
+    for ii in range(nk):
+        scores[idx[keep[ii]]] = sc[ii]
+    top = np.argsort(-rank, kind="mergesort")[:min(n_refine, nk)]
+    m = top.size
+    kt = keep[top]
+    Z, lr, lw, lg = refine(Zs[top], Rf[kt], pf[kt], c, r_means, r_tri, r_logc, r_prec, r_pm, w_means, w_tri,
+                           w_logc, w_prec, w_pm, g_means, g_tri, g_logc, g_prec, g_pm, n_iter, hand, w_turn,
+                           use_turn, w_move)
+    # the best refined pose, by total − motion penalty, among those that pass the gates (any if none does)
+    pick, best, pick_ok = 0, -np.inf, False
+    for i in range(m):
+        s = lr[i] + lw[i] + lg[i]
+        if use_turn:
+            s -= _motion(hand, w_turn, w_move, Z[i])
+        ok = _gates(lr[i], lw[i], lg[i], thr)
+        if (ok and not pick_ok) or (ok == pick_ok and s > best):
+            pick, best, pick_ok = i, s, ok
+    zp = Z[pick]
+    t_pick = top[pick]
+    terms = (lr[pick], lw[pick], lg[pick])
+    catchable = pick_ok
+    if n_check > 0:  # stage 3: the best candidates that pass the gates, best first, against the babbled poses
+        k = sZ.shape[1]
+        n_all = m + nk * k
+        sel = np.empty(n_all)
+        for i in range(m):
+            sel[i] = lr[i] + lw[i] + lg[i]
+            if use_turn:
+                sel[i] -= _motion(hand, w_turn, w_move, Z[i])
+            if not _gates(lr[i], lw[i], lg[i], thr):
+                sel[i] = np.nan
+        for ii in range(nk):
+            for j in range(k):
+                q = m + ii * k + j
+                sel[q] = sR[ii, j]
+                if not _gates(sT[ii, j, 0], sT[ii, j, 1], sT[ii, j, 2], thr):
+                    sel[q] = np.nan
+        cand = np.flatnonzero(~np.isnan(sel))
+        order = cand[np.argsort(-sel[cand], kind="mergesort")[:n_check]]
+        U = np.empty((order.size, 9))
+        for q in range(order.size):
+            o = order[q]
+            src = Z[o] if o < m else sZ[(o - m) // k, (o - m) % k]
+            for a in range(9):
+                U[q, a] = src[a]
+            ez0 = src[4] * src[8] - src[5] * src[7]
+            ez1 = src[5] * src[6] - src[3] * src[8]
+            ez2 = src[3] * src[7] - src[4] * src[6]
+            U[q, 0] = src[0] + c[0] * src[3] + c[1] * src[6] + c[2] * ez0
+            U[q, 1] = src[1] + c[0] * src[4] + c[1] * src[7] + c[2] * ez1
+            U[q, 2] = src[2] + c[0] * src[5] + c[1] * src[8] + c[2] * ez2
+        j = first_within(U, np.arange(order.size), ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r)
+        catchable = j >= 0
+        if catchable:
+            o = order[j]
+            if o < m:
+                zp, t_pick, terms = Z[o], top[o], (lr[o], lw[o], lg[o])
+            else:
+                ii, jj = (o - m) // k, (o - m) % k
+                zp, t_pick, terms = sZ[ii, jj], ii, (sT[ii, jj, 0], sT[ii, jj, 1], sT[ii, jj, 2])
+    for a in range(9):
+        out[a] = zp[a]
+    out[9] = terms[0] + terms[1] + terms[2]
+    out[10], out[11], out[12] = terms
+    return catchable, idx[keep[t_pick]]

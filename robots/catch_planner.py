@@ -55,6 +55,7 @@ compiled kernels are tested against, lives beside the planner it defines.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -199,9 +200,11 @@ class _Mixture:
         K, d = self.means.shape
         L = np.linalg.cholesky(gmm.covariances_)
         Linv = np.linalg.inv(L)
-        # the compiled kernels' layout: component index last; L⁻¹ lower triangular
+        if d not in (3, 9):
+            raise ValueError(f"the planner's mixtures are over 3 or 9 features, got {d}")
+        # the compiled kernels' layout: component index last; the lower triangle of L⁻¹ row by row
         self.means_t = np.ascontiguousarray(self.means.T)
-        self.linv_t = np.ascontiguousarray(np.tril(Linv).transpose(1, 2, 0))
+        self.tri_t = np.ascontiguousarray(np.stack([Linv[:, i, j] for i in range(d) for j in range(i + 1)]))
         # all whitening maps stacked: L_k⁻¹ (z − μ_k) = (z @ Wᵀ)_k − L_k⁻¹ μ_k, one GEMM for all k
         self.white_stack_T = np.ascontiguousarray(Linv.reshape(K * d, d).T)  # (d, K·d)
         self.white_offsets = np.einsum("kij,kj->ki", Linv, self.means).reshape(K * d)
@@ -293,6 +296,10 @@ class CatchPlanner:
         self.compiled = bool(compiled)
         self.n_check = check_int(n_check, "n_check", minimum=1)
         self._ref = reachable.reference_grid  # the stage-3 check's arguments, None without a reference
+        # the compiled plan's reference arguments (an empty grid without a reference: n_check 0 skips it)
+        self._ref_args = self._ref or (0.1, np.zeros((0, 9), np.float32), np.zeros(1, np.int64), np.zeros(3), 1.0,
+                                       np.ones(3, np.int64), 1.0)
+        self._eye4 = np.eye(4)
         self._r = _Mixture(reachable.gmm_)
         self._w = _Mixture(reachable.wrist_gmm_)
         self._c = np.array(reachable.wrist_offset_, float)
@@ -364,6 +371,60 @@ class CatchPlanner:
         -------
         CatchPlan
         """
+        if not self.compiled:
+            return self._plan_reference(times, object_poses, now, time_to_reach, hand_pose, turn_weight, move_weight)
+        from robots import _catch_planner_kernels as kern
+
+        t, R, p, feasible = self._frames(times, object_poses, now, time_to_reach)
+        R_hand, w_turn, w_move = self._check_turn(hand_pose, turn_weight, move_weight)
+        use_turn = R_hand is not None
+        r, w, g = self._r, self._w, self._g
+        scores, out = np.empty(t.size), np.empty(13)
+        thr = np.array([self.reachable.threshold_, self.reachable.wrist_threshold_, self.graspable.threshold_])
+        ok, k = kern.plan(R, p, feasible, self._g_rows, self._g_at_own, self._c, r.means_t, r.tri_t, r.log_c,
+                          r.precisions, r.prec_means, w.means_t, w.tri_t, w.log_c, w.precisions, w.prec_means,
+                          g.means_t, g.tri_t, g.log_c, g.precisions, g.prec_means, thr, self.n_times or t.size,
+                          self.n_seeds, self.n_refine, self.n_iter, R_hand if use_turn else self._eye4, w_turn,
+                          use_turn, w_move, 0 if self._ref is None else self.n_check, *self._ref_args, scores, out)
+        if k < 0:
+            nan = np.full((4, 4), np.nan)
+            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
+        pose = self._pose(out[:9])
+        angle = float("nan")
+        if hand_pose is not None:
+            H = np.asarray(hand_pose, float)[:3, :3]
+            angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
+        return CatchPlan(bool(ok), int(k), float(t[k]), pose, float(out[9]), float(out[10] + out[11]),
+                         float(out[12]), scores, float(out[11]), angle)
+
+    @staticmethod
+    def _pose(z):
+        """Features (9,) of a pose -> the (4, 4) pose."""
+        pose = np.eye(4)
+        pose[:3, 0], pose[:3, 1], pose[:3, 3] = z[3:6], z[6:9], z[:3]
+        pose[:3, 2] = (z[4] * z[8] - z[5] * z[7], z[5] * z[6] - z[3] * z[8], z[3] * z[7] - z[4] * z[6])
+        return pose
+
+    @staticmethod
+    def _frames(times, object_poses, now, time_to_reach):
+        """:func:`candidate_poses` by :func:`robots._catch_planner_kernels.object_frames` where the time
+        to reach is a number (candidate_poses itself for a callable or any input it refuses)."""
+        from robots import _catch_planner_kernels as kern
+
+        t = np.ascontiguousarray(times, dtype=float)
+        X = np.ascontiguousarray(object_poses, dtype=float)
+        n = t.size
+        if (t.ndim == 1 and n and isinstance(time_to_reach, (int, float, np.number)) and isinstance(now, (int, float, np.number))
+                and (X.shape == (n, 4, 4) or (X.ndim == 2 and X.shape[0] == n and X.shape[1] >= 7))):
+            ttr, now_f = float(time_to_reach), float(now)
+            if math.isfinite(ttr) and ttr >= 0 and math.isfinite(now_f):
+                R, p, feasible = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty(n, bool)
+                if kern.object_frames(t, X, now_f, ttr, R, p, feasible) == 0:
+                    return t, R, p, feasible
+        return candidate_poses(times, object_poses, now, time_to_reach)
+
+    def _plan_reference(self, times, object_poses, now, time_to_reach, hand_pose, turn_weight, move_weight):
+        """:meth:`plan` in numpy (``compiled=False``): the reference of :func:`robots._catch_planner_kernels.plan`."""
         t, R, p, feasible = candidate_poses(times, object_poses, now, time_to_reach)
         R_hand, w_turn, w_move = self._check_turn(hand_pose, turn_weight, move_weight)
         scores = np.full(t.size, -np.inf)
@@ -372,27 +433,12 @@ class CatchPlanner:
             nan = np.full((4, 4), np.nan)
             return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
         R, p = R[idx], p[idx]
-        use_turn = R_hand is not None
-        if self.compiled:
-            from robots import _catch_planner_kernels as kern
-
-            r, w, g = self._r, self._w, self._g
-            keep, sc, rank, Zs, sZ, sT, sR = kern.seed_stage(
-                R, p, self._g_rows, self._g_at_own, w.means_t, w.linv_t, w.log_c, r.means_t, r.linv_t, r.log_c,
-                self.n_times or idx.size, self.n_seeds, R_hand if use_turn else np.eye(4), w_turn, use_turn, w_move)
-        else:
-            keep, sc, rank, Zs, sZ, sT, sR = self._seed_stage(R, p, R_hand, w_turn, w_move)
+        keep, sc, rank, Zs, sZ, sT, sR = self._seed_stage(R, p, R_hand, w_turn, w_move)
         idx, R, p = idx[keep], R[keep], p[keep]
         scores[idx] = sc
         # stage 2: refine the best times
         top = np.argsort(-rank, kind="stable")[:min(self.n_refine, idx.size)]
-        if self.compiled:
-            Z, lr, lw, lg = kern.refine(Zs[top], R[top], p[top], self._c, r.means_t, r.linv_t, r.log_c, r.precisions,
-                                        r.prec_means, w.means_t, w.linv_t, w.log_c, w.precisions, w.prec_means,
-                                        g.means_t, g.linv_t, g.log_c, g.precisions, g.prec_means, self.n_iter,
-                                        R_hand if use_turn else np.eye(4), w_turn, use_turn, w_move)
-        else:
-            Z, lr, lw, lg = self._refine(Zs[top], R[top], p[top], R_hand, w_turn, w_move)
+        Z, lr, lw, lg = self._refine(Zs[top], R[top], p[top], R_hand, w_turn, w_move)
         total = lr + lw + lg
         ang = _turn_angles(R_hand[:3, :3], Z[:, 3:6], Z[:, 6:9]) if R_hand is not None else None
         sel = total - _motion(R_hand, w_turn, w_move, Z, ang) if ang is not None else total
@@ -407,25 +453,15 @@ class CatchPlanner:
             ok = (lr >= self.reachable.threshold_) & (lw >= self.reachable.wrist_threshold_) & (lg >= self.graspable.threshold_)
             cand = np.flatnonzero(ok)
             order = cand[np.argsort(-sel[cand], kind="stable")[:self.n_check]]
-            if self.compiled:  # the reference compares wrist centres: the queries' positions made theirs
-                from robots import _reachable_space_kernels as rkern
-
-                U = Z[order]
-                U[:, :3] = self._wrist(U)
-                j = rkern.first_within(U, np.arange(order.size), *self._ref)
-                hit = int(order[j]) if j >= 0 else -1
-            else:  # the numpy reference: scipy's k-d tree over the same metric
-                near = np.zeros(0, bool) if order.size == 0 else np.isfinite(reference_distances(
-                    Z[order], self.reachable.reference_, self.reachable.reference_radius_, self._c))
-                hit = int(order[np.argmax(near)]) if near.any() else -1
+            # scipy's k-d tree over the reference's metric (wrist centres, scaled orientations)
+            near = np.zeros(0, bool) if order.size == 0 else np.isfinite(reference_distances(
+                Z[order], self.reachable.reference_, self.reachable.reference_radius_, self._c))
+            hit = int(order[np.argmax(near)]) if near.any() else -1
             ok[:] = False
             if hit >= 0:
                 pick, ok[hit] = hit, True
         k = int(idx[tim[pick]])
-        z = Z[pick]  # already a pose's features (projected)
-        pose = np.eye(4)
-        pose[:3, 0], pose[:3, 1], pose[:3, 3] = z[3:6], z[6:9], z[:3]
-        pose[:3, 2] = (z[4] * z[8] - z[5] * z[7], z[5] * z[6] - z[3] * z[8], z[3] * z[7] - z[4] * z[6])
+        pose = self._pose(Z[pick])  # already a pose's features (projected)
         if hand_pose is None:
             angle = float("nan")
         elif ang is not None:

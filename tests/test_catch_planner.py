@@ -294,3 +294,35 @@ def _object_pose(state):
     X = np.eye(4)
     X[:3, :3], X[:3, 3] = quat_to_matrix(state[None, 3:7])[0], state[:3]
     return X
+
+
+def test_object_frames_kernel_agrees_with_candidate_poses():
+    """robots._catch_planner_kernels.object_frames (the compiled plan's input stage) against
+    candidate_poses, on states and on poses; it reports the inputs candidate_poses refuses."""
+    from robots import _catch_planner_kernels as kern
+    from robots.catch_planner import candidate_poses
+
+    th = throws_toward("racket", 1, [-0.4, 0.0, 0.3], [-0.2, 0.3, 0.6], [-1.0, 0.0, 0.0], random_state=3)[0]
+    idx = np.linspace(40, len(th.t) - 1, 50).astype(int)
+    t, S = th.t[idx], th.state[idx]
+    P = np.tile(np.eye(4), (50, 1, 1))
+    P[:, :3, :3], P[:, :3, 3] = quat_to_matrix(S[:, 3:7]), S[:, :3]
+    for X in (S, P):
+        R, p, f = np.empty((50, 3, 3)), np.empty((50, 3)), np.empty(50, bool)
+        assert kern.object_frames(t, np.ascontiguousarray(X), 0.3, 0.2, R, p, f) == 0
+        t0, R0, p0, f0 = candidate_poses(t, X, 0.3, 0.2)
+        np.testing.assert_allclose(R, R0, atol=1e-12)
+        np.testing.assert_allclose(p, p0, atol=1e-12)
+        np.testing.assert_array_equal(f, f0)
+    bad_t = t.copy()
+    bad_t[5] = bad_t[4]
+    S_nan, S_long = S.copy(), S.copy()
+    S_nan[3, 0] = np.nan
+    S_long[7, 3:7] *= 1.01
+    P_skew = P.copy()
+    P_skew[2, 0, 1] += 1e-3
+    for tt, X in ((bad_t, S), (t, S_nan), (t, S_long), (t, P_skew)):
+        R, p, f = np.empty((50, 3, 3)), np.empty((50, 3)), np.empty(50, bool)
+        assert kern.object_frames(tt, X, 0.3, 0.2, R, p, f) == 1
+        with pytest.raises(ValueError):
+            candidate_poses(tt, X, 0.3, 0.2)
