@@ -32,10 +32,13 @@ from numba import njit
 from robots._reachable_space_kernels import first_within
 
 _OPTS = dict(cache=True, nogil=True, fastmath=False)
+# the mixtures' terms: finite inputs (checked) and finite terms, so the loops over the components
+# may reorder the max and contract products into fused multiply-adds (both vectorise then)
+_OPTS_TERMS = dict(cache=True, nogil=True, fastmath={"nnan", "ninf", "contract"})
 _CUT = -50.0  # log-terms this far below the largest are not exponentiated
 
 
-@njit(**_OPTS)
+@njit(**_OPTS_TERMS)
 def _terms3(z, means_t, tri, log_c, out):
     """out[k] = log π_k N(z; μ_k, Σ_k), k < K, for a 3-D mixture; returns max_k out[k]."""
     K = means_t.shape[1]
@@ -55,7 +58,7 @@ def _terms3(z, means_t, tri, log_c, out):
     return best
 
 
-@njit(**_OPTS)
+@njit(**_OPTS_TERMS)
 def _terms9(z, means_t, tri, log_c, out):
     """:func:`_terms3` for a 9-D mixture: u = L⁻¹ (z − μ_k) row by row, written out (45 products) so
     that the loop over the components is one straight block the compiler vectorises."""
@@ -277,6 +280,34 @@ def _project(z, out):
 
 
 @njit(**_OPTS)
+def _solve_spd(H, h):
+    """h <- H⁻¹ h for a symmetric positive definite H (9, 9) (a sum of precisions), by Cholesky in
+    place (H's lower triangle is overwritten): no allocation, unlike np.linalg.solve."""
+    n = H.shape[0]
+    for j in range(n):
+        d = H[j, j]
+        for k in range(j):
+            d -= H[j, k] * H[j, k]
+        d = math.sqrt(d)
+        H[j, j] = d
+        for i in range(j + 1, n):
+            v = H[i, j]
+            for k in range(j):
+                v -= H[i, k] * H[j, k]
+            H[i, j] = v / d
+    for i in range(n):  # L y = h
+        v = h[i]
+        for k in range(i):
+            v -= H[i, k] * h[k]
+        h[i] = v / H[i, i]
+    for i in range(n - 1, -1, -1):  # Lᵀ x = y
+        v = h[i]
+        for k in range(i + 1, n):
+            v -= H[k, i] * h[k]
+        h[i] = v / H[i, i]
+
+
+@njit(**_OPTS)
 def _terms(zz, Rm, pm, c, r_means, r_tri, r_logc, w_means, w_tri, w_logc, g_means, g_tri, g_logc,
            rbuf, wbuf, gbuf, wpt, zo):
     """(log p_R, log p_W, log p_G) of the projected features zz (12,) at the object frame (Rm, pm)."""
@@ -390,8 +421,8 @@ def refine(Z, R, p, c, r_means, r_tri, r_logc, r_prec, r_pm, w_means, w_tri, w_l
                     for a in range(3):
                         acc += Rm[i, a] * gs[3 * bi + a]
                     h[3 * bi + i] += acc
-            zn = np.linalg.solve(H, h)
-            _project(zn, z)
+            _solve_spd(H, h)
+            _project(h, z)
         t0 = _terms(z0, Rm, pm, c, r_means, r_tri, r_logc, w_means, w_tri, w_logc, g_means, g_tri, g_logc,
                     rbuf, wbuf, gbuf, wpt, zo)
         t1 = _terms(z, Rm, pm, c, r_means, r_tri, r_logc, w_means, w_tri, w_logc, g_means, g_tri, g_logc,
