@@ -2,16 +2,23 @@
 
 The numpy reference they are tested against is ``CatchPlanner(..., compiled=False)``
 (:meth:`robots.catch_planner.CatchPlanner.plan` with its ``_refine``): read that first. These
-kernels compute the same two stages with loops over scalars, so that a plan costs a few
-numpy-call overheads instead of a few hundred:
+kernels compute the same stages with loops over scalars, and :func:`plan` runs all of them in
+one call, so that a plan costs one call's overhead instead of a few hundred numpy calls':
 
+* :func:`object_frames`: :func:`robots.catch_planner.candidate_poses`'s input checks and
+  object frames (rotations from quaternions) for a time to reach given as a number;
 * :func:`seed_stage`: the graspable means carried to the world at every candidate time, their
   wrist-centre term (+ the precomputed graspable term, − the turn penalty), the ``n_times`` best
   times by it (ranked by the largest wrist-component term, without exponentials), the 9-D reachable term of the ``n_seeds`` best seeds of each kept time, the best
   seed per kept time;
 * :func:`refine`: the fixed-point (mean-shift) steps of the product of the three mixtures, each
   projected back onto poses, and the final three log densities (the seed kept where the steps
-  did not improve it).
+  did not improve it);
+* :func:`plan`: both, the pick of the catch and the check of the best candidates against the
+  reference babbling (:func:`robots._reachable_space_kernels.first_within`).
+
+The module runs past 500 lines because the 9-D mixture term is written out (the vectorised
+loop) and the whole plan, input stage included, is one compiled call beside its parts.
 
 A mixture (over d = 3 or 9 features) is passed in a transposed layout, the component index
 last (the innermost loops run over components, written out for d = 3 and 9 so that the

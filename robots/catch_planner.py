@@ -35,8 +35,9 @@ optimiser:
    the catch, and without one the object is not catchable. No IK either: the babbling is the
    reachable set.
 
-Both stages run in compiled kernels (:mod:`robots._catch_planner_kernels`, loops over scalars:
-a plan costs a few numpy calls instead of a few hundred); ``compiled=False`` runs the numpy
+All stages, with the input checks of :func:`candidate_poses` and the pick of the catch, run in
+one compiled call (:func:`robots._catch_planner_kernels.plan`, loops over scalars: a plan costs
+one call's overhead instead of a few hundred numpy calls'); ``compiled=False`` runs the numpy
 reference written here, which the tests compare them with.
 
 The best refined pose is the catch; the object is **catchable** when that pose passes the
