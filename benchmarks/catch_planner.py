@@ -77,6 +77,12 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: interior and off the teacher's grasp region (racket: 93% in the region, 91% reached by the IK)
 #: where the reference check does not follow; a smaller radius instead (the 91.5% quantile)
 #: with n_iter 1-2: ik_success 0.916-0.939 on the racket, recall 0.854-0.875.
+#: Sharper reference checks measured on the same held-out throws (200 per object, the iCub), none
+#: kept: the k-th nearest babbled pose within the held-out quantile of k-th distances (k 4 or 8 at
+#: 97.5%: precision >= 0.990, ik_success >= 0.973, recall 0.719-0.951; k 2 or 4 at 99.5%: recall
+#: >= 0.850, ik_success 0.894-0.994) and the candidate nearest its babbled pose instead of the best
+#: by score (radius 1.0x: recall >= 0.866, ik_success 0.946-0.994; 1.2x: recall >= 0.901,
+#: ik_success 0.920-0.969) trace the same recall / ik_success trade as the radius does.
 ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "n_times": 12, "n_check": 64, "n_iter": 0},
                   "kuka_lwr4": {"keep_reach": 0.8, "reference": 0, "n_times": 12, "n_check": 16, "n_iter": 2}}
 #: Gaussians of each object's graspable space: the ball's grasps (approach on the sphere, any
