@@ -14,7 +14,8 @@ sensor noise): ``ballistic`` (gravity-only flight prediction), ``ik_planner`` (t
 search instead of the GMM planner), ``untimed`` (the plain DS, no timing) and ``uncoupled``
 (fingers closing on a timer). Timing, one BLAS thread: per sensor frame the tracker +
 prediction + planner; per control step the DS and finger update plus one damped-least-squares
-IK step (:func:`robots.ik.dls_velocity`, the controller's computation) measured apart; the real
+IK step (:func:`robots.ik.dls_velocity`, the controller's computation) measured apart, once per
+robot/object (in the job of its first throw); the real
 time factor of the 1 kHz Drake simulation (simulated / wall seconds). ``--seed S`` fits the
 models with ``random_state=S`` and draws the throws with ``S + 1`` (the settings were tuned on
 seed 0: another seed is a held-out check).
@@ -94,7 +95,8 @@ def throw_job(key, i, n_throws, ablations, quick, seed):
             "held": None if held is None else bool(held.held),
             "penetration": None if held is None else float(held.penetration),
             "sensor_frame_s": o.sensor_frame_s, "control_step_s": o.control_step_s,
-            "real_time_factor": float(o.real_time_factor), "ik_step_ms": control_step_ms(system)}
+            "real_time_factor": float(o.real_time_factor),
+            "ik_step_ms": control_step_ms(system) if i == 0 else None}   # timed once per robot/object
 
 
 def summarize(key, rows, n_throws, ablations):
@@ -127,7 +129,7 @@ def summarize(key, rows, n_throws, ablations):
     step = np.concatenate([r["control_step_s"] for r in rows if len(r["control_step_s"])])
     timing = {"sensor_frame_ms": 1e3 * float(np.median(frame)),
               "ds_step_ms": 1e3 * float(np.median(step)),
-              "ik_step_ms": float(np.median([r["ik_step_ms"] for r in rows])),
+              "ik_step_ms": float(np.median([r["ik_step_ms"] for r in rows if r["ik_step_ms"] is not None])),
               "realtime_factor": float(np.median([r["real_time_factor"] for r in rows]))}
     timing["control_step_ms"] = timing["ds_step_ms"] + timing["ik_step_ms"]
     print(f"  timing: sensor frame {timing['sensor_frame_ms']:.2f} ms, control step {timing['control_step_ms']:.3f} ms "

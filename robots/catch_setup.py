@@ -30,8 +30,12 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
 
     The reachable space (motor babbling of the arm, with the torso for the iCub), the object's
     graspable space and the planner (:mod:`robots.workspace`, :mod:`robots.catch_planner`); the
-    learned (GMR) and ballistic flight models from mocap throws (:func:`robots.throws.make_dataset`);
-    the coupled DS from simulated human reach-and-grasp demonstrations
+    learned (ESN) and ballistic flight models from mocap throws (:func:`robots.throws.make_dataset`:
+    80 throws in quick mode, 160 otherwise; with 20 in quick mode the learned model fitted with
+    ``random_state`` 1 or 2 predicted the bottle's position at 0.75 s from the frame at 0.2 s 18–19 cm
+    off (median over 15 held-out throws; up to 1.5 m), 4–5 cm with 80 or 160 — the prediction, not the
+    arm, was what failed most catches: on the LWR with the bottle, 30 throws, seed 1, 8/24 → 16/24
+    catchable throws caught, seed 0 21/24 → 22/24); the coupled DS from simulated human reach-and-grasp demonstrations
     (:func:`ds.cds.reach_grasp_demonstrations`); the hand of :mod:`robots.hand`.
 
     Parameters
@@ -73,7 +77,7 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     grasp = GraspableSpace(obj, n_components=12, n_demos=1500 if quick else 3000, keep=0.95,
                            random_state=random_state).fit()
     planner = CatchPlanner(reach, grasp)
-    _, meas = make_dataset(obj, 20 if quick else 40, sensor=MocapSensor(rate=100.0), random_state=random_state)
+    _, meas = make_dataset(obj, 80 if quick else 160, sensor=MocapSensor(rate=100.0), random_state=random_state)
     flight = {"learned": FlightDynamics("esn", random_state=random_state).fit(meas),
               "ballistic": FlightDynamics("ballistic").fit(meas)}
     H, F = reach_grasp_demonstrations(8, random_state=random_state)
@@ -101,7 +105,8 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
 
     ``n_throws`` sample throws at the aim box (:func:`robots.throws.throws_toward`, their own
     seed, never the benchmark's), planned on their true flights (``now`` = 0.1 s); each catchable
-    one gives a catch pose, and its equivalent grasps (:meth:`CatchingSystem.choose_grasp`) are
+    one gives a catch pose, and its equivalent grasps (:meth:`CatchingSystem.choose_grasp`, with the
+    object's velocity at the catch: the palm facing it, as the loop chooses) are
     re-chosen for the current mean orientation ``n_iter`` times (the chordal mean: the rotation
     nearest to the sum of the catch rotations, by SVD). The posture is the damped-least-squares IK
     of that pose farthest from the joint limits (the least margin, as a fraction of each range, of the
@@ -139,13 +144,13 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
         plan = system.planner.plan(th.t[k], th.state[k], now=0.1, time_to_reach=s.time_to_reach)
         if plan.catchable:
             O = object_poses(th)[k[plan.index]]
-            catches.append((O, np.linalg.solve(O, plan.hand_pose)))
+            catches.append((O, np.linalg.solve(O, plan.hand_pose), th.state[k[plan.index], 7:10]))
     home = robot.home.copy()
     if not catches:
         return home
     R = robot.fk(home)[:3, :3]
     for _ in range(n_iter):
-        W = np.array([O @ system.choose_grasp(G, O, R) for O, G in catches])
+        W = np.array([O @ system.choose_grasp(G, O, R, velocity=v) for O, G, v in catches])
         U, _, Vt = np.linalg.svd(W[:, :3, :3].sum(0))
         R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
     target = np.eye(4)

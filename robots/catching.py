@@ -42,7 +42,18 @@ replaced by its equivalent that the hand turns to least among those in the reach
 (:meth:`CatchingSystem.choose_grasp`), the best of its few best that the damped-least-squares IK
 reaches from the rest posture (:meth:`CatchingSystem.feasible`; the density accepts some poses
 beyond the joint limits). The committed catch is carried along the improving
-prediction at exactly its time T (the predicted state interpolated at T).
+prediction at exactly its time T (the predicted state interpolated at T); when the carried pose
+leaves the reachable space the planner runs again over the whole remaining flight (before, only
+over the times up to T: a catch committed too early on the first, noisiest predictions could only
+move earlier, and the hand stayed 0.4–0.7 m short of a target out of reach). The equivalent grasps
+rotated about the object's axis are those that stay in the grasp region as tightly as the planned
+one (the tightest of 5 mm / 5°, 1 cm / 10°, 2 cm / 20° it passes; the bottles' round bodies keep
+every rotation — with a fixed 5 mm / 5°, a planned grasp 6 mm off kept none but itself). The start
+posture faces the palm to the incoming object as the loop's choice does
+(:func:`robots.catch_setup.ready_posture`). The LWR with the bottle, seed 1, 16 throws (15
+catchable): 3 caught before these changes, 4 with the re-plan over the whole flight, 6 with the start
+posture, 4 with the grasp rotations too; on 30 throws the grasp rotations took seed 0 18/24 → 21/24
+and seed 1 4/24 → 8/24 (with the flight model's 20 training throws of that time).
 
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
 closure reaches ``close_at`` = min(``close_level``, the blocking closure of the object's width
@@ -514,16 +525,20 @@ class CatchingSystem:
             horizon = duration - t
             if horizon <= s.time_to_reach:
                 return
-            if st["plan"] is not None:   # committed: the prediction only up to the catch
-                horizon = min(horizon, st["T"] - t + 1.5 * s.pred_dt)
-            times, S = tracker.predict(horizon, s.pred_dt)
-            times, S = times.copy(), S.copy()
-            S = S[1:]
-            times = times[1:]
-            if len(times) > s.n_candidates:
-                idx = np.linspace(0, len(times) - 1, s.n_candidates).round().astype(int)
-                times, S = times[idx], S[idx]
-            S[:, 3:7] /= np.linalg.norm(S[:, 3:7], axis=1, keepdims=True)
+
+            def predicted(h):
+                """The predicted flight over the next h s: at most n_candidates states after now."""
+                times, S = tracker.predict(h, s.pred_dt)
+                times, S = times[1:].copy(), S[1:].copy()
+                if len(times) > s.n_candidates:
+                    idx = np.linspace(0, len(times) - 1, s.n_candidates).round().astype(int)
+                    times, S = times[idx], S[idx]
+                S[:, 3:7] /= np.linalg.norm(S[:, 3:7], axis=1, keepdims=True)
+                return times, S
+
+            # committed: the prediction only up to the catch, to carry it; the whole flight to re-plan
+            short = st["plan"] is not None and st["T"] - t + 1.5 * s.pred_dt < horizon
+            times, S = predicted(st["T"] - t + 1.5 * s.pred_dt if short else horizon)
             R_hand = st["X_log"][-1][:3, :3] if st["X_log"] else rest_pose[:3, :3]
             carried = None
             if st["plan"] is not None:
@@ -546,6 +561,10 @@ class CatchingSystem:
                         st["frame_s"].append(time.perf_counter() - t0)
                         return
                     carried = (pose, T, x_T[7:10])
+                if short:
+                    # the carried catch left the reachable space: re-plan over the whole remaining flight,
+                    # later times included (the first, noisiest predictions may have committed too early)
+                    times, S = predicted(horizon)
             # the candidate times the hand can turn to in time (over the equivalent grasps)
             if s.turn_rate > 0:
                 ok = self.least_turn(R_hand, S[:, 3:7]) <= s.turn_rate * (times - t)
@@ -788,7 +807,15 @@ class CatchingSystem:
         Rz[:, 1, 0], Rz[:, 0, 1] = np.sin(a), -np.sin(a)
         Rz[:, 2, 2] = Rz[:, 3, 3] = 1.0
         G = Rz @ grasp
-        ok = in_grasp_region(self.obj, G, tol_pos=0.005, tol_rot=np.deg2rad(5.0)) | (np.abs(a) < 1e-12)
+        # the rotations that keep the pose in the grasp region as tightly as the planned grasp itself is
+        # (the tightest of 5 mm / 5°, 1 cm / 10°, 2 cm / 20° it passes): all of them for the bottles' bodies,
+        # whose region is round; with a fixed 5 mm / 5° a planned grasp 6 mm off kept none but itself
+        ok = np.abs(a) < 1e-12
+        for tol_pos, tol_deg in ((0.005, 5.0), (0.01, 10.0), (0.02, 20.0)):
+            inside = in_grasp_region(self.obj, G, tol_pos=tol_pos, tol_rot=np.deg2rad(tol_deg))
+            if inside[ok].all():
+                ok = ok | inside
+                break
         G = np.concatenate([F @ G[ok] for F in self.symmetries])   # and their images under the symmetries
         ok = np.ones(len(G), dtype=bool)
         W = object_pose @ G[ok]

@@ -58,10 +58,9 @@ from probmp.validation import check_array, check_positive
 __all__ = ["SimResult", "simulate", "linear_ds", "build_diagram", "add_inverse_dynamics"]
 
 
-def _limit_and_integrate_reference(qdot, inv_vlim, lower, upper, dt, q_d):
-    """Numpy reference of :func:`robots._sim_kernels.limit_and_integrate`: the new ``(q_d, q̇_d)`` (n,) each."""
-    ratio = np.max(np.abs(qdot) * inv_vlim)
-    q_new = np.clip(q_d + dt * (qdot / ratio if ratio > 1.0 else qdot), lower, upper)
+def _integrate_and_clip_reference(qdot, lower, upper, dt, q_d):
+    """Numpy reference of :func:`robots._sim_kernels.integrate_and_clip`: the new ``(q_d, q̇_d)`` (n,) each."""
+    q_new = np.clip(q_d + dt * qdot, lower, upper)
     return q_new, (q_new - q_d) / dt
 
 
@@ -71,16 +70,16 @@ def _joint_reference_step_reference(J6, w, vx, vy, vz, orientation, lambda_max, 
     ``xv = [q_d, q̇_d]`` (2 n,) in place, as separate calls — the task and null-space vectors in
     numpy, the compiled joint-limit-aware damped step (:func:`robots._chain_kernels.limit_aware_velocity`,
     whose numpy reference is :func:`robots.ik_reference.limit_aware_velocity_reference`) and
-    :func:`robots._sim_kernels.limit_and_integrate` (whose numpy reference is
-    :func:`_limit_and_integrate_reference`)."""
+    :func:`robots._sim_kernels.integrate_and_clip` (whose numpy reference is
+    :func:`_integrate_and_clip_reference`)."""
     from robots._chain_kernels import limit_aware_velocity
-    from robots._sim_kernels import limit_and_integrate
+    from robots._sim_kernels import integrate_and_clip
 
     e = np.concatenate([w, [vx, vy, vz]]) if orientation else np.array((vx, vy, vz))
     nv = null_gain * (posture - q) if use_nv else q
     qdot = limit_aware_velocity(J6, e, orientation, xv[:len(q)], lower, upper, dt, lambda_max, epsilon, nv, use_nv,
                                 inv_vlim, True)
-    limit_and_integrate(qdot, inv_vlim, lower, upper, dt, xv)
+    integrate_and_clip(qdot, lower, upper, dt, xv)
 
 logger = logging.getLogger(__name__)
 
@@ -248,7 +247,7 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
                 if not (w.__class__ is ndarray and w.dtype is float64 and w.shape == (3,)):
                     w = asarray(w, float).reshape(3)
             # the task vector, the null-space vector null_gain (posture − q), the joint-limit-aware damped
-            # step, the velocity limit by uniform scaling, q_d <- clip(q_d + dt q̇_d, limits) and q̇_d = Δq_d / dt, in place in the
+            # step scaled to the velocity limits, q_d <- clip(q_d + dt q̇_d, limits) and q̇_d = Δq_d / dt, in place in the
             # state's memory: one compiled call (robots._sim_kernels; its numpy reference
             # _joint_reference_step_reference gives the same numbers bit for bit)
             step(J6, w, x, y, z, not position_only, lambda_max, 0.05, null_gain, posture, q, use_null,

@@ -198,30 +198,32 @@ def test_unbound_controller_uses_the_robots_own_kinematics_with_the_same_result(
 
 
 def test_joint_reference_kernel_equals_its_numpy_reference():
-    """robots._sim_kernels.limit_and_integrate (in place on [q_d, q̇_d]) against the numpy reference
-    in robots.sim, bit for bit, with the velocity limit and the joint limits active and not."""
-    from robots._sim_kernels import limit_and_integrate
-    from robots.sim import _limit_and_integrate_reference
+    """robots._sim_kernels.integrate_and_clip (in place on [q_d, q̇_d]) against the numpy reference
+    in robots.sim, bit for bit, with the joint limits active and not; it does not scale the step (the
+    damped step arrives scaled to the velocity limits)."""
+    from robots._sim_kernels import integrate_and_clip
+    from robots.sim import _integrate_and_clip_reference
 
     rng = np.random.default_rng(5)
-    n_scaled = n_clipped = 0
+    n_clipped = n_fast = 0
     for _ in range(300):
         n = int(rng.integers(1, 21))
         lower, upper = -rng.uniform(0.5, 2.0, n), rng.uniform(0.5, 2.0, n)
         q_d = rng.uniform(lower, upper)
         on = rng.random(n) < 0.2
         q_d[on] = upper[on]   # some joints on a limit
-        inv_vlim = 1.0 / rng.uniform(0.5, 3.0, n)
         qdot = rng.normal(scale=rng.choice([0.5, 5.0, 500.0]), size=n)
         dt = float(rng.choice([1e-3, 0.05]))
         xv = np.concatenate([q_d, rng.normal(size=n)])
-        limit_and_integrate(qdot, inv_vlim, lower, upper, dt, xv)
-        q_ref, qd_ref = _limit_and_integrate_reference(qdot, inv_vlim, lower, upper, dt, q_d)
+        integrate_and_clip(qdot, lower, upper, dt, xv)
+        q_ref, qd_ref = _integrate_and_clip_reference(qdot, lower, upper, dt, q_d)
         np.testing.assert_array_equal(xv[:n], q_ref)
         np.testing.assert_array_equal(xv[n:], qd_ref)
-        n_scaled += np.max(np.abs(qdot) * inv_vlim) > 1.0
+        inside = (q_ref > lower) & (q_ref < upper)
+        np.testing.assert_allclose(xv[n:][inside], qdot[inside], rtol=1e-6, atol=1e-9)   # not rescaled
+        n_fast += np.any(np.abs(qdot[inside]) > 3.0)
         n_clipped += np.any((q_ref == lower) | (q_ref == upper))
-    assert 50 < n_scaled < 250 and n_clipped > 50, (n_scaled, n_clipped)
+    assert n_fast > 50 and n_clipped > 50, (n_fast, n_clipped)
 
 
 def test_joint_reference_step_kernel_equals_its_reference():
