@@ -132,7 +132,12 @@ class CatchSettings:
     turn_rate : float
         The hand's feasible turning speed [rad/s] for the catch selection: candidate times whose
         least rotation from the current hand (over the equivalent grasps) exceeds ``turn_rate``
-        times the time left are not handed to the planner (0: every time is handed over).
+        times the time left are not handed to the planner (0: every time is handed over). 4 (was 2):
+        the iCub's joints turn the hand faster (with 2, on catchable hammer throws of seed 0 the planner
+        said "not catchable" at most frames, 57 of 58 on one; how many of those the filter caused was
+        not counted); catchable throws caught (30 throws, seeds 0 + 1) iCub
+        hammer 16/28 with 2, 19/28 with 4, 19/28 with 0; the LWR with the bottle 38/48 with 2, 37/48
+        with 4 (the flight model of 80 throws).
     match_speed, match_max, match_time : float
         The hand passes the catch point moving along with the object: ``match_speed`` × its speed,
         at most ``match_max`` [m/s], reached over the last ``match_time`` [s]
@@ -200,7 +205,7 @@ class CatchSettings:
     freeze_before: float = 0.06
     close_level: float = 0.6
     coupling_speed: float = 1.0
-    turn_rate: float = 2.0
+    turn_rate: float = 4.0
     match_speed: float = 0.0
     tau_min: float = 0.15
     match_max: float = 1.5
