@@ -66,7 +66,7 @@ import numpy as np
 from probmp.validation import check_array, check_float, check_positive
 from robots.hand import OBJECT_WIDTH, Hand
 
-__all__ = ["HoldSettings", "HOLD_FINGERS", "ArmImpedance", "HoldResult", "finger_angle", "grasp_holds",
+__all__ = ["HoldSettings", "HOLD_FINGERS", "ArmImpedance", "HoldResult", "finger_angle", "grasp_holds", "palm_box",
            "grasp_geometry", "catch_holds"]
 
 
@@ -375,7 +375,8 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
     inst = plant.AddModelInstance("hand")   # gravity off: the arm's controller compensates the hand's weight
 
     # the palm: its face 3 mm behind the object's surface at the grasp distance
-    z_face = g - r - 0.003
+    (palm_x, palm_y, palm_z), z_centre = palm_box(obj, hand, g)
+    z_face = z_centre + 0.5 * palm_z
     half_open = 0.5 * hand.aperture_open
     if arm is None:
         palm = plant.AddRigidBody("palm", inst, SpatialInertia.SolidBoxWithMass(0.1, lay.palm_length, 2.0 * half_open,
@@ -391,8 +392,8 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
             chain.append(plant.AddJoint(kind(f"arm_{i}", parent, child.body_frame(), axis)))
             parent = child.body_frame() if i != 2 else plant.AddFrame(FixedOffsetFrame(
                 "hand_release", child.body_frame(), RigidTransform(RotationMatrix(H[:3, :3]), np.zeros(3))))
-    plant.RegisterCollisionGeometry(palm, RigidTransform([0.0, 0.0, z_face - 0.01]),
-                                    Box(lay.palm_length, 2.0 * half_open + 2.0 * lay.radius, 0.02), "palm", props)
+    plant.RegisterCollisionGeometry(palm, RigidTransform([0.0, 0.0, z_centre]), Box(palm_x, palm_y, palm_z), "palm",
+                                    props)
 
     # the fingers: capsules hinged on the palm's long edges, closing about ±x towards the axis
     m_f, L = 0.02, hand.finger_length
@@ -502,6 +503,20 @@ def grasp_holds(obj: str, hand: Hand, hand_pose, object_state, closure, grasp_di
     hold = times >= close_after - 1e-9
     held = bool(np.all(gaps[hold] <= hand.finger_length) and speeds[-1] < 0.1)
     return HoldResult(held, times, gaps, speeds, float(depth), shift, approach)
+
+
+def palm_box(obj: str, hand: Hand, grasp_distance: float) -> tuple:
+    """The palm of the contact check: a box in the hand frame, its face 3 mm behind the object's
+    surface at the grasp distance (the object's axis ``grasp_distance`` along the hand's z).
+
+    Returns
+    -------
+    ((float, float, float), float)
+        The box's sizes along the hand's x, y, z and its centre's z [m].
+    """
+    lay = HOLD_FINGERS[hand.name]
+    z_face = check_positive(grasp_distance, "grasp_distance") - 0.5 * OBJECT_WIDTH[obj] - 0.003
+    return (lay.palm_length, hand.aperture_open + 2.0 * lay.radius, 0.02), z_face - 0.01
 
 
 def grasp_geometry(obj: str, n: int = 400) -> tuple:

@@ -63,11 +63,12 @@ aperture equals its width, so the fingers are on it at that closure and cannot c
 The catch succeeds when, at that step, the hand pose in the object's (true) frame lies in the
 object's grasp region (:func:`robots.workspace.in_grasp_region` with 2 cm and 20°: the object's
 grasp segment within 2 cm of the palm's grasp point, the hand within 20° of a demonstrated grasp
-orientation), in the object's frame or, with ``symmetric``, in one of its symmetric images
+orientation) and the object has not come through the palm before, in the object's frame or, with ``symmetric``, in one of its symmetric images
 (:func:`object_symmetries`: the bottles' body grasped upside down). A failure gets one cause, checked in this order: ``tracking_lost`` (the tracker
 never had an estimate), ``not_catchable`` (the planner never found a catch), ``late`` (the
 object was in the grasp volume before the fingers closed, or they never closed),
-``fingers_hit`` (the fingers closed on the object among them — the region with
+``fingers_hit`` (the object came through the palm before the fingers closed —
+:meth:`CatchingSystem.palm_crossings` — or the fingers closed on it among them — the region with
 ``finger_length`` and 45° — but out of the grasp volume), ``posture_limits`` (the catch posture was not reached at
 T — more than 2 cm or 20° from the planned hand pose: too far from the start for the time left,
 or beyond the joint limits), ``torque_limit`` (the inverse dynamics asked for more
@@ -878,6 +879,42 @@ class CatchingSystem:
             among |= in_grasp_region(self.obj, r, tol_pos=self.hand.finger_length, tol_rot=np.deg2rad(45.0))
         return inside, among
 
+    def palm_crossings(self, throw: Throw, t, X) -> np.ndarray:
+        """Per control step: whether the object's grasp segment went through the palm since the step before.
+
+        The palm is the contact check's box (:func:`robots.catch_hold.palm_box`, in the hand frame);
+        a crossing is a point of the segment (9 points; the ball's centre) passing its mid-plane
+        between two steps within its footprint widened by the object's radius — the object came
+        through the hand, which a real palm stops. (A lateral pass through the fingers is not judged.)
+
+        Parameters
+        ----------
+        throw : Throw
+        t : ndarray (n,)
+        X : ndarray (n, 4, 4)
+            The hand poses at the times t.
+
+        Returns
+        -------
+        ndarray (n,) of bool
+            False at the first step.
+        """
+        from robots.catch_hold import grasp_geometry, palm_box
+
+        dist, (lo, hi) = grasp_geometry(self.obj)
+        (sx, sy, _), z_mid = palm_box(self.obj, self.hand, dist)
+        r = 0.5 * OBJECT_WIDTH[self.obj]
+        z = np.zeros(1) if self.obj == "ball" else np.linspace(lo, hi, 9)
+        k = np.clip(np.round(np.asarray(t) / self.settings.dt).astype(int), 0, len(throw.t) - 1)
+        rel = np.linalg.solve(X, object_poses(throw)[k])                           # object in the hand frame
+        p = rel[:, None, :3, 2] * z[None, :, None] + rel[:, None, :3, 3]           # (n, m, 3)
+        h = p[..., 2] - z_mid
+        crossed = h[:-1] * h[1:] < 0.0
+        f = np.where(crossed, h[:-1] / np.where(crossed, h[:-1] - h[1:], 1.0), 0.0)[..., None]
+        at = p[:-1, :, :2] + f * (p[1:, :, :2] - p[:-1, :, :2])
+        within = (np.abs(at[..., 0]) <= 0.5 * sx + r) & (np.abs(at[..., 1]) <= 0.5 * sy + r)
+        return np.concatenate([[False], np.any(crossed & within, axis=1)])
+
     def _judge(self, throw, t, X, c, res, st) -> CatchOutcome:
         n = min(len(t), len(X), len(c))
         t, X, c = t[:n], X[:n], c[:n]
@@ -893,7 +930,8 @@ class CatchingSystem:
             rot_err = float(np.linalg.norm(rotation_error(st["plan"][:3, :3], X[kT, :3, :3])))
         base = dict(close_time=float(t[k_close]) if k_close >= 0 else math.nan, plan_time=float(T),
                     n_plans=st["n_plans"], position_error=pos_err, t=t, X=X, closure=c, q=res.q[:n])
-        if k_close >= 0 and inside[k_close] and st["plan"] is not None and not st["safe"]:
+        through_palm = self.palm_crossings(throw, t, X)[:k_close + 1 if k_close >= 0 else n].any()
+        if k_close >= 0 and inside[k_close] and not through_palm and st["plan"] is not None and not st["safe"]:
             return CatchOutcome(True, None, **base)
         # failure causes, in order
         was_inside = inside[:k_close].any() if k_close >= 0 else inside.any()
@@ -901,6 +939,8 @@ class CatchingSystem:
             cause = "tracking_lost"
         elif st["plan"] is None or st["safe"]:
             cause = "not_catchable"
+        elif through_palm:
+            cause = "fingers_hit"
         elif was_inside:
             cause = "late"
         elif k_close >= 0 and among[k_close]:

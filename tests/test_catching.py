@@ -74,6 +74,32 @@ def test_grasp_state_on_true_poses(icub):
     assert not system.grasp_state(throw, throw.t, X)[0].any()
 
 
+def test_palm_crossings_see_an_object_coming_through_the_palm(icub):
+    """The hand at the demonstrated grasp of the flying hammer, shifted along its approach axis
+    over the flight: moving the hand so that the object arrives from behind the palm is a
+    crossing; arriving through the opening (from in front) or passing beside the palm is not."""
+    from robots.workspace import grasp_demonstrations
+
+    system = icub[0]
+    throw = simulate_throws("hammer", 1, duration=0.2, rate=1000.0, random_state=1)[0]
+    O = object_poses(throw)
+    G = grasp_demonstrations("hammer", 1, random_state=0)[0]
+    s = np.linspace(-0.15, 0.0, len(throw.t))          # the hand's offset along its own z, to the grasp
+
+    def hand_path(sign, lateral=0.0):
+        shift = np.eye(4)[None].repeat(len(s), axis=0)
+        shift[:, 2, 3] = sign * s
+        shift[:, 1, 3] = lateral
+        return O @ G @ shift
+
+    # the object at +z ≈ 3.5 cm in the hand; the hand moved by −0.15 → 0 along its z puts the object
+    # at 18.5 → 3.5 cm (in front: through the opening); +0.15 → 0 at −11.5 → 3.5 cm (through the palm)
+    assert not system.palm_crossings(throw, throw.t, hand_path(+1.0)).any()
+    hits = system.palm_crossings(throw, throw.t, hand_path(-1.0))
+    assert hits.sum() >= 1 and not hits[0]
+    assert not system.palm_crossings(throw, throw.t, hand_path(-1.0, lateral=0.3)).any()
+
+
 def test_bad_input(icub):
     system = icub[0]
     with pytest.raises(TypeError, match="throw"):
