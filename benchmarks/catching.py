@@ -27,7 +27,8 @@ the timings of a parallel run share the machine with the other workers.
 ``hold_rate`` (the contact-simulation check of issue 17): the fraction of the full system's
 successful catches whose grasp holds 0.5 s in Drake's contact simulation
 (:func:`robots.catch_hold.catch_holds`: the object a free body released at its tracked state
-at the last sensor frame at least 10 ms before the fingers closed, the hand fixed at its pose then; null when no throw was caught).
+at the last sensor frame at least 50 ms before the fingers closed, the hand compliant on the arm's
+impedance following its recorded motion; null when no throw was caught).
 """
 
 from __future__ import annotations
