@@ -514,6 +514,10 @@ def palm_box(obj: str, hand: Hand, grasp_distance: float) -> tuple:
     ((float, float, float), float)
         The box's sizes along the hand's x, y, z and its centre's z [m].
     """
+    if obj not in OBJECT_WIDTH:
+        raise ValueError(f"obj must be one of {sorted(OBJECT_WIDTH)}, got {obj!r}")
+    if not isinstance(hand, Hand) or hand.name not in HOLD_FINGERS:
+        raise TypeError(f"hand must be a robots.hand.Hand of {sorted(HOLD_FINGERS)}, got {hand!r}")
     lay = HOLD_FINGERS[hand.name]
     z_face = check_positive(grasp_distance, "grasp_distance") - 0.5 * OBJECT_WIDTH[obj] - 0.003
     return (lay.palm_length, hand.aperture_open + 2.0 * lay.radius, 0.02), z_face - 0.01

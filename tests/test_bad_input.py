@@ -1082,6 +1082,9 @@ CASES.update({  # robots.catch_hold: the contact check of a catch (issue 17)
                                         o=strings().map(lambda s: "zz" + s))],
     "robots.catch_hold.finger_angle": [C("aperture", lambda a: robots.catch_hold.finger_angle(a, 0.06, 0.02, 0.007), a=nonfinite(3))],
     "robots.catch_hold.grasp_geometry": [C("obj", lambda o: robots.catch_hold.grasp_geometry(o), o=strings().map(lambda s: "zz" + s))],
+    "robots.catch_hold.palm_box": [
+        C("obj", lambda o: robots.catch_hold.palm_box(o, robots.hand.HANDS["icub"], 0.035), o=strings().map(lambda s: "zz" + s)),
+        C("grasp_distance", lambda g: robots.catch_hold.palm_box("hammer", robots.hand.HANDS["icub"], g), g=bad_positive())],
     "robots.catch_hold.catch_holds": [C("outcome", lambda o: robots.catch_hold.catch_holds(None, o), o=not_callable())],
     "robots.catch_hold.ArmImpedance": [C("mass", lambda v: robots.catch_hold.ArmImpedance(v, 0.01, 100.0, 20.0, (1.0,) * 3, (1.0,) * 3),
                                          v=bad_positive())],
