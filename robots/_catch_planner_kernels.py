@@ -551,11 +551,14 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
                            use_turn, w_move)
     # the best refined pose, by total − motion penalty, among those that pass the gates (any if none does)
     pick, best, pick_ok = 0, -np.inf, False
+    sel_refined = np.empty(m)
+    ok_refined = np.empty(m, np.bool_)
     for i in range(m):
         s = lr[i] + lw[i] + lg[i]
         if use_turn:
             s -= _motion(hand, w_turn, w_move, Z[i])
         ok = _gates(lr[i], lw[i], lg[i], thr)
+        sel_refined[i], ok_refined[i] = s, ok
         if (ok and not pick_ok) or (ok == pick_ok and s > best):
             pick, best, pick_ok = i, s, ok
     zp = Z[pick]
@@ -567,11 +570,7 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
         n_all = m + nk * k
         sel = np.empty(n_all)
         for i in range(m):
-            sel[i] = lr[i] + lw[i] + lg[i]
-            if use_turn:
-                sel[i] -= _motion(hand, w_turn, w_move, Z[i])
-            if not _gates(lr[i], lw[i], lg[i], thr):
-                sel[i] = np.nan
+            sel[i] = sel_refined[i] if ok_refined[i] else np.nan
         for ii in range(nk):
             for j in range(k):
                 q = m + ii * k + j

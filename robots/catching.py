@@ -865,10 +865,14 @@ class CatchingSystem:
         raise ValueError("the fingers of this coupled DS never reach close_level with the hand on target")
 
     # ------------------------------------------------------------ judging
+    def _object_frames(self, throw: Throw, t) -> np.ndarray:
+        """The object's true frames (n, 4, 4) at the loop's times t (n,) (the throw's nearest samples)."""
+        k = np.clip(np.round(np.asarray(t) / self.settings.dt).astype(int), 0, len(throw.t) - 1)
+        return object_poses(throw)[k]
+
     def grasp_state(self, throw: Throw, t, X):
         """Per control step: (in the grasp volume, among the fingers) of the hand poses X (n, 4, 4) at times t."""
-        k = np.clip(np.round(np.asarray(t) / self.settings.dt).astype(int), 0, len(throw.t) - 1)
-        O = object_poses(throw)[k]
+        O = self._object_frames(throw, t)
         rel = np.linalg.solve(O, X)  # hand in the object frame
         rel[:, 3] = [0, 0, 0, 1]
         inside = np.zeros(len(rel), dtype=bool)
@@ -905,8 +909,7 @@ class CatchingSystem:
         (sx, sy, _), z_mid = palm_box(self.obj, self.hand, dist)
         r = 0.5 * OBJECT_WIDTH[self.obj]
         z = np.zeros(1) if self.obj == "ball" else np.linspace(lo, hi, 9)
-        k = np.clip(np.round(np.asarray(t) / self.settings.dt).astype(int), 0, len(throw.t) - 1)
-        rel = np.linalg.solve(X, object_poses(throw)[k])                           # object in the hand frame
+        rel = np.linalg.solve(X, self._object_frames(throw, t))                    # object in the hand frame
         p = rel[:, None, :3, 2] * z[None, :, None] + rel[:, None, :3, 3]           # (n, m, 3)
         h = p[..., 2] - z_mid
         crossed = h[:-1] * h[1:] < 0.0
