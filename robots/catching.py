@@ -93,7 +93,7 @@ from ds.cds import CoupledDS
 from ds.flight import FlightDynamics, FlightTracker
 from ds.timed import TimedReach
 from probmp.rotations import quat_to_matrix
-from probmp.validation import check_float, check_int, check_positive
+from probmp.validation import check_array, check_float, check_int, check_positive
 from robots.hand import OBJECT_WIDTH, Hand
 from robots.ik import rotation_error
 from robots.throws import MocapSensor, Throw
@@ -865,14 +865,20 @@ class CatchingSystem:
         raise ValueError("the fingers of this coupled DS never reach close_level with the hand on target")
 
     # ------------------------------------------------------------ judging
-    def _object_frames(self, throw: Throw, t) -> np.ndarray:
-        """The object's true frames (n, 4, 4) at the loop's times t (n,) (the throw's nearest samples)."""
-        k = np.clip(np.round(np.asarray(t) / self.settings.dt).astype(int), 0, len(throw.t) - 1)
-        return object_poses(throw)[k]
+    def _object_frames(self, throw: Throw, t, X):
+        """The object's true frames (n, 4, 4) at the loop's times t (n,) (the throw's nearest samples),
+        and the hand poses X checked to be (n, 4, 4) (not for finiteness: a diverged run's poses judge as
+        no catch, they do not raise)."""
+        if not isinstance(throw, Throw):
+            raise TypeError(f"throw must be a robots.throws.Throw, got {type(throw).__name__}")
+        t = check_array(t, "t", ndim=1)
+        X = check_array(X, "X", shape=(len(t), 4, 4), finite=False)
+        k = np.clip(np.round(t / self.settings.dt).astype(int), 0, len(throw.t) - 1)
+        return object_poses(throw)[k], X
 
     def grasp_state(self, throw: Throw, t, X):
         """Per control step: (in the grasp volume, among the fingers) of the hand poses X (n, 4, 4) at times t."""
-        O = self._object_frames(throw, t)
+        O, X = self._object_frames(throw, t, X)
         rel = np.linalg.solve(O, X)  # hand in the object frame
         rel[:, 3] = [0, 0, 0, 1]
         inside = np.zeros(len(rel), dtype=bool)
@@ -909,7 +915,8 @@ class CatchingSystem:
         (sx, sy, _), z_mid = palm_box(self.obj, self.hand, dist)
         r = 0.5 * OBJECT_WIDTH[self.obj]
         z = np.zeros(1) if self.obj == "ball" else np.linspace(lo, hi, 9)
-        rel = np.linalg.solve(X, self._object_frames(throw, t))                    # object in the hand frame
+        O, X = self._object_frames(throw, t, X)
+        rel = np.linalg.solve(X, O)                                                # object in the hand frame
         p = rel[:, None, :3, 2] * z[None, :, None] + rel[:, None, :3, 3]           # (n, m, 3)
         h = p[..., 2] - z_mid
         crossed = h[:-1] * h[1:] < 0.0

@@ -113,6 +113,17 @@ def test_bad_input(icub):
         system.with_settings(flight="gp").run(simulate_throws("hammer", 1, duration=0.2, rate=1000.0, random_state=0)[0])
     with pytest.raises(ValueError, match="robot_name"):
         build_system("wam", "hammer")
+    # the judge's geometric checks name their arguments
+    t = np.linspace(0.0, 0.1, 5)
+    X = np.broadcast_to(np.eye(4), (5, 4, 4)).copy()
+    with pytest.raises(ValueError, match="X"):
+        system.palm_crossings(coarse, t, X[:4])
+    with pytest.raises(ValueError, match="X"):
+        system.grasp_state(coarse, t, X[:, :3])
+    with pytest.raises(ValueError, match="t"):
+        system.palm_crossings(coarse, t[:, None], X)
+    with pytest.raises(TypeError, match="throw"):
+        system.grasp_state("not a throw", t, X)
 
 
 
