@@ -38,7 +38,7 @@ same bit for bit.
 An optional external wrench — a perturbation or a human pushing — acts on a body through
 ``ExternallyAppliedSpatialForce``: ``external_force(t, q, v) -> (6,)`` gives [torque; force] in
 the world frame at the body's origin. The state is logged by Drake's ``VectorLogSink``; the
-end-effector poses are recomputed from the logged q with the batched kinematics.
+end-effector poses are recomputed from the logged q with the compiled batched kinematics.
 
 ``ds`` is any callable mapping positions (n, 3) to velocities (n, 3) — e.g. a fitted SEDS or
 GMR model's ``predict`` — or, with ``time_varying=True``, ``ds(t, x)``.
@@ -184,6 +184,7 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
     speed2_below = max_speed**2 * (1.0 - 1e-6) if max_speed > 0 else -math.inf
 
     sqrt, half_dt = math.sqrt, 0.5 * dt
+    fns = [ds, orientation]   # the DS and the orientation callable (replaceable: DsIkController.set_callables)
 
     class DsIkController(LeafSystem):
         """Discrete DS -> DLS controller: state [q_d, q̇_d], input plant state, output desired state."""
@@ -198,6 +199,14 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
             self.DeclareStateOutputPort("desired_state", index)
             self._eval_state = self.state_in.Eval
             self._bound = (None, None)
+
+        def set_callables(self, ds, orientation):
+            """Replace the DS and the orientation callable (of the kinds the diagram was built for: the
+            same ``time_varying``, and a callable where a callable was, else the same None or "hold"); a
+            diagram reused by :func:`simulate` runs another closed loop this way."""
+            if callable(fns[1]) != callable(orientation) or (not callable(orientation) and orientation != fns[1]):
+                raise ValueError("orientation must be of the kind the controller was built for")
+            fns[0], fns[1] = ds, orientation
 
         def bind_context(self, root_context):
             """Remember the Simulator's root context this controller runs in (None forgets it).
@@ -226,7 +235,7 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
             # t_k = k dt, the time of the plant step this event follows (Drake's periodic event times are
             # offset + k·period, so this is the time an event at offset 0 would see, bit for bit)
             t_k = round((context.get_time() - half_dt) / dt) * dt if needs_time else 0.0
-            r = ds(t_k, p[None]) if time_varying else ds(p[None])
+            r = fns[0](t_k, p[None]) if time_varying else fns[0](p[None])
             if r.__class__ is ndarray and r.dtype is float64 and r.shape == (1, 3):
                 (x, y, z), = r.tolist()  # the numbers of asarray(r, float).reshape(3), fewer numpy calls
             else:
@@ -243,7 +252,7 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
             elif hold:
                 w = orientation_gain * rotation_error(R_hold, P[:3, :3], check=False)   # (1 kHz)
             else:
-                w = orientation(t_k, P.copy())
+                w = fns[1](t_k, P.copy())
                 if not (w.__class__ is ndarray and w.dtype is float64 and w.shape == (3,)):
                     w = asarray(w, float).reshape(3)
             # the task vector, the null-space vector null_gain (posture − q), the joint-limit-aware damped
@@ -413,11 +422,75 @@ def build_diagram(robot, ds, q0=None, frame=None, dt: float = 1e-3, kp: float = 
             "q0": q0, "frame": frame}
 
 
+#: diagrams and simulators kept for reuse by :func:`simulate`, by their build arguments (at most _KEEP)
+_REUSE: dict = {}
+_KEEP = 4
+
+
+def _released(*args):
+    """The orientation callable a reused controller holds between runs (never called)."""
+    raise RuntimeError("a controller between runs of simulate was called")
+
+
+def _number(value) -> float:
+    """A real number as a float for :func:`_reusable`'s key (TypeError for anything else)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError
+    return float(value)
+
+
+def _array_key(value):
+    """The bytes of an array argument for :func:`_reusable`'s key (None stays None)."""
+    return None if value is None else np.asarray(value, dtype=float).tobytes()
+
+
+def _reusable(robot, ds, external_force, force_body, kw, reuse=True):
+    """A built diagram and its ``Simulator`` for :func:`simulate`: ``{"parts", "simulator", "busy", "robot"}``.
+
+    Building the iCub's diagram and simulator takes about 10 ms (the plant parsed and finalised, the
+    inverse dynamics, the controller), 1 % of a simulated second; a run with the same robot and
+    build arguments (everything but the two callables, which the controller takes anew:
+    ``set_callables``) reuses the last one, its state reset by :func:`simulate` — the same
+    trajectory bit for bit (tests/test_robots_sim.py). A diagram with an external force, one in use
+    (a simulation started from inside a callback) and one built from arguments that are not plain
+    numbers, arrays, None or strings are never shared (:func:`build_diagram` checks them).
+    """
+    from pydrake.systems.analysis import Simulator
+
+    key = None
+    if reuse and external_force is None and force_body is None and isinstance(kw["compiled"], (bool, np.bool_)):
+        orientation = kw["orientation"]
+        try:
+            key = (id(robot), kw["frame"], _number(kw["dt"]), _number(kw["kp"]),
+                   None if kw["kd"] is None else _number(kw["kd"]), _array_key(kw["posture"]), _number(kw["null_gain"]),
+                   "callable" if callable(orientation) else orientation, _number(kw["orientation_gain"]),
+                   bool(kw["time_varying"]), _number(kw["lambda_max"]), _number(kw["max_speed"]),
+                   None if kw["log_period"] is None else _number(kw["log_period"]), bool(kw["compiled"]),
+                   _array_key(kw["q0"]))
+            hash(key)
+        except (TypeError, ValueError):
+            key = None
+    entry = _REUSE.get(key) if key is not None else None
+    if entry is not None and entry["robot"] is robot and not entry["busy"]:
+        if not callable(ds):
+            raise TypeError(f"ds must be a callable on (n, 3) positions, got {type(ds).__name__}")
+        return entry
+    parts = build_diagram(robot, ds, external_force=external_force, force_body=force_body, **kw)
+    entry = {"parts": parts, "simulator": Simulator(parts["diagram"]), "busy": False, "robot": robot}
+    if key is not None and not (key in _REUSE and _REUSE[key]["busy"]):
+        _REUSE.pop(key, None)
+        while len(_REUSE) >= _KEEP:
+            _REUSE.pop(next(iter(_REUSE)))
+        _REUSE[key] = entry
+    return entry
+
+
 def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: float = 1e-3,
              kp: float = 400.0, kd: float | None = None, posture=None, null_gain: float = 0.0,
              orientation=None, orientation_gain: float = 2.0, external_force=None,
              force_body: str | None = None, time_varying: bool = False, lambda_max: float = 0.05,
-             max_speed: float = 1.0, log_period: float | None = None, compiled: bool = True) -> SimResult:
+             max_speed: float = 1.0, log_period: float | None = None, compiled: bool = True,
+             reuse: bool = True) -> SimResult:
     """Run the closed loop for ``duration`` seconds.
 
     Parameters
@@ -454,41 +527,62 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
     log_period : float, optional
         Logging period (default ``dt``).
     compiled : bool
-        The controller's update after the DS in one compiled call (default); False: its numpy
-        reference (the same trajectory bit for bit, slower; for the benchmarks' comparison).
+        The controller's update after the DS in one compiled call and the logged poses by the
+        compiled batch kinematics (default); False: their numpy references (the same trajectory bit
+        for bit, the poses to rounding; slower, for the benchmarks' comparison).
+    reuse : bool
+        Run on the diagram and ``Simulator`` of an earlier call with the same robot and build
+        arguments when there is one (its state reset; the same trajectory bit for bit, without the
+        10 ms of building the iCub's diagram), and keep this call's for the next (:func:`_reusable`).
+        False: build a fresh one (the benchmarks' reference path).
 
     Returns
     -------
     SimResult
     """
-    from pydrake.systems.analysis import Simulator
-
     check_positive(duration, "duration")
-    parts = build_diagram(robot, ds, q0=q0, frame=frame, dt=dt, kp=kp, kd=kd, posture=posture,
-                          null_gain=null_gain, orientation=orientation, orientation_gain=orientation_gain,
-                          external_force=external_force, force_body=force_body, time_varying=time_varying,
-                          lambda_max=lambda_max, max_speed=max_speed, log_period=log_period, compiled=compiled)
-    diagram, plant, ctrl, log = parts["diagram"], parts["plant"], parts["controller"], parts["logger"]
+    kw = dict(q0=q0, frame=frame, dt=dt, kp=kp, kd=kd, posture=posture, null_gain=null_gain, orientation=orientation,
+              orientation_gain=orientation_gain, time_varying=time_varying, lambda_max=lambda_max,
+              max_speed=max_speed, log_period=log_period, compiled=compiled)
+    if not isinstance(reuse, (bool, np.bool_)):
+        raise TypeError(f"reuse must be a bool, got {reuse!r}")
+    entry = _reusable(robot, ds, external_force, force_body, kw, bool(reuse))
+    parts, simulator = entry["parts"], entry["simulator"]
+    plant, ctrl, log = parts["plant"], parts["controller"], parts["logger"]
     q0 = parts["q0"]
     n = robot.n_q
-    simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    ctrl.bind_context(context)
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q0)
+    # the initial state of every run (a reused diagram: time, plant state, controller state and log reset)
+    context.SetTime(0.0)
+    plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(context), np.concatenate([q0, np.zeros(n)]))
     ctrl.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector(
         np.concatenate([q0, np.zeros(n)]))
-    simulator.Initialize()
-    start, cpu_start = time.perf_counter(), time.process_time()
+    log.FindMutableLog(context).Clear()
+    ctrl.set_callables(ds, orientation)
+    ctrl.bind_context(context)
+    entry["busy"] = True
     try:
+        simulator.Initialize()
+        start, cpu_start = time.perf_counter(), time.process_time()
         simulator.AdvanceTo(float(duration))
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     finally:
         ctrl.bind_context(None)  # drop the controller's references to the contexts (no reference cycle)
-    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+        ctrl.set_callables(None, _released if callable(orientation) else orientation)   # (no reference kept)
+        entry["busy"] = False
     data = log.FindLog(context)
     t = data.sample_times().copy()
     xs = data.data().T.copy()
     q, v = xs[:, :n], xs[:, n:]
-    J, X = robot.jacobian(q, parts["frame"], return_pose=True)
+    # the logged poses and velocities by the compiled batch kinematics of the chain
+    # (:meth:`robots.chain.KinematicChain.fk_jacobian`, the numbers of its numpy reference ``robot.jacobian``
+    # to rounding; about 1 ms instead of 11 for a second of the iCub)
+    from robots.chain import chain_for
+
+    if compiled:
+        J, X = chain_for(robot, parts["frame"]).fk_jacobian(q, n)
+    else:
+        J, X = robot.jacobian(q, parts["frame"], return_pose=True)
     xdot = np.einsum("mij,mj->mi", J[:, 3:], v)
     rtf = float(duration) / wall if wall > 0 else np.inf
     logger.info("simulated %.3f s in %.3f s wall (%.1fx real time)", duration, wall, rtf)

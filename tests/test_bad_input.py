@@ -1255,3 +1255,9 @@ CASES["robots.catching.CatchSettings"] += [  # the IK check of a catch and the r
     C("tau_min", lambda v: robots.catching.CatchSettings(tau_min=v), v=bad_positive()),
     C("verify_tries", lambda n: robots.catching.CatchSettings(verify_tries=n), n=bad_count(1)),
     C("verify_ik", lambda b: robots.catching.CatchSettings(verify_ik=b), b=st.one_of(st.just(1), st.just("yes")))]
+CASES.update({  # robots.sim.simulate's reuse of a built diagram (issue 17, timing)
+    "robots.sim.simulate": CASES["robots.sim.simulate"] + [
+        C("reuse", lambda r: robots.sim.simulate(wam(), robots.sim.linear_ds(np.zeros(3)), 0.01, reuse=r), robots=True,
+          r=st.one_of(strings(), st.integers())),
+        C("ds", lambda f: robots.sim.simulate(wam(), f, 0.01), robots=True, f=not_callable())],
+})

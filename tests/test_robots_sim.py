@@ -284,3 +284,48 @@ def test_compiled_and_reference_controllers_simulate_the_same_trajectory(robot_m
         np.testing.assert_array_equal(new.v, old.v)
         if robot is icub:
             assert (np.isclose(new.q, icub.lower) | np.isclose(new.q, icub.upper)).any(), "no joint reached a limit"
+
+
+def test_a_reused_diagram_simulates_the_same_trajectory_as_a_fresh_one(robot_map):
+    """simulate keeps its diagram and Simulator for the next run with the same build arguments (the
+    state, time and log reset, the callables replaced): a run after another on the reused diagram equals
+    the run on a freshly built one bit for bit; an external force is never shared; a DS in use is not."""
+    from robots import sim
+
+    icub = robot_map["icub"]
+    x0 = icub.fk(icub.home)[:3, 3]
+
+    def moving(c):
+        return lambda t, x: -6.0 * (x - (x0 + [0.2, -c * np.cos(3 * t), 0.15]))
+
+    kw = dict(time_varying=True, orientation=lambda t, X: np.array([0.5, -1.0, 2.0]), max_speed=2.0, null_gain=0.5,
+              kp=1600.0)
+    sim._REUSE.clear()
+    first = sim.simulate(icub, moving(0.3), 0.3, **kw)
+    assert len(sim._REUSE) == 1
+    reused = sim.simulate(icub, moving(0.1), 0.3, **{**kw, "orientation": lambda t, X: np.array([-1.0, 0.2, 0.0])})
+    assert len(sim._REUSE) == 1
+    sim._REUSE.clear()
+    fresh = sim.simulate(icub, moving(0.1), 0.3, **{**kw, "orientation": lambda t, X: np.array([-1.0, 0.2, 0.0])})
+    assert np.abs(first.q - fresh.q).max() > 1e-3            # another DS: another trajectory
+    for name in ("t", "q", "v", "X", "xdot"):
+        np.testing.assert_array_equal(getattr(reused, name), getattr(fresh, name))
+    # a different build argument (the gain) builds anew; an external force is never kept
+    sim.simulate(icub, moving(0.1), 0.05, **{**kw, "kp": 900.0})
+    assert len(sim._REUSE) == 2
+    sim.simulate(icub, moving(0.1), 0.05, external_force=lambda t, q, v: np.zeros(6), **kw)
+    assert len(sim._REUSE) == 2
+    # a simulation started inside a callback of a running one gets its own diagram
+    inner = []
+
+    def nested(t, x):
+        if not inner:
+            inner.append(sim.simulate(icub, moving(0.1), 0.02, **kw))
+        return moving(0.1)(t, x)
+
+    outer = sim.simulate(icub, nested, 0.05, **kw)
+    base = sim.simulate(icub, moving(0.1), 0.05, **kw)
+    np.testing.assert_array_equal(inner[0].q, base.q[:len(inner[0].q)])
+    np.testing.assert_array_equal(outer.q, base.q)
+    with pytest.raises(TypeError, match="ds must be a callable"):
+        sim.simulate(icub, "not a ds", 0.05, **kw)
