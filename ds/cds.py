@@ -201,6 +201,57 @@ class CoupledDS(DynamicalSystem):
         psi = self.desired_fingers(np.linalg.norm(x_m, axis=1))
         return self.alpha * self.slave.predict(self.slave.target_ + self.beta * (x_s - psi))
 
+    def finger_rate_function(self, phi_max: float = 1.0, n_grid: int = 401, compiled: bool = True):
+        """The slave through the coupling as a scalar function for a control loop: ``rate(c, phi) -> float``.
+
+        ẋ_s = α f_s(x_s* + β (c − Ψ̃(min(Φ, φ_max)))) for a one-dimensional slave (the closure c), with Ψ̃
+        the linear interpolation of Ψ (:meth:`desired_fingers`) tabulated once at ``n_grid`` distances
+        over [0, ``phi_max``] — :meth:`finger_velocity` given the distance Φ instead of the hand, on the
+        tabulated coupling (the catching loop's Ψ, :mod:`robots.catching`). Neither ``c`` nor ``phi``
+        is checked (floats; the loop calls it at 1 kHz).
+
+        Parameters
+        ----------
+        phi_max : float
+            The largest tabulated distance [m] (beyond it Ψ̃ is Ψ(φ_max)).
+        n_grid : int
+            Tabulated distances (>= 2).
+        compiled : bool
+            One compiled call (:func:`ds._cds_kernels.finger_rate`; the numbers of ``np.interp`` and the
+            compiled :func:`ds.timed.single_point_field` bit for bit); False: ``np.interp`` and the
+            single-point field's numpy formula (the kernel's reference, the benchmarks' baseline; the
+            same to rounding).
+
+        Returns
+        -------
+        callable
+            ``rate(c: float, phi: float) -> float``.
+        """
+        from ds._cds_kernels import finger_rate
+        from ds.timed import mixture_constants, single_point_field
+
+        if self.d_s != 1:
+            raise ValueError(f"finger_rate_function needs a one-dimensional slave, this one has d_s = {self.d_s}")
+        phi_max = check_positive(phi_max, "phi_max")
+        n_grid = check_int(n_grid, "n_grid", minimum=2)
+        if not isinstance(compiled, (bool, np.bool_)):
+            raise TypeError(f"compiled must be a bool, got {compiled!r}")
+        grid = np.linspace(0.0, phi_max, n_grid)
+        psi = np.ascontiguousarray(self.desired_fingers(grid)[:, 0])
+        c_star = self.slave.target_.astype(float).copy()
+        alpha, beta = float(self.alpha), float(self.beta)
+        if compiled:
+            consts = mixture_constants(self.slave)
+
+            def rate(c, phi):
+                return finger_rate(c, phi, phi_max, grid, psi, *consts, c_star, alpha, beta)
+        else:
+            f = single_point_field(self.slave, compiled=False)
+
+            def rate(c, phi):
+                return alpha * f(c_star + beta * (np.array([c]) - np.interp(min(phi, phi_max), grid, psi)))[0]
+        return rate
+
     def predict(self, X) -> np.ndarray:
         """(ẋ_m, ẋ_s) at rows (x_m, x_s) (n, d_m + d_s)."""
         X = np.atleast_2d(check_array(X, "X"))

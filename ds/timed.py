@@ -46,9 +46,11 @@ def _check_base(base):
     return base
 
 
-def _mixture_constants(base):
+def mixture_constants(base):
     """The constants of :func:`ds._timed_kernels.mixture_field_one` of a fitted SEDS-like mixture
-    (its public fitted attributes), or None for any other DS."""
+    (its public fitted attributes), or None for any other DS: ``(mu (K, d), Linv (K, d, d), log_c (K,),
+    A (K, d, d), target (d,))`` (the compiled callers' seam: :func:`single_point_field`,
+    :class:`TimedReach`, :meth:`ds.cds.CoupledDS.finger_rate_function`)."""
     if not all(hasattr(base, a) for a in ("weights_", "means_", "covariances_", "A_", "target_")):
         return None
     mu = np.ascontiguousarray(base.means_, dtype=float)
@@ -82,7 +84,7 @@ def single_point_field(base, compiled: bool = True):
     callable
     """
     _check_base(base)
-    consts = _mixture_constants(base)
+    consts = mixture_constants(base)
     if consts is None:
         return lambda x: np.asarray(base.predict(np.asarray(x, float)[None]), float)[0]
     if compiled:
@@ -222,7 +224,7 @@ class TimedReach:
         self._f = single_point_field(base, compiled=self.compiled)
         self._origin = np.asarray(base.attractor(), dtype=float).copy()
         # the compiled step's base (None: the numpy path)
-        self._mixture = _mixture_constants(base) if self.compiled else None
+        self._mixture = mixture_constants(base) if self.compiled else None
         self.reset()
 
     def reset(self, velocity=None) -> None:

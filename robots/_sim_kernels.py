@@ -7,14 +7,19 @@ the joint-limit-aware damped step of :func:`robots._chain_kernels.limit_aware_ve
 tests/test_robots_sim.py checks that they agree bit for bit on random inputs, the velocity
 limit and the joint limits active. The controller calls :func:`joint_reference_step` at 1 kHz,
 between Drake's steps: one compiled call after the DS instead of five numpy and compiled calls.
+:func:`timed_rotation_velocity` is the timed orientation DS of :func:`robots.sim.timed_rotation_velocity`
+(its numpy reference ``_timed_rotation_velocity_reference`` there, :func:`robots.ik.rotation_error` and
+the gain and the clip in numpy; the same to rounding, tested).
 """
+
+import math
 
 import numba
 import numpy as np
 
-from robots._chain_kernels import limit_aware_velocity
+from robots._chain_kernels import limit_aware_velocity, rotation_error
 
-__all__ = ["integrate_and_clip", "joint_reference_step"]
+__all__ = ["integrate_and_clip", "joint_reference_step", "timed_rotation_velocity"]
 
 
 @numba.njit(cache=True)
@@ -55,3 +60,20 @@ def joint_reference_step(J6, w, vx, vy, vz, orientation, lambda_max, epsilon, nu
     qdot = limit_aware_velocity(J6, e, orientation, xv[:q.shape[0]], lower, upper, dt, lambda_max, epsilon, nv,
                                 use_nv, inv_vlim, True)
     integrate_and_clip(qdot, lower, upper, dt, xv)
+
+
+@numba.njit(cache=True)
+def timed_rotation_velocity(R_target, X, time_left, exponent, tau_min, max_omega):
+    """ω (3,) = c log(R_t Rᵀ) / max(τ, τ_min), its norm clipped to ``max_omega``: ``R_target`` (3, 3), R the
+    rotation block of ``X`` ((3, 3) or a pose (4, 4)), τ = ``time_left``, c = ``exponent``; the rotation
+    vector by :func:`robots._chain_kernels.rotation_error`."""
+    w = np.empty(3)
+    rotation_error(R_target, X, w)
+    tau = max(time_left, tau_min)
+    for i in range(3):
+        w[i] = exponent * w[i] / tau
+    n = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    if n > max_omega:
+        for i in range(3):
+            w[i] = w[i] * (max_omega / n)
+    return w

@@ -53,9 +53,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from probmp.validation import check_array, check_positive
+from probmp.validation import check_array, check_float, check_positive
 
-__all__ = ["SimResult", "simulate", "linear_ds", "build_diagram", "add_inverse_dynamics"]
+__all__ = ["SimResult", "simulate", "linear_ds", "build_diagram", "add_inverse_dynamics", "timed_rotation_velocity"]
 
 
 def _integrate_and_clip_reference(qdot, lower, upper, dt, q_d):
@@ -148,6 +148,69 @@ def linear_ds(target, gain: float = 3.0):
         return -gain * (np.asarray(x, float) - target)
 
     return f
+
+
+_KERNEL: dict = {}   # the compiled kernel of timed_rotation_velocity, once imported
+
+
+def _timed_rotation_velocity_reference(R_target, X, time_left, exponent, tau_min, max_omega):
+    """Numpy reference of :func:`robots._sim_kernels.timed_rotation_velocity`: ω (3,)."""
+    from robots.ik import rotation_error
+
+    w = exponent * rotation_error(R_target, X[:3, :3], check=False) / max(time_left, tau_min)
+    n = float(np.linalg.norm(w))
+    return w * (max_omega / n) if n > max_omega else w
+
+
+def timed_rotation_velocity(R_target, X, time_left: float, exponent: float, tau_min: float, max_omega: float,
+                            check: bool = True, compiled: bool = True) -> np.ndarray:
+    """A timed linear DS on the rotation group: the angular velocity that turns R to R_target by T.
+
+    ω = c log(R_target Rᵀ) / max(τ, τ_min) with τ = T − t the time left (the rotation vector closes at the
+    rate c/τ, as the position of :class:`ds.timed.TimedReach`; τ floored at ``tau_min``), its norm
+    clipped to ``max_omega`` — an ``orientation`` of :func:`simulate` (the catching loop's,
+    :mod:`robots.catching`), in world coordinates.
+
+    Parameters
+    ----------
+    R_target : ndarray (3, 3)
+        The rotation to reach.
+    X : ndarray (3, 3) or (4, 4)
+        The current rotation, or a pose whose rotation block it is.
+    time_left : float
+        τ [s] (a past T gives the fastest rate c/τ_min).
+    exponent : float
+        c > 0.
+    tau_min, max_omega : float
+        [s], [rad/s], > 0.
+    check : bool
+        Check the arguments (False: the 1 kHz caller's seam; floats and float arrays assumed).
+    compiled : bool
+        One compiled call (:func:`robots._sim_kernels.timed_rotation_velocity`); False: its numpy reference
+        (:func:`robots.ik.rotation_error` and the gain and the clip in numpy; the same to rounding).
+
+    Returns
+    -------
+    ndarray (3,)
+    """
+    if check:
+        R_target = check_array(R_target, "R_target", shape=(3, 3))
+        X = check_array(X, "X")
+        if X.shape not in ((3, 3), (4, 4)):
+            raise ValueError(f"X must be a rotation (3, 3) or a pose (4, 4), got shape {X.shape}")
+        time_left = check_float(time_left, "time_left")
+        exponent, tau_min, max_omega = (check_positive(v, name) for v, name in (
+            (exponent, "exponent"), (tau_min, "tau_min"), (max_omega, "max_omega")))
+        if not isinstance(compiled, (bool, np.bool_)):
+            raise TypeError(f"compiled must be a bool, got {compiled!r}")
+    if compiled:
+        kernel = _KERNEL.get("rotation")
+        if kernel is None:   # (imported on first use: importing robots.sim compiles nothing)
+            from robots._sim_kernels import timed_rotation_velocity as kernel
+
+            _KERNEL["rotation"] = kernel
+        return kernel(R_target, X, time_left, exponent, tau_min, max_omega)
+    return _timed_rotation_velocity_reference(R_target, X, time_left, exponent, tau_min, max_omega)
 
 
 def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation, orientation_gain,

@@ -65,3 +65,30 @@ def test_bad_input(cds):
         CoupledDS(None, cds.coupling, cds.slave)
     with pytest.raises(ValueError, match="hand"):
         CoupledDS.from_demonstrations([np.full((5, 3), np.nan)], [np.ones((5, 1))], 0.01)
+
+
+def test_finger_rate_function_equals_the_loops_numpy_path(cds):
+    """finger_rate_function's compiled kernel (ds._cds_kernels.finger_rate) gives the numbers of np.interp on
+    the tabulated coupling and the compiled single-point field of the slave bit for bit (the catching loop's
+    path before it), its numpy reference (compiled=False) the same to rounding, and finger_velocity's at Φ
+    on the grid; beyond phi_max the coupling is Ψ(phi_max)."""
+    from ds.timed import single_point_field
+
+    rng = np.random.default_rng(3)
+    fast, ref = cds.finger_rate_function(), cds.finger_rate_function(compiled=False)
+    grid = np.linspace(0.0, 1.0, 401)
+    psi = cds.desired_fingers(grid)[:, 0]
+    f = single_point_field(cds.slave)
+    c_star = cds.slave.target_.copy()
+    for c, phi in zip(rng.uniform(-0.1, 1.1, 300), np.concatenate([rng.uniform(0.0, 1.5, 290), [0.0, 1.0] * 5])):
+        loop = cds.alpha * f(c_star + cds.beta * (np.array([c]) - np.interp(min(phi, 1.0), grid, psi)))[0]
+        assert fast(c, phi) == loop
+        assert abs(ref(c, phi) - loop) <= 1e-13 * max(1.0, abs(loop))
+    # at a tabulated distance the interpolation is the coupling itself: finger_velocity at a hand that far
+    x_m = np.array([[0.0, grid[37], 0.0]])
+    np.testing.assert_allclose(fast(0.4, grid[37]), cds.finger_velocity(x_m, [[0.4]])[0, 0], rtol=1e-12)
+    assert fast(0.4, 3.0) == fast(0.4, 1.0)
+    with pytest.raises(ValueError, match="n_grid"):
+        cds.finger_rate_function(n_grid=1)
+    with pytest.raises(ValueError, match="phi_max"):
+        cds.finger_rate_function(phi_max=-1.0)

@@ -329,3 +329,35 @@ def test_a_reused_diagram_simulates_the_same_trajectory_as_a_fresh_one(robot_map
     np.testing.assert_array_equal(outer.q, base.q)
     with pytest.raises(TypeError, match="ds must be a callable"):
         sim.simulate(icub, "not a ds", 0.05, **kw)
+
+
+def test_timed_rotation_velocity_kernel_equals_its_reference():
+    """timed_rotation_velocity (the compiled kernel) and its numpy reference (robots.ik.rotation_error, the
+    gain c/max(τ, τ_min) and the clip) agree to rounding on random rotations — the clip active and not, τ
+    below τ_min, angles near 0 and near π — on a pose (4, 4) and on its rotation (3, 3)."""
+    from probmp.rotations import quat_to_matrix
+    from robots import sim
+
+    rng = np.random.default_rng(5)
+    Q = rng.normal(size=(400, 2, 4))
+    R = quat_to_matrix((Q / np.linalg.norm(Q, axis=2, keepdims=True)).reshape(-1, 4)).reshape(400, 2, 3, 3)
+    R[:20, 1] = R[:20, 0]                                           # angle 0
+    flip = np.diag([1.0, -1.0, -1.0])
+    R[20:40, 1] = R[20:40, 0] @ flip                                # angle π
+    R[40:60, 1] = R[40:60, 0] @ quat_to_matrix(np.array([np.cos(0.5e-6), np.sin(0.5e-6), 0.0, 0.0]))
+    clipped = 0
+    for k in range(400):
+        X = np.eye(4)
+        X[:3, :3] = R[k, 1]
+        tau = rng.uniform(-0.2, 1.0)
+        args = (tau, rng.uniform(0.5, 3.0), 0.15, rng.choice([2.0, 12.0, 100.0]))
+        ref = sim.timed_rotation_velocity(R[k, 0], X, *args, compiled=False)
+        for target in (X, X[:3, :3].copy()):
+            fast = sim.timed_rotation_velocity(R[k, 0], target, *args, check=False)
+            np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
+        clipped += np.linalg.norm(ref) >= args[3] * (1 - 1e-12)
+    assert 50 < clipped < 350
+    with pytest.raises(ValueError, match="X"):
+        sim.timed_rotation_velocity(np.eye(3), np.eye(2), 0.5, 1.5, 0.15, 12.0)
+    with pytest.raises(ValueError, match="tau_min"):
+        sim.timed_rotation_velocity(np.eye(3), np.eye(3), 0.5, 1.5, -0.15, 12.0)
