@@ -32,8 +32,24 @@ kernels (not timed). Printed, and written to ``--json``:
 
 The reference paths are the numpy/Python implementations of the compiled kernels (the code the
 kernels replaced, kept as their references): ``FlightDynamics.rollout(compiled=False)``,
-``TimedReach(compiled=False)``, ``single_point_field(compiled=False)`` and
-``robots.sim.simulate(compiled=False)``, patched in as the defaults for the ``_old`` runs. Ratios are old / new (> 1: faster now).
+``TimedReach(compiled=False)``, ``single_point_field(compiled=False)``,
+``CoupledDS.finger_rate_function(compiled=False)`` (the fingers' rate through the tabulated coupling:
+``np.interp`` and the numpy field), ``robots.sim.timed_rotation_velocity(compiled=False)`` (the
+orientation DS) and ``robots.sim.simulate(compiled=False, reuse=False)`` (a fresh diagram per run, the
+numpy controller update and pose kinematics), patched in as the defaults for the ``_old`` runs. Ratios
+are old / new (> 1: faster now). ``same_trajectories`` says whether every throw's new and old runs
+gave the same hand poses and closures bit for bit (else ``max_pose_difference``, and whether the
+outcomes still agree: ``same_outcomes``), and likewise the new and the previous runs.
+
+``_previous``: the loop as it ran before the per-step kernels of this change (:func:`previous_paths`),
+in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
+(> 1: faster now).
+
+``cpu_per_second``: where the CPU of a simulated second goes (new paths; the CPU of the catch over its
+duration): ``total``, ``floor`` (the zero-DS simulation, 1 / ``floor_realtime_factor_cpu``), ``plant``
+(1 / ``plant_realtime_factor_cpu``), ``sensor_frames`` and ``control_steps`` (the loop's own timers,
+summed), ``rest`` (the total less the floor and the two timers: the orientation callback, logging,
+judging, set-up); ``budget_5x`` = 0.2 s, what a 5x real-time factor allows in all.
 """
 
 from __future__ import annotations
@@ -53,6 +69,7 @@ import numpy as np  # noqa: E402
 
 import ds.timed  # noqa: E402
 import robots.sim  # noqa: E402
+from ds.cds import CoupledDS  # noqa: E402
 from ds.flight import FlightDynamics, FlightTracker  # noqa: E402
 from ds.timed import TimedReach  # noqa: E402
 from catching import control_step_ms  # noqa: E402  (benchmarks/catching.py, the sibling script: the same DLS step timing)
@@ -70,7 +87,33 @@ def reference_paths():
         stack.enter_context(mock.patch.object(TimedReach, "__init__", partialmethod(TimedReach.__init__, compiled=False)))
         stack.enter_context(mock.patch.object(ds.timed, "single_point_field",
                                               partial(ds.timed.single_point_field, compiled=False)))
-        stack.enter_context(mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, compiled=False)))
+        stack.enter_context(mock.patch.object(CoupledDS, "finger_rate_function",
+                                              partialmethod(CoupledDS.finger_rate_function, compiled=False)))
+        stack.enter_context(mock.patch.object(robots.sim, "timed_rotation_velocity",
+                                              partial(robots.sim.timed_rotation_velocity, compiled=False)))
+        stack.enter_context(mock.patch.object(robots.sim, "simulate",
+                                              partial(robots.sim.simulate, compiled=False, reuse=False)))
+        yield
+
+
+@contextlib.contextmanager
+def previous_paths():
+    """A context in which the loop runs as it did before the per-step kernels of this benchmark's last
+    change (main 7871dd8): the fingers' rate by ``np.interp`` on the tabulated coupling and the slave's
+    compiled single-point field, the orientation DS in numpy (``timed_rotation_velocity(compiled=False)``,
+    the loop's former code) and a fresh diagram per run (``simulate(reuse=False)``; the logged poses stay
+    on the compiled batch kinematics, which understates the change by about 10 ms per catch)."""
+    def finger_rate_function(cds, phi_max=1.0, n_grid=401, compiled=True):
+        grid = np.linspace(0.0, phi_max, n_grid)
+        psi = cds.desired_fingers(grid)[:, 0]
+        f, c_star = ds.timed.single_point_field(cds.slave), cds.slave.target_.copy()
+        return lambda c, phi: cds.alpha * f(c_star + cds.beta * (np.array([c]) - np.interp(min(phi, phi_max), grid, psi)))[0]
+
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(mock.patch.object(CoupledDS, "finger_rate_function", finger_rate_function))
+        stack.enter_context(mock.patch.object(robots.sim, "timed_rotation_velocity",
+                                              partial(robots.sim.timed_rotation_velocity, compiled=False)))
+        stack.enter_context(mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, reuse=False)))
         yield
 
 
@@ -123,12 +166,13 @@ def catch(system, throw, seed):
 
 
 def floor(system, duration, compiled=True):
-    """(wall RTF, CPU RTF) of the loop's simulate call with a zero DS."""
+    """(wall RTF, CPU RTF) of the loop's simulate call with a zero DS (``compiled=False``: the reference
+    paths, a fresh diagram)."""
     s = system.settings
     zero = np.zeros((1, 3))
     r = robots.sim.simulate(system.robot, lambda t, x: zero, duration, q0=system.rest, dt=s.dt, time_varying=True,
                             orientation=lambda t, X: np.zeros(3), max_speed=s.max_speed + 0.5, null_gain=0.5,
-                            posture=system.rest, kp=s.kp, compiled=compiled)
+                            posture=system.rest, kp=s.kp, compiled=compiled, reuse=compiled)
     return r.real_time_factor, duration / r.cpu_time
 
 
@@ -177,9 +221,11 @@ def main(argv=None):
     catch(system, throws[0], args.seed + 100)          # compiles the kernels
     with reference_paths():
         catch(system, throws[0], args.seed + 100)
+    with previous_paths():
+        catch(system, throws[0], args.seed + 100)
     floor(system, 0.2)
     floor(system, 0.2, compiled=False)
-    rows = {"new": [], "old": []}
+    rows = {"new": [], "old": [], "prev": []}
     frames = {"new": [], "old": [], "plan": []}
     floors, floors_old, plants = [], [], []
     for i, throw in enumerate(throws[1:], start=1):
@@ -187,14 +233,18 @@ def main(argv=None):
         frames["new"].append(new)
         frames["old"].append(old)
         frames["plan"].append(plan)
-        for which in ("new", "old", "new", "old"):        # interleaved: the machine's load drifts
+        for which in ("new", "old", "prev", "new", "old", "prev"):        # interleaved: the machine's load drifts
             if which == "old":
                 with reference_paths():
+                    o, cpu = catch(system, throw, args.seed + 100 + i)
+            elif which == "prev":
+                with previous_paths():
                     o, cpu = catch(system, throw, args.seed + 100 + i)
             else:
                 o, cpu = catch(system, throw, args.seed + 100 + i)
             rows[which].append({"rtf": o.real_time_factor, "rtf_cpu": float(throw.t[-1]) / cpu,
-                                "frame": o.sensor_frame_s, "step": o.control_step_s, "cause": o.cause})
+                                "frame": o.sensor_frame_s, "step": o.control_step_s, "cause": o.cause,
+                                "X": o.X, "closure": o.closure, "duration": float(throw.t[-1])})
         for _ in range(2):                                  # interleaved
             floors.append(floor(system, float(throw.t[-1])))
             floors_old.append(floor(system, float(throw.t[-1]), compiled=False))
@@ -204,6 +254,12 @@ def main(argv=None):
               f"zero-DS floor {floors[-1][0]:.2f}, CPU {floors[-1][1]:.2f} (old {floors_old[-1][0]:.2f}, "
               f"CPU {floors_old[-1][1]:.2f})")
     ik = control_step_ms(system)
+    same, diff, same_cause = True, 0.0, True
+    for a, b in zip(rows["new"] + rows["new"], rows["old"] + rows["prev"]):
+        same &= a["X"].shape == b["X"].shape and np.array_equal(a["X"], b["X"]) and np.array_equal(a["closure"], b["closure"])
+        if a["X"].shape == b["X"].shape:
+            diff = max(diff, float(np.abs(a["X"] - b["X"]).max()))
+        same_cause &= a["cause"] == b["cause"]
     out = {"key": args.key, "n_throws": args.throws,
            "sensor_frame_ms": 1e3 * _med(frames["new"]), "sensor_frame_ms_old": 1e3 * _med(frames["old"]),
            "planner_ms": 1e3 * _med(frames["plan"]),
@@ -219,6 +275,21 @@ def main(argv=None):
         out["floor_realtime_factor" + suffix] = float(np.median([f[0] for f in fl]))
         out["floor_realtime_factor_cpu" + suffix] = float(np.median([f[1] for f in fl]))
     out["plant_realtime_factor_cpu"] = float(np.median(plants))
+    for key in ("rtf", "rtf_cpu"):
+        out[{"rtf": "realtime_factor", "rtf_cpu": "realtime_factor_cpu"}[key] + "_previous"] = \
+            float(np.median([x[key] for x in rows["prev"]]))
+    out["ds_step_ms_previous"] = 1e3 * _med([x["step"] for x in rows["prev"]])
+    out["ratios_previous"] = {k: out[k] / out[k + "_previous"] for k in ("realtime_factor", "realtime_factor_cpu")}
+    out["ratios_previous"]["ds_step_ms"] = out["ds_step_ms_previous"] / out["ds_step_ms"]
+    out["same_trajectories"], out["max_pose_difference"], out["same_outcomes"] = bool(same), diff, bool(same_cause)
+    r = rows["new"]
+    per_s = {"total": 1.0 / out["realtime_factor_cpu"], "floor": 1.0 / out["floor_realtime_factor_cpu"],
+             "plant": 1.0 / out["plant_realtime_factor_cpu"],
+             "sensor_frames": float(np.median([np.sum(x["frame"]) / x["duration"] for x in r])),
+             "control_steps": float(np.median([np.sum(x["step"]) / x["duration"] for x in r]))}
+    per_s["rest"] = per_s["total"] - per_s["floor"] - per_s["sensor_frames"] - per_s["control_steps"]
+    per_s["budget_5x"] = 0.2
+    out["cpu_per_second"] = per_s
     out["ratios"] = {k: (out[k + "_old"] / out[k] if k.startswith(("sensor", "loop", "control", "ds"))
                          else out[k] / out[k + "_old"])
                      for k in ("sensor_frame_ms", "loop_sensor_frame_ms", "ds_step_ms", "control_step_ms",
@@ -236,6 +307,14 @@ def main(argv=None):
           f"{out['ratios']['floor_realtime_factor']:.2f}x), CPU {out['floor_realtime_factor_cpu']:.2f} "
           f"(old {out['floor_realtime_factor_cpu_old']:.2f}, {out['ratios']['floor_realtime_factor_cpu']:.2f}x); "
           f"plant + inverse dynamics alone CPU {out['plant_realtime_factor_cpu']:.2f}")
+    print(f"against the loop before this change (previous paths, same process): real-time factor "
+          f"{out['realtime_factor']:.2f} vs {out['realtime_factor_previous']:.2f} "
+          f"({out['ratios_previous']['realtime_factor']:.2f}x), CPU {out['realtime_factor_cpu']:.2f} vs "
+          f"{out['realtime_factor_cpu_previous']:.2f} ({out['ratios_previous']['realtime_factor_cpu']:.2f}x); "
+          f"DS step {out['ds_step_ms']:.4f} vs {out['ds_step_ms_previous']:.4f} ms")
+    print("new and old runs: " + ("the same hand poses and closures bit for bit" if same else
+          f"hand poses differ by up to {diff:.2e} ({'the same' if same_cause else 'different'} outcomes)"))
+    print("CPU per simulated second (new paths): " + ", ".join(f"{k} {v:.3f} s" for k, v in per_s.items()))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1)

@@ -42,6 +42,13 @@ end-effector poses are recomputed from the logged q with the compiled batched ki
 
 ``ds`` is any callable mapping positions (n, 3) to velocities (n, 3) — e.g. a fitted SEDS or
 GMR model's ``predict`` — or, with ``time_varying=True``, ``ds(t, x)``.
+:func:`timed_rotation_velocity` is a timed orientation DS for the ``orientation`` callable (the
+catching loop's).
+
+Reuse: :func:`simulate` keeps the built diagram and its ``Simulator`` (up to four, by their build
+arguments) and runs the next call with the same robot and arguments on them, its time, states and
+log reset and the two callables replaced — the same trajectory bit for bit, without the 10 ms of
+building the iCub's diagram (the catching benchmark simulates hundreds of 1 s catches).
 """
 
 from __future__ import annotations
