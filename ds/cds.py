@@ -215,7 +215,7 @@ class CoupledDS(DynamicalSystem):
         phi_max : float
             The largest tabulated distance [m] (beyond it Ψ̃ is Ψ(φ_max)).
         n_grid : int
-            Tabulated distances (>= 2).
+            Tabulated distances (2 to 10**6).
         compiled : bool
             One compiled call (:func:`ds._cds_kernels.finger_rate`; the numbers of ``np.interp`` and the
             compiled :func:`ds.timed.single_point_field` bit for bit); False: ``np.interp`` and the
@@ -233,7 +233,7 @@ class CoupledDS(DynamicalSystem):
         if self.d_s != 1:
             raise ValueError(f"finger_rate_function needs a one-dimensional slave, this one has d_s = {self.d_s}")
         phi_max = check_positive(phi_max, "phi_max")
-        n_grid = check_int(n_grid, "n_grid", minimum=2)
+        n_grid = check_int(n_grid, "n_grid", minimum=2, maximum=10**6)
         if not isinstance(compiled, (bool, np.bool_)):
             raise TypeError(f"compiled must be a bool, got {compiled!r}")
         grid = np.linspace(0.0, phi_max, n_grid)

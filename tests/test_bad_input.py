@@ -1255,9 +1255,29 @@ CASES["robots.catching.CatchSettings"] += [  # the IK check of a catch and the r
     C("tau_min", lambda v: robots.catching.CatchSettings(tau_min=v), v=bad_positive()),
     C("verify_tries", lambda n: robots.catching.CatchSettings(verify_tries=n), n=bad_count(1)),
     C("verify_ik", lambda b: robots.catching.CatchSettings(verify_ik=b), b=st.one_of(st.just(1), st.just("yes")))]
-CASES.update({  # robots.sim.simulate's reuse of a built diagram (issue 17, timing)
+_FITTED_CDS = []
+
+
+def fitted_cds():
+    """A small fitted CoupledDS (fitted once)."""
+    if not _FITTED_CDS:
+        H, F = ds.cds.reach_grasp_demonstrations(3, random_state=0)
+        _FITTED_CDS.append(ds.cds.CoupledDS.from_demonstrations(H, F, 0.01, max_iter=5, random_state=0))
+    return _FITTED_CDS[0]
+
+
+CASES.update({  # robots.sim.simulate's reuse of a built diagram, the per-step kernels (issue 17, timing)
     "robots.sim.simulate": CASES["robots.sim.simulate"] + [
         C("reuse", lambda r: robots.sim.simulate(wam(), robots.sim.linear_ds(np.zeros(3)), 0.01, reuse=r), robots=True,
           r=st.one_of(strings(), st.integers())),
         C("ds", lambda f: robots.sim.simulate(wam(), f, 0.01), robots=True, f=not_callable())],
+    "robots.sim.timed_rotation_velocity": [
+        C("R_target", lambda R: robots.sim.timed_rotation_velocity(R, np.eye(4), 0.5, 1.5, 0.15, 12.0),
+          R=st.one_of(nonfinite(3, 3), wrong_shape(3, 3))),
+        C("time_left", lambda v: robots.sim.timed_rotation_velocity(np.eye(3), np.eye(4), v, 1.5, 0.15, 12.0),
+          v=nonfinite_scalar()),
+        C("max_omega", lambda v: robots.sim.timed_rotation_velocity(np.eye(3), np.eye(4), 0.5, 1.5, 0.15, v),
+          v=bad_positive())],
+    "ds.cds.CoupledDS": CASES["ds.cds.CoupledDS"] + [
+        C("n_grid", lambda n: fitted_cds().finger_rate_function(n_grid=n), n=bad_count(2))],
 })
