@@ -7,10 +7,11 @@ builds it) and ``N`` throws of :func:`robots.throws.throws_toward`; a first catc
 kernels (not timed). Printed, and written to ``--json``:
 
 * ``sensor_frame_ms``: median per sensor frame of the tracker update and the flight prediction
-  (:class:`ds.flight.FlightTracker`: ``update`` then ``predict`` over the rest of the flight at the
-  loop's ``pred_dt``), replayed on each throw's mocap frames; ``sensor_frame_ms_old`` the same
-  with the reference prediction (``FlightDynamics.rollout(compiled=False)``, the scalar path),
-  alternating frame by frame; ``planner_ms`` the :class:`robots.catch_planner.CatchPlanner` on
+  (:class:`ds.flight.FlightTracker` with the EKF's compiled backend: ``update`` then ``predict`` over
+  the rest of the flight at the loop's ``pred_dt``), replayed on each throw's mocap frames;
+  ``sensor_frame_ms_old`` the same on a second tracker with the numpy backend and the reference
+  prediction (``FlightDynamics.rollout(compiled=False)``, the scalar path), alternating frame by frame
+  (the two estimates checked equal to rounding, the two predictions from one state bit for bit); ``planner_ms`` the :class:`robots.catch_planner.CatchPlanner` on
   those predictions, measured apart (the loop's candidate subsampling, the rest hand);
   ``loop_sensor_frame_ms`` the loop's own median per frame (tracker, prediction and planner,
   :attr:`robots.catching.CatchOutcome.sensor_frame_s`);
@@ -33,13 +34,15 @@ kernels (not timed). Printed, and written to ``--json``:
 The reference paths are the numpy/Python implementations of the compiled kernels (the code the
 kernels replaced, kept as their references): ``FlightDynamics.rollout(compiled=False)``,
 ``TimedReach(compiled=False)``, ``single_point_field(compiled=False)``,
+``FlightTracker(backend="numpy")`` where the loop asks for the compiled EKF step,
 ``CoupledDS.finger_rate_function(compiled=False)`` (the fingers' rate through the tabulated coupling:
 ``np.interp`` and the numpy field), ``robots.sim.timed_rotation_velocity(compiled=False)`` (the
 orientation DS) and ``robots.sim.simulate(compiled=False, reuse=False)`` (a fresh diagram per run, the
 numpy controller update and pose kinematics), patched in as the defaults for the ``_old`` runs. Ratios
 are old / new (> 1: faster now). ``same_trajectories`` says whether every throw's new and old runs
 gave the same hand poses and closures bit for bit (else ``max_pose_difference``, and whether the
-outcomes still agree: ``same_outcomes``), and likewise the new and the previous runs.
+outcomes still agree: ``same_outcomes``), and likewise the new and the previous runs
+(``same_trajectories_previous``, ``max_pose_difference_previous``, ``same_outcomes_previous``).
 
 ``_previous``: the loop as it ran before the per-step kernels of this change (:func:`previous_paths`),
 in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
@@ -78,6 +81,16 @@ from robots.catch_setup import build_system  # noqa: E402
 from robots.throws import MocapSensor, throws_toward  # noqa: E402
 
 
+_TRACKER_INIT = FlightTracker.__init__
+
+
+def _numpy_filter_init(self, model, *args, **kwargs):
+    """FlightTracker.__init__ with the EKF's numpy backend where the compiled one is asked for."""
+    if kwargs.get("backend") == "compiled":
+        kwargs["backend"] = "numpy"
+    _TRACKER_INIT(self, model, *args, **kwargs)
+
+
 @contextlib.contextmanager
 def reference_paths():
     """A context in which the loop runs on the reference (numpy/Python) paths."""
@@ -93,6 +106,7 @@ def reference_paths():
                                               partial(robots.sim.timed_rotation_velocity, compiled=False)))
         stack.enter_context(mock.patch.object(robots.sim, "simulate",
                                               partial(robots.sim.simulate, compiled=False, reuse=False)))
+        stack.enter_context(mock.patch.object(FlightTracker, "__init__", _numpy_filter_init))
         yield
 
 
@@ -101,8 +115,9 @@ def previous_paths():
     """A context in which the loop runs as it did before the per-step kernels of this benchmark's last
     change (main 7871dd8): the fingers' rate by ``np.interp`` on the tabulated coupling and the slave's
     compiled single-point field, the orientation DS in numpy (``timed_rotation_velocity(compiled=False)``,
-    the loop's former code) and a fresh diagram per run (``simulate(reuse=False)``; the logged poses stay
-    on the compiled batch kinematics, which understates the change by about 10 ms per catch)."""
+    the loop's former code), the tracker's EKF on its numpy backend (``backend="numpy"`` where the loop asks
+    for ``"compiled"``) and a fresh diagram per run (``simulate(reuse=False)``; the logged poses stay on the
+    compiled batch kinematics, which understates the change by about 10 ms per catch)."""
     def finger_rate_function(cds, phi_max=1.0, n_grid=401, compiled=True):
         grid = np.linspace(0.0, phi_max, n_grid)
         psi = cds.desired_fingers(grid)[:, 0]
@@ -114,6 +129,7 @@ def previous_paths():
         stack.enter_context(mock.patch.object(robots.sim, "timed_rotation_velocity",
                                               partial(robots.sim.timed_rotation_velocity, compiled=False)))
         stack.enter_context(mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, reuse=False)))
+        stack.enter_context(mock.patch.object(FlightTracker, "__init__", _numpy_filter_init))
         yield
 
 
@@ -122,7 +138,7 @@ def replay_frames(system, throw, seed):
     s = system.settings
     meas = MocapSensor(rate=s.sensor_rate, random_state=seed).measure(throw)
     model = system.flight_models[s.flight]
-    tracker = FlightTracker(model, backend="numpy")
+    tracker, tracker_old = FlightTracker(model, backend="compiled"), FlightTracker(model, backend="numpy")
     duration = float(throw.t[-1])
     rest = system.robot.fk(system.rest)
     new, old, plan = [], [], []
@@ -131,20 +147,26 @@ def replay_frames(system, throw, seed):
         t0 = time.perf_counter()
         tracker.update(meas.z[i], t)
         t_upd = time.perf_counter() - t0
-        if not tracker.initialized or duration - t <= s.time_to_reach:
+        t0 = time.perf_counter()
+        tracker_old.update(meas.z[i], t)
+        t_upd_old = time.perf_counter() - t0
+        if not tracker.initialized or not tracker_old.initialized or duration - t <= s.time_to_reach:
             continue
+        if not np.allclose(tracker.state_, tracker_old.state_, rtol=1e-9, atol=1e-11):
+            raise AssertionError("the compiled filter's estimate differs from the numpy filter's")
         horizon = duration - t
         t0 = time.perf_counter()
         times, S = tracker.predict(horizon, s.pred_dt)
         t_new = time.perf_counter() - t0
         with reference_paths():
             t0 = time.perf_counter()
-            _, S_old = tracker.predict(horizon, s.pred_dt)
+            tracker_old.predict(horizon, s.pred_dt)
             t_old = time.perf_counter() - t0
-        if not np.array_equal(S, S_old):
+            _, S_ref = tracker.predict(horizon, s.pred_dt)
+        if not np.array_equal(S, S_ref):
             raise AssertionError("the compiled prediction differs from the reference")
         new.append(t_upd + t_new)
-        old.append(t_upd + t_old)
+        old.append(t_upd_old + t_old)
         times, S = times[1:], S[1:].copy()
         if len(times) > s.n_candidates:
             idx = np.linspace(0, len(times) - 1, s.n_candidates).round().astype(int)
@@ -254,12 +276,15 @@ def main(argv=None):
               f"zero-DS floor {floors[-1][0]:.2f}, CPU {floors[-1][1]:.2f} (old {floors_old[-1][0]:.2f}, "
               f"CPU {floors_old[-1][1]:.2f})")
     ik = control_step_ms(system)
-    same, diff, same_cause = True, 0.0, True
-    for a, b in zip(rows["new"] + rows["new"], rows["old"] + rows["prev"]):
-        same &= a["X"].shape == b["X"].shape and np.array_equal(a["X"], b["X"]) and np.array_equal(a["closure"], b["closure"])
-        if a["X"].shape == b["X"].shape:
-            diff = max(diff, float(np.abs(a["X"] - b["X"]).max()))
-        same_cause &= a["cause"] == b["cause"]
+    agree = {}
+    for other in ("old", "prev"):
+        same, diff, same_cause = True, 0.0, True
+        for a, b in zip(rows["new"], rows[other]):
+            same &= a["X"].shape == b["X"].shape and np.array_equal(a["X"], b["X"]) and \
+                np.array_equal(a["closure"], b["closure"])
+            diff = max(diff, float(np.abs(a["X"] - b["X"]).max()) if a["X"].shape == b["X"].shape else np.inf)
+            same_cause &= a["cause"] == b["cause"]
+        agree[other] = (bool(same), diff, bool(same_cause))
     out = {"key": args.key, "n_throws": args.throws,
            "sensor_frame_ms": 1e3 * _med(frames["new"]), "sensor_frame_ms_old": 1e3 * _med(frames["old"]),
            "planner_ms": 1e3 * _med(frames["plan"]),
@@ -281,7 +306,9 @@ def main(argv=None):
     out["ds_step_ms_previous"] = 1e3 * _med([x["step"] for x in rows["prev"]])
     out["ratios_previous"] = {k: out[k] / out[k + "_previous"] for k in ("realtime_factor", "realtime_factor_cpu")}
     out["ratios_previous"]["ds_step_ms"] = out["ds_step_ms_previous"] / out["ds_step_ms"]
-    out["same_trajectories"], out["max_pose_difference"], out["same_outcomes"] = bool(same), diff, bool(same_cause)
+    out["same_trajectories"], out["max_pose_difference"], out["same_outcomes"] = agree["old"]
+    (out["same_trajectories_previous"], out["max_pose_difference_previous"],
+     out["same_outcomes_previous"]) = agree["prev"]
     r = rows["new"]
     per_s = {"total": 1.0 / out["realtime_factor_cpu"], "floor": 1.0 / out["floor_realtime_factor_cpu"],
              "plant": 1.0 / out["plant_realtime_factor_cpu"],
@@ -312,8 +339,9 @@ def main(argv=None):
           f"({out['ratios_previous']['realtime_factor']:.2f}x), CPU {out['realtime_factor_cpu']:.2f} vs "
           f"{out['realtime_factor_cpu_previous']:.2f} ({out['ratios_previous']['realtime_factor_cpu']:.2f}x); "
           f"DS step {out['ds_step_ms']:.4f} vs {out['ds_step_ms_previous']:.4f} ms")
-    print("new and old runs: " + ("the same hand poses and closures bit for bit" if same else
-          f"hand poses differ by up to {diff:.2e} ({'the same' if same_cause else 'different'} outcomes)"))
+    for other, (same, diff, same_cause) in agree.items():
+        print(f"new and {other} runs: " + ("the same hand poses and closures bit for bit" if same else
+              f"hand poses differ by up to {diff:.2e} ({'the same' if same_cause else 'different'} outcomes)"))
     print("CPU per simulated second (new paths): " + ", ".join(f"{k} {v:.3f} s" for k, v in per_s.items()))
     if args.json:
         with open(args.json, "w") as f:

@@ -1,9 +1,12 @@
-"""Compiled (numba) glue of the gtsam step of :class:`probmp.filtering.FactorGraphEKF`.
+"""Compiled (numba) glue of the gtsam step of :class:`probmp.filtering.FactorGraphEKF`, and the
+covariance-form step of its ``backend="compiled"``.
 
 A dozen small numpy calls per filter step cost more than the arithmetic they do, so these
-three are compiled. Each docstring gives the numpy expression it computes (its reference),
+are compiled. Each docstring gives the numpy expression it computes (its reference),
 and ``tests/test_filtering.py`` compares kernel and expression on random inputs; the whole
-filter's reference is its ``backend="numpy"`` (a covariance-form EKF).
+filter's reference is its ``backend="numpy"`` (a covariance-form EKF), whose step
+``FactorGraphEKF._step_numpy`` is the reference of :func:`covariance_step` (the same
+operations; the same numbers to rounding, tested).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["all_finite", "fill_step_blocks", "gate_and_solve"]
+__all__ = ["all_finite", "fill_step_blocks", "gate_and_solve", "covariance_step"]
 
 
 @numba.njit(cache=True)
@@ -84,3 +87,39 @@ def gate_and_solve(b, d0, R, d, x_bar, gate, scale=1.0):
     for i in range(n):
         x_new[i] += delta[i] if scale == 1.0 else scale * delta[i]
     return m, x_new, 1
+
+
+@numba.njit(cache=True)
+def covariance_step(x_bar, P, F, Qdt, y, s, H, Rz, gate, predicted, measured):
+    """One covariance-form EKF step, ``FactorGraphEKF._step_numpy`` in one call.
+
+    ``P̄ = F P Fᵀ + Qdt`` (``Qdt`` = Q_c dt; ``P̄ = P`` unless ``predicted``); without a measurement
+    (``measured`` False) or with an innovation that overflowed (``s`` inf) the prior; else, with the
+    innovation ``y`` (m,) divided by the power of two ``s``, ``S = H P̄ Hᵀ + Rz``, ``[a, B] = S⁻¹ [y, H P̄]``,
+    the squared Mahalanobis distance ``s² y·a`` (no NaN: an overflow is inf) and, within ``gate``, the
+    update ``x̄ + s (H P̄)ᵀ a``, ``P̄ − (H P̄)ᵀ B`` symmetrised. Returns ``(x (n,), P (n, n), distance,
+    accepted)``; the distance is NaN without a measurement.
+    """
+    Pb = F @ P @ F.T + Qdt if predicted else P.copy()
+    if not measured:
+        return x_bar.copy(), Pb, np.nan, False
+    if s == np.inf:
+        return x_bar.copy(), Pb, np.inf, False
+    HP = H @ Pb
+    S = HP @ H.T + Rz
+    m = y.shape[0]
+    rhs = np.empty((m, 1 + Pb.shape[0]))
+    rhs[:, 0] = y
+    rhs[:, 1:] = HP
+    sol = np.linalg.solve(S, rhs)
+    d = 0.0
+    for i in range(m):
+        d += y[i] * sol[i, 0]
+    if s != 1.0 and d > 0.0:
+        d = d * s * s
+    if d <= gate:
+        gain_y = HP.T @ np.ascontiguousarray(sol[:, 0])
+        x_new = x_bar + (gain_y if s == 1.0 else s * gain_y)
+        Pn = Pb - HP.T @ np.ascontiguousarray(sol[:, 1:])
+        return x_new, 0.5 * (Pn + Pn.T), d, True
+    return x_bar.copy(), Pb, d, False

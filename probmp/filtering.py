@@ -32,7 +32,10 @@ needs no covariance at all: only the measurement factor has a right-hand side
 is exactly ``yᵀ S⁻¹ y``; a rejected measurement is re-eliminated without its factor.
 
 ``backend="numpy"`` runs the same filter as a covariance-form EKF in pure numpy (the
-speed reference; same numbers to rounding).
+speed reference; same numbers to rounding); ``backend="compiled"`` the same covariance-form
+step in one compiled call (:func:`probmp._filtering_kernels.covariance_step`, whose reference is
+the numpy backend's step; the same numbers to rounding) — the cheapest per step for a small state
+(the flight tracker's 13 at 100 Hz).
 
 The two variables of a step's graph are the gtsam keys ``X(0)`` (δ_k) and ``X(1)``
 (δ_{k+1}) of ``gtsam.symbol_shorthand``.
@@ -49,7 +52,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.stats import chi2
 
-from ._filtering_kernels import all_finite, fill_step_blocks, gate_and_solve
+from ._filtering_kernels import all_finite, covariance_step, fill_step_blocks, gate_and_solve
 from probmp.validation import MAX_STEPS, check_array, check_float, check_output, check_positive, check_spd
 
 __all__ = ["FactorGraphEKF"]
@@ -108,7 +111,7 @@ class FactorGraphEKF:
     normalize : callable, optional
         ``normalize(x) -> x`` applied after every step (e.g. renormalising a
         quaternion held in the state).
-    backend : {"gtsam", "numpy"}
+    backend : {"gtsam", "numpy", "compiled"}
 
     Attributes
     ----------
@@ -176,9 +179,10 @@ class FactorGraphEKF:
             raise TypeError("normalize must be a callable normalize(x)")
         self._residual = residual
         self._normalize = normalize
-        if backend not in ("gtsam", "numpy"):
-            raise ValueError(f"backend must be 'gtsam' or 'numpy', got {backend!r}")
+        if backend not in ("gtsam", "numpy", "compiled"):
+            raise ValueError(f"backend must be 'gtsam', 'numpy' or 'compiled', got {backend!r}")
         self.backend = backend
+        self._no_y = np.zeros(m)
         self.n_state, self.n_measurement = n, m
         self._Wz = np.linalg.inv(np.linalg.cholesky(self._Rz))  # whitening of measurements
         self._WzH = self._Wz @ self._H_const if self._H_const is not None else None
@@ -245,7 +249,7 @@ class FactorGraphEKF:
     def P_(self) -> np.ndarray:
         """Posterior covariance (n, n)."""
         self._check_initialized()
-        if self.backend == "numpy":
+        if self.backend != "gtsam":
             return self._P.copy()
         Ri = solve_triangular(self.sqrt_information_, np.eye(self.n_state))
         return Ri @ Ri.T
@@ -336,6 +340,8 @@ class FactorGraphEKF:
         innovation = None if zz is None else self._innovation(x_bar, zz, check)
         if self.backend == "numpy":
             state = self._step_numpy(x_bar, F, dt, innovation)
+        elif self.backend == "compiled":
+            state = self._step_compiled(x_bar, F, dt, innovation)
         else:
             state = self._step_gtsam(x_bar, F, Wq, innovation)
         x_new, square_root, mahalanobis, accepted = state
@@ -344,7 +350,7 @@ class FactorGraphEKF:
             if check:
                 x_new = check_output(x_new, "normalize", (self.n_state,))
         # commit: nothing above changed the filter
-        if self.backend == "numpy":
+        if self.backend != "gtsam":
             self._P = square_root
         else:
             self.sqrt_information_ = square_root
@@ -393,6 +399,19 @@ class FactorGraphEKF:
             P = P - HP.T @ sol[:, 1:]
             return x_new, 0.5 * (P + P.T), mahalanobis, True
         return x_bar, P, mahalanobis, False
+
+    def _step_compiled(self, x_bar, F, dt, innovation):
+        """:meth:`_step_numpy` in one compiled call (:func:`probmp._filtering_kernels.covariance_step`)."""
+        n = self.n_state
+        measured = innovation is not None
+        y, s, H = innovation if measured else (self._no_y, 1.0, self._H_const if self._H_const is not None else
+                                                 np.zeros((self.n_measurement, n)))
+        Fm = F if F is not None else self._P
+        x_new, P, mahalanobis, accepted = covariance_step(
+            np.ascontiguousarray(x_bar, dtype=float), self._P, np.ascontiguousarray(Fm, dtype=float),
+            self._Qc * dt, np.ascontiguousarray(y, dtype=float), float(s), np.ascontiguousarray(H, dtype=float),
+            self._Rz, self._gate, F is not None, measured)
+        return x_new, P, float(mahalanobis), bool(accepted)
 
     def _eliminate(self, R, F, Wq, measured):
         """Eliminate the step's graph; return (R_{k+1}, d_{k+1}, d_k).

@@ -263,3 +263,34 @@ def test_compiled_step_kernels_equal_their_numpy_expressions(n, m, seed):
     Rs = R.copy()
     Rs[n - 1, n - 1] = 0.0
     assert gate_and_solve(bb, d0, Rs, d, x, np.inf)[2] == -1          # singular R
+
+
+@pytest.mark.parametrize("nonlinear", [False, True])
+def test_compiled_backend_equals_the_numpy_backend(nonlinear):
+    """backend="compiled" (the covariance-form step in one compiled call, probmp._filtering_kernels.covariance_step)
+    follows backend="numpy" (its reference) to rounding at every step: dropped frames, gated outliers,
+    zero-length steps and innovations far out (scaled by a power of two, 1e200) included; the same frames
+    fused and rejected."""
+    rng = np.random.default_rng(4)
+    truth, zs = _simulate(rng, n=50)
+    zs, R, kw = _measurement_model(nonlinear, truth, zs, rng)
+    zs[rng.choice(np.arange(5, 50), size=4, replace=False)] += 0.5
+    zs[rng.choice(np.arange(5, 50), size=6, replace=False)] = np.nan
+    zs[[11, 29]] = 1e200
+    a, b = (FactorGraphEKF((f, jac), Qc, R, backend=backend, gate_probability=0.999, **kw).initialize(X0, P0)
+            for backend in ("compiled", "numpy"))
+    t, accepted = 0.0, 0
+    for k, z in enumerate(zs):
+        t = t if k % 7 == 3 else t + 0.01
+        ok = a.update(z, t)
+        assert ok == b.update(z, t)
+        accepted += ok
+        if np.isnan(b.mahalanobis_) or np.isinf(b.mahalanobis_):
+            assert a.mahalanobis_ == b.mahalanobis_ or (np.isnan(a.mahalanobis_) and np.isnan(b.mahalanobis_))
+        else:
+            np.testing.assert_allclose(a.mahalanobis_, b.mahalanobis_, rtol=1e-10)
+        np.testing.assert_allclose(a.x_, b.x_, rtol=1e-11, atol=1e-13)
+        np.testing.assert_allclose(a.P_, b.P_, rtol=1e-10, atol=1e-13 * np.abs(b.P_).max())
+    assert a.n_rejected_ == b.n_rejected_ >= 5 and accepted > 30
+    with pytest.raises(ValueError, match="backend"):
+        FactorGraphEKF((f, jac), Qc, R, backend="numba")

@@ -486,3 +486,19 @@ def test_tracker_takes_another_linearization(hammer, esn):
     assert len(calls) >= 25
     ok = np.isfinite(a[:, 0])
     np.testing.assert_allclose(b[ok], a[ok], rtol=0, atol=1e-6)
+
+
+def test_compiled_filter_backend_tracks_as_the_numpy_backend(hammer, esn):
+    """FlightTracker(backend="compiled") — the EKF's covariance-form step in one compiled call, the catching
+    loop's — gives the estimates of backend="numpy" to rounding over throws with dropped frames and outliers,
+    fusing and rejecting the same frames."""
+    _, _, _, dirty = hammer
+    for m in dirty[:3]:
+        a, b = FlightTracker(esn, backend="compiled"), FlightTracker(esn, backend="numpy")
+        for k in range(len(m.t)):
+            assert a.update(m.z[k], m.t[k]) == b.update(m.z[k], m.t[k])
+            assert a.initialized == b.initialized
+            if b.initialized:
+                np.testing.assert_allclose(a.state_, b.state_, rtol=1e-9, atol=1e-11)
+                np.testing.assert_allclose(a.ekf.P_, b.ekf.P_, rtol=1e-8, atol=1e-12)
+        assert a.ekf.n_rejected_ == b.ekf.n_rejected_ and a.n_restarts_ == b.n_restarts_

@@ -63,7 +63,9 @@ class FlightTracker:
         Process-noise density of ω̇, rad/s² per √Hz.
     gate_probability : float or None
     max_rejections : int
-    backend : {"gtsam", "numpy"}
+    backend : {"gtsam", "numpy", "compiled"}
+        Of the :class:`probmp.filtering.FactorGraphEKF` (``"compiled"``: the covariance-form step in one
+        compiled call, the numbers of ``"numpy"`` to rounding; the catching loop's).
     linearization : callable, optional
         ``linearization(x (13,), dt) -> (x_next (13,), F (13, 13))`` replacing the model's
         analytic :meth:`~ds.flight.model.FlightDynamics.linearize` in the EKF (e.g. a
