@@ -52,7 +52,10 @@ in the same process, interleaved with the new and old runs; ``ratios_previous`` 
 duration): ``total``, ``floor`` (the zero-DS simulation, 1 / ``floor_realtime_factor_cpu``), ``plant``
 (1 / ``plant_realtime_factor_cpu``), ``sensor_frames`` and ``control_steps`` (the loop's own timers,
 summed), ``rest`` (the total less the floor and the two timers: the orientation callback, logging,
-judging, set-up); ``budget_5x`` = 0.2 s, what a 5x real-time factor allows in all.
+judging, set-up, and what the moving arm costs the plant and the controller over the resting arm of the
+zero-DS floor — about 25 ms of a simulated second on the iCub); ``budget_5x`` = 0.2 s, what a 5x
+real-time factor allows in all. The loop's two timers are wall-clock (``time.perf_counter``): on a
+loaded machine they include the time the process waited, and ``rest`` can come out negative.
 """
 
 from __future__ import annotations
