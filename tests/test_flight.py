@@ -502,3 +502,28 @@ def test_compiled_filter_backend_tracks_as_the_numpy_backend(hammer, esn):
                 np.testing.assert_allclose(a.state_, b.state_, rtol=1e-9, atol=1e-11)
                 np.testing.assert_allclose(a.ekf.P_, b.ekf.P_, rtol=1e-8, atol=1e-12)
         assert a.ekf.n_rejected_ == b.ekf.n_rejected_ and a.n_restarts_ == b.n_restarts_
+
+
+def test_compiled_ab2_rollout_equals_the_scalar_path(hammer, esn):
+    """ds.flight._kernels.ab2_rollout (one state, the ESN's compiled form) follows the scalar Adams-Bashforth
+    path's arithmetic bit for bit (start-up midpoint step included), from tracked and random states; the
+    batched numpy reference to rounding; the tracker predicts with either rule."""
+    from ds.flight.integration import integrate_ab2, integrate_ab2_scalar
+
+    rng = np.random.default_rng(14)
+    x = np.vstack([np.array([th.state[25] for th in hammer[1]]), _random_states(rng, 4)])
+    x[-2:, 3:7] *= 1.7
+    for xi in x:
+        for dt, n in ((0.02, 40), (1 / 120, 7), (0.05, 1), (0.05, 0)):
+            out = esn.rollout(xi, dt, n, method="ab2")
+            np.testing.assert_array_equal(out, integrate_ab2_scalar(esn._acc_floats, xi, dt, n))
+            np.testing.assert_array_equal(out, esn.rollout(xi, dt, n, method="ab2", compiled=False))
+            np.testing.assert_allclose(out, integrate_ab2(esn._acc_parts, xi[None], dt, n)[0], rtol=0, atol=1e-11)
+    m = hammer[2][0]
+    tracker = FlightTracker(esn)
+    for k in range(20):
+        tracker.update(m.z[k], m.t[k])
+    t, S = tracker.predict(0.4, 0.02, method="ab2")
+    np.testing.assert_array_equal(S, esn.rollout(tracker.state_, 0.02, 20, method="ab2"))
+    # the two second-order rules 0.4 s ahead at 0.02 s steps: about 1 cm apart (1.1 cm on this throw)
+    assert np.abs(S[-1, :3] - tracker.predict(0.4, 0.02)[1][-1, :3]).max() < 0.02

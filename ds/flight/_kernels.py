@@ -9,9 +9,11 @@ are cached on disk: the first call in a fresh environment compiles them (about a
 :func:`midpoint_rollout` is the compiled single-trajectory path of the explicit midpoint rule
 (:func:`ds.flight.integration.integrate_midpoint`, its numpy reference, and
 :func:`~ds.flight.integration.integrate_midpoint_scalar`, the float path it follows operation
-for operation): the regressor enters as a compiled function ``predict_one(u, params) -> y``
-(:meth:`ds.flight.regressors.FlightRegressor.compiled_predict_one`), bound once per function by
-:func:`midpoint_rollout_for` (a dispatcher passed as an argument is typed anew at every call,
+for operation), :func:`ab2_rollout` that of the two-step Adams-Bashforth rule (one model
+evaluation per step instead of two; its float path :func:`~ds.flight.integration.integrate_ab2_scalar`):
+the regressor enters as a compiled function ``predict_one(u, params) -> y``
+(:meth:`ds.flight.regressors.FlightRegressor.compiled_predict_one`), bound once per function and
+rule by :func:`rollout_for` (a dispatcher passed as an argument is typed anew at every call,
 about 50 µs). A function argument is not cached on disk by numba (and a cached kernel would not
 see a change in a function of another file), so it is compiled once per process and regressor
 kernel (a few seconds).
@@ -29,7 +31,7 @@ import numba
 import numpy as np
 
 __all__ = ["features_one", "model_input", "model_linearization", "euler_linearization",
-           "pose_residual", "normalize_quaternion", "midpoint_rollout", "midpoint_rollout_for"]
+           "pose_residual", "normalize_quaternion", "midpoint_rollout", "ab2_rollout", "rollout_for"]
 
 
 @numba.njit(cache=True)
@@ -273,17 +275,67 @@ def midpoint_rollout(x0, dt, n_steps, c, standardized, predict_one, params):
     return out
 
 
+@numba.njit
+def ab2_rollout(x0, dt, n_steps, c, standardized, predict_one, params):
+    """The two-step Adams-Bashforth rule from one state x0 (13,), started by a midpoint step: states
+    (n_steps + 1, 13), quaternions renormalised after every step
+    (:func:`ds.flight.integration.integrate_ab2_scalar`, operation for operation); the arguments as
+    :func:`midpoint_rollout`'s. One model evaluation per step after the first."""
+    out = np.empty((n_steps + 1, 13))
+    p, q, v, w = x0[0:3].copy(), x0[3:7].copy(), x0[7:10].copy(), x0[10:13].copy()
+    _normalize4(q)
+    qm, vm, wm = np.empty(4), np.empty(3), np.empty(3)
+    a, a2, ap = np.empty(6), np.empty(6), np.empty(6)
+    vp, wp = np.empty(3), np.empty(3)
+    h = 0.5 * dt
+    c1, c0 = 1.5 * dt, 0.5 * dt
+    out[0, 0:3], out[0, 3:7], out[0, 7:10], out[0, 10:13] = p, q, v, w
+    for i in range(n_steps):
+        _acceleration(q, v, w, c, standardized, predict_one, params, a)
+        vp[:], wp[:] = v, w
+        if i == 0:      # the start-up midpoint step
+            _multiply_exp(q, h * w[0], h * w[1], h * w[2], qm)
+            for j in range(3):
+                vm[j] = v[j] + h * a[j]
+                wm[j] = w[j] + h * a[3 + j]
+            _acceleration(qm, vm, wm, c, standardized, predict_one, params, a2)
+            for j in range(3):
+                p[j] = p[j] + dt * vm[j]
+            _multiply_exp(q, dt * wm[0], dt * wm[1], dt * wm[2], q)
+            for j in range(3):
+                v[j] = v[j] + dt * a2[j]
+                w[j] = w[j] + dt * a2[3 + j]
+        else:           # (vm, wm: the previous step's v, w)
+            for j in range(3):
+                p[j] = p[j] + c1 * vp[j] - c0 * vm[j]
+            _multiply_exp(q, c1 * wp[0] - c0 * wm[0], c1 * wp[1] - c0 * wm[1], c1 * wp[2] - c0 * wm[2], q)
+            for j in range(3):
+                v[j] = vp[j] + c1 * a[j] - c0 * ap[j]
+                w[j] = wp[j] + c1 * a[3 + j] - c0 * ap[3 + j]
+        _normalize4(q)
+        vm[:], wm[:], ap[:] = vp, wp, a
+        out[i + 1, 0:3], out[i + 1, 3:7], out[i + 1, 7:10], out[i + 1, 10:13] = p, q, v, w
+    return out
+
+
 _BOUND = {}
 
 
-def midpoint_rollout_for(predict_one):
-    """:func:`midpoint_rollout` with the regressor function ``predict_one`` bound:
-    ``rollout(x0, dt, n_steps, c, standardized, params)``, compiled once per process and function."""
-    rollout = _BOUND.get(predict_one)
+def rollout_for(predict_one, method="midpoint"):
+    """:func:`midpoint_rollout` (``method="midpoint"``) or :func:`ab2_rollout` (``"ab2"``) with the regressor
+    function ``predict_one`` bound: ``rollout(x0, dt, n_steps, c, standardized, params)``, compiled once
+    per process, rule and function."""
+    rollout = _BOUND.get((predict_one, method))
     if rollout is None:
-        @numba.njit
-        def rollout(x0, dt, n_steps, c, standardized, params):
-            return midpoint_rollout(x0, dt, n_steps, c, standardized, predict_one, params)
-
-        _BOUND[predict_one] = rollout
+        if method == "midpoint":
+            @numba.njit
+            def rollout(x0, dt, n_steps, c, standardized, params):
+                return midpoint_rollout(x0, dt, n_steps, c, standardized, predict_one, params)
+        elif method == "ab2":
+            @numba.njit
+            def rollout(x0, dt, n_steps, c, standardized, params):
+                return ab2_rollout(x0, dt, n_steps, c, standardized, predict_one, params)
+        else:
+            raise ValueError(f"method must be 'midpoint' or 'ab2', got {method!r}")
+        _BOUND[(predict_one, method)] = rollout
     return rollout

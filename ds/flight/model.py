@@ -17,7 +17,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, clone
 
 from ds.base import MAX_ROLLOUT_VALUES
-from ds.flight._kernels import midpoint_rollout_for, model_input, model_linearization
+from ds.flight._kernels import model_input, model_linearization, rollout_for
 from ds.flight.derivatives import estimate_derivatives
 from ds.flight.features import (GRAVITY, Q, ROTATION_COEFFICIENTS, STATE_DIM, V, W, FeatureScaling,
                                 object_frame_inputs, object_frame_targets)
@@ -253,12 +253,12 @@ class FlightDynamics(BaseEstimator):
             evaluations per step) or the two-step Adams-Bashforth rule (one evaluation per
             step, about half the cost). A single state is integrated with the rule's fast
             scalar path, several with its batched numpy reference (equal to rounding); a single
-            state under the midpoint rule with a regressor that has a compiled form
+            state with a regressor that has a compiled form
             (:meth:`~ds.flight.regressors.FlightRegressor.compiled_predict_one`, the echo-state
-            network) in one compiled call, :func:`ds.flight._kernels.midpoint_rollout` (the
-            scalar path's arithmetic in the same order; for one state it is then faster than
-            ``"ab2"``'s Python path: 0.59 vs 1.11 ms for 0.8 s at dt = 0.025 on the hammer's ESN,
-            benchmarks/flight.py, loaded machine).
+            network) in one compiled call, :func:`ds.flight._kernels.midpoint_rollout` or
+            :func:`ds.flight._kernels.ab2_rollout` (the scalar path's arithmetic in the same
+            order, the same numbers bit for bit; on the hammer's ESN about 20 µs per midpoint step
+            and half that per ``"ab2"`` step, the two model evaluations of 150 tanh units each).
         tol : float
             Must be 0: a flight has no attractor to stop at.
         compiled : bool
@@ -281,10 +281,10 @@ class FlightDynamics(BaseEstimator):
         if isinstance(tol, str) or not np.isscalar(tol) or tol != 0:
             raise ValueError(f"tol must be 0 for flight dynamics (no attractor to stop at), got {tol!r}")
         rule = INTEGRATORS[method]
-        kernel = self.regressor_.compiled_predict_one() if compiled and len(x) == 1 and method == "midpoint" else None
+        kernel = self.regressor_.compiled_predict_one() if compiled and len(x) == 1 else None
         cause = None
         if kernel is not None:   # (compiled: no numpy warnings, a non-finite result refused below)
-            out = midpoint_rollout_for(kernel[0])(x[0], dt, n_steps, self._consts, self._standardized, kernel[1])
+            out = rollout_for(kernel[0], method)(x[0], dt, n_steps, self._consts, self._standardized, kernel[1])
         else:
             try:
                 with np.errstate(over="ignore", invalid="ignore"):

@@ -165,10 +165,10 @@ class FlightTracker:
             raise ValueError("the tracker has not seen two valid frames yet")
         return self.ekf.x_.copy()
 
-    def predict(self, horizon: float, dt: float = 0.025):
+    def predict(self, horizon: float, dt: float = 0.025, method: str = "midpoint"):
         """Predicted trajectory ``(t, states (n_steps + 1, 13))`` from the current estimate:
-        :meth:`ds.flight.model.FlightDynamics.rollout` over ``ceil(horizon / dt)`` steps,
-        with the absolute times ``t``."""
+        :meth:`ds.flight.model.FlightDynamics.rollout` over ``ceil(horizon / dt)`` steps
+        with its integration rule ``method`` ("midpoint" or "ab2"), with the absolute times ``t``."""
         horizon = check_positive(horizon, "horizon", strict=False)
         dt = check_positive(dt, "dt")
         n = np.ceil(horizon / dt - 1e-9)
@@ -176,7 +176,7 @@ class FlightTracker:
             raise ValueError(f"horizon / dt must be at most 1e7 steps, got horizon={horizon!r}, dt={dt!r}")
         n_steps = int(n)
         state = self.state_     # (refuses before two valid frames)
-        return self.ekf.t_ + dt * np.arange(n_steps + 1), self.model.rollout(state, dt, n_steps)
+        return self.ekf.t_ + dt * np.arange(n_steps + 1), self.model.rollout(state, dt, n_steps, method=method)
 
     def track(self, t, z):
         """Run over frames; return the estimates (T, 13) (NaN before initialisation).
