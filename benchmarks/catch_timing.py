@@ -11,7 +11,10 @@ kernels (not timed). Printed, and written to ``--json``:
   the rest of the flight at the loop's ``pred_dt``), replayed on each throw's mocap frames;
   ``sensor_frame_ms_old`` the same on a second tracker with the numpy backend and the reference
   prediction (``FlightDynamics.rollout(compiled=False)``, the scalar path), alternating frame by frame
-  (the two estimates checked equal to rounding, the two predictions from one state bit for bit); ``planner_ms`` the :class:`robots.catch_planner.CatchPlanner` on
+  (the two estimates checked equal to rounding, the two predictions from one state bit for bit);
+  ``sensor_frame_ms_ab2`` the new tracker's update and a prediction by the two-step Adams-Bashforth
+  rule (``method="ab2"``, one model evaluation per step; not the loop's rule, which is the midpoint's:
+  what switching would save, before any effect on the catches is measured); ``planner_ms`` the :class:`robots.catch_planner.CatchPlanner` on
   those predictions, measured apart (the loop's candidate subsampling, the rest hand);
   ``loop_sensor_frame_ms`` the loop's own median per frame (tracker, prediction and planner,
   :attr:`robots.catching.CatchOutcome.sensor_frame_s`);
@@ -144,7 +147,7 @@ def replay_frames(system, throw, seed):
     tracker, tracker_old = FlightTracker(model, backend="compiled"), FlightTracker(model, backend="numpy")
     duration = float(throw.t[-1])
     rest = system.robot.fk(system.rest)
-    new, old, plan = [], [], []
+    new, old, plan, ab2 = [], [], [], []
     for i in range(len(meas.t)):
         t = float(meas.t[i])
         t0 = time.perf_counter()
@@ -168,6 +171,9 @@ def replay_frames(system, throw, seed):
             _, S_ref = tracker.predict(horizon, s.pred_dt)
         if not np.array_equal(S, S_ref):
             raise AssertionError("the compiled prediction differs from the reference")
+        t0 = time.perf_counter()
+        tracker.predict(horizon, s.pred_dt, method="ab2")
+        ab2.append(t_upd + time.perf_counter() - t0)
         new.append(t_upd + t_new)
         old.append(t_upd_old + t_old)
         times, S = times[1:], S[1:].copy()
@@ -180,7 +186,7 @@ def replay_frames(system, throw, seed):
         t0 = time.perf_counter()
         system.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach, hand_pose=H, turn_weight=s.turn_weight)
         plan.append(time.perf_counter() - t0)
-    return new, old, plan
+    return new, old, plan, ab2
 
 
 def catch(system, throw, seed):
@@ -251,10 +257,11 @@ def main(argv=None):
     floor(system, 0.2)
     floor(system, 0.2, compiled=False)
     rows = {"new": [], "old": [], "prev": []}
-    frames = {"new": [], "old": [], "plan": []}
+    frames = {"new": [], "old": [], "plan": [], "ab2": []}
     floors, floors_old, plants = [], [], []
     for i, throw in enumerate(throws[1:], start=1):
-        new, old, plan = replay_frames(system, throw, args.seed + 100 + i)
+        new, old, plan, ab2 = replay_frames(system, throw, args.seed + 100 + i)
+        frames["ab2"].append(ab2)
         frames["new"].append(new)
         frames["old"].append(old)
         frames["plan"].append(plan)
@@ -290,7 +297,7 @@ def main(argv=None):
         agree[other] = (bool(same), diff, bool(same_cause))
     out = {"key": args.key, "n_throws": args.throws,
            "sensor_frame_ms": 1e3 * _med(frames["new"]), "sensor_frame_ms_old": 1e3 * _med(frames["old"]),
-           "planner_ms": 1e3 * _med(frames["plan"]),
+           "planner_ms": 1e3 * _med(frames["plan"]), "sensor_frame_ms_ab2": 1e3 * _med(frames["ab2"]),
            "ik_step_ms": ik}
     for which, suffix in (("new", ""), ("old", "_old")):
         r = rows[which]
@@ -326,7 +333,7 @@ def main(argv=None):
                                "realtime_factor", "realtime_factor_cpu", "floor_realtime_factor",
                                "floor_realtime_factor_cpu")}
     print(f"sensor frame (tracker + prediction) {out['sensor_frame_ms']:.3f} ms (old {out['sensor_frame_ms_old']:.3f}, "
-          f"{out['ratios']['sensor_frame_ms']:.2f}x); planner {out['planner_ms']:.3f} ms; in the loop with the planner "
+          f"{out['ratios']['sensor_frame_ms']:.2f}x; with the \"ab2\" rule, not the loop's, {out['sensor_frame_ms_ab2']:.3f}); planner {out['planner_ms']:.3f} ms; in the loop with the planner "
           f"{out['loop_sensor_frame_ms']:.3f} ms (old {out['loop_sensor_frame_ms_old']:.3f})")
     print(f"control step {out['control_step_ms']:.4f} ms = DS {out['ds_step_ms']:.4f} + IK {ik:.4f} "
           f"(old DS {out['ds_step_ms_old']:.4f}, {out['ratios']['ds_step_ms']:.2f}x)")
