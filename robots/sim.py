@@ -544,9 +544,10 @@ def _reusable(robot, ds, external_force, force_body, kw, reuse=True):
     if entry is not None and entry["robot"] is robot and not entry["busy"]:
         if not callable(ds):
             raise TypeError(f"ds must be a callable on (n, 3) positions, got {type(ds).__name__}")
+        entry["busy"] = True   # (taken at once: no other run gets it until simulate gives it back)
         return entry
     parts = build_diagram(robot, ds, external_force=external_force, force_body=force_body, **kw)
-    entry = {"parts": parts, "simulator": Simulator(parts["diagram"]), "busy": False, "robot": robot}
+    entry = {"parts": parts, "simulator": Simulator(parts["diagram"]), "busy": True, "robot": robot}
     if key is not None and not (key in _REUSE and _REUSE[key]["busy"]):
         _REUSE.pop(key, None)
         while len(_REUSE) >= _KEEP:
@@ -622,27 +623,26 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
     q0 = parts["q0"]
     n = robot.n_q
     context = simulator.get_mutable_context()
-    # the initial state of every run (a reused diagram: time, plant state, controller state and log reset)
-    context.SetTime(0.0)
-    plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(context), np.concatenate([q0, np.zeros(n)]))
-    ctrl.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector(
-        np.concatenate([q0, np.zeros(n)]))
-    log.FindMutableLog(context).Clear()
-    ctrl.set_callables(ds, orientation)
-    ctrl.bind_context(context)
-    entry["busy"] = True
     try:
+        # the initial state of every run (a reused diagram: time, plant state, controller state and log reset)
+        context.SetTime(0.0)
+        plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(context), np.concatenate([q0, np.zeros(n)]))
+        ctrl.GetMyMutableContextFromRoot(context).get_mutable_discrete_state(0).SetFromVector(
+            np.concatenate([q0, np.zeros(n)]))
+        log.FindMutableLog(context).Clear()
+        ctrl.set_callables(ds, orientation)
+        ctrl.bind_context(context)
         simulator.Initialize()
         start, cpu_start = time.perf_counter(), time.process_time()
         simulator.AdvanceTo(float(duration))
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+        data = log.FindLog(context)
+        t = data.sample_times().copy()
+        xs = data.data().T.copy()
     finally:
         ctrl.bind_context(None)  # drop the controller's references to the contexts (no reference cycle)
         ctrl.set_callables(None, _released if callable(orientation) else orientation)   # (no reference kept)
-        entry["busy"] = False
-    data = log.FindLog(context)
-    t = data.sample_times().copy()
-    xs = data.data().T.copy()
+        entry["busy"] = False    # the diagram is free for the next run
     q, v = xs[:, :n], xs[:, n:]
     # the logged poses and velocities by the compiled batch kinematics of the chain
     # (:meth:`robots.chain.KinematicChain.fk_jacobian`, the numbers of its numpy reference ``robot.jacobian``

@@ -361,3 +361,23 @@ def test_timed_rotation_velocity_kernel_equals_its_reference():
         sim.timed_rotation_velocity(np.eye(3), np.eye(2), 0.5, 1.5, 0.15, 12.0)
     with pytest.raises(ValueError, match="tau_min"):
         sim.timed_rotation_velocity(np.eye(3), np.eye(3), 0.5, 1.5, -0.15, 12.0)
+
+
+def test_a_failed_run_gives_the_reused_diagram_back(robot_map):
+    """A DS that raises inside the loop leaves the kept diagram free: the next run reuses it, bit for bit."""
+    from robots import sim
+
+    wam = robot_map["barrett_wam"]
+    ds = sim.linear_ds(wam.fk(wam.home)[:3, 3] + [0.1, 0.0, -0.05], 4.0)
+    sim._REUSE.clear()
+    first = sim.simulate(wam, ds, 0.05)
+
+    def broken(x):
+        raise RuntimeError("a DS that fails")
+
+    with pytest.raises(RuntimeError, match="a DS that fails"):
+        sim.simulate(wam, broken, 0.05)
+    assert len(sim._REUSE) == 1 and not next(iter(sim._REUSE.values()))["busy"]
+    again = sim.simulate(wam, ds, 0.05)
+    np.testing.assert_array_equal(again.q, first.q)
+    assert len(sim._REUSE) == 1
