@@ -1157,7 +1157,13 @@ def _names_argument(message: str, arg: str) -> bool:
     return re.search(r"(?<![A-Za-z0-9_])" + re.escape(arg) + r"(?![A-Za-z0-9_])", message) is not None
 
 
-@pytest.mark.parametrize("name, index", list(_params()))
+def pytest_generate_tests(metafunc):
+    """Parametrise the bad-input test with every case, at collection time: after the whole module ran,
+    so that a ``CASES.update`` block anywhere in the file (also after the tests) is collected."""
+    if metafunc.function is test_bad_input_is_refused_naming_the_argument:
+        metafunc.parametrize("name, index", list(_params()))
+
+
 @settings(max_examples=MAX_EXAMPLES, deadline=None, database=None, derandomize=True,
           phases=(Phase.explicit, Phase.generate),
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large])
