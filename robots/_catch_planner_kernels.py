@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from robots._reachable_space_kernels import first_within
+from robots._reachable_space_kernels import first_within, first_wrist_within
 
 _OPTS = dict(cache=True, nogil=True, fastmath=False)
 # the mixtures' terms: finite inputs (checked) and finite terms, so the loops over the components
@@ -515,13 +515,14 @@ def _gates(lr, lw, lg, thr):
 @njit(**_OPTS)
 def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_pm, w_means, w_tri, w_logc,
          w_prec, w_pm, g_means, g_tri, g_logc, g_prec, g_pm, thr, n_times, n_seeds, n_refine, n_iter,
-         hand, w_turn, use_turn, w_move, n_check, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims,
-         ref_r, scores, out):
+         hand, w_turn, use_turn, w_move, n_check, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell,
+         ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, scores, out):
     """The whole of :meth:`robots.catch_planner.CatchPlanner.plan` after its input checks, in one call.
 
     R (T, 3, 3), p (T, 3), feasible (T,): :func:`object_frames`; ``thr`` (3,) the gates (pose,
     wrist centre, grasp); ``n_check`` 0: no reference check (stage 3), else the reference grid
-    of :mod:`robots._reachable_space_kernels` (``ref_*``). Writes ``scores`` (T,) (the best seed
+    of :mod:`robots._reachable_space_kernels` (``ref_*``: ``ReachableSpace.reference_grid``; kind 0
+    the pose metric, :func:`first_within`, kind 1 the wrist limits, :func:`first_wrist_within`). Writes ``scores`` (T,) (the best seed
     score per time, −inf where not evaluated) and ``out`` (13,) = the catch's features (9,),
     total, log p_R, log p_W, log p_G.
 
@@ -591,7 +592,12 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
             U[q, 0] = src[0] + c[0] * src[3] + c[1] * src[6] + c[2] * ez0
             U[q, 1] = src[1] + c[0] * src[4] + c[1] * src[7] + c[2] * ez1
             U[q, 2] = src[2] + c[0] * src[5] + c[1] * src[8] + c[2] * ez2
-        j = first_within(U, np.arange(order.size), ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r)
+        if ref_kind == 1:
+            j = first_wrist_within(U, np.arange(order.size), ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r,
+                                   ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol)
+        else:
+            j = first_within(U, np.arange(order.size), ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims,
+                             ref_r)
         catchable = j >= 0
         if catchable:
             o = order[j]

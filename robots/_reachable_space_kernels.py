@@ -127,3 +127,158 @@ def first_within(U, order, scale, points, starts, lo, cell, dims, r):
         if _nearest2(U[i], scale, points, starts, lo, cell, dims, r * r, True) < np.inf:
             return i
     return -1
+
+
+# ---------------------------------------------------------------- the wrist-limit reference
+@njit(**_OPTS)
+def _angle_about(w, u0, u1, u2, v0, v1, v2):
+    """The angle θ of the rotation about the unit axis w taking u's projection ⊥ w to v's (Paden–Kahan subproblem 1)."""
+    du = u0 * w[0] + u1 * w[1] + u2 * w[2]
+    dv = v0 * w[0] + v1 * w[1] + v2 * w[2]
+    a0, a1, a2 = u0 - du * w[0], u1 - du * w[1], u2 - du * w[2]
+    b0, b1, b2 = v0 - dv * w[0], v1 - dv * w[1], v2 - dv * w[2]
+    cr = w[0] * (a1 * b2 - a2 * b1) + w[1] * (a2 * b0 - a0 * b2) + w[2] * (a0 * b1 - a1 * b0)
+    return math.atan2(cr, a0 * b0 + a1 * b1 + a2 * b2)
+
+
+@njit(**_OPTS)
+def _unrotate(w, th, x):
+    """rot(w, −θ) x (Rodrigues), in place."""
+    c, s = math.cos(th), math.sin(th)
+    d = (w[0] * x[0] + w[1] * x[1] + w[2] * x[2]) * (1.0 - c)
+    y0 = x[0] * c - (w[1] * x[2] - w[2] * x[1]) * s + w[0] * d
+    y1 = x[1] * c - (w[2] * x[0] - w[0] * x[2]) * s + w[1] * d
+    y2 = x[2] * c - (w[0] * x[1] - w[1] * x[0]) * s + w[2] * d
+    x[0], x[1], x[2] = y0, y1, y2
+
+
+@njit(**_OPTS)
+def _outside(th, lo, hi):
+    """How far [rad] the angle θ (any turn) lies outside [lo, hi] at its nearest turn (k = −1, 0, 1)."""
+    best = np.inf
+    for k in (-1.0, 0.0, 1.0):
+        x = th + 2.0 * math.pi * k
+        v = max(lo - x, x - hi, 0.0)
+        if v < best:
+            best = v
+    return best
+
+
+@njit(**_OPTS)
+def wrist_violation(W, axes, perp, lo, hi):
+    """The wrist joints' limit violation [rad] of the wrist rotation W (3, 3) (numpy reference:
+    :func:`robots.reachable_space.wrist_violations`): W = exp(θ₁ [a₁]) exp(θ₂ [a₂]) exp(θ₃ [a₃])
+    solved in closed form (subproblem 2 for a₃, then 1 for θ₃; two solutions), the smaller over
+    them of the largest joint's distance outside [lo, hi] (0: reached inside the limits; inf: no
+    solution)."""
+    w1, w2, w3 = axes[0], axes[1], axes[2]
+    q0 = W[0, 0] * w3[0] + W[0, 1] * w3[1] + W[0, 2] * w3[2]
+    q1 = W[1, 0] * w3[0] + W[1, 1] * w3[1] + W[1, 2] * w3[2]
+    q2 = W[2, 0] * w3[0] + W[2, 1] * w3[1] + W[2, 2] * w3[2]
+    c12 = w1[0] * w2[0] + w1[1] * w2[1] + w1[2] * w2[2]
+    c23 = w2[0] * w3[0] + w2[1] * w3[1] + w2[2] * w3[2]
+    n0, n1, n2 = w1[1] * w2[2] - w1[2] * w2[1], w1[2] * w2[0] - w1[0] * w2[2], w1[0] * w2[1] - w1[1] * w2[0]
+    den = c12 * c12 - 1.0
+    q1w = q0 * w1[0] + q1 * w1[1] + q2 * w1[2]
+    a = (c12 * c23 - q1w) / den
+    b = (c12 * q1w - c23) / den
+    g2 = (1.0 - a * a - b * b - 2.0 * a * b * c12) / (n0 * n0 + n1 * n1 + n2 * n2)
+    if g2 < -1e-9:
+        return np.inf
+    g = math.sqrt(max(g2, 0.0))
+    x = np.empty(3)
+    best = np.inf
+    for sgn in (1.0, -1.0):
+        z0 = a * w1[0] + b * w2[0] + sgn * g * n0
+        z1 = a * w1[1] + b * w2[1] + sgn * g * n1
+        z2 = a * w1[2] + b * w2[2] + sgn * g * n2
+        t2 = _angle_about(w2, w3[0], w3[1], w3[2], z0, z1, z2)
+        t1 = _angle_about(w1, z0, z1, z2, q0, q1, q2)
+        for i in range(3):
+            x[i] = W[i, 0] * perp[0] + W[i, 1] * perp[1] + W[i, 2] * perp[2]
+        _unrotate(w1, t1, x)
+        _unrotate(w2, t2, x)
+        t3 = _angle_about(w3, perp[0], perp[1], perp[2], x[0], x[1], x[2])
+        v = max(_outside(t1, lo[0], hi[0]), _outside(t2, lo[1], hi[1]), _outside(t3, lo[2], hi[2]))
+        if v < best:
+            best = v
+    return best
+
+
+@njit(**_OPTS)
+def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi, tol, stop_at_first):
+    """Squared distance of the wrist centre u[:3] to the nearest reference wrist centre (points
+    (n, 12): w, R₀ row by row) from whose arm posture the wrist turns the hand to the orientation
+    u[3:9] (e_x, e_y) within ``tol`` [rad] of its limits, if below r2; else inf."""
+    best = r2
+    found = False
+    span = int(math.ceil(math.sqrt(r2) / cell - 1e-9))
+    c0 = np.empty(3, np.int64)
+    f0 = np.empty(3)
+    for a in range(3):
+        c0[a] = int(math.floor((u[a] - lo[a]) / cell))
+        f0[a] = u[a] - lo[a] - c0[a] * cell
+    R = np.empty((3, 3))
+    for i in range(3):
+        R[i, 0], R[i, 1] = u[3 + i], u[6 + i]
+    R[0, 2] = u[4] * u[8] - u[5] * u[7]
+    R[1, 2] = u[5] * u[6] - u[3] * u[8]
+    R[2, 2] = u[3] * u[7] - u[4] * u[6]
+    W = np.empty((3, 3))
+    for dx in range(-span, span + 1):
+        ix = c0[0] + dx
+        if ix < 0 or ix >= dims[0]:
+            continue
+        gx = _gap(f0[0], dx, cell)
+        for dy in range(-span, span + 1):
+            iy = c0[1] + dy
+            if iy < 0 or iy >= dims[1]:
+                continue
+            gxy = gx + _gap(f0[1], dy, cell)
+            if gxy > best:
+                continue
+            for dz in range(-span, span + 1):
+                iz = c0[2] + dz
+                if iz < 0 or iz >= dims[2]:
+                    continue
+                if gxy + _gap(f0[2], dz, cell) > best:
+                    continue
+                cid = (ix * dims[1] + iy) * dims[2] + iz
+                for j in range(starts[cid], starts[cid + 1]):
+                    d = 0.0
+                    for a in range(3):
+                        e = u[a] - points[j, a]
+                        d += e * e
+                    if d > best:
+                        continue
+                    for i in range(3):  # W = R₀ᵀ R
+                        for k in range(3):
+                            W[i, k] = (points[j, 3 + i] * R[0, k] + points[j, 6 + i] * R[1, k]
+                                       + points[j, 9 + i] * R[2, k])
+                    if wrist_violation(W, axes, perp, wlo, whi) <= tol:
+                        best = d
+                        found = True
+                        if stop_at_first:
+                            return best
+    return best if found else np.inf
+
+
+@njit(**_OPTS)
+def nearest_wrist_within(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol):
+    """(m, 9) rows (wrist centre, e_x, e_y) -> (m,) distance to the nearest reference wrist centre whose
+    arm posture reaches the orientation within the wrist's limits (:func:`_nearest_wrist2`; inf beyond r)."""
+    m = U.shape[0]
+    out = np.empty(m)
+    for i in range(m):
+        out[i] = math.sqrt(_nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol,
+                                           False))
+    return out
+
+
+@njit(**_OPTS)
+def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol):
+    """:func:`first_within` for the wrist-limit reference (:func:`nearest_wrist_within`'s rows)."""
+    for i in order:
+        if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, True) < np.inf:
+            return i
+    return -1

@@ -65,7 +65,7 @@ from probmp.io import pack, register, unpack
 from probmp.rotations import quat_to_matrix
 from probmp.validation import check_array, check_fitted, check_float, check_int
 from robots.workspace import (GraspableSpace, ReachableSpace, check_poses, features_to_poses, poses_to_features,
-                              reference_distances)
+                              reference_distances, wrist_reference_distances)
 
 __all__ = ["CatchPlan", "CatchPlanner", "candidate_poses"]
 
@@ -298,8 +298,8 @@ class CatchPlanner:
         self.n_check = check_int(n_check, "n_check", minimum=1)
         self._ref = reachable.reference_grid  # the stage-3 check's arguments, None without a reference
         # the compiled plan's reference arguments (an empty grid without a reference: n_check 0 skips it)
-        self._ref_args = self._ref or (0.1, np.zeros((0, 9), np.float32), np.zeros(1, np.int64), np.zeros(3), 1.0,
-                                       np.ones(3, np.int64), 1.0)
+        self._ref_args = self._ref or (0, 0.1, np.zeros((0, 9), np.float32), np.zeros(1, np.int64), np.zeros(3), 1.0,
+                                       np.ones(3, np.int64), 1.0, np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0)
         self._eye4 = np.eye(4)
         self._r = _Mixture(reachable.gmm_)
         self._w = _Mixture(reachable.wrist_gmm_)
@@ -454,9 +454,17 @@ class CatchPlanner:
             ok = (lr >= self.reachable.threshold_) & (lw >= self.reachable.wrist_threshold_) & (lg >= self.graspable.threshold_)
             cand = np.flatnonzero(ok)
             order = cand[np.argsort(-sel[cand], kind="stable")[:self.n_check]]
-            # scipy's k-d tree over the reference's metric (wrist centres, scaled orientations)
-            near = np.zeros(0, bool) if order.size == 0 else np.isfinite(reference_distances(
-                Z[order], self.reachable.reference_, self.reachable.reference_radius_, self._c))
+            # scipy's k-d tree over the reference's metric (wrist centres, scaled orientations; or
+            # wrist centres and the wrist joints' limits)
+            rs = self.reachable
+            if order.size == 0:
+                near = np.zeros(0, bool)
+            elif self._ref[0] == 1:
+                near = np.isfinite(wrist_reference_distances(Z[order], rs.reference_, rs.reference_radius_,
+                                                             rs.wrist_axes_, *rs.wrist_limits_, self._c,
+                                                             rs.reference_tolerance))
+            else:
+                near = np.isfinite(reference_distances(Z[order], rs.reference_, rs.reference_radius_, self._c))
             hit = int(order[np.argmax(near)]) if near.any() else -1
             ok[:] = False
             if hit >= 0:

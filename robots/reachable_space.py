@@ -20,11 +20,12 @@ import numpy as np
 
 from probmp.gmm import GaussianMixture
 from probmp.io import pack, register, unpack
-from probmp.validation import check_array, check_fitted, check_int, check_random_state
+from probmp.validation import check_array, check_fitted, check_float, check_int, check_random_state
 from robots.pose_features import PoseMixture, check_poses, features_to_poses, poses_to_features, random_rotations
 
 __all__ = ["CHAINS", "WRIST_JOINTS", "ORIENTATION_SCALE", "babble", "wrist_offset", "wrist_points", "bic_scores",
-           "outside_poses", "reference_distances", "ReachableSpace"]
+           "outside_poses", "reference_distances", "wrist_axes", "wrist_violations", "wrist_reference_distances",
+           "ReachableSpace"]
 
 #: (robot, chain) -> the joints the babbling moves (the others stay at ``robot.home``).
 CHAINS = {
@@ -40,6 +41,8 @@ WRIST_JOINTS = {("icub", "right_arm"): 3, ("icub", "right_arm_torso"): 3, ("kuka
 #: Metres per unit of the orientation features in the distance to the babbled poses: ‖ΔR e_x‖² +
 #: ‖ΔR e_y‖² is between θ² and 2θ² for a small rotation by θ, so 10° weighs as 1.7–2.5 cm.
 ORIENTATION_SCALE = 0.1
+#: [m] The bound of the wrist-limit reference's search when its radius is calibrated.
+_WRIST_SEARCH_RADIUS = 0.05
 
 
 @functools.lru_cache(maxsize=4)
@@ -265,6 +268,174 @@ def reference_distances(Z, reference, radius, offset=(0.0, 0.0, 0.0)) -> np.ndar
     return d
 
 
+
+@functools.lru_cache(maxsize=8)
+def _wrist_axes(robot: str, chain: str) -> tuple:
+    rob = _load_robot(robot)
+    idx = [rob.joint_names.index(j) for j in CHAINS[(robot, chain)]]
+    wrist = idx[-WRIST_JOINTS[(robot, chain)]:]
+    q = np.clip(np.zeros(rob.n_q), rob.lower, rob.upper)
+    q[wrist] = 0.0
+    R0 = rob.fk(q[None])[0, :3, :3]
+    axes = []
+    for j in wrist:  # the rotation of the hand frame by a small turn of one joint: exp(ε [a]) = R0ᵀ R(ε)
+        qe = q.copy()
+        qe[j] = 1e-6
+        W = R0.T @ rob.fk(qe[None])[0, :3, :3]
+        axes.append(np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]]) / 2e-6)
+    A = np.array(axes)
+    return tuple(map(tuple, A / np.linalg.norm(A, axis=1)[:, None]))
+
+
+def wrist_axes(robot: str, chain: str) -> np.ndarray:
+    """The wrist joints' axes in the hand frame at zero wrist angles (the product of exponentials).
+
+    For the spherical wrist of :func:`wrist_offset`, the hand orientation at arm joints q_a and
+    wrist angles (θ₁, θ₂, θ₃) is R(q_a, θ) = R(q_a, 0) exp(θ₁ [a₁]) exp(θ₂ [a₂]) exp(θ₃ [a₃]),
+    the a_i fixed unit axes (the body-frame product of exponentials: the joints after the first
+    wrist joint move with it). Found by turning each joint by 10⁻⁶ rad.
+
+    Parameters
+    ----------
+    robot : {"icub", "kuka_lwr4"}
+    chain : str
+        A chain of :data:`CHAINS`.
+
+    Returns
+    -------
+    ndarray (3, 3)
+        a₁, a₂, a₃ (rows).
+    """
+    if (robot, chain) not in CHAINS:
+        raise ValueError(f"robot and chain must be one of {sorted(CHAINS)}, got {(robot, chain)!r}")
+    return np.array(_wrist_axes(robot, chain))
+
+
+def _perpendicular(a):
+    """A unit vector ⊥ a (3,) (the reference vector of the last wrist angle)."""
+    p = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    return p / np.linalg.norm(p)
+
+
+def _angles_about(w, u, v):
+    """Angles θ (n,) of the rotations about the unit axis w taking u's projection ⊥ w to v's (subproblem 1)."""
+    u = u - (u @ w)[..., None] * w
+    v = v - (v @ w)[..., None] * w
+    return np.arctan2(np.cross(u, v) @ w, np.einsum("...i,...i->...", u, v))
+
+
+def _unrotated(w, th, x):
+    """rot(w, −θ) x (Rodrigues), rows x (n, 3)."""
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    return x * c - np.cross(w, x) * s + w * ((x @ w)[:, None] * (1.0 - c))
+
+
+def _outside(th, lo, hi):
+    """How far [rad] angles θ lie outside [lo, hi] at their nearest turn (k = −1, 0, 1)."""
+    x = th[..., None] + 2.0 * np.pi * np.array([-1.0, 0.0, 1.0])
+    return np.maximum(np.maximum(lo - x, x - hi), 0.0).min(-1)
+
+
+def wrist_violations(W, axes, lower, upper) -> np.ndarray:
+    """How far [rad] the wrist joints must leave their limits to turn the hand by W (numpy reference).
+
+    W = exp(θ₁ [a₁]) exp(θ₂ [a₂]) exp(θ₃ [a₃]) (:func:`wrist_axes`) in closed form: W a₃ =
+    exp(θ₁ [a₁]) exp(θ₂ [a₂]) a₃ gives θ₁, θ₂ (Paden–Kahan subproblem 2: two solutions, none when
+    the axes cannot reach W a₃), then θ₃ from exp(θ₃ [a₃]) = exp(−θ₂ [a₂]) exp(−θ₁ [a₁]) W (subproblem 1).
+    :func:`robots._reachable_space_kernels.wrist_violation` is the compiled twin.
+
+    Parameters
+    ----------
+    W : array_like (n, 3, 3)
+        Wrist rotations R(q_a, 0)ᵀ R, R the hand orientation wanted.
+    axes : array_like (3, 3)
+    lower, upper : array_like (3,)
+        The wrist joints' limits [rad].
+
+    Returns
+    -------
+    ndarray (n,)
+        The smaller over the two solutions of the largest joint's distance outside its limits
+        (any turn of 2π): 0 where the wrist reaches W inside its limits, inf where it cannot at all.
+    """
+    W = np.asarray(W, dtype=float)
+    w1, w2, w3 = np.asarray(axes, dtype=float)
+    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    perp = _perpendicular(w3)
+    q = W @ w3
+    c12, c23 = w1 @ w2, w2 @ w3
+    n12 = np.cross(w1, w2)
+    den = c12 * c12 - 1.0
+    a = (c12 * c23 - q @ w1) / den
+    b = (c12 * (q @ w1) - c23) / den
+    g2 = (1.0 - a * a - b * b - 2.0 * a * b * c12) / (n12 @ n12)
+    g = np.sqrt(np.maximum(g2, 0.0))
+    best = np.full(len(W), np.inf)
+    for sgn in (1.0, -1.0):
+        z = a[:, None] * w1 + b[:, None] * w2 + sgn * g[:, None] * n12
+        t2 = _angles_about(w2, np.broadcast_to(w3, z.shape), z)
+        t1 = _angles_about(w1, z, q)
+        x = _unrotated(w2, t2, _unrotated(w1, t1, W @ perp))
+        t3 = _angles_about(w3, np.broadcast_to(perp, x.shape), x)
+        v = np.maximum(np.maximum(_outside(t1, lo[0], hi[0]), _outside(t2, lo[1], hi[1])), _outside(t3, lo[2], hi[2]))
+        best = np.minimum(best, v)
+    return np.where(g2 < -1e-9, np.inf, best)
+
+
+def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, tol: float = 0.0) -> np.ndarray:
+    """Distance of each pose's wrist centre to the nearest babbled arm posture that reaches it within
+    the wrist's limits, inf beyond ``radius`` (numpy reference of the ``"wrist"`` reference check).
+
+    A babbled posture j of the joints before the wrist (:class:`ReachableSpace`'s Notes) has a
+    wrist centre w_j and the hand orientation R_j at zero wrist angles; pose (p, R) counts it when
+    ‖p + R c − w_j‖ ≤ ``radius`` and :func:`wrist_violations` of R_jᵀ R is ≤ ``tol``. A k-d tree
+    (``scipy.spatial.cKDTree``) over the w_j; :meth:`ReachableSpace.reference_distance` is the
+    compiled grid search (:mod:`robots._reachable_space_kernels`).
+
+    Parameters
+    ----------
+    Z : array_like (m, 9)
+        Pose features (:func:`robots.pose_features.poses_to_features`).
+    reference : array_like (n, 12)
+        Rows (w_j, R_j row by row).
+    radius : float
+        [m]
+    axes : array_like (3, 3)
+        :func:`wrist_axes`.
+    lower, upper : array_like (3,)
+        The wrist joints' limits [rad].
+    offset : array_like (3,)
+        c, the wrist centre in the hand frame (:func:`wrist_offset`).
+    tol : float
+        [rad]
+
+    Returns
+    -------
+    ndarray (m,)
+    """
+    from scipy.spatial import cKDTree
+
+    Z = check_array(Z, "Z", shape=(None, 9))
+    ref = check_array(reference, "reference", shape=(None, 12))
+    c = check_array(offset, "offset", shape=(3,))
+    r = float(radius)
+    if not r > 0:
+        raise ValueError(f"radius must be > 0 (inf: no bound), got {radius!r}")
+    P = features_to_poses(Z)
+    w = P[:, :3, 3] + P[:, :3, :3] @ c
+    out = np.full(len(Z), np.inf)
+    for i, js in enumerate(cKDTree(ref[:, :3]).query_ball_point(w, r) if np.isfinite(r) else
+                           [np.arange(len(ref))] * len(Z)):
+        js = np.asarray(js, dtype=int)
+        if js.size == 0:
+            continue
+        W = np.einsum("nji,jk->nik", ref[js, 3:].reshape(-1, 3, 3), P[i, :3, :3])
+        ok = wrist_violations(W, axes, lower, upper) <= tol
+        if ok.any():
+            out[i] = np.sqrt(((ref[js[ok], :3] - w[i]) ** 2).sum(1)).min()
+    return out
+
+
 @register
 class ReachableSpace(PoseMixture):
     """Gaussian mixture of the hand poses an arm reaches, learned by motor babbling (Fig. 6).
@@ -293,6 +464,15 @@ class ReachableSpace(PoseMixture):
     reference_keep : float in [0.5, 1)
         The check's radius keeps this fraction of the held-out poses (their distance to the
         nearest reference pose).
+    reference_kind : {"pose", "wrist"}
+        What the reference babbling keeps (see Notes): ``"pose"`` (default) the babbled hand
+        poses, compared in the metric (w, s R e_x, s R e_y); ``"wrist"`` the postures of the
+        joints before the wrist, a pose counting one when its wrist centre lies within the
+        radius and the wrist turns the hand from that posture to the pose's orientation inside
+        the wrist joints' limits (closed form, :func:`wrist_violations`).
+    reference_tolerance : float in [0, 0.5]
+        With ``reference_kind`` "wrist": how far [rad] the wrist angles may leave their limits
+        (the hand then turns short of the pose by at most about that angle).
 
     Attributes
     ----------
@@ -311,9 +491,14 @@ class ReachableSpace(PoseMixture):
         The mixture over wrist centres w = p + R c (3,).
     wrist_threshold_ : float
         Its held-out (1 − keep)-quantile.
-    reference_ : ndarray (n_reference, 9) float32
+    reference_ : ndarray (n_reference, 9) or (n_reference, 12) float32
         With ``n_reference`` > 0: the reference poses as (w, s R e_x, s R e_y), w = p + R c their
-        wrist centres, s = :data:`ORIENTATION_SCALE`.
+        wrist centres, s = :data:`ORIENTATION_SCALE` (``reference_kind`` "pose"); or the arm
+        postures as (w, R₀ row by row), R₀ the hand orientation at zero wrist angles ("wrist").
+    wrist_axes_ : ndarray (3, 3)
+        :func:`wrist_axes` (with ``reference_kind`` "wrist").
+    wrist_limits_ : ndarray (2, 3)
+        The wrist joints' lower and upper limits [rad] (with ``reference_kind`` "wrist").
     reference_radius_ : float
         The radius [m] of the check (the held-out ``reference_keep``-quantile of the distances).
 
@@ -350,11 +535,24 @@ class ReachableSpace(PoseMixture):
     positions. The
     mixtures still rank the candidates and discard most of them cheaply; the planner checks
     the few best that pass them.
+
+    **The wrist-limit reference** (``reference_kind="wrist"``). The pose metric above needs a
+    babbled pose near the wanted one in all six dimensions, and its radius (3.3 cm for the iCub
+    with 5·10⁶ poses) is coarse exactly where the wrist's joint limits decide. With a spherical
+    wrist the hand orientation is R = R₀(q_a) exp(θ₁ [a₁]) exp(θ₂ [a₂]) exp(θ₃ [a₃])
+    (:func:`wrist_axes`), R₀ that of the joints q_a before the wrist, and the wrist centre
+    depends on q_a alone: so the reference babbles q_a only (the wrist at zero), keeps
+    (w, R₀) per posture — a 3-D set, dense at a fraction of the radius — and a pose is reached
+    when a posture's wrist centre lies within the radius of its own and the wrist angles that
+    turn R₀ into R, solved in closed form, lie inside the limits. The orientation is then
+    reached exactly from that posture, the position within the radius; the radius is the
+    held-out ``reference_keep`` quantile of the same distance for babbled poses.
     """
 
     def __init__(self, robot="icub", chain="right_arm", n_components=10, n_samples=20000, holdout=0.2,
                  keep=0.99, covariance_type="full", reg_covar=1e-4, max_iter=200, random_state=None,
-                 wrist_components=20, n_reference=0, reference_keep=0.95):
+                 wrist_components=20, n_reference=0, reference_keep=0.95, reference_kind="pose",
+                 reference_tolerance=0.0):
         self.robot = robot
         self.chain = chain
         self.n_components = n_components
@@ -368,6 +566,8 @@ class ReachableSpace(PoseMixture):
         self.wrist_components = wrist_components
         self.n_reference = n_reference
         self.reference_keep = reference_keep
+        self.reference_kind = reference_kind
+        self.reference_tolerance = reference_tolerance
 
     def fit(self, X=None) -> "ReachableSpace":
         """Learn the mixture from hand poses, by default from a fresh motor babbling.
@@ -405,21 +605,60 @@ class ReachableSpace(PoseMixture):
             if not 0.5 <= self.reference_keep < 1.0:
                 raise ValueError(f"reference_keep must be in [0.5, 1), got {self.reference_keep!r}")
             c = self.wrist_offset_
-            ref = _scaled(poses_to_features(babble(self.robot, self.chain, n_ref, random_state=rng)[1]), c)
-            d = reference_distances(poses_to_features(X[hold]), ref, np.inf, c)
-            self._set_reference(ref, float(np.quantile(d, self.reference_keep)))
+            if self.reference_kind == "wrist":
+                check_float(self.reference_tolerance, "reference_tolerance", minimum=0.0, maximum=0.5)
+                self._set_wrist_limits()
+                ref = self._arm_postures(n_ref, rng)
+                self._set_reference(ref, np.inf)  # the grid of the distances' search
+                d = self.reference_distance(X[hold], radius=_WRIST_SEARCH_RADIUS)
+                if not np.isfinite(np.quantile(d, self.reference_keep)):
+                    raise ValueError(f"n_reference={n_ref} arm postures leave more than 1 - reference_keep of the "
+                                     f"held-out poses farther than {_WRIST_SEARCH_RADIUS} m: babble more")
+                self._set_reference(ref, float(np.quantile(d, self.reference_keep)))
+            elif self.reference_kind == "pose":
+                ref = _scaled(poses_to_features(babble(self.robot, self.chain, n_ref, random_state=rng)[1]), c)
+                d = reference_distances(poses_to_features(X[hold]), ref, np.inf, c)
+                self._set_reference(ref, float(np.quantile(d, self.reference_keep)))
+            else:
+                raise ValueError(f"reference_kind must be 'pose' or 'wrist', got {self.reference_kind!r}")
         else:
-            for name in ("reference_", "reference_radius_", "_grid"):
+            for name in ("reference_", "reference_radius_", "_grid", "wrist_axes_", "wrist_limits_"):
                 self.__dict__.pop(name, None)
         return self
 
+    def _set_wrist_limits(self):
+        rob = _load_robot(self.robot)
+        wrist = [rob.joint_names.index(j) for j in CHAINS[(self.robot, self.chain)][-WRIST_JOINTS[(self.robot, self.chain)]:]]
+        self.wrist_axes_ = wrist_axes(self.robot, self.chain)
+        self.wrist_limits_ = np.array([rob.lower[wrist], rob.upper[wrist]])
+
+    def _arm_postures(self, n, rng):
+        """(n, 12) rows (w, R₀ row by row) of babbled postures of the joints before the wrist (the wrist at zero)."""
+        rob = _load_robot(self.robot)
+        names = CHAINS[(self.robot, self.chain)]
+        arm = [rob.joint_names.index(j) for j in names[:-WRIST_JOINTS[(self.robot, self.chain)]]]
+        wrist = [rob.joint_names.index(j) for j in names[-WRIST_JOINTS[(self.robot, self.chain)]:]]
+        out = np.empty((n, 12))
+        for s in range(0, n, 500000):  # batched forward kinematics in chunks (memory)
+            m = min(500000, n - s)
+            Q = np.tile(rob.home, (m, 1))
+            Q[:, arm] = rng.uniform(rob.lower[arm], rob.upper[arm], size=(m, len(arm)))
+            Q[:, wrist] = 0.0
+            X = rob.fk(Q)
+            out[s:s + m, :3] = X[:, :3, 3] + X[:, :3, :3] @ self.wrist_offset_
+            out[s:s + m, 3:] = X[:, :3, :3].reshape(m, 9)
+        return out
+
     def _set_reference(self, ref, radius):
         """Sort the reference by the cells of a position grid of side ``radius`` / 2 (the kernels' layout;
-        a query visits the 5³ cells around its own, 15.6 r³ of positions instead of 27 r³ with cells of side r)."""
+        a query visits the 5³ cells around its own, 15.6 r³ of positions instead of 27 r³ with cells of side r).
+        The wrist-limit reference (12 columns), whose radius is a few millimetres, takes cells of side r (fewer
+        cells: its grid's offsets would otherwise outweigh the points), and of :data:`_WRIST_SEARCH_RADIUS` for an
+        infinite radius (the calibration's search)."""
         from robots import _reachable_space_kernels as kern
 
         ref = np.asarray(ref, np.float64)
-        cell = 0.5 * radius
+        cell = 0.5 * radius if ref.shape[1] == 9 else (radius if np.isfinite(radius) else _WRIST_SEARCH_RADIUS)
         lo = ref[:, :3].min(0)
         dims = (np.floor((ref[:, :3].max(0) - lo) / cell) + 1).astype(np.int64)
         ids = kern.cell_ids(ref, lo, cell, dims)
@@ -431,18 +670,29 @@ class ReachableSpace(PoseMixture):
     @property
     def reference_grid(self):
         """The reference check's arguments of :mod:`robots._reachable_space_kernels`:
-        (scale, points, starts, lo, cell, dims, radius); None without a reference."""
+        (kind, scale, points, starts, lo, cell, dims, radius, axes, perp, lower, upper, tolerance), kind 0
+        for the pose metric (the last five unused) and 1 for the wrist limits; None without a reference."""
         if getattr(self, "reference_", None) is None:
             return None
         starts, lo, cell, dims = self._grid
-        return ORIENTATION_SCALE, self.reference_, starts, lo, cell, dims, self.reference_radius_
+        if self.reference_.shape[1] == 12:
+            A, (wlo, whi) = self.wrist_axes_, self.wrist_limits_
+            return (1, 1.0, self.reference_, starts, lo, cell, dims, self.reference_radius_, A, _perpendicular(A[2]),
+                    wlo, whi, float(self.reference_tolerance))
+        return (0, ORIENTATION_SCALE, self.reference_, starts, lo, cell, dims, self.reference_radius_, np.eye(3),
+                np.zeros(3), np.zeros(3), np.zeros(3), 0.0)
 
-    def reference_distance(self, poses) -> np.ndarray:
+    def reference_distance(self, poses, radius=None) -> np.ndarray:
         """Distance [m] of each pose to its nearest reference (babbled) pose, inf beyond ``reference_radius_``.
+
+        With ``reference_kind`` "wrist": of its wrist centre to the nearest reference arm
+        posture's from which the wrist reaches its orientation inside the limits.
 
         Parameters
         ----------
         poses : array_like (n, 4, 4) or (4, 4)
+        radius : float, optional
+            The bound [m] instead of ``reference_radius_``.
 
         Returns
         -------
@@ -451,10 +701,13 @@ class ReachableSpace(PoseMixture):
         from robots import _reachable_space_kernels as kern
 
         check_fitted(self, "reference_")
-        s, pts, starts, lo, cell, dims, r = self.reference_grid
+        kind, s, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol = self.reference_grid
+        r = r if radius is None else float(radius)
         Z = self.features(poses)
         U = _scaled(Z, self.wrist_offset_)
         U[:, 3:] = Z[:, 3:]  # the kernels scale the orientation features themselves
+        if kind == 1:
+            return kern.nearest_wrist_within(U, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol)
         return kern.nearest_within(U, s, pts, starts, lo, cell, dims, r)
 
     def wrist_log_likelihood(self, poses) -> np.ndarray:
@@ -545,6 +798,8 @@ class ReachableSpace(PoseMixture):
             params["reference_radius"] = self.reference_radius_
             params["reference_point"] = "wrist_centre"
             more["reference"] = self.reference_
+            if self.reference_.shape[1] == 12:
+                more["wrist_axes"], more["wrist_limits"] = self.wrist_axes_, self.wrist_limits_
         return params, arrays | more
 
     @classmethod
@@ -561,9 +816,13 @@ class ReachableSpace(PoseMixture):
         model.wrist_threshold_ = float(model.wrist_threshold_)
         if radius is not None:
             ref = np.asarray(arrays["reference"])
-            if ref.ndim != 2 or ref.shape[1] != 9 or not np.isfinite(ref).all() or not radius > 0:
-                raise ValueError("model file: the reference poses must be finite (n, 9) with a radius > 0")
-            if point == "hand":  # carry the stored hand positions to the wrist centres (same poses, same radius)
+            width = 12 if model.reference_kind == "wrist" else 9
+            if ref.ndim != 2 or ref.shape[1] != width or not np.isfinite(ref).all() or not radius > 0:
+                raise ValueError(f"model file: the reference must be finite (n, {width}) with a radius > 0")
+            if width == 12:
+                model.wrist_axes_ = np.asarray(arrays["wrist_axes"], float).reshape(3, 3)
+                model.wrist_limits_ = np.asarray(arrays["wrist_limits"], float).reshape(2, 3)
+            elif point == "hand":  # carry the stored hand positions to the wrist centres (same poses, same radius)
                 F = np.array(ref, dtype=float)
                 F[:, 3:] /= ORIENTATION_SCALE
                 ref = _scaled(F, model.wrist_offset_)

@@ -263,12 +263,13 @@ def test_compiled_kernels_agree_with_the_numpy_reference(planner, workspace_box,
         assert np.isfinite(a.candidate_scores).sum() <= kw["n_times"]
 
 
-def test_reference_stage_catches_only_near_babbled_poses(planner, workspace_box):
-    """Stage 3: with a reference babbling, a catchable plan's pose has a babbled pose within the
-    radius; the compiled and numpy paths agree; the mixtures-only planner accepts a superset
-    of its decisions' gates."""
-    rs = ReachableSpace("icub", "right_arm_torso", n_components=22, n_samples=8000, keep=0.99, n_reference=60000,
-                        random_state=0).fit()
+@pytest.mark.parametrize("kind, n_reference", [("pose", 60000), ("wrist", 300000)])
+def test_reference_stage_catches_only_near_babbled_poses(planner, workspace_box, kind, n_reference):
+    """Stage 3: with a reference babbling, a catchable plan's pose has a babbled pose (or, for the
+    wrist-limit reference, an arm posture from which the wrist reaches it) within the radius; the
+    compiled and numpy paths agree; the mixtures-only planner accepts a superset of its decisions' gates."""
+    rs = ReachableSpace("icub", "right_arm_torso", n_components=22, n_samples=8000, keep=0.99, n_reference=n_reference,
+                        reference_kind=kind, random_state=0).fit()
     assert rs.reference_radius_ > 0
     fast = CatchPlanner(rs, planner.graspable, n_times=12)
     ref = CatchPlanner(rs, planner.graspable, n_times=12, compiled=False)

@@ -265,3 +265,89 @@ def test_reference_model_file_and_refit(icub_reference, tmp_path):
         ReachableSpace.from_state(dict(params, reference_point="elbow"), arrays)
     np.testing.assert_array_equal(again.contains(X), (again.log_likelihood(X) >= again.threshold_)
                                   & (again.wrist_log_likelihood(X) >= again.wrist_threshold_))
+
+
+def _wrist_rotations(axes, angles):
+    """exp(θ₁ [a₁]) exp(θ₂ [a₂]) exp(θ₃ [a₃]) per row of angles (n, 3), by Rodrigues."""
+    out = np.tile(np.eye(3), (len(angles), 1, 1))
+    for a, th in zip(axes, angles.T):
+        K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+        R = np.eye(3) + np.sin(th)[:, None, None] * K + (1.0 - np.cos(th))[:, None, None] * (K @ K)
+        out = out @ R
+    return out
+
+
+@pytest.mark.parametrize("robot, chain", [("icub", "right_arm_torso"), ("kuka_lwr4", "arm")])
+def test_wrist_violations_closed_form(robot, chain):
+    """The wrist axes give the hand orientation's product of exponentials; the closed-form wrist angles
+    find every rotation the wrist makes inside its limits (violation 0), none outside them by more than the
+    angles' own violation, and the compiled kernel gives the same numbers."""
+    from robots import _reachable_space_kernels as kern
+    from robots.plant import load
+    from robots.reachable_space import _perpendicular, wrist_axes, wrist_violations
+
+    rob = load(robot)
+    names = [rob.joint_names.index(j) for j in CHAINS[(robot, chain)]]
+    arm, wrist = names[:-3], names[-3:]
+    A = wrist_axes(robot, chain)
+    rng = np.random.default_rng(0)
+    Q = np.tile(rob.home, (50, 1))
+    Q[:, names] = rng.uniform(rob.lower[names], rob.upper[names], (50, len(names)))
+    Q0 = Q.copy()
+    Q0[:, wrist] = 0.0
+    R, R0 = rob.fk(Q)[:, :3, :3], rob.fk(Q0)[:, :3, :3]
+    np.testing.assert_allclose(R, R0 @ _wrist_rotations(A, Q[:, wrist]), atol=1e-9)
+    lo, hi = rob.lower[wrist], rob.upper[wrist]
+    th = rng.uniform(lo - 0.6, hi + 0.6, (3000, 3))
+    W = _wrist_rotations(A, th)
+    v = wrist_violations(W, A, lo, hi)
+    inside = ((th >= lo) & (th <= hi)).all(1)
+    assert inside.sum() > 100 and (~inside).sum() > 100
+    assert np.abs(v[inside]).max() < 1e-9
+    assert (v[~inside] <= np.maximum(lo - th, th - hi).clip(0.0).max(1)[~inside] + 1e-9).all()
+    if robot == "icub":  # its wrist's limits are narrow: an angle outside them leaves no other solution inside
+        assert (v[~inside] > 0).all()
+    perp = _perpendicular(A[2])
+    np.testing.assert_allclose([kern.wrist_violation(w, A, perp, lo, hi) for w in W], v, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def icub_wrist_reference():
+    return ReachableSpace("icub", "right_arm_torso", n_components=10, n_samples=8000, n_reference=200000,
+                          reference_keep=0.9, reference_kind="wrist", random_state=0).fit()
+
+
+def test_wrist_reference_grid_agrees_with_the_kd_tree(icub_wrist_reference):
+    """The wrist-limit reference: the compiled grid search against wrist_reference_distances (a k-d
+    tree), near and far from the babbling and with orientations turned; the radius keeps reference_keep
+    of fresh babbled poses; the model file keeps it."""
+    from robots.reachable_space import wrist_reference_distances
+
+    rs = icub_wrist_reference
+    assert rs.reference_.shape == (200000, 12) and 0 < rs.reference_radius_ < 0.05
+    _, X = babble("icub", "right_arm_torso", 300, random_state=21)
+    rng = np.random.default_rng(0)
+    X[:100, :3, 3] += rng.normal(0.0, 0.01, (100, 3))
+    X[100:200, :3, :3] = X[100:200, :3, :3] @ features_to_poses(
+        np.concatenate([np.zeros((100, 3)), rng.normal(size=(100, 6))], 1))[:, :3, :3]
+    d_grid = rs.reference_distance(X)
+    d_tree = wrist_reference_distances(poses_to_features(X), rs.reference_, rs.reference_radius_, rs.wrist_axes_,
+                                       *rs.wrist_limits_, rs.wrist_offset_)
+    np.testing.assert_array_equal(np.isfinite(d_grid), np.isfinite(d_tree))
+    f = np.isfinite(d_tree)
+    assert 0.2 < f.mean() < 0.9
+    np.testing.assert_allclose(d_grid[f], d_tree[f], atol=1e-9)
+    assert np.isfinite(d_grid[100:200]).mean() < 0.3  # turned orientations: mostly beyond the wrist's limits
+    assert np.isfinite(rs.reference_distance(babble("icub", "right_arm_torso", 2000, random_state=22)[1])).mean() == \
+        pytest.approx(0.9, abs=0.03)
+
+
+def test_wrist_reference_model_file(icub_wrist_reference, tmp_path):
+    rs = icub_wrist_reference
+    io.save(rs, tmp_path / "w.npz")
+    back = io.load(tmp_path / "w.npz")
+    _, X = babble("icub", "right_arm_torso", 50, random_state=23)
+    np.testing.assert_array_equal(back.reference_distance(X), rs.reference_distance(X))
+    assert back.reference_kind == "wrist" and back.reference_radius_ == rs.reference_radius_
+    with pytest.raises(ValueError, match="reference_kind"):
+        ReachableSpace("icub", "right_arm", n_components=2, n_samples=200, n_reference=100, reference_kind="elbow").fit()
