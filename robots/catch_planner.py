@@ -271,6 +271,10 @@ class CatchPlanner:
         three thresholds — the refined poses and the evaluated seeds of the kept times. The
         first with a babbled pose within ``reference_radius_`` is the catch; none: not
         catchable. Without a reference this stage does not run.
+    seed_axes : int
+        Seeds per graspable component besides its mean: the mean ± one standard deviation along
+        each of the ``seed_axes`` leading principal axes of its covariance (made poses), so that
+        the candidates spread over the demonstrated grasps (0: the means only).
 
     Notes
     -----
@@ -279,7 +283,7 @@ class CatchPlanner:
     """
 
     def __init__(self, reachable, graspable, n_refine: int = 3, n_iter: int = 2, n_seeds: int = 12,
-                 n_times: int | None = None, compiled: bool = True, n_check: int = 16):
+                 n_times: int | None = None, compiled: bool = True, n_check: int = 16, seed_axes: int = 0):
         if not isinstance(reachable, ReachableSpace):
             raise TypeError(f"reachable must be a ReachableSpace, got {type(reachable).__name__}")
         if not isinstance(graspable, GraspableSpace):
@@ -296,6 +300,7 @@ class CatchPlanner:
             raise TypeError(f"compiled must be a bool, got {type(compiled).__name__}")
         self.compiled = bool(compiled)
         self.n_check = check_int(n_check, "n_check", minimum=1)
+        self.seed_axes = check_int(seed_axes, "seed_axes", minimum=0, maximum=9)
         self._ref = reachable.reference_grid  # the stage-3 check's arguments, None without a reference
         # the compiled plan's reference arguments (an empty grid without a reference: n_check 0 skips it)
         self._ref_args = self._ref or (0, 0.1, np.zeros((0, 9), np.float32), np.zeros(1, np.int64), np.zeros(3), 1.0,
@@ -307,13 +312,25 @@ class CatchPlanner:
         self._g = _Mixture(graspable.gmm_)
         # the graspable means made poses (object frame); rows p, R e_x, R e_y and the wrist
         # centre p + R c, each carried to the world at t by R_t (· + p_t for p and w)
-        G = features_to_poses(self._g.means)
+        G = features_to_poses(self._seeds(graspable.gmm_, self.seed_axes))
         self._g_rows = np.ascontiguousarray(np.stack([G[:, :3, 3], G[:, :3, 0], G[:, :3, 1],
                                                       G[:, :3, 3] + G[:, :3, :3] @ self._c], 1))  # (Kg, 4, 3)
         self._g_rows_flat = self._g_rows.reshape(-1, 3)
         self._g_at_own = self._g.log_density(poses_to_features(G))
         # w = M z + c_z (R e_z): the linear part M (3, 9) of the wrist centre in the features
         self._M = np.concatenate([np.eye(3), self._c[0] * np.eye(3), self._c[1] * np.eye(3)], 1)
+
+    @staticmethod
+    def _seeds(gmm, n_axes):
+        """(K (1 + 2 n_axes), 9) seed features: each component's mean, then ± one standard deviation
+        along each of its n_axes leading principal axes."""
+        rows = [gmm.means_]
+        if n_axes:
+            lam, V = np.linalg.eigh(gmm.covariances_)  # ascending
+            for a in range(1, n_axes + 1):
+                step = np.sqrt(lam[:, -a])[:, None] * V[:, :, -a]
+                rows += [gmm.means_ + step, gmm.means_ - step]
+        return np.concatenate(rows)
 
     # ------------------------------------------------------------ input checks
     @staticmethod
@@ -489,7 +506,7 @@ class CatchPlanner:
         kept times: features (n_kept, k, 9), terms log p_R, log p_W, log p_G (n_kept, k, 3) and
         their sum minus the turn penalty (n_kept, k).
         """
-        n, Kg = len(R), len(self._g.means)
+        n, Kg = len(R), len(self._g_rows)
         # the graspable means carried to the world at every candidate time: rows
         # (p, R e_x, R e_y, w) of every mean, rotated by R_t in one batched product
         A = np.matmul(self._g_rows_flat, R.transpose(0, 2, 1)).reshape(n, Kg, 4, 3)
@@ -606,11 +623,11 @@ class CatchPlanner:
         eg, ag = pack(self.graspable, "graspable")
         return {"reachable": er, "graspable": eg, "n_refine": self.n_refine, "n_iter": self.n_iter,
                 "n_seeds": self.n_seeds, "n_times": self.n_times, "compiled": self.compiled,
-                "n_check": self.n_check}, ar | ag
+                "n_check": self.n_check, "seed_axes": self.seed_axes}, ar | ag
 
     @classmethod
     def from_state(cls, params, arrays):
         return cls(unpack(params["reachable"], arrays, "reachable"), unpack(params["graspable"], arrays, "graspable"),
                    n_refine=params["n_refine"], n_iter=params["n_iter"], n_seeds=params.get("n_seeds", 12),
                    n_times=params.get("n_times"), compiled=params.get("compiled", True),
-                   n_check=params.get("n_check", 16))
+                   n_check=params.get("n_check", 16), seed_axes=params.get("seed_axes", 0))

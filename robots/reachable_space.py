@@ -358,9 +358,11 @@ def wrist_violations(W, axes, lower, upper) -> np.ndarray:
         The smaller over the two solutions of the largest joint's distance outside its limits
         (any turn of 2π): 0 where the wrist reaches W inside its limits, inf where it cannot at all.
     """
-    W = np.asarray(W, dtype=float)
-    w1, w2, w3 = np.asarray(axes, dtype=float)
-    lo, hi = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    W = check_array(W, "W", shape=(None, 3, 3))
+    w1, w2, w3 = A = check_array(axes, "axes", shape=(3, 3))
+    if np.abs(np.sqrt((A * A).sum(1)) - 1.0).max() > 1e-6 or abs(w1 @ w2) > 1.0 - 1e-6:
+        raise ValueError("axes must be unit vectors, the first two not parallel")
+    lo, hi = check_array(lower, "lower", shape=(3,)), check_array(upper, "upper", shape=(3,))
     perp = _perpendicular(w3)
     q = W @ w3
     c12, c23 = w1 @ w2, w2 @ w3

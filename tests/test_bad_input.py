@@ -1255,3 +1255,42 @@ CASES["robots.catching.CatchSettings"] += [  # the IK check of a catch and the r
     C("tau_min", lambda v: robots.catching.CatchSettings(tau_min=v), v=bad_positive()),
     C("verify_tries", lambda n: robots.catching.CatchSettings(verify_tries=n), n=bad_count(1)),
     C("verify_ik", lambda b: robots.catching.CatchSettings(verify_ik=b), b=st.one_of(st.just(1), st.just("yes")))]
+
+CASES.update({  # robots.reachable_space: the wrist-limit reference (issue 16)
+    "robots.reachable_space.wrist_axes": [
+        C("chain", lambda c: robots.reachable_space.wrist_axes("icub", c), c=strings().map(lambda s: "zz" + s))],
+    "robots.reachable_space.wrist_violations": [
+        C("W", lambda W: robots.reachable_space.wrist_violations(W, np.eye(3), -np.ones(3), np.ones(3)),
+          W=nonfinite(2, 3, 3)),
+        C("axes", lambda A: robots.reachable_space.wrist_violations(np.tile(np.eye(3), (2, 1, 1)), A, -np.ones(3),
+                                                                     np.ones(3)), A=nonfinite(3, 3)),
+        C("upper", lambda u: robots.reachable_space.wrist_violations(np.tile(np.eye(3), (2, 1, 1)), np.eye(3),
+                                                                      -np.ones(3), u), u=nonfinite(3))],
+    "robots.reachable_space.wrist_reference_distances": [
+        C("Z", lambda Z: robots.reachable_space.wrist_reference_distances(Z, np.zeros((5, 12)), 0.1, np.eye(3),
+                                                                           -np.ones(3), np.ones(3), np.zeros(3)),
+          Z=nonfinite(3, 9)),
+        C("reference", lambda R: robots.reachable_space.wrist_reference_distances(
+            np.zeros((2, 9)), R, 0.1, np.eye(3), -np.ones(3), np.ones(3), np.zeros(3)), R=nonfinite(4, 12)),
+        C("radius", lambda r: robots.reachable_space.wrist_reference_distances(
+            np.zeros((2, 9)), np.zeros((4, 12)), r, np.eye(3), -np.ones(3), np.ones(3), np.zeros(3)),
+          r=st.one_of(st.floats(max_value=0.0, allow_nan=False), st.just(np.nan)))],
+})
+CASES["robots.reachable_space.ReachableSpace"] += [
+    C("reference_kind", lambda k: robots.reachable_space.ReachableSpace(n_samples=200, n_components=2, n_reference=50,
+                                                                        reference_kind=k).fit(), robots=True,
+      k=strings().map(lambda s: "zz" + s)),
+    C("reference_tolerance", lambda t: robots.reachable_space.ReachableSpace(
+        n_samples=200, n_components=2, n_reference=50, reference_kind="wrist", reference_tolerance=t).fit(),
+      robots=True, t=st.one_of(st.floats(max_value=-1e-3, allow_nan=False), st.floats(min_value=0.51),
+                                 nonfinite_scalar()))]
+@functools.lru_cache(maxsize=1)
+def _planner_spaces():
+    """A small fitted reachable and graspable space (the planner's arguments), fitted once."""
+    return (robots.reachable_space.ReachableSpace(n_samples=400, n_components=2, random_state=0).fit(),
+            robots.graspable_space.GraspableSpace("hammer", n_components=2, random_state=0).fit())
+
+
+CASES["robots.catch_planner.CatchPlanner"] += [  # the seeds along each grasp component's principal axes (issue 16)
+    C("seed_axes", lambda a: robots.catch_planner.CatchPlanner(*_planner_spaces(), seed_axes=a), robots=True,
+      a=bad_count(0))]

@@ -110,6 +110,25 @@ def test_bad_input_names_the_argument(planner):
         CatchPlanner(planner.reachable, planner.graspable, n_times=0)
     with pytest.raises(TypeError, match="compiled"):
         CatchPlanner(planner.reachable, planner.graspable, compiled="yes")
+    with pytest.raises(ValueError, match="seed_axes"):
+        CatchPlanner(planner.reachable, planner.graspable, seed_axes=-1)
+
+
+def test_seed_axes_spread_the_seeds_over_each_grasp_component(planner):
+    """seed_axes: each component's mean and ± one standard deviation along its leading principal axes."""
+    gmm = planner.graspable.gmm_
+    S = CatchPlanner._seeds(gmm, 2)
+    K = len(gmm.means_)
+    assert S.shape == (5 * K, 9)
+    np.testing.assert_array_equal(S[:K], gmm.means_)
+    for k in range(K):  # the steps are principal axes: Mahalanobis length 1 each, the first the longest
+        P = np.linalg.inv(gmm.covariances_[k])
+        d = [S[K * i + k] - gmm.means_[k] for i in (1, 2, 3, 4)]
+        np.testing.assert_allclose([v @ P @ v for v in d], 1.0, rtol=1e-6)
+        np.testing.assert_allclose(d[0], -d[1])
+        assert d[0] @ d[0] >= d[2] @ d[2]
+    many = CatchPlanner(planner.reachable, planner.graspable, seed_axes=1)
+    assert many._g_rows.shape[0] == 3 * K and CatchPlanner._seeds(gmm, 0).shape == (K, 9)
 
 
 def test_model_file_round_trip(planner, tmp_path):
@@ -236,7 +255,8 @@ def test_turn_arguments_are_checked(planner):
             planner.plan(t, poses, hand_pose=hand, move_weight=w)
 
 
-@pytest.mark.parametrize("kw", [{}, {"n_times": 6, "n_seeds": 3, "n_refine": 2, "n_iter": 1}], ids=["all-times", "pruned"])
+@pytest.mark.parametrize("kw", [{}, {"n_times": 6, "n_seeds": 3, "n_refine": 2, "n_iter": 1},
+                                {"n_times": 6, "n_seeds": 20, "seed_axes": 2}], ids=["all-times", "pruned", "seed-axes"])
 def test_compiled_kernels_agree_with_the_numpy_reference(planner, workspace_box, kw):
     """robots._catch_planner_kernels against CatchPlanner(compiled=False), with and without the turn term."""
     lo, hi = workspace_box
