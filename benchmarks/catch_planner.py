@@ -15,13 +15,17 @@ the fraction whose planned pose the IK reaches within 1 cm and 10° (inside the 
 and which lies in the grasp region. The planner prunes to the ``--n-times`` (12) best candidate
 times by the wrist-centre and graspable terms before the 9-D term; ``same_as_unpruned``: the
 fraction of throws where its decision and catch time equal those of ``CatchPlanner`` on all
-times. For the iCub the reachable space keeps a reference babbling (``--reference``, 5e6
-poses, radius: the held-out 97.5% quantile) and the planner checks its best candidates against it (stage 3 of
-:mod:`robots.catch_planner`, no IK; its ``--n-check`` 64 best candidates), the mixtures' gates keeping
-99.9% (``--keep-reach``), and its candidates are not refined (``--n-iter`` 0: the graspable means
-carried along the flight; :data:`ROBOT_DEFAULTS` says why); the LWR decides on its mixtures alone, gates at 80% (:data:`ROBOT_DEFAULTS`
-says why). Each object's graspable space has 12 Gaussians, the ball's 20 (:data:`GRASP_COMPONENTS`). A throw the timed IK search calls uncatchable is
-searched again with ``--verify-restarts`` restarts and 100 iterations before it counts as
+times. Both robots' reachable spaces keep a wrist-limit reference (``--reference`` 5e6 postures of
+the joints before the wrist, ``--reference-kind wrist``: a pose is reached when a posture's wrist
+centre lies within the radius — the held-out ``--reference-keep`` quantile, iCub 99.5%, LWR 97.5% —
+and the wrist's closed-form angles to its orientation lie inside the limits; :mod:`robots.reachable_space`)
+and the planner checks its best candidates against it (stage 3 of :mod:`robots.catch_planner`, no
+IK; ``--n-check``: iCub 64, LWR 16). The iCub's gates keep 99.9% (``--keep-reach``), its candidates
+are not refined (``--n-iter`` 0: the graspable means carried along the flight) and each grasp
+component also seeds at ± one standard deviation along its leading principal axis (``--seed-axes``
+1); the LWR's gates keep 99% and it refines (2 steps); :data:`ROBOT_DEFAULTS` says why. Each object's graspable
+space has 12 Gaussians, the ball's 20 (:data:`GRASP_COMPONENTS`). A throw the timed IK search calls
+uncatchable is searched again with ``--verify-restarts`` restarts and 100 iterations before it counts as
 uncatchable (``truth_found_by_strong_ik_only``: how many that second search found).
 Timings: CPU time of this process (one BLAS thread; the machine may be shared, so wall clock
 is reported beside it): the planner's median over 5 repetitions per throw (after one call
@@ -83,8 +87,25 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: >= 0.850, ik_success 0.894-0.994) and the candidate nearest its babbled pose instead of the best
 #: by score (radius 1.0x: recall >= 0.866, ik_success 0.946-0.994; 1.2x: recall >= 0.901,
 #: ik_success 0.920-0.969) trace the same recall / ik_success trade as the radius does.
-ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "n_times": 12, "n_check": 64, "n_iter": 0},
-                  "kuka_lwr4": {"keep_reach": 0.8, "reference": 0, "n_times": 12, "n_check": 16, "n_iter": 2}}
+#: The wrist-limit reference (reference_kind "wrist", robots.reachable_space: 5e6 postures of the
+#: joints before the wrist, a pose reached when a posture's wrist centre lies within the radius and
+#: the closed-form wrist angles to its orientation inside the wrist's limits) replaces the pose
+#: metric on both robots. Measured on 40 held-out throws per object (seeds 700-704, IK ground truth),
+#: against the settings above on the same throws: iCub (radius the 97.5% quantile, 8.4 mm) ik_success
+#: 1.000 on all four of hammer, racket and the bottles (old 0.900-1.000), recall 0.625-0.882 (old
+#: 0.667-0.909); the misses are reachable poses 1-2.5 cm from every babbled posture's wrist centre
+#: (the babbling is thin where the arm is stretched), so the radius is the 99.5% quantile (12.8 mm:
+#: bottle_half recall 0.840, ik_success 1.000) and each grasp component also seeds at ± one standard
+#: deviation along its leading principal axis (seed_axes 1: bottle_half recall 0.625 -> 0.808 at
+#: 8.4 mm; hammer, racket, bottle_empty unchanged); a tolerance of 2-5 degrees on the wrist limits
+#: raises recall (bottle_half 0.885) but the IK then ends 1.2-1.9 cm off on 1 of 9-16 catches (not
+#: kept); larger radii (1.6-2.5 cm) the same. The LWR with it (gates at 99%, 97.5% quantile, 7.8 mm):
+#: recall 0.970-1.000 and ik_success 1.000 on all five objects (mixtures only at 80%: 0.833-1.000
+#: and 0.964-1.000).
+ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "reference_kind": "wrist", "reference_keep": 0.995,
+                           "n_times": 12, "n_check": 64, "n_iter": 0, "seed_axes": 1},
+                  "kuka_lwr4": {"keep_reach": 0.99, "reference": 5000000, "reference_kind": "wrist",
+                                "reference_keep": 0.975, "n_times": 12, "n_check": 16, "n_iter": 2, "seed_axes": 0}}
 #: Gaussians of each object's graspable space: the ball's grasps (approach on the sphere, any
 #: roll) are a 3-D family that 12 Gaussians cut into chords — 42% of their means lie more than
 #: 1.5 cm inside the sphere, off the grasp region — while with 20 all means lie in the region.
@@ -116,11 +137,12 @@ def size_table(robot, chain, n_samples, X_out, rng_seed=0):
 
 
 def run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp, verify_restarts,
-               n_times, n_plain, grasp_components, n_seeds=12, n_check=16, n_iter=2):
+               n_times, n_plain, grasp_components, n_seeds=12, n_check=16, n_iter=2, seed_axes=0):
     gs = GraspableSpace(obj, n_components=grasp_components, keep=keep_grasp, random_state=0).fit()
-    planner = CatchPlanner(rs, gs, n_times=n_times, n_seeds=n_seeds, n_check=n_check, n_iter=n_iter)
-    unpruned = CatchPlanner(rs, gs, n_seeds=n_seeds, n_check=n_check, n_iter=n_iter)  # all candidate times: the pruning's check
-    mixtures = CatchPlanner(rs_mixtures, gs, n_times=n_times, n_seeds=n_seeds, n_iter=n_iter)  # stages 1-2: the planner before stage 3
+    opts = dict(n_seeds=n_seeds, n_iter=n_iter, seed_axes=seed_axes)
+    planner = CatchPlanner(rs, gs, n_times=n_times, n_check=n_check, **opts)
+    unpruned = CatchPlanner(rs, gs, n_check=n_check, **opts)  # all candidate times: the pruning's check
+    mixtures = CatchPlanner(rs_mixtures, gs, n_times=n_times, **opts)  # stages 1-2: the planner before stage 3
     grasps = grasp_demonstrations(obj, 8, random_state=1000 + seed)
     search = IKCatchSearch(rob, grasps, Qb, Xb, reach_positions=Xdense, restarts=1, max_iter=50)
     strong = IKCatchSearch(rob, grasps, Qb, Xb, reach_positions=Xdense, restarts=verify_restarts, max_iter=100)
@@ -308,12 +330,17 @@ def main(argv=None):
                         help="Gaussians of the reachable space's wrist-centre mixture (default 20)")
     parser.add_argument("--keep-reach", type=float, default=None,
                         help="decision thresholds: held-out reachable poses (and wrist centres) they keep "
-                             "(default per robot, ROBOT_DEFAULTS: iCub 0.99, LWR 0.9)")
+                             "(default per robot, ROBOT_DEFAULTS: iCub 0.999, LWR 0.99)")
     parser.add_argument("--reference", type=int, default=None,
-                        help="n_reference: babbled poses of the reachable space's non-parametric check "
-                             "(default per robot: iCub 5000000 (quick: 200000), LWR 0 = mixtures only)")
-    parser.add_argument("--reference-keep", type=float, default=0.975,
-                        help="the check's radius keeps this fraction of held-out babbled poses (default 0.975)")
+                        help="n_reference: babbled poses (postures) of the reachable space's non-parametric check "
+                             "(default per robot: 5000000 (quick: 200000); 0 = mixtures only)")
+    parser.add_argument("--reference-kind", choices=("pose", "wrist"), default=None,
+                        help="ReachableSpace's reference_kind (default per robot, ROBOT_DEFAULTS: wrist)")
+    parser.add_argument("--reference-keep", type=float, default=None,
+                        help="the check's radius keeps this fraction of held-out babbled poses "
+                             "(default per robot, ROBOT_DEFAULTS: iCub 0.995, LWR 0.975)")
+    parser.add_argument("--seed-axes", type=int, default=None,
+                        help="CatchPlanner's seed_axes (default per robot, ROBOT_DEFAULTS: iCub 1, LWR 0)")
     parser.add_argument("--grasp-components", type=int, default=None,
                         help="Gaussians of each graspable space (default 12, the ball 20: GRASP_COMPONENTS)")
     parser.add_argument("--keep-grasp", type=float, default=0.95,
@@ -353,8 +380,7 @@ def main(argv=None):
                             "time_to_reach": TIME_TO_REACH, "babbling": n_babble,
                             "reachable_components": args.components,
                             "wrist_components": args.wrist_components, "keep_grasp": args.keep_grasp,
-                            "grasp_components": args.grasp_components, "n_seeds": args.n_seeds,
-                            "reference_keep": args.reference_keep}}
+                            "grasp_components": args.grasp_components, "n_seeds": args.n_seeds}}
     from robots.plant import load
 
     if args.convergence_only:
@@ -373,11 +399,16 @@ def main(argv=None):
         n_times = ROBOT_DEFAULTS[robot_name]["n_times"] if args.n_times is None else args.n_times
         n_check = ROBOT_DEFAULTS[robot_name]["n_check"] if args.n_check is None else args.n_check
         n_iter = ROBOT_DEFAULTS[robot_name]["n_iter"] if args.n_iter is None else args.n_iter
+        kind = ROBOT_DEFAULTS[robot_name]["reference_kind"] if args.reference_kind is None else args.reference_kind
+        ref_keep = ROBOT_DEFAULTS[robot_name]["reference_keep"] if args.reference_keep is None else args.reference_keep
+        seed_axes = ROBOT_DEFAULTS[robot_name]["seed_axes"] if args.seed_axes is None else args.seed_axes
         results["settings"][robot_name] = {"keep_reach": keep, "n_reference": n_reference, "n_times": n_times or None,
-                                           "n_check": n_check, "n_iter": n_iter}
+                                           "n_check": n_check, "n_iter": n_iter, "reference_kind": kind,
+                                           "reference_keep": ref_keep, "seed_axes": seed_axes}
         kw = dict(n_components=args.components, n_samples=n_babble, keep=keep,
                   wrist_components=args.wrist_components, random_state=0)
-        rs = ReachableSpace(robot_name, chain, n_reference=n_reference, reference_keep=args.reference_keep, **kw).fit()
+        rs = ReachableSpace(robot_name, chain, n_reference=n_reference, reference_keep=ref_keep, reference_kind=kind,
+                            **kw).fit()
         # the same mixtures without the reference check (the planner before stage 3)
         rs_mixtures = ReachableSpace(robot_name, chain, **kw).fit() if n_reference else rs
         Qb, Xb = babble(robot_name, chain, args.ik_seeds, random_state=3)
@@ -385,7 +416,8 @@ def main(argv=None):
         Xdense = Xd[:, :3, 3]
         print(f"\n== {robot_name} ({chain}): reachable space, {rs.n_components} Gaussians (threshold {rs.threshold_:.2f}), "
               f"wrist centre {rs.wrist_components} Gaussians (threshold {rs.wrist_threshold_:.2f})"
-              + (f", {n_reference} reference poses (radius {rs.reference_radius_:.4f})" if n_reference else ""))
+              + (f", {n_reference} reference {'arm postures' if kind == 'wrist' else 'poses'} "
+                 f"(radius {rs.reference_radius_:.4f})" if n_reference else ""))
         res = {}
         if not args.no_sizes:
             X_out = outside_poses(Xdense, 2000, random_state=7)
@@ -404,6 +436,7 @@ def main(argv=None):
             r = run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, seed=100 + i,
                            keep_grasp=args.keep_grasp, verify_restarts=args.verify_restarts,
                            n_times=n_times or None, n_plain=args.plain_ik_throws, n_check=n_check, n_iter=n_iter,
+                           seed_axes=seed_axes,
                            grasp_components=args.grasp_components or GRASP_COMPONENTS.get(obj, 12), n_seeds=args.n_seeds)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "

@@ -31,9 +31,11 @@ optimiser:
 3. only when the reachable space keeps a reference babbling (``n_reference`` > 0, its Notes
    say why): the ``n_check`` best of the refined poses and the evaluated seeds that pass the
    three thresholds, best first, against the babbled poses (a grid search for one within
-   ``reference_radius_``, :mod:`robots._reachable_space_kernels`); the first that has one is
-   the catch, and without one the object is not catchable. No IK either: the babbling is the
-   reachable set.
+   ``reference_radius_``, :mod:`robots._reachable_space_kernels`; with ``reference_kind``
+   "wrist", for a babbled arm posture whose wrist centre lies within the radius and from which
+   the wrist's closed-form angles to the candidate's orientation lie inside its joint limits);
+   the first that has one is the catch, and without one the object is not catchable. No IK
+   either: the babbling is the reachable set.
 
 All stages, with the input checks of :func:`candidate_poses` and the pick of the catch, run in
 one compiled call (:func:`robots._catch_planner_kernels.plan`, loops over scalars: a plan costs
