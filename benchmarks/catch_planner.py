@@ -21,7 +21,7 @@ centre lies within the radius — the held-out ``--reference-keep`` quantile, iC
 and the wrist's closed-form angles to its orientation lie inside the limits; :mod:`robots.reachable_space`)
 and the planner checks its best candidates against it (stage 3 of :mod:`robots.catch_planner`, no
 IK; ``--n-check``: iCub 64, LWR 16). The iCub's gates keep 99.9% (``--keep-reach``), its candidates
-are not refined (``--n-iter`` 0: the graspable means carried along the flight) and each grasp
+are refined by one fixed-point step (``--n-iter`` 1) and each grasp
 component also seeds at ± one standard deviation along its leading principal axis (``--seed-axes``
 1); the LWR's gates keep 99% and it refines (2 steps); :data:`ROBOT_DEFAULTS` says why. Each object's graspable
 space has 12 Gaussians, the ball's 20 (:data:`GRASP_COMPONENTS`). A throw the timed IK search calls
@@ -74,7 +74,7 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: 0.727-0.943 and 0.909-0.981 with 99% and 16; 24 times instead of 12: the same decisions; 6
 #: seeds per time instead of 12: hammer recall 0.773, ik_success 0.941); the LWR's gates at 80%
 #: (90%: ik_success hammer 0.940, racket 0.928; 80%: 0.950-0.987, recall 0.90-0.98).
-#: The iCub plans with n_iter 0 (its candidates are the graspable means carried along the
+#: With the pose reference the iCub planned with n_iter 0 (its candidates the graspable means carried along the
 #: flight, not moved by the fixed-point steps): on 200 held-out throws per object (seeds
 #: 700-704) ik_success 0.952-0.987, precision 0.982-1.000, recall 0.866-0.969, against 0.856-0.994,
 #: 0.967-0.994, 0.910-0.988 with n_iter 2 — the steps pull the pose toward the 9-D mixture's
@@ -82,7 +82,7 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: where the reference check does not follow; a smaller radius instead (the 91.5% quantile)
 #: with n_iter 1-2: ik_success 0.916-0.939 on the racket, recall 0.854-0.875.
 #: Sharper reference checks measured on the same held-out throws (200 per object, the iCub), none
-#: kept: the k-th nearest babbled pose within the held-out quantile of k-th distances (k 4 or 8 at
+#: kept (all with the pose reference): the k-th nearest babbled pose within the held-out quantile of k-th distances (k 4 or 8 at
 #: 97.5%: precision >= 0.990, ik_success >= 0.973, recall 0.719-0.951; k 2 or 4 at 99.5%: recall
 #: >= 0.850, ik_success 0.894-0.994) and the candidate nearest its babbled pose instead of the best
 #: by score (radius 1.0x: recall >= 0.866, ik_success 0.946-0.994; 1.2x: recall >= 0.901,
@@ -90,20 +90,26 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: The wrist-limit reference (reference_kind "wrist", robots.reachable_space: 5e6 postures of the
 #: joints before the wrist, a pose reached when a posture's wrist centre lies within the radius and
 #: the closed-form wrist angles to its orientation inside the wrist's limits) replaces the pose
-#: metric on both robots. Measured on 40 held-out throws per object (seeds 700-704, IK ground truth),
-#: against the settings above on the same throws: iCub (radius the 97.5% quantile, 8.4 mm) ik_success
-#: 1.000 on all four of hammer, racket and the bottles (old 0.900-1.000), recall 0.625-0.882 (old
-#: 0.667-0.909); the misses are reachable poses 1-2.5 cm from every babbled posture's wrist centre
-#: (the babbling is thin where the arm is stretched), so the radius is the 99.5% quantile (12.8 mm:
-#: bottle_half recall 0.840, ik_success 1.000) and each grasp component also seeds at ± one standard
-#: deviation along its leading principal axis (seed_axes 1: bottle_half recall 0.625 -> 0.808 at
-#: 8.4 mm; hammer, racket, bottle_empty unchanged); a tolerance of 2-5 degrees on the wrist limits
-#: raises recall (bottle_half 0.885) but the IK then ends 1.2-1.9 cm off on 1 of 9-16 catches (not
-#: kept); larger radii (1.6-2.5 cm) the same. The LWR with it (gates at 99%, 97.5% quantile, 7.8 mm):
-#: recall 0.970-1.000 and ik_success 1.000 on all five objects (mixtures only at 80%: 0.833-1.000
-#: and 0.964-1.000).
+#: metric on both robots. Measured on 40 held-out throws per object (seeds 700-704, IK ground
+#: truth), against the settings above on the same throws: iCub (radius the 97.5% quantile, 8.4 mm)
+#: ik_success 1.000 on all four of hammer, racket and the bottles (old 0.900-1.000), recall
+#: 0.625-0.882 (old 0.667-0.909); the misses are reachable poses 1-2.5 cm from every babbled
+#: posture's wrist centre (the babbling is thin where the arm is stretched), so the radius is the
+#: 99.5% quantile (12.8 mm: bottle_half recall 0.840, ik_success 1.000) and each grasp component
+#: also seeds at ± one standard deviation along its leading principal axis (seed_axes 1:
+#: bottle_half recall 0.625 -> 0.808 at 8.4 mm; hammer, racket, bottle_empty unchanged; seed_axes 2
+#: with 24 seeds per time: no better); a tolerance of 2-5 degrees on the wrist limits raises recall
+#: (bottle_half 0.885) but the IK then ends 1.2-1.9 cm off on 1 of 9-16 catches (not kept); larger
+#: radii (1.6-2.5 cm) the same; 1e7 postures: bottle_half 0.852, the others unchanged. With the
+#: sharper check the iCub's fixed-point steps pay again: on 100 held-out throws per object, n_iter
+#: 0 / 1 / 2: hammer recall 0.707 / 0.767 / 0.773 (ik_success 0.966-0.971: one throw whose IK ends
+#: 9 cm off from every start), bottle_empty 0.700 / 0.952 / 0.905 (ik_success 1.000); n_iter 0 / 1:
+#: racket 0.696 / 0.740, bottle_half 0.863 / 0.877 (ik_success 1.000); refining more times
+#: (n_refine 6, 12): hammer 0.744, 0.791 at up to 1.5x the time; so the iCub refines by one step.
+#: The LWR with it (gates at 99%, 97.5% quantile, 7.8 mm): recall 0.970-1.000 and ik_success 1.000
+#: on all five objects (mixtures only at 80%: 0.833-1.000 and 0.964-1.000).
 ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "reference_kind": "wrist", "reference_keep": 0.995,
-                           "n_times": 12, "n_check": 64, "n_iter": 0, "seed_axes": 1},
+                           "n_times": 12, "n_check": 64, "n_iter": 1, "seed_axes": 1},
                   "kuka_lwr4": {"keep_reach": 0.99, "reference": 5000000, "reference_kind": "wrist",
                                 "reference_keep": 0.975, "n_times": 12, "n_check": 16, "n_iter": 2, "seed_axes": 0}}
 #: Gaussians of each object's graspable space: the ball's grasps (approach on the sphere, any

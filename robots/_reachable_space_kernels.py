@@ -14,6 +14,11 @@ orientation ones:
 * :func:`first_within`: the first query (in the given order) with a reference point within r
   — the catch planner's second stage, which checks candidates best first and stops at the
   first reachable one.
+* :func:`wrist_violation`, :func:`nearest_wrist_within`, :func:`first_wrist_within`: the same
+  for the wrist-limit reference (rows (w, R₀), ``reference_kind="wrist"``): a reference point
+  counts when the spherical wrist's closed-form angles from R₀ to the query's orientation lie
+  inside the wrist's limits (numpy references :func:`robots.reachable_space.wrist_violations`
+  and :func:`robots.reachable_space.wrist_reference_distances`).
 
 Grid: ``lo`` (3,) the lower corner, ``dims`` (3,) cells per axis, ``cell`` the side (any; r / 2 in use);
 ``starts`` (n_cells + 1,) the offsets of each cell's points in ``points`` (sorted by cell

@@ -9,7 +9,9 @@ combines it with the object's :mod:`robots.graspable_space` along a predicted fl
 
 The module runs past 500 lines because the reachable space has three parts that share its
 babbling, its held-out split and its model file: the 9-D mixture, the wrist-centre mixture
-and the optional reference babbling (with its numpy reference, :func:`reference_distances`).
+and the optional reference babbling, of poses or of arm postures with the wrist's closed-form
+joint angles (with their numpy references, :func:`reference_distances`,
+:func:`wrist_reference_distances` and :func:`wrist_violations`).
 """
 
 from __future__ import annotations
