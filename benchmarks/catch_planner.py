@@ -106,8 +106,11 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: 9 cm off from every start), bottle_empty 0.700 / 0.952 / 0.905 (ik_success 1.000); n_iter 0 / 1:
 #: racket 0.696 / 0.740, bottle_half 0.863 / 0.877 (ik_success 1.000); refining more times
 #: (n_refine 6, 12): hammer 0.744, 0.791 at up to 1.5x the time; so the iCub refines by one step.
-#: The LWR with it (gates at 99%, 97.5% quantile, 7.8 mm): recall 0.970-1.000 and ik_success 1.000
-#: on all five objects (mixtures only at 80%: 0.833-1.000 and 0.964-1.000).
+#: Arm postures drawn with their joints' limits oversampled (uniform in the ranges widened by 5% /
+#: 15% each side, clipped): hammer 0.756 / 0.810, bottle_empty 0.905 / 0.955, but ik_success
+#: 0.943-0.968 and precision 0.955-0.971 at 15% (not kept). The LWR with it (gates at 99%, 97.5%
+#: quantile, 7.8 mm): recall 0.970-1.000 and ik_success 1.000 on all five objects (mixtures only at
+#: 80%: 0.833-1.000 and 0.964-1.000).
 ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "reference_kind": "wrist", "reference_keep": 0.995,
                            "n_times": 12, "n_check": 64, "n_iter": 1, "seed_axes": 1},
                   "kuka_lwr4": {"keep_reach": 0.99, "reference": 5000000, "reference_kind": "wrist",
