@@ -55,6 +55,27 @@ catchable): 3 caught before these changes, 4 with the re-plan over the whole fli
 posture, 4 with the grasp rotations too; on 30 throws the grasp rotations took seed 0 18/24 → 21/24
 and seed 1 4/24 → 8/24 (with the flight model's 20 training throws of that time).
 
+Palm facing (measured, off by default: ``max_facing`` 1). The through-the-palm failures
+(``fingers_hit`` by :meth:`CatchingSystem.palm_crossings`) are committed grasps with the palm facing
+away from the incoming object: iCub with the hammer, 30 throws, seeds 0 and 1 (28 catchable), the
+cosine of the hand's approach axis (z) and the object's velocity relative to the hand at the closing
+step was +0.36 … +0.85 on the 5 such failures (the object crossed the palm plane 6–15 ms before the
+closure, at 5–8 m/s), −0.72 … +0.12 on the 18 catches; the planned grasp on the true flight at T agreed
+within 0.1 (+0.29 … +0.81). A real palm stops such an object: a physical failure, not the judge's.
+Filtering the candidate times by whether some demonstrated grasp faces the object would not act:
+the hammer's demonstrated orientations span about 170° about the handle, and a sample of 96 has one
+with cosine ≤ 0.2 at 99.5 % of the predicted times of 30 throws (hammer; 100 % racket, bottle); what
+faces away is the planned grasp and its equivalents that stay in the region as tightly, in the
+reachable space and reached by the IK. So the check is on those (:meth:`CatchingSystem.palm_faces`
+in :meth:`CatchingSystem.choose_grasp` and on the carried catch, re-planning up to ``replans`` times
+without the rejected times). With ``max_facing`` 0.2 and 3 re-plans, catchable throws caught (30
+throws each): hammer seed 0 9/16 → 10/16 (0.0: 10/16), seed 1 9/12 → 9/12; racket seed 1 9/11 →
+6/11 (2 throws turned not catchable: no facing equivalent the arm reached); the LWR with the bottle
+seed 1 15/24 → 16/24 — not adopted. Of the hammer's through-palm failures on seed 0 two were left
+(+0.18 and +0.21 on the truth at T, near the bound); with 0.0 one of them turned not catchable and the
+other stayed, +0.41 on the truth though within 0 on the prediction: the spinning hammer's predicted
+orientation at T is that far off, which no choice on the prediction removes.
+
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
 closure reaches ``close_at`` = min(``close_level``, the blocking closure of the object's width
 :data:`robots.hand.OBJECT_WIDTH`): a handle narrower than the closed aperture is trapped at
@@ -154,6 +175,14 @@ class CatchSettings:
         (:meth:`CatchingSystem.choose_grasp`). 20: LWR with the bottle, catchable throws caught
         6/20 with 0, 9/20 with 5 or 20 (seed 0, 20 throws), and on the held-out seed 1 1/17 with 0,
         5/17 with 20; the iCub's hammer 8/16 with 0, 5 and 20 (seed 0, 30 throws).
+    max_facing : float
+        In [−1, 1]: the largest cosine between the hand's approach axis (its z, out of the palm through
+        the fingers' opening) and the object's velocity at the catch for a grasp the loop commits to
+        (:meth:`CatchingSystem.palm_faces`): larger, the object comes from behind the palm, through it,
+        before the fingers close (the judge's ``fingers_hit``, :meth:`CatchingSystem.palm_crossings`).
+        Checked on the grasp choice's equivalent grasps and on the committed catch as the prediction
+        improves; 1 (the default) switches it off: 0.2 did not raise the success rate (module docstring,
+        "Palm facing", for the numbers).
     symmetric : bool
         Grasps carried by the object's symmetries (:func:`object_symmetries`: the bottles upside
         down) count as grasps, for the choice and the judging. Off: on the LWR with the bottle
@@ -188,9 +217,14 @@ class CatchSettings:
     verify_ik, verify_tries, verify_exclude
         Check a planned catch pose by the IK from the rest posture (:meth:`CatchingSystem.feasible`)
         before committing to it: the best of the ``verify_tries`` best equivalent grasps that passes
-        is taken; when none does, the planner runs once more without the candidate times within
+        is taken; when none does, the planner runs again (``replans``) without the candidate times within
         ``verify_exclude`` [s] of that catch. On the iCub with the hammer (seed 2, the first 15
         catchable throws) 3 of the 15 last plans were poses the IK did not reach from any start.
+    replans : int
+        When no equivalent grasp of the planned catch passes (in the reachable space, reached by the IK,
+        the palm facing the object), the planner runs again, up to ``replans`` times, each time without
+        the candidate times within ``verify_exclude`` of the catches rejected so far. 1: 3 was tried
+        with ``max_facing`` 0.2 (module docstring, "Palm facing").
     ik_every : int
         The IK selection runs every ``ik_every`` frames (it is slow).
     kp : float
@@ -213,6 +247,7 @@ class CatchSettings:
     match_time: float = 0.15
     turn_weight: float = 15.0
     face_weight: float = 20.0
+    max_facing: float = 1.0
     symmetric: bool = False
     exponent: float = 2.0
     max_speed: float = 1.5
@@ -228,6 +263,7 @@ class CatchSettings:
     verify_ik: bool = True
     verify_tries: int = 4
     verify_exclude: float = 0.06
+    replans: int = 1
     kp: float = 1600.0
 
     def __post_init__(self):
@@ -240,6 +276,7 @@ class CatchSettings:
         check_positive(self.turn_rate, "turn_rate", strict=False)
         check_positive(self.turn_weight, "turn_weight", strict=False)
         check_positive(self.face_weight, "face_weight", strict=False)
+        check_float(self.max_facing, "max_facing", minimum=-1.0, maximum=1.0)
         check_positive(self.match_speed, "match_speed", strict=False)
         check_positive(self.match_max, "match_max")
         check_positive(self.match_time, "match_time")
@@ -252,6 +289,7 @@ class CatchSettings:
         check_positive(self.tau_min, "tau_min")
         for name in ("n_candidates", "min_frames", "ik_every", "verify_tries"):
             check_int(getattr(self, name), name, minimum=1)
+        check_int(self.replans, "replans", minimum=0, maximum=100)
         if not self.close_level <= 1.0:
             raise ValueError(f"close_level must be in (0, 1], got {self.close_level!r}")
         if self.flight not in ("learned", "ballistic") and not isinstance(self.flight, str):
@@ -560,7 +598,9 @@ class CatchingSystem:
                     ref = st["checked"]
                     near = ref is not None and np.linalg.norm(pose[:3, 3] - ref[:3, 3]) < 0.03 and \
                         _rotation_angles(pose[:3, :3], ref[None, :3, :3])[0] < 0.2
-                    if near or (self.reachable(pose[None])[0][0] and (not s.verify_ik or self.feasible(pose))):
+                    # and only while the object still comes into the palm (the prediction of its turn improves)
+                    facing = self.palm_faces(pose, x_T[7:10])
+                    if facing and (near or (self.reachable(pose[None])[0][0] and (not s.verify_ik or self.feasible(pose)))):
                         if not near:
                             st["checked"] = pose
                         self._commit(st, reach, pose, T, t, st["grasp"], x_T[7:10])
@@ -590,20 +630,24 @@ class CatchingSystem:
             st["n_plans"] += 1
             grasp = None
             if catchable:
-                O = _pose_of_state(S[k_plan])
-                grasp = self.choose_grasp(np.linalg.solve(O, pose), O, R_hand, velocity=S[k_plan, 7:10],
-                                          feasible=s.verify_ik)
-                if grasp is None and s.selection == "planner":
-                    # no equivalent grasp the arm reaches: plan once more without the times near T
-                    far = np.abs(times - T) > s.verify_exclude
-                    if far.sum() >= 2:
+                far = np.ones(len(times), dtype=bool)
+                for attempt in range(1 + (s.replans if s.selection == "planner" else 0)):
+                    if attempt:
+                        # no equivalent grasp the arm reaches with the palm facing the object: plan again
+                        # without the times near the rejected catches
+                        far &= np.abs(times - T) > s.verify_exclude
+                        if far.sum() < 2:
+                            break
                         plan = self.planner.plan(times[far], S[far], now=t, time_to_reach=s.time_to_reach,
                                                  hand_pose=H, turn_weight=s.turn_weight)
-                        if plan.catchable:
-                            T, k_plan = plan.time, int(np.flatnonzero(far)[plan.index])
-                            O = _pose_of_state(S[k_plan])
-                            grasp = self.choose_grasp(np.linalg.solve(O, plan.hand_pose), O, R_hand,
-                                                      velocity=S[k_plan, 7:10], feasible=True)
+                        if not plan.catchable:
+                            break
+                        T, pose, k_plan = plan.time, plan.hand_pose, int(np.flatnonzero(far)[plan.index])
+                    O = _pose_of_state(S[k_plan])
+                    grasp = self.choose_grasp(np.linalg.solve(O, pose), O, R_hand, velocity=S[k_plan, 7:10],
+                                              feasible=s.verify_ik or attempt > 0)
+                    if grasp is not None:
+                        break
             if grasp is not None:
                 self._commit(st, reach, O @ grasp, T, t, grasp, S[k_plan, 7:10])
                 st["checked"] = st["plan"]
@@ -762,6 +806,32 @@ class CatchingSystem:
         tr = A @ self._grasp_R.transpose(0, 2, 1).reshape(-1, 9).T
         return np.arccos(np.clip(0.5 * (tr.max(axis=1) - 1.0), -1.0, 1.0))
 
+    def palm_faces(self, poses, velocity):
+        """Whether world hand poses have the object come into the palm, not from behind it.
+
+        cos(hand z, velocity) ≤ ``max_facing``: the hand's z is its approach axis, out of the palm through
+        the fingers' opening, and an object moving along +z passes the palm before it reaches the fingers
+        (:meth:`palm_crossings` judges that a failure). The object's full velocity is used: the hand is
+        nearly at rest at the catch (``match_speed`` 0).
+
+        Parameters
+        ----------
+        poses : ndarray (4, 4) or (n, 4, 4)
+        velocity : ndarray (3,)
+            The object's velocity at the catch (world frame).
+
+        Returns
+        -------
+        bool or ndarray (n,) of bool
+            True everywhere for ``max_facing`` 1 or a zero velocity.
+        """
+        v = np.asarray(velocity, float)
+        speed = float(np.linalg.norm(v))
+        z = np.asarray(poses, float)[..., :3, 2]
+        if speed <= 1e-9 or self.settings.max_facing >= 1.0:
+            return np.ones(z.shape[:-1], dtype=bool)
+        return z @ (v / speed) <= self.settings.max_facing
+
     def feasible(self, pose) -> bool:
         """Whether the arm reaches a world hand pose (4, 4): the damped-least-squares IK
         (:func:`robots.ik.solve`, no restarts) from the rest posture, with the rest posture in the null
@@ -837,6 +907,11 @@ class CatchingSystem:
             speed = float(np.linalg.norm(v))
             if speed > 1e-9:
                 score = score - self.settings.face_weight * (1.0 + W[:, :3, 2] @ (v / speed))
+        if velocity is not None:
+            # the object must not come from behind the palm
+            ok_reach &= self.palm_faces(W, velocity)
+            if not ok_reach.any():
+                return None if feasible else grasp
         score = np.where(ok_reach, score, -np.inf)
         if not feasible:
             return G[ok][int(np.argmax(score))]

@@ -1255,3 +1255,7 @@ CASES["robots.catching.CatchSettings"] += [  # the IK check of a catch and the r
     C("tau_min", lambda v: robots.catching.CatchSettings(tau_min=v), v=bad_positive()),
     C("verify_tries", lambda n: robots.catching.CatchSettings(verify_tries=n), n=bad_count(1)),
     C("verify_ik", lambda b: robots.catching.CatchSettings(verify_ik=b), b=st.one_of(st.just(1), st.just("yes")))]
+CASES["robots.catching.CatchSettings"] += [  # the palm-facing check and the re-plans of the catch choice (issue 17)
+    C("max_facing", lambda v: robots.catching.CatchSettings(max_facing=v),
+      v=st.one_of(st.just(1.5), st.just(-1.01), nonfinite_scalar(), st.just("0.2"))),
+    C("replans", lambda n: robots.catching.CatchSettings(replans=n), n=bad_count(0))]

@@ -254,3 +254,27 @@ def test_catch_pose_check_by_ik_and_feasible_grasp_choice(icub):
     O_far[:3, 3] += [1.0, 0.0, 0.0]
     assert system.choose_grasp(G, O_far, X[:3, :3], feasible=True) is None
     assert system.choose_grasp(G, O_far, X[:3, :3]) is not None   # without the check: the old behaviour
+
+
+def test_grasp_choice_keeps_the_object_coming_into_the_palm(icub):
+    """choose_grasp with the object's velocity: the chosen grasp has the object come into the palm
+    (cos(hand z, velocity) <= max_facing); an object coming from behind every equivalent grasp's palm gives
+    no grasp (the loop plans another time); max_facing=1 (the default) switches the check off."""
+    from robots.workspace import grasp_demonstrations
+
+    system = icub[0].with_settings(max_facing=0.2)
+    q = system.rest.copy()
+    X = system.robot.fk(q)
+    G = grasp_demonstrations("hammer", 1, random_state=0)[0]
+    O = X @ np.linalg.inv(G)
+    into = -5.0 * X[:3, 2]                      # straight into the palm of the demonstrated grasp
+    chosen = system.choose_grasp(G, O, X[:3, :3], velocity=into, feasible=True)
+    assert chosen is not None and (O @ chosen)[:3, 2] @ into / 5.0 <= system.settings.max_facing
+    # from behind the palm: the hammer's equivalent grasps (a few degrees about the handle) all face away
+    assert system.choose_grasp(G, O, X[:3, :3], velocity=-into, feasible=True) is None
+    off = system.with_settings(max_facing=1.0)
+    assert off.choose_grasp(G, O, X[:3, :3], velocity=-into, feasible=True) is not None
+    # the check itself, on one pose and on a stack, and a zero velocity (no direction) passes
+    assert system.palm_faces(X, into) and not system.palm_faces(X, -into)
+    np.testing.assert_array_equal(system.palm_faces(np.stack([X, X]), -into), [False, False])
+    assert system.palm_faces(X, np.zeros(3)) and off.palm_faces(X, -into)
