@@ -70,11 +70,22 @@ reachable space and reached by the IK. So the check is on those (:meth:`Catching
 in :meth:`CatchingSystem.choose_grasp` and on the carried catch, re-planning up to ``replans`` times
 without the rejected times). With ``max_facing`` 0.2 and 3 re-plans, catchable throws caught (30
 throws each): hammer seed 0 9/16 → 10/16 (0.0: 10/16), seed 1 9/12 → 9/12; racket seed 1 9/11 →
-6/11 (2 throws turned not catchable: no facing equivalent the arm reached); the LWR with the bottle
-seed 1 15/24 → 16/24 — not adopted. Of the hammer's through-palm failures on seed 0 two were left
+6/11 (2 throws turned not catchable); the LWR with the bottle
+seed 1 15/24 → 16/24; with 0.4 the hammer (seed 0) 9/16 and the racket (seed 1) 9/11 (the same 2
+not catchable, its other failures caught) — not adopted. Of the hammer's through-palm failures on seed 0 two were left
 (+0.18 and +0.21 on the truth at T, near the bound); with 0.0 one of them turned not catchable and the
 other stayed, +0.41 on the truth though within 0 on the prediction: the spinning hammer's predicted
 orientation at T is that far off, which no choice on the prediction removes.
+
+The LWR's ``posture_limits`` (with the bottle, seed 1, 30 throws: 3 of 24 catchable): the elbow A4 on
+its lower limit at T on two (one with A6 on its limit too), 20 and 19 cm short; the third 4.8 cm short
+with A7 at 1.14× its speed limit. The IK from the rest posture reaches all three targets (A4 at 0.08–0.21
+of its range): it is the closed loop's DLS path that runs the elbow into its limit, from a rest
+posture with A4 at 0.04 of its range. A null-space posture with each joint at least 15 % of its range
+from its limits changed none of the 24 outcomes — not kept. The 4 ``fingers_hit`` there had the hand
+2.7–4.3 cm off its planned pose at T, the object among the fingers but out of the grasp volume at the
+closure (coming into the palm, cosine −0.05 … −0.96): reaching errors, classified before
+``posture_limits`` by the order of the checks.
 
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
 closure reaches ``close_at`` = min(``close_level``, the blocking closure of the object's width
