@@ -45,6 +45,10 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     quick : bool
         Smaller babbling, fewer demonstrations and throws.
     settings : CatchSettings, optional
+        Default: :class:`CatchSettings`'s defaults, with ``move_weight`` 10 on the LWR (the planner
+        penalises catches far from the hand: the LWR with the bottle, 30 throws, catchable throws
+        caught seed 1 15/24 → 18/24, seed 0 22/24 → 22/24) and 0 on the iCub (the hammer seed 1
+        9/12 → 7/12 with 10, seed 0 9/16 → 9/16; the racket seed 1 9/11 → 9/11).
     with_ik : bool
         Also build the IK catch search (the ablation and the ground truth of catchability).
     random_state : int
@@ -93,6 +97,8 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     P = Xb[:, :3, 3]
     P = P[P @ front >= np.quantile(P @ front, 0.5)]      # the front half of the workspace
     c, h = 0.5 * (P.min(0) + P.max(0)), 0.25 * (P.max(0) - P.min(0))
+    if settings is None:
+        settings = CatchSettings(move_weight=10.0 if robot_name == "kuka_lwr4" else 0.0)
     system = CatchingSystem(robot, obj, planner, flight, cds, hand_for(robot_name), settings, ik)
     aim = (c - h, c + h, front)
     rest = ready_posture(system, aim, n_throws=24 if quick else 60, random_state=random_state + 11)

@@ -85,7 +85,8 @@ posture with A4 at 0.04 of its range. A null-space posture with each joint at le
 from its limits changed none of the 24 outcomes — not kept. The 4 ``fingers_hit`` there had the hand
 2.7–4.3 cm off its planned pose at T, the object among the fingers but out of the grasp volume at the
 closure (coming into the palm, cosine −0.05 … −0.96): reaching errors, classified before
-``posture_limits`` by the order of the checks.
+``posture_limits`` by the order of the checks. (These numbers without the planner's move term,
+``move_weight`` 0; with it, 6 of the 9 failures of that run remain — ``CatchSettings.move_weight``.)
 
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
 closure reaches ``close_at`` = min(``close_level``, the blocking closure of the object's width
@@ -181,6 +182,14 @@ class CatchSettings:
         whose catch orientations spread by about ±90° around the start posture's, the turn was the
         main failure (catchable throws caught 1/8 with 5, 4/8 with 15, the benchmark's first 10
         throws, seed 0; the iCub's hammer 1/5 and racket 4/5 unchanged).
+    move_weight : float
+        The planner's score penalty per metre between the hand's current position and a candidate's
+        (:meth:`robots.catch_planner.CatchPlanner.plan`; the loop hands it the hand's current pose, whose
+        position was 0 before). 0 here; :func:`robots.catch_setup.build_system` sets 10 on the LWR: catchable
+        throws caught (30 throws each) on the LWR with the bottle seed 1 15/24 → 18/24 (30: 18/24; the
+        elbow-limit and reaching failures of the module docstring's LWR paragraph, partly), seed 0
+        22/24 → 22/24; on the iCub the hammer seed 0 9/16 → 9/16 but seed 1 9/12 → 7/12 (2 posture
+        limits), the racket seed 1 9/11 → 9/11.
     face_weight : float
         The grasp choice's penalty on a palm that does not face the object's incoming velocity
         (:meth:`CatchingSystem.choose_grasp`). 20: LWR with the bottle, catchable throws caught
@@ -258,6 +267,7 @@ class CatchSettings:
     match_time: float = 0.15
     turn_weight: float = 15.0
     face_weight: float = 20.0
+    move_weight: float = 0.0
     max_facing: float = 1.0
     symmetric: bool = False
     exponent: float = 2.0
@@ -287,6 +297,7 @@ class CatchSettings:
         check_positive(self.turn_rate, "turn_rate", strict=False)
         check_positive(self.turn_weight, "turn_weight", strict=False)
         check_positive(self.face_weight, "face_weight", strict=False)
+        check_positive(self.move_weight, "move_weight", strict=False)
         check_float(self.max_facing, "max_facing", minimum=-1.0, maximum=1.0)
         check_positive(self.match_speed, "match_speed", strict=False)
         check_positive(self.match_max, "match_max")
@@ -633,10 +644,9 @@ class CatchingSystem:
                     res = self.ik_search.search(times, S, now=t, time_to_reach=s.time_to_reach)
                     catchable, T, pose, k_plan = res.catchable, res.time, res.hand_pose, res.index
             else:
-                H = np.eye(4)
-                H[:3, :3] = R_hand
+                H = st["X_log"][-1].copy() if st["X_log"] else rest_pose.copy()   # the hand now
                 plan = self.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach, hand_pose=H,
-                                         turn_weight=s.turn_weight)
+                                         turn_weight=s.turn_weight, move_weight=s.move_weight)
                 catchable, T, pose, k_plan = plan.catchable, plan.time, plan.hand_pose, plan.index
             st["n_plans"] += 1
             grasp = None
@@ -650,7 +660,7 @@ class CatchingSystem:
                         if far.sum() < 2:
                             break
                         plan = self.planner.plan(times[far], S[far], now=t, time_to_reach=s.time_to_reach,
-                                                 hand_pose=H, turn_weight=s.turn_weight)
+                                                 hand_pose=H, turn_weight=s.turn_weight, move_weight=s.move_weight)
                         if not plan.catchable:
                             break
                         T, pose, k_plan = plan.time, plan.hand_pose, int(np.flatnonzero(far)[plan.index])

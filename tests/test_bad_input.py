@@ -1259,3 +1259,5 @@ CASES["robots.catching.CatchSettings"] += [  # the palm-facing check and the re-
     C("max_facing", lambda v: robots.catching.CatchSettings(max_facing=v),
       v=st.one_of(st.just(1.5), st.just(-1.01), nonfinite_scalar(), st.just("0.2"))),
     C("replans", lambda n: robots.catching.CatchSettings(replans=n), n=bad_count(0))]
+CASES["robots.catching.CatchSettings"] += [  # the planner's move term in the loop (issue 17)
+    C("move_weight", lambda v: robots.catching.CatchSettings(move_weight=v), v=bad_positive(strict=False))]

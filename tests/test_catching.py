@@ -278,3 +278,46 @@ def test_grasp_choice_keeps_the_object_coming_into_the_palm(icub):
     assert system.palm_faces(X, into) and not system.palm_faces(X, -into)
     np.testing.assert_array_equal(system.palm_faces(np.stack([X, X]), -into), [False, False])
     assert system.palm_faces(X, np.zeros(3)) and off.palm_faces(X, -into)
+
+
+def test_planner_gets_the_hand_pose_and_the_move_weight(icub):
+    """The loop hands the planner the hand's current pose (its position too, for ``move_weight``): at the
+    first plan the start posture's, later the logged hand's, never a pose at the origin."""
+    system, (lo, hi, front) = icub
+    calls = []
+
+    class Recording:
+        def __init__(self, planner):
+            self.planner = planner
+
+        def __getattr__(self, name):
+            return getattr(self.planner, name)
+
+        def plan(self, times, S, **kw):
+            calls.append((kw["hand_pose"].copy(), kw["move_weight"]))
+            return self.planner.plan(times, S, **kw)
+
+    s = replace(system.settings, move_weight=10.0)
+    recorded = CatchingSystem(system.robot, system.obj, Recording(system.planner), system.flight_models,
+                              system.cds, system.hand, s, system.ik_search, system.rest)
+    throw = throws_toward("hammer", 1, lo, hi, front, rate=1000.0, random_state=3)[0]
+    out = recorded.run(throw, random_state=0)
+    assert calls and all(w == 10.0 for _, w in calls)
+    start = system.robot.fk(system.rest)
+    H0 = calls[0][0]
+    assert np.linalg.norm(H0[:3, 3] - start[:3, 3]) < 0.05          # the hand near its start, not at 0
+    dist = [np.min(np.linalg.norm(out.X[:, :3, 3] - H[:3, 3], axis=1)) for H, _ in calls]
+    assert max(dist) < 1e-9                                          # each one a logged hand pose
+
+
+def test_build_system_sets_the_move_term_on_the_lwr_only(icub):
+    """build_system's default settings: the planner's move term on the LWR (10 per metre), none on the
+    iCub; settings given explicitly are kept as they are."""
+    from robots.catching import CatchSettings
+
+    assert icub[0].settings.move_weight == 0.0
+    lwr, _ = build_system("kuka_lwr4", "bottle_half", quick=True)
+    assert lwr.settings.move_weight == 10.0
+    assert replace(lwr.settings, move_weight=0.0) == CatchSettings()
+    mine, _ = build_system("kuka_lwr4", "bottle_half", quick=True, settings=CatchSettings(move_weight=2.0))
+    assert mine.settings.move_weight == 2.0
