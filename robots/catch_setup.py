@@ -46,8 +46,9 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
         Smaller babbling, fewer demonstrations and throws.
     settings : CatchSettings, optional
         Default: :class:`CatchSettings`'s defaults, with ``move_weight`` 10 on the LWR (the planner
-        penalises catches far from the hand: the LWR with the bottle, 30 throws, catchable throws
-        caught seed 1 15/24 → 18/24, seed 0 22/24 → 22/24) and 0 on the iCub (the hammer seed 1
+        penalises catches far from the hand: the LWR with the bottle, catchable throws caught with 30
+        throws seed 1 15/24 → 18/24, seed 0 22/24 → 22/24, with 20 (other throws) seed 1 11/17 → 10/17,
+        seed 0 15/20 → 16/20: 63/85 → 66/85, a small gain) and 0 on the iCub (the hammer seed 1
         9/12 → 7/12 with 10, seed 0 9/16 → 9/16; the racket seed 1 9/11 → 9/11).
     with_ik : bool
         Also build the IK catch search (the ablation and the ground truth of catchability).

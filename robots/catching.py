@@ -188,7 +188,7 @@ class CatchSettings:
         position was 0 before). 0 here; :func:`robots.catch_setup.build_system` sets 10 on the LWR: catchable
         throws caught (30 throws each) on the LWR with the bottle seed 1 15/24 → 18/24 (30: 18/24; the
         elbow-limit and reaching failures of the module docstring's LWR paragraph, partly), seed 0
-        22/24 → 22/24; on the iCub the hammer seed 0 9/16 → 9/16 but seed 1 9/12 → 7/12 (2 posture
+        22/24 → 22/24 (with 20 throws, other ones: seed 1 11/17 → 10/17, seed 0 15/20 → 16/20); on the iCub the hammer seed 0 9/16 → 9/16 but seed 1 9/12 → 7/12 (2 posture
         limits), the racket seed 1 9/11 → 9/11.
     face_weight : float
         The grasp choice's penalty on a palm that does not face the object's incoming velocity
