@@ -72,9 +72,9 @@ without the rejected times). With ``max_facing`` 0.2 and 3 re-plans, catchable t
 throws each): hammer seed 0 9/16 → 10/16 (0.0: 10/16), seed 1 9/12 → 9/12; racket seed 1 9/11 →
 6/11 (2 throws turned not catchable); the LWR with the bottle
 seed 1 15/24 → 16/24; with 0.4 the hammer (seed 0) 9/16 and the racket (seed 1) 9/11 (the same 2
-not catchable, its other failures caught) — not adopted. Of the hammer's through-palm failures on seed 0 two were left
-(+0.18 and +0.21 on the truth at T, near the bound); with 0.0 one of them turned not catchable and the
-other stayed, +0.41 on the truth though within 0 on the prediction: the spinning hammer's predicted
+not catchable, its other failures caught) — not adopted. Of the hammer's through-palm failures on
+seed 0 two were left (+0.18 and +0.21 on the truth at T, near the bound); with 0.0 one of them
+turned not catchable and the other stayed, +0.41 on the truth though within 0 on the prediction: the spinning hammer's predicted
 orientation at T is that far off, which no choice on the prediction removes.
 
 The LWR's ``posture_limits`` (with the bottle, seed 1, 30 throws: 3 of 24 catchable): the elbow A4 on
@@ -188,8 +188,9 @@ class CatchSettings:
         position was 0 before). 0 here; :func:`robots.catch_setup.build_system` sets 10 on the LWR: catchable
         throws caught (30 throws each) on the LWR with the bottle seed 1 15/24 → 18/24 (30: 18/24; the
         elbow-limit and reaching failures of the module docstring's LWR paragraph, partly), seed 0
-        22/24 → 22/24 (with 20 throws, other ones: seed 1 11/17 → 10/17, seed 0 15/20 → 16/20); on the iCub the hammer seed 0 9/16 → 9/16 but seed 1 9/12 → 7/12 (2 posture
-        limits), the racket seed 1 9/11 → 9/11.
+        22/24 → 22/24 (with 20 throws, other ones: seed 1 11/17 → 10/17, seed 0 15/20 → 16/20); on the
+        iCub the hammer seed 0 9/16 → 9/16 but seed 1 9/12 → 7/12 (2 posture limits), the racket seed 1
+        9/11 → 9/11.
     face_weight : float
         The grasp choice's penalty on a palm that does not face the object's incoming velocity
         (:meth:`CatchingSystem.choose_grasp`). 20: LWR with the bottle, catchable throws caught
@@ -622,7 +623,8 @@ class CatchingSystem:
                         _rotation_angles(pose[:3, :3], ref[None, :3, :3])[0] < 0.2
                     # and only while the object still comes into the palm (the prediction of its turn improves)
                     facing = self.palm_faces(pose, x_T[7:10])
-                    if facing and (near or (self.reachable(pose[None])[0][0] and (not s.verify_ik or self.feasible(pose)))):
+                    if facing and (near or (self.reachable(pose[None])[0][0]
+                                            and (not s.verify_ik or self.feasible(pose)))):
                         if not near:
                             st["checked"] = pose
                         self._commit(st, reach, pose, T, t, st["grasp"], x_T[7:10])
