@@ -74,8 +74,9 @@ throws each): hammer seed 0 9/16 → 10/16 (0.0: 10/16), seed 1 9/12 → 9/12; r
 seed 1 15/24 → 16/24; with 0.4 the hammer (seed 0) 9/16 and the racket (seed 1) 9/11 (the same 2
 not catchable, its other failures caught) — not adopted. Of the hammer's through-palm failures on
 seed 0 two were left (+0.18 and +0.21 on the truth at T, near the bound); with 0.0 one of them
-turned not catchable and the other stayed, +0.41 on the truth though within 0 on the prediction: the spinning hammer's predicted
-orientation at T is that far off, which no choice on the prediction removes.
+turned not catchable and the other stayed, +0.41 on the truth though within 0 on the prediction:
+the spinning hammer's predicted orientation at T is that far off, which no choice on the prediction
+removes.
 
 The LWR's ``posture_limits`` (with the bottle, seed 1, 30 throws: 3 of 24 catchable): the elbow A4 on
 its lower limit at T on two (one with A6 on its limit too), 20 and 19 cm short; the third 4.8 cm short
