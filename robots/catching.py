@@ -238,7 +238,7 @@ class CatchSettings:
         13 ms early, on the bottle).
     verify_ik, verify_tries, verify_exclude
         Check a planned catch pose by the IK from the rest posture (:meth:`CatchingSystem.feasible`)
-        before committing to it: the best of the ``verify_tries`` best equivalent grasps that passes
+        before committing to it: the best of the ``verify_tries`` (at most 1000) best equivalent grasps that passes
         is taken; when none does, the planner runs again (``replans``) without the candidate times within
         ``verify_exclude`` [s] of that catch. On the iCub with the hammer (seed 2, the first 15
         catchable throws) 3 of the 15 last plans were poses the IK did not reach from any start.
@@ -311,8 +311,9 @@ class CatchSettings:
         check_float(self.exponent, "exponent", minimum=1.0)
         check_float(self.rot_exponent, "rot_exponent", minimum=0.1)
         check_positive(self.tau_min, "tau_min")
-        for name in ("n_candidates", "min_frames", "ik_every", "verify_tries"):
+        for name in ("n_candidates", "min_frames", "ik_every"):
             check_int(getattr(self, name), name, minimum=1)
+        check_int(self.verify_tries, "verify_tries", minimum=1, maximum=1000)   # (each try is an IK solve)
         check_int(self.replans, "replans", minimum=0, maximum=100)
         if not self.close_level <= 1.0:
             raise ValueError(f"close_level must be in (0, 1], got {self.close_level!r}")
@@ -480,9 +481,6 @@ class CatchingSystem:
         self.width = OBJECT_WIDTH[obj]
         #: the closure at which the fingers count as closed (module docstring)
         self.close_at = min(self.hand.blocking_closure(self.width), self.settings.close_level)
-        grid = np.linspace(0.0, 1.0, 401)
-        self._psi_grid = grid
-        self._psi = cds.desired_fingers(grid)[:, 0]
         from robots.workspace import grasp_demonstrations
 
         # a sample of the demonstrated grasp orientations (the object frame), for the least turn
@@ -541,7 +539,7 @@ class CatchingSystem:
         -------
         CatchOutcome
         """
-        from robots.sim import simulate
+        from robots.sim import simulate, timed_rotation_velocity
 
         s = self.settings
         if not isinstance(throw, Throw):
@@ -556,7 +554,7 @@ class CatchingSystem:
         sensor = MocapSensor(rate=s.sensor_rate, random_state=random_state) if sensor is None else sensor
         meas = sensor.measure(throw)
         per_frame = int(round(1.0 / (s.sensor_rate * dt)))
-        tracker = FlightTracker(self.flight_models[s.flight], backend="numpy")
+        tracker = FlightTracker(self.flight_models[s.flight], backend="compiled")
         reach = TimedReach(self.cds.master, exponent=s.exponent, max_speed=s.max_speed,
                            max_acceleration=s.max_acceleration, timed=s.timed, gain=4.0, tau_min=s.tau_min)
         rest_pose = self.robot.fk(self.rest)
@@ -684,13 +682,8 @@ class CatchingSystem:
             st["frame_s"].append(time.perf_counter() - t0)
 
         hand = self.hand
-        psi_grid, psi = self._psi_grid, self._psi
-        slave = self.cds.slave
-        from ds.timed import single_point_field
-
-        f_slave = single_point_field(slave)
-        c_star = slave.target_.copy()
-        alpha, beta = self.cds.alpha, self.cds.beta
+        # the fingers' rate through the coupling tabulated on [0, 1] m (one compiled call per step)
+        finger_rate = self.cds.finger_rate_function(phi_max=1.0, n_grid=401)
         lag = self.close_lag_
         timer_lead = self.close_at / hand.max_rate if s.timer_lead is None else s.timer_lead
         last = {"k": -1}
@@ -724,9 +717,7 @@ class CatchingSystem:
                     w = st["w"]
                     g = reach.remaining_fraction(T - t)   # the part of the deviation the reach leaves at T
                     tau = st["T_arr"] - t + g * float((p - reach.target_at(t)) @ w) / max(float(w @ w), 1e-9)
-                    phi = s.coupling_speed * max(tau - lag, 0.0)
-                    target_c = np.interp(min(phi, 1.0), psi_grid, psi)
-                    rate = alpha * f_slave(c_star + beta * (np.array([c]) - target_c))[0]
+                    rate = finger_rate(c, s.coupling_speed * max(tau - lag, 0.0))
                 else:
                     rate = hand.max_rate if t >= T - timer_lead else -hand.max_rate
             else:
@@ -742,11 +733,8 @@ class CatchingSystem:
             st["X_log"].append(X)
             if st["R"] is None:
                 return np.zeros(3)
-            err = rotation_error(st["R"], X[:3, :3], check=False)   # both rotations come from the loop
-            tau = max(st["T"] - t, s.tau_min)
-            w = s.rot_exponent * err / tau
-            n = float(np.linalg.norm(w))
-            return w * (s.max_omega / n) if n > s.max_omega else w
+            # ω = c log(R* Rᵀ) / max(T − t, τ_min), clipped (both rotations come from the loop: unchecked)
+            return timed_rotation_velocity(st["R"], X, st["T"] - t, s.rot_exponent, s.tau_min, s.max_omega, check=False)
 
         res = simulate(self.robot, ds, duration, q0=self.rest, dt=dt, time_varying=True, orientation=orientation,
                        max_speed=s.max_speed + 0.5, null_gain=0.5, posture=self.rest, kp=s.kp)
@@ -949,16 +937,11 @@ class CatchingSystem:
         fingers (CDS slave through the coupling Φ = v_ref (τ − L)⁺, from rest) reach ``close_at``
         at the contact time τ = 0 (module docstring)."""
         s, dt = self.settings, self.settings.dt
-        from ds.timed import single_point_field
-
-        f = single_point_field(self.cds.slave)
-        c_star = self.cds.slave.target_.copy()
+        rate = self.cds.finger_rate_function(phi_max=1.0, n_grid=401)   # as the loop's
         T, c = 0.8, 0.3
         for k in range(int(1.6 / dt)):
             t = k * dt
-            phi = s.coupling_speed * max(T - t, 0.0)
-            target = np.interp(min(phi, 1.0), self._psi_grid, self._psi)
-            c = self.hand.step(c, self.cds.alpha * f(c_star + self.cds.beta * (np.array([c]) - target))[0], dt)
+            c = self.hand.step(c, rate(c, s.coupling_speed * max(T - t, 0.0)), dt)
             if c >= self.close_at:
                 return t - T
         raise ValueError("the fingers of this coupled DS never reach close_level with the hand on target")
