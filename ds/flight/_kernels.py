@@ -242,6 +242,25 @@ def _normalize4(q):
 
 
 @numba.njit
+def _midpoint_step(p, q, v, w, dt, c, standardized, predict_one, params, a, a2, qm, vm, wm):
+    """One explicit midpoint step of the state (p, q, v, w) in place, q not renormalised; ``a`` (6,) is left
+    holding the acceleration at the step's start, ``a2``, ``qm``, ``vm``, ``wm`` the midpoint's (work arrays)."""
+    h = 0.5 * dt
+    _acceleration(q, v, w, c, standardized, predict_one, params, a)
+    _multiply_exp(q, h * w[0], h * w[1], h * w[2], qm)
+    for j in range(3):
+        vm[j] = v[j] + h * a[j]
+        wm[j] = w[j] + h * a[3 + j]
+    _acceleration(qm, vm, wm, c, standardized, predict_one, params, a2)
+    for j in range(3):
+        p[j] = p[j] + dt * vm[j]
+    _multiply_exp(q, dt * wm[0], dt * wm[1], dt * wm[2], q)
+    for j in range(3):
+        v[j] = v[j] + dt * a2[j]
+        w[j] = w[j] + dt * a2[3 + j]
+
+
+@numba.njit
 def midpoint_rollout(x0, dt, n_steps, c, standardized, predict_one, params):
     """The explicit midpoint rule from one state x0 (13,): states (n_steps + 1, 13), quaternions
     renormalised after every step (:func:`ds.flight.integration.integrate_midpoint_scalar`).
@@ -255,22 +274,10 @@ def midpoint_rollout(x0, dt, n_steps, c, standardized, predict_one, params):
     _normalize4(q)
     qm, vm, wm = np.empty(4), np.empty(3), np.empty(3)
     a, a2 = np.empty(6), np.empty(6)
-    h = 0.5 * dt
     out[0, 0:3], out[0, 3:7], out[0, 7:10], out[0, 10:13] = p, q, v, w
     for i in range(n_steps):
-        _acceleration(q, v, w, c, standardized, predict_one, params, a)
-        _multiply_exp(q, h * w[0], h * w[1], h * w[2], qm)
-        for j in range(3):
-            vm[j] = v[j] + h * a[j]
-            wm[j] = w[j] + h * a[3 + j]
-        _acceleration(qm, vm, wm, c, standardized, predict_one, params, a2)
-        for j in range(3):
-            p[j] = p[j] + dt * vm[j]
-        _multiply_exp(q, dt * wm[0], dt * wm[1], dt * wm[2], q)
+        _midpoint_step(p, q, v, w, dt, c, standardized, predict_one, params, a, a2, qm, vm, wm)
         _normalize4(q)
-        for j in range(3):
-            v[j] = v[j] + dt * a2[j]
-            w[j] = w[j] + dt * a2[3 + j]
         out[i + 1, 0:3], out[i + 1, 3:7], out[i + 1, 7:10], out[i + 1, 10:13] = p, q, v, w
     return out
 
@@ -287,25 +294,14 @@ def ab2_rollout(x0, dt, n_steps, c, standardized, predict_one, params):
     qm, vm, wm = np.empty(4), np.empty(3), np.empty(3)
     a, a2, ap = np.empty(6), np.empty(6), np.empty(6)
     vp, wp = np.empty(3), np.empty(3)
-    h = 0.5 * dt
     c1, c0 = 1.5 * dt, 0.5 * dt
     out[0, 0:3], out[0, 3:7], out[0, 7:10], out[0, 10:13] = p, q, v, w
     for i in range(n_steps):
-        _acceleration(q, v, w, c, standardized, predict_one, params, a)
         vp[:], wp[:] = v, w
-        if i == 0:      # the start-up midpoint step
-            _multiply_exp(q, h * w[0], h * w[1], h * w[2], qm)
-            for j in range(3):
-                vm[j] = v[j] + h * a[j]
-                wm[j] = w[j] + h * a[3 + j]
-            _acceleration(qm, vm, wm, c, standardized, predict_one, params, a2)
-            for j in range(3):
-                p[j] = p[j] + dt * vm[j]
-            _multiply_exp(q, dt * wm[0], dt * wm[1], dt * wm[2], q)
-            for j in range(3):
-                v[j] = v[j] + dt * a2[j]
-                w[j] = w[j] + dt * a2[3 + j]
+        if i == 0:      # the start-up midpoint step (a: the acceleration at its start)
+            _midpoint_step(p, q, v, w, dt, c, standardized, predict_one, params, a, a2, qm, vm, wm)
         else:           # (vm, wm: the previous step's v, w)
+            _acceleration(q, v, w, c, standardized, predict_one, params, a)
             for j in range(3):
                 p[j] = p[j] + c1 * vp[j] - c0 * vm[j]
             _multiply_exp(q, c1 * wp[0] - c0 * wm[0], c1 * wp[1] - c0 * wm[1], c1 * wp[2] - c0 * wm[2], q)
