@@ -17,8 +17,9 @@ times by the wrist-centre and graspable terms before the 9-D term; ``same_as_unp
 fraction of throws where its decision and catch time equal those of ``CatchPlanner`` on all
 times. Both robots' reachable spaces keep a wrist-limit reference (``--reference`` 5e6 postures of
 the joints before the wrist, ``--reference-kind wrist``: a pose is reached when a posture's wrist
-centre lies within the radius — the held-out ``--reference-keep`` quantile, iCub 99.5%, LWR 97.5% —
-and the wrist's closed-form angles to its orientation lie inside the limits; :mod:`robots.reachable_space`)
+centre lies within the radius — the held-out ``--reference-keep`` quantile, iCub 99.9%, LWR 97.5% —
+and the wrist's closed-form angles to its orientation lie inside the limits; :mod:`robots.reachable_space`;
+the iCub's is ``axial``: each posture also stands for its turns about the torso pitch, the chain's first joint)
 and the planner checks its best candidates against it (stage 3 of :mod:`robots.catch_planner`, no
 IK; ``--n-check``: iCub 64, LWR 16). The iCub's gates keep 99.9% (``--keep-reach``), its candidates
 are refined by one fixed-point step (``--n-iter`` 1) and each grasp
@@ -111,7 +112,17 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: 0.943-0.968 and precision 0.955-0.971 at 15% (not kept). The LWR with it (gates at 99%, 97.5%
 #: quantile, 7.8 mm): recall 0.970-1.000 and ik_success 1.000 on all five objects (mixtures only at
 #: 80%: 0.833-1.000 and 0.964-1.000).
-ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "reference_kind": "wrist", "reference_keep": 0.995,
+#: The iCub's reference is axial (reference_kind "axial": each of the 5e6 postures, babbled with the
+#: torso pitch — the chain's first joint, revolute and fixed to the base, -20..70 degrees — at zero,
+#: stands for its turns about that axis within the limits; robots.reachable_space): its radius is
+#: 3.1 mm at the 99.5% quantile and 4.7 mm at 99.9%, against 12.8 mm for the wrist-limit reference.
+#: Held-out throws (IK ground truth), wrist (99.5%) / axial 99.5% / axial 99.9%: 100 per object
+#: (seeds 710-713) hammer recall 0.723 / 0.792 / 0.792 (precision 1.000 / 1.000 / 0.974),
+#: bottle_empty 0.947 all three, bottle_half 0.920 / 0.893 / 0.920; 60 per object (seeds 720-723)
+#: hammer 0.708 / 0.708 / 0.760, racket 0.735 / 0.758 / 0.824, bottle_half 0.949 / 0.895 / 0.947;
+#: ik_success 0.960-1.000 in all, decision time 0.92-1.04x the wrist reference's (same process).
+#: So the iCub keeps the 99.9% quantile.
+ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "reference_kind": "axial", "reference_keep": 0.999,
                            "n_times": 12, "n_check": 64, "n_iter": 1, "seed_axes": 1},
                   "kuka_lwr4": {"keep_reach": 0.99, "reference": 5000000, "reference_kind": "wrist",
                                 "reference_keep": 0.975, "n_times": 12, "n_check": 16, "n_iter": 2, "seed_axes": 0}}
@@ -343,7 +354,7 @@ def main(argv=None):
     parser.add_argument("--reference", type=int, default=None,
                         help="n_reference: babbled poses (postures) of the reachable space's non-parametric check "
                              "(default per robot: 5000000 (quick: 200000); 0 = mixtures only)")
-    parser.add_argument("--reference-kind", choices=("pose", "wrist"), default=None,
+    parser.add_argument("--reference-kind", choices=("pose", "wrist", "axial"), default=None,
                         help="ReachableSpace's reference_kind (default per robot, ROBOT_DEFAULTS: wrist)")
     parser.add_argument("--reference-keep", type=float, default=None,
                         help="the check's radius keeps this fraction of held-out babbled poses "
@@ -425,7 +436,7 @@ def main(argv=None):
         Xdense = Xd[:, :3, 3]
         print(f"\n== {robot_name} ({chain}): reachable space, {rs.n_components} Gaussians (threshold {rs.threshold_:.2f}), "
               f"wrist centre {rs.wrist_components} Gaussians (threshold {rs.wrist_threshold_:.2f})"
-              + (f", {n_reference} reference {'arm postures' if kind == 'wrist' else 'poses'} "
+              + (f", {n_reference} reference {'arm postures' if kind in ('wrist', 'axial') else 'poses'} "
                  f"(radius {rs.reference_radius_:.4f})" if n_reference else ""))
         res = {}
         if not args.no_sizes:

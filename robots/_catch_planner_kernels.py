@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from robots._reachable_space_kernels import first_within, first_wrist_within
+from robots._reachable_space_kernels import axial_queries, first_within, first_wrist_within
 
 _OPTS = dict(cache=True, nogil=True, fastmath=False)
 # the mixtures' terms: finite inputs (checked) and finite terms, so the loops over the components
@@ -516,13 +516,14 @@ def _gates(lr, lw, lg, thr):
 def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_pm, w_means, w_tri, w_logc,
          w_prec, w_pm, g_means, g_tri, g_logc, g_prec, g_pm, thr, n_times, n_seeds, n_refine, n_iter,
          hand, w_turn, use_turn, w_move, n_check, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell,
-         ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, scores, out):
+         ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_frame, ref_alim, scores, out):
     """The whole of :meth:`robots.catch_planner.CatchPlanner.plan` after its input checks, in one call.
 
     R (T, 3, 3), p (T, 3), feasible (T,): :func:`object_frames`; ``thr`` (3,) the gates (pose,
     wrist centre, grasp); ``n_check`` 0: no reference check (stage 3), else the reference grid
     of :mod:`robots._reachable_space_kernels` (``ref_*``: ``ReachableSpace.reference_grid``; kind 0
-    the pose metric, :func:`first_within`, kind 1 the wrist limits, :func:`first_wrist_within`). Writes ``scores`` (T,) (the best seed
+    the pose metric, :func:`first_within`, kind 1 the wrist limits, :func:`first_wrist_within`, kind 2
+    the axial wrist-limit reference, the queries turned by :func:`axial_queries` first). Writes ``scores`` (T,) (the best seed
     score per time, −inf where not evaluated) and ``out`` (13,) = the catch's features (9,),
     total, log p_R, log p_W, log p_G.
 
@@ -592,7 +593,11 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
             U[q, 0] = src[0] + c[0] * src[3] + c[1] * src[6] + c[2] * ez0
             U[q, 1] = src[1] + c[0] * src[4] + c[1] * src[7] + c[2] * ez1
             U[q, 2] = src[2] + c[0] * src[5] + c[1] * src[8] + c[2] * ez2
-        if ref_kind == 1:
+        if ref_kind == 2:
+            j = first_wrist_within(axial_queries(U, ref_frame), np.arange(order.size), ref_points, ref_starts, ref_lo,
+                                   ref_cell, ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol,
+                                   ref_alim[0], ref_alim[1])
+        elif ref_kind == 1:
             j = first_wrist_within(U, np.arange(order.size), ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r,
                                    ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol)
         else:

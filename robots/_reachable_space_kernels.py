@@ -18,7 +18,10 @@ orientation ones:
   for the wrist-limit reference (rows (w, R₀), ``reference_kind="wrist"``): a reference point
   counts when the spherical wrist's closed-form angles from R₀ to the query's orientation lie
   inside the wrist's limits (numpy references :func:`robots.reachable_space.wrist_violations`
-  and :func:`robots.reachable_space.wrist_reference_distances`).
+  and :func:`robots.reachable_space.wrist_reference_distances`); with 13 columns (the axial
+  reference, ``reference_kind="axial"``) the queries are first turned about the first joint's
+  axis by :func:`axial_queries` (numpy reference :func:`robots.reachable_space.axial_rows`) and a
+  point counts only where the first joint's turn lies within its limits.
 
 Grid: ``lo`` (3,) the lower corner, ``dims`` (3,) cells per axis, ``cell`` the side (any; r / 2 in use);
 ``starts`` (n_cells + 1,) the offsets of each cell's points in ``points`` (sorted by cell
@@ -211,10 +214,13 @@ def wrist_violation(W, axes, perp, lo, hi):
 
 
 @njit(**_OPTS)
-def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi, tol, stop_at_first):
+def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi, tol, alo, ahi, stop_at_first):
     """Squared distance of the wrist centre u[:3] to the nearest reference wrist centre (points
     (n, 12): w, R₀ row by row) from whose arm posture the wrist turns the hand to the orientation
-    u[3:9] (e_x, e_y) within ``tol`` [rad] of its limits, if below r2; else inf."""
+    u[3:9] (e_x, e_y) within ``tol`` [rad] of its limits, if below r2; else inf. With points (n, 13)
+    (the axial reference, :func:`axial_queries`): rows and u (10,) turned to azimuth 0 about the
+    first joint's axis, their azimuths in the last column; a point counts only when the first
+    joint's turn u[9] − points[j, 12] lies in [alo, ahi]."""
     best = r2
     found = False
     span = int(math.ceil(math.sqrt(r2) / cell - 1e-9))
@@ -256,6 +262,8 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
                         d += e * e
                     if d > best:
                         continue
+                    if points.shape[1] > 12 and _outside(u[9] - points[j, 12], alo, ahi) > 0.0:
+                        continue
                     for i in range(3):  # W = R₀ᵀ R
                         for k in range(3):
                             W[i, k] = (points[j, 3 + i] * R[0, k] + points[j, 6 + i] * R[1, k]
@@ -269,21 +277,53 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
 
 
 @njit(**_OPTS)
-def nearest_wrist_within(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol):
+def nearest_wrist_within(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, alo=0.0, ahi=0.0):
     """(m, 9) rows (wrist centre, e_x, e_y) -> (m,) distance to the nearest reference wrist centre whose
     arm posture reaches the orientation within the wrist's limits (:func:`_nearest_wrist2`; inf beyond r)."""
     m = U.shape[0]
     out = np.empty(m)
     for i in range(m):
         out[i] = math.sqrt(_nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol,
-                                           False))
+                                           alo, ahi, False))
     return out
 
 
 @njit(**_OPTS)
-def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol):
+def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, alo=0.0, ahi=0.0):
     """:func:`first_within` for the wrist-limit reference (:func:`nearest_wrist_within`'s rows)."""
     for i in order:
-        if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, True) < np.inf:
+        if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, alo, ahi,
+                           True) < np.inf:
             return i
     return -1
+
+
+@njit(**_OPTS)
+def axial_queries(U, frame):
+    """(m, 9) rows (wrist centre, e_x, e_y) -> (m, 10): turned about the first joint's axis to azimuth 0,
+    the azimuth appended (numpy reference :func:`robots.reachable_space.axial_rows`). ``frame`` (4, 3):
+    the axis' point, its unit direction a, e₁ ⊥ a and e₂ = a × e₁ (azimuth ψ = atan2(v·e₂, v·e₁), v the
+    wrist centre's offset ⊥ a)."""
+    m = U.shape[0]
+    out = np.empty((m, 10))
+    p0, a, e1, e2 = frame[0], frame[1], frame[2], frame[3]
+    for i in range(m):
+        d = np.empty(3)
+        for k in range(3):
+            d[k] = U[i, k] - p0[k]
+        h = d[0] * a[0] + d[1] * a[1] + d[2] * a[2]
+        x = d[0] * e1[0] + d[1] * e1[1] + d[2] * e1[2]
+        y = d[0] * e2[0] + d[1] * e2[1] + d[2] * e2[2]
+        psi = math.atan2(y, x)
+        rho = math.sqrt(x * x + y * y)
+        for k in range(3):
+            out[i, k] = p0[k] + h * a[k] + rho * e1[k]
+        for b in (3, 6):
+            v = np.empty(3)
+            for k in range(3):
+                v[k] = U[i, b + k]
+            _unrotate(a, psi, v)
+            for k in range(3):
+                out[i, b + k] = v[k]
+        out[i, 9] = psi
+    return out

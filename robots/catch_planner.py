@@ -32,8 +32,9 @@ optimiser:
    say why): the ``n_check`` best of the refined poses and the evaluated seeds that pass the
    three thresholds, best first, against the babbled poses (a grid search for one within
    ``reference_radius_``, :mod:`robots._reachable_space_kernels`; with ``reference_kind``
-   "wrist", for a babbled arm posture whose wrist centre lies within the radius and from which
-   the wrist's closed-form angles to the candidate's orientation lie inside its joint limits);
+   "wrist" (or "axial", its postures turned about the first joint), for a babbled arm posture
+   whose wrist centre lies within the radius and from which the wrist's closed-form angles to the
+   candidate's orientation lie inside its joint limits);
    the first that has one is the catch, and without one the object is not catchable. No IK
    either: the babbling is the reachable set.
 
@@ -306,7 +307,8 @@ class CatchPlanner:
         self._ref = reachable.reference_grid  # the stage-3 check's arguments, None without a reference
         # the compiled plan's reference arguments (an empty grid without a reference: n_check 0 skips it)
         self._ref_args = self._ref or (0, 0.1, np.zeros((0, 9), np.float32), np.zeros(1, np.int64), np.zeros(3), 1.0,
-                                       np.ones(3, np.int64), 1.0, np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0)
+                                       np.ones(3, np.int64), 1.0, np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0,
+                                       np.zeros((4, 3)), np.zeros(2))
         self._eye4 = np.eye(4)
         self._r = _Mixture(reachable.gmm_)
         self._w = _Mixture(reachable.wrist_gmm_)
@@ -478,10 +480,13 @@ class CatchPlanner:
             rs = self.reachable
             if order.size == 0:
                 near = np.zeros(0, bool)
-            elif self._ref[0] == 1:
+            elif self._ref[0] >= 1:
+                axial = self._ref[0] == 2
                 near = np.isfinite(wrist_reference_distances(Z[order], rs.reference_, rs.reference_radius_,
                                                              rs.wrist_axes_, *rs.wrist_limits_, self._c,
-                                                             rs.reference_tolerance))
+                                                             rs.reference_tolerance,
+                                                             rs.first_axis_ if axial else None,
+                                                             rs.first_limits_ if axial else None))
             else:
                 near = np.isfinite(reference_distances(Z[order], rs.reference_, rs.reference_radius_, self._c))
             hit = int(order[np.argmax(near)]) if near.any() else -1

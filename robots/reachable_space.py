@@ -10,8 +10,9 @@ combines it with the object's :mod:`robots.graspable_space` along a predicted fl
 The module runs past 500 lines because the reachable space has three parts that share its
 babbling, its held-out split and its model file: the 9-D mixture, the wrist-centre mixture
 and the optional reference babbling, of poses or of arm postures with the wrist's closed-form
-joint angles (with their numpy references, :func:`reference_distances`,
-:func:`wrist_reference_distances` and :func:`wrist_violations`).
+joint angles, optionally turned about the chain's first joint (with their numpy references,
+:func:`reference_distances`, :func:`wrist_reference_distances`, :func:`wrist_violations` and
+:func:`axial_rows`).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from probmp.validation import check_array, check_fitted, check_float, check_int,
 from robots.pose_features import PoseMixture, check_poses, features_to_poses, poses_to_features, random_rotations
 
 __all__ = ["CHAINS", "WRIST_JOINTS", "ORIENTATION_SCALE", "babble", "wrist_offset", "wrist_points", "bic_scores",
-           "outside_poses", "reference_distances", "wrist_axes", "wrist_violations", "wrist_reference_distances",
+           "outside_poses", "reference_distances", "wrist_axes", "first_axis", "axial_rows", "wrist_violations", "wrist_reference_distances",
            "ReachableSpace"]
 
 #: (robot, chain) -> the joints the babbling moves (the others stay at ``robot.home``).
@@ -386,7 +387,76 @@ def wrist_violations(W, axes, lower, upper) -> np.ndarray:
     return np.where(g2 < -1e-9, np.inf, best)
 
 
-def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, tol: float = 0.0) -> np.ndarray:
+@functools.lru_cache(maxsize=8)
+def _first_axis(robot: str, chain: str) -> tuple:
+    rob = _load_robot(robot)
+    idx = [rob.joint_names.index(j) for j in CHAINS[(robot, chain)]]
+    rng = np.random.default_rng(0)
+    Q = np.tile(rob.home, (20, 1))
+    Q[:, idx] = rng.uniform(rob.lower[idx], rob.upper[idx], (20, len(idx)))
+    Q2 = Q.copy()
+    Q2[:, idx[0]] += 0.3
+    G = rob.fk(Q2) @ np.linalg.inv(rob.fk(Q))  # the first joint's turn as a motion of the world frame
+    R, t = G[0, :3, :3], G[0, :3, 3]
+    a = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    a /= np.linalg.norm(a)
+    p0 = np.linalg.lstsq(np.eye(3) - R, t, rcond=None)[0]
+    e1 = _perpendicular(a)
+    resid = max(np.abs(G - G[0]).max(), abs(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)) - 0.3), abs(t @ a))
+    if resid > 1e-9:
+        raise ValueError(f"the first joint of {robot}'s {chain} is not a revolute joint fixed to the base (residual {resid:.2g})")
+    return tuple(map(tuple, (p0, a, e1, np.cross(a, e1)))), (float(rob.lower[idx[0]]), float(rob.upper[idx[0]]))
+
+
+def first_axis(robot: str, chain: str):
+    """The chain's first joint axis, a revolute joint fixed to the base (the iCub's torso pitch, the LWR's joint 1).
+
+    Turning it turns the whole arm rigidly, so a posture babbled at one angle of it stands for the
+    one-parameter family of its turns within the joint's limits (``reference_kind="axial"``). Found
+    from the motion of the hand frame when the joint turns by 0.3 rad at 20 random postures
+    (ValueError when that motion depends on the other joints or is no pure rotation).
+
+    Parameters
+    ----------
+    robot : {"icub", "kuka_lwr4"}
+    chain : str
+        A chain of :data:`CHAINS`.
+
+    Returns
+    -------
+    frame : ndarray (4, 3)
+        Rows: a point p₀ of the axis, its unit direction a (the joint's positive sense), e₁ ⊥ a
+        and e₂ = a × e₁ (the azimuth's reference).
+    limits : ndarray (2,)
+        The joint's lower and upper limits [rad].
+    """
+    if (robot, chain) not in CHAINS:
+        raise ValueError(f"robot and chain must be one of {sorted(CHAINS)}, got {(robot, chain)!r}")
+    frame, lim = _first_axis(robot, chain)
+    return np.array(frame), np.array(lim)
+
+
+def axial_rows(U, frame) -> np.ndarray:
+    """Rows (wrist centre, e_x, e_y) (m, 9) turned about the first joint's axis to azimuth 0, the azimuth
+    ψ appended (m, 10) (numpy reference of :func:`robots._reachable_space_kernels.axial_queries`).
+
+    ψ = atan2(v·e₂, v·e₁), v the wrist centre's offset from p₀ perpendicular to a (:func:`first_axis`);
+    the wrist centre becomes p₀ + h a + ρ e₁ (h its height along a, ρ its distance from the axis, both
+    unchanged by the joint) and e_x, e_y are turned by −ψ about a.
+    """
+    U = check_array(U, "U", shape=(None, 9))
+    p0, a, e1, e2 = check_array(frame, "frame", shape=(4, 3))
+    d = U[:, :3] - p0
+    h, psi = d @ a, np.arctan2(d @ e2, d @ e1)
+    out = np.empty((len(U), 10))
+    out[:, :3] = p0 + h[:, None] * a + np.hypot(d @ e1, d @ e2)[:, None] * e1
+    out[:, 3:6], out[:, 6:9] = _unrotated(a, psi, U[:, 3:6]), _unrotated(a, psi, U[:, 6:9])
+    out[:, 9] = psi
+    return out
+
+
+def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, tol: float = 0.0,
+                              frame=None, axis_limits=None) -> np.ndarray:
     """Distance of each pose's wrist centre to the nearest babbled arm posture that reaches it within
     the wrist's limits, inf beyond ``radius`` (numpy reference of the ``"wrist"`` reference check).
 
@@ -400,8 +470,11 @@ def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, 
     ----------
     Z : array_like (m, 9)
         Pose features (:func:`robots.pose_features.poses_to_features`).
-    reference : array_like (n, 12)
-        Rows (w_j, R_j row by row).
+    reference : array_like (n, 12) or (n, 13)
+        Rows (w_j, R_j row by row); or the axial reference (``reference_kind="axial"``): each
+        posture turned about the first joint's axis to azimuth 0, its azimuth ψ_j appended; a
+        pose then counts posture j when, turned the same way (:func:`axial_rows`), it passes the
+        test above and the first joint's turn ψ − ψ_j lies within ``axis_limits``.
     radius : float
         [m]
     axes : array_like (3, 3)
@@ -412,6 +485,8 @@ def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, 
         c, the wrist centre in the hand frame (:func:`wrist_offset`).
     tol : float
         [rad]
+    frame, axis_limits : array_like (4, 3) and (2,), optional
+        :func:`first_axis`, with the axial reference.
 
     Returns
     -------
@@ -420,20 +495,28 @@ def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, 
     from scipy.spatial import cKDTree
 
     Z = check_array(Z, "Z", shape=(None, 9))
-    ref = check_array(reference, "reference", shape=(None, 12))
+    ref = check_array(reference, "reference", shape=(None, None))
+    if ref.shape[1] not in (12, 13) or (ref.shape[1] == 13) != (frame is not None and axis_limits is not None):
+        raise ValueError(f"reference must have 12 columns, or 13 with frame and axis_limits, got {ref.shape[1]}")
     c = check_array(offset, "offset", shape=(3,))
     r = float(radius)
     if not r > 0:
         raise ValueError(f"radius must be > 0 (inf: no bound), got {radius!r}")
     P = features_to_poses(Z)
     w = P[:, :3, 3] + P[:, :3, :3] @ c
+    if ref.shape[1] == 13:
+        A = axial_rows(np.concatenate([w, Z[:, 3:]], 1), frame)
+        P, w, psi = features_to_poses(np.concatenate([A[:, :3], A[:, 3:9]], 1)), A[:, :3], A[:, 9]
+        alo, ahi = check_array(axis_limits, "axis_limits", shape=(2,))
     out = np.full(len(Z), np.inf)
     for i, js in enumerate(cKDTree(ref[:, :3]).query_ball_point(w, r) if np.isfinite(r) else
                            [np.arange(len(ref))] * len(Z)):
         js = np.asarray(js, dtype=int)
+        if ref.shape[1] == 13:
+            js = js[_outside(psi[i] - ref[js, 12], alo, ahi) <= 0.0]
         if js.size == 0:
             continue
-        W = np.einsum("nji,jk->nik", ref[js, 3:].reshape(-1, 3, 3), P[i, :3, :3])
+        W = np.einsum("nji,jk->nik", ref[js, 3:12].reshape(-1, 3, 3), P[i, :3, :3])
         ok = wrist_violations(W, axes, lower, upper) <= tol
         if ok.any():
             out[i] = np.sqrt(((ref[js[ok], :3] - w[i]) ** 2).sum(1)).min()
@@ -468,14 +551,16 @@ class ReachableSpace(PoseMixture):
     reference_keep : float in [0.5, 1)
         The check's radius keeps this fraction of the held-out poses (their distance to the
         nearest reference pose).
-    reference_kind : {"pose", "wrist"}
+    reference_kind : {"pose", "wrist", "axial"}
         What the reference babbling keeps (see Notes): ``"pose"`` (default) the babbled hand
         poses, compared in the metric (w, s R e_x, s R e_y); ``"wrist"`` the postures of the
         joints before the wrist, a pose counting one when its wrist centre lies within the
         radius and the wrist turns the hand from that posture to the pose's orientation inside
-        the wrist joints' limits (closed form, :func:`wrist_violations`).
+        the wrist joints' limits (closed form, :func:`wrist_violations`); ``"axial"`` the same,
+        each posture standing for all its turns about the chain's first joint within that
+        joint's limits (:func:`first_axis`).
     reference_tolerance : float in [0, 0.5]
-        With ``reference_kind`` "wrist": how far [rad] the wrist angles may leave their limits
+        With ``reference_kind`` "wrist" or "axial": how far [rad] the wrist angles may leave their limits
         (the hand then turns short of the pose by at most about that angle).
 
     Attributes
@@ -495,16 +580,22 @@ class ReachableSpace(PoseMixture):
         The mixture over wrist centres w = p + R c (3,).
     wrist_threshold_ : float
         Its held-out (1 − keep)-quantile.
-    reference_ : ndarray (n_reference, 9) or (n_reference, 12) float32
+    reference_ : ndarray (n_reference, 9), (n_reference, 12) or (n_reference, 13) float32
         With ``n_reference`` > 0: the reference poses as (w, s R e_x, s R e_y), w = p + R c their
         wrist centres, s = :data:`ORIENTATION_SCALE` (``reference_kind`` "pose"); or the arm
-        postures as (w, R₀ row by row), R₀ the hand orientation at zero wrist angles ("wrist").
+        postures as (w, R₀ row by row), R₀ the hand orientation at zero wrist angles ("wrist");
+        or those postures (the first joint at zero) turned about its axis to azimuth 0, their
+        azimuth ψ appended ("axial", :func:`axial_rows`).
     wrist_axes_ : ndarray (3, 3)
         :func:`wrist_axes` (with ``reference_kind`` "wrist").
     wrist_limits_ : ndarray (2, 3)
         The wrist joints' lower and upper limits [rad] (with ``reference_kind`` "wrist").
     reference_radius_ : float
         The radius [m] of the check (the held-out ``reference_keep``-quantile of the distances).
+    first_axis_ : ndarray (4, 3)
+        :func:`first_axis`'s frame (with ``reference_kind`` "axial").
+    first_limits_ : ndarray (2,)
+        The first joint's limits [rad] (with ``reference_kind`` "axial").
 
     Notes
     -----
@@ -551,6 +642,17 @@ class ReachableSpace(PoseMixture):
     turn R₀ into R, solved in closed form, lie inside the limits. The orientation is then
     reached exactly from that posture, the position within the radius; the radius is the
     held-out ``reference_keep`` quantile of the same distance for babbled poses.
+
+    **The axial reference** (``reference_kind="axial"``). The chain's first joint (the iCub's
+    torso pitch, the LWR's joint 1) is a revolute joint fixed to the base, so turning it by φ
+    turns the whole arm rigidly about its axis (:func:`first_axis`): the wrist centre's height
+    h along the axis and its distance ρ from it do not change, its azimuth ψ grows by φ, and R₀
+    is turned by rot(a, φ). The reference babbles the other joints before the wrist (the first
+    at zero) and keeps each posture turned to azimuth 0, with its azimuth ψ_j; a pose is turned
+    the same way (its own azimuth ψ) and counts posture j when the first joint's turn ψ − ψ_j
+    lies inside its limits and the test above holds. Each stored posture so stands for a
+    one-parameter family, and the search runs in (ρ, h): with 5·10⁶ postures the iCub's radius
+    (the held-out 99.5% quantile) is 3.1 mm instead of 12.8 mm.
     """
 
     def __init__(self, robot="icub", chain="right_arm", n_components=10, n_samples=20000, holdout=0.2,
@@ -609,7 +711,7 @@ class ReachableSpace(PoseMixture):
             if not 0.5 <= self.reference_keep < 1.0:
                 raise ValueError(f"reference_keep must be in [0.5, 1), got {self.reference_keep!r}")
             c = self.wrist_offset_
-            if self.reference_kind == "wrist":
+            if self.reference_kind in ("wrist", "axial"):
                 check_float(self.reference_tolerance, "reference_tolerance", minimum=0.0, maximum=0.5)
                 self._set_wrist_limits()
                 ref = self._arm_postures(n_ref, rng)
@@ -624,9 +726,10 @@ class ReachableSpace(PoseMixture):
                 d = reference_distances(poses_to_features(X[hold]), ref, np.inf, c)
                 self._set_reference(ref, float(np.quantile(d, self.reference_keep)))
             else:
-                raise ValueError(f"reference_kind must be 'pose' or 'wrist', got {self.reference_kind!r}")
+                raise ValueError(f"reference_kind must be 'pose', 'wrist' or 'axial', got {self.reference_kind!r}")
         else:
-            for name in ("reference_", "reference_radius_", "_grid", "wrist_axes_", "wrist_limits_"):
+            for name in ("reference_", "reference_radius_", "_grid", "wrist_axes_", "wrist_limits_", "first_axis_",
+                         "first_limits_"):
                 self.__dict__.pop(name, None)
         return self
 
@@ -635,14 +738,20 @@ class ReachableSpace(PoseMixture):
         wrist = [rob.joint_names.index(j) for j in CHAINS[(self.robot, self.chain)][-WRIST_JOINTS[(self.robot, self.chain)]:]]
         self.wrist_axes_ = wrist_axes(self.robot, self.chain)
         self.wrist_limits_ = np.array([rob.lower[wrist], rob.upper[wrist]])
+        if self.reference_kind == "axial":
+            self.first_axis_, self.first_limits_ = first_axis(self.robot, self.chain)
 
     def _arm_postures(self, n, rng):
-        """(n, 12) rows (w, R₀ row by row) of babbled postures of the joints before the wrist (the wrist at zero)."""
+        """(n, 12) rows (w, R₀ row by row) of babbled postures of the joints before the wrist (the wrist at zero);
+        axial (n, 13): the first joint at zero, each row turned about its axis to azimuth 0 (:func:`axial_rows`)."""
         rob = _load_robot(self.robot)
         names = CHAINS[(self.robot, self.chain)]
         arm = [rob.joint_names.index(j) for j in names[:-WRIST_JOINTS[(self.robot, self.chain)]]]
         wrist = [rob.joint_names.index(j) for j in names[-WRIST_JOINTS[(self.robot, self.chain)]:]]
-        out = np.empty((n, 12))
+        axial = self.reference_kind == "axial"
+        if axial:
+            arm, wrist = arm[1:], wrist + arm[:1]
+        out = np.empty((n, 13 if axial else 12))
         for s in range(0, n, 500000):  # batched forward kinematics in chunks (memory)
             m = min(500000, n - s)
             Q = np.tile(rob.home, (m, 1))
@@ -650,7 +759,14 @@ class ReachableSpace(PoseMixture):
             Q[:, wrist] = 0.0
             X = rob.fk(Q)
             out[s:s + m, :3] = X[:, :3, 3] + X[:, :3, :3] @ self.wrist_offset_
-            out[s:s + m, 3:] = X[:, :3, :3].reshape(m, 9)
+            out[s:s + m, 3:12] = X[:, :3, :3].reshape(m, 9)
+            if axial:  # the rows of R₀ are turned as its columns e_x, e_y, e_z: transpose, turn, transpose back
+                Rt = X[:, :3, :3]
+                A = axial_rows(np.concatenate([out[s:s + m, :3], Rt[:, :, 0], Rt[:, :, 1]], 1), self.first_axis_)
+                ez = np.cross(A[:, 3:6], A[:, 6:9])
+                out[s:s + m, :3] = A[:, :3]
+                out[s:s + m, 3:12] = np.stack([A[:, 3:6], A[:, 6:9], ez], 2).reshape(m, 9)
+                out[s:s + m, 12] = A[:, 9]
         return out
 
     def _set_reference(self, ref, radius):
@@ -679,12 +795,14 @@ class ReachableSpace(PoseMixture):
         if getattr(self, "reference_", None) is None:
             return None
         starts, lo, cell, dims = self._grid
-        if self.reference_.shape[1] == 12:
+        if self.reference_.shape[1] >= 12:
             A, (wlo, whi) = self.wrist_axes_, self.wrist_limits_
-            return (1, 1.0, self.reference_, starts, lo, cell, dims, self.reference_radius_, A, _perpendicular(A[2]),
-                    wlo, whi, float(self.reference_tolerance))
+            axial = self.reference_.shape[1] == 13
+            return (2 if axial else 1, 1.0, self.reference_, starts, lo, cell, dims, self.reference_radius_, A,
+                    _perpendicular(A[2]), wlo, whi, float(self.reference_tolerance),
+                    self.first_axis_ if axial else np.zeros((4, 3)), self.first_limits_ if axial else np.zeros(2))
         return (0, ORIENTATION_SCALE, self.reference_, starts, lo, cell, dims, self.reference_radius_, np.eye(3),
-                np.zeros(3), np.zeros(3), np.zeros(3), 0.0)
+                np.zeros(3), np.zeros(3), np.zeros(3), 0.0, np.zeros((4, 3)), np.zeros(2))
 
     def reference_distance(self, poses, radius=None) -> np.ndarray:
         """Distance [m] of each pose to its nearest reference (babbled) pose, inf beyond ``reference_radius_``.
@@ -705,11 +823,14 @@ class ReachableSpace(PoseMixture):
         from robots import _reachable_space_kernels as kern
 
         check_fitted(self, "reference_")
-        kind, s, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol = self.reference_grid
+        kind, s, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, frame, alim = self.reference_grid
         r = r if radius is None else float(radius)
         Z = self.features(poses)
         U = _scaled(Z, self.wrist_offset_)
         U[:, 3:] = Z[:, 3:]  # the kernels scale the orientation features themselves
+        if kind == 2:
+            return kern.nearest_wrist_within(kern.axial_queries(U, frame), pts, starts, lo, cell, dims, r, A, perp,
+                                             wlo, whi, tol, alim[0], alim[1])
         if kind == 1:
             return kern.nearest_wrist_within(U, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol)
         return kern.nearest_within(U, s, pts, starts, lo, cell, dims, r)
@@ -802,8 +923,10 @@ class ReachableSpace(PoseMixture):
             params["reference_radius"] = self.reference_radius_
             params["reference_point"] = "wrist_centre"
             more["reference"] = self.reference_
-            if self.reference_.shape[1] == 12:
+            if self.reference_.shape[1] >= 12:
                 more["wrist_axes"], more["wrist_limits"] = self.wrist_axes_, self.wrist_limits_
+            if self.reference_.shape[1] == 13:
+                more["first_axis"], more["first_limits"] = self.first_axis_, self.first_limits_
         return params, arrays | more
 
     @classmethod
@@ -820,12 +943,15 @@ class ReachableSpace(PoseMixture):
         model.wrist_threshold_ = float(model.wrist_threshold_)
         if radius is not None:
             ref = np.asarray(arrays["reference"])
-            width = 12 if model.reference_kind == "wrist" else 9
+            width = {"wrist": 12, "axial": 13}.get(model.reference_kind, 9)
             if ref.ndim != 2 or ref.shape[1] != width or not np.isfinite(ref).all() or not radius > 0:
                 raise ValueError(f"model file: the reference must be finite (n, {width}) with a radius > 0")
-            if width == 12:
+            if width >= 12:
                 model.wrist_axes_ = np.asarray(arrays["wrist_axes"], float).reshape(3, 3)
                 model.wrist_limits_ = np.asarray(arrays["wrist_limits"], float).reshape(2, 3)
+            if width == 13:
+                model.first_axis_ = np.asarray(arrays["first_axis"], float).reshape(4, 3)
+                model.first_limits_ = np.asarray(arrays["first_limits"], float).reshape(2)
             elif point == "hand":  # carry the stored hand positions to the wrist centres (same poses, same radius)
                 F = np.array(ref, dtype=float)
                 F[:, 3:] /= ORIENTATION_SCALE

@@ -1329,3 +1329,12 @@ def _planner_spaces():
 CASES["robots.catch_planner.CatchPlanner"] += [  # the seeds along each grasp component's principal axes (issue 16)
     C("seed_axes", lambda a: robots.catch_planner.CatchPlanner(*_planner_spaces(), seed_axes=a), robots=True,
       a=bad_count(0))]
+
+
+CASES.update({  # robots.reachable_space: the axial wrist-limit reference (issue 16)
+    "robots.reachable_space.first_axis": [
+        C("chain", lambda c: robots.reachable_space.first_axis("icub", c), c=strings().map(lambda s: "zz" + s))],
+    "robots.reachable_space.axial_rows": [
+        C("U", lambda U: robots.reachable_space.axial_rows(U, np.eye(4, 3)), U=nonfinite(3, 9)),
+        C("frame", lambda F: robots.reachable_space.axial_rows(np.zeros((2, 9)), F), F=nonfinite(4, 3))],
+})

@@ -283,7 +283,7 @@ def test_compiled_kernels_agree_with_the_numpy_reference(planner, workspace_box,
         assert np.isfinite(a.candidate_scores).sum() <= kw["n_times"]
 
 
-@pytest.mark.parametrize("kind, n_reference", [("pose", 60000), ("wrist", 300000)])
+@pytest.mark.parametrize("kind, n_reference", [("pose", 60000), ("wrist", 300000), ("axial", 300000)])
 def test_reference_stage_catches_only_near_babbled_poses(planner, workspace_box, kind, n_reference):
     """Stage 3: with a reference babbling, a catchable plan's pose has a babbled pose (or, for the
     wrist-limit reference, an arm posture from which the wrist reaches it) within the radius; the

@@ -351,3 +351,73 @@ def test_wrist_reference_model_file(icub_wrist_reference, tmp_path):
     assert back.reference_kind == "wrist" and back.reference_radius_ == rs.reference_radius_
     with pytest.raises(ValueError, match="reference_kind"):
         ReachableSpace("icub", "right_arm", n_components=2, n_samples=200, n_reference=100, reference_kind="elbow").fit()
+
+
+@pytest.mark.parametrize("robot, chain", [("icub", "right_arm_torso"), ("kuka_lwr4", "arm")])
+def test_first_axis_turns_the_whole_arm(robot, chain):
+    """Turning the chain's first joint by φ moves every hand pose by the rotation about first_axis by φ,
+    whatever the other joints; axial_rows of a posture then differ only in the azimuth, by φ."""
+    from robots.plant import load
+    from robots.reachable_space import CHAINS, axial_rows, first_axis, wrist_offset, wrist_points
+
+    rob = load(robot)
+    (p0, a, e1, e2), (lo, hi) = first_axis(robot, chain)
+    assert abs(a @ e1) < 1e-12 and np.allclose(np.cross(a, e1), e2)
+    j = rob.joint_names.index(CHAINS[(robot, chain)][0])
+    assert (lo, hi) == (rob.lower[j], rob.upper[j])
+    Q, X = babble(robot, chain, 50, random_state=31)
+    phi = np.random.default_rng(1).uniform(-0.5, 0.5, 50)
+    Q2 = Q.copy()
+    Q2[:, j] += phi
+    X2 = rob.fk(Q2)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    for x, x2, f in zip(X, X2, phi):
+        G = np.eye(3) + np.sin(f) * K + (1 - np.cos(f)) * K @ K
+        np.testing.assert_allclose(x2[:3, :3], G @ x[:3, :3], atol=1e-12)
+        np.testing.assert_allclose(x2[:3, 3], p0 + G @ (x[:3, 3] - p0), atol=1e-12)
+    c = wrist_offset(robot, chain)
+    A, A2 = (axial_rows(np.concatenate([wrist_points(P, c), P[:, :3, 0], P[:, :3, 1]], 1), first_axis(robot, chain)[0])
+             for P in (X, X2))
+    np.testing.assert_allclose(A2[:, :9], A[:, :9], atol=1e-9)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (A2[:, 9] - A[:, 9] - phi))), 0.0, atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def icub_axial_reference():
+    return ReachableSpace("icub", "right_arm_torso", n_components=10, n_samples=8000, n_reference=200000,
+                          reference_keep=0.9, reference_kind="axial", random_state=0).fit()
+
+
+def test_axial_reference_grid_agrees_with_the_kd_tree(icub_axial_reference, icub_wrist_reference, tmp_path):
+    """The axial wrist-limit reference (postures at the first joint's zero, turned about its axis): the
+    compiled grid search and axial_queries against wrist_reference_distances and axial_rows (numpy); a
+    smaller radius than the wrist-limit reference's with as many postures; the model file keeps it."""
+    from robots import _reachable_space_kernels as kern
+    from robots.reachable_space import axial_rows, wrist_reference_distances
+
+    rs = icub_axial_reference
+    assert rs.reference_.shape == (200000, 13) and 0 < rs.reference_radius_ < 0.05
+    U = np.random.default_rng(2).normal(size=(100, 9))
+    np.testing.assert_allclose(kern.axial_queries(U, rs.first_axis_), axial_rows(U, rs.first_axis_), atol=1e-12)
+    _, X = babble("icub", "right_arm_torso", 300, random_state=21)
+    rng = np.random.default_rng(0)
+    X[:100, :3, 3] += rng.normal(0.0, 0.01, (100, 3))
+    X[100:200, :3, :3] = X[100:200, :3, :3] @ features_to_poses(
+        np.concatenate([np.zeros((100, 3)), rng.normal(size=(100, 6))], 1))[:, :3, :3]
+    d_grid = rs.reference_distance(X)
+    d_tree = wrist_reference_distances(poses_to_features(X), rs.reference_, rs.reference_radius_, rs.wrist_axes_,
+                                       *rs.wrist_limits_, rs.wrist_offset_, 0.0, rs.first_axis_, rs.first_limits_)
+    np.testing.assert_array_equal(np.isfinite(d_grid), np.isfinite(d_tree))
+    f = np.isfinite(d_tree)
+    assert 0.2 < f.mean() < 0.9
+    np.testing.assert_allclose(d_grid[f], d_tree[f], atol=1e-9)
+    assert np.isfinite(rs.reference_distance(babble("icub", "right_arm_torso", 2000, random_state=22)[1])).mean() == \
+        pytest.approx(0.9, abs=0.03)
+    assert rs.reference_radius_ < 0.7 * icub_wrist_reference.reference_radius_
+    io.save(rs, tmp_path / "a.npz")
+    back = io.load(tmp_path / "a.npz")
+    np.testing.assert_array_equal(back.reference_distance(X), d_grid)
+    assert back.reference_kind == "axial"
+    with pytest.raises(ValueError, match="13 with frame"):
+        wrist_reference_distances(poses_to_features(X), rs.reference_, 0.01, rs.wrist_axes_, *rs.wrist_limits_,
+                                  rs.wrist_offset_)
