@@ -1335,3 +1335,12 @@ CASES["robots.catching.CatchSettings"] += [  # the palm-facing check and the re-
     C("replans", lambda n: robots.catching.CatchSettings(replans=n), n=bad_count(0))]
 CASES["robots.catching.CatchSettings"] += [  # the planner's move term in the loop (issue 17)
     C("move_weight", lambda v: robots.catching.CatchSettings(move_weight=v), v=bad_positive(strict=False))]
+
+
+CASES.update({  # robots.reachable_space: the axial wrist-limit reference (issue 16)
+    "robots.reachable_space.first_axis": [
+        C("chain", lambda c: robots.reachable_space.first_axis("icub", c), c=strings().map(lambda s: "zz" + s))],
+    "robots.reachable_space.axial_rows": [
+        C("U", lambda U: robots.reachable_space.axial_rows(U, np.eye(4, 3)), U=nonfinite(3, 9)),
+        C("frame", lambda F: robots.reachable_space.axial_rows(np.zeros((2, 9)), F), F=nonfinite(4, 3))],
+})
