@@ -57,16 +57,47 @@ def cell_ids(P, lo, cell, dims):
 def _nearest2(u, scale, points, starts, lo, cell, dims, r2, stop_at_first):
     """Squared distance of u (9,) (orientation features × scale) to its nearest reference point if below r2, else inf.
 
-    Visits the cells within ceil(r / cell) of u's own, skipping those whose nearest face is
-    farther than the best distance so far."""
+    Visits the cells within ceil(r / cell) of u's own (:func:`_cells_within`), skipping those whose
+    nearest face is farther than the best distance so far."""
     best = r2
     found = False
+    ids, gaps = _cells_within(u, lo, cell, dims, r2)
+    for k in range(ids.shape[0]):
+        if gaps[k] > best:
+            continue
+        cid = ids[k]
+        for j in range(starts[cid], starts[cid + 1]):
+            d = 0.0
+            for a in range(3):
+                e = u[a] - points[j, a]
+                d += e * e
+            if d > best:
+                continue
+            for a in range(3, 9):
+                e = u[a] * scale - points[j, a]
+                d += e * e
+            if d <= best:
+                best = d
+                found = True
+                if stop_at_first:
+                    return best
+    return best if found else np.inf
+
+
+@njit(**_OPTS)
+def _cells_within(u, lo, cell, dims, r2):
+    """The grid cells a point within squared distance r2 of u[:3] can lie in, in the walk's order
+    (x, then y, then z): their ids (k,) and the squared distance from u to each cell (k,), a lower
+    bound of any of its points' (the searches skip a cell whose bound exceeds their best so far)."""
     span = int(math.ceil(math.sqrt(r2) / cell - 1e-9))
     c0 = np.empty(3, np.int64)
     f0 = np.empty(3)  # u's offset inside its own cell
     for a in range(3):
         c0[a] = int(math.floor((u[a] - lo[a]) / cell))
         f0[a] = u[a] - lo[a] - c0[a] * cell
+    n = (2 * span + 1) ** 3
+    ids, gaps = np.empty(n, np.int64), np.empty(n)
+    k = 0
     for dx in range(-span, span + 1):
         ix = c0[0] + dx
         if ix < 0 or ix >= dims[0]:
@@ -77,31 +108,19 @@ def _nearest2(u, scale, points, starts, lo, cell, dims, r2, stop_at_first):
             if iy < 0 or iy >= dims[1]:
                 continue
             gxy = gx + _gap(f0[1], dy, cell)
-            if gxy > best:
+            if gxy > r2:
                 continue
             for dz in range(-span, span + 1):
                 iz = c0[2] + dz
                 if iz < 0 or iz >= dims[2]:
                     continue
-                if gxy + _gap(f0[2], dz, cell) > best:
+                g = gxy + _gap(f0[2], dz, cell)
+                if g > r2:
                     continue
-                cid = (ix * dims[1] + iy) * dims[2] + iz
-                for j in range(starts[cid], starts[cid + 1]):
-                    d = 0.0
-                    for a in range(3):
-                        e = u[a] - points[j, a]
-                        d += e * e
-                    if d > best:
-                        continue
-                    for a in range(3, 9):
-                        e = u[a] * scale - points[j, a]
-                        d += e * e
-                    if d <= best:
-                        best = d
-                        found = True
-                        if stop_at_first:
-                            return best
-    return best if found else np.inf
+                ids[k] = (ix * dims[1] + iy) * dims[2] + iz
+                gaps[k] = g
+                k += 1
+    return ids[:k], gaps[:k]
 
 
 @njit(**_OPTS)
@@ -223,12 +242,6 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
     joint's turn u[9] − points[j, 12] lies in [alo, ahi]."""
     best = r2
     found = False
-    span = int(math.ceil(math.sqrt(r2) / cell - 1e-9))
-    c0 = np.empty(3, np.int64)
-    f0 = np.empty(3)
-    for a in range(3):
-        c0[a] = int(math.floor((u[a] - lo[a]) / cell))
-        f0[a] = u[a] - lo[a] - c0[a] * cell
     R = np.empty((3, 3))
     for i in range(3):
         R[i, 0], R[i, 1] = u[3 + i], u[6 + i]
@@ -236,43 +249,29 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
     R[1, 2] = u[5] * u[6] - u[3] * u[8]
     R[2, 2] = u[3] * u[7] - u[4] * u[6]
     W = np.empty((3, 3))
-    for dx in range(-span, span + 1):
-        ix = c0[0] + dx
-        if ix < 0 or ix >= dims[0]:
+    ids, gaps = _cells_within(u, lo, cell, dims, r2)
+    for c in range(ids.shape[0]):
+        if gaps[c] > best:
             continue
-        gx = _gap(f0[0], dx, cell)
-        for dy in range(-span, span + 1):
-            iy = c0[1] + dy
-            if iy < 0 or iy >= dims[1]:
+        cid = ids[c]
+        for j in range(starts[cid], starts[cid + 1]):
+            d = 0.0
+            for a in range(3):
+                e = u[a] - points[j, a]
+                d += e * e
+            if d > best:
                 continue
-            gxy = gx + _gap(f0[1], dy, cell)
-            if gxy > best:
+            if points.shape[1] > 12 and _outside(u[9] - points[j, 12], alo, ahi) > 0.0:
                 continue
-            for dz in range(-span, span + 1):
-                iz = c0[2] + dz
-                if iz < 0 or iz >= dims[2]:
-                    continue
-                if gxy + _gap(f0[2], dz, cell) > best:
-                    continue
-                cid = (ix * dims[1] + iy) * dims[2] + iz
-                for j in range(starts[cid], starts[cid + 1]):
-                    d = 0.0
-                    for a in range(3):
-                        e = u[a] - points[j, a]
-                        d += e * e
-                    if d > best:
-                        continue
-                    if points.shape[1] > 12 and _outside(u[9] - points[j, 12], alo, ahi) > 0.0:
-                        continue
-                    for i in range(3):  # W = R₀ᵀ R
-                        for k in range(3):
-                            W[i, k] = (points[j, 3 + i] * R[0, k] + points[j, 6 + i] * R[1, k]
-                                       + points[j, 9 + i] * R[2, k])
-                    if wrist_violation(W, axes, perp, wlo, whi) <= tol:
-                        best = d
-                        found = True
-                        if stop_at_first:
-                            return best
+            for i in range(3):  # W = R₀ᵀ R
+                for k in range(3):
+                    W[i, k] = (points[j, 3 + i] * R[0, k] + points[j, 6 + i] * R[1, k]
+                               + points[j, 9 + i] * R[2, k])
+            if wrist_violation(W, axes, perp, wlo, whi) <= tol:
+                best = d
+                found = True
+                if stop_at_first:
+                    return best
     return best if found else np.inf
 
 
