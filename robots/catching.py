@@ -489,6 +489,8 @@ class CatchingSystem:
         self.symmetries = object_symmetries(obj) if self.settings.symmetric else [np.eye(4)]
         G = grasp_demonstrations(obj, 96, random_state=7)[:, :3, :3]
         self._grasp_R = np.ascontiguousarray(np.concatenate([F[:3, :3] @ G for F in self.symmetries]))
+        # the fingers' rate through the coupling tabulated on [0, 1] m, built once (one compiled call per step)
+        self._finger_rate = cds.finger_rate_function(phi_max=1.0, n_grid=401)
         self.close_lag_ = self.closure_lag()
         reach = planner.reachable
         self._reach_ll, self._wrist_ll = reach.gmm_.log_likelihood_function(), reach.wrist_gmm_.log_likelihood_function()
@@ -682,8 +684,7 @@ class CatchingSystem:
             st["frame_s"].append(time.perf_counter() - t0)
 
         hand = self.hand
-        # the fingers' rate through the coupling tabulated on [0, 1] m (one compiled call per step)
-        finger_rate = self.cds.finger_rate_function(phi_max=1.0, n_grid=401)
+        finger_rate = self._finger_rate
         lag = self.close_lag_
         timer_lead = self.close_at / hand.max_rate if s.timer_lead is None else s.timer_lead
         last = {"k": -1}
@@ -937,7 +938,7 @@ class CatchingSystem:
         fingers (CDS slave through the coupling Φ = v_ref (τ − L)⁺, from rest) reach ``close_at``
         at the contact time τ = 0 (module docstring)."""
         s, dt = self.settings, self.settings.dt
-        rate = self.cds.finger_rate_function(phi_max=1.0, n_grid=401)   # as the loop's
+        rate = self._finger_rate   # the loop's
         T, c = 0.8, 0.3
         for k in range(int(1.6 / dt)):
             t = k * dt
