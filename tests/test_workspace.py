@@ -288,7 +288,7 @@ def test_wrist_violations_closed_form(robot, chain):
 
     rob = load(robot)
     names = [rob.joint_names.index(j) for j in CHAINS[(robot, chain)]]
-    arm, wrist = names[:-3], names[-3:]
+    wrist = names[-3:]
     A = wrist_axes(robot, chain)
     rng = np.random.default_rng(0)
     Q = np.tile(rob.home, (50, 1))
