@@ -6,8 +6,10 @@
 
 Per ``robot/object``: ``N`` throws aimed at the robot from 3 m (:func:`robots.throws.throws_toward`
 into the box of :func:`robots.catch_setup.build_system`); each throw is called **catchable** when the
-IK catch search reaches a demonstrated grasp along its true flight
-(:func:`robots.catch_setup.ground_truth_catchable`); every throw runs through the full closed loop
+IK catch search reaches a demonstrated grasp along its true flight that the object comes into without
+crossing the palm of a hand held still there (:func:`robots.catch_setup.ground_truth_catchable`, the
+judge's ``fingers_hit`` test); the rates among the throws the IK search reaches with any grasp (the
+truth before the palm condition) are printed beside (``success_rate_ik_reachable``); every throw runs through the full closed loop
 (:class:`robots.catching.CatchingSystem`), and the success rate is counted among the catchable
 throws, with the failure causes of the others. The ablations run on the same throws (same
 sensor noise): ``ballistic`` (gravity-only flight prediction), ``ik_planner`` (the IK catch
@@ -87,12 +89,13 @@ def throw_job(key, i, n_throws, ablations, quick, seed):
     """One throw of one robot/object: its ground truth, the full loop's outcome and the ablations' (if catchable)."""
     system, throws = worker_local(world, key, n_throws, quick, seed)
     throw = throws[i]
-    catchable = bool(ground_truth_catchable(system, throw, system.ik_search))
+    reachable = bool(ground_truth_catchable(system, throw, system.ik_search, into_palm=False))
+    catchable = reachable and bool(ground_truth_catchable(system, throw, system.ik_search))
     o = system.run(throw, random_state=seed + 100 + i)
     abl = {name: bool(system.with_settings(**ABLATIONS[name]).run(throw, random_state=seed + 100 + i).success)
            for name in ablations} if catchable else {}
     held = catch_holds(system, o) if o.success else None
-    return {"catchable": catchable, "success": bool(o.success), "cause": o.cause, "ablations": abl,
+    return {"catchable": catchable, "ik_reachable": reachable, "success": bool(o.success), "cause": o.cause, "ablations": abl,
             "held": None if held is None else bool(held.held),
             "penetration": None if held is None else float(held.penetration),
             "sensor_frame_s": o.sensor_frame_s, "control_step_s": o.control_step_s,
@@ -103,6 +106,7 @@ def throw_job(key, i, n_throws, ablations, quick, seed):
 def summarize(key, rows, n_throws, ablations):
     """The success rate among catchable throws, failures and ablations of one robot/object; its timings."""
     catchable = np.array([r["catchable"] for r in rows], dtype=bool)
+    reachable = np.array([r["ik_reachable"] for r in rows], dtype=bool)
     ok = np.array([r["success"] for r in rows], dtype=bool)
     failures = {c: 0 for c in FAILURES}
     for r in rows:
@@ -111,6 +115,8 @@ def summarize(key, rows, n_throws, ablations):
     result = {"success_rate": _rate(ok, catchable), "catchable_fraction": float(catchable.mean()),
               "n_throws": int(n_throws), "n_catchable": int(catchable.sum()),
               "caught_not_catchable": int((ok & ~catchable).sum()), "failures": failures,
+              "success_rate_ik_reachable": _rate(ok, reachable), "ik_reachable_fraction": float(reachable.mean()),
+              "n_ik_reachable": int(reachable.sum()),
               "ablations": {}}
     held = [r["held"] for r in rows if r["success"] and r["held"] is not None]
     result["hold_rate"] = float(np.mean(held)) if held else None
@@ -120,6 +126,8 @@ def summarize(key, rows, n_throws, ablations):
     print(f"{key}: {int((ok & catchable).sum())}/{int(catchable.sum())} catchable throws caught "
           f"({100 * result['success_rate']:.0f} %), catchable fraction {result['catchable_fraction']:.2f}, "
           f"failures {failures}")
+    print(f"  among the throws the IK reaches with any grasp (the object into the palm or not): "
+          f"{int((ok & reachable).sum())}/{int(reachable.sum())} caught ({100 * result['success_rate_ik_reachable']:.0f} %)")
     print(f"  hold 0.5 s in the contact simulation: {sum(held)}/{len(held)} successful catches "
           f"({result['n_fingers_in_object_at_release']} with the fingers more than 5 mm in the object at the release)")
     for name in ablations:

@@ -178,20 +178,35 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
     return best
 
 
-def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_now: float = 0.1) -> bool:
+def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_now: float = 0.1,
+                           into_palm: bool = True) -> bool:
     """Whether a throw is catchable, decided on its **true** trajectory by the IK search.
 
     The :class:`robots.ik_catch_search.IKCatchSearch` at demonstrated grasps along the true
     flight from ``t_now + time_to_reach`` on (the reference the planner is measured against).
+    With ``into_palm`` a catch the IK reaches counts only when the object, flying its true path
+    towards a hand held still at that pose, does not come through the palm before the catch time
+    (:meth:`CatchingSystem.palm_crossings`, the judge's own test of ``fingers_hit``): a grasp that
+    the object can only reach from behind the palm is no catch for any controller, and the search
+    goes on to the next grasp and time. ``into_palm=False`` is the IK search alone (the planner's
+    reference of issue 16).
     """
     if not isinstance(system, CatchingSystem):
         raise TypeError(f"system must be a CatchingSystem, got {type(system).__name__}")
     if not isinstance(throw, Throw):
         raise TypeError(f"throw must be a robots.throws.Throw, got {type(throw).__name__}")
     t_now = check_float(t_now, "t_now", minimum=0.0)
+    if not isinstance(into_palm, (bool, np.bool_)):
+        raise TypeError(f"into_palm must be a bool, got {type(into_palm).__name__}")
     s = system.settings
     k = np.linspace(0, len(throw.t) - 1, s.n_candidates).round().astype(int)
-    return bool(ik_search.search(throw.t[k], throw.state[k], now=t_now, time_to_reach=s.time_to_reach).catchable)
+
+    def comes_into_palm(T, hand_pose):
+        n = int(np.searchsorted(throw.t, T, side="right"))
+        return not system.palm_crossings(throw, throw.t[:n], np.broadcast_to(hand_pose, (n, 4, 4))).any()
+
+    return bool(ik_search.search(throw.t[k], throw.state[k], now=t_now, time_to_reach=s.time_to_reach,
+                                 accept=comes_into_palm if into_palm else None).catchable)
 
 
 def demo_throw(system: CatchingSystem, aim, n_tries: int = 8, random_state: int = 0) -> Throw:

@@ -205,6 +205,13 @@ class CatchSettings:
         Checked on the grasp choice's equivalent grasps and on the committed catch as the prediction
         improves; 1 (the default) switches it off: 0.2 did not raise the success rate (module docstring,
         "Palm facing", for the numbers).
+    into_palm : bool
+        The grasp the loop commits to must have the object come into the palm by the judge's own test
+        (:meth:`CatchingSystem.comes_into_palm`: the object flown back ``look_back`` s from its predicted
+        state at the catch does not cross the palm of a hand held still at the grasp) — in the grasp choice,
+        on the carried catch and in the fallback :meth:`CatchingSystem.facing_catch`.
+    look_back : float
+        [s] of the predicted approach checked by ``into_palm``.
     symmetric : bool
         Grasps carried by the object's symmetries (:func:`object_symmetries`: the bottles upside
         down) count as grasps, for the choice and the judging. Off: on the LWR with the bottle
@@ -271,6 +278,8 @@ class CatchSettings:
     face_weight: float = 20.0
     move_weight: float = 0.0
     max_facing: float = 1.0
+    into_palm: bool = False
+    look_back: float = 0.1
     symmetric: bool = False
     exponent: float = 2.0
     max_speed: float = 1.5
@@ -301,6 +310,9 @@ class CatchSettings:
         check_positive(self.face_weight, "face_weight", strict=False)
         check_positive(self.move_weight, "move_weight", strict=False)
         check_float(self.max_facing, "max_facing", minimum=-1.0, maximum=1.0)
+        if not isinstance(self.into_palm, (bool, np.bool_)):
+            raise TypeError(f"into_palm must be a bool, got {type(self.into_palm).__name__}")
+        check_float(self.look_back, "look_back", minimum=0.005, maximum=1.0)
         check_positive(self.match_speed, "match_speed", strict=False)
         check_positive(self.match_max, "match_max")
         check_positive(self.match_time, "match_time")
@@ -487,8 +499,11 @@ class CatchingSystem:
         #: the object's symmetries used by the grasp choice and the judging (the identity alone unless
         #: ``settings.symmetric``)
         self.symmetries = object_symmetries(obj) if self.settings.symmetric else [np.eye(4)]
-        G = grasp_demonstrations(obj, 96, random_state=7)[:, :3, :3]
-        self._grasp_R = np.ascontiguousarray(np.concatenate([F[:3, :3] @ G for F in self.symmetries]))
+        G = grasp_demonstrations(obj, 96, random_state=7)
+        #: the sample of demonstrated grasps (hand in the object frame) and their symmetric images (n, 4, 4)
+        self.grasps = np.concatenate([F @ G for F in self.symmetries])
+        self._grasp_R = np.ascontiguousarray(self.grasps[:, :3, :3])
+        self._palm = self._palm_geometry()
         # the fingers' rate through the coupling tabulated on [0, 1] m, built once (one compiled call per step)
         self._finger_rate = cds.finger_rate_function(phi_max=1.0, n_grid=401)
         self.close_lag_ = self.closure_lag()
@@ -623,7 +638,7 @@ class CatchingSystem:
                     near = ref is not None and np.linalg.norm(pose[:3, 3] - ref[:3, 3]) < 0.03 and \
                         _rotation_angles(pose[:3, :3], ref[None, :3, :3])[0] < 0.2
                     # and only while the object still comes into the palm (the prediction of its turn improves)
-                    facing = self.palm_faces(pose, x_T[7:10])
+                    facing = self.palm_ok(pose[None], x_T)[0]
                     if facing and (near or (self.reachable(pose[None])[0][0]
                                             and (not s.verify_ik or self.feasible(pose)))):
                         if not near:
@@ -669,9 +684,16 @@ class CatchingSystem:
                         T, pose, k_plan = plan.time, plan.hand_pose, int(np.flatnonzero(far)[plan.index])
                     O = _pose_of_state(S[k_plan])
                     grasp = self.choose_grasp(np.linalg.solve(O, pose), O, R_hand, velocity=S[k_plan, 7:10],
-                                              feasible=s.verify_ik or attempt > 0)
+                                              feasible=s.verify_ik or attempt > 0, state=S[k_plan])
                     if grasp is not None:
                         break
+            if grasp is None and catchable and (s.max_facing < 1.0 or s.into_palm):
+                # the planned catch's grasps all have the object come from behind the palm: the best
+                # demonstrated grasp at any candidate time that faces it
+                found = self.facing_catch(times, S, t, st["X_log"][-1] if st["X_log"] else rest_pose)
+                if found is not None:
+                    k_plan, grasp = found
+                    T, O = float(times[k_plan]), _pose_of_state(S[k_plan])
             if grasp is not None:
                 self._commit(st, reach, O @ grasp, T, t, grasp, S[k_plan, 7:10])
                 st["checked"] = st["plan"]
@@ -845,6 +867,124 @@ class CatchingSystem:
             return np.ones(z.shape[:-1], dtype=bool)
         return z @ (v / speed) <= self.settings.max_facing
 
+    def palm_ok(self, poses, state) -> np.ndarray:
+        """The loop's palm test of world hand poses (n, 4, 4) for a catch at the predicted flight state
+        ``state`` (13,): :meth:`palm_faces` (``max_facing``) and, with ``into_palm``, :meth:`comes_into_palm`."""
+        ok = np.atleast_1d(self.palm_faces(poses, state[7:10]))
+        if self.settings.into_palm and ok.any():
+            ok[ok] = self.comes_into_palm(np.asarray(poses, float)[ok], state)
+        return ok
+
+    def comes_into_palm(self, poses, state) -> np.ndarray:
+        """Whether the object reaches a hand held still at each world pose without coming through its palm.
+
+        The object's frames over the last ``look_back`` s before the catch, flown back from its predicted
+        state there — p(T − τ) = p − v τ + ½ g τ², the orientation q ⊗ exp(−ω τ) (ω in the object frame,
+        as the flight state holds it), 21 steps — and the judge's palm-crossing test on them
+        (:meth:`palm_crossings`' geometry): the loop's prediction of a ``fingers_hit`` through the palm.
+
+        Parameters
+        ----------
+        poses : ndarray (n, 4, 4)
+        state : ndarray (13,)
+            Position, unit quaternion, velocity, ω at the catch.
+
+        Returns
+        -------
+        ndarray (n,) of bool
+        """
+        from probmp.rotations import quat_exp, quat_multiply
+
+        x = np.asarray(state, float)
+        tau = np.linspace(self.settings.look_back, 0.0, 21)[:, None]
+        O = np.tile(np.eye(4), (len(tau), 1, 1))
+        O[:, :3, 3] = x[:3] - x[7:10] * tau + 0.5 * np.array([0.0, 0.0, -9.81]) * tau ** 2
+        O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(-x[10:13] * tau)))
+        X = np.asarray(poses, float).reshape(-1, 1, 4, 4)
+        return ~self._crossings(O[None], X).any(axis=-1)
+
+    def _palm_geometry(self):
+        """The palm test's constants: the grasp segment's points along the object's z (m,), the palm's
+        mid-plane z and the half sizes of its footprint widened by the object's radius [m]."""
+        from robots.catch_hold import grasp_geometry, palm_box
+
+        dist, (lo, hi) = grasp_geometry(self.obj)
+        (sx, sy, _), z_mid = palm_box(self.obj, self.hand, dist)
+        r = 0.5 * OBJECT_WIDTH[self.obj]
+        z = np.zeros(1) if self.obj == "ball" else np.linspace(lo, hi, 9)
+        return z, z_mid, 0.5 * sx + r, 0.5 * sy + r
+
+    def _crossings(self, O, X):
+        """Per step: the object's grasp segment through the palm since the step before, for object frames O
+        (..., n, 4, 4) and hand poses X broadcast against them (the core of :meth:`palm_crossings`)."""
+        z, z_mid, hx, hy = self._palm
+        R, p = X[..., :3, :3], X[..., :3, 3]
+        rel_R = np.einsum("...ji,...jk->...ik", R, O[..., :3, :3])                   # object in the hand frame
+        rel_p = np.einsum("...ji,...j->...i", R, O[..., :3, 3] - p)
+        pts = rel_R[..., None, :, 2] * z[:, None] + rel_p[..., None, :]                 # (..., n, m, 3)
+        h = pts[..., 2] - z_mid
+        crossed = h[..., :-1, :] * h[..., 1:, :] < 0.0
+        f = np.where(crossed, h[..., :-1, :] / np.where(crossed, h[..., :-1, :] - h[..., 1:, :], 1.0), 0.0)[..., None]
+        at = pts[..., :-1, :, :2] + f * (pts[..., 1:, :, :2] - pts[..., :-1, :, :2])
+        within = (np.abs(at[..., 0]) <= hx) & (np.abs(at[..., 1]) <= hy)
+        hit = np.any(crossed & within, axis=-1)
+        return np.concatenate([np.zeros(hit.shape[:-1] + (1,), bool), hit], axis=-1)
+
+    def facing_catch(self, times, states, now: float, hand_pose):
+        """The best catch over the demonstrated grasps that face the object, at any candidate time.
+
+        Every grasp of :attr:`grasps` carried to every predicted object pose (K × G world poses), kept
+        where the time left is at least ``time_to_reach``, the hand can turn to it in time
+        (``turn_rate``), the object comes into the palm (:meth:`palm_faces`, and with ``into_palm``
+        :meth:`comes_into_palm`) and the reachable space contains it; scored as :meth:`choose_grasp` scores (the reachable space's log densities less
+        ``turn_weight`` × the turn and ``move_weight`` × the distance from the hand); the best of the
+        ``verify_tries`` best that the arm reaches (:meth:`feasible`). The loop's fallback when every
+        grasp equivalent to the planner's catch has the object come from behind the palm: the planner
+        scores poses without the object's velocity, so its best catch can face away while another
+        time and grasp faces the object.
+
+        Parameters
+        ----------
+        times : ndarray (K,)
+            Candidate times [s].
+        states : ndarray (K, 13)
+            The predicted flight states there (position, unit quaternion, velocity, ω).
+        now : float
+            [s]
+        hand_pose : ndarray (4, 4)
+            The hand's current pose.
+
+        Returns
+        -------
+        (int, ndarray (4, 4)) or None
+            The index into ``times`` and the grasp (hand in the object frame); None when none qualifies.
+        """
+        s = self.settings
+        P = np.tile(np.eye(4), (len(times), 1, 1))
+        P[:, :3, :3], P[:, :3, 3] = quat_to_matrix(states[:, 3:7]), states[:, :3]
+        W = np.matmul(P[:, None], self.grasps[None])                       # (K, G, 4, 4)
+        left = np.asarray(times, float) - now
+        turn = _rotation_angles(np.asarray(hand_pose, float)[:3, :3], W[..., :3, :3])
+        v = states[:, 7:10] / np.maximum(np.linalg.norm(states[:, 7:10], axis=1, keepdims=True), 1e-9)
+        ok = (left >= s.time_to_reach)[:, None] & (np.einsum("kgi,ki->kg", W[..., :3, 2], v) <= s.max_facing)
+        if s.turn_rate > 0:
+            ok &= turn <= s.turn_rate * left[:, None]
+        k, j = np.nonzero(ok)
+        if k.size == 0:
+            return None
+        inside, ll, wl = self.reachable(W[k, j])
+        if s.into_palm:
+            for kk in np.unique(k[inside]):   # the judge's palm test on the reachable ones, per time
+                m = inside & (k == kk)
+                inside[m] = self.comes_into_palm(W[kk, j[m]], states[kk])
+        score = ll + wl - s.turn_weight * turn[k, j] - s.move_weight * np.linalg.norm(
+            W[k, j, :3, 3] - np.asarray(hand_pose, float)[:3, 3], axis=1)
+        score = np.where(inside, score, -np.inf)
+        for i in np.argsort(-score)[:min(s.verify_tries, int(inside.sum()))]:
+            if self.feasible(W[k[i], j[i]]):
+                return int(k[i]), self.grasps[j[i]]
+        return None
+
     def feasible(self, pose) -> bool:
         """Whether the arm reaches a world hand pose (4, 4): the damped-least-squares IK
         (:func:`robots.ik.solve`, no restarts) from the rest posture, with the rest posture in the null
@@ -857,7 +997,8 @@ class CatchingSystem:
                         max_iter=60, return_info=True)
         return bool(info.pos_error < 0.005 and info.rot_error < 0.05)
 
-    def choose_grasp(self, grasp, object_pose, R_hand, n: int = 72, velocity=None, feasible: bool = False):
+    def choose_grasp(self, grasp, object_pose, R_hand, n: int = 72, velocity=None, feasible: bool = False,
+                     state=None):
         """Among the grasps equivalent to ``grasp`` — rotations about the object's axis (its z), which
         the grasp region treats alike, and their images under the object's symmetries
         (:func:`object_symmetries`: the bottle's body grasped upside down) — the best by the reachable space's log densities (pose and
@@ -884,6 +1025,8 @@ class CatchingSystem:
             Return the best of the ``verify_tries`` best-scored grasps that the arm reaches
             (:meth:`feasible`), or None when none of them does (and when the reachable space
             contains none).
+        state : ndarray (13,), optional
+            The object's predicted flight state at the catch, for ``into_palm`` (:meth:`comes_into_palm`).
 
         Returns
         -------
@@ -923,6 +1066,8 @@ class CatchingSystem:
         if velocity is not None:
             # the object must not come from behind the palm
             ok_reach &= self.palm_faces(W, velocity)
+            if state is not None and self.settings.into_palm and ok_reach.any():
+                ok_reach[ok_reach] = self.comes_into_palm(W[ok_reach], state)
             if not ok_reach.any():
                 return None if feasible else grasp
         score = np.where(ok_reach, score, -np.inf)
@@ -992,21 +1137,8 @@ class CatchingSystem:
         ndarray (n,) of bool
             False at the first step.
         """
-        from robots.catch_hold import grasp_geometry, palm_box
-
-        dist, (lo, hi) = grasp_geometry(self.obj)
-        (sx, sy, _), z_mid = palm_box(self.obj, self.hand, dist)
-        r = 0.5 * OBJECT_WIDTH[self.obj]
-        z = np.zeros(1) if self.obj == "ball" else np.linspace(lo, hi, 9)
         O, X = self._object_frames(throw, t, X)
-        rel = np.linalg.solve(X, O)                                                # object in the hand frame
-        p = rel[:, None, :3, 2] * z[None, :, None] + rel[:, None, :3, 3]           # (n, m, 3)
-        h = p[..., 2] - z_mid
-        crossed = h[:-1] * h[1:] < 0.0
-        f = np.where(crossed, h[:-1] / np.where(crossed, h[:-1] - h[1:], 1.0), 0.0)[..., None]
-        at = p[:-1, :, :2] + f * (p[1:, :, :2] - p[:-1, :, :2])
-        within = (np.abs(at[..., 0]) <= 0.5 * sx + r) & (np.abs(at[..., 1]) <= 0.5 * sy + r)
-        return np.concatenate([[False], np.any(crossed & within, axis=1)])
+        return self._crossings(O, X)
 
     def _judge(self, throw, t, X, c, res, st) -> CatchOutcome:
         n = min(len(t), len(X), len(c))

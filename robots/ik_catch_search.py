@@ -105,18 +105,24 @@ class IKCatchSearch:
                         restarts=self.restarts, max_iter=self.max_iter, random_state=self.random_state,
                         return_info=True)
 
-    def search(self, times, object_poses, now: float = 0.0, time_to_reach=0.0) -> IKCatchResult:
+    def search(self, times, object_poses, now: float = 0.0, time_to_reach=0.0, accept=None) -> IKCatchResult:
         """The first (time, grasp) the IK reaches, over the same candidates as :meth:`robots.catch_planner.CatchPlanner.plan`.
 
         Parameters
         ----------
         times, object_poses, now, time_to_reach
             As :meth:`CatchPlanner.plan`.
+        accept : callable, optional
+            ``accept(time, hand_pose) -> bool``: a further condition on a catch the IK reaches (the
+            search goes on past a reached grasp it refuses; e.g. the object must come into the palm,
+            :func:`robots.catch_setup.ground_truth_catchable`). Default: every reached grasp counts.
 
         Returns
         -------
         IKCatchResult
         """
+        if accept is not None and not callable(accept):
+            raise TypeError(f"accept must be callable or None, got {type(accept).__name__}")
         t, R, p, feasible = candidate_poses(times, object_poses, now, time_to_reach)
         n_solves = 0
         for k in np.flatnonzero(feasible):
@@ -129,6 +135,6 @@ class IKCatchSearch:
             for target in targets:
                 q, info = self.reach(target)
                 n_solves += 1
-                if info.success:
+                if info.success and (accept is None or accept(float(t[k]), target)):
                     return IKCatchResult(True, int(k), float(t[k]), target, q, n_solves)
         return IKCatchResult(False, -1, float("nan"), None, None, n_solves)
