@@ -78,6 +78,23 @@ turned not catchable and the other stayed, +0.41 on the truth though within 0 on
 the spinning hammer's predicted orientation at T is that far off, which no choice on the prediction
 removes.
 
+Into the palm (``into_palm``, on by default). What ``max_facing`` measures by a cosine, the judge measures
+geometrically: the object's grasp segment crossing the palm's box (:meth:`CatchingSystem.palm_crossings`).
+On held-out seed 2 (iCub, hammer, 100 throws) all 13 ``fingers_hit`` failures among the throws the ground
+truth calls catchable were such crossings with the hand on its planned pose (0.2–1.2 cm off), the committed
+grasp's palm turned away from the object on its true flight (cosine +0.08 … +0.94), while the truth's
+own search had found a grasp the object comes into. The same test on the prediction —
+:meth:`CatchingSystem.comes_into_palm`, the object flown back ``look_back`` s from its predicted state at
+the catch towards a hand held still at the grasp — filters the grasp choice and the carried catch, and when
+no grasp equivalent to the planner's catch passes, :meth:`CatchingSystem.facing_catch` takes the best
+demonstrated grasp over all candidate times that does. Catchable throws caught, tuning seeds (the truth
+before its palm condition, :func:`robots.catch_setup.ground_truth_catchable`), off → on: hammer seed 0
+(40 throws) 13/20 → 15/20, seed 1 (60) 6/19 → 7/19; racket seed 1 (60) 9/20 → 11/20 (its ``fingers_hit``
+5 → 0, ``late`` and ``posture_limits`` 2 → 4); the LWR with the bottle seed 1 (30) 18/24 → 18/24. The
+cosine alone (``max_facing`` 0 with the fallback, ``into_palm`` off): hammer seed 0 14/20, seed 1 8/19 —
+it also refuses grasps the object reaches beside the palm (the truth's accepted grasps had cosines up
+to +0.30).
+
 The LWR's ``posture_limits`` (with the bottle, seed 1, 30 throws: 3 of 24 catchable): the elbow A4 on
 its lower limit at T on two (one with A6 on its limit too), 20 and 19 cm short; the third 4.8 cm short
 with A7 at 1.14× its speed limit. The IK from the rest posture reaches all three targets (A4 at 0.08–0.21
@@ -209,7 +226,8 @@ class CatchSettings:
         The grasp the loop commits to must have the object come into the palm by the judge's own test
         (:meth:`CatchingSystem.comes_into_palm`: the object flown back ``look_back`` s from its predicted
         state at the catch does not cross the palm of a hand held still at the grasp) — in the grasp choice,
-        on the carried catch and in the fallback :meth:`CatchingSystem.facing_catch`.
+        on the carried catch and in the fallback :meth:`CatchingSystem.facing_catch` (module docstring,
+        "Into the palm": on the tuning seeds 46/83 → 51/83 catchable throws caught over the three objects).
     look_back : float
         [s] of the predicted approach checked by ``into_palm``.
     symmetric : bool
@@ -278,7 +296,7 @@ class CatchSettings:
     face_weight: float = 20.0
     move_weight: float = 0.0
     max_facing: float = 1.0
-    into_palm: bool = False
+    into_palm: bool = True
     look_back: float = 0.1
     symmetric: bool = False
     exponent: float = 2.0
