@@ -383,7 +383,8 @@ class GaussianMixture(BaseEstimator):
         """A fast evaluator ``f(X (n, D)) -> (n,)`` of :meth:`log_likelihood` for repeated small
         queries (a sensor loop checking a few poses at 100 Hz): the inverse Cholesky factors are
         computed once, and each call is two einsums and a log-sum-exp instead of one triangular
-        solve per component. ``f`` does no input checking and has no far-query path: use it on
+        solve per component (from 256 points on, one matrix product per component: the same values
+        to rounding). ``f`` does no input checking and has no far-query path: use it on
         finite points of dimension D that the caller has checked (the tests compare it with
         :meth:`log_likelihood`).
 
@@ -399,10 +400,16 @@ class GaussianMixture(BaseEstimator):
         with np.errstate(divide="ignore"):
             log_c = np.log(self.weights_) - np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1) - 0.5 * mu.shape[1] * _LOG_2PI
         einsum = np.einsum
+        LinvT = np.ascontiguousarray(Linv.transpose(0, 2, 1))
+        shift = np.einsum("kj,kij->ki", mu, Linv)[:, None, :]       # L_k⁻¹ μ_k, (K, 1, D)
 
         def f(X):
-            w = einsum("kij,nkj->nki", Linv, X[:, None, :] - mu[None])
-            a = log_c - 0.5 * einsum("nki,nki->nk", w, w)
+            if len(X) >= 256:   # many points: one matrix product per component, (K, n, D)
+                w = np.matmul(X[None], LinvT) - shift
+                a = log_c - 0.5 * einsum("kni,kni->nk", w, w)
+            else:
+                w = einsum("kij,nkj->nki", Linv, X[:, None, :] - mu[None])
+                a = log_c - 0.5 * einsum("nki,nki->nk", w, w)
             m = a.max(axis=1)
             return m + np.log(np.exp(a - m[:, None]).sum(axis=1))
 

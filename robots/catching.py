@@ -90,7 +90,8 @@ no grasp equivalent to the planner's catch passes, :meth:`CatchingSystem.facing_
 demonstrated grasp over all candidate times that does. Catchable throws caught, tuning seeds (the truth
 before its palm condition, :func:`robots.catch_setup.ground_truth_catchable`), off → on: hammer seed 0
 (40 throws) 13/20 → 15/20, seed 1 (60) 6/19 → 7/19; racket seed 1 (60) 9/20 → 11/20 (its ``fingers_hit``
-5 → 0, ``late`` and ``posture_limits`` 2 → 4); the LWR with the bottle seed 1 (30) 18/24 → 18/24. The
+5 → 0, ``late`` and ``posture_limits`` 2 → 4); the LWR with the bottle seed 1 (30) 18/24 → 18/24 (with all 96 grasps in the fallback; it takes a third
+of them since, which found a catch on the same 5 of 12 sample throws, 1.6 against 7.4 ms a call). The
 cosine alone (``max_facing`` 0 with the fallback, ``into_palm`` off): hammer seed 0 14/20, seed 1 8/19 —
 it also refuses grasps the object reaches beside the palm (the truth's accepted grasps had cosines up
 to +0.30).
@@ -951,7 +952,8 @@ class CatchingSystem:
     def facing_catch(self, times, states, now: float, hand_pose):
         """The best catch over the demonstrated grasps that face the object, at any candidate time.
 
-        Every grasp of :attr:`grasps` carried to every predicted object pose (K × G world poses), kept
+        Every third grasp of :attr:`grasps` (32 of the 96 demonstrated; all of them took 17–24 ms a call on
+        the iCub with the hammer) carried to every predicted object pose (K × G world poses), kept
         where the time left is at least ``time_to_reach``, the hand can turn to it in time
         (``turn_rate``), the object comes into the palm (:meth:`palm_faces`, and with ``into_palm``
         :meth:`comes_into_palm`) and the reachable space contains it; scored as :meth:`choose_grasp` scores (the reachable space's log densities less
@@ -980,7 +982,8 @@ class CatchingSystem:
         s = self.settings
         P = np.tile(np.eye(4), (len(times), 1, 1))
         P[:, :3, :3], P[:, :3, 3] = quat_to_matrix(states[:, 3:7]), states[:, :3]
-        W = np.matmul(P[:, None], self.grasps[None])                       # (K, G, 4, 4)
+        grasps = self.grasps[::3]     # a third of the sample: the densities cost ~1 ms per 1000 poses
+        W = np.matmul(P[:, None], grasps[None])                            # (K, G, 4, 4)
         left = np.asarray(times, float) - now
         turn = _rotation_angles(np.asarray(hand_pose, float)[:3, :3], W[..., :3, :3])
         v = states[:, 7:10] / np.maximum(np.linalg.norm(states[:, 7:10], axis=1, keepdims=True), 1e-9)
@@ -1000,7 +1003,7 @@ class CatchingSystem:
         score = np.where(inside, score, -np.inf)
         for i in np.argsort(-score)[:min(s.verify_tries, int(inside.sum()))]:
             if self.feasible(W[k[i], j[i]]):
-                return int(k[i]), self.grasps[j[i]]
+                return int(k[i]), grasps[j[i]]
         return None
 
     def feasible(self, pose) -> bool:

@@ -162,6 +162,9 @@ def test_fast_log_likelihood_function_matches_log_likelihood():
         g = GaussianMixture(k, random_state=0).fit(X)
         Q = np.vstack([X[:20], 30.0 * rng.standard_normal((20, d))])
         np.testing.assert_allclose(g.log_likelihood_function()(Q), g.log_likelihood(Q), rtol=1e-9, atol=1e-9)
+        # and on a batch large enough for the per-component matrix products
+        Q = np.vstack([X, 30.0 * rng.standard_normal((20, d))])
+        np.testing.assert_allclose(g.log_likelihood_function()(Q), g.log_likelihood(Q), rtol=1e-9, atol=1e-9)
 
 
 def test_estimator_protocol_and_conditional_terms():
