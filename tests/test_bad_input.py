@@ -1348,6 +1348,6 @@ CASES["robots.catching.CatchSettings"] += [  # the judge's palm test in the catc
     C("into_palm", lambda b: robots.catching.CatchSettings(into_palm=b), b=st.one_of(st.just(1), st.just("yes"))),
     C("look_back", lambda v: robots.catching.CatchSettings(look_back=v),
       v=st.one_of(st.just(0.0), st.just(2.0), nonfinite_scalar(), st.just("0.1")))]
-CASES["robots.ik_catch_search.IKCatchSearch.search"] = [  # a further condition on reached catches (issue 17's truth)
+CASES["robots.ik_catch_search.IKCatchSearch"] += [  # search(accept=...), a further condition on reached catches (issue 17's truth)
     C("accept", lambda a: robots.ik_catch_search.IKCatchSearch(robots.load("icub"), np.eye(4)[None]).search(
         [0.5, 0.6], np.tile(np.eye(4), (2, 1, 1)), accept=a), robots=True, a=st.one_of(st.just(3), st.just("f")))]
