@@ -45,6 +45,14 @@ GMR model's ``predict`` — or, with ``time_varying=True``, ``ds(t, x)``.
 :func:`timed_rotation_velocity` is a timed orientation DS for the ``orientation`` callable (the
 catching loop's).
 
+Welded joints: ``simulate(..., locked="still")`` simulates the model with the joints that do not move
+the controlled frame welded at ``q0`` (:meth:`robots.plant.Robot.locked`; the iCub's head and left arm
+when it reaches with the right hand), its result in the whole robot's joints.
+
+The module is one concept, the closed loop on Drake's Simulator (its controller, the inverse dynamics,
+the diagram, its reuse and the welded model); it is longer than 500 lines because of the numpydoc and
+the comments on the 1 kHz path.
+
 Reuse: :func:`simulate` keeps the built diagram and its ``Simulator`` (up to four, by their build
 arguments) and runs the next call with the same robot and arguments on them, its time, states and
 log reset and the two callables replaced — the same trajectory bit for bit, without the 10 ms of
@@ -561,7 +569,7 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
              orientation=None, orientation_gain: float = 2.0, external_force=None,
              force_body: str | None = None, time_varying: bool = False, lambda_max: float = 0.05,
              max_speed: float = 1.0, log_period: float | None = None, compiled: bool = True,
-             reuse: bool = True) -> SimResult:
+             reuse: bool = True, locked=None) -> SimResult:
     """Run the closed loop for ``duration`` seconds.
 
     Parameters
@@ -606,12 +614,28 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
         arguments when there is one (its state reset; the same trajectory bit for bit, without the
         10 ms of building the iCub's diagram), and keep this call's for the next (:func:`_reusable`).
         False: build a fresh one (the benchmarks' reference path).
+    locked : None, "still" or sequence of str
+        Joints welded at their positions in ``q0`` for the simulation (:meth:`robots.plant.Robot.locked`;
+        the model is built once and kept): ``"still"`` those that do not move ``frame`` at ``q0``
+        (the zero columns of its Jacobian: the iCub's head and left arm, when it reaches with the right
+        arm), or joint names. The welded joints are not simulated — no dynamics, no inverse dynamics,
+        no damped-least-squares column, no null-space pull — and are logged at their ``q0`` positions
+        with zero velocity; the others move as on the whole plant up to its dynamic coupling with the
+        welded ones (the iCub's catches: tests/test_robots_sim.py). ``external_force`` is given the
+        whole robot's (q, v). None (default): every joint simulated.
 
     Returns
     -------
     SimResult
+        With the whole robot's n_q joints, welded ones included.
     """
     check_positive(duration, "duration")
+    if locked is not None:
+        return _simulate_locked(robot, locked, ds, duration, q0, frame, posture, external_force,
+                                dict(dt=dt, kp=kp, kd=kd, null_gain=null_gain, orientation=orientation,
+                                     orientation_gain=orientation_gain, force_body=force_body,
+                                     time_varying=time_varying, lambda_max=lambda_max, max_speed=max_speed,
+                                     log_period=log_period, compiled=compiled, reuse=reuse))
     kw = dict(q0=q0, frame=frame, dt=dt, kp=kp, kd=kd, posture=posture, null_gain=null_gain, orientation=orientation,
               orientation_gain=orientation_gain, time_varying=time_varying, lambda_max=lambda_max,
               max_speed=max_speed, log_period=log_period, compiled=compiled)
@@ -658,3 +682,62 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
     logger.info("simulated %.3f s in %.3f s wall (%.1fx real time)", duration, wall, rtf)
     return SimResult(t=t, q=q, v=v, X=X, x=X[:, :3, 3].copy(), xdot=xdot, wall_time=wall, real_time_factor=rtf,
                      cpu_time=cpu)
+
+
+#: the welded models of :func:`simulate`'s ``locked``, by (robot, joints, positions) (at most _KEEP)
+_LOCKED: dict = {}
+
+
+def _locked_model(robot, locked, q0, frame):
+    """(model with the ``locked`` joints welded at ``q0``, indices of its joints in ``robot``'s q, q0 (n_q,))."""
+    q0 = robot.home.copy() if q0 is None else robot.check_q(q0, "q0", check_limits=True, single=True)
+    if isinstance(locked, str):
+        if locked != "still":
+            raise ValueError(f"locked must be None, 'still' or a sequence of joint names, got {locked!r}")
+        still = np.all(robot.jacobian(q0, robot.frame_name(frame)) == 0.0, axis=0)
+        names = tuple(j for j, s in zip(robot.joint_names, still) if s)
+    else:
+        try:
+            names = tuple(locked)
+        except TypeError:
+            raise TypeError(f"locked must be None, 'still' or a sequence of joint names, got {locked!r}") from None
+    if not all(isinstance(j, str) for j in names):
+        raise TypeError(f"locked must be None, 'still' or a sequence of joint names, got {locked!r}")
+    if any(j not in robot.joint_names for j in names) or len(set(names)) != len(names) or len(names) >= robot.n_q:
+        raise ValueError(f"locked must name distinct joints of {robot.name} {robot.joint_names}, not all, got {locked!r}")
+    if not names:      # nothing to weld: the whole plant
+        return robot, np.arange(robot.n_q), q0
+    key = (id(robot), names, q0.tobytes())
+    sub = _LOCKED.get(key)
+    if sub is None or sub.locked_from[0] is not robot:
+        sub = robot.locked(q0, names)      # (checks the names)
+        while len(_LOCKED) >= _KEEP:
+            _LOCKED.pop(next(iter(_LOCKED)))
+        _LOCKED[key] = sub
+    return sub, sub.locked_from[1], q0
+
+
+def _simulate_locked(robot, locked, ds, duration, q0, frame, posture, external_force, kw):
+    """:func:`simulate` with ``locked`` joints welded (its ``locked`` argument): the run of the welded model,
+    its joints logged in the whole robot's order."""
+    sub, free, q0 = _locked_model(robot, locked, q0, frame)
+    if sub is robot:
+        return simulate(robot, ds, duration, q0=q0, frame=frame, posture=posture, external_force=external_force,
+                        locked=None, **kw)
+    n = robot.n_q
+    posture = None if posture is None else robot.check_q(posture, "posture", single=True)[free]
+    if external_force is not None and not callable(external_force):
+        raise TypeError("external_force must be a callable (t, q, v) -> (6,) wrench [torque; force]")
+    q_all, v_all = q0.copy(), np.zeros(n)
+
+    def whole_state_force(t, q, v):
+        """``external_force`` on the whole robot's (q, v), the welded joints at q0 and at rest."""
+        q_all[free], v_all[free] = q, v
+        return external_force(t, q_all.copy(), v_all.copy())
+
+    res = simulate(sub, ds, duration, q0=q0[free], frame=frame, posture=posture, locked=None,
+                   external_force=None if external_force is None else whole_state_force, **kw)
+    q, v = np.tile(q0, (len(res.t), 1)), np.zeros((len(res.t), n))
+    q[:, free], v[:, free] = res.q, res.v
+    return SimResult(t=res.t, q=q, v=v, X=res.X, x=res.x, xdot=res.xdot, wall_time=res.wall_time,
+                     real_time_factor=res.real_time_factor, cpu_time=res.cpu_time)

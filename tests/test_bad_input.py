@@ -1344,3 +1344,9 @@ CASES.update({  # robots.reachable_space: the axial wrist-limit reference (issue
         C("U", lambda U: robots.reachable_space.axial_rows(U, np.eye(4, 3)), U=nonfinite(3, 9)),
         C("frame", lambda F: robots.reachable_space.axial_rows(np.zeros((2, 9)), F), F=nonfinite(4, 3))],
 })
+CASES["robots.plant.Robot"] += [  # the welded model of the joints off a chain (issue 17, timing)
+    C("joints", lambda j: wam().locked(wam().home, j), robots=True,
+      j=st.one_of(strings().map(lambda s: ["zz" + s]), st.just([]), st.just("joint_1"), st.lists(st.integers(), min_size=1)))]
+CASES["robots.sim.simulate"] += [  # the welded joints of a simulation (issue 17, timing)
+    C("locked", lambda v: robots.sim.simulate(wam(), robots.sim.linear_ds(np.zeros(3)), 0.01, locked=v), robots=True,
+      v=st.one_of(strings().map(lambda s: "zz" + s), st.integers(), st.just(["nope"])))]

@@ -381,3 +381,82 @@ def test_a_failed_run_gives_the_reused_diagram_back(robot_map):
     again = sim.simulate(wam, ds, 0.05)
     np.testing.assert_array_equal(again.q, first.q)
     assert len(sim._REUSE) == 1
+
+
+def test_a_locked_model_keeps_the_poses_and_the_mass_of_the_welded_bodies(robot_map):
+    """Robot.locked welds joints at a configuration: every frame's pose, the free joints' mass matrix and
+    gravity torques are the whole model's at that configuration (to rounding), for any free joints."""
+    icub = robot_map["icub"]
+    rng = np.random.default_rng(3)
+    q = icub.random_configurations(1, rng)[0]
+    welded = [j for j in icub.joint_names if j.startswith(("l_", "neck"))]
+    sub = icub.locked(q, welded)
+    owner, free, q_at = sub.locked_from
+    assert owner is icub and icub.locked_from is None and sub.n_q == 10 and sub.name == "icub"
+    assert sub.joint_names == [j for j in icub.joint_names if j not in welded] == [icub.joint_names[i] for i in free]
+    np.testing.assert_array_equal(q_at, q)
+    np.testing.assert_array_equal(sub.home, icub.home[free])
+    np.testing.assert_array_equal(sub.lower, icub.lower[free])
+    np.testing.assert_array_equal(sub.velocity_limits, icub.velocity_limits[free])
+    for k in range(3):
+        qq = q.copy()
+        qq[free] = sub.random_configurations(1, k)[0]
+        for frame in ("r_hand_dh_frame", "l_hand_dh_frame", "head"):
+            np.testing.assert_allclose(sub.fk(qq[free], frame), icub.fk(qq, frame), atol=1e-12)
+        np.testing.assert_allclose(sub.mass_matrix(qq[free]), icub.mass_matrix(qq)[np.ix_(free, free)], atol=1e-12)
+        np.testing.assert_allclose(sub.gravity_torques(qq[free]), icub.gravity_torques(qq)[free], atol=1e-12)
+    # the LWR's URDF has transmissions: a welded joint's goes with it
+    lwr = robot_map["kuka_lwr4"]
+    sub = lwr.locked(lwr.home, ["joint_7"])
+    assert sub.n_q == 6
+    np.testing.assert_allclose(sub.fk(lwr.home[:6]), lwr.fk(lwr.home), atol=1e-12)
+    for bad, err in (([], ValueError), (["nope"], ValueError), (list(lwr.joint_names), ValueError),
+                     (["joint_1", "joint_1"], ValueError), ("joint_1", TypeError), ([3], TypeError)):
+        with pytest.raises(err, match="joints"):
+            lwr.locked(lwr.home, bad)
+    with pytest.raises(ValueError, match="limits"):
+        lwr.locked(lwr.upper + 1.0, ["joint_7"])
+
+
+def test_simulate_with_the_joints_off_the_chain_welded_moves_the_chain_as_the_whole_plant(robot_map):
+    """simulate(locked="still") welds the joints that do not move the controlled frame (the iCub's head and
+    left arm for the right hand) at q0: they are logged at q0 with zero velocity, the chain's joints follow
+    the whole plant's to 5 mrad and the hand to 1 mm (a moving target, orientation and null-space posture
+    on, no joint reaching its limit: 1.9 mrad and 0.2 mm measured; where joints reach their limits the two
+    plants part more, 0.03 rad on a faster reach); the LWR has none to weld (the same run bit for bit);
+    named joints and an external force on the whole (q, v)."""
+    from robots import sim
+
+    icub = robot_map["icub"]
+    x0 = icub.fk(icub.home)[:3, 3]
+    ds = lambda t, x: -6.0 * (x - (x0 + [0.08, -0.05 * np.cos(3 * t), 0.05]))  # noqa: E731
+    kw = dict(time_varying=True, orientation=lambda t, X: np.array([0.2, -0.3, 0.3]), max_speed=2.0, null_gain=0.5)
+    whole = sim.simulate(icub, ds, 0.6, **kw)
+    sim._LOCKED.clear()
+    welded = sim.simulate(icub, ds, 0.6, locked="still", **kw)
+    assert len(sim._LOCKED) == 1 and next(iter(sim._LOCKED.values())).n_q == 10
+    still = np.all(icub.jacobian(icub.home) == 0.0, axis=0)
+    assert still.sum() == 10 and not still[[0, 1, 2, 6]].any()
+    assert welded.q.shape == whole.q.shape and welded.v.shape == whole.v.shape
+    np.testing.assert_array_equal(welded.q[:, still], np.broadcast_to(icub.home[still], welded.q[:, still].shape))
+    np.testing.assert_array_equal(welded.v[:, still], 0.0)
+    moved = np.abs(whole.q[:, ~still] - icub.home[~still]).max()
+    diff = np.abs(welded.q[:, ~still] - whole.q[:, ~still]).max()
+    assert moved > 0.1 and 0.0 < diff < 5e-3
+    assert not np.any((whole.q <= icub.lower + 1e-3) | (whole.q >= icub.upper - 1e-3))
+    np.testing.assert_allclose(welded.X[-1], icub.fk(welded.q[-1]), atol=1e-12)
+    assert np.abs(welded.x - whole.x).max() < 1e-3
+    again = sim.simulate(icub, ds, 0.6, locked=[j for j, s in zip(icub.joint_names, still) if s], **kw)
+    np.testing.assert_array_equal(again.q, welded.q)
+    assert len(sim._LOCKED) == 1                                   # the same welded model, kept
+    seen = []
+    sim.simulate(icub, ds, 0.01, locked="still", external_force=lambda t, q, v: seen.append((q, v)) or np.zeros(6), **kw)
+    assert seen and seen[0][0].shape == (20,) and np.array_equal(seen[0][0][still], icub.home[still])
+    lwr = robot_map["kuka_lwr4"]
+    target = lwr.fk(lwr.home)[:3, 3] + [0.1, 0.0, -0.1]
+    a = sim.simulate(lwr, sim.linear_ds(target), 0.2)
+    b = sim.simulate(lwr, sim.linear_ds(target), 0.2, locked="still")
+    np.testing.assert_array_equal(a.q, b.q)
+    for bad, err in (("all", ValueError), (3, TypeError), (["nope"], ValueError)):
+        with pytest.raises(err, match="locked|joints"):
+            sim.simulate(icub, ds, 0.01, locked=bad, **kw)
