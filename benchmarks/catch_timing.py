@@ -51,6 +51,22 @@ outcomes still agree: ``same_outcomes``), and likewise the new and the previous 
 in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
 (> 1: faster now).
 
+``_locked``: the loop with the joints that do not move the hand welded at the rest posture
+(``robots.sim.simulate(..., locked="still")``, patched in; the iCub's head and left arm, 10 of its 20
+joints; on the LWR nothing is welded): ``realtime_factor_locked`` and ``realtime_factor_cpu_locked``
+(interleaved with the other runs), ``floor_realtime_factor_cpu_locked``, ``plant_realtime_factor_cpu_locked``
+(the welded model's plant and inverse dynamics), ``ratios_locked`` (locked over new, > 1: faster welded),
+``same_outcomes_locked``, ``max_joint_difference_locked`` (rad, over the logged joints of every throw) and
+``max_pose_difference_locked`` (the hand poses' largest entry difference). Once the loop itself welds
+them, the two runs are the same.
+
+``frame_parts``: the sensor frame's parts in one more run per throw, each method timed by a wrapper
+(``time.perf_counter``, about a microsecond each): ``update`` and ``predict`` of the tracker (the filter
+step; the prediction rollout), ``plan`` (the catch planner), ``reachable`` (the reachable space's check of
+a carried catch), ``feasible`` (the IK feasibility check), ``choose_grasp`` (the equivalent grasps, with
+its own IK checks), ``least_turn`` and ``palm_faces``; per part ``ms_per_call``, ``calls`` and
+``s_per_second`` (CPU of a simulated second), and ``frames`` the loop's own sum per simulated second.
+
 ``cpu_per_second``: where the CPU of a simulated second goes (new paths; the CPU of the catch over its
 duration): ``total``, ``floor`` (the zero-DS simulation, 1 / ``floor_realtime_factor_cpu``), ``plant``
 (1 / ``plant_realtime_factor_cpu``), ``sensor_frames`` and ``control_steps`` (the loop's own timers,
@@ -139,6 +155,42 @@ def previous_paths():
         yield
 
 
+@contextlib.contextmanager
+def locked_paths():
+    """A context in which the loop simulates with the joints that do not move the hand welded at its rest
+    posture (``robots.sim.simulate(..., locked="still")``)."""
+    with mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, locked="still")):
+        yield
+
+
+#: the sensor frame's parts timed by :func:`frame_parts`: (owner, method name)
+PARTS = (("tracker", "update"), ("tracker", "predict"), ("planner", "plan"), ("system", "reachable"),
+         ("system", "feasible"), ("system", "choose_grasp"), ("system", "least_turn"), ("system", "palm_faces"))
+
+
+def frame_parts(system, throw, seed, totals):
+    """One run of the loop with the sensor frame's parts (:data:`PARTS`) timed; adds seconds and calls to
+    ``totals`` (name -> [seconds, calls]); returns the loop's summed sensor-frame seconds."""
+    owners = {"tracker": FlightTracker, "planner": type(system.planner), "system": type(system)}
+
+    def timed(name, f):
+        def g(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                totals[name][0] += time.perf_counter() - t0
+                totals[name][1] += 1
+        return g
+
+    with contextlib.ExitStack() as stack:
+        for owner, name in PARTS:
+            totals.setdefault(name, [0.0, 0])
+            stack.enter_context(mock.patch.object(owners[owner], name, timed(name, getattr(owners[owner], name))))
+        o = system.run(throw, random_state=seed)
+    return float(np.sum(o.sensor_frame_s))
+
+
 def replay_frames(system, throw, seed):
     """Per frame (s): tracker update + prediction (new, old) and the planner, on one throw's frames."""
     s = system.settings
@@ -196,36 +248,48 @@ def catch(system, throw, seed):
     return o, time.process_time() - c0
 
 
-def floor(system, duration, compiled=True):
+def floor(system, duration, compiled=True, locked=None):
     """(wall RTF, CPU RTF) of the loop's simulate call with a zero DS (``compiled=False``: the reference
-    paths, a fresh diagram)."""
+    paths, a fresh diagram; ``locked``: simulate's)."""
     s = system.settings
     zero = np.zeros((1, 3))
     r = robots.sim.simulate(system.robot, lambda t, x: zero, duration, q0=system.rest, dt=s.dt, time_varying=True,
                             orientation=lambda t, X: np.zeros(3), max_speed=s.max_speed + 0.5, null_gain=0.5,
-                            posture=system.rest, kp=s.kp, compiled=compiled, reuse=compiled)
+                            posture=system.rest, kp=s.kp, compiled=compiled, reuse=compiled, locked=locked)
     return r.real_time_factor, duration / r.cpu_time
 
 
-def plant_only(system, duration):
-    """CPU RTF of the loop's discrete plant and inverse dynamics alone, the desired state held at rest."""
+def still_joints(system):
+    """The joints that do not move the hand at the rest posture (simulate's ``locked="still"``)."""
+    robot = system.robot
+    return [j for j, z in zip(robot.joint_names, np.all(robot.jacobian(system.rest) == 0.0, axis=0)) if z]
+
+
+def plant_only(system, duration, locked=False):
+    """CPU RTF of the loop's discrete plant and inverse dynamics alone, the desired state held at rest
+    (``locked``: of the model with :func:`still_joints` welded there, :meth:`robots.plant.Robot.locked`)."""
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    robot, s, n = system.robot, system.settings, system.robot.n_q
+    robot, s, rest = system.robot, system.settings, system.rest
+    names = still_joints(system) if locked else []
+    if names:
+        robot = robot.locked(rest, names)
+        rest = rest[robot.locked_from[1]]
+    n = robot.n_q
     builder = DiagramBuilder()
     plant = builder.AddSystem(MultibodyPlant(s.dt))
     plant.SetUseSampledOutputPorts(False)   # as robots.sim.build_diagram
     robot.add_to_plant(plant)
     plant.Finalize()
-    src = builder.AddSystem(ConstantVectorSource(np.concatenate([system.rest, np.zeros(n)])))
+    src = builder.AddSystem(ConstantVectorSource(np.concatenate([rest, np.zeros(n)])))
     tau = robots.sim.add_inverse_dynamics(builder, robot, s.kp, 2.0 * np.sqrt(s.kp), plant.get_state_output_port(),
                                           src.get_output_port())
     builder.Connect(tau, plant.get_actuation_input_port())
     simulator = Simulator(builder.Build())
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), system.rest)
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), rest)
     simulator.Initialize()
     c0 = time.process_time()
     simulator.AdvanceTo(duration)
@@ -254,40 +318,43 @@ def main(argv=None):
         catch(system, throws[0], args.seed + 100)
     with previous_paths():
         catch(system, throws[0], args.seed + 100)
+    with locked_paths():
+        catch(system, throws[0], args.seed + 100)
     floor(system, 0.2)
     floor(system, 0.2, compiled=False)
-    rows = {"new": [], "old": [], "prev": []}
+    floor(system, 0.2, locked="still")
+    rows = {"new": [], "old": [], "prev": [], "locked": []}
     frames = {"new": [], "old": [], "plan": [], "ab2": []}
-    floors, floors_old, plants = [], [], []
+    floors, floors_old, plants, floors_locked, plants_locked = [], [], [], [], []
+    parts, parts_frames, parts_duration = {}, 0.0, 0.0
     for i, throw in enumerate(throws[1:], start=1):
         new, old, plan, ab2 = replay_frames(system, throw, args.seed + 100 + i)
         frames["ab2"].append(ab2)
         frames["new"].append(new)
         frames["old"].append(old)
         frames["plan"].append(plan)
-        for which in ("new", "old", "prev", "new", "old", "prev"):        # interleaved: the machine's load drifts
-            if which == "old":
-                with reference_paths():
-                    o, cpu = catch(system, throw, args.seed + 100 + i)
-            elif which == "prev":
-                with previous_paths():
-                    o, cpu = catch(system, throw, args.seed + 100 + i)
-            else:
+        contexts = {"old": reference_paths, "prev": previous_paths, "locked": locked_paths, "new": contextlib.nullcontext}
+        for which in ("new", "old", "prev", "locked") * 2:        # interleaved: the machine's load drifts
+            with contexts[which]():
                 o, cpu = catch(system, throw, args.seed + 100 + i)
             rows[which].append({"rtf": o.real_time_factor, "rtf_cpu": float(throw.t[-1]) / cpu,
                                 "frame": o.sensor_frame_s, "step": o.control_step_s, "cause": o.cause,
-                                "X": o.X, "closure": o.closure, "duration": float(throw.t[-1])})
+                                "X": o.X, "q": o.q, "closure": o.closure, "duration": float(throw.t[-1])})
         for _ in range(2):                                  # interleaved
             floors.append(floor(system, float(throw.t[-1])))
             floors_old.append(floor(system, float(throw.t[-1]), compiled=False))
+            floors_locked.append(floor(system, float(throw.t[-1]), locked="still"))
             plants.append(plant_only(system, float(throw.t[-1])))
+            plants_locked.append(plant_only(system, float(throw.t[-1]), locked=True))
+        parts_frames += frame_parts(system, throw, args.seed + 100 + i, parts)
+        parts_duration += float(throw.t[-1])
         print(f"throw {i}: {rows['new'][-1]['cause'] or 'caught'}; real-time factor {rows['new'][-1]['rtf']:.2f} "
               f"(old {rows['old'][-1]['rtf']:.2f}), CPU {rows['new'][-1]['rtf_cpu']:.2f} (old {rows['old'][-1]['rtf_cpu']:.2f}); "
               f"zero-DS floor {floors[-1][0]:.2f}, CPU {floors[-1][1]:.2f} (old {floors_old[-1][0]:.2f}, "
               f"CPU {floors_old[-1][1]:.2f})")
     ik = control_step_ms(system)
     agree = {}
-    for other in ("old", "prev"):
+    for other in ("old", "prev", "locked"):
         same, diff, same_cause = True, 0.0, True
         for a, b in zip(rows["new"], rows[other]):
             same &= a["X"].shape == b["X"].shape and np.array_equal(a["X"], b["X"]) and \
@@ -310,6 +377,22 @@ def main(argv=None):
         out["floor_realtime_factor" + suffix] = float(np.median([f[0] for f in fl]))
         out["floor_realtime_factor_cpu" + suffix] = float(np.median([f[1] for f in fl]))
     out["plant_realtime_factor_cpu"] = float(np.median(plants))
+    for key, x in (("realtime_factor_locked", [x["rtf"] for x in rows["locked"]]),
+                   ("realtime_factor_cpu_locked", [x["rtf_cpu"] for x in rows["locked"]]),
+                   ("floor_realtime_factor_cpu_locked", [f[1] for f in floors_locked]),
+                   ("plant_realtime_factor_cpu_locked", plants_locked)):
+        out[key] = float(np.median(x))
+    out["locked_joints"] = still_joints(system)
+    out["ratios_locked"] = {k: out[k + "_locked"] / out[k] for k in
+                            ("realtime_factor", "realtime_factor_cpu", "floor_realtime_factor_cpu",
+                             "plant_realtime_factor_cpu")}
+    out["same_outcomes_locked"], out["max_pose_difference_locked"] = agree["locked"][2], agree["locked"][1]
+    out["max_joint_difference_locked"] = max(
+        (float(np.abs(a["q"] - b["q"]).max()) if a["q"].shape == b["q"].shape else float("inf"))
+        for a, b in zip(rows["new"], rows["locked"]))
+    out["frame_parts"] = {name: {"ms_per_call": 1e3 * sec / max(calls, 1), "calls": calls,
+                                 "s_per_second": sec / parts_duration} for name, (sec, calls) in parts.items()}
+    out["frame_parts"]["frames"] = {"s_per_second": parts_frames / parts_duration}
     for key in ("rtf", "rtf_cpu"):
         out[{"rtf": "realtime_factor", "rtf_cpu": "realtime_factor_cpu"}[key] + "_previous"] = \
             float(np.median([x[key] for x in rows["prev"]]))
@@ -349,6 +432,17 @@ def main(argv=None):
           f"({out['ratios_previous']['realtime_factor']:.2f}x), CPU {out['realtime_factor_cpu']:.2f} vs "
           f"{out['realtime_factor_cpu_previous']:.2f} ({out['ratios_previous']['realtime_factor_cpu']:.2f}x); "
           f"DS step {out['ds_step_ms']:.4f} vs {out['ds_step_ms_previous']:.4f} ms")
+    print(f"welded {len(out['locked_joints'])} joints off the hand's chain (simulate(locked='still')): real-time "
+          f"factor {out['realtime_factor_locked']:.2f} ({out['ratios_locked']['realtime_factor']:.2f}x), CPU "
+          f"{out['realtime_factor_cpu_locked']:.2f} ({out['ratios_locked']['realtime_factor_cpu']:.2f}x); zero-DS floor "
+          f"CPU {out['floor_realtime_factor_cpu_locked']:.2f} ({out['ratios_locked']['floor_realtime_factor_cpu']:.2f}x); "
+          f"plant + inverse dynamics CPU {out['plant_realtime_factor_cpu_locked']:.2f} "
+          f"({out['ratios_locked']['plant_realtime_factor_cpu']:.2f}x); outcomes "
+          f"{'the same' if out['same_outcomes_locked'] else 'DIFFERENT'}, joints within "
+          f"{out['max_joint_difference_locked']:.3g} rad, hand poses within {out['max_pose_difference_locked']:.3g}")
+    print("sensor frame parts (ms per call, calls, CPU s per simulated second): " + ", ".join(
+        f"{k} {v['ms_per_call']:.3f} / {v['calls']} / {v['s_per_second']:.4f}" for k, v in out["frame_parts"].items()
+        if k != "frames") + f"; the loop's frames {out['frame_parts']['frames']['s_per_second']:.4f}")
     for other, (same, diff, same_cause) in agree.items():
         print(f"new and {other} runs: " + ("the same hand poses and closures bit for bit" if same else
               f"hand poses differ by up to {diff:.2e} ({'the same' if same_cause else 'different'} outcomes)"))
