@@ -58,7 +58,9 @@ joints; on the LWR nothing is welded): ``realtime_factor_locked`` and ``realtime
 (the welded model's plant and inverse dynamics), ``ratios_locked`` (locked over new, > 1: faster welded),
 ``same_outcomes_locked``, ``max_joint_difference_locked`` (rad, over the logged joints of every throw) and
 ``max_pose_difference_locked`` (the hand poses' largest entry difference). Once the loop itself welds
-them, the two runs are the same.
+them, the two runs are the same. ``_locked_ab2``: the welded loop predicting the flight by the two-step
+Adams-Bashforth rule (``FlightTracker.predict(..., method="ab2")`` patched in; not the loop's rule):
+``realtime_factor_cpu_locked_ab2``, ``ratios_locked_ab2`` (over new), ``same_outcomes_locked_ab2``.
 
 ``frame_parts``: the sensor frame's parts in one more run per throw, each method timed by a wrapper
 (``time.perf_counter``, about a microsecond each): ``update`` and ``predict`` of the tracker (the filter
@@ -160,6 +162,13 @@ def locked_paths():
     """A context in which the loop simulates with the joints that do not move the hand welded at its rest
     posture (``robots.sim.simulate(..., locked="still")``)."""
     with mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, locked="still")):
+        yield
+
+
+@contextlib.contextmanager
+def locked_ab2_paths():
+    """:func:`locked_paths` with the tracker's predictions by the two-step Adams-Bashforth rule."""
+    with locked_paths(), mock.patch.object(FlightTracker, "predict", partialmethod(FlightTracker.predict, method="ab2")):
         yield
 
 
@@ -318,12 +327,12 @@ def main(argv=None):
         catch(system, throws[0], args.seed + 100)
     with previous_paths():
         catch(system, throws[0], args.seed + 100)
-    with locked_paths():
+    with locked_ab2_paths():
         catch(system, throws[0], args.seed + 100)
     floor(system, 0.2)
     floor(system, 0.2, compiled=False)
     floor(system, 0.2, locked="still")
-    rows = {"new": [], "old": [], "prev": [], "locked": []}
+    rows = {"new": [], "old": [], "prev": [], "locked": [], "locked_ab2": []}
     frames = {"new": [], "old": [], "plan": [], "ab2": []}
     floors, floors_old, plants, floors_locked, plants_locked = [], [], [], [], []
     parts, parts_frames, parts_duration = {}, 0.0, 0.0
@@ -333,8 +342,9 @@ def main(argv=None):
         frames["new"].append(new)
         frames["old"].append(old)
         frames["plan"].append(plan)
-        contexts = {"old": reference_paths, "prev": previous_paths, "locked": locked_paths, "new": contextlib.nullcontext}
-        for which in ("new", "old", "prev", "locked") * 2:        # interleaved: the machine's load drifts
+        contexts = {"old": reference_paths, "prev": previous_paths, "locked": locked_paths,
+                    "locked_ab2": locked_ab2_paths, "new": contextlib.nullcontext}
+        for which in ("new", "old", "prev", "locked", "locked_ab2") * 2:        # interleaved: the machine's load drifts
             with contexts[which]():
                 o, cpu = catch(system, throw, args.seed + 100 + i)
             rows[which].append({"rtf": o.real_time_factor, "rtf_cpu": float(throw.t[-1]) / cpu,
@@ -354,7 +364,7 @@ def main(argv=None):
               f"CPU {floors_old[-1][1]:.2f})")
     ik = control_step_ms(system)
     agree = {}
-    for other in ("old", "prev", "locked"):
+    for other in ("old", "prev", "locked", "locked_ab2"):
         same, diff, same_cause = True, 0.0, True
         for a, b in zip(rows["new"], rows[other]):
             same &= a["X"].shape == b["X"].shape and np.array_equal(a["X"], b["X"]) and \
@@ -382,6 +392,9 @@ def main(argv=None):
                    ("floor_realtime_factor_cpu_locked", [f[1] for f in floors_locked]),
                    ("plant_realtime_factor_cpu_locked", plants_locked)):
         out[key] = float(np.median(x))
+    out["realtime_factor_cpu_locked_ab2"] = float(np.median([x["rtf_cpu"] for x in rows["locked_ab2"]]))
+    out["ratios_locked_ab2"] = {"realtime_factor_cpu": out["realtime_factor_cpu_locked_ab2"] / out["realtime_factor_cpu"]}
+    out["same_outcomes_locked_ab2"] = agree["locked_ab2"][2]
     out["locked_joints"] = still_joints(system)
     out["ratios_locked"] = {k: out[k + "_locked"] / out[k] for k in
                             ("realtime_factor", "realtime_factor_cpu", "floor_realtime_factor_cpu",
@@ -439,7 +452,10 @@ def main(argv=None):
           f"plant + inverse dynamics CPU {out['plant_realtime_factor_cpu_locked']:.2f} "
           f"({out['ratios_locked']['plant_realtime_factor_cpu']:.2f}x); outcomes "
           f"{'the same' if out['same_outcomes_locked'] else 'DIFFERENT'}, joints within "
-          f"{out['max_joint_difference_locked']:.3g} rad, hand poses within {out['max_pose_difference_locked']:.3g}")
+          f"{out['max_joint_difference_locked']:.3g} rad, hand poses within {out['max_pose_difference_locked']:.3g}; "
+          f"with the \"ab2\" prediction CPU {out['realtime_factor_cpu_locked_ab2']:.2f} "
+          f"({out['ratios_locked_ab2']['realtime_factor_cpu']:.2f}x), outcomes "
+          f"{'the same' if out['same_outcomes_locked_ab2'] else 'DIFFERENT'}")
     print("sensor frame parts (ms per call, calls, CPU s per simulated second): " + ", ".join(
         f"{k} {v['ms_per_call']:.3f} / {v['calls']} / {v['s_per_second']:.4f}" for k, v in out["frame_parts"].items()
         if k != "frames") + f"; the loop's frames {out['frame_parts']['frames']['s_per_second']:.4f}")
