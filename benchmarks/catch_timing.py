@@ -56,8 +56,9 @@ in the same process, interleaved with the new and old runs; ``ratios_previous`` 
 joints; on the LWR nothing is welded): ``realtime_factor_locked`` and ``realtime_factor_cpu_locked``
 (interleaved with the other runs), ``floor_realtime_factor_cpu_locked``, ``plant_realtime_factor_cpu_locked``
 (the welded model's plant and inverse dynamics), ``ratios_locked`` (locked over new, > 1: faster welded),
-``same_outcomes_locked``, ``max_joint_difference_locked`` (rad, over the logged joints of every throw) and
-``max_pose_difference_locked`` (the hand poses' largest entry difference). Once the loop itself welds
+``same_outcomes_locked``, ``max_joint_difference_locked`` (rad, over the hand chain's logged joints of
+every throw), ``max_welded_motion_whole`` (how far the welded joints move from the rest posture on the
+whole plant, rad) and ``max_pose_difference_locked`` (the hand poses' largest entry difference). Once the loop itself welds
 them, the two runs are the same. ``_locked_ab2``: the welded loop predicting the flight by the two-step
 Adams-Bashforth rule (``FlightTracker.predict(..., method="ab2")`` patched in; not the loop's rule):
 ``realtime_factor_cpu_locked_ab2``, ``ratios_locked_ab2`` (over new), ``same_outcomes_locked_ab2``.
@@ -400,9 +401,12 @@ def main(argv=None):
                             ("realtime_factor", "realtime_factor_cpu", "floor_realtime_factor_cpu",
                              "plant_realtime_factor_cpu")}
     out["same_outcomes_locked"], out["max_pose_difference_locked"] = agree["locked"][2], agree["locked"][1]
+    chain = ~np.isin(system.robot.joint_names, out["locked_joints"])
     out["max_joint_difference_locked"] = max(
-        (float(np.abs(a["q"] - b["q"]).max()) if a["q"].shape == b["q"].shape else float("inf"))
+        (float(np.abs(a["q"] - b["q"])[:, chain].max()) if a["q"].shape == b["q"].shape else float("inf"))
         for a, b in zip(rows["new"], rows["locked"]))
+    out["max_welded_motion_whole"] = max((float(np.abs(a["q"] - system.rest)[:, ~chain].max()) if (~chain).any()
+                                          else 0.0) for a in rows["new"])
     out["frame_parts"] = {name: {"ms_per_call": 1e3 * sec / max(calls, 1), "calls": calls,
                                  "s_per_second": sec / parts_duration} for name, (sec, calls) in parts.items()}
     out["frame_parts"]["frames"] = {"s_per_second": parts_frames / parts_duration}
@@ -452,7 +456,9 @@ def main(argv=None):
           f"plant + inverse dynamics CPU {out['plant_realtime_factor_cpu_locked']:.2f} "
           f"({out['ratios_locked']['plant_realtime_factor_cpu']:.2f}x); outcomes "
           f"{'the same' if out['same_outcomes_locked'] else 'DIFFERENT'}, joints within "
-          f"{out['max_joint_difference_locked']:.3g} rad, hand poses within {out['max_pose_difference_locked']:.3g}; "
+          f"{out['max_joint_difference_locked']:.3g} rad on the hand's chain (the welded ones move up to "
+          f"{out['max_welded_motion_whole']:.3g} rad on the whole plant), hand poses within "
+          f"{out['max_pose_difference_locked']:.3g}; "
           f"with the \"ab2\" prediction CPU {out['realtime_factor_cpu_locked_ab2']:.2f} "
           f"({out['ratios_locked_ab2']['realtime_factor_cpu']:.2f}x), outcomes "
           f"{'the same' if out['same_outcomes_locked_ab2'] else 'DIFFERENT'}")
