@@ -621,8 +621,11 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
         arm), or joint names. The welded joints are not simulated — no dynamics, no inverse dynamics,
         no damped-least-squares column, no null-space pull — and are logged at their ``q0`` positions
         with zero velocity; the others move as on the whole plant up to its dynamic coupling with the
-        welded ones (the iCub's catches: tests/test_robots_sim.py). ``external_force`` is given the
-        whole robot's (q, v). None (default): every joint simulated.
+        welded ones (tests/test_robots_sim.py). On the iCub's catches (benchmarks/catch_timing.py) the
+        head and the left arm, held by the controller on the whole plant, swing by up to 0.1–0.2 rad,
+        and the arm's joints then differ by about 0.01 rad (the hand by a few mm); the catches' outcomes
+        were the same on 60 throws. ``external_force`` is given the whole robot's (q, v). None
+        (default): every joint simulated.
 
     Returns
     -------
