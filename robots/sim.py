@@ -624,8 +624,8 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
         welded ones (tests/test_robots_sim.py). On the iCub's catches (benchmarks/catch_timing.py) the
         head and the left arm, held by the controller on the whole plant, swing by up to 0.1–0.2 rad,
         and the arm's joints then differ by about 0.01 rad (the hand by a few mm); the catches' outcomes
-        were the same on 60 throws. ``external_force`` is given the whole robot's (q, v). None
-        (default): every joint simulated.
+        were the same on 80 throws (hammer and racket, seeds 0-1). ``external_force`` is given the
+        whole robot's (q, v). None (default): every joint simulated.
 
     Returns
     -------
