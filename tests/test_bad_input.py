@@ -1351,3 +1351,9 @@ CASES["robots.catching.CatchSettings"] += [  # the judge's palm test in the catc
 CASES["robots.ik_catch_search.IKCatchSearch"] += [  # search(accept=...), a further condition on reached catches (issue 17's truth)
     C("accept", lambda a: robots.ik_catch_search.IKCatchSearch(robots.load("icub"), np.eye(4)[None]).search(
         [0.5, 0.6], np.tile(np.eye(4), (2, 1, 1)), accept=a), robots=True, a=st.one_of(st.just(3), st.just("f")))]
+CASES["robots.plant.Robot"] += [  # the welded model of the joints off a chain (issue 17, timing)
+    C("joints", lambda j: wam().locked(wam().home, j), robots=True,
+      j=st.one_of(strings().map(lambda s: ["zz" + s]), st.just([]), st.just("joint_1"), st.lists(st.integers(), min_size=1)))]
+CASES["robots.sim.simulate"] += [  # the welded joints of a simulation (issue 17, timing)
+    C("locked", lambda v: robots.sim.simulate(wam(), robots.sim.linear_ds(np.zeros(3)), 0.01, locked=v), robots=True,
+      v=st.one_of(strings().map(lambda s: "zz" + s), st.integers(), st.just(["nope"])))]
