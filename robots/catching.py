@@ -5,7 +5,9 @@ Report Sec. 1.2.3 (Kim, Shukla & Billard, T-RO 2014). One throw of :mod:`robots.
 
 1. the motion-capture sensor (:class:`robots.throws.MocapSensor`, ``sensor_rate``);
 2. the :class:`ds.flight.FlightTracker` with a fitted :class:`ds.flight.FlightDynamics`
-   (learned, or the ballistic law for the ablation), and its predicted trajectory;
+   (learned, or the ballistic law for the ablation), and its predicted trajectory (the two-step
+   Adams–Bashforth rule, ``method="ab2"``: 0.85 → 0.57 ms a frame for tracker and prediction; catchable
+   throws caught on tuning seeds 36/79 with the midpoint rule, 40/79 with it, 89 of 100 outcomes the same);
 3. the :class:`robots.catch_planner.CatchPlanner` (or, for the ablation, the IK-based
    :class:`robots.ik_catch_search.IKCatchSearch`) over the predicted trajectory: the catch time
    T and the hand pose, re-planned at every sensor frame until ``freeze_before`` s before T;
@@ -16,7 +18,10 @@ Report Sec. 1.2.3 (Kim, Shukla & Billard, T-RO 2014). One throw of :mod:`robots.
    (:mod:`robots.hand`) driven by the CDS's slave through the coupling on the distance
    (or closing on a timer for the ablation);
 5. :func:`robots.sim.simulate`: damped-least-squares IK of the task velocity, inverse
-   dynamics and the discrete Drake plant at 1 kHz.
+   dynamics and the discrete Drake plant at 1 kHz, the joints that do not move the hand (the iCub's
+   head and left arm) welded at the rest posture (``locked="still"``: the plant's step 1.2–1.3× faster;
+   on the whole plant those PD-held joints swung by up to 0.19 rad during a catch; the same outcomes on
+   80 iCub tuning throws).
 
 Coupling distance. The CDS couples the fingers to the distance Φ of the hand to its target;
 in catching the target of the grasp is the object, which comes to the hand: Φ = v_ref (τ − L)⁺
@@ -618,7 +623,7 @@ class CatchingSystem:
             if st["plan"] is not None and not st["safe"] and st["T"] - t < s.freeze_before:
                 # the catch is frozen; the fingers' arrival time still follows the prediction
                 if st["T"] > t:
-                    times, S = tracker.predict(st["T"] - t + 1.5 * s.pred_dt, s.pred_dt)
+                    times, S = tracker.predict(st["T"] - t + 1.5 * s.pred_dt, s.pred_dt, method="ab2")
                     self._arrival(st, _state_at(times, S, st["T"]))
                 st["frame_s"].append(time.perf_counter() - t0)
                 return
@@ -630,7 +635,7 @@ class CatchingSystem:
 
             def predicted(h):
                 """The predicted flight over the next h s: at most n_candidates states after now."""
-                times, S = tracker.predict(h, s.pred_dt)
+                times, S = tracker.predict(h, s.pred_dt, method="ab2")
                 times, S = times[1:].copy(), S[1:].copy()
                 if len(times) > s.n_candidates:
                     idx = np.linspace(0, len(times) - 1, s.n_candidates).round().astype(int)
@@ -778,8 +783,9 @@ class CatchingSystem:
             # ω = c log(R* Rᵀ) / max(T − t, τ_min), clipped (both rotations come from the loop: unchecked)
             return timed_rotation_velocity(st["R"], X, st["T"] - t, s.rot_exponent, s.tau_min, s.max_omega, check=False)
 
+        # the joints that do not move the hand (the iCub's head and left arm) welded at the rest posture
         res = simulate(self.robot, ds, duration, q0=self.rest, dt=dt, time_varying=True, orientation=orientation,
-                       max_speed=s.max_speed + 0.5, null_gain=0.5, posture=self.rest, kp=s.kp)
+                       max_speed=s.max_speed + 0.5, null_gain=0.5, posture=self.rest, kp=s.kp, locked="still")
         t_log = np.asarray(st["t_log"])
         X_log = np.asarray(st["X_log"])
         c_log = np.asarray(st["c_log"])
