@@ -15,7 +15,8 @@ one call, so that a plan costs one call's overhead instead of a few hundred nump
   projected back onto poses, and the final three log densities (the seed kept where the steps
   did not improve it);
 * :func:`plan`: both, the pick of the catch and the check of the best candidates against the
-  reference babbling (:func:`robots._reachable_space_kernels.first_within`).
+  reference babbling (:func:`robots._reachable_space_kernels.first_within`), then, where none
+  passes, of the kept times' other seeds (``n_extra``).
 
 The module runs past 500 lines because the 9-D mixture term is written out (the vectorised
 loop) and the whole plan, input stage included, is one compiled call beside its parts.
@@ -206,6 +207,13 @@ def seed_stage(R, p, g_rows, g_at_own, w_means, w_tri, w_logc, r_means, r_tri, r
         Their log p_R, log p_W, log p_G.
     seed_rank : (n_kept, k)
         Their sum minus the turn penalty.
+    rest_cols : (n_kept, K_g − k) int64
+        The other seeds of each kept time (indices into ``g_rows``), best first by their wrist and
+        graspable terms − turn penalty (the extra candidates of :func:`plan`'s ``n_extra``).
+    rest_pre : (n_kept, K_g − k)
+        Their log p_W + log p_G.
+    rest_sel : (n_kept, K_g − k)
+        The same minus the turn penalty.
     """
     n = R.shape[0]
     Kg = g_rows.shape[0]
@@ -241,6 +249,9 @@ def seed_stage(R, p, g_rows, g_at_own, w_means, w_tri, w_logc, r_means, r_tri, r
     seed_Z = np.empty((nk, k, 9))
     seed_terms = np.empty((nk, k, 3))
     seed_rank = np.empty((nk, k))
+    rest_cols = np.empty((nk, Kg - k), np.int64)
+    rest_pre = np.empty((nk, Kg - k))
+    rest_sel = np.empty((nk, Kg - k))
     pre = np.empty(Kg)
     sel = np.empty(Kg)
     rbuf = np.empty(r_means.shape[1])
@@ -249,7 +260,11 @@ def seed_stage(R, p, g_rows, g_at_own, w_means, w_tri, w_logc, r_means, r_tri, r
         for j in range(Kg):  # the wrist-centre density of every seed of the kept time
             pre[j] = _log_sum(wterm[i, j], wmax[i, j], Kw) + g_at_own[j]
             sel[j] = pre[j] - turn[i, j]
-        cols = np.argsort(-sel, kind="mergesort")[:k]
+        order = np.argsort(-sel, kind="mergesort")
+        cols = order[:k]
+        for c in range(Kg - k):
+            j = order[k + c]
+            rest_cols[ii, c], rest_pre[ii, c], rest_sel[ii, c] = j, pre[j], sel[j]
         br = -np.inf
         for c in range(k):
             j = cols[c]
@@ -265,7 +280,7 @@ def seed_stage(R, p, g_rows, g_at_own, w_means, w_tri, w_logc, r_means, r_tri, r
                 score[ii], br = s, s_sel
                 Z[ii] = seed_Z[ii, c]
         rank[ii] = br
-    return keep, score, rank, Z, seed_Z, seed_terms, seed_rank
+    return keep, score, rank, Z, seed_Z, seed_terms, seed_rank, rest_cols, rest_pre, rest_sel
 
 
 @njit(**_OPTS)
@@ -513,9 +528,35 @@ def _gates(lr, lw, lg, thr):
 
 
 @njit(**_OPTS)
+def _wrist_row(src, c, out):
+    """out (9,) <- (wrist centre p + R c, e_x, e_y) of the pose features src (9,): a reference query."""
+    for a in range(9):
+        out[a] = src[a]
+    ez0 = src[4] * src[8] - src[5] * src[7]
+    ez1 = src[5] * src[6] - src[3] * src[8]
+    ez2 = src[3] * src[7] - src[4] * src[6]
+    out[0] = src[0] + c[0] * src[3] + c[1] * src[6] + c[2] * ez0
+    out[1] = src[1] + c[0] * src[4] + c[1] * src[7] + c[2] * ez1
+    out[2] = src[2] + c[0] * src[5] + c[1] * src[8] + c[2] * ez2
+
+
+@njit(**_OPTS)
+def _first_reachable(U, start, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r,
+                     ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_alim):
+    """The first row ≥ ``start`` of the reference queries U (:func:`_wrist_row` rows; for ``ref_kind`` 2 turned
+    by :func:`axial_queries`) with a reference point within the radius (:func:`first_wrist_within`,
+    :func:`first_within`); −1 if none."""
+    order = np.arange(start, U.shape[0])
+    if ref_kind == 0:
+        return first_within(U, order, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r)
+    return first_wrist_within(U, order, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r, ref_axes, ref_perp,
+                              ref_wlo, ref_whi, ref_tol, ref_alim[0], ref_alim[1])
+
+
+@njit(**_OPTS)
 def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_pm, w_means, w_tri, w_logc,
          w_prec, w_pm, g_means, g_tri, g_logc, g_prec, g_pm, thr, n_times, n_seeds, n_refine, n_iter,
-         hand, w_turn, use_turn, w_move, n_check, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell,
+         hand, w_turn, use_turn, w_move, n_check, n_extra, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell,
          ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_frame, ref_alim, scores, out):
     """The whole of :meth:`robots.catch_planner.CatchPlanner.plan` after its input checks, in one call.
 
@@ -523,7 +564,10 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
     wrist centre, grasp); ``n_check`` 0: no reference check (stage 3), else the reference grid
     of :mod:`robots._reachable_space_kernels` (``ref_*``: ``ReachableSpace.reference_grid``; kind 0
     the pose metric, :func:`first_within`, kind 1 the wrist limits, :func:`first_wrist_within`, kind 2
-    the axial wrist-limit reference, the queries turned by :func:`axial_queries` first). Writes ``scores`` (T,) (the best seed
+    the axial wrist-limit reference, the queries turned by :func:`axial_queries` first); ``n_extra`` > 0: when
+    none of those passes, up to ``n_extra`` of the kept times' other seeds (not among the ``n_seeds`` whose 9-D
+    term stage 1 evaluated) that pass the wrist and grasp gates, best by those two terms first, against the
+    reference, the 9-D gate checked for the first that passes it (and the next where that fails). Writes ``scores`` (T,) (the best seed
     score per time, −inf where not evaluated) and ``out`` (13,) = the catch's features (9,),
     total, log p_R, log p_W, log p_G.
 
@@ -540,8 +584,9 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
     if idx.size == 0:
         return False, -1
     Rf, pf = R[idx], p[idx]
-    keep, sc, rank, Zs, sZ, sT, sR = seed_stage(Rf, pf, g_rows, g_at_own, w_means, w_tri, w_logc, r_means,
-                                                r_tri, r_logc, n_times, n_seeds, hand, w_turn, use_turn, w_move)
+    keep, sc, rank, Zs, sZ, sT, sR, rC, rP, rS = seed_stage(Rf, pf, g_rows, g_at_own, w_means, w_tri, w_logc,
+                                                            r_means, r_tri, r_logc, n_times, n_seeds, hand, w_turn,
+                                                            use_turn, w_move)
     nk = keep.size
     for ii in range(nk):
         scores[idx[keep[ii]]] = sc[ii]
@@ -584,25 +629,10 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
         U = np.empty((order.size, 9))
         for q in range(order.size):
             o = order[q]
-            src = Z[o] if o < m else sZ[(o - m) // k, (o - m) % k]
-            for a in range(9):
-                U[q, a] = src[a]
-            ez0 = src[4] * src[8] - src[5] * src[7]
-            ez1 = src[5] * src[6] - src[3] * src[8]
-            ez2 = src[3] * src[7] - src[4] * src[6]
-            U[q, 0] = src[0] + c[0] * src[3] + c[1] * src[6] + c[2] * ez0
-            U[q, 1] = src[1] + c[0] * src[4] + c[1] * src[7] + c[2] * ez1
-            U[q, 2] = src[2] + c[0] * src[5] + c[1] * src[8] + c[2] * ez2
-        if ref_kind == 2:
-            j = first_wrist_within(axial_queries(U, ref_frame), np.arange(order.size), ref_points, ref_starts, ref_lo,
-                                   ref_cell, ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol,
-                                   ref_alim[0], ref_alim[1])
-        elif ref_kind == 1:
-            j = first_wrist_within(U, np.arange(order.size), ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r,
-                                   ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol)
-        else:
-            j = first_within(U, np.arange(order.size), ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims,
-                             ref_r)
+            _wrist_row(Z[o] if o < m else sZ[(o - m) // k, (o - m) % k], c, U[q])
+        j = _first_reachable(axial_queries(U, ref_frame) if ref_kind == 2 else U, 0, ref_kind, ref_scale, ref_points,
+                             ref_starts, ref_lo, ref_cell, ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi,
+                             ref_tol, ref_alim)
         catchable = j >= 0
         if catchable:
             o = order[j]
@@ -611,6 +641,36 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
             else:
                 ii, jj = (o - m) // k, (o - m) % k
                 zp, t_pick, terms = sZ[ii, jj], ii, (sT[ii, jj, 0], sT[ii, jj, 1], sT[ii, jj, 2])
+        elif n_extra > 0:  # the kept times' other seeds, best by their wrist and graspable terms
+            nr = rC.shape[1]
+            sel2 = np.empty(nk * nr)
+            for ii in range(nk):
+                for jj in range(nr):
+                    g = g_at_own[rC[ii, jj]]
+                    ok = rP[ii, jj] - g >= thr[1] and g >= thr[2]
+                    sel2[ii * nr + jj] = rS[ii, jj] if ok else np.nan
+            cand = np.flatnonzero(~np.isnan(sel2))
+            order = cand[np.argsort(-sel2[cand], kind="mergesort")[:n_extra]]
+            Z2, U = np.empty((order.size, 9)), np.empty((order.size, 9))
+            for q in range(order.size):
+                ii, jj = order[q] // nr, order[q] % nr
+                _carry(Rf, pf, g_rows, keep[ii], rC[ii, jj], 0, 3, Z2[q])
+                _wrist_row(Z2[q], c, U[q])
+            Q = axial_queries(U, ref_frame) if ref_kind == 2 else U
+            rbuf = np.empty(r_means.shape[1])
+            j = 0
+            while j < order.size:  # the 9-D gate of a seed that passes the reference (rarely fails)
+                j = _first_reachable(Q, j, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims,
+                                     ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_alim)
+                if j < 0:
+                    break
+                lr2 = _log_density(Z2[j], r_means, r_tri, r_logc, rbuf)
+                if lr2 >= thr[0]:
+                    ii, jj = order[j] // nr, order[j] % nr
+                    g = g_at_own[rC[ii, jj]]
+                    zp, t_pick, terms, catchable = Z2[j], ii, (lr2, rP[ii, jj] - g, g), True
+                    break
+                j += 1
     for a in range(9):
         out[a] = zp[a]
     out[9] = terms[0] + terms[1] + terms[2]

@@ -35,8 +35,11 @@ optimiser:
    "wrist" (or "axial", its postures turned about the first joint), for a babbled arm posture
    whose wrist centre lies within the radius and from which the wrist's closed-form angles to the
    candidate's orientation lie inside its joint limits);
-   the first that has one is the catch, and without one the object is not catchable. No IK
-   either: the babbling is the reachable set.
+   the first that has one is the catch; where none has one and ``n_extra`` > 0, the kept times'
+   other seeds (those whose 9-D term stage 1 did not evaluate) that pass the wrist-centre and
+   graspable gates are checked the same way, best by those two terms first (the 9-D gate then
+   checked for the one that passes); without one the object is not catchable. No IK either: the
+   babbling is the reachable set.
 
 All stages, with the input checks of :func:`candidate_poses` and the pick of the catch, run in
 one compiled call (:func:`robots._catch_planner_kernels.plan`, loops over scalars: a plan costs
@@ -274,6 +277,13 @@ class CatchPlanner:
         three thresholds — the refined poses and the evaluated seeds of the kept times. The
         first with a babbled pose within ``reference_radius_`` is the catch; none: not
         catchable. Without a reference this stage does not run.
+    n_extra : int
+        With a reference babbling: when none of the ``n_check`` candidates passes, up to
+        ``n_extra`` of the kept times' other seeds (those stage 1 did not evaluate the 9-D term
+        of: not among the ``n_seeds`` best) that pass the wrist-centre and graspable gates are
+        checked against the reference, best by those two terms first; the first that passes it
+        and the 9-D gate is the catch (0, default: none; the plans of catchable objects are
+        unchanged by it).
     seed_axes : int
         Seeds per graspable component besides its mean: the mean ± one standard deviation along
         each of the ``seed_axes`` leading principal axes of its covariance (made poses), so that
@@ -286,7 +296,8 @@ class CatchPlanner:
     """
 
     def __init__(self, reachable, graspable, n_refine: int = 3, n_iter: int = 2, n_seeds: int = 12,
-                 n_times: int | None = None, compiled: bool = True, n_check: int = 16, seed_axes: int = 0):
+                 n_times: int | None = None, compiled: bool = True, n_check: int = 16, seed_axes: int = 0,
+                 n_extra: int = 0):
         if not isinstance(reachable, ReachableSpace):
             raise TypeError(f"reachable must be a ReachableSpace, got {type(reachable).__name__}")
         if not isinstance(graspable, GraspableSpace):
@@ -304,6 +315,7 @@ class CatchPlanner:
         self.compiled = bool(compiled)
         self.n_check = check_int(n_check, "n_check", minimum=1)
         self.seed_axes = check_int(seed_axes, "seed_axes", minimum=0, maximum=9)
+        self.n_extra = check_int(n_extra, "n_extra", minimum=0, maximum=10**6)
         self._ref = reachable.reference_grid  # the stage-3 check's arguments, None without a reference
         # the compiled plan's reference arguments (an empty grid without a reference: n_check 0 skips it)
         self._ref_args = self._ref or (0, 0.1, np.zeros((0, 9), np.float32), np.zeros(1, np.int64), np.zeros(3), 1.0,
@@ -407,7 +419,8 @@ class CatchPlanner:
                           r.precisions, r.prec_means, w.means_t, w.tri_t, w.log_c, w.precisions, w.prec_means,
                           g.means_t, g.tri_t, g.log_c, g.precisions, g.prec_means, thr, self.n_times or t.size,
                           self.n_seeds, self.n_refine, self.n_iter, R_hand if use_turn else self._eye4, w_turn,
-                          use_turn, w_move, 0 if self._ref is None else self.n_check, *self._ref_args, scores, out)
+                          use_turn, w_move, 0 if self._ref is None else self.n_check, self.n_extra, *self._ref_args,
+                          scores, out)
         if k < 0:
             nan = np.full((4, 4), np.nan)
             return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
@@ -455,7 +468,7 @@ class CatchPlanner:
             nan = np.full((4, 4), np.nan)
             return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
         R, p = R[idx], p[idx]
-        keep, sc, rank, Zs, sZ, sT, sR = self._seed_stage(R, p, R_hand, w_turn, w_move)
+        keep, sc, rank, Zs, sZ, sT, sR, rest = self._seed_stage(R, p, R_hand, w_turn, w_move)
         idx, R, p = idx[keep], R[keep], p[keep]
         scores[idx] = sc
         # stage 2: refine the best times
@@ -475,22 +488,19 @@ class CatchPlanner:
             ok = (lr >= self.reachable.threshold_) & (lw >= self.reachable.wrist_threshold_) & (lg >= self.graspable.threshold_)
             cand = np.flatnonzero(ok)
             order = cand[np.argsort(-sel[cand], kind="stable")[:self.n_check]]
-            # scipy's k-d tree over the reference's metric (wrist centres, scaled orientations; or
-            # wrist centres and the wrist joints' limits)
-            rs = self.reachable
-            if order.size == 0:
-                near = np.zeros(0, bool)
-            elif self._ref[0] >= 1:
-                axial = self._ref[0] == 2
-                near = np.isfinite(wrist_reference_distances(Z[order], rs.reference_, rs.reference_radius_,
-                                                             rs.wrist_axes_, *rs.wrist_limits_, self._c,
-                                                             rs.reference_tolerance,
-                                                             rs.first_axis_ if axial else None,
-                                                             rs.first_limits_ if axial else None))
-            else:
-                near = np.isfinite(reference_distances(Z[order], rs.reference_, rs.reference_radius_, self._c))
+            near = self._reached(Z[order])
             hit = int(order[np.argmax(near)]) if near.any() else -1
             ok[:] = False
+            if hit < 0 and self.n_extra:  # the kept times' other seeds, best by their wrist and grasp terms
+                Z2, t2, lw2, lg2, sel2 = rest
+                gate = (lw2 >= self.reachable.wrist_threshold_) & (lg2 >= self.graspable.threshold_)
+                o2 = np.flatnonzero(gate)[np.argsort(-sel2[gate], kind="stable")[:self.n_extra]]
+                lr2 = self._r.log_density(Z2[o2]) if o2.size else np.zeros(0)
+                good = self._reached(Z2[o2]) & (lr2 >= self.reachable.threshold_)
+                Z, tim, sel = np.concatenate([Z, Z2[o2]]), np.concatenate([tim, t2[o2]]), np.concatenate([sel, sel2[o2]])
+                lr, lw, lg = np.concatenate([lr, lr2]), np.concatenate([lw, lw2[o2]]), np.concatenate([lg, lg2[o2]])
+                total, ok = lr + lw + lg, np.zeros(len(Z), bool)
+                hit = len(Z) - o2.size + int(np.argmax(good)) if good.any() else -1
             if hit >= 0:
                 pick, ok[hit] = hit, True
         k = int(idx[tim[pick]])
@@ -505,13 +515,29 @@ class CatchPlanner:
         return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick] + lw[pick]),
                          float(lg[pick]), scores, float(lw[pick]), angle)
 
+    def _reached(self, Z):
+        """Whether each pose (feature rows (m, 9)) passes the reference check (scipy's k-d tree over the
+        reference's metric: wrist centres and scaled orientations, or wrist centres and the wrist's limits)."""
+        rs = self.reachable
+        if len(Z) == 0:
+            return np.zeros(0, bool)
+        if self._ref[0] >= 1:
+            axial = self._ref[0] == 2
+            return np.isfinite(wrist_reference_distances(Z, rs.reference_, rs.reference_radius_, rs.wrist_axes_,
+                                                         *rs.wrist_limits_, self._c, rs.reference_tolerance,
+                                                         rs.first_axis_ if axial else None,
+                                                         rs.first_limits_ if axial else None))
+        return np.isfinite(reference_distances(Z, rs.reference_, rs.reference_radius_, self._c))
+
     def _seed_stage(self, R, p, R_hand, w_turn, w_move=0.0):
         """Stage 1 (numpy reference of :func:`robots._catch_planner_kernels.seed_stage`).
 
         Returns the kept times (ascending indices into R, p), their best seed's score, its
         score minus the turn penalty, its features (n_kept, 9), and the evaluated seeds of the
         kept times: features (n_kept, k, 9), terms log p_R, log p_W, log p_G (n_kept, k, 3) and
-        their sum minus the turn penalty (n_kept, k).
+        their sum minus the turn penalty (n_kept, k); and the kept times' other seeds, flattened time
+        by time, best first within each time: features (r, 9), their time (index into the kept
+        times) (r,), log p_W, log p_G and their sum minus the turn penalty (r,).
         """
         n, Kg = len(R), len(self._g_rows)
         # the graspable means carried to the world at every candidate time: rows
@@ -535,7 +561,8 @@ class CatchPlanner:
         pre_sel = pre - turn
         # the 9-D term for the best seeds of each kept time by the wrist and grasp terms
         k = min(self.n_seeds, Kg)
-        cols = np.argsort(-pre_sel, axis=1, kind="stable")[:, :k]
+        order = np.argsort(-pre_sel, axis=1, kind="stable")
+        cols, other = order[:, :k], order[:, k:]
         rows = np.arange(n)[:, None]
         seed_Z = A[rows, cols, :9]
         lr = self._r.log_density(seed_Z.reshape(-1, 9)).reshape(n, k)
@@ -545,7 +572,10 @@ class CatchPlanner:
         i = np.arange(n)
         g = np.broadcast_to(self._g_at_own[cols], (n, k))
         terms = np.stack([lr, pre[rows, cols] - g, g], -1)
-        return keep, sA[i, jA], sP[i, jA], A[i, cols[i, jA], :9], seed_Z, terms, sP
+        g_other = self._g_at_own[other]
+        rest = (A[rows, other, :9].reshape(-1, 9), np.repeat(np.arange(n), Kg - k), (pre[rows, other] - g_other).ravel(),
+                g_other.ravel(), pre_sel[rows, other].ravel())
+        return keep, sA[i, jA], sP[i, jA], A[i, cols[i, jA], :9], seed_Z, terms, sP, rest
 
     @staticmethod
     def _project(Z):
@@ -630,11 +660,12 @@ class CatchPlanner:
         eg, ag = pack(self.graspable, "graspable")
         return {"reachable": er, "graspable": eg, "n_refine": self.n_refine, "n_iter": self.n_iter,
                 "n_seeds": self.n_seeds, "n_times": self.n_times, "compiled": self.compiled,
-                "n_check": self.n_check, "seed_axes": self.seed_axes}, ar | ag
+                "n_check": self.n_check, "seed_axes": self.seed_axes, "n_extra": self.n_extra}, ar | ag
 
     @classmethod
     def from_state(cls, params, arrays):
         return cls(unpack(params["reachable"], arrays, "reachable"), unpack(params["graspable"], arrays, "graspable"),
                    n_refine=params["n_refine"], n_iter=params["n_iter"], n_seeds=params.get("n_seeds", 12),
                    n_times=params.get("n_times"), compiled=params.get("compiled", True),
-                   n_check=params.get("n_check", 16), seed_axes=params.get("seed_axes", 0))
+                   n_check=params.get("n_check", 16), seed_axes=params.get("seed_axes", 0),
+                   n_extra=params.get("n_extra", 0))

@@ -1344,3 +1344,6 @@ CASES.update({  # robots.reachable_space: the axial wrist-limit reference (issue
         C("U", lambda U: robots.reachable_space.axial_rows(U, np.eye(4, 3)), U=nonfinite(3, 9)),
         C("frame", lambda F: robots.reachable_space.axial_rows(np.zeros((2, 9)), F), F=nonfinite(4, 3))],
 })
+CASES["robots.catch_planner.CatchPlanner"] += [  # the reference check of the kept times' other seeds (issue 16)
+    C("n_extra", lambda n: robots.catch_planner.CatchPlanner(*_planner_spaces(), n_extra=n), robots=True,
+      n=bad_count(0))]

@@ -112,6 +112,8 @@ def test_bad_input_names_the_argument(planner):
         CatchPlanner(planner.reachable, planner.graspable, compiled="yes")
     with pytest.raises(ValueError, match="seed_axes"):
         CatchPlanner(planner.reachable, planner.graspable, seed_axes=-1)
+    with pytest.raises(ValueError, match="n_extra"):
+        CatchPlanner(planner.reachable, planner.graspable, n_extra=-1)
 
 
 def test_seed_axes_spread_the_seeds_over_each_grasp_component(planner):
@@ -347,3 +349,38 @@ def test_object_frames_kernel_agrees_with_candidate_poses():
         assert kern.object_frames(tt, X, 0.3, 0.2, R, p, f) == 1
         with pytest.raises(ValueError):
             candidate_poses(tt, X, 0.3, 0.2)
+
+
+def test_extra_seeds_check_only_where_the_best_candidates_fail(workspace_box):
+    """n_extra: where no stage-3 candidate passes the reference, the kept times' other seeds are checked
+    (compiled and numpy paths agree); a plan that was catchable is unchanged, the extras only add catches,
+    and each added catch passes the three gates and the reference check."""
+    rs = ReachableSpace("icub", "right_arm_torso", n_components=22, n_samples=8000, keep=0.999, n_reference=300000,
+                        reference_kind="axial", reference_keep=0.999, random_state=0).fit()
+    gs = GraspableSpace("hammer", n_demos=1500, keep=0.95, random_state=0).fit()
+    kw = dict(n_times=12, n_check=8, n_seeds=4, seed_axes=1)
+    base = CatchPlanner(rs, gs, **kw)
+    fast = CatchPlanner(rs, gs, n_extra=200, **kw)
+    ref = CatchPlanner(rs, gs, n_extra=200, compiled=False, **kw)
+    lo, hi = workspace_box
+    c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    added = 0
+    for th in throws_toward("hammer", 20, c - h, c + h, [-1.0, 0.0, 0.0], random_state=11):
+        idx = np.linspace(40, len(th.t) - 1, 50).astype(int)
+        a0 = base.plan(th.t[idx], th.state[idx], now=0.3, time_to_reach=0.2)
+        a = fast.plan(th.t[idx], th.state[idx], now=0.3, time_to_reach=0.2)
+        b = ref.plan(th.t[idx], th.state[idx], now=0.3, time_to_reach=0.2)
+        assert (a.catchable, a.index) == (b.catchable, b.index)
+        np.testing.assert_allclose(a.hand_pose, b.hand_pose, atol=1e-9)
+        assert a.score == pytest.approx(b.score, abs=1e-9)
+        if a0.catchable:
+            assert a.catchable and a.index == a0.index
+            np.testing.assert_array_equal(a.hand_pose, a0.hand_pose)
+        elif a.catchable:
+            added += 1
+            assert rs.contains(a.hand_pose)[0]
+            G = np.linalg.inv(_object_pose(th.state[idx][a.index])) @ a.hand_pose
+            assert gs.log_likelihood(G)[0] >= gs.threshold_
+            assert a.reach_log_likelihood == pytest.approx(rs.log_likelihood(a.hand_pose)[0]
+                                                           + rs.wrist_log_likelihood(a.hand_pose)[0], abs=1e-6)
+    assert added >= 1
