@@ -24,7 +24,9 @@ and the planner checks its best candidates against it (stage 3 of :mod:`robots.c
 IK; ``--n-check``: iCub 64, LWR 16). The iCub's gates keep 99.9% (``--keep-reach``), its candidates
 are refined by one fixed-point step (``--n-iter`` 1) and each grasp
 component also seeds at ± one standard deviation along its leading principal axis (``--seed-axes``
-1); the LWR's gates keep 99% and it refines (2 steps); :data:`ROBOT_DEFAULTS` says why. Each object's graspable
+1); where none of the iCub's ``--n-check`` candidates passes the reference, the kept times' other seeds
+that pass the wrist and grasp gates are checked too (``--n-extra`` 1000: all of them); the LWR's gates
+keep 99% and it refines (2 steps); :data:`ROBOT_DEFAULTS` says why. Each object's graspable
 space has 12 Gaussians, the ball's 20 (:data:`GRASP_COMPONENTS`). A throw the timed IK search calls
 uncatchable is searched again with ``--verify-restarts`` restarts and 100 iterations before it counts as
 uncatchable (``truth_found_by_strong_ik_only``: how many that second search found).
@@ -123,9 +125,10 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: ik_success 0.960-1.000 in all, decision time 0.92-1.04x the wrist reference's (same process).
 #: So the iCub keeps the 99.9% quantile.
 ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "reference_kind": "axial", "reference_keep": 0.999,
-                           "n_times": 12, "n_check": 64, "n_iter": 1, "seed_axes": 1},
+                           "n_times": 12, "n_check": 64, "n_iter": 1, "seed_axes": 1, "n_extra": 1000},
                   "kuka_lwr4": {"keep_reach": 0.99, "reference": 5000000, "reference_kind": "wrist",
-                                "reference_keep": 0.975, "n_times": 12, "n_check": 16, "n_iter": 2, "seed_axes": 0}}
+                                "reference_keep": 0.975, "n_times": 12, "n_check": 16, "n_iter": 2, "seed_axes": 0,
+                                "n_extra": 0}}
 #: Gaussians of each object's graspable space: the ball's grasps (approach on the sphere, any
 #: roll) are a 3-D family that 12 Gaussians cut into chords — 42% of their means lie more than
 #: 1.5 cm inside the sphere, off the grasp region — while with 20 all means lie in the region.
@@ -157,11 +160,11 @@ def size_table(robot, chain, n_samples, X_out, rng_seed=0):
 
 
 def run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, seed, keep_grasp, verify_restarts,
-               n_times, n_plain, grasp_components, n_seeds=12, n_check=16, n_iter=2, seed_axes=0):
+               n_times, n_plain, grasp_components, n_seeds=12, n_check=16, n_iter=2, seed_axes=0, n_extra=0):
     gs = GraspableSpace(obj, n_components=grasp_components, keep=keep_grasp, random_state=0).fit()
     opts = dict(n_seeds=n_seeds, n_iter=n_iter, seed_axes=seed_axes)
-    planner = CatchPlanner(rs, gs, n_times=n_times, n_check=n_check, **opts)
-    unpruned = CatchPlanner(rs, gs, n_check=n_check, **opts)  # all candidate times: the pruning's check
+    planner = CatchPlanner(rs, gs, n_times=n_times, n_check=n_check, n_extra=n_extra, **opts)
+    unpruned = CatchPlanner(rs, gs, n_check=n_check, n_extra=n_extra, **opts)  # all candidate times: the pruning's check
     mixtures = CatchPlanner(rs_mixtures, gs, n_times=n_times, **opts)  # stages 1-2: the planner before stage 3
     grasps = grasp_demonstrations(obj, 8, random_state=1000 + seed)
     search = IKCatchSearch(rob, grasps, Qb, Xb, reach_positions=Xdense, restarts=1, max_iter=50)
@@ -341,7 +344,8 @@ def convergence(rs, plot_path, obj="hammer", flight_model="esn"):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--throws", type=int, default=None, help="throws per object (default 200; quick: 6)")
-    parser.add_argument("--objects", nargs="*", default=list(GRASP_OBJECTS))
+    parser.add_argument("--objects", nargs="*", default=list(GRASP_OBJECTS), choices=GRASP_OBJECTS,
+                        help="objects (default all); each keeps its throws (seed 100 + its place in GRASP_OBJECTS)")
     parser.add_argument("--robots", nargs="*", default=list(ROBOTS))
     parser.add_argument("--no-sizes", action="store_true", help="skip the 5..30 Gaussians table")
     parser.add_argument("--components", type=int, default=22,
@@ -380,6 +384,9 @@ def main(argv=None):
     parser.add_argument("--n-check", type=int, default=None,
                         help="CatchPlanner's n_check: candidates checked against the reference babbling "
                              "(default per robot: iCub 64; unused without a reference)")
+    parser.add_argument("--n-extra", type=int, default=None,
+                        help="CatchPlanner's n_extra: the kept times' other seeds checked against the reference "
+                             "where the n_check best fail (default per robot, ROBOT_DEFAULTS: iCub 1000, LWR 0)")
     parser.add_argument("--n-iter", type=int, default=None,
                         help="CatchPlanner's n_iter: fixed-point steps of the refinement (default per robot, "
                              "ROBOT_DEFAULTS: iCub 0, LWR 2)")
@@ -422,9 +429,11 @@ def main(argv=None):
         kind = ROBOT_DEFAULTS[robot_name]["reference_kind"] if args.reference_kind is None else args.reference_kind
         ref_keep = ROBOT_DEFAULTS[robot_name]["reference_keep"] if args.reference_keep is None else args.reference_keep
         seed_axes = ROBOT_DEFAULTS[robot_name]["seed_axes"] if args.seed_axes is None else args.seed_axes
+        n_extra = ROBOT_DEFAULTS[robot_name]["n_extra"] if args.n_extra is None else args.n_extra
         results["settings"][robot_name] = {"keep_reach": keep, "n_reference": n_reference, "n_times": n_times or None,
                                            "n_check": n_check, "n_iter": n_iter, "reference_kind": kind,
-                                           "reference_keep": ref_keep, "seed_axes": seed_axes}
+                                           "reference_keep": ref_keep, "seed_axes": seed_axes,
+                                           "n_extra": n_extra}
         kw = dict(n_components=args.components, n_samples=n_babble, keep=keep,
                   wrist_components=args.wrist_components, random_state=0)
         rs = ReachableSpace(robot_name, chain, n_reference=n_reference, reference_keep=ref_keep, reference_kind=kind,
@@ -452,11 +461,12 @@ def main(argv=None):
             res["bic_choice"] = best
         print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | same as unpruned | "
               "decision cpu ms (wall) | / mixtures-only | IK cpu ms | speedup vs IK | IK pre-filtered cpu ms | speedup")
-        for i, obj in enumerate(args.objects):
-            r = run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, seed=100 + i,
+        for obj in args.objects:  # each object's throws by its place in GRASP_OBJECTS, whichever objects run
+            r = run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense,
+                           seed=100 + GRASP_OBJECTS.index(obj),
                            keep_grasp=args.keep_grasp, verify_restarts=args.verify_restarts,
                            n_times=n_times or None, n_plain=args.plain_ik_throws, n_check=n_check, n_iter=n_iter,
-                           seed_axes=seed_axes,
+                           seed_axes=seed_axes, n_extra=n_extra,
                            grasp_components=args.grasp_components or GRASP_COMPONENTS.get(obj, 12), n_seeds=args.n_seeds)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
