@@ -542,7 +542,7 @@ def _wrist_row(src, c, out):
 
 @njit(**_OPTS)
 def _first_reachable(U, start, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r,
-                     ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_alim):
+                     ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_cone, ref_alim):
     """The first row ≥ ``start`` of the reference queries U (:func:`_wrist_row` rows; for ``ref_kind`` 2 turned
     by :func:`axial_queries`) with a reference point within the radius (:func:`first_wrist_within`,
     :func:`first_within`); −1 if none."""
@@ -550,14 +550,14 @@ def _first_reachable(U, start, ref_kind, ref_scale, ref_points, ref_starts, ref_
     if ref_kind == 0:
         return first_within(U, order, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r)
     return first_wrist_within(U, order, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r, ref_axes, ref_perp,
-                              ref_wlo, ref_whi, ref_tol, ref_alim[0], ref_alim[1])
+                              ref_wlo, ref_whi, ref_tol, ref_cone, ref_alim[0], ref_alim[1])
 
 
 @njit(**_OPTS)
 def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_pm, w_means, w_tri, w_logc,
          w_prec, w_pm, g_means, g_tri, g_logc, g_prec, g_pm, thr, n_times, n_seeds, n_refine, n_iter,
          hand, w_turn, use_turn, w_move, n_check, n_extra, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell,
-         ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_frame, ref_alim, scores, out):
+         ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_cone, ref_frame, ref_alim, scores, out):
     """The whole of :meth:`robots.catch_planner.CatchPlanner.plan` after its input checks, in one call.
 
     R (T, 3, 3), p (T, 3), feasible (T,): :func:`object_frames`; ``thr`` (3,) the gates (pose,
@@ -632,7 +632,7 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
             _wrist_row(Z[o] if o < m else sZ[(o - m) // k, (o - m) % k], c, U[q])
         j = _first_reachable(axial_queries(U, ref_frame) if ref_kind == 2 else U, 0, ref_kind, ref_scale, ref_points,
                              ref_starts, ref_lo, ref_cell, ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi,
-                             ref_tol, ref_alim)
+                             ref_tol, ref_cone, ref_alim)
         catchable = j >= 0
         if catchable:
             o = order[j]
@@ -661,7 +661,7 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
             j = 0
             while j < order.size:  # the 9-D gate of a seed that passes the reference (rarely fails)
                 j = _first_reachable(Q, j, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims,
-                                     ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_alim)
+                                     ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_cone, ref_alim)
                 if j < 0:
                     break
                 lr2 = _log_density(Z2[j], r_means, r_tri, r_logc, rbuf)

@@ -233,13 +233,16 @@ def wrist_violation(W, axes, perp, lo, hi):
 
 
 @njit(**_OPTS)
-def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi, tol, alo, ahi, stop_at_first):
+def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi, tol, cone, alo, ahi, stop_at_first):
     """Squared distance of the wrist centre u[:3] to the nearest reference wrist centre (points
     (n, 12): w, R₀ row by row) from whose arm posture the wrist turns the hand to the orientation
     u[3:9] (e_x, e_y) within ``tol`` [rad] of its limits, if below r2; else inf. With points (n, 13)
     (the axial reference, :func:`axial_queries`): rows and u (10,) turned to azimuth 0 about the
     first joint's axis, their azimuths in the last column; a point counts only when the first
-    joint's turn u[9] − points[j, 12] lies in [alo, ahi]."""
+    joint's turn u[9] − points[j, 12] lies in [alo, ahi]. ``cone`` (8,) = (d₀, cos α, d₁, cos β)
+    (:func:`robots.reachable_space.wrist_cone`): a point whose wrist rotation W = R₀ᵀ R has
+    W a₃ · d₀ < cos α or Wᵀ a₁ · d₁ < cos β is skipped before the closed form (no solution within
+    the limits there)."""
     best = r2
     found = False
     R = np.empty((3, 3))
@@ -249,6 +252,14 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
     R[1, 2] = u[5] * u[6] - u[3] * u[8]
     R[2, 2] = u[3] * u[7] - u[4] * u[6]
     W = np.empty((3, 3))
+    w1, w3 = axes[0], axes[2]
+    v0 = R[0, 0] * w3[0] + R[0, 1] * w3[1] + R[0, 2] * w3[2]  # v = R a₃: W a₃ · d₀ = v · (R₀ d₀)
+    v1 = R[1, 0] * w3[0] + R[1, 1] * w3[1] + R[1, 2] * w3[2]
+    v2 = R[2, 0] * w3[0] + R[2, 1] * w3[1] + R[2, 2] * w3[2]
+    y0 = R[0, 0] * cone[4] + R[0, 1] * cone[5] + R[0, 2] * cone[6]  # y = R d₁: Wᵀ a₁ · d₁ = (R₀ a₁) · y
+    y1 = R[1, 0] * cone[4] + R[1, 1] * cone[5] + R[1, 2] * cone[6]
+    y2 = R[2, 0] * cone[4] + R[2, 1] * cone[5] + R[2, 2] * cone[6]
+    d0, d1, d2, cos_a, cos_b = cone[0], cone[1], cone[2], cone[3], cone[7]
     ids, gaps = _cells_within(u, lo, cell, dims, r2)
     for c in range(ids.shape[0]):
         if gaps[c] > best:
@@ -263,6 +274,14 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
                 continue
             if points.shape[1] > 12 and _outside(u[9] - points[j, 12], alo, ahi) > 0.0:
                 continue
+            if (v0 * (points[j, 3] * d0 + points[j, 4] * d1 + points[j, 5] * d2)
+                    + v1 * (points[j, 6] * d0 + points[j, 7] * d1 + points[j, 8] * d2)
+                    + v2 * (points[j, 9] * d0 + points[j, 10] * d1 + points[j, 11] * d2)) < cos_a:
+                continue
+            if (y0 * (points[j, 3] * w1[0] + points[j, 4] * w1[1] + points[j, 5] * w1[2])
+                    + y1 * (points[j, 6] * w1[0] + points[j, 7] * w1[1] + points[j, 8] * w1[2])
+                    + y2 * (points[j, 9] * w1[0] + points[j, 10] * w1[1] + points[j, 11] * w1[2])) < cos_b:
+                continue
             for i in range(3):  # W = R₀ᵀ R
                 for k in range(3):
                     W[i, k] = (points[j, 3 + i] * R[0, k] + points[j, 6 + i] * R[1, k]
@@ -276,22 +295,22 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
 
 
 @njit(**_OPTS)
-def nearest_wrist_within(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, alo=0.0, ahi=0.0):
+def nearest_wrist_within(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo=0.0, ahi=0.0):
     """(m, 9) rows (wrist centre, e_x, e_y) -> (m,) distance to the nearest reference wrist centre whose
     arm posture reaches the orientation within the wrist's limits (:func:`_nearest_wrist2`; inf beyond r)."""
     m = U.shape[0]
     out = np.empty(m)
     for i in range(m):
         out[i] = math.sqrt(_nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol,
-                                           alo, ahi, False))
+                                           cone, alo, ahi, False))
     return out
 
 
 @njit(**_OPTS)
-def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, alo=0.0, ahi=0.0):
+def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo=0.0, ahi=0.0):
     """:func:`first_within` for the wrist-limit reference (:func:`nearest_wrist_within`'s rows)."""
     for i in order:
-        if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, alo, ahi,
+        if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, cone, alo, ahi,
                            True) < np.inf:
             return i
     return -1

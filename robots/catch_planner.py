@@ -320,7 +320,7 @@ class CatchPlanner:
         # the compiled plan's reference arguments (an empty grid without a reference: n_check 0 skips it)
         self._ref_args = self._ref or (0, 0.1, np.zeros((0, 9), np.float32), np.zeros(1, np.int64), np.zeros(3), 1.0,
                                        np.ones(3, np.int64), 1.0, np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0,
-                                       np.zeros((4, 3)), np.zeros(2))
+                                       np.array([1.0, 0.0, 0.0, -2.0, 1.0, 0.0, 0.0, -2.0]), np.zeros((4, 3)), np.zeros(2))
         self._eye4 = np.eye(4)
         self._r = _Mixture(reachable.gmm_)
         self._w = _Mixture(reachable.wrist_gmm_)

@@ -27,7 +27,7 @@ from probmp.validation import check_array, check_fitted, check_float, check_int,
 from robots.pose_features import PoseMixture, check_poses, features_to_poses, poses_to_features, random_rotations
 
 __all__ = ["CHAINS", "WRIST_JOINTS", "ORIENTATION_SCALE", "babble", "wrist_offset", "wrist_points", "bic_scores",
-           "outside_poses", "reference_distances", "wrist_axes", "first_axis", "axial_rows", "wrist_violations", "wrist_reference_distances",
+           "outside_poses", "reference_distances", "wrist_axes", "wrist_cone", "first_axis", "axial_rows", "wrist_violations", "wrist_reference_distances",
            "ReachableSpace"]
 
 #: (robot, chain) -> the joints the babbling moves (the others stay at ``robot.home``).
@@ -385,6 +385,64 @@ def wrist_violations(W, axes, lower, upper) -> np.ndarray:
         v = np.maximum(np.maximum(_outside(t1, lo[0], hi[0]), _outside(t2, lo[1], hi[1])), _outside(t3, lo[2], hi[2]))
         best = np.minimum(best, v)
     return np.where(g2 < -1e-9, np.inf, best)
+
+
+def wrist_cone(axes, lower, upper, tol: float = 0.0, step: float = np.radians(0.5)) -> np.ndarray:
+    """Two cones that every wrist rotation inside the limits (± ``tol``) satisfies: a necessary condition
+    of :func:`wrist_violations` ≤ ``tol``, tested before the closed form.
+
+    For W = exp(θ₁ [a₁]) exp(θ₂ [a₂]) exp(θ₃ [a₃]): W a₃ = exp(θ₁ [a₁]) exp(θ₂ [a₂]) a₃ depends on
+    (θ₁, θ₂) alone and Wᵀ a₁ = exp(−θ₃ [a₃]) exp(−θ₂ [a₂]) a₁ on (θ₂, θ₃) alone, so a rotation W with
+    W a₃ · d₀ < cos α or Wᵀ a₁ · d₁ < cos β has no solution inside the limits; the compiled reference
+    search (:mod:`robots._reachable_space_kernels`) skips those postures. Each axis d is the
+    normalised mean of the directions on a grid of the two angles with spacing ≤ ``step``, its
+    angle their largest from d plus ``step`` (a turn by δ about a unit axis moves a direction by at
+    most δ, so no direction between the grid points lies farther out).
+
+    Parameters
+    ----------
+    axes : array_like (3, 3)
+        :func:`wrist_axes`.
+    lower, upper : array_like (3,)
+        The wrist joints' limits [rad].
+    tol : float
+        [rad], as :func:`wrist_violations`' threshold.
+    step : float
+        [rad]
+
+    Returns
+    -------
+    ndarray (8,)
+        (d₀, cos α, d₁, cos β); a cosine −2 (no test) where its angle reaches π.
+    """
+    w1, w2, w3 = check_array(axes, "axes", shape=(3, 3))
+    lo, hi = check_array(lower, "lower", shape=(3,)), check_array(upper, "upper", shape=(3,))
+    tol = check_float(tol, "tol", minimum=0.0)
+    step = check_float(step, "step", minimum=1e-4, maximum=0.1)
+    out = []
+    for (i, j), (u, v), x, sgn in (((0, 1), (w1, w2), w3, 1.0), ((1, 2), (w2, w3), w1, -1.0)):
+        span = np.array([hi[i] - lo[i], hi[j] - lo[j]]) + 2.0 * tol
+        if (span >= 2.0 * np.pi).any():
+            out += [1.0, 0.0, 0.0, -2.0]
+            continue
+        ti, tj = (np.linspace(lo[k] - tol, hi[k] + tol, int(np.ceil(sp / step)) + 1) for k, sp in zip((i, j), span))
+        Ti, Tj = (t.ravel() for t in np.meshgrid(ti, tj))
+        X = np.broadcast_to(x, (Ti.size, 3)).copy()
+        # W a₃ = rot(a₁, θ₁) rot(a₂, θ₂) a₃;  Wᵀ a₁ = rot(a₃, −θ₃) rot(a₂, −θ₂) a₁
+        D = _unrotated(u, -Ti, _unrotated(v, -Tj, X)) if sgn > 0 else _unrotated(v, Tj, _unrotated(u, Ti, X))
+        d = D.mean(0)
+        d /= np.linalg.norm(d)
+        ang = np.arccos(np.clip(D @ d, -1.0, 1.0)).max() + step + 1e-9
+        out += [*d, np.cos(ang) if ang < np.pi else -2.0]
+    return np.array(out)
+
+
+@functools.lru_cache(maxsize=8)
+def _cone(axes: tuple, lower: tuple, upper: tuple, tol: float) -> np.ndarray:
+    """:func:`wrist_cone` of hashable arguments, computed once per reference (read-only)."""
+    out = wrist_cone(np.reshape(axes, (3, 3)), lower, upper, tol)
+    out.flags.writeable = False
+    return out
 
 
 @functools.lru_cache(maxsize=8)
@@ -790,19 +848,22 @@ class ReachableSpace(PoseMixture):
     @property
     def reference_grid(self):
         """The reference check's arguments of :mod:`robots._reachable_space_kernels`:
-        (kind, scale, points, starts, lo, cell, dims, radius, axes, perp, lower, upper, tolerance), kind 0
-        for the pose metric (the last five unused) and 1 for the wrist limits; None without a reference."""
+        (kind, scale, points, starts, lo, cell, dims, radius, axes, perp, lower, upper, tolerance, cone, frame,
+        axis limits), kind 0 for the pose metric (the last eight unused), 1 for the wrist limits, 2 for the
+        axial reference (cone: :func:`wrist_cone`); None without a reference."""
         if getattr(self, "reference_", None) is None:
             return None
         starts, lo, cell, dims = self._grid
         if self.reference_.shape[1] >= 12:
             A, (wlo, whi) = self.wrist_axes_, self.wrist_limits_
             axial = self.reference_.shape[1] == 13
+            tol = float(self.reference_tolerance)
             return (2 if axial else 1, 1.0, self.reference_, starts, lo, cell, dims, self.reference_radius_, A,
-                    _perpendicular(A[2]), wlo, whi, float(self.reference_tolerance),
+                    _perpendicular(A[2]), wlo, whi, tol, _cone(tuple(A.ravel()), tuple(wlo), tuple(whi), tol),
                     self.first_axis_ if axial else np.zeros((4, 3)), self.first_limits_ if axial else np.zeros(2))
         return (0, ORIENTATION_SCALE, self.reference_, starts, lo, cell, dims, self.reference_radius_, np.eye(3),
-                np.zeros(3), np.zeros(3), np.zeros(3), 0.0, np.zeros((4, 3)), np.zeros(2))
+                np.zeros(3), np.zeros(3), np.zeros(3), 0.0, np.array([1.0, 0.0, 0.0, -2.0, 1.0, 0.0, 0.0, -2.0]), np.zeros((4, 3)),
+                np.zeros(2))
 
     def reference_distance(self, poses, radius=None) -> np.ndarray:
         """Distance [m] of each pose to its nearest reference (babbled) pose, inf beyond ``reference_radius_``.
@@ -823,16 +884,16 @@ class ReachableSpace(PoseMixture):
         from robots import _reachable_space_kernels as kern
 
         check_fitted(self, "reference_")
-        kind, s, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, frame, alim = self.reference_grid
+        kind, s, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, cone, frame, alim = self.reference_grid
         r = r if radius is None else float(radius)
         Z = self.features(poses)
         U = _scaled(Z, self.wrist_offset_)
         U[:, 3:] = Z[:, 3:]  # the kernels scale the orientation features themselves
         if kind == 2:
             return kern.nearest_wrist_within(kern.axial_queries(U, frame), pts, starts, lo, cell, dims, r, A, perp,
-                                             wlo, whi, tol, alim[0], alim[1])
+                                             wlo, whi, tol, cone, alim[0], alim[1])
         if kind == 1:
-            return kern.nearest_wrist_within(U, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol)
+            return kern.nearest_wrist_within(U, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, cone)
         return kern.nearest_within(U, s, pts, starts, lo, cell, dims, r)
 
     def wrist_log_likelihood(self, poses) -> np.ndarray:

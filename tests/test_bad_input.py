@@ -1347,3 +1347,9 @@ CASES.update({  # robots.reachable_space: the axial wrist-limit reference (issue
 CASES["robots.catch_planner.CatchPlanner"] += [  # the reference check of the kept times' other seeds (issue 16)
     C("n_extra", lambda n: robots.catch_planner.CatchPlanner(*_planner_spaces(), n_extra=n), robots=True,
       n=bad_count(0))]
+CASES.update({  # robots.reachable_space: the wrist-limit cones that prune the reference search (issue 16)
+    "robots.reachable_space.wrist_cone": [
+        C("axes", lambda A: robots.reachable_space.wrist_cone(A, np.zeros(3), np.ones(3)), A=nonfinite(3, 3)),
+        C("tol", lambda v: robots.reachable_space.wrist_cone(np.eye(3), np.zeros(3), np.ones(3), v),
+          v=st.one_of(st.just(-0.1), nonfinite_scalar()))],
+})

@@ -421,3 +421,50 @@ def test_axial_reference_grid_agrees_with_the_kd_tree(icub_axial_reference, icub
     with pytest.raises(ValueError, match="13 with frame"):
         wrist_reference_distances(poses_to_features(X), rs.reference_, 0.01, rs.wrist_axes_, *rs.wrist_limits_,
                                   rs.wrist_offset_)
+
+
+@pytest.mark.parametrize("robot, chain, tol", [("icub", "right_arm_torso", 0.0), ("icub", "right_arm_torso", 0.05),
+                                               ("kuka_lwr4", "arm", 0.0)])
+def test_wrist_cone_holds_every_rotation_inside_the_limits(robot, chain, tol):
+    """wrist_cone: every wrist rotation with angles inside the limits (± tol) satisfies both cones, and on the
+    iCub's narrow wrist the cones reject most random rotations (they prune the reference search)."""
+    from robots.plant import load
+    from robots.reachable_space import wrist_axes, wrist_cone
+
+    rob = load(robot)
+    wrist = [rob.joint_names.index(j) for j in CHAINS[(robot, chain)][-3:]]
+    A, lo, hi = wrist_axes(robot, chain), rob.lower[wrist], rob.upper[wrist]
+    cone = wrist_cone(A, lo, hi, tol)
+    th = np.random.default_rng(0).uniform(lo - tol, hi + tol, (20000, 3))
+    th[:8] = np.array(np.meshgrid(*zip(lo - tol, hi + tol))).reshape(3, -1).T  # the corners
+    W = _wrist_rotations(A, th)
+    assert ((W @ A[2]) @ cone[:3] >= cone[3] - 1e-12).all()
+    assert ((np.swapaxes(W, 1, 2) @ A[0]) @ cone[4:7] >= cone[7] - 1e-12).all()
+    if robot == "icub":
+        from robots.pose_features import random_rotations
+
+        R = random_rotations(20000, np.random.default_rng(1))
+        passed = ((R @ A[2]) @ cone[:3] >= cone[3]) & ((np.swapaxes(R, 1, 2) @ A[0]) @ cone[4:7] >= cone[7])
+        assert passed.mean() < 0.3
+
+
+def test_wrist_cone_leaves_the_reference_search_unchanged(icub_axial_reference):
+    """The compiled search with the cones (the reference grid's) and without them (cosines −2) gives the same
+    distances, on poses near the babbling and with random orientations."""
+    from robots import _reachable_space_kernels as kern
+    from robots.pose_features import random_rotations
+    from robots.reachable_space import _scaled
+
+    rs = icub_axial_reference
+    g = rs.reference_grid
+    _, X = babble("icub", "right_arm_torso", 400, random_state=23)
+    X[200:, :3, :3] = random_rotations(200, np.random.default_rng(4))
+    Z = rs.features(X)
+    U = _scaled(Z, rs.wrist_offset_)
+    U[:, 3:] = Z[:, 3:]
+    Q = kern.axial_queries(U, g[14])
+    off = np.array([1.0, 0.0, 0.0, -2.0, 1.0, 0.0, 0.0, -2.0])
+    a, b = (kern.nearest_wrist_within(Q, *g[2:13], cone, g[15][0], g[15][1]) for cone in (g[13], off))
+    np.testing.assert_array_equal(a, b)
+    assert 0.1 < np.isfinite(a).mean() < 0.9
+    np.testing.assert_array_equal(a, rs.reference_distance(X))
