@@ -124,6 +124,24 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: hammer 0.708 / 0.708 / 0.760, racket 0.735 / 0.758 / 0.824, bottle_half 0.949 / 0.895 / 0.947;
 #: ik_success 0.960-1.000 in all, decision time 0.92-1.04x the wrist reference's (same process).
 #: So the iCub keeps the 99.9% quantile.
+#: Why the iCub's hammer still missed (160 held-out hammer throws, seeds 710-713 and 720-723, 75 IK-truth
+#: catches, 16 missed): for each miss the truth's catch (time, world hand pose, the IK's q) was followed
+#: through the stages. 6 of 16: a seed at a kept time passed the three gates and the reference, but was not
+#: among the n_seeds (12 of 36) whose 9-D term stage 1 evaluates, so stage 3 never checked it; 7: the
+#: truth's own reached pose fk(q) fails the reference (q with 1-4 of the arm joints on their limits or within
+#: 3% of them; among the 40-3500 stored postures within the radius the wrist misses the orientation by
+#: 5-48 degrees: the babbling is thin in those corners); 3: the truth's grasp passes gates and reference
+#: but no seed lies within 6-7 cm / 10-14 degrees of it. Hence n_extra (the kept times' other seeds checked
+#: where the n_check best fail; 1000: all of them): on the same throws recall 0.787 -> 0.870 (n_extra 64:
+#: 0.829, 128: 0.868; n_seeds 36 instead: 0.868 at 1.45x the time), median decision time 1.07x. On all 460
+#: held-out hammer throws (seeds 710-713, 720-723, 730-733, 740-747) recall 0.777 -> 0.903, precision
+#: 0.983 -> 0.981, ik_success 0.971 -> 0.962; 360 racket throws 0.811 -> 0.919, 0.983 -> 0.986, 0.966 ->
+#: 0.964; 60 per object (720-723) bottle_half 0.974, bottle_empty 0.941, ball 1.000 unchanged. The 55
+#: catches it adds on the held-out hammer and racket throws: 51 reached by the IK in the grasp region (3
+#: outside the region, all three the same -1 sigma seed of one hammer component; 1 IK miss). Postures drawn
+#: in ranges widened by 2% / 5% and clipped (the corners above) with it: hammer recall 0.895 / 0.910 but
+#: ik_success 0.957 / 0.958 and precision 0.971 / 0.986 on the 160 throws (the IK verifier misses the
+#: corner poses): not kept. The LWR meets its recall without it.
 ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "reference_kind": "axial", "reference_keep": 0.999,
                            "n_times": 12, "n_check": 64, "n_iter": 1, "seed_axes": 1, "n_extra": 1000},
                   "kuka_lwr4": {"keep_reach": 0.99, "reference": 5000000, "reference_kind": "wrist",
@@ -268,7 +286,7 @@ def convergence(rs, plot_path, obj="hammer", flight_model="esn"):
         tt, ss = candidates(th)
         if planner.plan(tt, ss, now=NOW, time_to_reach=TIME_TO_REACH).catchable:
             break
-    meas = MocapSensor().measure(th)
+    meas = MocapSensor(random_state=0).measure(th)  # the same noise in every run
     tracker = FlightTracker(model)
     rate = 1.0 / (th.t[1] - th.t[0])
     cand = np.unique(np.linspace(np.searchsorted(th.t, NOW + 0.03), len(th.t) - 1, N_CANDIDATES).astype(int))
