@@ -12,7 +12,7 @@ babbling, its held-out split and its model file: the 9-D mixture, the wrist-cent
 and the optional reference babbling, of poses or of arm postures with the wrist's closed-form
 joint angles, optionally turned about the chain's first joint (with their numpy references,
 :func:`reference_distances`, :func:`wrist_reference_distances`, :func:`wrist_violations` and
-:func:`axial_rows`).
+:func:`axial_rows`), and the wrist's cones that prune the compiled search (:func:`wrist_cone`).
 """
 
 from __future__ import annotations
