@@ -41,7 +41,7 @@ candidate times handed to the planner are those whose least turn from the curren
 replaced by its equivalent that the hand turns to least among those in the reachable space
 (:meth:`CatchingSystem.choose_grasp`), the best of its few best that the damped-least-squares IK
 reaches from the rest posture (:meth:`CatchingSystem.feasible`; the density accepts some poses
-beyond the joint limits). The committed catch is carried along the improving
+beyond the joint limits) with joint moves the joints' speed allows in the time (``joint_time``). The committed catch is carried along the improving
 prediction at exactly its time T (the predicted state interpolated at T); when the carried pose
 leaves the reachable space the planner runs again over the whole remaining flight (before, only
 over the times up to T: a catch committed too early on the first, noisiest predictions could only
@@ -88,6 +88,27 @@ from its limits changed none of the 24 outcomes — not kept. The 4 ``fingers_hi
 closure (coming into the palm, cosine −0.05 … −0.96): reaching errors, classified before
 ``posture_limits`` by the order of the checks. (These numbers without the planner's move term,
 ``move_weight`` 0; with it, 6 of the 9 failures of that run remain — ``CatchSettings.move_weight``.)
+
+Reaching errors (per-throw diagnosis: the LWR with the bottle, seed 1, 30 throws, 24 catchable; the iCub's
+hammer and racket, seed 1, 30 throws each, 12 and 11 catchable). The joint reference is tracked: the hand of
+the reference posture q_d at T lies 0.1–0.8 cm from the measured hand (|q − q_d| ≤ 0.024 rad on the LWR, up
+to 0.1 rad on an iCub wrist or torso joint), and the planned pose is as far from fk(q_d) as from the hand
+(within 3 mm) — the error at T is the reference's own, which no velocity or acceleration feed-forward into
+the inverse dynamics removes. The committed catch moved 0.7–4.7 cm in the last 200 ms before T, its last
+jump over 5 mm 60–140 ms before T (5–15 mm), alike on catches and failures. What separates the LWR's
+failures is the hand's distance 200 ms before T (6–24 cm, median 12; catches 0.7–16, median 3.3): the
+damped step sat at the joints' velocity limits for most of the reach, and where the turn asked 5–12 rad/s
+(A7 at its limit, 2.3–3.5 rad/s realised) the uniform scaling cut the hand to 0.3–0.8 m/s of the
+1.1–1.5 commanded. Measured on the same throws (the LWR with the bottle, seeds 0 and 1, 30 throws each,
+48 catchable; 40 caught before): the velocity limits shortening the step's angular part first (the
+position task keeping its speed; a kernel option of :func:`robots._chain_kernels.limit_aware_velocity`
+and :func:`robots.sim.simulate`) 34/48 — the hand then reached within 2 mm where it had been 6.5 and 19 cm
+off, but the orientation did not: the turn, not the reach, is what the time does not allow (not kept); a
+filter of the candidate times by the object's distance from the hand over the time left, at 0.8 or
+0.6 m/s, 40/48 (not kept); the reach's ``exponent`` 1.5 41/48, 1.7 40/48; ``rot_exponent`` 1.0 38/48
+(with ``exponent`` 1.5 38/48); ``turn_weight`` 25 17/24 and ``turn_rate`` 2.5 18/24 against 18/24 (seed
+1) — none kept. What helped a little is refusing, in the grasp choice, the grasps whose IK posture the
+joints cannot reach at their speed in the time (``joint_time``).
 
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
 closure reaches ``close_at`` = min(``close_level``, the blocking closure of the object's width
@@ -251,6 +272,17 @@ class CatchSettings:
         The IK selection runs every ``ik_every`` frames (it is slow).
     kp : float
         Joint stiffness of the inverse-dynamics tracking [1/s²] (:func:`robots.sim.simulate`).
+    joint_time : float
+        The grasp choice's joint-speed check (:meth:`CatchingSystem.choose_grasp` with ``time_left``): a
+        grasp whose IK posture from the rest posture (:meth:`CatchingSystem.feasible`) moves some joint j by
+        more than ``joint_time`` × its velocity limit × the time since the arm started towards its first
+        catch, up to T, is not taken (0: no check, as before; module docstring, "Reaching errors"). 0.8: the LWR with
+        the bottle, catchable throws caught 40/48 → 42/48 (30 throws, seeds 0 and 1: 22 → 23, 18 → 19; 0.5
+        33/48, 1.0 40/48, 1.2 41/48, 0.8 with 3 re-plans 42/48) and on other throws (20, seeds 0 and 1)
+        26/37 → 27/37 (1.0: 27/37): 66/85 → 69/85 over the four sets, the throws it turns away counted
+        as ``not_catchable``; the iCub's hammer and racket (seed 1, 30 throws, 12 and 11 catchable) caught
+        the same throws with 0.8 and 1.2, and seed 0 (16 and 15 catchable) with 0.8 (their joints are faster:
+        the check rarely acts).
     """
 
     sensor_rate: float = 100.0
@@ -288,6 +320,7 @@ class CatchSettings:
     verify_exclude: float = 0.06
     replans: int = 1
     kp: float = 1600.0
+    joint_time: float = 0.8
 
     def __post_init__(self):
         for name in ("sensor_rate", "dt", "pred_dt", "coupling_speed", "max_speed", "max_acceleration", "max_omega",
@@ -297,6 +330,7 @@ class CatchSettings:
             check_positive(self.timer_lead, "timer_lead")
         check_positive(self.time_to_reach, "time_to_reach", strict=False)
         check_positive(self.turn_rate, "turn_rate", strict=False)
+        check_positive(self.joint_time, "joint_time", strict=False)
         check_positive(self.turn_weight, "turn_weight", strict=False)
         check_positive(self.face_weight, "face_weight", strict=False)
         check_positive(self.move_weight, "move_weight", strict=False)
@@ -669,6 +703,7 @@ class CatchingSystem:
                         T, pose, k_plan = plan.time, plan.hand_pose, int(np.flatnonzero(far)[plan.index])
                     O = _pose_of_state(S[k_plan])
                     grasp = self.choose_grasp(np.linalg.solve(O, pose), O, R_hand, velocity=S[k_plan, 7:10],
+                                              time_left=T - st.get("t_start", t),
                                               feasible=s.verify_ik or attempt > 0)
                     if grasp is not None:
                         break
@@ -761,6 +796,7 @@ class CatchingSystem:
         st["w"] = st["vT"] - self.reach_target(pose[:3, 3], st["vT"], T, T)[1]   # the relative velocity at T
         st["targets"].append([t, *pose[:3, 3]])
         st["T_arr"] = T
+        st.setdefault("t_start", t)   # the arm starts towards its first catch
 
     def _arrival(self, st, x_T):
         """The object's arrival time at the frozen catch from a newer prediction x_T (13,) of its state at T:
@@ -845,19 +881,27 @@ class CatchingSystem:
             return np.ones(z.shape[:-1], dtype=bool)
         return z @ (v / speed) <= self.settings.max_facing
 
-    def feasible(self, pose) -> bool:
+    def feasible(self, pose, time_left=None) -> bool:
         """Whether the arm reaches a world hand pose (4, 4): the damped-least-squares IK
         (:func:`robots.ik.solve`, no restarts) from the rest posture, with the rest posture in the null
         space — the path the controller's own DLS takes from its start — converges within 5 mm and
         0.05 rad (``verify_ik``: the reachable space's density accepts some poses beyond the joint
-        limits; about 0.2 ms)."""
+        limits; about 0.2 ms). With ``time_left`` [s] and ``joint_time`` > 0, also whether the IK posture's
+        largest joint move from the rest, over the joint's velocity limit, is at most ``joint_time`` ×
+        ``time_left`` (the joints reach it in time)."""
         from robots.ik import solve
 
-        _, info = solve(self.robot, np.asarray(pose, float), q0=self.rest, posture=self.rest, restarts=0,
+        q, info = solve(self.robot, np.asarray(pose, float), q0=self.rest, posture=self.rest, restarts=0,
                         max_iter=60, return_info=True)
-        return bool(info.pos_error < 0.005 and info.rot_error < 0.05)
+        ok = bool(info.pos_error < 0.005 and info.rot_error < 0.05)
+        if ok and time_left is not None and self.settings.joint_time > 0:
+            # and the joints can move there in the time (``joint_time``)
+            need = float(np.max(np.abs(q - self.rest) / self.robot.velocity_limits))
+            ok = need <= self.settings.joint_time * max(float(time_left), 0.0)
+        return ok
 
-    def choose_grasp(self, grasp, object_pose, R_hand, n: int = 72, velocity=None, feasible: bool = False):
+    def choose_grasp(self, grasp, object_pose, R_hand, n: int = 72, velocity=None, feasible: bool = False,
+                     time_left=None):
         """Among the grasps equivalent to ``grasp`` — rotations about the object's axis (its z), which
         the grasp region treats alike, and their images under the object's symmetries
         (:func:`object_symmetries`: the bottle's body grasped upside down) — the best by the reachable space's log densities (pose and
@@ -884,6 +928,8 @@ class CatchingSystem:
             Return the best of the ``verify_tries`` best-scored grasps that the arm reaches
             (:meth:`feasible`), or None when none of them does (and when the reachable space
             contains none).
+        time_left : float, optional
+            The arm's time to the catch [s], for :meth:`feasible`'s joint-speed check (``joint_time``).
 
         Returns
         -------
@@ -929,7 +975,7 @@ class CatchingSystem:
         if not feasible:
             return G[ok][int(np.argmax(score))]
         for j in np.argsort(-score)[:min(self.settings.verify_tries, int(ok_reach.sum()))]:
-            if self.feasible(W[j]):
+            if self.feasible(W[j], time_left):
                 return G[ok][j]
         return None
 

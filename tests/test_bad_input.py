@@ -1344,3 +1344,7 @@ CASES.update({  # robots.reachable_space: the axial wrist-limit reference (issue
         C("U", lambda U: robots.reachable_space.axial_rows(U, np.eye(4, 3)), U=nonfinite(3, 9)),
         C("frame", lambda F: robots.reachable_space.axial_rows(np.zeros((2, 9)), F), F=nonfinite(4, 3))],
 })
+
+
+CASES["robots.catching.CatchSettings"] += [  # the grasp choice's joint-speed check (issue 17)
+    C("joint_time", lambda v: robots.catching.CatchSettings(joint_time=v), v=bad_positive(strict=False))]

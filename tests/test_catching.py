@@ -321,3 +321,29 @@ def test_build_system_sets_the_move_term_on_the_lwr_only(icub):
     assert replace(lwr.settings, move_weight=0.0) == CatchSettings()
     mine, _ = build_system("kuka_lwr4", "bottle_half", quick=True, settings=CatchSettings(move_weight=2.0))
     assert mine.settings.move_weight == 2.0
+
+
+def test_joint_time_check_rejects_a_pose_the_joints_cannot_reach_in_time(icub):
+    """``joint_time``: a pose the IK reaches passes the feasibility check only when its posture's largest joint
+    move from the rest, in units of the joint's velocity limit, fits ``joint_time`` × the time left; without
+    ``time_left`` or with ``joint_time`` 0 the check is the IK's alone; choose_grasp passes the time on."""
+    from robots.ik import solve
+    from robots.workspace import grasp_demonstrations
+
+    system = icub[0]
+    robot = system.robot
+    q = system.rest.copy()
+    q[9] = np.clip(q[9] - 0.6, robot.lower[9], robot.upper[9])   # the elbow moved
+    X = robot.fk(q)
+    q_ik, _ = solve(robot, X, q0=system.rest, posture=system.rest, restarts=0, max_iter=60, return_info=True)
+    need = float(np.max(np.abs(q_ik - system.rest) / robot.velocity_limits))   # [s] at the joints' limits
+    assert need > 0.05
+    timed = system.with_settings(joint_time=0.8)
+    assert system.settings.joint_time == 0.8                      # the default
+    assert system.with_settings(joint_time=0.0).feasible(X, time_left=1e-3)   # 0: the IK's check alone
+    assert timed.feasible(X) and timed.feasible(X, time_left=1.01 * need / 0.8)
+    assert not timed.feasible(X, time_left=0.99 * need / 0.8)
+    G = grasp_demonstrations("hammer", 1, random_state=0)[0]
+    O = X @ np.linalg.inv(G)
+    assert timed.choose_grasp(G, O, X[:3, :3], feasible=True, time_left=10.0) is not None
+    assert timed.choose_grasp(G, O, X[:3, :3], feasible=True, time_left=1e-3) is None
