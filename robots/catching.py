@@ -107,7 +107,10 @@ off, but the orientation did not: the turn, not the reach, is what the time does
 filter of the candidate times by the object's distance from the hand over the time left, at 0.8 or
 0.6 m/s, 40/48 (not kept); the reach's ``exponent`` 1.5 41/48, 1.7 40/48; ``rot_exponent`` 1.0 38/48
 (with ``exponent`` 1.5 38/48); ``turn_weight`` 25 17/24 and ``turn_rate`` 2.5 18/24 against 18/24 (seed
-1) — none kept. What helped a little is refusing, in the grasp choice, the grasps whose IK posture the
+1) — none kept. The fingers' timing is not it either: they closed 0.5 and 1.75 ms (medians; the LWR with
+the bottle seed 1, the iCub's hammer seed 0, 31 passages) after the middle of the object's passage through
+the grasp volume (4–34 ms long), and closing them 1.5 ms earlier changed none of 40 catchable throws there,
+3 ms earlier lost one catch on each. What helped a little is refusing, in the grasp choice, the grasps whose IK posture the
 joints cannot reach at their speed in the time (``joint_time``).
 
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
