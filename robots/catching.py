@@ -91,9 +91,9 @@ closure (coming into the palm, cosine −0.05 … −0.96): reaching errors, cla
 
 Reaching errors (per-throw diagnosis: the LWR with the bottle, seed 1, 30 throws, 24 catchable; the iCub's
 hammer and racket, seed 1, 30 throws each, 12 and 11 catchable). The joint reference is tracked: the hand of
-the reference posture q_d at T lies 0.1–0.8 cm from the measured hand (|q − q_d| ≤ 0.024 rad on the LWR, up
-to 0.1 rad on an iCub wrist or torso joint), and the planned pose is as far from fk(q_d) as from the hand
-(within 3 mm) — the error at T is the reference's own, which no velocity or acceleration feed-forward into
+the reference posture q_d at T lies 0.01–0.85 cm from the measured hand (|q − q_d| ≤ 0.024 rad on the LWR,
+up to 0.1 rad on one iCub joint), and the planned pose is as far from fk(q_d) as from the hand (within
+3.5 mm) — the error at T is the reference's own, which no velocity or acceleration feed-forward into
 the inverse dynamics removes. The committed catch moved 0.7–4.7 cm in the last 200 ms before T, its last
 jump over 5 mm 60–140 ms before T (5–15 mm), alike on catches and failures. What separates the LWR's
 failures is the hand's distance 200 ms before T (6–24 cm, median 12; catches 0.7–16, median 3.3): the
@@ -101,8 +101,8 @@ damped step sat at the joints' velocity limits for most of the reach, and where 
 (A7 at its limit, 2.3–3.5 rad/s realised) the uniform scaling cut the hand to 0.3–0.8 m/s of the
 1.1–1.5 commanded. Measured on the same throws (the LWR with the bottle, seeds 0 and 1, 30 throws each,
 48 catchable; 40 caught before): the velocity limits shortening the step's angular part first (the
-position task keeping its speed; a kernel option of :func:`robots._chain_kernels.limit_aware_velocity`
-and :func:`robots.sim.simulate`) 34/48 — the hand then reached within 2 mm where it had been 6.5 and 19 cm
+position task keeping its speed; tried as an option of :func:`robots._chain_kernels.limit_aware_velocity`
+and :func:`robots.sim.simulate`, removed) 34/48 — the hand then reached within 2 mm where it had been 6.5 and 19 cm
 off, but the orientation did not: the turn, not the reach, is what the time does not allow (not kept); a
 filter of the candidate times by the object's distance from the hand over the time left, at 0.8 or
 0.6 m/s, 40/48 (not kept); the reach's ``exponent`` 1.5 41/48, 1.7 40/48; ``rot_exponent`` 1.0 38/48
@@ -110,8 +110,8 @@ filter of the candidate times by the object's distance from the hand over the ti
 1) — none kept. The fingers' timing is not it either: they closed 0.5 and 1.75 ms (medians; the LWR with
 the bottle seed 1, the iCub's hammer seed 0, 31 passages) after the middle of the object's passage through
 the grasp volume (4–34 ms long), and closing them 1.5 ms earlier changed none of 40 catchable throws there,
-3 ms earlier lost one catch on each. What helped a little is refusing, in the grasp choice, the grasps whose IK posture the
-joints cannot reach at their speed in the time (``joint_time``).
+3 ms earlier lost one catch on each. What helped a little is refusing, in the grasp choice, the grasps
+whose IK posture the joints cannot reach at their speed in the time (``joint_time``).
 
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
 closure reaches ``close_at`` = min(``close_level``, the blocking closure of the object's width
@@ -285,7 +285,8 @@ class CatchSettings:
         26/37 → 27/37 (1.0: 27/37): 66/85 → 69/85 over the four sets, the throws it turns away counted
         as ``not_catchable``; the iCub's hammer and racket (seed 1, 30 throws, 12 and 11 catchable) caught
         the same throws with 0.8 and 1.2, and seed 0 (16 and 15 catchable) with 0.8 (their joints are faster:
-        the check rarely acts).
+        the check rarely acts). With 0.8, ``verify_tries`` 12 (more equivalent grasps tried before a re-plan)
+        caught 20/24 and 10/17 against 19/24 and 10/17 (the LWR, seed 1, 30 and 20 throws): not kept.
     """
 
     sensor_rate: float = 100.0
