@@ -1366,3 +1366,5 @@ CASES.update({  # robots.reachable_space: the wrist-limit cones that prune the r
         C("tol", lambda v: robots.reachable_space.wrist_cone(np.eye(3), np.zeros(3), np.ones(3), v),
           v=st.one_of(st.just(-0.1), nonfinite_scalar()))],
 })
+CASES["robots.catching.CatchSettings"] += [  # the grasp choice's joint-speed check (issue 17)
+    C("joint_time", lambda v: robots.catching.CatchSettings(joint_time=v), v=bad_positive(strict=False))]
