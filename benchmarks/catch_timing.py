@@ -12,9 +12,9 @@ kernels (not timed). Printed, and written to ``--json``:
   ``sensor_frame_ms_old`` the same on a second tracker with the numpy backend and the reference
   prediction (``FlightDynamics.rollout(compiled=False)``, the scalar path), alternating frame by frame
   (the two estimates checked equal to rounding, the two predictions from one state bit for bit);
-  ``sensor_frame_ms_ab2`` the new tracker's update and a prediction by the two-step Adams-Bashforth
-  rule (``method="ab2"``, one model evaluation per step; not the loop's rule, which is the midpoint's:
-  what switching would save, before any effect on the catches is measured); ``planner_ms`` the :class:`robots.catch_planner.CatchPlanner` on
+  the prediction by the loop's rule, the two-step Adams-Bashforth (``method="ab2"``, one model evaluation
+  per step); ``sensor_frame_ms_midpoint`` the new tracker's update and a prediction by the midpoint rule
+  (the loop's before this stop: two evaluations per step); ``planner_ms`` the :class:`robots.catch_planner.CatchPlanner` on
   those predictions, measured apart (the loop's candidate subsampling, the rest hand);
   ``loop_sensor_frame_ms`` the loop's own median per frame (tracker, prediction and planner,
   :attr:`robots.catching.CatchOutcome.sensor_frame_s`);
@@ -51,17 +51,15 @@ outcomes still agree: ``same_outcomes``), and likewise the new and the previous 
 in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
 (> 1: faster now).
 
-``_locked``: the loop with the joints that do not move the hand welded at the rest posture
-(``robots.sim.simulate(..., locked="still")``, patched in; the iCub's head and left arm, 10 of its 20
-joints; on the LWR nothing is welded): ``realtime_factor_locked`` and ``realtime_factor_cpu_locked``
-(interleaved with the other runs), ``floor_realtime_factor_cpu_locked``, ``plant_realtime_factor_cpu_locked``
-(the welded model's plant and inverse dynamics), ``ratios_locked`` (locked over new, > 1: faster welded),
-``same_outcomes_locked``, ``max_joint_difference_locked`` (rad, over the hand chain's logged joints of
-every throw), ``max_welded_motion_whole`` (how far the welded joints move from the rest posture on the
-whole plant, rad) and ``max_pose_difference_locked`` (the hand poses' largest entry difference). Once the loop itself welds
-them, the two runs are the same. ``_locked_ab2``: the welded loop predicting the flight by the two-step
-Adams-Bashforth rule (``FlightTracker.predict(..., method="ab2")`` patched in; not the loop's rule):
-``realtime_factor_cpu_locked_ab2``, ``ratios_locked_ab2`` (over new), ``same_outcomes_locked_ab2``.
+The loop welds the joints that do not move the hand at the rest posture (``robots.sim.simulate(...,
+locked="still")``: the iCub's head and left arm, 10 of its 20 joints; on the LWR nothing is welded) and
+predicts by the AB2 rule. ``_whole``: the loop on the whole plant with the midpoint prediction (both patched
+in; the loop before this stop): ``realtime_factor_whole`` and ``realtime_factor_cpu_whole`` (interleaved with
+the other runs), ``floor_realtime_factor_cpu_whole``, ``plant_realtime_factor_cpu_whole`` (the whole model's
+plant and inverse dynamics), ``ratios_whole`` (new over whole, > 1: faster now), ``same_outcomes_whole``,
+``max_joint_difference_whole`` (rad, over the hand chain's logged joints of every throw),
+``max_welded_motion_whole`` (how far the welded joints move from the rest posture on the whole plant, rad)
+and ``max_pose_difference_whole`` (the hand poses' largest entry difference).
 
 ``frame_parts``: the sensor frame's parts in one more run per throw, each method timed by a wrapper
 (``time.perf_counter``, about a microsecond each): ``update`` and ``predict`` of the tracker (the filter
@@ -158,18 +156,27 @@ def previous_paths():
         yield
 
 
-@contextlib.contextmanager
-def locked_paths():
-    """A context in which the loop simulates with the joints that do not move the hand welded at its rest
-    posture (``robots.sim.simulate(..., locked="still")``)."""
-    with mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, locked="still")):
-        yield
+def _whole_simulate(*args, **kwargs):
+    """robots.sim.simulate on the whole plant (nothing welded, whatever the caller asks)."""
+    kwargs["locked"] = None
+    return _SIMULATE(*args, **kwargs)
+
+
+_SIMULATE, _PREDICT = robots.sim.simulate, FlightTracker.predict
+
+
+def _midpoint_predict(self, *args, **kwargs):
+    """FlightTracker.predict by the midpoint rule (whatever the caller asks)."""
+    kwargs["method"] = "midpoint"
+    return _PREDICT(self, *args, **kwargs)
 
 
 @contextlib.contextmanager
-def locked_ab2_paths():
-    """:func:`locked_paths` with the tracker's predictions by the two-step Adams-Bashforth rule."""
-    with locked_paths(), mock.patch.object(FlightTracker, "predict", partialmethod(FlightTracker.predict, method="ab2")):
+def whole_paths():
+    """A context in which the loop simulates the whole plant (no joint welded) and predicts the flight by
+    the midpoint rule: the loop before this stop's welding and AB2 prediction."""
+    with mock.patch.object(robots.sim, "simulate", _whole_simulate), \
+            mock.patch.object(FlightTracker, "predict", _midpoint_predict):
         yield
 
 
@@ -202,14 +209,15 @@ def frame_parts(system, throw, seed, totals):
 
 
 def replay_frames(system, throw, seed):
-    """Per frame (s): tracker update + prediction (new, old) and the planner, on one throw's frames."""
+    """Per frame (s): tracker update + the loop's AB2 prediction (new, old), the planner, and the update +
+    a midpoint prediction, on one throw's frames."""
     s = system.settings
     meas = MocapSensor(rate=s.sensor_rate, random_state=seed).measure(throw)
     model = system.flight_models[s.flight]
     tracker, tracker_old = FlightTracker(model, backend="compiled"), FlightTracker(model, backend="numpy")
     duration = float(throw.t[-1])
     rest = system.robot.fk(system.rest)
-    new, old, plan, ab2 = [], [], [], []
+    new, old, plan, midpoint = [], [], [], []
     for i in range(len(meas.t)):
         t = float(meas.t[i])
         t0 = time.perf_counter()
@@ -224,18 +232,18 @@ def replay_frames(system, throw, seed):
             raise AssertionError("the compiled filter's estimate differs from the numpy filter's")
         horizon = duration - t
         t0 = time.perf_counter()
-        times, S = tracker.predict(horizon, s.pred_dt)
+        times, S = tracker.predict(horizon, s.pred_dt, method="ab2")
         t_new = time.perf_counter() - t0
         with reference_paths():
             t0 = time.perf_counter()
-            tracker_old.predict(horizon, s.pred_dt)
+            tracker_old.predict(horizon, s.pred_dt, method="ab2")
             t_old = time.perf_counter() - t0
-            _, S_ref = tracker.predict(horizon, s.pred_dt)
+            _, S_ref = tracker.predict(horizon, s.pred_dt, method="ab2")
         if not np.array_equal(S, S_ref):
             raise AssertionError("the compiled prediction differs from the reference")
         t0 = time.perf_counter()
-        tracker.predict(horizon, s.pred_dt, method="ab2")
-        ab2.append(t_upd + time.perf_counter() - t0)
+        tracker.predict(horizon, s.pred_dt)
+        midpoint.append(t_upd + time.perf_counter() - t0)
         new.append(t_upd + t_new)
         old.append(t_upd_old + t_old)
         times, S = times[1:], S[1:].copy()
@@ -248,7 +256,7 @@ def replay_frames(system, throw, seed):
         t0 = time.perf_counter()
         system.planner.plan(times, S, now=t, time_to_reach=s.time_to_reach, hand_pose=H, turn_weight=s.turn_weight)
         plan.append(time.perf_counter() - t0)
-    return new, old, plan, ab2
+    return new, old, plan, midpoint
 
 
 def catch(system, throw, seed):
@@ -258,7 +266,7 @@ def catch(system, throw, seed):
     return o, time.process_time() - c0
 
 
-def floor(system, duration, compiled=True, locked=None):
+def floor(system, duration, compiled=True, locked="still"):
     """(wall RTF, CPU RTF) of the loop's simulate call with a zero DS (``compiled=False``: the reference
     paths, a fresh diagram; ``locked``: simulate's)."""
     s = system.settings
@@ -275,7 +283,7 @@ def still_joints(system):
     return [j for j, z in zip(robot.joint_names, np.all(robot.jacobian(system.rest) == 0.0, axis=0)) if z]
 
 
-def plant_only(system, duration, locked=False):
+def plant_only(system, duration, locked=True):
     """CPU RTF of the loop's discrete plant and inverse dynamics alone, the desired state held at rest
     (``locked``: of the model with :func:`still_joints` welded there, :meth:`robots.plant.Robot.locked`)."""
     from pydrake.multibody.plant import MultibodyPlant
@@ -328,24 +336,23 @@ def main(argv=None):
         catch(system, throws[0], args.seed + 100)
     with previous_paths():
         catch(system, throws[0], args.seed + 100)
-    with locked_ab2_paths():
+    with whole_paths():
         catch(system, throws[0], args.seed + 100)
     floor(system, 0.2)
     floor(system, 0.2, compiled=False)
-    floor(system, 0.2, locked="still")
-    rows = {"new": [], "old": [], "prev": [], "locked": [], "locked_ab2": []}
-    frames = {"new": [], "old": [], "plan": [], "ab2": []}
-    floors, floors_old, plants, floors_locked, plants_locked = [], [], [], [], []
+    floor(system, 0.2, locked=None)
+    rows = {"new": [], "old": [], "prev": [], "whole": []}
+    frames = {"new": [], "old": [], "plan": [], "midpoint": []}
+    floors, floors_old, plants, floors_whole, plants_whole = [], [], [], [], []
     parts, parts_frames, parts_duration = {}, 0.0, 0.0
     for i, throw in enumerate(throws[1:], start=1):
-        new, old, plan, ab2 = replay_frames(system, throw, args.seed + 100 + i)
-        frames["ab2"].append(ab2)
+        new, old, plan, midpoint = replay_frames(system, throw, args.seed + 100 + i)
+        frames["midpoint"].append(midpoint)
         frames["new"].append(new)
         frames["old"].append(old)
         frames["plan"].append(plan)
-        contexts = {"old": reference_paths, "prev": previous_paths, "locked": locked_paths,
-                    "locked_ab2": locked_ab2_paths, "new": contextlib.nullcontext}
-        for which in ("new", "old", "prev", "locked", "locked_ab2") * 2:        # interleaved: the machine's load drifts
+        contexts = {"old": reference_paths, "prev": previous_paths, "whole": whole_paths, "new": contextlib.nullcontext}
+        for which in ("new", "old", "prev", "whole") * 2:        # interleaved: the machine's load drifts
             with contexts[which]():
                 o, cpu = catch(system, throw, args.seed + 100 + i)
             rows[which].append({"rtf": o.real_time_factor, "rtf_cpu": float(throw.t[-1]) / cpu,
@@ -354,9 +361,9 @@ def main(argv=None):
         for _ in range(2):                                  # interleaved
             floors.append(floor(system, float(throw.t[-1])))
             floors_old.append(floor(system, float(throw.t[-1]), compiled=False))
-            floors_locked.append(floor(system, float(throw.t[-1]), locked="still"))
+            floors_whole.append(floor(system, float(throw.t[-1]), locked=None))
             plants.append(plant_only(system, float(throw.t[-1])))
-            plants_locked.append(plant_only(system, float(throw.t[-1]), locked=True))
+            plants_whole.append(plant_only(system, float(throw.t[-1]), locked=False))
         parts_frames += frame_parts(system, throw, args.seed + 100 + i, parts)
         parts_duration += float(throw.t[-1])
         print(f"throw {i}: {rows['new'][-1]['cause'] or 'caught'}; real-time factor {rows['new'][-1]['rtf']:.2f} "
@@ -365,7 +372,7 @@ def main(argv=None):
               f"CPU {floors_old[-1][1]:.2f})")
     ik = control_step_ms(system)
     agree = {}
-    for other in ("old", "prev", "locked", "locked_ab2"):
+    for other in ("old", "prev", "whole"):
         same, diff, same_cause = True, 0.0, True
         for a, b in zip(rows["new"], rows[other]):
             same &= a["X"].shape == b["X"].shape and np.array_equal(a["X"], b["X"]) and \
@@ -375,7 +382,7 @@ def main(argv=None):
         agree[other] = (bool(same), diff, bool(same_cause))
     out = {"key": args.key, "n_throws": args.throws,
            "sensor_frame_ms": 1e3 * _med(frames["new"]), "sensor_frame_ms_old": 1e3 * _med(frames["old"]),
-           "planner_ms": 1e3 * _med(frames["plan"]), "sensor_frame_ms_ab2": 1e3 * _med(frames["ab2"]),
+           "planner_ms": 1e3 * _med(frames["plan"]), "sensor_frame_ms_midpoint": 1e3 * _med(frames["midpoint"]),
            "ik_step_ms": ik}
     for which, suffix in (("new", ""), ("old", "_old")):
         r = rows[which]
@@ -388,25 +395,22 @@ def main(argv=None):
         out["floor_realtime_factor" + suffix] = float(np.median([f[0] for f in fl]))
         out["floor_realtime_factor_cpu" + suffix] = float(np.median([f[1] for f in fl]))
     out["plant_realtime_factor_cpu"] = float(np.median(plants))
-    for key, x in (("realtime_factor_locked", [x["rtf"] for x in rows["locked"]]),
-                   ("realtime_factor_cpu_locked", [x["rtf_cpu"] for x in rows["locked"]]),
-                   ("floor_realtime_factor_cpu_locked", [f[1] for f in floors_locked]),
-                   ("plant_realtime_factor_cpu_locked", plants_locked)):
+    for key, x in (("realtime_factor_whole", [x["rtf"] for x in rows["whole"]]),
+                   ("realtime_factor_cpu_whole", [x["rtf_cpu"] for x in rows["whole"]]),
+                   ("floor_realtime_factor_cpu_whole", [f[1] for f in floors_whole]),
+                   ("plant_realtime_factor_cpu_whole", plants_whole)):
         out[key] = float(np.median(x))
-    out["realtime_factor_cpu_locked_ab2"] = float(np.median([x["rtf_cpu"] for x in rows["locked_ab2"]]))
-    out["ratios_locked_ab2"] = {"realtime_factor_cpu": out["realtime_factor_cpu_locked_ab2"] / out["realtime_factor_cpu"]}
-    out["same_outcomes_locked_ab2"] = agree["locked_ab2"][2]
     out["locked_joints"] = still_joints(system)
-    out["ratios_locked"] = {k: out[k + "_locked"] / out[k] for k in
-                            ("realtime_factor", "realtime_factor_cpu", "floor_realtime_factor_cpu",
-                             "plant_realtime_factor_cpu")}
-    out["same_outcomes_locked"], out["max_pose_difference_locked"] = agree["locked"][2], agree["locked"][1]
+    out["ratios_whole"] = {k: out[k] / out[k + "_whole"] for k in
+                           ("realtime_factor", "realtime_factor_cpu", "floor_realtime_factor_cpu",
+                            "plant_realtime_factor_cpu")}
+    out["same_outcomes_whole"], out["max_pose_difference_whole"] = agree["whole"][2], agree["whole"][1]
     chain = ~np.isin(system.robot.joint_names, out["locked_joints"])
-    out["max_joint_difference_locked"] = max(
+    out["max_joint_difference_whole"] = max(
         (float(np.abs(a["q"] - b["q"])[:, chain].max()) if a["q"].shape == b["q"].shape else float("inf"))
-        for a, b in zip(rows["new"], rows["locked"]))
+        for a, b in zip(rows["new"], rows["whole"]))
     out["max_welded_motion_whole"] = max((float(np.abs(a["q"] - system.rest)[:, ~chain].max()) if (~chain).any()
-                                          else 0.0) for a in rows["new"])
+                                          else 0.0) for a in rows["whole"])
     out["frame_parts"] = {name: {"ms_per_call": 1e3 * sec / max(calls, 1), "calls": calls,
                                  "s_per_second": sec / parts_duration} for name, (sec, calls) in parts.items()}
     out["frame_parts"]["frames"] = {"s_per_second": parts_frames / parts_duration}
@@ -433,7 +437,7 @@ def main(argv=None):
                                "realtime_factor", "realtime_factor_cpu", "floor_realtime_factor",
                                "floor_realtime_factor_cpu")}
     print(f"sensor frame (tracker + prediction) {out['sensor_frame_ms']:.3f} ms (old {out['sensor_frame_ms_old']:.3f}, "
-          f"{out['ratios']['sensor_frame_ms']:.2f}x; with the \"ab2\" rule, not the loop's, {out['sensor_frame_ms_ab2']:.3f}); planner {out['planner_ms']:.3f} ms; in the loop with the planner "
+          f"{out['ratios']['sensor_frame_ms']:.2f}x; with the midpoint rule, the loop's before, {out['sensor_frame_ms_midpoint']:.3f}); planner {out['planner_ms']:.3f} ms; in the loop with the planner "
           f"{out['loop_sensor_frame_ms']:.3f} ms (old {out['loop_sensor_frame_ms_old']:.3f})")
     print(f"control step {out['control_step_ms']:.4f} ms = DS {out['ds_step_ms']:.4f} + IK {ik:.4f} "
           f"(old DS {out['ds_step_ms_old']:.4f}, {out['ratios']['ds_step_ms']:.2f}x)")
@@ -449,19 +453,18 @@ def main(argv=None):
           f"({out['ratios_previous']['realtime_factor']:.2f}x), CPU {out['realtime_factor_cpu']:.2f} vs "
           f"{out['realtime_factor_cpu_previous']:.2f} ({out['ratios_previous']['realtime_factor_cpu']:.2f}x); "
           f"DS step {out['ds_step_ms']:.4f} vs {out['ds_step_ms_previous']:.4f} ms")
-    print(f"welded {len(out['locked_joints'])} joints off the hand's chain (simulate(locked='still')): real-time "
-          f"factor {out['realtime_factor_locked']:.2f} ({out['ratios_locked']['realtime_factor']:.2f}x), CPU "
-          f"{out['realtime_factor_cpu_locked']:.2f} ({out['ratios_locked']['realtime_factor_cpu']:.2f}x); zero-DS floor "
-          f"CPU {out['floor_realtime_factor_cpu_locked']:.2f} ({out['ratios_locked']['floor_realtime_factor_cpu']:.2f}x); "
-          f"plant + inverse dynamics CPU {out['plant_realtime_factor_cpu_locked']:.2f} "
-          f"({out['ratios_locked']['plant_realtime_factor_cpu']:.2f}x); outcomes "
-          f"{'the same' if out['same_outcomes_locked'] else 'DIFFERENT'}, joints within "
-          f"{out['max_joint_difference_locked']:.3g} rad on the hand's chain (the welded ones move up to "
+    print(f"against the whole plant with the midpoint prediction (the loop before this stop; {len(out['locked_joints'])} "
+          f"joints welded now): real-time factor {out['realtime_factor']:.2f} vs {out['realtime_factor_whole']:.2f} "
+          f"({out['ratios_whole']['realtime_factor']:.2f}x), CPU {out['realtime_factor_cpu']:.2f} vs "
+          f"{out['realtime_factor_cpu_whole']:.2f} ({out['ratios_whole']['realtime_factor_cpu']:.2f}x); zero-DS floor "
+          f"CPU {out['floor_realtime_factor_cpu']:.2f} vs {out['floor_realtime_factor_cpu_whole']:.2f} "
+          f"({out['ratios_whole']['floor_realtime_factor_cpu']:.2f}x); plant + inverse dynamics CPU "
+          f"{out['plant_realtime_factor_cpu']:.2f} vs {out['plant_realtime_factor_cpu_whole']:.2f} "
+          f"({out['ratios_whole']['plant_realtime_factor_cpu']:.2f}x); outcomes "
+          f"{'the same' if out['same_outcomes_whole'] else 'DIFFERENT'}, joints within "
+          f"{out['max_joint_difference_whole']:.3g} rad on the hand's chain (the welded ones move up to "
           f"{out['max_welded_motion_whole']:.3g} rad on the whole plant), hand poses within "
-          f"{out['max_pose_difference_locked']:.3g}; "
-          f"with the \"ab2\" prediction CPU {out['realtime_factor_cpu_locked_ab2']:.2f} "
-          f"({out['ratios_locked_ab2']['realtime_factor_cpu']:.2f}x), outcomes "
-          f"{'the same' if out['same_outcomes_locked_ab2'] else 'DIFFERENT'}")
+          f"{out['max_pose_difference_whole']:.3g}")
     print("sensor frame parts (ms per call, calls, CPU s per simulated second): " + ", ".join(
         f"{k} {v['ms_per_call']:.3f} / {v['calls']} / {v['s_per_second']:.4f}" for k, v in out["frame_parts"].items()
         if k != "frames") + f"; the loop's frames {out['frame_parts']['frames']['s_per_second']:.4f}")
