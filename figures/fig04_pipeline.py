@@ -43,7 +43,9 @@ def main(argv=None):
 
     system, aim = build_system("icub", "hammer", quick=quick_mode())
     s = system.settings
-    out = system.run(demo_throw(system, aim, random_state=1), random_state=0)
+    throw = demo_throw(system, aim, random_state=1)
+    system.run(throw, random_state=0)   # compiles the kernels: the rates are those of the second, warm run
+    out = system.run(throw, random_state=0)
     frame_ms = 1e3 * float(np.median(out.sensor_frame_s))
     ds_ms = 1e3 * float(np.median(out.control_step_s))
     ik_ms = _control_step_ms(system)
