@@ -177,7 +177,7 @@ from probmp.rotations import quat_to_matrix
 from probmp.validation import check_array, check_float, check_int, check_positive
 from robots.hand import OBJECT_WIDTH, Hand
 from robots.ik import rotation_error
-from robots.throws import MocapSensor, Throw
+from robots.throws import GRAVITY, MocapSensor, Throw
 from robots.workspace import in_grasp_region
 
 __all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "object_poses",
@@ -372,16 +372,15 @@ class CatchSettings:
         check_positive(self.face_weight, "face_weight", strict=False)
         check_positive(self.move_weight, "move_weight", strict=False)
         check_float(self.max_facing, "max_facing", minimum=-1.0, maximum=1.0)
-        if not isinstance(self.into_palm, (bool, np.bool_)):
-            raise TypeError(f"into_palm must be a bool, got {type(self.into_palm).__name__}")
         check_float(self.look_back, "look_back", minimum=0.005, maximum=1.0)
         check_positive(self.match_speed, "match_speed", strict=False)
         check_positive(self.match_max, "match_max")
         check_positive(self.match_time, "match_time")
         check_positive(self.freeze_before, "freeze_before", strict=False)
         check_positive(self.verify_exclude, "verify_exclude", strict=False)
-        if not isinstance(self.verify_ik, (bool, np.bool_)):
-            raise TypeError(f"verify_ik must be a bool, got {type(self.verify_ik).__name__}")
+        for name in ("verify_ik", "symmetric", "into_palm"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise TypeError(f"{name} must be a bool, got {type(getattr(self, name)).__name__}")
         check_float(self.exponent, "exponent", minimum=1.0)
         check_float(self.rot_exponent, "rot_exponent", minimum=0.1)
         check_positive(self.tau_min, "tau_min")
@@ -393,8 +392,6 @@ class CatchSettings:
             raise ValueError(f"close_level must be in (0, 1], got {self.close_level!r}")
         if self.flight not in ("learned", "ballistic") and not isinstance(self.flight, str):
             raise TypeError(f"flight must be a str naming a flight model, got {type(self.flight).__name__}")
-        if not isinstance(self.symmetric, (bool, np.bool_)):
-            raise TypeError(f"symmetric must be a bool, got {type(self.symmetric).__name__}")
         if self.selection not in ("planner", "ik"):
             raise ValueError(f"selection must be 'planner' or 'ik', got {self.selection!r}")
 
@@ -458,9 +455,13 @@ def object_poses(throw: Throw) -> np.ndarray:
     """World poses (T, 4, 4) of the object's frame (origin at the grasp point) along a throw."""
     if not isinstance(throw, Throw):
         raise TypeError(f"throw must be a robots.throws.Throw, got {type(throw).__name__}")
-    P = np.tile(np.eye(4), (len(throw.t), 1, 1))
-    P[:, :3, :3] = quat_to_matrix(throw.quaternion)
-    P[:, :3, 3] = throw.position
+    return _poses_of(throw.position, throw.quaternion)
+
+
+def _poses_of(positions, quaternions):
+    """Homogeneous poses (n, 4, 4) of positions (n, 3) and unit quaternions (n, 4)."""
+    P = np.tile(np.eye(4), (len(positions), 1, 1))
+    P[:, :3, :3], P[:, :3, 3] = quat_to_matrix(quaternions), positions
     return P
 
 
@@ -964,7 +965,7 @@ class CatchingSystem:
         x = np.asarray(state, float)
         tau = np.linspace(self.settings.look_back, 0.0, 21)[:, None]
         O = np.tile(np.eye(4), (len(tau), 1, 1))
-        O[:, :3, 3] = x[:3] - x[7:10] * tau + 0.5 * np.array([0.0, 0.0, -9.81]) * tau ** 2
+        O[:, :3, 3] = x[:3] - x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
         O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(-x[10:13] * tau)))
         X = np.asarray(poses, float).reshape(-1, 1, 4, 4)
         return ~self._crossings(O[None], X).any(axis=-1)
@@ -1002,8 +1003,7 @@ class CatchingSystem:
         Every third grasp of :attr:`grasps` (32 of the 96 demonstrated; all of them took 17–24 ms a call on
         the iCub with the hammer) carried to every predicted object pose (K × G world poses), kept
         where the time left is at least ``time_to_reach``, the hand can turn to it in time
-        (``turn_rate``), the object comes into the palm (:meth:`palm_faces`, and with ``into_palm``
-        :meth:`comes_into_palm`) and the reachable space contains it; scored as :meth:`choose_grasp` scores (the reachable space's log densities less
+        (``turn_rate``), the object comes into the palm (:meth:`palm_ok`) and the reachable space contains it; scored as :meth:`choose_grasp` scores (the reachable space's log densities less
         ``turn_weight`` × the turn and ``move_weight`` × the distance from the hand); the best of the
         ``verify_tries`` best that the arm reaches (:meth:`feasible`). The loop's fallback when every
         grasp equivalent to the planner's catch has the object come from behind the palm: the planner
@@ -1030,30 +1030,34 @@ class CatchingSystem:
             The index into ``times`` and the grasp (hand in the object frame); None when none qualifies.
         """
         s = self.settings
-        P = np.tile(np.eye(4), (len(times), 1, 1))
-        P[:, :3, :3], P[:, :3, 3] = quat_to_matrix(states[:, 3:7]), states[:, :3]
+        P = _poses_of(states[:, :3], states[:, 3:7])
         grasps = self.grasps[::3]     # a third of the sample: the densities cost ~1 ms per 1000 poses
         W = np.matmul(P[:, None], grasps[None])                            # (K, G, 4, 4)
         left = np.asarray(times, float) - now
         turn = _rotation_angles(np.asarray(hand_pose, float)[:3, :3], W[..., :3, :3])
-        v = states[:, 7:10] / np.maximum(np.linalg.norm(states[:, 7:10], axis=1, keepdims=True), 1e-9)
-        ok = (left >= s.time_to_reach)[:, None] & (np.einsum("kgi,ki->kg", W[..., :3, 2], v) <= s.max_facing)
+        ok = np.repeat((left >= s.time_to_reach)[:, None], W.shape[1], axis=1)
         if s.turn_rate > 0:
             ok &= turn <= s.turn_rate * left[:, None]
         k, j = np.nonzero(ok)
         if k.size == 0:
             return None
         inside, ll, wl = self.reachable(W[k, j])
-        if s.into_palm:
-            for kk in np.unique(k[inside]):   # the judge's palm test on the reachable ones, per time
-                m = inside & (k == kk)
-                inside[m] = self.comes_into_palm(W[kk, j[m]], states[kk])
+        for kk in np.unique(k[inside]):   # the loop's palm test on the reachable ones, per time
+            m = inside & (k == kk)
+            inside[m] = self.palm_ok(W[kk, j[m]], states[kk])
         score = ll + wl - s.turn_weight * turn[k, j] - s.move_weight * np.linalg.norm(
             W[k, j, :3, 3] - np.asarray(hand_pose, float)[:3, 3], axis=1)
-        score = np.where(inside, score, -np.inf)
-        for i in np.argsort(-score)[:min(s.verify_tries, int(inside.sum()))]:
-            if self.feasible(W[k[i], j[i]], float(times[k[i]]) - (now if start is None else start)):
-                return int(k[i]), grasps[j[i]]
+        left = np.asarray(times, float)[k] - (now if start is None else start)
+        i = self._best_feasible(W[k, j], score, inside, left)
+        return None if i is None else (int(k[i]), grasps[j[i]])
+
+    def _best_feasible(self, poses, score, ok, time_left):
+        """Index of the best-scored of the ``verify_tries`` best poses (n, 4, 4) among ``ok`` (n,) that the arm
+        reaches (:meth:`feasible`, with ``time_left`` [s], a number or one per pose), or None."""
+        time_left = np.broadcast_to(np.asarray(np.nan if time_left is None else time_left, float), len(poses))
+        for i in np.argsort(-np.where(ok, score, -np.inf))[:min(self.settings.verify_tries, int(ok.sum()))]:
+            if self.feasible(poses[i], None if np.isnan(time_left[i]) else float(time_left[i])):
+                return int(i)
         return None
 
     def feasible(self, pose, time_left=None) -> bool:
@@ -1145,18 +1149,17 @@ class CatchingSystem:
                 score = score - self.settings.face_weight * (1.0 + W[:, :3, 2] @ (v / speed))
         if velocity is not None:
             # the object must not come from behind the palm
-            ok_reach &= self.palm_faces(W, velocity)
-            if state is not None and self.settings.into_palm and ok_reach.any():
-                ok_reach[ok_reach] = self.comes_into_palm(W[ok_reach], state)
+            if state is None:
+                ok_reach &= self.palm_faces(W, velocity)
+            elif ok_reach.any():
+                ok_reach[ok_reach] = self.palm_ok(W[ok_reach], state)
             if not ok_reach.any():
                 return None if feasible else grasp
         score = np.where(ok_reach, score, -np.inf)
         if not feasible:
             return G[ok][int(np.argmax(score))]
-        for j in np.argsort(-score)[:min(self.settings.verify_tries, int(ok_reach.sum()))]:
-            if self.feasible(W[j], time_left):
-                return G[ok][j]
-        return None
+        j = self._best_feasible(W, score, ok_reach, time_left)
+        return None if j is None else G[ok][j]
 
     def closure_lag(self) -> float:
         """The calibrated lag L [s] of the finger loop: with the hand on the object's path, the
