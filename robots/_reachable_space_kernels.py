@@ -67,10 +67,7 @@ def _nearest2(u, scale, points, starts, lo, cell, dims, r2, stop_at_first):
             continue
         cid = ids[k]
         for j in range(starts[cid], starts[cid + 1]):
-            d = 0.0
-            for a in range(3):
-                e = u[a] - points[j, a]
-                d += e * e
+            d = _position2(u, points, j)
             if d > best:
                 continue
             for a in range(3, 9):
@@ -82,6 +79,16 @@ def _nearest2(u, scale, points, starts, lo, cell, dims, r2, stop_at_first):
                 if stop_at_first:
                     return best
     return best if found else np.inf
+
+
+@njit(**_OPTS)
+def _position2(u, points, j):
+    """Squared distance of the first three coordinates of u and of reference row j (the position part)."""
+    d = 0.0
+    for a in range(3):
+        e = u[a] - points[j, a]
+        d += e * e
+    return d
 
 
 @njit(**_OPTS)
@@ -266,10 +273,7 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
             continue
         cid = ids[c]
         for j in range(starts[cid], starts[cid + 1]):
-            d = 0.0
-            for a in range(3):
-                e = u[a] - points[j, a]
-                d += e * e
+            d = _position2(u, points, j)
             if d > best:
                 continue
             if points.shape[1] > 12 and _outside(u[9] - points[j, 12], alo, ahi) > 0.0:

@@ -317,6 +317,17 @@ def icub_wrist_reference():
                           reference_keep=0.9, reference_kind="wrist", random_state=0).fit()
 
 
+def _reference_queries():
+    """300 babbled iCub poses (arm and torso): the first 100 moved by about 1 cm, the next 100 turned at
+    random, the last 100 as babbled (the queries of the wrist-limit reference tests)."""
+    _, X = babble("icub", "right_arm_torso", 300, random_state=21)
+    rng = np.random.default_rng(0)
+    X[:100, :3, 3] += rng.normal(0.0, 0.01, (100, 3))
+    X[100:200, :3, :3] = X[100:200, :3, :3] @ features_to_poses(
+        np.concatenate([np.zeros((100, 3)), rng.normal(size=(100, 6))], 1))[:, :3, :3]
+    return X
+
+
 def test_wrist_reference_grid_agrees_with_the_kd_tree(icub_wrist_reference):
     """The wrist-limit reference: the compiled grid search against wrist_reference_distances (a k-d
     tree), near and far from the babbling and with orientations turned; the radius keeps reference_keep
@@ -325,11 +336,7 @@ def test_wrist_reference_grid_agrees_with_the_kd_tree(icub_wrist_reference):
 
     rs = icub_wrist_reference
     assert rs.reference_.shape == (200000, 12) and 0 < rs.reference_radius_ < 0.05
-    _, X = babble("icub", "right_arm_torso", 300, random_state=21)
-    rng = np.random.default_rng(0)
-    X[:100, :3, 3] += rng.normal(0.0, 0.01, (100, 3))
-    X[100:200, :3, :3] = X[100:200, :3, :3] @ features_to_poses(
-        np.concatenate([np.zeros((100, 3)), rng.normal(size=(100, 6))], 1))[:, :3, :3]
+    X = _reference_queries()
     d_grid = rs.reference_distance(X)
     d_tree = wrist_reference_distances(poses_to_features(X), rs.reference_, rs.reference_radius_, rs.wrist_axes_,
                                        *rs.wrist_limits_, rs.wrist_offset_)
@@ -399,11 +406,7 @@ def test_axial_reference_grid_agrees_with_the_kd_tree(icub_axial_reference, icub
     assert rs.reference_.shape == (200000, 13) and 0 < rs.reference_radius_ < 0.05
     U = np.random.default_rng(2).normal(size=(100, 9))
     np.testing.assert_allclose(kern.axial_queries(U, rs.first_axis_), axial_rows(U, rs.first_axis_), atol=1e-12)
-    _, X = babble("icub", "right_arm_torso", 300, random_state=21)
-    rng = np.random.default_rng(0)
-    X[:100, :3, 3] += rng.normal(0.0, 0.01, (100, 3))
-    X[100:200, :3, :3] = X[100:200, :3, :3] @ features_to_poses(
-        np.concatenate([np.zeros((100, 3)), rng.normal(size=(100, 6))], 1))[:, :3, :3]
+    X = _reference_queries()
     d_grid = rs.reference_distance(X)
     d_tree = wrist_reference_distances(poses_to_features(X), rs.reference_, rs.reference_radius_, rs.wrist_axes_,
                                        *rs.wrist_limits_, rs.wrist_offset_, 0.0, rs.first_axis_, rs.first_limits_)
