@@ -328,25 +328,33 @@ def _reference_queries():
     return X
 
 
-def test_wrist_reference_grid_agrees_with_the_kd_tree(icub_wrist_reference):
-    """The wrist-limit reference: the compiled grid search against wrist_reference_distances (a k-d
-    tree), near and far from the babbling and with orientations turned; the radius keeps reference_keep
-    of fresh babbled poses; the model file keeps it."""
+def _grid_agrees_with_the_kd_tree(rs, *axial):
+    """The compiled grid search of a wrist-limit reference against wrist_reference_distances (a k-d tree,
+    ``axial``: its tolerance, first axis and limits) on :func:`_reference_queries`, and its radius keeping
+    reference_keep (0.9) of fresh babbled poses; returns the grid's distances (300,)."""
     from robots.reachable_space import wrist_reference_distances
 
-    rs = icub_wrist_reference
-    assert rs.reference_.shape == (200000, 12) and 0 < rs.reference_radius_ < 0.05
     X = _reference_queries()
     d_grid = rs.reference_distance(X)
     d_tree = wrist_reference_distances(poses_to_features(X), rs.reference_, rs.reference_radius_, rs.wrist_axes_,
-                                       *rs.wrist_limits_, rs.wrist_offset_)
+                                       *rs.wrist_limits_, rs.wrist_offset_, *axial)
     np.testing.assert_array_equal(np.isfinite(d_grid), np.isfinite(d_tree))
     f = np.isfinite(d_tree)
     assert 0.2 < f.mean() < 0.9
     np.testing.assert_allclose(d_grid[f], d_tree[f], atol=1e-9)
-    assert np.isfinite(d_grid[100:200]).mean() < 0.3  # turned orientations: mostly beyond the wrist's limits
     assert np.isfinite(rs.reference_distance(babble("icub", "right_arm_torso", 2000, random_state=22)[1])).mean() == \
         pytest.approx(0.9, abs=0.03)
+    return d_grid
+
+
+def test_wrist_reference_grid_agrees_with_the_kd_tree(icub_wrist_reference):
+    """The wrist-limit reference: the compiled grid search against wrist_reference_distances (a k-d
+    tree), near and far from the babbling and with orientations turned; the radius keeps reference_keep
+    of fresh babbled poses."""
+    rs = icub_wrist_reference
+    assert rs.reference_.shape == (200000, 12) and 0 < rs.reference_radius_ < 0.05
+    d_grid = _grid_agrees_with_the_kd_tree(rs)
+    assert np.isfinite(d_grid[100:200]).mean() < 0.3  # turned orientations: mostly beyond the wrist's limits
 
 
 def test_wrist_reference_model_file(icub_wrist_reference, tmp_path):
@@ -406,16 +414,7 @@ def test_axial_reference_grid_agrees_with_the_kd_tree(icub_axial_reference, icub
     assert rs.reference_.shape == (200000, 13) and 0 < rs.reference_radius_ < 0.05
     U = np.random.default_rng(2).normal(size=(100, 9))
     np.testing.assert_allclose(kern.axial_queries(U, rs.first_axis_), axial_rows(U, rs.first_axis_), atol=1e-12)
-    X = _reference_queries()
-    d_grid = rs.reference_distance(X)
-    d_tree = wrist_reference_distances(poses_to_features(X), rs.reference_, rs.reference_radius_, rs.wrist_axes_,
-                                       *rs.wrist_limits_, rs.wrist_offset_, 0.0, rs.first_axis_, rs.first_limits_)
-    np.testing.assert_array_equal(np.isfinite(d_grid), np.isfinite(d_tree))
-    f = np.isfinite(d_tree)
-    assert 0.2 < f.mean() < 0.9
-    np.testing.assert_allclose(d_grid[f], d_tree[f], atol=1e-9)
-    assert np.isfinite(rs.reference_distance(babble("icub", "right_arm_torso", 2000, random_state=22)[1])).mean() == \
-        pytest.approx(0.9, abs=0.03)
+    X, d_grid = _reference_queries(), _grid_agrees_with_the_kd_tree(rs, 0.0, rs.first_axis_, rs.first_limits_)
     assert rs.reference_radius_ < 0.7 * icub_wrist_reference.reference_radius_
     io.save(rs, tmp_path / "a.npz")
     back = io.load(tmp_path / "a.npz")
