@@ -962,13 +962,15 @@ class CatchingSystem:
         """
         from probmp.rotations import quat_exp, quat_multiply
 
-        x = np.asarray(state, float)
+        x = check_array(state, "state", shape=(13,))
+        X = check_array(poses, "poses")
+        if X.shape[-2:] != (4, 4):
+            raise ValueError(f"poses must be (n, 4, 4) hand poses, got shape {X.shape}")
         tau = np.linspace(self.settings.look_back, 0.0, 21)[:, None]
         O = np.tile(np.eye(4), (len(tau), 1, 1))
         O[:, :3, 3] = x[:3] - x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
         O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(-x[10:13] * tau)))
-        X = np.asarray(poses, float).reshape(-1, 1, 4, 4)
-        return ~self._crossings(O[None], X).any(axis=-1)
+        return ~self._crossings(O[None], X.reshape(-1, 1, 4, 4)).any(axis=-1)
 
     def _palm_geometry(self):
         """The palm test's constants: the grasp segment's points along the object's z (m,), the palm's
@@ -1030,11 +1032,17 @@ class CatchingSystem:
             The index into ``times`` and the grasp (hand in the object frame); None when none qualifies.
         """
         s = self.settings
+        times = check_array(times, "times", ndim=1)
+        states = check_array(states, "states", shape=(len(times), 13))
+        hand_pose = check_array(hand_pose, "hand_pose", shape=(4, 4))
+        now = check_float(now, "now")
+        if start is not None:
+            start = check_float(start, "start")
         P = _poses_of(states[:, :3], states[:, 3:7])
         grasps = self.grasps[::3]     # a third of the sample: the densities cost ~1 ms per 1000 poses
         W = np.matmul(P[:, None], grasps[None])                            # (K, G, 4, 4)
-        left = np.asarray(times, float) - now
-        turn = _rotation_angles(np.asarray(hand_pose, float)[:3, :3], W[..., :3, :3])
+        left = times - now
+        turn = _rotation_angles(hand_pose[:3, :3], W[..., :3, :3])
         ok = np.repeat((left >= s.time_to_reach)[:, None], W.shape[1], axis=1)
         if s.turn_rate > 0:
             ok &= turn <= s.turn_rate * left[:, None]
@@ -1046,8 +1054,8 @@ class CatchingSystem:
             m = inside & (k == kk)
             inside[m] = self.palm_ok(W[kk, j[m]], states[kk])
         score = ll + wl - s.turn_weight * turn[k, j] - s.move_weight * np.linalg.norm(
-            W[k, j, :3, 3] - np.asarray(hand_pose, float)[:3, 3], axis=1)
-        left = np.asarray(times, float)[k] - (now if start is None else start)
+            W[k, j, :3, 3] - hand_pose[:3, 3], axis=1)
+        left = times[k] - (now if start is None else start)
         i = self._best_feasible(W[k, j], score, inside, left)
         return None if i is None else (int(k[i]), grasps[j[i]])
 

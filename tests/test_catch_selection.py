@@ -126,3 +126,23 @@ def test_comes_into_palm_sees_the_direction_of_approach(icub):
             total += 1
             agree += system.comes_into_palm(P[None], th.state[k])[0] != _static_hand_crosses(system, th, T, P)
     assert total >= 5 and agree >= 0.9 * total
+
+
+def test_palm_test_and_fallback_refuse_bad_input(icub):
+    """comes_into_palm and facing_catch name the argument they refuse: a state of the wrong length or
+    with NaN, poses that are not 4 × 4, states that do not match the times, a NaN time."""
+    system, throws = icub
+    X = system.robot.fk(system.rest)
+    t, S = _candidates(system, throws[0])
+    with pytest.raises(ValueError, match="state"):
+        system.comes_into_palm(X[None], S[0, :12])
+    with pytest.raises(ValueError, match="state"):
+        system.comes_into_palm(X[None], np.full(13, np.nan))
+    with pytest.raises(ValueError, match="poses"):
+        system.comes_into_palm(np.zeros((2, 3, 3)), S[0])
+    with pytest.raises(ValueError, match="states"):
+        system.facing_catch(t, S[:-1], 0.1, X)
+    with pytest.raises(ValueError, match="hand_pose"):
+        system.facing_catch(t, S, 0.1, X[:3])
+    with pytest.raises(ValueError, match="now"):
+        system.facing_catch(t, S, float("nan"), X)
