@@ -1,0 +1,45 @@
+"""robots._catching_kernels.comes_into_palm against its numpy reference,
+CatchingSystem.comes_into_palm(compiled=False), on random flight states and hand poses."""
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from probmp.rotations import quat_exp, quat_to_matrix
+from robots._catching_kernels import comes_into_palm
+from robots.catching import CatchingSystem
+from robots.throws import GRAVITY
+
+
+def _stand_in(palm, look_back):
+    """The attributes comes_into_palm's numpy path reads (no robot, planner or models to build)."""
+    system = SimpleNamespace(settings=SimpleNamespace(look_back=look_back), _palm=palm)
+    system._crossings = lambda O, X: CatchingSystem._crossings(system, O, X)
+    return system
+
+
+def test_comes_into_palm_kernel_equals_its_numpy_reference():
+    """The same answer for every pose, on hands placed where the flown-back object passes them (crossings
+    through the palm and clear approaches both occur), with a segment (hammer-like) and a point (ball)."""
+    rng = np.random.default_rng(0)
+    n_hit = n_clear = 0
+    for trial in range(60):
+        m = 1 if trial % 4 == 0 else 9
+        z = np.zeros(1) if m == 1 else np.linspace(-0.04, 0.05, 9)
+        palm = (z, rng.uniform(-0.03, 0.03), rng.uniform(0.03, 0.06), rng.uniform(0.03, 0.06))
+        look_back = rng.uniform(0.05, 0.15)
+        q = rng.normal(size=4)
+        state = np.concatenate([rng.uniform(-0.5, 0.5, 3), q / np.linalg.norm(q), rng.normal(0.0, 3.0, 3),
+                                rng.normal(0.0, 5.0, 3)])
+        X = np.tile(np.eye(4), (16, 1, 1))
+        X[:, :3, :3] = quat_to_matrix(quat_exp(rng.normal(0.0, 2.0, (16, 3))))
+        X[:, :3, 3] = state[:3] + rng.normal(0.0, 0.04, (16, 3))
+        system = _stand_in(palm, look_back)
+        ref = CatchingSystem.comes_into_palm(system, X, state, compiled=False)
+        got = comes_into_palm(state, X, look_back, GRAVITY, *palm)
+        np.testing.assert_array_equal(got, ref)
+        assert np.array_equal(CatchingSystem.comes_into_palm(system, X, state), ref)   # the default: the kernel
+        n_hit += int((~ref).sum())
+        n_clear += int(ref.sum())
+    assert n_hit > 50 and n_clear > 50
+
