@@ -40,15 +40,17 @@ kernels replaced, kept as their references): ``FlightDynamics.rollout(compiled=F
 ``FlightTracker(backend="numpy")`` where the loop asks for the compiled EKF step,
 ``CoupledDS.finger_rate_function(compiled=False)`` (the fingers' rate through the tabulated coupling:
 ``np.interp`` and the numpy field), ``robots.sim.timed_rotation_velocity(compiled=False)`` (the
-orientation DS) and ``robots.sim.simulate(compiled=False, reuse=False)`` (a fresh diagram per run, the
-numpy controller update and pose kinematics), patched in as the defaults for the ``_old`` runs. Ratios
+orientation DS), ``CatchingSystem.comes_into_palm(compiled=False)`` (the palm test of the carried catch and
+the grasp choice in numpy, where the loop makes one call of :func:`robots._catching_kernels.comes_into_palm`)
+and ``robots.sim.simulate(compiled=False, reuse=False)`` (a fresh diagram per run, the numpy controller
+update and pose kinematics), patched in as the defaults for the ``_old`` runs. Ratios
 are old / new (> 1: faster now). ``same_trajectories`` says whether every throw's new and old runs
 gave the same hand poses and closures bit for bit (else ``max_pose_difference``, and whether the
 outcomes still agree: ``same_outcomes``), and likewise the new and the previous runs
 (``same_trajectories_previous``, ``max_pose_difference_previous``, ``same_outcomes_previous``).
 
-``_previous``: the loop as it ran before the per-step kernels of this change (:func:`previous_paths`),
-in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
+``_previous``: the loop as it ran before this benchmark's last change, the palm test in numpy
+(:func:`previous_paths`), in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
 (> 1: faster now).
 
 The loop welds the joints that do not move the hand at the rest posture (``robots.sim.simulate(...,
@@ -65,7 +67,8 @@ and ``max_pose_difference_whole`` (the hand poses' largest entry difference).
 (``time.perf_counter``, about a microsecond each): ``update`` and ``predict`` of the tracker (the filter
 step; the prediction rollout), ``plan`` (the catch planner), ``reachable`` (the reachable space's check of
 a carried catch), ``feasible`` (the IK feasibility check), ``choose_grasp`` (the equivalent grasps, with
-its own IK checks), ``least_turn`` and ``palm_faces``; per part ``ms_per_call``, ``calls`` and
+its own IK checks), ``least_turn``, ``palm_faces`` and ``comes_into_palm`` (the palm test of the carried
+catch and of the grasp choice's candidates; parts overlap where one calls another); per part ``ms_per_call``, ``calls`` and
 ``s_per_second`` (CPU of a simulated second), and ``frames`` the loop's own sum per simulated second.
 
 ``cpu_per_second``: where the CPU of a simulated second goes (new paths; the CPU of the catch over its
@@ -101,6 +104,7 @@ from ds.timed import TimedReach  # noqa: E402
 from catching import control_step_ms  # noqa: E402  (benchmarks/catching.py, the sibling script: the same DLS step timing)
 from probmp import quick_mode  # noqa: E402
 from robots.catch_setup import build_system  # noqa: E402
+from robots.catching import CatchingSystem  # noqa: E402
 from robots.throws import MocapSensor, throws_toward  # noqa: E402
 
 
@@ -130,29 +134,19 @@ def reference_paths():
         stack.enter_context(mock.patch.object(robots.sim, "simulate",
                                               partial(robots.sim.simulate, compiled=False, reuse=False)))
         stack.enter_context(mock.patch.object(FlightTracker, "__init__", _numpy_filter_init))
+        stack.enter_context(mock.patch.object(CatchingSystem, "comes_into_palm",
+                                              partialmethod(CatchingSystem.comes_into_palm, compiled=False)))
         yield
 
 
 @contextlib.contextmanager
 def previous_paths():
-    """A context in which the loop runs as it did before the per-step kernels of this benchmark's last
-    change (main 7871dd8): the fingers' rate by ``np.interp`` on the tabulated coupling and the slave's
-    compiled single-point field, the orientation DS in numpy (``timed_rotation_velocity(compiled=False)``,
-    the loop's former code), the tracker's EKF on its numpy backend (``backend="numpy"`` where the loop asks
-    for ``"compiled"``) and a fresh diagram per run (``simulate(reuse=False)``; the logged poses stay on the
-    compiled batch kinematics, which understates the change by about 10 ms per catch)."""
-    def finger_rate_function(cds, phi_max=1.0, n_grid=401, compiled=True):
-        grid = np.linspace(0.0, phi_max, n_grid)
-        psi = cds.desired_fingers(grid)[:, 0]
-        f, c_star = ds.timed.single_point_field(cds.slave), cds.slave.target_.copy()
-        return lambda c, phi: cds.alpha * f(c_star + cds.beta * (np.array([c]) - np.interp(min(phi, phi_max), grid, psi)))[0]
-
-    with contextlib.ExitStack() as stack:
-        stack.enter_context(mock.patch.object(CoupledDS, "finger_rate_function", finger_rate_function))
-        stack.enter_context(mock.patch.object(robots.sim, "timed_rotation_velocity",
-                                              partial(robots.sim.timed_rotation_velocity, compiled=False)))
-        stack.enter_context(mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, reuse=False)))
-        stack.enter_context(mock.patch.object(FlightTracker, "__init__", _numpy_filter_init))
+    """A context in which the loop runs as it did before this benchmark's last change: the palm test of the
+    carried catch and of the grasp choice (``CatchingSystem.comes_into_palm``) in numpy
+    (``compiled=False``: the object's 21 flown-back frames and the crossing test on arrays), where the loop
+    now makes one compiled call (:func:`robots._catching_kernels.comes_into_palm`)."""
+    with mock.patch.object(CatchingSystem, "comes_into_palm",
+                           partialmethod(CatchingSystem.comes_into_palm, compiled=False)):
         yield
 
 
@@ -182,7 +176,8 @@ def whole_paths():
 
 #: the sensor frame's parts timed by :func:`frame_parts`: (owner, method name)
 PARTS = (("tracker", "update"), ("tracker", "predict"), ("planner", "plan"), ("system", "reachable"),
-         ("system", "feasible"), ("system", "choose_grasp"), ("system", "least_turn"), ("system", "palm_faces"))
+         ("system", "feasible"), ("system", "choose_grasp"), ("system", "least_turn"), ("system", "palm_faces"),
+         ("system", "comes_into_palm"))
 
 
 def frame_parts(system, throw, seed, totals):
