@@ -942,7 +942,7 @@ class CatchingSystem:
             ok[ok] = self.comes_into_palm(np.asarray(poses, float)[ok], state)
         return ok
 
-    def comes_into_palm(self, poses, state) -> np.ndarray:
+    def comes_into_palm(self, poses, state, compiled: bool = True) -> np.ndarray:
         """Whether the object reaches a hand held still at each world pose without coming through its palm.
 
         The object's frames over the last ``look_back`` s before the catch, flown back from its predicted
@@ -955,6 +955,9 @@ class CatchingSystem:
         poses : ndarray (n, 4, 4)
         state : ndarray (13,)
             Position, unit quaternion, velocity, ω at the catch.
+        compiled : bool
+            One compiled call (:func:`robots._catching_kernels.comes_into_palm`, default); False: this
+            method's numpy code, its reference (the same answers; tests/test_catching_kernels.py).
 
         Returns
         -------
@@ -966,6 +969,11 @@ class CatchingSystem:
         X = check_array(poses, "poses")
         if X.shape[-2:] != (4, 4):
             raise ValueError(f"poses must be (n, 4, 4) hand poses, got shape {X.shape}")
+        if compiled:
+            from robots._catching_kernels import comes_into_palm
+
+            return comes_into_palm(x, np.ascontiguousarray(X.reshape(-1, 4, 4)), float(self.settings.look_back),
+                                   GRAVITY, *self._palm)
         tau = np.linspace(self.settings.look_back, 0.0, 21)[:, None]
         O = np.tile(np.eye(4), (len(tau), 1, 1))
         O[:, :3, 3] = x[:3] - x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
