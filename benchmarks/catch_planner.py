@@ -193,7 +193,7 @@ def run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, 
     c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
     throws = throws_toward(obj, n_throws, c - h, c + h, ROBOTS[robot_name][1], random_state=seed)
     dec, truth, reach_ok, t_plan, t_cpu, t_ik, t_ik_cpu, ik_only, region, same = [], [], [], [], [], [], [], [], [], []
-    t_plain, plain_same, t_mix, n_strong = [], [], [], 0
+    t_plain, plain_same, t_mix, n_strong, babbled = [], [], [], 0, []
     for p in (planner, mixtures):
         p.plan(*candidates(throws[0]), now=NOW, time_to_reach=TIME_TO_REACH)  # compiled kernels loaded
     for th in throws:
@@ -221,7 +221,10 @@ def run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, 
             plain_same.append(res_plain.catchable == res.catchable)
         witness = None
         if plan.catchable:
-            _, info = verify.reach(plan.hand_pose)
+            _, info = verify.reach(plan.hand_pose)  # from the nearest babbled configuration (and restarts)
+            babbled.append(bool(info.success))
+            if not info.success:  # the same IK from the planner's witness posture (IKCatchSearch.reach(start=...))
+                _, info = verify.reach(plan.hand_pose, start=plan.posture)
             X_obj = np.eye(4)
             from probmp.rotations import quat_to_matrix
             X_obj[:3, :3] = quat_to_matrix(s[plan.index:plan.index + 1, 3:7])[0]
@@ -246,6 +249,7 @@ def run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, 
            "recall": tp / truth.sum() if truth.sum() else float("nan"),
            "ik_success": float(np.mean(reach_ok)) if reach_ok else float("nan"),
            "ik_reached": float(np.mean(ik_only)) if ik_only else float("nan"),
+           "ik_reached_from_babbled_start": float(np.mean(babbled)) if babbled else float("nan"),
            "in_grasp_region": float(np.mean(region)) if region else float("nan"),
            "same_as_unpruned": float(np.mean(same)),
            "truth_found_by_strong_ik_only": int(n_strong),
@@ -415,6 +419,9 @@ def main(argv=None):
     parser.add_argument("--n-seeds", type=int, default=12,
                         help="CatchPlanner's n_seeds: seeds per kept time whose 9-D term is evaluated (default 12)")
     parser.add_argument("--convergence-only", action="store_true", help="only the tracker-update run (iCub)")
+    parser.add_argument("--seed-base", type=int, default=100,
+                        help="each object's throws: seed base + its place in GRASP_OBJECTS (default 100, the "
+                             "benchmark's; tune on others, e.g. 700)")
     parser.add_argument("--json", metavar="PATH")
     parser.add_argument("--plot", metavar="PATH", default="catch_convergence.png")
     args = parser.parse_args(argv)
@@ -448,6 +455,7 @@ def main(argv=None):
         ref_keep = ROBOT_DEFAULTS[robot_name]["reference_keep"] if args.reference_keep is None else args.reference_keep
         seed_axes = ROBOT_DEFAULTS[robot_name]["seed_axes"] if args.seed_axes is None else args.seed_axes
         n_extra = ROBOT_DEFAULTS[robot_name]["n_extra"] if args.n_extra is None else args.n_extra
+        results["settings"]["seed_base"] = args.seed_base
         results["settings"][robot_name] = {"keep_reach": keep, "n_reference": n_reference, "n_times": n_times or None,
                                            "n_check": n_check, "n_iter": n_iter, "reference_kind": kind,
                                            "reference_keep": ref_keep, "seed_axes": seed_axes,
@@ -477,18 +485,18 @@ def main(argv=None):
                       f"({r['false_accept_pose_only']:.3f}) | {r['bic']:.4g}")
             res["sizes"] = table
             res["bic_choice"] = best
-        print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | same as unpruned | "
+        print("  object       | throws | catchable | precision | recall | ik_success (IK, IK from babbled only, region) | same as unpruned | "
               "decision cpu ms (wall) | / mixtures-only | IK cpu ms | speedup vs IK | IK pre-filtered cpu ms | speedup")
         for obj in args.objects:  # each object's throws by its place in GRASP_OBJECTS, whichever objects run
             r = run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense,
-                           seed=100 + GRASP_OBJECTS.index(obj),
+                           seed=args.seed_base + GRASP_OBJECTS.index(obj),
                            keep_grasp=args.keep_grasp, verify_restarts=args.verify_restarts,
                            n_times=n_times or None, n_plain=args.plain_ik_throws, n_check=n_check, n_iter=n_iter,
                            seed_axes=seed_axes, n_extra=n_extra,
                            grasp_components=args.grasp_components or GRASP_COMPONENTS.get(obj, 12), n_seeds=args.n_seeds)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
-                  f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['same_as_unpruned']:5.3f} | "
+                  f"{r['ik_success']:10.3f} ({r['ik_reached']:.3f}, {r['ik_reached_from_babbled_start']:.3f}, {r['in_grasp_region']:.3f}) | {r['same_as_unpruned']:5.3f} | "
                   f"{r['decision_ms_median']:6.3f} ({r['decision_wall_ms_median']:.3f}) | {r['decision_ratio_vs_mixtures_only']:.2f} | "
                   f"{r.get('ik_ms_median', float('nan')):9.1f} | {r.get('speedup_vs_ik', float('nan')):.0f}x | "
                   f"{r['ik_prefiltered_ms_median']:9.1f} | {r['speedup_vs_ik_prefiltered']:.1f}x", flush=True)

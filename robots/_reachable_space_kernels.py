@@ -14,7 +14,8 @@ orientation ones:
 * :func:`first_within`: the first query (in the given order) with a reference point within r
   — the catch planner's second stage, which checks candidates best first and stops at the
   first reachable one.
-* :func:`wrist_violation`, :func:`nearest_wrist_within`, :func:`first_wrist_within`: the same
+* :func:`wrist_violation` (:func:`wrist_angles`: with the angles), :func:`nearest_wrist_within`,
+  :func:`nearest_wrist_witness` (the nearest point's index and wrist angles), :func:`first_wrist_within`: the same
   for the wrist-limit reference (rows (w, R₀), ``reference_kind="wrist"``): a reference point
   counts when the spherical wrist's closed-form angles from R₀ to the query's orientation lie
   inside the wrist's limits (numpy references :func:`robots.reachable_space.wrist_violations`
@@ -187,15 +188,22 @@ def _unrotate(w, th, x):
 
 
 @njit(**_OPTS)
-def _outside(th, lo, hi):
-    """How far [rad] the angle θ (any turn) lies outside [lo, hi] at its nearest turn (k = −1, 0, 1)."""
-    best = np.inf
+def _turned(th, lo, hi):
+    """The angle θ + 2πk (k = −1, 0, 1) nearest [lo, hi] (the first of ties)."""
+    best, out = np.inf, th
     for k in (-1.0, 0.0, 1.0):
         x = th + 2.0 * math.pi * k
         v = max(lo - x, x - hi, 0.0)
         if v < best:
-            best = v
-    return best
+            best, out = v, x
+    return out
+
+
+@njit(**_OPTS)
+def _outside(th, lo, hi):
+    """How far [rad] the angle θ (any turn) lies outside [lo, hi] at its nearest turn (k = −1, 0, 1)."""
+    x = _turned(th, lo, hi)
+    return max(lo - x, x - hi, 0.0)
 
 
 @njit(**_OPTS)
@@ -204,6 +212,14 @@ def wrist_violation(W, axes, perp, lo, hi):
     :func:`robots.reachable_space.wrist_violations`): W = exp(θ₁ [a₁]) exp(θ₂ [a₂]) exp(θ₃ [a₃])
     solved in closed form (subproblem 2 for a₃, then 1 for θ₃; two solutions), the smaller over
     them of the largest joint's distance outside [lo, hi] (0: reached inside the limits; inf: no
+    solution)."""
+    return wrist_angles(W, axes, perp, lo, hi, np.empty(3))
+
+
+@njit(**_OPTS)
+def wrist_angles(W, axes, perp, lo, hi, theta):
+    """:func:`wrist_violation`, also writing the solution's angles (θ₁, θ₂, θ₃) into ``theta`` (3,):
+    those of the smaller violation, each at its turn nearest its limits (unchanged when there is no
     solution)."""
     w1, w2, w3 = axes[0], axes[1], axes[2]
     q0 = W[0, 0] * w3[0] + W[0, 1] * w3[1] + W[0, 2] * w3[2]
@@ -236,11 +252,13 @@ def wrist_violation(W, axes, perp, lo, hi):
         v = max(_outside(t1, lo[0], hi[0]), _outside(t2, lo[1], hi[1]), _outside(t3, lo[2], hi[2]))
         if v < best:
             best = v
+            theta[0], theta[1], theta[2] = _turned(t1, lo[0], hi[0]), _turned(t2, lo[1], hi[1]), _turned(t3, lo[2], hi[2])
     return best
 
 
 @njit(**_OPTS)
-def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi, tol, cone, alo, ahi, stop_at_first):
+def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi, tol, cone, alo, ahi, stop_at_first,
+                    witness):
     """Squared distance of the wrist centre u[:3] to the nearest reference wrist centre (points
     (n, 12): w, R₀ row by row) from whose arm posture the wrist turns the hand to the orientation
     u[3:9] (e_x, e_y) within ``tol`` [rad] of its limits, if below r2; else inf. With points (n, 13)
@@ -249,7 +267,8 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
     joint's turn u[9] − points[j, 12] lies in [alo, ahi]. ``cone`` (8,) = (d₀, cos α, d₁, cos β)
     (:func:`robots.reachable_space.wrist_cone`): a point whose wrist rotation W = R₀ᵀ R has
     W a₃ · d₀ < cos α or Wᵀ a₁ · d₁ < cos β is skipped before the closed form (no solution within
-    the limits there)."""
+    the limits there). ``witness`` (4,): the point's index and its wrist angles are written there
+    (:func:`wrist_angles`; unchanged when none counts)."""
     best = r2
     found = False
     R = np.empty((3, 3))
@@ -259,6 +278,7 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
     R[1, 2] = u[5] * u[6] - u[3] * u[8]
     R[2, 2] = u[3] * u[7] - u[4] * u[6]
     W = np.empty((3, 3))
+    theta = np.empty(3)
     w1, w3 = axes[0], axes[2]
     v0 = R[0, 0] * w3[0] + R[0, 1] * w3[1] + R[0, 2] * w3[2]  # v = R a₃: W a₃ · d₀ = v · (R₀ d₀)
     v1 = R[1, 0] * w3[0] + R[1, 1] * w3[1] + R[1, 2] * w3[2]
@@ -290,9 +310,10 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
                 for k in range(3):
                     W[i, k] = (points[j, 3 + i] * R[0, k] + points[j, 6 + i] * R[1, k]
                                + points[j, 9 + i] * R[2, k])
-            if wrist_violation(W, axes, perp, wlo, whi) <= tol:
+            if wrist_angles(W, axes, perp, wlo, whi, theta) <= tol:
                 best = d
                 found = True
+                witness[0], witness[1], witness[2], witness[3] = j, theta[0], theta[1], theta[2]
                 if stop_at_first:
                     return best
     return best if found else np.inf
@@ -304,18 +325,36 @@ def nearest_wrist_within(U, points, starts, lo, cell, dims, r, axes, perp, wlo, 
     arm posture reaches the orientation within the wrist's limits (:func:`_nearest_wrist2`; inf beyond r)."""
     m = U.shape[0]
     out = np.empty(m)
+    witness = np.empty(4)
     for i in range(m):
         out[i] = math.sqrt(_nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol,
-                                           cone, alo, ahi, False))
+                                           cone, alo, ahi, False, witness))
+    return out
+
+
+@njit(**_OPTS)
+def nearest_wrist_witness(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo=0.0, ahi=0.0):
+    """:func:`nearest_wrist_within`'s nearest reference point itself: (m, 4) rows (its index in ``points``,
+    the wrist angles θ₁, θ₂, θ₃ from it to the query's orientation, :func:`wrist_angles`), NaN where none
+    lies within r (numpy reference :func:`robots.reachable_space.wrist_reference_distances` with
+    ``return_witness``)."""
+    m = U.shape[0]
+    out = np.full((m, 4), np.nan)
+    witness = np.empty(4)
+    for i in range(m):
+        if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, cone, alo, ahi,
+                           False, witness) < np.inf:
+            out[i] = witness
     return out
 
 
 @njit(**_OPTS)
 def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo=0.0, ahi=0.0):
     """:func:`first_within` for the wrist-limit reference (:func:`nearest_wrist_within`'s rows)."""
+    witness = np.empty(4)
     for i in order:
         if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, cone, alo, ahi,
-                           True) < np.inf:
+                           True, witness) < np.inf:
             return i
     return -1
 
@@ -348,4 +387,42 @@ def axial_queries(U, frame):
             for k in range(3):
                 out[i, b + k] = v[k]
         out[i, 9] = psi
+    return out
+
+
+@njit(**_OPTS)
+def witness_postures(Z, c, frame, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo, ahi, joints,
+                     home, arm, wrist, first):
+    """(m, 9) pose features -> (m, n_q) configurations from :func:`nearest_wrist_witness`'s reference points
+    (numpy reference :meth:`robots.reachable_space.ReachableSpace.postures` with ``compiled=False``): ``home``
+    with the joints ``arm`` at the point's stored angles ``joints`` (n, len(arm)), the joints ``wrist`` at the
+    closed-form wrist angles and, for the axial reference (``first`` ≥ 0, points (n, 13)), the first joint
+    at the turn ψ − ψ_j nearest [alo, ahi]; NaN rows where no point lies within r. ``c`` (3,) the wrist
+    offset, ``frame`` (4, 3) the first joint's axis (:func:`axial_queries`)."""
+    m = Z.shape[0]
+    U = np.empty((m, 9))
+    for i in range(m):
+        ez0 = Z[i, 4] * Z[i, 8] - Z[i, 5] * Z[i, 7]
+        ez1 = Z[i, 5] * Z[i, 6] - Z[i, 3] * Z[i, 8]
+        ez2 = Z[i, 3] * Z[i, 7] - Z[i, 4] * Z[i, 6]
+        U[i, 0] = Z[i, 0] + c[0] * Z[i, 3] + c[1] * Z[i, 6] + c[2] * ez0
+        U[i, 1] = Z[i, 1] + c[0] * Z[i, 4] + c[1] * Z[i, 7] + c[2] * ez1
+        U[i, 2] = Z[i, 2] + c[0] * Z[i, 5] + c[1] * Z[i, 8] + c[2] * ez2
+        for k in range(3, 9):
+            U[i, k] = Z[i, k]
+    if first >= 0:
+        U = axial_queries(U, frame)
+    wit = nearest_wrist_witness(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo, ahi)
+    out = np.full((m, home.shape[0]), np.nan)
+    for i in range(m):
+        if not wit[i, 0] == wit[i, 0]:
+            continue
+        j = int(wit[i, 0])
+        out[i] = home
+        for k in range(arm.shape[0]):
+            out[i, arm[k]] = joints[j, k]
+        for k in range(3):
+            out[i, wrist[k]] = wit[i, 1 + k]
+        if first >= 0:
+            out[i, first] = _turned(U[i, 9] - points[j, 12], alo, ahi)
     return out

@@ -165,6 +165,12 @@ class CatchPlan:
     turn_angle : float
         Rotation angle [rad] between the current hand orientation (``plan``'s ``hand_pose``)
         and the catch's; NaN when no hand pose was given or no candidate is feasible.
+    posture : ndarray (n_q,) or None
+        For a catchable plan whose pose passed a wrist-limit reference (stage 3): the witness
+        configuration of :meth:`robots.reachable_space.ReachableSpace.postures` (its forward
+        kinematics has the pose's orientation and its wrist centre within the reference radius,
+        inside the joint limits; a warm start for IK); NaN otherwise (not catchable, no stage 3,
+        a pose-metric reference or one without stored joint angles).
     """
 
     catchable: bool
@@ -177,6 +183,7 @@ class CatchPlan:
     candidate_scores: np.ndarray
     wrist_log_likelihood: float = float("nan")
     turn_angle: float = float("nan")
+    posture: np.ndarray | None = None
 
 
 def _turn_angles(R_hand, ex, ey):
@@ -322,6 +329,9 @@ class CatchPlanner:
                                        np.ones(3, np.int64), 1.0, np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0,
                                        np.array([1.0, 0.0, 0.0, -2.0, 1.0, 0.0, 0.0, -2.0]), np.zeros((4, 3)), np.zeros(2))
         self._eye4 = np.eye(4)
+        # the witness posture's arguments (None: no wrist-limit reference with joint angles) and the NaN posture
+        self._posture_args = reachable.posture_arguments if self._ref is not None and self._ref[0] >= 1 else None
+        self._no_posture = np.full(reachable.n_joints, np.nan)
         self._r = _Mixture(reachable.gmm_)
         self._w = _Mixture(reachable.wrist_gmm_)
         self._c = np.array(reachable.wrist_offset_, float)
@@ -423,14 +433,21 @@ class CatchPlanner:
                           scores, out)
         if k < 0:
             nan = np.full((4, 4), np.nan)
-            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
+            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores,
+                             posture=self._no_posture.copy())
         pose = self._pose(out[:9])
         angle = float("nan")
         if hand_pose is not None:
             H = np.asarray(hand_pose, float)[:3, :3]
             angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
+        if ok and self._posture_args is not None:
+            from robots._reachable_space_kernels import witness_postures
+
+            posture = witness_postures(out[None, :9], *self._posture_args)[0]
+        else:
+            posture = self._no_posture.copy()
         return CatchPlan(bool(ok), int(k), float(t[k]), pose, float(out[9]), float(out[10] + out[11]),
-                         float(out[12]), scores, float(out[11]), angle)
+                         float(out[12]), scores, float(out[11]), angle, posture)
 
     @staticmethod
     def _pose(z):
@@ -466,7 +483,8 @@ class CatchPlanner:
         idx = np.flatnonzero(feasible)
         if idx.size == 0:
             nan = np.full((4, 4), np.nan)
-            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
+            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores,
+                             posture=self._no_posture.copy())
         R, p = R[idx], p[idx]
         keep, sc, rank, Zs, sZ, sT, sR, rest = self._seed_stage(R, p, R_hand, w_turn, w_move)
         idx, R, p = idx[keep], R[keep], p[keep]
@@ -512,8 +530,11 @@ class CatchPlanner:
         else:
             H = np.asarray(hand_pose, float)[:3, :3]
             angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
+        posture = self._no_posture.copy()
+        if ok[pick] and self._posture_args is not None:
+            posture = self.reachable.postures(pose, compiled=False)[0]
         return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick] + lw[pick]),
-                         float(lg[pick]), scores, float(lw[pick]), angle)
+                         float(lg[pick]), scores, float(lw[pick]), angle, posture)
 
     def _reached(self, Z):
         """Whether each pose (feature rows (m, 9)) passes the reference check (scipy's k-d tree over the

@@ -93,17 +93,34 @@ class IKCatchSearch:
         self.max_iter = check_int(max_iter, "max_iter", minimum=1, maximum=10**7)
         self.random_state = random_state
 
-    def reach(self, target):
-        """IK towards one world pose (4, 4): ``(q, info)`` of :func:`robots.ik.solve`."""
+    def reach(self, target, start=None):
+        """IK towards one world pose (4, 4): ``(q, info)`` of :func:`robots.ik.solve`.
+
+        Parameters
+        ----------
+        target : ndarray (4, 4)
+        start : array_like (n_q,), optional
+            A configuration to try first (one attempt of ``max_iter`` iterations, e.g. the catch
+            planner's witness posture, :attr:`robots.catch_planner.CatchPlan.posture`); where it
+            does not converge (or holds NaN), the usual search: from the nearest babbled
+            configuration with ``restarts`` restarts.
+        """
         from robots import ik
 
+        opts = dict(tol_pos=self.tol_pos, tol_rot=self.tol_rot, max_iter=self.max_iter, return_info=True)
+        if start is not None:
+            start = np.asarray(start, dtype=float)
+            if start.shape != (self.robot.n_q,):
+                raise ValueError(f"start must be one configuration ({self.robot.n_q},) or None, got shape {start.shape}")
+            if np.isfinite(start).all():
+                q, info = ik.solve(self.robot, target, q0=start, restarts=0, **opts)
+                if info.success:
+                    return q, info
         q0 = None
         if self.tree is not None:
             _, j = self.tree.query(poses_to_features(target[None])[0])
             q0 = self.seed_q[j]
-        return ik.solve(self.robot, target, q0=q0, tol_pos=self.tol_pos, tol_rot=self.tol_rot,
-                        restarts=self.restarts, max_iter=self.max_iter, random_state=self.random_state,
-                        return_info=True)
+        return ik.solve(self.robot, target, q0=q0, restarts=self.restarts, random_state=self.random_state, **opts)
 
     def search(self, times, object_poses, now: float = 0.0, time_to_reach=0.0, accept=None) -> IKCatchResult:
         """The first (time, grasp) the IK reaches, over the same candidates as :meth:`robots.catch_planner.CatchPlanner.plan`.

@@ -333,13 +333,20 @@ def _unrotated(w, th, x):
     return x * c - np.cross(w, x) * s + w * ((x @ w)[:, None] * (1.0 - c))
 
 
+def _turned(th, lo, hi):
+    """Angles θ + 2πk (k = −1, 0, 1) nearest [lo, hi] (the first of ties), and how far [rad] they lie outside."""
+    x = th[..., None] + 2.0 * np.pi * np.array([-1.0, 0.0, 1.0])
+    v = np.maximum(np.maximum(lo - x, x - hi), 0.0)
+    k = v.argmin(-1)[..., None]
+    return np.take_along_axis(x, k, -1)[..., 0], np.take_along_axis(v, k, -1)[..., 0]
+
+
 def _outside(th, lo, hi):
     """How far [rad] angles θ lie outside [lo, hi] at their nearest turn (k = −1, 0, 1)."""
-    x = th[..., None] + 2.0 * np.pi * np.array([-1.0, 0.0, 1.0])
-    return np.maximum(np.maximum(lo - x, x - hi), 0.0).min(-1)
+    return _turned(th, lo, hi)[1]
 
 
-def wrist_violations(W, axes, lower, upper) -> np.ndarray:
+def wrist_violations(W, axes, lower, upper, return_angles: bool = False):
     """How far [rad] the wrist joints must leave their limits to turn the hand by W (numpy reference).
 
     W = exp(θ₁ [a₁]) exp(θ₂ [a₂]) exp(θ₃ [a₃]) (:func:`wrist_axes`) in closed form: W a₃ =
@@ -355,11 +362,16 @@ def wrist_violations(W, axes, lower, upper) -> np.ndarray:
     lower, upper : array_like (3,)
         The wrist joints' limits [rad].
 
+    return_angles : bool
+        Also return that solution's angles.
+
     Returns
     -------
     ndarray (n,)
         The smaller over the two solutions of the largest joint's distance outside its limits
         (any turn of 2π): 0 where the wrist reaches W inside its limits, inf where it cannot at all.
+    angles : ndarray (n, 3), only with ``return_angles``
+        (θ₁, θ₂, θ₃) of that solution, each at its turn nearest its limits (NaN without a solution).
     """
     W = check_array(W, "W", shape=(None, 3, 3))
     w1, w2, w3 = A = check_array(axes, "axes", shape=(3, 3))
@@ -375,16 +387,22 @@ def wrist_violations(W, axes, lower, upper) -> np.ndarray:
     b = (c12 * (q @ w1) - c23) / den
     g2 = (1.0 - a * a - b * b - 2.0 * a * b * c12) / (n12 @ n12)
     g = np.sqrt(np.maximum(g2, 0.0))
-    best = np.full(len(W), np.inf)
+    best, angles = np.full(len(W), np.inf), np.full((len(W), 3), np.nan)
     for sgn in (1.0, -1.0):
         z = a[:, None] * w1 + b[:, None] * w2 + sgn * g[:, None] * n12
         t2 = _angles_about(w2, np.broadcast_to(w3, z.shape), z)
         t1 = _angles_about(w1, z, q)
         x = _unrotated(w2, t2, _unrotated(w1, t1, W @ perp))
         t3 = _angles_about(w3, np.broadcast_to(perp, x.shape), x)
-        v = np.maximum(np.maximum(_outside(t1, lo[0], hi[0]), _outside(t2, lo[1], hi[1])), _outside(t3, lo[2], hi[2]))
+        (t1, v1), (t2, v2), (t3, v3) = _turned(t1, lo[0], hi[0]), _turned(t2, lo[1], hi[1]), _turned(t3, lo[2], hi[2])
+        v = np.maximum(np.maximum(v1, v2), v3)
+        angles = np.where((v < best)[:, None], np.stack([t1, t2, t3], 1), angles)
         best = np.minimum(best, v)
-    return np.where(g2 < -1e-9, np.inf, best)
+    none = g2 < -1e-9
+    best = np.where(none, np.inf, best)
+    if return_angles:
+        return best, np.where(none[:, None], np.nan, angles)
+    return best
 
 
 def wrist_cone(axes, lower, upper, tol: float = 0.0, step: float = np.radians(0.5)) -> np.ndarray:
@@ -514,7 +532,7 @@ def axial_rows(U, frame) -> np.ndarray:
 
 
 def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, tol: float = 0.0,
-                              frame=None, axis_limits=None) -> np.ndarray:
+                              frame=None, axis_limits=None, return_witness: bool = False):
     """Distance of each pose's wrist centre to the nearest babbled arm posture that reaches it within
     the wrist's limits, inf beyond ``radius`` (numpy reference of the ``"wrist"`` reference check).
 
@@ -545,10 +563,15 @@ def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, 
         [rad]
     frame, axis_limits : array_like (4, 3) and (2,), optional
         :func:`first_axis`, with the axial reference.
+    return_witness : bool
+        Also return the nearest counted posture.
 
     Returns
     -------
     ndarray (m,)
+    witness : ndarray (m, 4), only with ``return_witness``
+        Its row in ``reference`` and the wrist angles θ₁, θ₂, θ₃ from it to the pose's orientation
+        (:func:`wrist_violations`); NaN where none lies within ``radius``.
     """
     from scipy.spatial import cKDTree
 
@@ -566,7 +589,7 @@ def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, 
         A = axial_rows(np.concatenate([w, Z[:, 3:]], 1), frame)
         P, w, psi = features_to_poses(np.concatenate([A[:, :3], A[:, 3:9]], 1)), A[:, :3], A[:, 9]
         alo, ahi = check_array(axis_limits, "axis_limits", shape=(2,))
-    out = np.full(len(Z), np.inf)
+    out, witness = np.full(len(Z), np.inf), np.full((len(Z), 4), np.nan)
     for i, js in enumerate(cKDTree(ref[:, :3]).query_ball_point(w, r) if np.isfinite(r) else
                            [np.arange(len(ref))] * len(Z)):
         js = np.asarray(js, dtype=int)
@@ -575,10 +598,14 @@ def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, 
         if js.size == 0:
             continue
         W = np.einsum("nji,jk->nik", ref[js, 3:12].reshape(-1, 3, 3), P[i, :3, :3])
-        ok = wrist_violations(W, axes, lower, upper) <= tol
+        v, angles = wrist_violations(W, axes, lower, upper, return_angles=True)
+        ok = v <= tol
         if ok.any():
-            out[i] = np.sqrt(((ref[js[ok], :3] - w[i]) ** 2).sum(1)).min()
-    return out
+            d = np.sqrt(((ref[js[ok], :3] - w[i]) ** 2).sum(1))
+            out[i] = d.min()
+            j = int(d.argmin())
+            witness[i] = js[ok][j], *angles[ok][j]
+    return (out, witness) if return_witness else out
 
 
 @register
@@ -772,13 +799,13 @@ class ReachableSpace(PoseMixture):
             if self.reference_kind in ("wrist", "axial"):
                 check_float(self.reference_tolerance, "reference_tolerance", minimum=0.0, maximum=0.5)
                 self._set_wrist_limits()
-                ref = self._arm_postures(n_ref, rng)
+                ref, joints = self._arm_postures(n_ref, rng)
                 self._set_reference(ref, np.inf)  # the grid of the distances' search
                 d = self.reference_distance(X[hold], radius=_WRIST_SEARCH_RADIUS)
                 if not np.isfinite(np.quantile(d, self.reference_keep)):
                     raise ValueError(f"n_reference={n_ref} arm postures leave more than 1 - reference_keep of the "
                                      f"held-out poses farther than {_WRIST_SEARCH_RADIUS} m: babble more")
-                self._set_reference(ref, float(np.quantile(d, self.reference_keep)))
+                self._set_reference(ref, float(np.quantile(d, self.reference_keep)), joints)
             elif self.reference_kind == "pose":
                 ref = _scaled(poses_to_features(babble(self.robot, self.chain, n_ref, random_state=rng)[1]), c)
                 d = reference_distances(poses_to_features(X[hold]), ref, np.inf, c)
@@ -787,7 +814,7 @@ class ReachableSpace(PoseMixture):
                 raise ValueError(f"reference_kind must be 'pose', 'wrist' or 'axial', got {self.reference_kind!r}")
         else:
             for name in ("reference_", "reference_radius_", "_grid", "wrist_axes_", "wrist_limits_", "first_axis_",
-                         "first_limits_"):
+                         "first_limits_", "reference_joints_"):
                 self.__dict__.pop(name, None)
         return self
 
@@ -801,7 +828,8 @@ class ReachableSpace(PoseMixture):
 
     def _arm_postures(self, n, rng):
         """(n, 12) rows (w, R₀ row by row) of babbled postures of the joints before the wrist (the wrist at zero);
-        axial (n, 13): the first joint at zero, each row turned about its axis to azimuth 0 (:func:`axial_rows`)."""
+        axial (n, 13): the first joint at zero, each row turned about its axis to azimuth 0 (:func:`axial_rows`);
+        and their joint angles (n, n_arm) float32 (:meth:`postures`; axial: without the first joint)."""
         rob = _load_robot(self.robot)
         names = CHAINS[(self.robot, self.chain)]
         arm = [rob.joint_names.index(j) for j in names[:-WRIST_JOINTS[(self.robot, self.chain)]]]
@@ -809,11 +837,12 @@ class ReachableSpace(PoseMixture):
         axial = self.reference_kind == "axial"
         if axial:
             arm, wrist = arm[1:], wrist + arm[:1]
-        out = np.empty((n, 13 if axial else 12))
+        out, joints = np.empty((n, 13 if axial else 12)), np.empty((n, len(arm)), np.float32)
         for s in range(0, n, 500000):  # batched forward kinematics in chunks (memory)
             m = min(500000, n - s)
             Q = np.tile(rob.home, (m, 1))
             Q[:, arm] = rng.uniform(rob.lower[arm], rob.upper[arm], size=(m, len(arm)))
+            Q[:, arm] = joints[s:s + m] = Q[:, arm]  # the stored (float32) angles are the posture's
             Q[:, wrist] = 0.0
             X = rob.fk(Q)
             out[s:s + m, :3] = X[:, :3, 3] + X[:, :3, :3] @ self.wrist_offset_
@@ -825,14 +854,15 @@ class ReachableSpace(PoseMixture):
                 out[s:s + m, :3] = A[:, :3]
                 out[s:s + m, 3:12] = np.stack([A[:, 3:6], A[:, 6:9], ez], 2).reshape(m, 9)
                 out[s:s + m, 12] = A[:, 9]
-        return out
+        return out, joints
 
-    def _set_reference(self, ref, radius):
+    def _set_reference(self, ref, radius, joints=None):
         """Sort the reference by the cells of a position grid of side ``radius`` / 2 (the kernels' layout;
         a query visits the 5³ cells around its own, 15.6 r³ of positions instead of 27 r³ with cells of side r).
         The wrist-limit reference (12 columns), whose radius is a few millimetres, takes cells of side r (fewer
         cells: its grid's offsets would otherwise outweigh the points), and of :data:`_WRIST_SEARCH_RADIUS` for an
-        infinite radius (the calibration's search)."""
+        infinite radius (the calibration's search). ``joints`` (n, n_arm), optional: the postures' joint angles
+        (:meth:`postures`), sorted the same way."""
         from robots import _reachable_space_kernels as kern
 
         ref = np.asarray(ref, np.float64)
@@ -843,6 +873,8 @@ class ReachableSpace(PoseMixture):
         order = np.argsort(ids, kind="stable")
         self.reference_ = np.ascontiguousarray(ref[order], dtype=np.float32)
         self.reference_radius_ = radius
+        # the wrist-limit references' postures' joint angles, in the same order (None: not kept, e.g. older files)
+        self.reference_joints_ = None if joints is None else np.ascontiguousarray(joints[order], dtype=np.float32)
         self._grid = (np.searchsorted(ids[order], np.arange(int(np.prod(dims)) + 1)), lo, cell, dims)
 
     @property
@@ -895,6 +927,75 @@ class ReachableSpace(PoseMixture):
         if kind == 1:
             return kern.nearest_wrist_within(U, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, cone)
         return kern.nearest_within(U, s, pts, starts, lo, cell, dims, r)
+
+    def postures(self, poses, compiled: bool = True) -> np.ndarray:
+        """A witness of each pose's reference check: the robot's configuration from the nearest counted posture.
+
+        With ``reference_kind`` "wrist" or "axial": the nearest stored posture of the joints before the
+        wrist whose wrist centre lies within ``reference_radius_`` of the pose's and from which the wrist
+        reaches its orientation inside the limits (:meth:`reference_distance`), with the first joint
+        turned by ψ − ψ_j (axial) and the wrist at its closed-form angles (:func:`wrist_violations`); the
+        other joints of the robot at ``home``. Its forward kinematics gives the pose's orientation and its
+        wrist centre within the radius, inside the joint limits (``reference_tolerance`` 0): a start for
+        IK, the evidence that the check found.
+
+        Parameters
+        ----------
+        poses : array_like (n, 4, 4) or (4, 4)
+        compiled : bool
+            The compiled grid search (:func:`robots._reachable_space_kernels.witness_postures`) or this
+            numpy reference (:func:`wrist_reference_distances`, a k-d tree).
+
+        Returns
+        -------
+        ndarray (n, n_q)
+            NaN rows where no posture passes (and all NaN when the reference keeps no joint angles).
+        """
+        from robots import _reachable_space_kernels as kern
+
+        Z = self.features(poses)
+        args = self.posture_arguments
+        if args is None:
+            return np.full((len(Z), _load_robot(self.robot).n_q), np.nan)
+        if compiled:
+            return kern.witness_postures(Z, *args)
+        c, frame, pts, _, _, _, _, r, A, _, wlo, whi, tol, _, alo, ahi, joints, home, arm, wrist, first = args
+        axial = first >= 0
+        _, wit = wrist_reference_distances(Z, pts, r, A, wlo, whi, c, tol, frame if axial else None,
+                                           np.array([alo, ahi]) if axial else None, return_witness=True)
+        out = np.full((len(Z), len(home)), np.nan)
+        hit = np.flatnonzero(np.isfinite(wit[:, 0]))
+        j = wit[hit, 0].astype(np.int64)
+        Q = np.tile(home, (hit.size, 1))
+        Q[:, arm] = joints[j]
+        Q[:, wrist] = wit[hit, 1:]
+        if axial:  # the first joint's turn ψ − ψ_j, at its turn nearest the limits
+            U = _scaled(Z[hit], c)
+            U[:, 3:] = Z[hit, 3:]
+            Q[:, first] = _turned(axial_rows(U, frame)[:, 9] - pts[j, 12], alo, ahi)[0]
+        out[hit] = Q
+        return out
+
+    @property
+    def n_joints(self) -> int:
+        """Joints of the robot's configuration (the width of :meth:`postures`)."""
+        return int(_load_robot(self.robot).n_q)
+
+    @property
+    def posture_arguments(self):
+        """The arguments after the features of :func:`robots._reachable_space_kernels.witness_postures`
+        (:meth:`postures`); None without a wrist-limit reference that keeps its postures' joint angles."""
+        if getattr(self, "reference_joints_", None) is None or self.reference_.shape[1] < 12:
+            return None
+        _, _, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, cone, frame, alim = self.reference_grid
+        rob = _load_robot(self.robot)
+        idx = np.array([rob.joint_names.index(n) for n in CHAINS[(self.robot, self.chain)]], np.int64)
+        arm, wrist = idx[:-WRIST_JOINTS[(self.robot, self.chain)]], idx[-WRIST_JOINTS[(self.robot, self.chain)]:]
+        first = -1
+        if self.reference_.shape[1] == 13:
+            first, arm = int(arm[0]), arm[1:]
+        return (np.asarray(self.wrist_offset_, float), frame, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol,
+                cone, float(alim[0]), float(alim[1]), self.reference_joints_, rob.home.astype(float), arm, wrist, first)
 
     def wrist_log_likelihood(self, poses) -> np.ndarray:
         """Log density of the poses' wrist centres w = p + R c under :attr:`wrist_gmm_`.
@@ -988,6 +1089,8 @@ class ReachableSpace(PoseMixture):
                 more["wrist_axes"], more["wrist_limits"] = self.wrist_axes_, self.wrist_limits_
             if self.reference_.shape[1] == 13:
                 more["first_axis"], more["first_limits"] = self.first_axis_, self.first_limits_
+            if getattr(self, "reference_joints_", None) is not None:
+                more["reference_joints"] = self.reference_joints_
         return params, arrays | more
 
     @classmethod
@@ -1019,5 +1122,10 @@ class ReachableSpace(PoseMixture):
                 ref = _scaled(F, model.wrist_offset_)
             elif point != "wrist_centre":
                 raise ValueError(f"model file: reference_point must be 'hand' or 'wrist_centre', got {point!r}")
-            model._set_reference(ref, float(radius))
+            joints = None
+            if width >= 12 and "reference_joints" in arrays:  # files before the witness postures have none
+                joints = np.asarray(arrays["reference_joints"])
+                if joints.ndim != 2 or len(joints) != len(ref) or not np.isfinite(joints).all():
+                    raise ValueError(f"model file: the reference's joint angles must be finite ({len(ref)}, n_arm)")
+            model._set_reference(ref, float(radius), joints)  # stored sorted: the stable sort keeps rows and joints
         return model

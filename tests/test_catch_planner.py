@@ -174,6 +174,14 @@ def test_ik_search_reports_failure_without_raising(planner):
     search = IKCatchSearch(rob, grasp_demonstrations("hammer", 1, random_state=0), restarts=0, max_iter=10)
     res = search.search(t[:3], far[:3])
     assert not res.catchable and res.n_solves == 3
+    plan = planner.plan(t, poses)  # the mixtures-only planner: no witness posture
+    assert plan.catchable and plan.posture.shape == (rob.n_q,) and np.isnan(plan.posture).all()
+    q_nan, info_nan = search.reach(plan.hand_pose, start=plan.posture)  # NaN: the usual search alone
+    q, info = search.reach(plan.hand_pose)
+    np.testing.assert_array_equal(q_nan, q)
+    assert info_nan.success == info.success
+    with pytest.raises(ValueError, match="start"):
+        search.reach(plan.hand_pose, start=np.zeros(3))
 
 
 def test_throws_toward_aims_at_the_box():
@@ -289,7 +297,14 @@ def test_compiled_kernels_agree_with_the_numpy_reference(planner, workspace_box,
 def test_reference_stage_catches_only_near_babbled_poses(planner, workspace_box, kind, n_reference):
     """Stage 3: with a reference babbling, a catchable plan's pose has a babbled pose (or, for the
     wrist-limit reference, an arm posture from which the wrist reaches it) within the radius; the
-    compiled and numpy paths agree; the mixtures-only planner accepts a superset of its decisions' gates."""
+    compiled and numpy paths agree; the mixtures-only planner accepts a superset of its decisions' gates.
+    With a wrist-limit reference a catchable plan carries that posture (CatchPlan.posture, the same on
+    both paths): inside the joint limits, its forward kinematics has the pose's orientation and its hand
+    within the radius, and the DLS IK started from it reaches the pose (IKCatchSearch.reach(start=...))."""
+    from robots.plant import load
+
+    rob = load("icub")
+    search = IKCatchSearch(rob, grasp_demonstrations("hammer", 1, random_state=0), restarts=0, max_iter=100)
     rs = ReachableSpace("icub", "right_arm_torso", n_components=22, n_samples=8000, keep=0.99, n_reference=n_reference,
                         reference_kind=kind, random_state=0).fit()
     assert rs.reference_radius_ > 0
@@ -308,6 +323,17 @@ def test_reference_stage_catches_only_near_babbled_poses(planner, workspace_box,
         if a.catchable:
             assert rs.contains(a.hand_pose)[0] and planner.graspable.log_likelihood(
                 np.linalg.inv(_object_pose(th.state[idx][a.index])) @ a.hand_pose)[0] >= planner.graspable.threshold_
+        assert a.posture.shape == b.posture.shape == (rob.n_q,)
+        if a.catchable and kind != "pose":
+            np.testing.assert_allclose(a.posture, b.posture, atol=1e-9)
+            assert ((a.posture >= rob.lower) & (a.posture <= rob.upper)).all()
+            F = rob.fk(a.posture[None])[0]
+            assert _angle(F[:3, :3], a.hand_pose[:3, :3]) < 1e-4
+            assert np.linalg.norm(F[:3, 3] - a.hand_pose[:3, 3]) <= rs.reference_radius_ + 1e-5
+            _, info = search.reach(a.hand_pose, start=a.posture)
+            assert info.success
+        else:
+            assert np.isnan(a.posture).all() and np.isnan(b.posture).all()
         n_yes += a.catchable
         n_no += not a.catchable
     assert n_yes >= 1 and n_no >= 1

@@ -309,6 +309,17 @@ def test_wrist_violations_closed_form(robot, chain):
         assert (v[~inside] > 0).all()
     perp = _perpendicular(A[2])
     np.testing.assert_allclose([kern.wrist_violation(w, A, perp, lo, hi) for w in W], v, atol=1e-12)
+    # the solution's angles (wrist_angles, return_angles): they make W, inside the limits where v is 0
+    v2, ang = wrist_violations(W, A, lo, hi, return_angles=True)
+    np.testing.assert_array_equal(v2, v)
+    ok = v == 0.0
+    np.testing.assert_allclose(_wrist_rotations(A, ang[ok]), W[ok], atol=1e-9)
+    assert ((ang[ok] >= lo - 1e-12) & (ang[ok] <= hi + 1e-12)).all()
+    theta = np.empty(3)
+    for w, a, vi in zip(W[:300], ang[:300], v[:300]):
+        assert kern.wrist_angles(w, A, perp, lo, hi, theta) == pytest.approx(vi, abs=1e-12)
+        if np.isfinite(vi):
+            np.testing.assert_allclose(theta, a, atol=1e-9)
 
 
 @pytest.fixture(scope="module")
@@ -470,3 +481,46 @@ def test_wrist_cone_leaves_the_reference_search_unchanged(icub_axial_reference):
     np.testing.assert_array_equal(a, b)
     assert 0.1 < np.isfinite(a).mean() < 0.9
     np.testing.assert_array_equal(a, rs.reference_distance(X))
+
+
+@pytest.fixture(scope="module")
+def lwr_wrist_reference():
+    return ReachableSpace("kuka_lwr4", "arm", n_components=10, n_samples=8000, n_reference=100000,
+                          reference_keep=0.9, reference_kind="wrist", random_state=0).fit()
+
+
+@pytest.mark.parametrize("which", ["icub_wrist_reference", "icub_axial_reference", "lwr_wrist_reference"])
+def test_witness_postures_reach_the_pose(which, request, tmp_path):
+    """ReachableSpace.postures: the nearest counted posture as a configuration. Where the reference check
+    passes, its forward kinematics has the pose's orientation (the closed-form wrist) and its wrist centre
+    at the check's distance (within the radius), inside the joint limits, the other joints at home; NaN
+    where the check fails; the compiled kernel and the numpy reference (a k-d tree) agree; the model file
+    keeps the joint angles."""
+    from robots.plant import load
+
+    rs = request.getfixturevalue(which)
+    rob = load(rs.robot)
+    X = _reference_queries() if rs.robot == "icub" else babble(rs.robot, rs.chain, 200, random_state=21)[1]
+    if rs.robot != "icub":
+        X[:100, :3, 3] += np.random.default_rng(0).normal(0.0, 0.01, (100, 3))
+    d = rs.reference_distance(X)
+    Q, Q_ref = rs.postures(X), rs.postures(X, compiled=False)
+    ok = np.isfinite(d)
+    assert 0.2 < ok.mean() < 1.0
+    np.testing.assert_array_equal(np.isfinite(Q).all(1), ok)
+    assert np.isnan(Q[~ok]).all()
+    np.testing.assert_allclose(Q[ok], Q_ref[ok], atol=1e-9)
+    assert ((Q[ok] >= rob.lower) & (Q[ok] <= rob.upper)).all()
+    chain = [rob.joint_names.index(j) for j in CHAINS[(rs.robot, rs.chain)]]
+    others = np.setdiff1d(np.arange(rob.n_q), chain)
+    np.testing.assert_array_equal(Q[ok][:, others], np.broadcast_to(rob.home[others], (ok.sum(), others.size)))
+    F = rob.fk(Q[ok])
+    R = np.einsum("nji,njk->nik", F[:, :3, :3], X[ok, :3, :3])
+    angle = np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    assert angle.max() < 1e-5  # float32 storage of the postures
+    dw = np.linalg.norm(wrist_points(F, rs.wrist_offset_) - wrist_points(X[ok], rs.wrist_offset_), axis=1)
+    np.testing.assert_allclose(dw, d[ok], atol=1e-5)
+    assert dw.max() <= rs.reference_radius_ + 1e-5
+    np.testing.assert_array_equal(rs.postures(X[0]), Q[:1])
+    io.save(rs, tmp_path / "r.npz")
+    np.testing.assert_array_equal(io.load(tmp_path / "r.npz").postures(X), Q)
