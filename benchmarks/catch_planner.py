@@ -12,7 +12,10 @@ pose, 1 restart, 50 iterations) finds a reachable grasp, or the IK (4 restarts, 
 iterations) reaches the planner's pose and that pose lies in the
 teacher's grasp region (a witness). ``ik_success``: among throws the planner calls catchable,
 the fraction whose planned pose the IK reaches within 1 cm and 10° (inside the joint limits)
-and which lies in the grasp region. The planner prunes to the ``--n-times`` (12) best candidate
+and which lies in the grasp region; the IK starts from the nearest babbled configuration (with its
+restarts) and, where that fails, from the planner's witness posture (:attr:`robots.catch_planner.CatchPlan.posture`,
+the configuration its stage-3 check found; ``IKCatchSearch.reach(start=...)``), both the same DLS IK
+checked by the same tolerances and joint limits (``ik_reached_from_babbled_start``: the babbled start alone). The planner prunes to the ``--n-times`` (12) best candidate
 times by the wrist-centre and graspable terms before the 9-D term; ``same_as_unpruned``: the
 fraction of throws where its decision and catch time equal those of ``CatchPlanner`` on all
 times. Both robots' reachable spaces keep a wrist-limit reference (``--reference`` 5e6 postures of
@@ -44,7 +47,9 @@ same against the ground-truth search, which skips, without IK, grasp targets far
 3 cm from every hand position of a dense babbling (a k-d tree: itself a reachability model),
 on all throws (``ik_prefiltered_ms_median``; ``*_wall``: in wall clock).
 
-Usage: ``python benchmarks/catch_planner.py [--throws N] [--json PATH] [--plot PATH]``
+Usage: ``python benchmarks/catch_planner.py [--throws N] [--seed-base B] [--json PATH] [--plot PATH]``
+(``--seed-base``: each object's throws from seed B + its place in GRASP_OBJECTS; 100, the default, gives the
+benchmark's throws, other bases held-out ones for tuning)
 (``PROBMP_QUICK=1``: 6 throws per object, smaller babbling).
 """
 

@@ -39,7 +39,10 @@ optimiser:
    other seeds (those whose 9-D term stage 1 did not evaluate) that pass the wrist-centre and
    graspable gates are checked the same way, best by those two terms first (the 9-D gate then
    checked for the one that passes); without one the object is not catchable. No IK either: the
-   babbling is the reachable set.
+   babbling is the reachable set. With a wrist-limit reference the catch also carries its witness,
+   the configuration of the nearest counted posture (:attr:`CatchPlan.posture`,
+   :meth:`robots.reachable_space.ReachableSpace.postures`: the hand at the pose's orientation and
+   within the radius of its position), a warm start for IK.
 
 All stages, with the input checks of :func:`candidate_poses` and the pick of the catch, run in
 one compiled call (:func:`robots._catch_planner_kernels.plan`, loops over scalars: a plan costs

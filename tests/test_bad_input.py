@@ -1368,3 +1368,6 @@ CASES.update({  # robots.reachable_space: the wrist-limit cones that prune the r
 })
 CASES["robots.catching.CatchSettings"] += [  # the grasp choice's joint-speed check (issue 17)
     C("joint_time", lambda v: robots.catching.CatchSettings(joint_time=v), v=bad_positive(strict=False))]
+CASES["robots.ik_catch_search.IKCatchSearch"] += [  # reach(start=...), the catch planner's witness posture first (issue 16)
+    C("start", lambda q: robots.ik_catch_search.IKCatchSearch(robots.load("icub"), np.eye(4)[None]).reach(np.eye(4), start=q),
+      robots=True, q=st.one_of(st.just(np.zeros(3)), st.just(np.zeros((2, 2)))))]
