@@ -542,15 +542,16 @@ def _wrist_row(src, c, out):
 
 @njit(**_OPTS)
 def _first_reachable(U, start, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r,
-                     ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_cone, ref_alim):
+                     ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_cone, ref_alim, witness):
     """The first row ≥ ``start`` of the reference queries U (:func:`_wrist_row` rows; for ``ref_kind`` 2 turned
     by :func:`axial_queries`) with a reference point within the radius (:func:`first_wrist_within`,
-    :func:`first_within`); −1 if none."""
+    :func:`first_within`); −1 if none. ``witness`` (5,): that point (:func:`first_wrist_witness`'s row; the
+    wrist-limit references only)."""
     order = np.arange(start, U.shape[0])
     if ref_kind == 0:
         return first_within(U, order, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r)
     return first_wrist_within(U, order, ref_points, ref_starts, ref_lo, ref_cell, ref_dims, ref_r, ref_axes, ref_perp,
-                              ref_wlo, ref_whi, ref_tol, ref_cone, ref_alim[0], ref_alim[1])
+                              ref_wlo, ref_whi, ref_tol, ref_cone, ref_alim[0], ref_alim[1], witness)
 
 
 @njit(**_OPTS)
@@ -568,8 +569,9 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
     none of those passes, up to ``n_extra`` of the kept times' other seeds (not among the ``n_seeds`` whose 9-D
     term stage 1 evaluated) that pass the wrist and grasp gates, best by those two terms first, against the
     reference, the 9-D gate checked for the first that passes it (and the next where that fails). Writes ``scores`` (T,) (the best seed
-    score per time, −inf where not evaluated) and ``out`` (13,) = the catch's features (9,),
-    total, log p_R, log p_W, log p_G.
+    score per time, −inf where not evaluated) and ``out`` (18,) = the catch's features (9,),
+    total, log p_R, log p_W, log p_G, and the reference point its stage-3 check found
+    (:func:`first_wrist_witness`'s row (5,): NaN without one, or for the pose metric).
 
     Returns
     -------
@@ -612,6 +614,7 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
     t_pick = top[pick]
     terms = (lr[pick], lw[pick], lg[pick])
     catchable = pick_ok
+    witness = np.full(5, np.nan)  # the stage-3 catch's reference point (first_wrist_witness's row)
     if n_check > 0:  # stage 3: the best candidates that pass the gates, best first, against the babbled poses
         k = sZ.shape[1]
         n_all = m + nk * k
@@ -632,7 +635,7 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
             _wrist_row(Z[o] if o < m else sZ[(o - m) // k, (o - m) % k], c, U[q])
         j = _first_reachable(axial_queries(U, ref_frame) if ref_kind == 2 else U, 0, ref_kind, ref_scale, ref_points,
                              ref_starts, ref_lo, ref_cell, ref_dims, ref_r, ref_axes, ref_perp, ref_wlo, ref_whi,
-                             ref_tol, ref_cone, ref_alim)
+                             ref_tol, ref_cone, ref_alim, witness)
         catchable = j >= 0
         if catchable:
             o = order[j]
@@ -661,7 +664,7 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
             j = 0
             while j < order.size:  # the 9-D gate of a seed that passes the reference (rarely fails)
                 j = _first_reachable(Q, j, ref_kind, ref_scale, ref_points, ref_starts, ref_lo, ref_cell, ref_dims,
-                                     ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_cone, ref_alim)
+                                     ref_r, ref_axes, ref_perp, ref_wlo, ref_whi, ref_tol, ref_cone, ref_alim, witness)
                 if j < 0:
                     break
                 lr2 = _log_density(Z2[j], r_means, r_tri, r_logc, rbuf)
@@ -675,4 +678,6 @@ def plan(R, p, feasible, g_rows, g_at_own, c, r_means, r_tri, r_logc, r_prec, r_
         out[a] = zp[a]
     out[9] = terms[0] + terms[1] + terms[2]
     out[10], out[11], out[12] = terms
+    for a in range(5):
+        out[13 + a] = witness[a] if catchable and n_check > 0 else np.nan
     return catchable, idx[keep[t_pick]]

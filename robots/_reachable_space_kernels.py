@@ -15,7 +15,7 @@ orientation ones:
   — the catch planner's second stage, which checks candidates best first and stops at the
   first reachable one.
 * :func:`wrist_violation` (:func:`wrist_angles`: with the angles), :func:`nearest_wrist_within`,
-  :func:`nearest_wrist_witness` (the nearest point's index and wrist angles), :func:`first_wrist_within`: the same
+  :func:`first_wrist_within`, :func:`first_wrist_witness` (the point found: its index and wrist angles): the same
   for the wrist-limit reference (rows (w, R₀), ``reference_kind="wrist"``): a reference point
   counts when the spherical wrist's closed-form angles from R₀ to the query's orientation lie
   inside the wrist's limits (numpy references :func:`robots.reachable_space.wrist_violations`
@@ -267,8 +267,8 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
     joint's turn u[9] − points[j, 12] lies in [alo, ahi]. ``cone`` (8,) = (d₀, cos α, d₁, cos β)
     (:func:`robots.reachable_space.wrist_cone`): a point whose wrist rotation W = R₀ᵀ R has
     W a₃ · d₀ < cos α or Wᵀ a₁ · d₁ < cos β is skipped before the closed form (no solution within
-    the limits there). ``witness`` (4,): the point's index and its wrist angles are written there
-    (:func:`wrist_angles`; unchanged when none counts)."""
+    the limits there). ``witness`` (>= 4,): the point's index and its wrist angles are written to its
+    first four (:func:`wrist_angles`; unchanged when none counts)."""
     best = r2
     found = False
     R = np.empty((3, 3))
@@ -325,7 +325,7 @@ def nearest_wrist_within(U, points, starts, lo, cell, dims, r, axes, perp, wlo, 
     arm posture reaches the orientation within the wrist's limits (:func:`_nearest_wrist2`; inf beyond r)."""
     m = U.shape[0]
     out = np.empty(m)
-    witness = np.empty(4)
+    witness = np.empty(5)
     for i in range(m):
         out[i] = math.sqrt(_nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol,
                                            cone, alo, ahi, False, witness))
@@ -333,30 +333,44 @@ def nearest_wrist_within(U, points, starts, lo, cell, dims, r, axes, perp, wlo, 
 
 
 @njit(**_OPTS)
-def nearest_wrist_witness(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo=0.0, ahi=0.0):
-    """:func:`nearest_wrist_within`'s nearest reference point itself: (m, 4) rows (its index in ``points``,
-    the wrist angles θ₁, θ₂, θ₃ from it to the query's orientation, :func:`wrist_angles`), NaN where none
-    lies within r (numpy reference :func:`robots.reachable_space.wrist_reference_distances` with
-    ``return_witness``)."""
-    m = U.shape[0]
-    out = np.full((m, 4), np.nan)
-    witness = np.empty(4)
-    for i in range(m):
-        if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, cone, alo, ahi,
-                           False, witness) < np.inf:
-            out[i] = witness
-    return out
-
-
-@njit(**_OPTS)
-def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo=0.0, ahi=0.0):
-    """:func:`first_within` for the wrist-limit reference (:func:`nearest_wrist_within`'s rows)."""
-    witness = np.empty(4)
+def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo, ahi, witness):
+    """:func:`first_within` for the wrist-limit reference (:func:`nearest_wrist_within`'s rows); ``witness``
+    (5,) gets the found row's :func:`first_wrist_witness` row (unchanged when none is found)."""
     for i in order:
         if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, cone, alo, ahi,
                            True, witness) < np.inf:
+            _first_turn(U[i], points, alo, ahi, witness)
             return i
     return -1
+
+
+@njit(**_OPTS)
+def _first_turn(u, points, alo, ahi, witness):
+    """witness[4] <- the first joint's turn ψ − ψ_j of the axial reference at its turn nearest [alo, ahi]
+    (points (n, 13), u (10,), j = witness[0]); NaN for the wrist-limit reference (12 columns)."""
+    if points.shape[1] > 12:
+        witness[4] = _turned(u[9] - points[int(witness[0]), 12], alo, ahi)
+    else:
+        witness[4] = np.nan
+
+
+@njit(**_OPTS)
+def first_wrist_witness(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo=0.0, ahi=0.0):
+    """The reference point each row of U (:func:`nearest_wrist_within`'s rows) counts first: (m, 5) rows (its
+    index in ``points``, the wrist angles θ₁, θ₂, θ₃ from it to the query's orientation (:func:`wrist_angles`),
+    the axial reference's first-joint turn ψ − ψ_j or NaN), NaN where none lies within r. The walk visits the
+    cells in increasing id and ``points`` is sorted by cell id, so it is the smallest index that counts (numpy
+    reference :func:`robots.reachable_space.wrist_reference_distances` with ``return_witness``); the catch
+    planner's stage 3 finds the same point (:func:`first_wrist_within`)."""
+    m = U.shape[0]
+    out = np.full((m, 5), np.nan)
+    witness = np.empty(5)
+    for i in range(m):
+        if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, cone, alo, ahi,
+                           True, witness) < np.inf:
+            _first_turn(U[i], points, alo, ahi, witness)
+            out[i] = witness
+    return out
 
 
 @njit(**_OPTS)
@@ -389,40 +403,3 @@ def axial_queries(U, frame):
         out[i, 9] = psi
     return out
 
-
-@njit(**_OPTS)
-def witness_postures(Z, c, frame, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo, ahi, joints,
-                     home, arm, wrist, first):
-    """(m, 9) pose features -> (m, n_q) configurations from :func:`nearest_wrist_witness`'s reference points
-    (numpy reference :meth:`robots.reachable_space.ReachableSpace.postures` with ``compiled=False``): ``home``
-    with the joints ``arm`` at the point's stored angles ``joints`` (n, len(arm)), the joints ``wrist`` at the
-    closed-form wrist angles and, for the axial reference (``first`` ≥ 0, points (n, 13)), the first joint
-    at the turn ψ − ψ_j nearest [alo, ahi]; NaN rows where no point lies within r. ``c`` (3,) the wrist
-    offset, ``frame`` (4, 3) the first joint's axis (:func:`axial_queries`)."""
-    m = Z.shape[0]
-    U = np.empty((m, 9))
-    for i in range(m):
-        ez0 = Z[i, 4] * Z[i, 8] - Z[i, 5] * Z[i, 7]
-        ez1 = Z[i, 5] * Z[i, 6] - Z[i, 3] * Z[i, 8]
-        ez2 = Z[i, 3] * Z[i, 7] - Z[i, 4] * Z[i, 6]
-        U[i, 0] = Z[i, 0] + c[0] * Z[i, 3] + c[1] * Z[i, 6] + c[2] * ez0
-        U[i, 1] = Z[i, 1] + c[0] * Z[i, 4] + c[1] * Z[i, 7] + c[2] * ez1
-        U[i, 2] = Z[i, 2] + c[0] * Z[i, 5] + c[1] * Z[i, 8] + c[2] * ez2
-        for k in range(3, 9):
-            U[i, k] = Z[i, k]
-    if first >= 0:
-        U = axial_queries(U, frame)
-    wit = nearest_wrist_witness(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo, ahi)
-    out = np.full((m, home.shape[0]), np.nan)
-    for i in range(m):
-        if not wit[i, 0] == wit[i, 0]:
-            continue
-        j = int(wit[i, 0])
-        out[i] = home
-        for k in range(arm.shape[0]):
-            out[i, arm[k]] = joints[j, k]
-        for k in range(3):
-            out[i, wrist[k]] = wit[i, 1 + k]
-        if first >= 0:
-            out[i, first] = _turned(U[i, 9] - points[j, 12], alo, ahi)
-    return out

@@ -40,7 +40,7 @@ optimiser:
    graspable gates are checked the same way, best by those two terms first (the 9-D gate then
    checked for the one that passes); without one the object is not catchable. No IK either: the
    babbling is the reachable set. With a wrist-limit reference the catch also carries its witness,
-   the configuration of the nearest counted posture (:attr:`CatchPlan.posture`,
+   the configuration of the posture the check found (:attr:`CatchPlan.posture`,
    :meth:`robots.reachable_space.ReachableSpace.postures`: the hand at the pose's orientation and
    within the radius of its position), a warm start for IK.
 
@@ -332,9 +332,8 @@ class CatchPlanner:
                                        np.ones(3, np.int64), 1.0, np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0,
                                        np.array([1.0, 0.0, 0.0, -2.0, 1.0, 0.0, 0.0, -2.0]), np.zeros((4, 3)), np.zeros(2))
         self._eye4 = np.eye(4)
-        # the witness posture's arguments (None: no wrist-limit reference with joint angles) and the NaN posture
-        self._posture_args = reachable.posture_arguments if self._ref is not None and self._ref[0] >= 1 else None
-        self._no_posture = np.full(reachable.n_joints, np.nan)
+        self._no_posture = np.full(reachable.n_joints, np.nan)  # CatchPlan.posture without a witness
+        self._witness = self._ref is not None and self._ref[0] >= 1  # a wrist-limit reference: stage 3 finds one
         self._r = _Mixture(reachable.gmm_)
         self._w = _Mixture(reachable.wrist_gmm_)
         self._c = np.array(reachable.wrist_offset_, float)
@@ -426,7 +425,7 @@ class CatchPlanner:
         R_hand, w_turn, w_move = self._check_turn(hand_pose, turn_weight, move_weight)
         use_turn = R_hand is not None
         r, w, g = self._r, self._w, self._g
-        scores, out = np.empty(t.size), np.empty(13)
+        scores, out = np.empty(t.size), np.empty(18)
         thr = np.array([self.reachable.threshold_, self.reachable.wrist_threshold_, self.graspable.threshold_])
         ok, k = kern.plan(R, p, feasible, self._g_rows, self._g_at_own, self._c, r.means_t, r.tri_t, r.log_c,
                           r.precisions, r.prec_means, w.means_t, w.tri_t, w.log_c, w.precisions, w.prec_means,
@@ -443,10 +442,8 @@ class CatchPlanner:
         if hand_pose is not None:
             H = np.asarray(hand_pose, float)[:3, :3]
             angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
-        if ok and self._posture_args is not None:
-            from robots._reachable_space_kernels import witness_postures
-
-            posture = witness_postures(out[None, :9], *self._posture_args)[0]
+        if ok and self._witness and out[13] == out[13]:  # the reference point stage 3 found (not NaN)
+            posture = self.reachable.witness_configurations(out[13:18])
         else:
             posture = self._no_posture.copy()
         return CatchPlan(bool(ok), int(k), float(t[k]), pose, float(out[9]), float(out[10] + out[11]),
@@ -534,7 +531,7 @@ class CatchPlanner:
             H = np.asarray(hand_pose, float)[:3, :3]
             angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
         posture = self._no_posture.copy()
-        if ok[pick] and self._posture_args is not None:
+        if ok[pick] and self._witness:
             posture = self.reachable.postures(pose, compiled=False)[0]
         return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick] + lw[pick]),
                          float(lg[pick]), scores, float(lw[pick]), angle, posture)

@@ -564,14 +564,16 @@ def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, 
     frame, axis_limits : array_like (4, 3) and (2,), optional
         :func:`first_axis`, with the axial reference.
     return_witness : bool
-        Also return the nearest counted posture.
+        Also return the counted posture of the smallest row (the one the compiled grid search finds
+        first, its reference sorted by cell: :func:`robots._reachable_space_kernels.first_wrist_witness`).
 
     Returns
     -------
     ndarray (m,)
-    witness : ndarray (m, 4), only with ``return_witness``
-        Its row in ``reference`` and the wrist angles θ₁, θ₂, θ₃ from it to the pose's orientation
-        (:func:`wrist_violations`); NaN where none lies within ``radius``.
+    witness : ndarray (m, 5), only with ``return_witness``
+        Its row in ``reference``, the wrist angles θ₁, θ₂, θ₃ from it to the pose's orientation
+        (:func:`wrist_violations`) and, with the axial reference, the first joint's turn ψ − ψ_j
+        (NaN without); NaN rows where none lies within ``radius``.
     """
     from scipy.spatial import cKDTree
 
@@ -589,7 +591,7 @@ def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, 
         A = axial_rows(np.concatenate([w, Z[:, 3:]], 1), frame)
         P, w, psi = features_to_poses(np.concatenate([A[:, :3], A[:, 3:9]], 1)), A[:, :3], A[:, 9]
         alo, ahi = check_array(axis_limits, "axis_limits", shape=(2,))
-    out, witness = np.full(len(Z), np.inf), np.full((len(Z), 4), np.nan)
+    out, witness = np.full(len(Z), np.inf), np.full((len(Z), 5), np.nan)
     for i, js in enumerate(cKDTree(ref[:, :3]).query_ball_point(w, r) if np.isfinite(r) else
                            [np.arange(len(ref))] * len(Z)):
         js = np.asarray(js, dtype=int)
@@ -601,10 +603,11 @@ def wrist_reference_distances(Z, reference, radius, axes, lower, upper, offset, 
         v, angles = wrist_violations(W, axes, lower, upper, return_angles=True)
         ok = v <= tol
         if ok.any():
-            d = np.sqrt(((ref[js[ok], :3] - w[i]) ** 2).sum(1))
-            out[i] = d.min()
-            j = int(d.argmin())
-            witness[i] = js[ok][j], *angles[ok][j]
+            out[i] = np.sqrt(((ref[js[ok], :3] - w[i]) ** 2).sum(1)).min()
+            j = int(np.argmin(js[ok]))
+            witness[i, :4] = js[ok][j], *angles[ok][j]
+            if ref.shape[1] == 13:
+                witness[i, 4] = _turned(psi[i] - ref[js[ok][j], 12], alo, ahi)[0]
     return (out, witness) if return_witness else out
 
 
@@ -814,7 +817,7 @@ class ReachableSpace(PoseMixture):
                 raise ValueError(f"reference_kind must be 'pose', 'wrist' or 'axial', got {self.reference_kind!r}")
         else:
             for name in ("reference_", "reference_radius_", "_grid", "wrist_axes_", "wrist_limits_", "first_axis_",
-                         "first_limits_", "reference_joints_"):
+                         "first_limits_", "reference_joints_", "_layout"):
                 self.__dict__.pop(name, None)
         return self
 
@@ -875,6 +878,13 @@ class ReachableSpace(PoseMixture):
         self.reference_radius_ = radius
         # the wrist-limit references' postures' joint angles, in the same order (None: not kept, e.g. older files)
         self.reference_joints_ = None if joints is None else np.ascontiguousarray(joints[order], dtype=np.float32)
+        # witness_configurations' layout: home, the stored joints' indices, the wrist's, the axial first joint's (-1)
+        rob = _load_robot(self.robot)
+        idx = np.array([rob.joint_names.index(n) for n in CHAINS[(self.robot, self.chain)]], np.int64)
+        nw = WRIST_JOINTS[(self.robot, self.chain)]
+        axial = ref.shape[1] == 13
+        self._layout = (rob.home.astype(float), idx[1 if axial else 0:-nw], idx[-nw:] if ref.shape[1] >= 12 else None,
+                        int(idx[0]) if axial else -1)
         self._grid = (np.searchsorted(ids[order], np.arange(int(np.prod(dims)) + 1)), lo, cell, dims)
 
     @property
@@ -929,50 +939,80 @@ class ReachableSpace(PoseMixture):
         return kern.nearest_within(U, s, pts, starts, lo, cell, dims, r)
 
     def postures(self, poses, compiled: bool = True) -> np.ndarray:
-        """A witness of each pose's reference check: the robot's configuration from the nearest counted posture.
+        """A witness of each pose's reference check: the robot's configuration from a counted posture.
 
-        With ``reference_kind`` "wrist" or "axial": the nearest stored posture of the joints before the
-        wrist whose wrist centre lies within ``reference_radius_`` of the pose's and from which the wrist
-        reaches its orientation inside the limits (:meth:`reference_distance`), with the first joint
-        turned by ψ − ψ_j (axial) and the wrist at its closed-form angles (:func:`wrist_violations`); the
-        other joints of the robot at ``home``. Its forward kinematics gives the pose's orientation and its
-        wrist centre within the radius, inside the joint limits (``reference_tolerance`` 0): a start for
-        IK, the evidence that the check found.
+        With ``reference_kind`` "wrist" or "axial": the first stored posture (in the reference's order)
+        of the joints before the wrist whose wrist centre lies within ``reference_radius_`` of the pose's
+        and from which the wrist reaches its orientation inside the limits (:meth:`reference_distance`;
+        the one the catch planner's stage 3 finds), with the first joint turned by ψ − ψ_j (axial) and the
+        wrist at its closed-form angles (:func:`wrist_violations`): :meth:`witness_configurations`. Its
+        forward kinematics gives the pose's orientation and its wrist centre within the radius, inside
+        the joint limits (``reference_tolerance`` 0): a start for IK, the evidence that the check found.
 
         Parameters
         ----------
         poses : array_like (n, 4, 4) or (4, 4)
         compiled : bool
-            The compiled grid search (:func:`robots._reachable_space_kernels.witness_postures`) or this
-            numpy reference (:func:`wrist_reference_distances`, a k-d tree).
+            The compiled grid search (:func:`robots._reachable_space_kernels.first_wrist_witness`) or
+            the numpy reference (:func:`wrist_reference_distances`, a k-d tree).
 
         Returns
         -------
         ndarray (n, n_q)
-            NaN rows where no posture passes (and all NaN when the reference keeps no joint angles).
+            NaN rows where no posture passes (all NaN when the reference keeps no joint angles).
         """
         from robots import _reachable_space_kernels as kern
 
+        check_fitted(self, "reference_")
+        if self.reference_.shape[1] < 12:
+            raise ValueError("postures needs a wrist-limit reference (reference_kind 'wrist' or 'axial')")
         Z = self.features(poses)
-        args = self.posture_arguments
-        if args is None:
-            return np.full((len(Z), _load_robot(self.robot).n_q), np.nan)
+        kind, _, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, cone, frame, alim = self.reference_grid
         if compiled:
-            return kern.witness_postures(Z, *args)
-        c, frame, pts, _, _, _, _, r, A, _, wlo, whi, tol, _, alo, ahi, joints, home, arm, wrist, first = args
-        axial = first >= 0
-        _, wit = wrist_reference_distances(Z, pts, r, A, wlo, whi, c, tol, frame if axial else None,
-                                           np.array([alo, ahi]) if axial else None, return_witness=True)
-        out = np.full((len(Z), len(home)), np.nan)
-        hit = np.flatnonzero(np.isfinite(wit[:, 0]))
-        j = wit[hit, 0].astype(np.int64)
+            U = _scaled(Z, self.wrist_offset_)
+            U[:, 3:] = Z[:, 3:]  # rows (wrist centre, e_x, e_y)
+            if kind == 2:
+                U = kern.axial_queries(U, frame)
+            W = kern.first_wrist_witness(U, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, cone, alim[0],
+                                         alim[1])
+        else:
+            _, W = wrist_reference_distances(Z, pts, r, A, wlo, whi, self.wrist_offset_, tol,
+                                             frame if kind == 2 else None, alim if kind == 2 else None,
+                                             return_witness=True)
+        return self.witness_configurations(W)
+
+    def witness_configurations(self, witness) -> np.ndarray:
+        """Configurations (n, n_q) of reference points: rows (index into ``reference_``, wrist angles θ₁, θ₂, θ₃,
+        first-joint angle or NaN) (n, 5) as :func:`wrist_reference_distances` (``return_witness``) gives them;
+        one row (5,) (an ndarray) gives one configuration (n_q,).
+
+        ``home`` with the joints before the wrist at the point's stored angles, the wrist at θ and, with the
+        axial reference, the chain's first joint at the given angle; NaN rows where the index is NaN, all NaN
+        when the reference keeps no joint angles (model files before them).
+        """
+        check_fitted(self, "reference_")
+        home, arm, wrist, first = self._layout  # set with the reference (_set_reference)
+        joints = self.reference_joints_
+        if isinstance(witness, np.ndarray) and witness.shape == (5,) and joints is not None and wrist is not None:
+            q = home.copy()  # one row (the catch planner's): the same, without the batch's overhead
+            if not witness[0] == witness[0]:
+                q[:] = np.nan
+                return q
+            q[arm] = joints[int(witness[0])]
+            q[wrist] = witness[1:4]
+            if first >= 0:
+                q[first] = witness[4]
+            return q
+        W = np.asarray(witness, dtype=float).reshape(-1, 5)
+        out = np.full((len(W), home.size), np.nan)
+        hit = np.flatnonzero(W[:, 0] == W[:, 0])  # not NaN
+        if joints is None or hit.size == 0 or wrist is None:
+            return out
         Q = np.tile(home, (hit.size, 1))
-        Q[:, arm] = joints[j]
-        Q[:, wrist] = wit[hit, 1:]
-        if axial:  # the first joint's turn ψ − ψ_j, at its turn nearest the limits
-            U = _scaled(Z[hit], c)
-            U[:, 3:] = Z[hit, 3:]
-            Q[:, first] = _turned(axial_rows(U, frame)[:, 9] - pts[j, 12], alo, ahi)[0]
+        Q[:, arm] = joints[W[hit, 0].astype(np.int64)]
+        Q[:, wrist] = W[hit, 1:4]
+        if first >= 0:
+            Q[:, first] = W[hit, 4]
         out[hit] = Q
         return out
 
@@ -980,22 +1020,6 @@ class ReachableSpace(PoseMixture):
     def n_joints(self) -> int:
         """Joints of the robot's configuration (the width of :meth:`postures`)."""
         return int(_load_robot(self.robot).n_q)
-
-    @property
-    def posture_arguments(self):
-        """The arguments after the features of :func:`robots._reachable_space_kernels.witness_postures`
-        (:meth:`postures`); None without a wrist-limit reference that keeps its postures' joint angles."""
-        if getattr(self, "reference_joints_", None) is None or self.reference_.shape[1] < 12:
-            return None
-        _, _, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, cone, frame, alim = self.reference_grid
-        rob = _load_robot(self.robot)
-        idx = np.array([rob.joint_names.index(n) for n in CHAINS[(self.robot, self.chain)]], np.int64)
-        arm, wrist = idx[:-WRIST_JOINTS[(self.robot, self.chain)]], idx[-WRIST_JOINTS[(self.robot, self.chain)]:]
-        first = -1
-        if self.reference_.shape[1] == 13:
-            first, arm = int(arm[0]), arm[1:]
-        return (np.asarray(self.wrist_offset_, float), frame, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol,
-                cone, float(alim[0]), float(alim[1]), self.reference_joints_, rob.home.astype(float), arm, wrist, first)
 
     def wrist_log_likelihood(self, poses) -> np.ndarray:
         """Log density of the poses' wrist centres w = p + R c under :attr:`wrist_gmm_`.

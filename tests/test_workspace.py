@@ -491,9 +491,9 @@ def lwr_wrist_reference():
 
 @pytest.mark.parametrize("which", ["icub_wrist_reference", "icub_axial_reference", "lwr_wrist_reference"])
 def test_witness_postures_reach_the_pose(which, request, tmp_path):
-    """ReachableSpace.postures: the nearest counted posture as a configuration. Where the reference check
+    """ReachableSpace.postures: the first counted posture as a configuration. Where the reference check
     passes, its forward kinematics has the pose's orientation (the closed-form wrist) and its wrist centre
-    at the check's distance (within the radius), inside the joint limits, the other joints at home; NaN
+    within the radius (no nearer than the check's distance), inside the joint limits, the other joints at home; NaN
     where the check fails; the compiled kernel and the numpy reference (a k-d tree) agree; the model file
     keeps the joint angles."""
     from robots.plant import load
@@ -519,8 +519,7 @@ def test_witness_postures_reach_the_pose(which, request, tmp_path):
     angle = np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
     assert angle.max() < 1e-5  # float32 storage of the postures
     dw = np.linalg.norm(wrist_points(F, rs.wrist_offset_) - wrist_points(X[ok], rs.wrist_offset_), axis=1)
-    np.testing.assert_allclose(dw, d[ok], atol=1e-5)
-    assert dw.max() <= rs.reference_radius_ + 1e-5
+    assert (dw >= d[ok] - 1e-5).all() and dw.max() <= rs.reference_radius_ + 1e-5  # a counted posture, not the nearest
     np.testing.assert_array_equal(rs.postures(X[0]), Q[:1])
     io.save(rs, tmp_path / "r.npz")
     np.testing.assert_array_equal(io.load(tmp_path / "r.npz").postures(X), Q)
