@@ -147,6 +147,28 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: in ranges widened by 2% / 5% and clipped (the corners above) with it: hammer recall 0.895 / 0.910 but
 #: ik_success 0.957 / 0.958 and precision 0.971 / 0.986 on the 160 throws (the IK verifier misses the
 #: corner poses): not kept. The LWR meets its recall without it.
+#: The verifying IK's witness start (CatchPlan.posture: the configuration of the reference posture stage 3
+#: found, its orientation exact and its wrist centre within the radius; IKCatchSearch.reach(start=...) where
+#: the babbled start fails): on 1000 held-out throws per object (seed bases 700, 710, 720, 730, 740; 200
+#: each) the babbled start missed 8 of the 433 hammer and 2 of the 418 racket catches the planner called, the
+#: witness start reached all of them (ik_reached 1.000; ik_success hammer 0.977, racket 0.971, the rest poses
+#: outside the teacher's grasp region: 10 and 12). Those region misses (1200 held-out throws per object, bases
+#: 700-760, planner only): hammer 13 of 521 catches (7 the hand's x 20-23 degrees off the handle, the region's
+#: tolerance 20 — 4.6% of the teacher's own demonstrations lie beyond it, its two tilts add to N(0, 10 deg);
+#: 6 at 1.9-2.6 cm past the handle's end), racket 12 of 464 (all 2-8 cm past the handle's ends, all from the
+#: fixed-point step, none a seed: the step pulls along the handle, the 9-D graspable density stays above its
+#: gate there: log p_G 18.4-21.3 against 17.0). A gate on the step (a refined pose kept only where its
+#: position in the object frame keeps the graspable position marginal's held-out 95% level), on the same 1000
+#: throws per object: racket ik_success 0.971 -> 0.998, recall 0.899 -> 0.895, precision 0.983 -> 0.998;
+#: hammer 0.977 -> 0.984, recall 0.881 -> 0.874: not kept (it costs recall; the cells are met without it).
+#: The benchmark's throws (seeds 100-104, 200 per object, full settings) with the witness start: iCub hammer
+#: ik_success 0.978 (89 of 91; 86 before, the 3 IK misses reached from the witness, 2 outside the region),
+#: racket 0.987 (76 of 77; 73 before), precision / recall 1.000 / 0.901 and 1.000 / 0.963 (racket precision
+#: 0.974 before: a catch the truth's IK search missed is reached from the witness), the bottles and the ball
+#: unchanged (ik_success 1.000, 0.968, 1.000); LWR unchanged (ik_success 1.000 on all five; its hammer's one
+#: IK miss from the babbled start reached from the witness). Decision median 0.21-0.32 ms (iCub), 0.16-0.21 ms
+#: (LWR), 1.07-1.23x the mixtures-only planner in the same process (the witness: ~4 us per catchable plan);
+#: speed-up vs IK 119-457x (iCub), 106-336x (LWR). Loaded machine (2 cores shared by 4 processes).
 ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "reference_kind": "axial", "reference_keep": 0.999,
                            "n_times": 12, "n_check": 64, "n_iter": 1, "seed_axes": 1, "n_extra": 1000},
                   "kuka_lwr4": {"keep_reach": 0.99, "reference": 5000000, "reference_kind": "wrist",
