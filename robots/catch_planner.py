@@ -168,12 +168,13 @@ class CatchPlan:
     turn_angle : float
         Rotation angle [rad] between the current hand orientation (``plan``'s ``hand_pose``)
         and the catch's; NaN when no hand pose was given or no candidate is feasible.
-    posture : ndarray (n_q,) or None
+    posture : ndarray (n_q,)
         For a catchable plan whose pose passed a wrist-limit reference (stage 3): the witness
         configuration of :meth:`robots.reachable_space.ReachableSpace.postures` (its forward
         kinematics has the pose's orientation and its wrist centre within the reference radius,
         inside the joint limits; a warm start for IK); NaN otherwise (not catchable, no stage 3,
-        a pose-metric reference or one without stored joint angles).
+        a pose-metric reference or one without stored joint angles); None in a record built
+        without it.
     """
 
     catchable: bool

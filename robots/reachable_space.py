@@ -984,7 +984,7 @@ class ReachableSpace(PoseMixture):
     def witness_configurations(self, witness) -> np.ndarray:
         """Configurations (n, n_q) of reference points: rows (index into ``reference_``, wrist angles θ₁, θ₂, θ₃,
         first-joint angle or NaN) (n, 5) as :func:`wrist_reference_distances` (``return_witness``) gives them;
-        one row (5,) (an ndarray) gives one configuration (n_q,).
+        one row (5,) gives one configuration (n_q,).
 
         ``home`` with the joints before the wrist at the point's stored angles, the wrist at θ and, with the
         axial reference, the chain's first joint at the given angle; NaN rows where the index is NaN, all NaN
@@ -993,11 +993,9 @@ class ReachableSpace(PoseMixture):
         check_fitted(self, "reference_")
         home, arm, wrist, first = self._layout  # set with the reference (_set_reference)
         joints = self.reference_joints_
-        if isinstance(witness, np.ndarray) and witness.shape == (5,) and joints is not None and wrist is not None:
+        single = np.ndim(witness) == 1
+        if single and joints is not None and wrist is not None and witness[0] == witness[0]:
             q = home.copy()  # one row (the catch planner's): the same, without the batch's overhead
-            if not witness[0] == witness[0]:
-                q[:] = np.nan
-                return q
             q[arm] = joints[int(witness[0])]
             q[wrist] = witness[1:4]
             if first >= 0:
@@ -1006,15 +1004,14 @@ class ReachableSpace(PoseMixture):
         W = np.asarray(witness, dtype=float).reshape(-1, 5)
         out = np.full((len(W), home.size), np.nan)
         hit = np.flatnonzero(W[:, 0] == W[:, 0])  # not NaN
-        if joints is None or hit.size == 0 or wrist is None:
-            return out
-        Q = np.tile(home, (hit.size, 1))
-        Q[:, arm] = joints[W[hit, 0].astype(np.int64)]
-        Q[:, wrist] = W[hit, 1:4]
-        if first >= 0:
-            Q[:, first] = W[hit, 4]
-        out[hit] = Q
-        return out
+        if joints is not None and hit.size and wrist is not None:
+            Q = np.tile(home, (hit.size, 1))
+            Q[:, arm] = joints[W[hit, 0].astype(np.int64)]
+            Q[:, wrist] = W[hit, 1:4]
+            if first >= 0:
+                Q[:, first] = W[hit, 4]
+            out[hit] = Q
+        return out[0] if single else out
 
     @property
     def n_joints(self) -> int:

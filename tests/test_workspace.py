@@ -521,5 +521,18 @@ def test_witness_postures_reach_the_pose(which, request, tmp_path):
     dw = np.linalg.norm(wrist_points(F, rs.wrist_offset_) - wrist_points(X[ok], rs.wrist_offset_), axis=1)
     assert (dw >= d[ok] - 1e-5).all() and dw.max() <= rs.reference_radius_ + 1e-5  # a counted posture, not the nearest
     np.testing.assert_array_equal(rs.postures(X[0]), Q[:1])
+    from robots import _reachable_space_kernels as kern
+
+    U = poses_to_features(X)  # the witness rows of the grid search: one row gives the batch's configuration
+    U[:, :3] = wrist_points(X, rs.wrist_offset_)
+    if rs.reference_kind == "axial":
+        U = kern.axial_queries(U, rs.first_axis_)
+    kind, _, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, cone, frame, alim = rs.reference_grid
+    W = kern.first_wrist_witness(U, pts, starts, lo, cell, dims, r, A, perp, wlo, whi, tol, cone, alim[0], alim[1])
+    for i in (int(np.flatnonzero(ok)[0]), int(np.flatnonzero(~ok)[0])):
+        np.testing.assert_array_equal(rs.witness_configurations(W[i]), Q[i])
     io.save(rs, tmp_path / "r.npz")
-    np.testing.assert_array_equal(io.load(tmp_path / "r.npz").postures(X), Q)
+    back = io.load(tmp_path / "r.npz")
+    np.testing.assert_array_equal(back.postures(X), Q)
+    back.reference_joints_ = None  # a model file before the joint angles: no witness
+    assert back.witness_configurations(W[0]).shape == (rob.n_q,) and np.isnan(back.postures(X)).all()
