@@ -12,7 +12,10 @@ pose, 1 restart, 50 iterations) finds a reachable grasp, or the IK (4 restarts, 
 iterations) reaches the planner's pose and that pose lies in the
 teacher's grasp region (a witness). ``ik_success``: among throws the planner calls catchable,
 the fraction whose planned pose the IK reaches within 1 cm and 10° (inside the joint limits)
-and which lies in the grasp region. The planner prunes to the ``--n-times`` (12) best candidate
+and which lies in the grasp region; the IK starts from the nearest babbled configuration (with its
+restarts) and, where that fails, from the planner's witness posture (:attr:`robots.catch_planner.CatchPlan.posture`,
+the configuration its stage-3 check found; ``IKCatchSearch.reach(start=...)``), both the same DLS IK
+checked by the same tolerances and joint limits (``ik_reached_from_babbled_start``: the babbled start alone). The planner prunes to the ``--n-times`` (12) best candidate
 times by the wrist-centre and graspable terms before the 9-D term; ``same_as_unpruned``: the
 fraction of throws where its decision and catch time equal those of ``CatchPlanner`` on all
 times. Both robots' reachable spaces keep a wrist-limit reference (``--reference`` 5e6 postures of
@@ -44,7 +47,9 @@ same against the ground-truth search, which skips, without IK, grasp targets far
 3 cm from every hand position of a dense babbling (a k-d tree: itself a reachability model),
 on all throws (``ik_prefiltered_ms_median``; ``*_wall``: in wall clock).
 
-Usage: ``python benchmarks/catch_planner.py [--throws N] [--json PATH] [--plot PATH]``
+Usage: ``python benchmarks/catch_planner.py [--throws N] [--seed-base B] [--json PATH] [--plot PATH]``
+(``--seed-base``: each object's throws from seed B + its place in GRASP_OBJECTS; 100, the default, gives the
+benchmark's throws, other bases held-out ones for tuning)
 (``PROBMP_QUICK=1``: 6 throws per object, smaller babbling).
 """
 
@@ -142,6 +147,29 @@ ROBOTS = {"icub": ("right_arm_torso", np.array([-1.0, 0.0, 0.0])), "kuka_lwr4": 
 #: in ranges widened by 2% / 5% and clipped (the corners above) with it: hammer recall 0.895 / 0.910 but
 #: ik_success 0.957 / 0.958 and precision 0.971 / 0.986 on the 160 throws (the IK verifier misses the
 #: corner poses): not kept. The LWR meets its recall without it.
+#: The verifying IK's witness start (CatchPlan.posture: the configuration of the reference posture stage 3
+#: found, its orientation exact and its wrist centre within the radius; IKCatchSearch.reach(start=...) where
+#: the babbled start fails): on 1000 held-out throws per object (seed bases 700, 710, 720, 730, 740; 200
+#: each) the babbled start missed 8 of the 433 hammer and 2 of the 418 racket catches the planner called, the
+#: witness start reached all of them (ik_reached 1.000; ik_success hammer 0.977, racket 0.971, the rest poses
+#: outside the teacher's grasp region: 10 and 12). Those region misses (1200 held-out throws per object, bases
+#: 700-760, planner only): hammer 13 of 521 catches (7 the hand's x 20-23 degrees off the handle, the region's
+#: tolerance 20 — 4.6% of the teacher's own demonstrations lie beyond it, its two tilts add to N(0, 10 deg);
+#: 6 at 1.9-2.6 cm past the handle's end), racket 12 of 464 (all 2-8 cm past the handle's ends, all from the
+#: fixed-point step, none a seed: the step pulls along the handle, the 9-D graspable density stays above its
+#: gate there: log p_G 18.4-21.3 against 17.0). A gate on the step (a refined pose kept only where its
+#: position in the object frame keeps the graspable position marginal's held-out 95% level), on the same 1000
+#: throws per object: racket ik_success 0.971 -> 0.998, recall 0.899 -> 0.895, precision 0.983 -> 0.998;
+#: hammer 0.977 -> 0.984, recall 0.881 -> 0.874: not kept (it costs recall; the cells are met without it).
+#: The benchmark's throws (seeds 100-104, 200 per object, full settings) with the witness start: iCub hammer
+#: ik_success 0.978 (89 of 91; 86 before, the 3 IK misses reached from the witness, 2 outside the region),
+#: racket 0.987 (76 of 77; 73 before), precision / recall 1.000 / 0.901 and 1.000 / 0.963 (racket precision
+#: 0.974 before: a catch the truth's IK search missed is reached from the witness), the bottles and the ball
+#: unchanged (ik_success 1.000, 0.968, 1.000); LWR precision and recall unchanged, ik_success 1.000 on all
+#: five (hammer 0.994 before: its one babbled-start IK miss reached from the witness). Decision median
+#: 0.21-0.32 ms (iCub), 0.16-0.21 ms (LWR), 1.07-1.23x the mixtures-only planner in the same process (the
+#: witness adds 4% to the median: 0.252 against 0.234 ms on 100 held-out iCub hammer throws, same process);
+#: speed-up vs IK 119-457x (iCub), 106-336x (LWR). Loaded machine (2 cores shared by 4 processes).
 ROBOT_DEFAULTS = {"icub": {"keep_reach": 0.999, "reference": 5000000, "reference_kind": "axial", "reference_keep": 0.999,
                            "n_times": 12, "n_check": 64, "n_iter": 1, "seed_axes": 1, "n_extra": 1000},
                   "kuka_lwr4": {"keep_reach": 0.99, "reference": 5000000, "reference_kind": "wrist",
@@ -193,7 +221,7 @@ def run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, 
     c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
     throws = throws_toward(obj, n_throws, c - h, c + h, ROBOTS[robot_name][1], random_state=seed)
     dec, truth, reach_ok, t_plan, t_cpu, t_ik, t_ik_cpu, ik_only, region, same = [], [], [], [], [], [], [], [], [], []
-    t_plain, plain_same, t_mix, n_strong = [], [], [], 0
+    t_plain, plain_same, t_mix, n_strong, babbled = [], [], [], 0, []
     for p in (planner, mixtures):
         p.plan(*candidates(throws[0]), now=NOW, time_to_reach=TIME_TO_REACH)  # compiled kernels loaded
     for th in throws:
@@ -221,7 +249,10 @@ def run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, 
             plain_same.append(res_plain.catchable == res.catchable)
         witness = None
         if plan.catchable:
-            _, info = verify.reach(plan.hand_pose)
+            _, info = verify.reach(plan.hand_pose)  # from the nearest babbled configuration (and restarts)
+            babbled.append(bool(info.success))
+            if not info.success:  # the same IK from the planner's witness posture (IKCatchSearch.reach(start=...))
+                _, info = verify.reach(plan.hand_pose, start=plan.posture)
             X_obj = np.eye(4)
             from probmp.rotations import quat_to_matrix
             X_obj[:3, :3] = quat_to_matrix(s[plan.index:plan.index + 1, 3:7])[0]
@@ -246,6 +277,7 @@ def run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense, 
            "recall": tp / truth.sum() if truth.sum() else float("nan"),
            "ik_success": float(np.mean(reach_ok)) if reach_ok else float("nan"),
            "ik_reached": float(np.mean(ik_only)) if ik_only else float("nan"),
+           "ik_reached_from_babbled_start": float(np.mean(babbled)) if babbled else float("nan"),
            "in_grasp_region": float(np.mean(region)) if region else float("nan"),
            "same_as_unpruned": float(np.mean(same)),
            "truth_found_by_strong_ik_only": int(n_strong),
@@ -415,6 +447,9 @@ def main(argv=None):
     parser.add_argument("--n-seeds", type=int, default=12,
                         help="CatchPlanner's n_seeds: seeds per kept time whose 9-D term is evaluated (default 12)")
     parser.add_argument("--convergence-only", action="store_true", help="only the tracker-update run (iCub)")
+    parser.add_argument("--seed-base", type=int, default=100,
+                        help="each object's throws: seed base + its place in GRASP_OBJECTS (default 100, the "
+                             "benchmark's; tune on others, e.g. 700)")
     parser.add_argument("--json", metavar="PATH")
     parser.add_argument("--plot", metavar="PATH", default="catch_convergence.png")
     args = parser.parse_args(argv)
@@ -448,6 +483,7 @@ def main(argv=None):
         ref_keep = ROBOT_DEFAULTS[robot_name]["reference_keep"] if args.reference_keep is None else args.reference_keep
         seed_axes = ROBOT_DEFAULTS[robot_name]["seed_axes"] if args.seed_axes is None else args.seed_axes
         n_extra = ROBOT_DEFAULTS[robot_name]["n_extra"] if args.n_extra is None else args.n_extra
+        results["settings"]["seed_base"] = args.seed_base
         results["settings"][robot_name] = {"keep_reach": keep, "n_reference": n_reference, "n_times": n_times or None,
                                            "n_check": n_check, "n_iter": n_iter, "reference_kind": kind,
                                            "reference_keep": ref_keep, "seed_axes": seed_axes,
@@ -477,18 +513,18 @@ def main(argv=None):
                       f"({r['false_accept_pose_only']:.3f}) | {r['bic']:.4g}")
             res["sizes"] = table
             res["bic_choice"] = best
-        print("  object       | throws | catchable | precision | recall | ik_success (IK, region) | same as unpruned | "
+        print("  object       | throws | catchable | precision | recall | ik_success (IK, IK from babbled only, region) | same as unpruned | "
               "decision cpu ms (wall) | / mixtures-only | IK cpu ms | speedup vs IK | IK pre-filtered cpu ms | speedup")
         for obj in args.objects:  # each object's throws by its place in GRASP_OBJECTS, whichever objects run
             r = run_object(robot_name, rob, rs, rs_mixtures, obj, n_throws, Qb, Xb, Xdense,
-                           seed=100 + GRASP_OBJECTS.index(obj),
+                           seed=args.seed_base + GRASP_OBJECTS.index(obj),
                            keep_grasp=args.keep_grasp, verify_restarts=args.verify_restarts,
                            n_times=n_times or None, n_plain=args.plain_ik_throws, n_check=n_check, n_iter=n_iter,
                            seed_axes=seed_axes, n_extra=n_extra,
                            grasp_components=args.grasp_components or GRASP_COMPONENTS.get(obj, 12), n_seeds=args.n_seeds)
             res[obj] = r
             print(f"  {obj:12s} | {r['n_throws']:6d} | {r['n_catchable']:9d} | {r['precision']:9.3f} | {r['recall']:6.3f} | "
-                  f"{r['ik_success']:10.3f} ({r['ik_reached']:.2f}, {r['in_grasp_region']:.2f}) | {r['same_as_unpruned']:5.3f} | "
+                  f"{r['ik_success']:10.3f} ({r['ik_reached']:.3f}, {r['ik_reached_from_babbled_start']:.3f}, {r['in_grasp_region']:.3f}) | {r['same_as_unpruned']:5.3f} | "
                   f"{r['decision_ms_median']:6.3f} ({r['decision_wall_ms_median']:.3f}) | {r['decision_ratio_vs_mixtures_only']:.2f} | "
                   f"{r.get('ik_ms_median', float('nan')):9.1f} | {r.get('speedup_vs_ik', float('nan')):.0f}x | "
                   f"{r['ik_prefiltered_ms_median']:9.1f} | {r['speedup_vs_ik_prefiltered']:.1f}x", flush=True)

@@ -14,7 +14,8 @@ orientation ones:
 * :func:`first_within`: the first query (in the given order) with a reference point within r
   — the catch planner's second stage, which checks candidates best first and stops at the
   first reachable one.
-* :func:`wrist_violation`, :func:`nearest_wrist_within`, :func:`first_wrist_within`: the same
+* :func:`wrist_violation` (:func:`wrist_angles`: with the angles), :func:`nearest_wrist_within`,
+  :func:`first_wrist_within`, :func:`first_wrist_witness` (the point found: its index and wrist angles): the same
   for the wrist-limit reference (rows (w, R₀), ``reference_kind="wrist"``): a reference point
   counts when the spherical wrist's closed-form angles from R₀ to the query's orientation lie
   inside the wrist's limits (numpy references :func:`robots.reachable_space.wrist_violations`
@@ -187,15 +188,22 @@ def _unrotate(w, th, x):
 
 
 @njit(**_OPTS)
-def _outside(th, lo, hi):
-    """How far [rad] the angle θ (any turn) lies outside [lo, hi] at its nearest turn (k = −1, 0, 1)."""
-    best = np.inf
+def _turned(th, lo, hi):
+    """The angle θ + 2πk (k = −1, 0, 1) nearest [lo, hi] (the first of ties)."""
+    best, out = np.inf, th
     for k in (-1.0, 0.0, 1.0):
         x = th + 2.0 * math.pi * k
         v = max(lo - x, x - hi, 0.0)
         if v < best:
-            best = v
-    return best
+            best, out = v, x
+    return out
+
+
+@njit(**_OPTS)
+def _outside(th, lo, hi):
+    """How far [rad] the angle θ (any turn) lies outside [lo, hi] at its nearest turn (k = −1, 0, 1)."""
+    x = _turned(th, lo, hi)
+    return max(lo - x, x - hi, 0.0)
 
 
 @njit(**_OPTS)
@@ -204,6 +212,14 @@ def wrist_violation(W, axes, perp, lo, hi):
     :func:`robots.reachable_space.wrist_violations`): W = exp(θ₁ [a₁]) exp(θ₂ [a₂]) exp(θ₃ [a₃])
     solved in closed form (subproblem 2 for a₃, then 1 for θ₃; two solutions), the smaller over
     them of the largest joint's distance outside [lo, hi] (0: reached inside the limits; inf: no
+    solution)."""
+    return wrist_angles(W, axes, perp, lo, hi, np.empty(3))
+
+
+@njit(**_OPTS)
+def wrist_angles(W, axes, perp, lo, hi, theta):
+    """:func:`wrist_violation`, also writing the solution's angles (θ₁, θ₂, θ₃) into ``theta`` (3,):
+    those of the smaller violation, each at its turn nearest its limits (unchanged when there is no
     solution)."""
     w1, w2, w3 = axes[0], axes[1], axes[2]
     q0 = W[0, 0] * w3[0] + W[0, 1] * w3[1] + W[0, 2] * w3[2]
@@ -236,11 +252,13 @@ def wrist_violation(W, axes, perp, lo, hi):
         v = max(_outside(t1, lo[0], hi[0]), _outside(t2, lo[1], hi[1]), _outside(t3, lo[2], hi[2]))
         if v < best:
             best = v
+            theta[0], theta[1], theta[2] = _turned(t1, lo[0], hi[0]), _turned(t2, lo[1], hi[1]), _turned(t3, lo[2], hi[2])
     return best
 
 
 @njit(**_OPTS)
-def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi, tol, cone, alo, ahi, stop_at_first):
+def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi, tol, cone, alo, ahi, stop_at_first,
+                    witness):
     """Squared distance of the wrist centre u[:3] to the nearest reference wrist centre (points
     (n, 12): w, R₀ row by row) from whose arm posture the wrist turns the hand to the orientation
     u[3:9] (e_x, e_y) within ``tol`` [rad] of its limits, if below r2; else inf. With points (n, 13)
@@ -249,7 +267,8 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
     joint's turn u[9] − points[j, 12] lies in [alo, ahi]. ``cone`` (8,) = (d₀, cos α, d₁, cos β)
     (:func:`robots.reachable_space.wrist_cone`): a point whose wrist rotation W = R₀ᵀ R has
     W a₃ · d₀ < cos α or Wᵀ a₁ · d₁ < cos β is skipped before the closed form (no solution within
-    the limits there)."""
+    the limits there). ``witness`` (>= 4,): the point's index and its wrist angles are written to its
+    first four (:func:`wrist_angles`; unchanged when none counts)."""
     best = r2
     found = False
     R = np.empty((3, 3))
@@ -259,6 +278,7 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
     R[1, 2] = u[5] * u[6] - u[3] * u[8]
     R[2, 2] = u[3] * u[7] - u[4] * u[6]
     W = np.empty((3, 3))
+    theta = np.empty(3)
     w1, w3 = axes[0], axes[2]
     v0 = R[0, 0] * w3[0] + R[0, 1] * w3[1] + R[0, 2] * w3[2]  # v = R a₃: W a₃ · d₀ = v · (R₀ d₀)
     v1 = R[1, 0] * w3[0] + R[1, 1] * w3[1] + R[1, 2] * w3[2]
@@ -290,9 +310,10 @@ def _nearest_wrist2(u, points, starts, lo, cell, dims, r2, axes, perp, wlo, whi,
                 for k in range(3):
                     W[i, k] = (points[j, 3 + i] * R[0, k] + points[j, 6 + i] * R[1, k]
                                + points[j, 9 + i] * R[2, k])
-            if wrist_violation(W, axes, perp, wlo, whi) <= tol:
+            if wrist_angles(W, axes, perp, wlo, whi, theta) <= tol:
                 best = d
                 found = True
+                witness[0], witness[1], witness[2], witness[3] = j, theta[0], theta[1], theta[2]
                 if stop_at_first:
                     return best
     return best if found else np.inf
@@ -304,20 +325,52 @@ def nearest_wrist_within(U, points, starts, lo, cell, dims, r, axes, perp, wlo, 
     arm posture reaches the orientation within the wrist's limits (:func:`_nearest_wrist2`; inf beyond r)."""
     m = U.shape[0]
     out = np.empty(m)
+    witness = np.empty(5)
     for i in range(m):
         out[i] = math.sqrt(_nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol,
-                                           cone, alo, ahi, False))
+                                           cone, alo, ahi, False, witness))
     return out
 
 
 @njit(**_OPTS)
-def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo=0.0, ahi=0.0):
-    """:func:`first_within` for the wrist-limit reference (:func:`nearest_wrist_within`'s rows)."""
+def first_wrist_within(U, order, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo, ahi, witness):
+    """:func:`first_within` for the wrist-limit reference (:func:`nearest_wrist_within`'s rows); ``witness``
+    (5,) gets the found row's :func:`first_wrist_witness` row (unchanged when none is found)."""
     for i in order:
         if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, cone, alo, ahi,
-                           True) < np.inf:
+                           True, witness) < np.inf:
+            _first_turn(U[i], points, alo, ahi, witness)
             return i
     return -1
+
+
+@njit(**_OPTS)
+def _first_turn(u, points, alo, ahi, witness):
+    """witness[4] <- the first joint's turn ψ − ψ_j of the axial reference at its turn nearest [alo, ahi]
+    (points (n, 13), u (10,), j = witness[0]); NaN for the wrist-limit reference (12 columns)."""
+    if points.shape[1] > 12:
+        witness[4] = _turned(u[9] - points[int(witness[0]), 12], alo, ahi)
+    else:
+        witness[4] = np.nan
+
+
+@njit(**_OPTS)
+def first_wrist_witness(U, points, starts, lo, cell, dims, r, axes, perp, wlo, whi, tol, cone, alo=0.0, ahi=0.0):
+    """The reference point each row of U (:func:`nearest_wrist_within`'s rows) counts first: (m, 5) rows (its
+    index in ``points``, the wrist angles θ₁, θ₂, θ₃ from it to the query's orientation (:func:`wrist_angles`),
+    the axial reference's first-joint turn ψ − ψ_j or NaN), NaN where none lies within r. The walk visits the
+    cells in increasing id and ``points`` is sorted by cell id, so it is the smallest index that counts (numpy
+    reference :func:`robots.reachable_space.wrist_reference_distances` with ``return_witness``); the catch
+    planner's stage 3 finds the same point (:func:`first_wrist_within`)."""
+    m = U.shape[0]
+    out = np.full((m, 5), np.nan)
+    witness = np.empty(5)
+    for i in range(m):
+        if _nearest_wrist2(U[i], points, starts, lo, cell, dims, r * r, axes, perp, wlo, whi, tol, cone, alo, ahi,
+                           True, witness) < np.inf:
+            _first_turn(U[i], points, alo, ahi, witness)
+            out[i] = witness
+    return out
 
 
 @njit(**_OPTS)
@@ -349,3 +402,4 @@ def axial_queries(U, frame):
                 out[i, b + k] = v[k]
         out[i, 9] = psi
     return out
+

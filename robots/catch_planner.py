@@ -39,7 +39,10 @@ optimiser:
    other seeds (those whose 9-D term stage 1 did not evaluate) that pass the wrist-centre and
    graspable gates are checked the same way, best by those two terms first (the 9-D gate then
    checked for the one that passes); without one the object is not catchable. No IK either: the
-   babbling is the reachable set.
+   babbling is the reachable set. With a wrist-limit reference the catch also carries its witness,
+   the configuration of the posture the check found (:attr:`CatchPlan.posture`,
+   :meth:`robots.reachable_space.ReachableSpace.postures`: the hand at the pose's orientation and
+   within the radius of its position), a warm start for IK.
 
 All stages, with the input checks of :func:`candidate_poses` and the pick of the catch, run in
 one compiled call (:func:`robots._catch_planner_kernels.plan`, loops over scalars: a plan costs
@@ -165,6 +168,13 @@ class CatchPlan:
     turn_angle : float
         Rotation angle [rad] between the current hand orientation (``plan``'s ``hand_pose``)
         and the catch's; NaN when no hand pose was given or no candidate is feasible.
+    posture : ndarray (n_q,)
+        For a catchable plan whose pose passed a wrist-limit reference (stage 3): the witness
+        configuration of :meth:`robots.reachable_space.ReachableSpace.postures` (its forward
+        kinematics has the pose's orientation and its wrist centre within the reference radius,
+        inside the joint limits; a warm start for IK); NaN otherwise (not catchable, no stage 3,
+        a pose-metric reference or one without stored joint angles); None in a record built
+        without it.
     """
 
     catchable: bool
@@ -177,6 +187,7 @@ class CatchPlan:
     candidate_scores: np.ndarray
     wrist_log_likelihood: float = float("nan")
     turn_angle: float = float("nan")
+    posture: np.ndarray | None = None
 
 
 def _turn_angles(R_hand, ex, ey):
@@ -322,6 +333,8 @@ class CatchPlanner:
                                        np.ones(3, np.int64), 1.0, np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3), 0.0,
                                        np.array([1.0, 0.0, 0.0, -2.0, 1.0, 0.0, 0.0, -2.0]), np.zeros((4, 3)), np.zeros(2))
         self._eye4 = np.eye(4)
+        self._no_posture = np.full(reachable.n_joints, np.nan)  # CatchPlan.posture without a witness
+        self._witness = self._ref is not None and self._ref[0] >= 1  # a wrist-limit reference: stage 3 finds one
         self._r = _Mixture(reachable.gmm_)
         self._w = _Mixture(reachable.wrist_gmm_)
         self._c = np.array(reachable.wrist_offset_, float)
@@ -413,7 +426,7 @@ class CatchPlanner:
         R_hand, w_turn, w_move = self._check_turn(hand_pose, turn_weight, move_weight)
         use_turn = R_hand is not None
         r, w, g = self._r, self._w, self._g
-        scores, out = np.empty(t.size), np.empty(13)
+        scores, out = np.empty(t.size), np.empty(18)
         thr = np.array([self.reachable.threshold_, self.reachable.wrist_threshold_, self.graspable.threshold_])
         ok, k = kern.plan(R, p, feasible, self._g_rows, self._g_at_own, self._c, r.means_t, r.tri_t, r.log_c,
                           r.precisions, r.prec_means, w.means_t, w.tri_t, w.log_c, w.precisions, w.prec_means,
@@ -423,14 +436,19 @@ class CatchPlanner:
                           scores, out)
         if k < 0:
             nan = np.full((4, 4), np.nan)
-            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
+            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores,
+                             posture=self._no_posture.copy())
         pose = self._pose(out[:9])
         angle = float("nan")
         if hand_pose is not None:
             H = np.asarray(hand_pose, float)[:3, :3]
             angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
+        if ok and self._witness and out[13] == out[13]:  # the reference point stage 3 found (not NaN)
+            posture = self.reachable.witness_configurations(out[13:18])
+        else:
+            posture = self._no_posture.copy()
         return CatchPlan(bool(ok), int(k), float(t[k]), pose, float(out[9]), float(out[10] + out[11]),
-                         float(out[12]), scores, float(out[11]), angle)
+                         float(out[12]), scores, float(out[11]), angle, posture)
 
     @staticmethod
     def _pose(z):
@@ -466,7 +484,8 @@ class CatchPlanner:
         idx = np.flatnonzero(feasible)
         if idx.size == 0:
             nan = np.full((4, 4), np.nan)
-            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores)
+            return CatchPlan(False, -1, float("nan"), nan, -np.inf, -np.inf, -np.inf, scores,
+                             posture=self._no_posture.copy())
         R, p = R[idx], p[idx]
         keep, sc, rank, Zs, sZ, sT, sR, rest = self._seed_stage(R, p, R_hand, w_turn, w_move)
         idx, R, p = idx[keep], R[keep], p[keep]
@@ -512,8 +531,11 @@ class CatchPlanner:
         else:
             H = np.asarray(hand_pose, float)[:3, :3]
             angle = float(_turn_angles(H, pose[None, :3, 0], pose[None, :3, 1])[0])
+        posture = self._no_posture.copy()
+        if ok[pick] and self._witness:
+            posture = self.reachable.postures(pose, compiled=False)[0]
         return CatchPlan(bool(ok[pick]), k, float(t[k]), pose, float(total[pick]), float(lr[pick] + lw[pick]),
-                         float(lg[pick]), scores, float(lw[pick]), angle)
+                         float(lg[pick]), scores, float(lw[pick]), angle, posture)
 
     def _reached(self, Z):
         """Whether each pose (feature rows (m, 9)) passes the reference check (scipy's k-d tree over the
