@@ -136,6 +136,31 @@ the grasp volume (4–34 ms long), and closing them 1.5 ms earlier changed none 
 3 ms earlier lost one catch on each. What helped a little is refusing, in the grasp choice, the grasps
 whose IK posture the joints cannot reach at their speed in the time (``joint_time``).
 
+Grasp window (``min_window``). The iCub's ``fingers_hit`` and ``late`` failures with the hand on its planned
+pose (within 2 cm and 5°) are closures outside a short passage: the judge's grasp volume asks the approach
+axis within 20° of the direction to the handle from the palm, which an object passing obliquely holds for
+only a few ms (hammer seed 1, the truth's flight at the committed pose: 0, 6 and 15 ms on the 3 failures,
+4–26 ms on the catches; the racket seed 0's 2 ``late``: the orientation within 20° for 4–6 ms, the fingers
+closing 3–6 ms after). :meth:`CatchingSystem.grasp_window` is that passage's length on the prediction, the
+object flown ±``window_span`` from its predicted state at the catch past a hand held still at the grasp;
+the palm test asks for ``min_window``. Catchable throws caught (into-palm truth, full settings, 30 throws
+each) 0 → 0.005 s: hammer seed 0 6/9 → 6/9, seed 1 7/12 → 8/12; racket seed 0 11/13 → 12/13; the LWR with
+the bottle seed 1 21/27 → 22/27 (the 3 changed outcomes failures turned catches, none the other way); 0.004
+the same as 0.005 on hammer seed 0; 0.008: hammer seed 1 7/12, racket seed 0 7/13 (throws turned
+``not_catchable``). Also measured, not kept: the fingers' arrival in the freeze set to the middle of the
+newest prediction's passage instead of the first-order shift (hammer seed 0, bottle seed 1: the same
+outcomes).
+
+The iCub's ``not_catchable`` throws (into-palm truth; full settings, 30 throws: hammer seeds 0 and 1, 1 and
+2 of 9 and 12 catchable, racket seed 0 none of 13) are throws whose truth's grasp lies outside the reachable
+space's density (hammer seed 0, throw 20: its 9-D log density −4.8 against the threshold −1.9, while the IK
+from the rest posture reaches it): the planner refuses them on the true flight too. Measured, not kept: the
+IK search (the ``ik_planner`` ablation's) as the loop's fallback while it has no catch and the planner says
+"not catchable" (every ``ik_every`` frames, the first grasp that :meth:`CatchingSystem.feasible` reaches in
+time and the object comes into): hammer seed 1 7/12 → 7/12 (its 2 ``not_catchable`` became ``fingers_hit``
+and ``posture_limits``), racket seed 0 11/13 → 11/13; ``turn_rate`` 0: hammer seed 0 6/9 → 7/9, seed 1
+7/12 → 7/12, racket seed 0 11/13 → 11/13 (with 2, 4 and 0 measured before, ``turn_rate``).
+
 Outcome (:class:`CatchOutcome`). The fingers **close** at the first control step where the
 closure reaches ``close_at`` = min(``close_level``, the blocking closure of the object's width
 :data:`robots.hand.OBJECT_WIDTH`): a handle narrower than the closed aperture is trapped at
@@ -260,6 +285,13 @@ class CatchSettings:
         "Into the palm": on the tuning seeds 46/83 → 51/83 catchable throws caught over the three objects).
     look_back : float
         [s] of the predicted approach checked by ``into_palm``.
+    min_window : float
+        [s]; > 0: the palm test (:meth:`CatchingSystem.palm_ok`) also asks that the object, on its predicted
+        flight within ±``window_span`` of the catch, spend at least ``min_window`` in the grasp volume of a
+        hand held still at the grasp (:meth:`CatchingSystem.grasp_window`; module docstring, "Grasp window"):
+        0.005 (was 0: no such test); 0.008 refused too many (module docstring).
+    window_span : float
+        [s], the half width of the flight that :meth:`CatchingSystem.grasp_window` looks at.
     symmetric : bool
         Grasps carried by the object's symmetries (:func:`object_symmetries`: the bottles upside
         down) count as grasps, for the choice and the judging. Off: on the LWR with the bottle
@@ -340,6 +372,8 @@ class CatchSettings:
     max_facing: float = 1.0
     into_palm: bool = True
     look_back: float = 0.1
+    min_window: float = 0.005
+    window_span: float = 0.02
     symmetric: bool = False
     exponent: float = 2.0
     max_speed: float = 1.5
@@ -373,6 +407,8 @@ class CatchSettings:
         check_positive(self.move_weight, "move_weight", strict=False)
         check_float(self.max_facing, "max_facing", minimum=-1.0, maximum=1.0)
         check_float(self.look_back, "look_back", minimum=0.005, maximum=1.0)
+        check_float(self.min_window, "min_window", minimum=0.0, maximum=1.0)
+        check_float(self.window_span, "window_span", minimum=0.001, maximum=0.5)
         check_positive(self.match_speed, "match_speed", strict=False)
         check_positive(self.match_max, "match_max")
         check_positive(self.match_time, "match_time")
@@ -936,11 +972,49 @@ class CatchingSystem:
 
     def palm_ok(self, poses, state) -> np.ndarray:
         """The loop's palm test of world hand poses (n, 4, 4) for a catch at the predicted flight state
-        ``state`` (13,): :meth:`palm_faces` (``max_facing``) and, with ``into_palm``, :meth:`comes_into_palm`."""
+        ``state`` (13,): :meth:`palm_faces` (``max_facing``), with ``into_palm`` :meth:`comes_into_palm`, and with
+        ``min_window`` > 0 a :meth:`grasp_window` of at least ``min_window``."""
         ok = np.atleast_1d(self.palm_faces(poses, state[7:10]))
         if self.settings.into_palm and ok.any():
             ok[ok] = self.comes_into_palm(np.asarray(poses, float)[ok], state)
+        if self.settings.min_window > 0 and ok.any():
+            ok[ok] = self.grasp_window(np.asarray(poses, float).reshape(-1, 4, 4)[ok], state) >= self.settings.min_window
         return ok
+
+    def grasp_window(self, poses, state) -> np.ndarray:
+        """How long [s] the object, on its predicted flight around the catch, is in the grasp volume of a hand
+        held still at each world pose: the object flown from its predicted state at the catch over
+        ±``window_span`` (p + v τ + ½ g τ², q ⊗ exp(ω τ), steps of ``dt``) and the judge's grasp-volume test
+        (2 cm, 20°, :meth:`grasp_state`) on each step; the time the fingers' closure has to fall in.
+
+        Parameters
+        ----------
+        poses : ndarray (n, 4, 4)
+        state : ndarray (13,)
+            Position, unit quaternion, velocity, ω at the catch.
+
+        Returns
+        -------
+        ndarray (n,)
+        """
+        x = check_array(state, "state", shape=(13,))
+        X = check_array(poses, "poses")
+        if X.ndim != 3 or X.shape[-2:] != (4, 4):
+            raise ValueError(f"poses must be (n, 4, 4) hand poses, got shape {X.shape}")
+        from probmp.rotations import quat_exp, quat_multiply
+
+        s = self.settings
+        tau = np.arange(-s.window_span, s.window_span + 0.5 * s.dt, s.dt)[:, None]
+        O = np.tile(np.eye(4), (len(tau), 1, 1))
+        O[:, :3, 3] = x[:3] + x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
+        O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(x[10:13] * tau)))
+        rel = np.linalg.solve(O[None], X[:, None])                    # (n, m, 4, 4): the hand in the object frame
+        rel[..., 3, :] = [0.0, 0.0, 0.0, 1.0]
+        inside = np.zeros(rel.shape[:2], dtype=bool)
+        for F in self.symmetries:
+            r = np.linalg.solve(F, rel.reshape(-1, 4, 4))
+            inside |= in_grasp_region(self.obj, r, tol_pos=0.02, tol_rot=np.deg2rad(20.0)).reshape(inside.shape)
+        return inside.sum(axis=1) * s.dt
 
     def comes_into_palm(self, poses, state) -> np.ndarray:
         """Whether the object reaches a hand held still at each world pose without coming through its palm.

@@ -347,3 +347,31 @@ def test_joint_time_check_rejects_a_pose_the_joints_cannot_reach_in_time(icub):
     O = X @ np.linalg.inv(G)
     assert timed.choose_grasp(G, O, X[:3, :3], feasible=True, time_left=10.0) is not None
     assert timed.choose_grasp(G, O, X[:3, :3], feasible=True, time_left=1e-3) is None
+
+
+def test_grasp_window_is_the_time_the_object_spends_in_the_grasp_volume(icub):
+    """grasp_window: an object flying straight into the palm of a hand held at a demonstrated grasp is in the
+    grasp volume (2 cm) for about 4 cm / its speed; across the palm for less; a metre away never; with
+    ``min_window`` the palm test refuses a pose whose window is shorter; bad shapes raise."""
+    from robots.workspace import grasp_demonstrations
+
+    system = icub[0]
+    O = np.eye(4)                               # the object's frame (unit quaternion) at the rest hand
+    O[:3, 3] = system.robot.fk(system.rest)[:3, 3]
+    X = O @ grasp_demonstrations("hammer", 1, random_state=0)[0]
+
+    def state(velocity, shift=np.zeros(3)):
+        return np.concatenate([O[:3, 3] + shift, [1.0, 0.0, 0.0, 0.0], velocity, np.zeros(3)])
+
+    head_on = system.grasp_window(X[None], state(-5.0 * X[:3, 2]))[0]
+    across = system.grasp_window(X[None], state(5.0 * X[:3, 1]))[0]
+    assert 0.006 <= head_on <= 0.010
+    assert across < head_on
+    assert system.grasp_window(X[None], state(-5.0 * X[:3, 2], np.array([1.0, 0.0, 0.0])))[0] == 0.0
+    strict = system.with_settings(min_window=0.5 * (head_on + across), into_palm=False)
+    np.testing.assert_array_equal(strict.palm_ok(X[None], state(-5.0 * X[:3, 2])), [True])
+    np.testing.assert_array_equal(strict.palm_ok(X[None], state(5.0 * X[:3, 1])), [False])
+    with pytest.raises(ValueError, match="poses"):
+        system.grasp_window(X, state(-5.0 * X[:3, 2]))
+    with pytest.raises(ValueError, match="min_window"):
+        system.with_settings(min_window=-0.1)
