@@ -149,7 +149,9 @@ the bottle seed 1 21/27 → 22/27 (the 3 changed outcomes failures turned catche
 the same as 0.005 on hammer seed 0; 0.008: hammer seed 1 7/12, racket seed 0 7/13 (throws turned
 ``not_catchable``). Also measured, not kept: the fingers' arrival in the freeze set to the middle of the
 newest prediction's passage instead of the first-order shift (hammer seed 0, bottle seed 1: the same
-outcomes).
+outcomes). Held-out seed 2 (100 throws, full settings, after the choice): hammer 23/40 →
+23/40, racket 12/19 → 13/19, the bottle 77/90 → 77/90. Its cost: 0.3–0.4 ms a call for one pose (loaded
+machine), on each sensor frame that carries a catch, and about 5 ms for 72 poses.
 
 The iCub's ``not_catchable`` throws (into-palm truth; full settings, 30 throws: hammer seeds 0 and 1, 1 and
 2 of 9 and 12 catchable, racket seed 0 none of 13) are throws whose truth's grasp lies outside the reachable

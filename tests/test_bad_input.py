@@ -1368,3 +1368,8 @@ CASES.update({  # robots.reachable_space: the wrist-limit cones that prune the r
 })
 CASES["robots.catching.CatchSettings"] += [  # the grasp choice's joint-speed check (issue 17)
     C("joint_time", lambda v: robots.catching.CatchSettings(joint_time=v), v=bad_positive(strict=False))]
+CASES["robots.catching.CatchSettings"] += [  # the grasp window of the palm test (issue 17)
+    C("min_window", lambda v: robots.catching.CatchSettings(min_window=v),
+      v=st.one_of(st.just(-0.001), st.just(2.0), nonfinite_scalar(), st.just("0.005"))),
+    C("window_span", lambda v: robots.catching.CatchSettings(window_span=v),
+      v=st.one_of(st.just(0.0), st.just(1.0), nonfinite_scalar(), st.just("0.02")))]
