@@ -145,7 +145,8 @@ closing 3–6 ms after). :meth:`CatchingSystem.grasp_window` is that passage's l
 object flown ±``window_span`` from its predicted state at the catch past a hand held still at the grasp;
 the palm test asks for ``min_window``. Catchable throws caught (into-palm truth, full settings, 30 throws
 each) 0 → 0.005 s: hammer seed 0 6/9 → 6/9, seed 1 7/12 → 8/12; racket seed 0 11/13 → 12/13; the LWR with
-the bottle seed 1 21/27 → 22/27 (the 3 changed outcomes failures turned catches, none the other way); 0.004
+the bottle seed 1 21/27 → 22/27 (the 3 changed outcomes failures turned catches, none the other way);
+confirmed after the choice on racket seed 1 7/9 → 8/9 and the bottle seed 0 25/28 → 25/28; 0.004
 the same as 0.005 on hammer seed 0; 0.008: hammer seed 1 7/12, racket seed 0 7/13 (throws turned
 ``not_catchable``). Also measured, not kept: the fingers' arrival in the freeze set to the middle of the
 newest prediction's passage instead of the first-order shift (hammer seed 0, bottle seed 1: the same
