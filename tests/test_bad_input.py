@@ -1371,3 +1371,8 @@ CASES["robots.catching.CatchSettings"] += [  # the grasp choice's joint-speed ch
 CASES["robots.ik_catch_search.IKCatchSearch"] += [  # reach(start=...), the catch planner's witness posture first (issue 16)
     C("start", lambda q: robots.ik_catch_search.IKCatchSearch(robots.load("icub"), np.eye(4)[None]).reach(np.eye(4), start=q),
       robots=True, q=st.one_of(st.just(np.zeros(3)), st.just(np.zeros((2, 2)))))]
+CASES["robots.catching.CatchSettings"] += [  # the grasp window of the palm test (issue 17)
+    C("min_window", lambda v: robots.catching.CatchSettings(min_window=v),
+      v=st.one_of(st.just(-0.001), st.just(2.0), nonfinite_scalar(), st.just("0.005"))),
+    C("window_span", lambda v: robots.catching.CatchSettings(window_span=v),
+      v=st.one_of(st.just(0.0), st.just(1.0), nonfinite_scalar(), st.just("0.02")))]
