@@ -41,7 +41,9 @@ kernels replaced, kept as their references): ``FlightDynamics.rollout(compiled=F
 ``CoupledDS.finger_rate_function(compiled=False)`` (the fingers' rate through the tabulated coupling:
 ``np.interp`` and the numpy field), ``robots.sim.timed_rotation_velocity(compiled=False)`` (the
 orientation DS), ``CatchingSystem.comes_into_palm(compiled=False)`` (the palm test of the carried catch and
-the grasp choice in numpy, where the loop makes one call of :func:`robots._catching_kernels.comes_into_palm`)
+the grasp choice in numpy, where the loop makes one call of :func:`robots._catching_kernels.comes_into_palm`),
+``CatchingSystem.grasp_window(compiled=False)`` (the grasp window of the same candidates in numpy; the loop's
+one call :func:`robots._catching_kernels.grasp_window`)
 and ``robots.sim.simulate(compiled=False, reuse=False)`` (a fresh diagram per run, the numpy controller
 update and pose kinematics), patched in as the defaults for the ``_old`` runs. Ratios
 are old / new (> 1: faster now). ``same_trajectories`` says whether every throw's new and old runs
@@ -49,7 +51,7 @@ gave the same hand poses and closures bit for bit (else ``max_pose_difference``,
 outcomes still agree: ``same_outcomes``), and likewise the new and the previous runs
 (``same_trajectories_previous``, ``max_pose_difference_previous``, ``same_outcomes_previous``).
 
-``_previous``: the loop as it ran before this benchmark's last change, the palm test in numpy
+``_previous``: the loop as it ran before this benchmark's last change, the grasp window in numpy
 (:func:`previous_paths`), in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
 (> 1: faster now).
 
@@ -67,8 +69,8 @@ and ``max_pose_difference_whole`` (the hand poses' largest entry difference).
 (``time.perf_counter``, about a microsecond each): ``update`` and ``predict`` of the tracker (the filter
 step; the prediction rollout), ``plan`` (the catch planner), ``reachable`` (the reachable space's check of
 a carried catch), ``feasible`` (the IK feasibility check), ``choose_grasp`` (the equivalent grasps, with
-its own IK checks), ``least_turn``, ``palm_faces`` and ``comes_into_palm`` (the palm test of the carried
-catch and of the grasp choice's candidates; parts overlap where one calls another); per part ``ms_per_call``, ``calls`` and
+its own IK checks), ``least_turn``, ``palm_faces``, ``comes_into_palm`` and ``grasp_window`` (the palm test
+and the grasp window of the carried catch and of the grasp choice's candidates; parts overlap where one calls another); per part ``ms_per_call``, ``calls`` and
 ``s_per_second`` (CPU of a simulated second), and ``frames`` the loop's own sum per simulated second.
 
 ``cpu_per_second``: where the CPU of a simulated second goes (new paths; the CPU of the catch over its
@@ -136,17 +138,19 @@ def reference_paths():
         stack.enter_context(mock.patch.object(FlightTracker, "__init__", _numpy_filter_init))
         stack.enter_context(mock.patch.object(CatchingSystem, "comes_into_palm",
                                               partialmethod(CatchingSystem.comes_into_palm, compiled=False)))
+        stack.enter_context(mock.patch.object(CatchingSystem, "grasp_window",
+                                              partialmethod(CatchingSystem.grasp_window, compiled=False)))
         yield
 
 
 @contextlib.contextmanager
 def previous_paths():
-    """A context in which the loop runs as it did before this benchmark's last change: the palm test of the
-    carried catch and of the grasp choice (``CatchingSystem.comes_into_palm``) in numpy
-    (``compiled=False``: the object's 21 flown-back frames and the crossing test on arrays), where the loop
-    now makes one compiled call (:func:`robots._catching_kernels.comes_into_palm`)."""
-    with mock.patch.object(CatchingSystem, "comes_into_palm",
-                           partialmethod(CatchingSystem.comes_into_palm, compiled=False)):
+    """A context in which the loop runs as it did before this benchmark's last change: the grasp window of the
+    carried catch and of the grasp choice (``CatchingSystem.grasp_window``) in numpy (``compiled=False``: the
+    object's 41 frames over ±``window_span``, the hand in each and the grasp-volume test on arrays), where the
+    loop now makes one compiled call (:func:`robots._catching_kernels.grasp_window`)."""
+    with mock.patch.object(CatchingSystem, "grasp_window",
+                           partialmethod(CatchingSystem.grasp_window, compiled=False)):
         yield
 
 
@@ -177,7 +181,7 @@ def whole_paths():
 #: the sensor frame's parts timed by :func:`frame_parts`: (owner, method name)
 PARTS = (("tracker", "update"), ("tracker", "predict"), ("planner", "plan"), ("system", "reachable"),
          ("system", "feasible"), ("system", "choose_grasp"), ("system", "least_turn"), ("system", "palm_faces"),
-         ("system", "comes_into_palm"))
+         ("system", "comes_into_palm"), ("system", "grasp_window"))
 
 
 def frame_parts(system, throw, seed, totals):

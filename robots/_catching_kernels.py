@@ -1,4 +1,4 @@
-"""Compiled (numba) kernel of the catching loop's palm test (:mod:`robots.catching`).
+"""Compiled (numba) kernels of the catching loop's palm test and grasp window (:mod:`robots.catching`).
 
 Private: :mod:`robots.catching` is the public module. :func:`comes_into_palm` is
 :meth:`robots.catching.CatchingSystem.comes_into_palm` in one call — the object flown back from its
@@ -8,6 +8,9 @@ is that method with ``compiled=False`` (:func:`probmp.rotations.quat_exp`, ``qua
 checks that the two agree on random states and poses, crossings and clear passes both present.
 The loop calls it on every sensor frame that carries a catch (about 80 times a simulated second) and
 in the grasp choice: one compiled call instead of some thirty numpy calls on arrays of 21 frames.
+:func:`grasp_window` is :meth:`robots.catching.CatchingSystem.grasp_window` likewise (the object flown
+±``window_span`` past each hand pose and the judge's grasp-volume test, :func:`robots.graspable_space.in_grasp_region`,
+per frame); its reference is that method with ``compiled=False``, checked the same way.
 """
 
 import math
@@ -15,7 +18,33 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["comes_into_palm"]
+__all__ = ["comes_into_palm", "grasp_window"]
+
+
+@numba.njit(cache=True)
+def _object_frames(x, tau, gravity):
+    """The object's frames flown from the flight state ``x`` (13,) by ``tau`` (k,) seconds (negative: back):
+    rotations (k, 3, 3) of q ⊗ exp(ω τ) and positions (k, 3) p + v τ + ½ g τ²."""
+    k_steps = tau.shape[0]
+    Ro = np.empty((k_steps, 3, 3))
+    po = np.empty((k_steps, 3))
+    qw, qx, qy, qz = x[3], x[4], x[5], x[6]
+    for i in range(k_steps):
+        t_i = tau[i]
+        for a in range(3):
+            po[i, a] = x[a] + x[7 + a] * t_i + 0.5 * gravity[a] * t_i * t_i
+        a0, a1, a2 = x[10] * t_i, x[11] * t_i, x[12] * t_i
+        theta = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        s = math.sin(0.5 * theta) / theta if theta > 1e-8 else 0.5
+        ew, ex, ey, ez = math.cos(0.5 * theta), s * a0, s * a1, s * a2
+        w = qw * ew - qx * ex - qy * ey - qz * ez          # q ⊗ exp(ω τ)
+        u = qw * ex + qx * ew + qy * ez - qz * ey
+        v = qw * ey - qx * ez + qy * ew + qz * ex
+        t = qw * ez + qx * ey - qy * ex + qz * ew
+        Ro[i, 0, 0], Ro[i, 0, 1], Ro[i, 0, 2] = w * w + u * u - v * v - t * t, 2 * (u * v - w * t), 2 * (u * t + w * v)
+        Ro[i, 1, 0], Ro[i, 1, 1], Ro[i, 1, 2] = 2 * (u * v + w * t), w * w - u * u + v * v - t * t, 2 * (v * t - w * u)
+        Ro[i, 2, 0], Ro[i, 2, 1], Ro[i, 2, 2] = 2 * (u * t - w * v), 2 * (v * t + w * u), w * w - u * u - v * v + t * t
+    return Ro, po
 
 
 @numba.njit(cache=True)
@@ -31,26 +60,11 @@ def comes_into_palm(x, X, look_back, gravity, z, z_mid, hx, hy):
     """
     k_steps = 21
     m = z.shape[0]
-    # the object's frames (rotation, position) at the 21 times, once for every pose
-    Ro = np.empty((k_steps, 3, 3))
-    po = np.empty((k_steps, 3))
+    tau = np.empty(k_steps)
     step = (0.0 - look_back) / (k_steps - 1)
-    qw, qx, qy, qz = x[3], x[4], x[5], x[6]
     for i in range(k_steps):
-        tau = look_back + i * step if i < k_steps - 1 else 0.0
-        for a in range(3):
-            po[i, a] = x[a] - x[7 + a] * tau + 0.5 * gravity[a] * tau * tau
-        a0, a1, a2 = -x[10] * tau, -x[11] * tau, -x[12] * tau
-        theta = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-        s = math.sin(0.5 * theta) / theta if theta > 1e-8 else 0.5
-        ew, ex, ey, ez = math.cos(0.5 * theta), s * a0, s * a1, s * a2
-        w = qw * ew - qx * ex - qy * ey - qz * ez          # q ⊗ exp(−ω τ)
-        u = qw * ex + qx * ew + qy * ez - qz * ey
-        v = qw * ey - qx * ez + qy * ew + qz * ex
-        t = qw * ez + qx * ey - qy * ex + qz * ew
-        Ro[i, 0, 0], Ro[i, 0, 1], Ro[i, 0, 2] = w * w + u * u - v * v - t * t, 2 * (u * v - w * t), 2 * (u * t + w * v)
-        Ro[i, 1, 0], Ro[i, 1, 1], Ro[i, 1, 2] = 2 * (u * v + w * t), w * w - u * u + v * v - t * t, 2 * (v * t - w * u)
-        Ro[i, 2, 0], Ro[i, 2, 1], Ro[i, 2, 2] = 2 * (u * t - w * v), 2 * (v * t + w * u), w * w - u * u - v * v + t * t
+        tau[i] = -(look_back + i * step) if i < k_steps - 1 else 0.0   # back in time: −look_back … 0
+    Ro, po = _object_frames(x, tau, gravity)
     n = X.shape[0]
     out = np.ones(n, dtype=np.bool_)
     prev = np.empty((m, 3))
@@ -79,4 +93,54 @@ def comes_into_palm(x, X, look_back, gravity, z, z_mid, hx, hy):
                 break
             prev, cur = cur, prev
         out[j] = not hit
+    return out
+
+
+@numba.njit(cache=True)
+def grasp_window(x, X, tau, gravity, F_inv, kind, s_lo, s_hi, dist, tol_pos, cos_tol, phi_max):
+    """Per hand pose, how many of the object's frames at the times ``tau`` (k,) put the hand in the grasp volume.
+
+    ``x`` (13,) the predicted flight state at the catch; the object flown by each τ (:func:`_object_frames`);
+    ``X`` (n, 4, 4) the hand poses (world); ``F_inv`` (f, 4, 4) the inverses of the object's symmetries; the
+    region of :func:`robots.graspable_space.in_grasp_region` — ``kind`` 0 handle, 1 body, 2 sphere, ``s_lo``,
+    ``s_hi``, ``dist`` (:func:`robots.graspable_space.grasp_region`), ``tol_pos``, ``cos_tol`` = cos(tol_rot)
+    and ``phi_max`` = 80° + tol_rot. Returns (n,) int64 counts.
+    """
+    Ro, po = _object_frames(x, tau, gravity)
+    n, k_steps, n_sym = X.shape[0], tau.shape[0], F_inv.shape[0]
+    out = np.zeros(n, dtype=np.int64)
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    for j in range(n):
+        for i in range(k_steps):
+            # the hand in the object frame: R_oᵀ R_h, R_oᵀ (p_h − p_o)
+            for a in range(3):
+                p[a] = (Ro[i, 0, a] * (X[j, 0, 3] - po[i, 0]) + Ro[i, 1, a] * (X[j, 1, 3] - po[i, 1])
+                        + Ro[i, 2, a] * (X[j, 2, 3] - po[i, 2]))
+                for b in range(3):
+                    R[a, b] = Ro[i, 0, a] * X[j, 0, b] + Ro[i, 1, a] * X[j, 1, b] + Ro[i, 2, a] * X[j, 2, b]
+            inside = False
+            for f in range(n_sym):
+                # F⁻¹ rel: its position, x axis (column 0) and approach axis (column 2)
+                q0 = F_inv[f, 0, 0] * p[0] + F_inv[f, 0, 1] * p[1] + F_inv[f, 0, 2] * p[2] + F_inv[f, 0, 3]
+                q1 = F_inv[f, 1, 0] * p[0] + F_inv[f, 1, 1] * p[1] + F_inv[f, 1, 2] * p[2] + F_inv[f, 1, 3]
+                q2 = F_inv[f, 2, 0] * p[0] + F_inv[f, 2, 1] * p[1] + F_inv[f, 2, 2] * p[2] + F_inv[f, 2, 3]
+                x2 = F_inv[f, 2, 0] * R[0, 0] + F_inv[f, 2, 1] * R[1, 0] + F_inv[f, 2, 2] * R[2, 0]
+                a0 = F_inv[f, 0, 0] * R[0, 2] + F_inv[f, 0, 1] * R[1, 2] + F_inv[f, 0, 2] * R[2, 2]
+                a1 = F_inv[f, 1, 0] * R[0, 2] + F_inv[f, 1, 1] * R[1, 2] + F_inv[f, 1, 2] * R[2, 2]
+                a2 = F_inv[f, 2, 0] * R[0, 2] + F_inv[f, 2, 1] * R[1, 2] + F_inv[f, 2, 2] * R[2, 2]
+                if kind == 2:
+                    d = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+                    ok = abs(d - dist) < tol_pos and -(q0 * a0 + q1 * a1 + q2 * a2) / max(d, 1e-9) > cos_tol
+                else:
+                    r = math.sqrt(q0 * q0 + q1 * q1)
+                    ok = (q2 > s_lo - tol_pos and q2 < s_hi + tol_pos and abs(r - dist) < tol_pos
+                          and -(q0 * a0 + q1 * a1) / max(r, 1e-9) > cos_tol and x2 > cos_tol)
+                    if kind == 0:
+                        ok = ok and abs(math.atan2(q1, q0)) < phi_max
+                if ok:
+                    inside = True
+                    break
+            if inside:
+                out[j] += 1
     return out

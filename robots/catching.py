@@ -206,7 +206,7 @@ from probmp.validation import check_array, check_float, check_int, check_positiv
 from robots.hand import OBJECT_WIDTH, Hand
 from robots.ik import rotation_error
 from robots.throws import GRAVITY, MocapSensor, Throw
-from robots.workspace import in_grasp_region
+from robots.workspace import grasp_region, in_grasp_region
 
 __all__ = ["CatchSettings", "CatchOutcome", "CatchingSystem", "FAILURES", "object_poses",
            "object_symmetries"]
@@ -984,7 +984,7 @@ class CatchingSystem:
             ok[ok] = self.grasp_window(np.asarray(poses, float).reshape(-1, 4, 4)[ok], state) >= self.settings.min_window
         return ok
 
-    def grasp_window(self, poses, state) -> np.ndarray:
+    def grasp_window(self, poses, state, compiled: bool = True) -> np.ndarray:
         """How long [s] the object, on its predicted flight around the catch, is in the grasp volume of a hand
         held still at each world pose: the object flown from its predicted state at the catch over
         ±``window_span`` (p + v τ + ½ g τ², q ⊗ exp(ω τ), steps of ``dt``) and the judge's grasp-volume test
@@ -995,6 +995,9 @@ class CatchingSystem:
         poses : ndarray (n, 4, 4)
         state : ndarray (13,)
             Position, unit quaternion, velocity, ω at the catch.
+        compiled : bool
+            One compiled call (:func:`robots._catching_kernels.grasp_window`, default); False: this method's
+            numpy code, its reference (the same answers; tests/test_catching_kernels.py).
 
         Returns
         -------
@@ -1008,6 +1011,16 @@ class CatchingSystem:
 
         s = self.settings
         tau = np.arange(-s.window_span, s.window_span + 0.5 * s.dt, s.dt)[:, None]
+        if compiled:
+            from robots._catching_kernels import grasp_window
+
+            kind, s_lo, s_hi, dist = grasp_region(self.obj)
+            tol = np.deg2rad(20.0)
+            F_inv = np.ascontiguousarray(np.linalg.inv(np.asarray(self.symmetries, float)))
+            counts = grasp_window(x, np.ascontiguousarray(X), np.ascontiguousarray(tau[:, 0]), GRAVITY, F_inv,
+                                  ("handle", "body", "sphere").index(kind), s_lo, s_hi, dist, 0.02, np.cos(tol),
+                                  80 * (np.pi / 180.0) + tol)
+            return counts * s.dt
         O = np.tile(np.eye(4), (len(tau), 1, 1))
         O[:, :3, 3] = x[:3] + x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
         O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(x[10:13] * tau)))

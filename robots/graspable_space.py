@@ -36,7 +36,7 @@ from probmp.io import register
 from probmp.validation import check_int, check_random_state
 from robots.pose_features import PoseMixture, check_poses, poses_to_features
 
-__all__ = ["GRASP_OBJECTS", "grasp_demonstrations", "in_grasp_region", "GraspableSpace"]
+__all__ = ["GRASP_OBJECTS", "grasp_demonstrations", "grasp_region", "in_grasp_region", "GraspableSpace"]
 
 #: The objects of :mod:`robots.throws` that have a grasp teacher.
 GRASP_OBJECTS = ("hammer", "racket", "bottle_empty", "bottle_half", "ball")
@@ -118,6 +118,28 @@ def grasp_demonstrations(obj: str, n: int, random_state=None) -> np.ndarray:
     return T
 
 
+def grasp_region(obj: str) -> tuple:
+    """The geometry of an object's grasp region, the one :func:`in_grasp_region` tests.
+
+    Parameters
+    ----------
+    obj : str
+        One of :data:`GRASP_OBJECTS`.
+
+    Returns
+    -------
+    kind : str
+        ``"handle"``, ``"body"`` or ``"sphere"``.
+    s_lo, s_hi : float
+        [m], the region's extent along the object's z axis (0 for the sphere).
+    dist : float
+        [m], the palm's distance from the axis (from the centre for the sphere).
+    """
+    if obj not in _TEACHER:
+        raise ValueError(f"obj must be one of {GRASP_OBJECTS}, got {obj!r}")
+    return _TEACHER[obj]
+
+
 def in_grasp_region(obj: str, poses, tol_pos: float = 0.015, tol_rot: float = 20 * _DEG) -> np.ndarray:
     """Whether hand poses in the object frame lie in the teacher's grasp region (with tolerances).
 
@@ -138,10 +160,8 @@ def in_grasp_region(obj: str, poses, tol_pos: float = 0.015, tol_rot: float = 20
     -------
     ndarray (n,) of bool
     """
-    if obj not in _TEACHER:
-        raise ValueError(f"obj must be one of {GRASP_OBJECTS}, got {obj!r}")
+    kind, s_lo, s_hi, dist = grasp_region(obj)
     P = check_poses(poses, "poses", tol=1e-4)
-    kind, s_lo, s_hi, dist = _TEACHER[obj]
     p, x, a = P[:, :3, 3], P[:, :3, 0], P[:, :3, 2]
     if kind == "sphere":
         d = np.linalg.norm(p, axis=1)

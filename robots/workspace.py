@@ -18,7 +18,7 @@ files written when the classes lived here load through :data:`probmp.io.MOVED_CL
 
 from __future__ import annotations
 
-from robots.graspable_space import GRASP_OBJECTS, GraspableSpace, grasp_demonstrations, in_grasp_region
+from robots.graspable_space import GRASP_OBJECTS, GraspableSpace, grasp_demonstrations, grasp_region, in_grasp_region
 from robots.pose_features import check_poses, features_to_poses, poses_to_features, random_rotations
 from robots.reachable_space import (CHAINS, ORIENTATION_SCALE, WRIST_JOINTS, ReachableSpace, axial_rows, babble,
                                     bic_scores, first_axis, outside_poses, reference_distances, wrist_axes, wrist_cone, wrist_offset,
@@ -27,6 +27,6 @@ from robots.reachable_space import (CHAINS, ORIENTATION_SCALE, WRIST_JOINTS, Rea
 
 __all__ = ["CHAINS", "WRIST_JOINTS", "GRASP_OBJECTS", "poses_to_features", "features_to_poses", "check_poses",
            "random_rotations", "babble", "wrist_offset", "wrist_points", "bic_scores", "grasp_demonstrations",
-           "in_grasp_region", "outside_poses", "ORIENTATION_SCALE", "reference_distances", "wrist_axes", "wrist_cone",
+           "grasp_region", "in_grasp_region", "outside_poses", "ORIENTATION_SCALE", "reference_distances", "wrist_axes", "wrist_cone",
            "wrist_violations", "wrist_reference_distances", "first_axis", "axial_rows", "ReachableSpace",
            "GraspableSpace"]

@@ -43,3 +43,33 @@ def test_comes_into_palm_kernel_equals_its_numpy_reference():
         n_clear += int(ref.sum())
     assert n_hit > 50 and n_clear > 50
 
+
+
+def test_grasp_window_kernel_equals_its_numpy_reference():
+    """The same window for every pose, on hands at demonstrated grasps of the object's frame at the catch
+    (perturbed), for a handle (hammer), a body with its upside-down symmetry (bottle) and the ball; hands in
+    the volume for part of the window, for all of it and for none of it all occur."""
+    from robots.catching import object_symmetries
+    from robots.workspace import grasp_demonstrations
+
+    rng = np.random.default_rng(1)
+    seen = set()
+    for obj in ("hammer", "bottle_half", "ball"):
+        symmetries = object_symmetries(obj)
+        system = SimpleNamespace(settings=SimpleNamespace(window_span=0.02, dt=0.001), obj=obj, symmetries=symmetries)
+        G = grasp_demonstrations(obj, 40, random_state=2)
+        for trial in range(20):
+            q = rng.normal(size=4)
+            speed = 3.0 if trial % 3 else 0.05        # thrown, or nearly still (in the volume all the window)
+            state = np.concatenate([rng.uniform(-0.5, 0.5, 3), q / np.linalg.norm(q), rng.normal(0.0, speed, 3),
+                                    rng.normal(0.0, 5.0 * speed / 3.0, 3)])
+            O = np.eye(4)
+            O[:3, :3], O[:3, 3] = quat_to_matrix(state[3:7][None])[0], state[:3]
+            F = symmetries[trial % len(symmetries)]
+            X = O @ F @ G[rng.choice(len(G), 8)]
+            X[:, :3, 3] += rng.normal(0.0, 0.01, (8, 3))
+            ref = CatchingSystem.grasp_window(system, X, state, compiled=False)
+            got = CatchingSystem.grasp_window(system, X, state)
+            np.testing.assert_array_equal(got, ref)
+            seen.update(np.where(ref == 0, "none", np.where(ref >= 0.041 - 1e-9, "all", "part")).tolist())
+    assert seen == {"none", "part", "all"}
