@@ -151,8 +151,9 @@ the same as 0.005 on hammer seed 0; 0.008: hammer seed 1 7/12, racket seed 0 7/1
 ``not_catchable``). Also measured, not kept: the fingers' arrival in the freeze set to the middle of the
 newest prediction's passage instead of the first-order shift (hammer seed 0, bottle seed 1: the same
 outcomes). Held-out seed 2 (100 throws, full settings, after the choice): hammer 23/40 →
-23/40, racket 12/19 → 13/19, the bottle 77/90 → 77/90. Its cost: 0.3–0.4 ms a call for one pose (loaded
-machine), on each sensor frame that carries a catch, and about 5 ms for 72 poses.
+23/40, racket 12/19 → 13/19, the bottle 77/90 → 77/90. Its cost, on each sensor frame that carries a catch
+and in the grasp choice: one compiled call (:func:`robots._catching_kernels.grasp_window`), 0.05 ms for one
+pose and 0.14 ms for 72 (CPU; the numpy reference, ``compiled=False``, 0.33 and 4.5 ms).
 
 The iCub's ``not_catchable`` throws (into-palm truth; full settings, 30 throws: hammer seeds 0 and 1, 1 and
 2 of 9 and 12 catchable, racket seed 0 none of 13) are throws whose truth's grasp lies outside the reachable
