@@ -560,6 +560,26 @@ def _rotation_angles(R, M):
     return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))
 
 
+
+def _poses_and_state(poses, state):
+    """Checked hand poses (n, 4, 4) and flight state (13,) of the palm test and the grasp window."""
+    x = check_array(state, "state", shape=(13,))
+    X = check_array(poses, "poses")
+    if X.ndim != 3 or X.shape[-2:] != (4, 4):
+        raise ValueError(f"poses must be (n, 4, 4) hand poses, got shape {X.shape}")
+    return X, x
+
+
+def _flown(x, tau):
+    """The object's frames (k, 4, 4) flown from the flight state x (13,) by tau (k, 1) seconds (negative: back):
+    p + v τ + ½ g τ², q ⊗ exp(ω τ) (ω in the object frame)."""
+    from probmp.rotations import quat_exp, quat_multiply
+
+    O = np.tile(np.eye(4), (len(tau), 1, 1))
+    O[:, :3, 3] = x[:3] + x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
+    O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(x[10:13] * tau)))
+    return O
+
 class CatchingSystem:
     """The closed catching loop of one robot and one object (module docstring).
 
@@ -1004,12 +1024,7 @@ class CatchingSystem:
         -------
         ndarray (n,)
         """
-        x = check_array(state, "state", shape=(13,))
-        X = check_array(poses, "poses")
-        if X.ndim != 3 or X.shape[-2:] != (4, 4):
-            raise ValueError(f"poses must be (n, 4, 4) hand poses, got shape {X.shape}")
-        from probmp.rotations import quat_exp, quat_multiply
-
+        X, x = _poses_and_state(poses, state)
         s = self.settings
         tau = np.arange(-s.window_span, s.window_span + 0.5 * s.dt, s.dt)[:, None]
         if compiled:
@@ -1022,10 +1037,7 @@ class CatchingSystem:
                                   ("handle", "body", "sphere").index(kind), s_lo, s_hi, dist, 0.02, np.cos(tol),
                                   80 * (np.pi / 180.0) + tol)
             return counts * s.dt
-        O = np.tile(np.eye(4), (len(tau), 1, 1))
-        O[:, :3, 3] = x[:3] + x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
-        O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(x[10:13] * tau)))
-        rel = np.linalg.solve(O[None], X[:, None])                    # (n, m, 4, 4): the hand in the object frame
+        rel = np.linalg.solve(_flown(x, tau)[None], X[:, None])                    # (n, m, 4, 4): the hand in the object frame
         rel[..., 3, :] = [0.0, 0.0, 0.0, 1.0]
         inside = np.zeros(rel.shape[:2], dtype=bool)
         for F in self.symmetries:
@@ -1054,21 +1066,12 @@ class CatchingSystem:
         -------
         ndarray (n,) of bool
         """
-        from probmp.rotations import quat_exp, quat_multiply
-
-        x = check_array(state, "state", shape=(13,))
-        X = check_array(poses, "poses")
-        if X.shape[-2:] != (4, 4):
-            raise ValueError(f"poses must be (n, 4, 4) hand poses, got shape {X.shape}")
+        X, x = _poses_and_state(poses, state)
         if compiled:
             from robots._catching_kernels import comes_into_palm
 
-            return comes_into_palm(x, np.ascontiguousarray(X.reshape(-1, 4, 4)), float(self.settings.look_back),
-                                   GRAVITY, *self._palm)
-        tau = np.linspace(self.settings.look_back, 0.0, 21)[:, None]
-        O = np.tile(np.eye(4), (len(tau), 1, 1))
-        O[:, :3, 3] = x[:3] - x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
-        O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(-x[10:13] * tau)))
+            return comes_into_palm(x, np.ascontiguousarray(X), float(self.settings.look_back), GRAVITY, *self._palm)
+        O = _flown(x, -np.linspace(self.settings.look_back, 0.0, 21)[:, None])
         return ~self._crossings(O[None], X.reshape(-1, 1, 4, 4)).any(axis=-1)
 
     def _palm_geometry(self):
