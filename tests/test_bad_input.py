@@ -1376,3 +1376,7 @@ CASES["robots.catching.CatchSettings"] += [  # the grasp window of the palm test
       v=st.one_of(st.just(-0.001), st.just(2.0), nonfinite_scalar(), st.just("0.005"))),
     C("window_span", lambda v: robots.catching.CatchSettings(window_span=v),
       v=st.one_of(st.just(0.0), st.just(1.0), nonfinite_scalar(), st.just("0.02")))]
+CASES.update({  # the grasp region's geometry, for the loop's compiled grasp window (issue 17)
+    "robots.graspable_space.grasp_region": [
+        C("obj", lambda o: robots.workspace.grasp_region(o), o=strings().map(lambda s: "zz" + s))],
+})
