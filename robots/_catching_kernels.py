@@ -104,7 +104,7 @@ def grasp_window(x, X, tau, gravity, F_inv, kind, s_lo, s_hi, dist, tol_pos, cos
     ``X`` (n, 4, 4) the hand poses (world); ``F_inv`` (f, 4, 4) the inverses of the object's symmetries; the
     region of :func:`robots.graspable_space.in_grasp_region` — ``kind`` 0 handle, 1 body, 2 sphere, ``s_lo``,
     ``s_hi``, ``dist`` (:func:`robots.graspable_space.grasp_region`), ``tol_pos``, ``cos_tol`` = cos(tol_rot)
-    and ``phi_max`` = 80° + tol_rot. Returns (n,) int64 counts.
+    and ``phi_max`` = the handle's ``arc`` + tol_rot. Returns (n,) int64 counts.
     """
     Ro, po = _object_frames(x, tau, gravity)
     n, k_steps, n_sym = X.shape[0], tau.shape[0], F_inv.shape[0]

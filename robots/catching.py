@@ -560,7 +560,6 @@ def _rotation_angles(R, M):
     return np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))
 
 
-
 def _poses_and_state(poses, state):
     """Checked hand poses (n, 4, 4) and flight state (13,) of the palm test and the grasp window."""
     x = check_array(state, "state", shape=(13,))
@@ -579,6 +578,7 @@ def _flown(x, tau):
     O[:, :3, 3] = x[:3] + x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
     O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(x[10:13] * tau)))
     return O
+
 
 class CatchingSystem:
     """The closed catching loop of one robot and one object (module docstring).
@@ -627,6 +627,7 @@ class CatchingSystem:
         self.grasps = np.concatenate([F @ G for F in self.symmetries])
         self._grasp_R = np.ascontiguousarray(self.grasps[:, :3, :3])
         self._palm = self._palm_geometry()
+        self._window = self._window_constants()
         # the fingers' rate through the coupling tabulated on [0, 1] m, built once (one compiled call per step)
         self._finger_rate = cds.finger_rate_function(phi_max=1.0, n_grid=401)
         self.close_lag_ = self.closure_lag()
@@ -998,11 +999,12 @@ class CatchingSystem:
         """The loop's palm test of world hand poses (n, 4, 4) for a catch at the predicted flight state
         ``state`` (13,): :meth:`palm_faces` (``max_facing``), with ``into_palm`` :meth:`comes_into_palm`, and with
         ``min_window`` > 0 a :meth:`grasp_window` of at least ``min_window``."""
+        poses = np.asarray(poses, float).reshape(-1, 4, 4)
         ok = np.atleast_1d(self.palm_faces(poses, state[7:10]))
         if self.settings.into_palm and ok.any():
-            ok[ok] = self.comes_into_palm(np.asarray(poses, float)[ok], state)
+            ok[ok] = self.comes_into_palm(poses[ok], state)
         if self.settings.min_window > 0 and ok.any():
-            ok[ok] = self.grasp_window(np.asarray(poses, float).reshape(-1, 4, 4)[ok], state) >= self.settings.min_window
+            ok[ok] = self.grasp_window(poses[ok], state) >= self.settings.min_window
         return ok
 
     def grasp_window(self, poses, state, compiled: bool = True) -> np.ndarray:
@@ -1030,20 +1032,10 @@ class CatchingSystem:
         if compiled:
             from robots._catching_kernels import grasp_window
 
-            kind, s_lo, s_hi, dist = grasp_region(self.obj)
-            tol = np.deg2rad(20.0)
-            F_inv = np.ascontiguousarray(np.linalg.inv(np.asarray(self.symmetries, float)))
-            counts = grasp_window(x, np.ascontiguousarray(X), np.ascontiguousarray(tau[:, 0]), GRAVITY, F_inv,
-                                  ("handle", "body", "sphere").index(kind), s_lo, s_hi, dist, 0.02, np.cos(tol),
-                                  80 * (np.pi / 180.0) + tol)
-            return counts * s.dt
-        rel = np.linalg.solve(_flown(x, tau)[None], X[:, None])                    # (n, m, 4, 4): the hand in the object frame
-        rel[..., 3, :] = [0.0, 0.0, 0.0, 1.0]
-        inside = np.zeros(rel.shape[:2], dtype=bool)
-        for F in self.symmetries:
-            r = np.linalg.solve(F, rel.reshape(-1, 4, 4))
-            inside |= in_grasp_region(self.obj, r, tol_pos=0.02, tol_rot=np.deg2rad(20.0)).reshape(inside.shape)
-        return inside.sum(axis=1) * s.dt
+            return grasp_window(x, np.ascontiguousarray(X), np.ascontiguousarray(tau[:, 0]), GRAVITY,
+                                *self._window) * s.dt
+        rel = np.linalg.solve(_flown(x, tau)[None], X[:, None])          # (n, m, 4, 4): the hand in the object frame
+        return self._in_region(rel, 0.02, 20.0).sum(axis=1) * s.dt
 
     def comes_into_palm(self, poses, state, compiled: bool = True) -> np.ndarray:
         """Whether the object reaches a hand held still at each world pose without coming through its palm.
@@ -1084,6 +1076,14 @@ class CatchingSystem:
         r = 0.5 * OBJECT_WIDTH[self.obj]
         z = np.zeros(1) if self.obj == "ball" else np.linspace(lo, hi, 9)
         return z, z_mid, 0.5 * sx + r, 0.5 * sy + r
+
+    def _window_constants(self):
+        """The grasp window kernel's constants after the flight: the symmetries' inverses (f, 4, 4) and the
+        judge's grasp volume (2 cm, 20°) as :func:`robots._catching_kernels.grasp_window` takes it."""
+        kind, s_lo, s_hi, dist, arc = grasp_region(self.obj)
+        tol = np.deg2rad(20.0)
+        return (np.ascontiguousarray(np.linalg.inv(np.asarray(self.symmetries, float))),
+                ("handle", "body", "sphere").index(kind), s_lo, s_hi, dist, 0.02, np.cos(tol), arc + tol)
 
     def _crossings(self, O, X):
         """Per step: the object's grasp segment through the palm since the step before, for object frames O
@@ -1301,14 +1301,18 @@ class CatchingSystem:
         """Per control step: (in the grasp volume, among the fingers) of the hand poses X (n, 4, 4) at times t."""
         O, X = self._object_frames(throw, t, X)
         rel = np.linalg.solve(O, X)  # hand in the object frame
-        rel[:, 3] = [0, 0, 0, 1]
-        inside = np.zeros(len(rel), dtype=bool)
-        among = inside.copy()
-        for F in self.symmetries:   # the hand in each equivalent object frame O F
-            r = np.linalg.solve(F, rel)
-            inside |= in_grasp_region(self.obj, r, tol_pos=0.02, tol_rot=np.deg2rad(20.0))
-            among |= in_grasp_region(self.obj, r, tol_pos=self.hand.finger_length, tol_rot=np.deg2rad(45.0))
-        return inside, among
+        return self._in_region(rel, 0.02, 20.0), self._in_region(rel, self.hand.finger_length, 45.0)
+
+    def _in_region(self, rel, tol_pos, tol_deg):
+        """Whether hand poses in the object frame rel (..., 4, 4) lie in the grasp region (``in_grasp_region``
+        with ``tol_pos`` [m] and ``tol_deg`` [°]) of some equivalent object frame O F (:attr:`symmetries`)."""
+        rel = rel.copy()
+        rel[..., 3, :] = [0.0, 0.0, 0.0, 1.0]
+        flat = rel.reshape(-1, 4, 4)
+        inside = np.zeros(len(flat), dtype=bool)
+        for F in self.symmetries:
+            inside |= in_grasp_region(self.obj, np.linalg.solve(F, flat), tol_pos=tol_pos, tol_rot=np.deg2rad(tol_deg))
+        return inside.reshape(rel.shape[:-2])
 
     def palm_crossings(self, throw: Throw, t, X) -> np.ndarray:
         """Per control step: whether the object's grasp segment went through the palm since the step before.

@@ -42,6 +42,8 @@ __all__ = ["GRASP_OBJECTS", "grasp_demonstrations", "grasp_region", "in_grasp_re
 GRASP_OBJECTS = ("hammer", "racket", "bottle_empty", "bottle_half", "ball")
 
 _DEG = np.pi / 180.0
+#: the handles' grasp region about their axis: azimuth within ±80° [rad]
+_HANDLE_ARC = 80 * _DEG
 # teacher: (kind, s_lo, s_hi, distance) of each object's graspable region
 _TEACHER = {
     "hammer": ("handle", -0.10, 0.06, 0.035),
@@ -94,7 +96,7 @@ def grasp_demonstrations(obj: str, n: int, random_state=None) -> np.ndarray:
         centre = np.zeros((n, 3))
     else:
         if kind == "handle":
-            phi = np.clip(35 * _DEG * rng.standard_normal(n), -80 * _DEG, 80 * _DEG)
+            phi = np.clip(35 * _DEG * rng.standard_normal(n), -_HANDLE_ARC, _HANDLE_ARC)
         else:
             phi = rng.uniform(-np.pi, np.pi, n)
         s = rng.uniform(s_lo, s_hi, n)
@@ -134,10 +136,14 @@ def grasp_region(obj: str) -> tuple:
         [m], the region's extent along the object's z axis (0 for the sphere).
     dist : float
         [m], the palm's distance from the axis (from the centre for the sphere).
+    arc : float
+        [rad], the handle's region about its axis: azimuth within ±``arc`` (π: all around, for the
+        body and the sphere).
     """
     if obj not in _TEACHER:
         raise ValueError(f"obj must be one of {GRASP_OBJECTS}, got {obj!r}")
-    return _TEACHER[obj]
+    kind = _TEACHER[obj][0]
+    return (*_TEACHER[obj], _HANDLE_ARC if kind == "handle" else np.pi)
 
 
 def in_grasp_region(obj: str, poses, tol_pos: float = 0.015, tol_rot: float = 20 * _DEG) -> np.ndarray:
@@ -160,7 +166,7 @@ def in_grasp_region(obj: str, poses, tol_pos: float = 0.015, tol_rot: float = 20
     -------
     ndarray (n,) of bool
     """
-    kind, s_lo, s_hi, dist = grasp_region(obj)
+    kind, s_lo, s_hi, dist, arc = grasp_region(obj)
     P = check_poses(poses, "poses", tol=1e-4)
     p, x, a = P[:, :3, 3], P[:, :3, 0], P[:, :3, 2]
     if kind == "sphere":
@@ -176,7 +182,7 @@ def in_grasp_region(obj: str, poses, tol_pos: float = 0.015, tol_rot: float = 20
     ok &= x[:, 2] > np.cos(tol_rot)
     if kind == "handle":
         phi = np.arctan2(p[:, 1], p[:, 0])
-        ok &= np.abs(phi) < 80 * _DEG + tol_rot
+        ok &= np.abs(phi) < arc + tol_rot
     return ok
 
 

@@ -57,6 +57,8 @@ def test_grasp_window_kernel_equals_its_numpy_reference():
     for obj in ("hammer", "bottle_half", "ball"):
         symmetries = object_symmetries(obj)
         system = SimpleNamespace(settings=SimpleNamespace(window_span=0.02, dt=0.001), obj=obj, symmetries=symmetries)
+        system._window = CatchingSystem._window_constants(system)
+        system._in_region = lambda rel, tol_pos, tol_deg: CatchingSystem._in_region(system, rel, tol_pos, tol_deg)
         G = grasp_demonstrations(obj, 40, random_state=2)
         for trial in range(20):
             q = rng.normal(size=4)
