@@ -100,6 +100,7 @@ import numpy as np  # noqa: E402
 
 import ds.timed  # noqa: E402
 import robots.sim  # noqa: E402
+from robots.sim import still_joints  # noqa: E402
 from ds.cds import CoupledDS  # noqa: E402
 from ds.flight import FlightDynamics, FlightTracker  # noqa: E402
 from ds.timed import TimedReach  # noqa: E402
@@ -276,22 +277,16 @@ def floor(system, duration, compiled=True, locked="still"):
     return r.real_time_factor, duration / r.cpu_time
 
 
-def still_joints(system):
-    """The joints that do not move the hand at the rest posture (simulate's ``locked="still"``)."""
-    robot = system.robot
-    return [j for j, z in zip(robot.joint_names, np.all(robot.jacobian(system.rest) == 0.0, axis=0)) if z]
-
-
 def plant_only(system, duration, locked=True):
     """CPU RTF of the loop's discrete plant and inverse dynamics alone, the desired state held at rest
-    (``locked``: of the model with :func:`still_joints` welded there, :meth:`robots.plant.Robot.locked`)."""
+    (``locked``: of the model with :func:`robots.sim.still_joints` welded there, :meth:`robots.plant.Robot.locked`)."""
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
     robot, s, rest = system.robot, system.settings, system.rest
-    names = still_joints(system) if locked else []
+    names = still_joints(system.robot, system.rest) if locked else []
     if names:
         robot = robot.locked(rest, names)
         rest = rest[robot.locked_from[1]]
@@ -399,7 +394,7 @@ def main(argv=None):
                    ("floor_realtime_factor_cpu_whole", [f[1] for f in floors_whole]),
                    ("plant_realtime_factor_cpu_whole", plants_whole)):
         out[key] = float(np.median(x))
-    out["locked_joints"] = still_joints(system)
+    out["locked_joints"] = list(still_joints(system.robot, system.rest))
     out["ratios_whole"] = {k: out[k] / out[k + "_whole"] for k in
                            ("realtime_factor", "realtime_factor_cpu", "floor_realtime_factor_cpu",
                             "plant_realtime_factor_cpu")}

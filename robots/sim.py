@@ -70,7 +70,8 @@ import numpy as np
 
 from probmp.validation import check_array, check_float, check_positive
 
-__all__ = ["SimResult", "simulate", "linear_ds", "build_diagram", "add_inverse_dynamics", "timed_rotation_velocity"]
+__all__ = ["SimResult", "simulate", "linear_ds", "build_diagram", "add_inverse_dynamics", "timed_rotation_velocity",
+           "still_joints"]
 
 
 def _integrate_and_clip_reference(qdot, lower, upper, dt, q_d):
@@ -691,14 +692,27 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
 _LOCKED: dict = {}
 
 
+def still_joints(robot, q, frame: str | None = None) -> tuple:
+    """The joints that do not move ``frame`` at the configuration ``q`` (n_q,): the zero columns of its
+    Jacobian (:func:`simulate`'s ``locked="still"``; the iCub's head and left arm for the right hand).
+
+    Returns
+    -------
+    tuple of str
+        Names in ``robot.joint_names`` order.
+    """
+    q = robot.check_q(q, "q", single=True)
+    still = np.all(robot.jacobian(q, robot.frame_name(frame)) == 0.0, axis=0)
+    return tuple(j for j, s in zip(robot.joint_names, still) if s)
+
+
 def _locked_model(robot, locked, q0, frame):
     """(model with the ``locked`` joints welded at ``q0``, indices of its joints in ``robot``'s q, q0 (n_q,))."""
     q0 = robot.home.copy() if q0 is None else robot.check_q(q0, "q0", check_limits=True, single=True)
     if isinstance(locked, str):
         if locked != "still":
             raise ValueError(f"locked must be None, 'still' or a sequence of joint names, got {locked!r}")
-        still = np.all(robot.jacobian(q0, robot.frame_name(frame)) == 0.0, axis=0)
-        names = tuple(j for j, s in zip(robot.joint_names, still) if s)
+        names = still_joints(robot, q0, frame)
     else:
         try:
             names = tuple(locked)

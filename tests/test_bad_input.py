@@ -1380,3 +1380,7 @@ CASES.update({  # the grasp region's geometry, for the loop's compiled grasp win
     "robots.graspable_space.grasp_region": [
         C("obj", lambda o: robots.workspace.grasp_region(o), o=strings().map(lambda s: "zz" + s))],
 })
+CASES.update({  # the joints that do not move a frame (simulate's locked="still"; issue 17, timing)
+    "robots.sim.still_joints": [
+        C("q", lambda q: robots.sim.still_joints(wam(), q), robots=True, q=st.one_of(nonfinite(7), st.just(np.zeros(3))))],
+})
