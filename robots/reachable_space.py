@@ -993,7 +993,10 @@ class ReachableSpace(PoseMixture):
         check_fitted(self, "reference_")
         home, arm, wrist, first = self._layout  # set with the reference (_set_reference)
         joints = self.reference_joints_
-        single = np.ndim(witness) == 1
+        shape = np.shape(witness)
+        if len(shape) not in (1, 2) or shape[-1] != 5:
+            raise ValueError(f"witness must be (5,) or (n, 5) reference-point rows, got shape {shape}")
+        single = len(shape) == 1
         if single and joints is not None and wrist is not None and witness[0] == witness[0]:
             q = home.copy()  # one row (the catch planner's): the same, without the batch's overhead
             q[arm] = joints[int(witness[0])]

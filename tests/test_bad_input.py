@@ -1384,3 +1384,9 @@ CASES.update({  # the joints that do not move a frame (simulate's locked="still"
     "robots.sim.still_joints": [
         C("q", lambda q: robots.sim.still_joints(wam(), q), robots=True, q=st.one_of(nonfinite(7), st.just(np.zeros(3))))],
 })
+_wrist_space = fixture(lambda: robots.reachable_space.ReachableSpace(  # a small wrist-limit reference
+    n_samples=200, n_components=2, n_reference=2000, reference_keep=0.9, reference_kind="wrist", random_state=0).fit())
+CASES["robots.reachable_space.ReachableSpace"] += [  # the reference check's witness postures (issue 16)
+    C("poses", lambda P: _wrist_space().postures(P), robots=True, P=st.one_of(nonfinite(4, 4), st.just(np.zeros((2, 3))))),
+    C("witness", lambda w: _wrist_space().witness_configurations(w), robots=True,
+      w=st.one_of(st.just(np.zeros(4)), st.just(np.zeros((2, 6))), st.just(np.zeros((1, 2, 5)))))]
