@@ -40,9 +40,9 @@ kernels replaced, kept as their references): ``FlightDynamics.rollout(compiled=F
 ``FlightTracker(backend="numpy")`` where the loop asks for the compiled EKF step,
 ``CoupledDS.finger_rate_function(compiled=False)`` (the fingers' rate through the tabulated coupling:
 ``np.interp`` and the numpy field), ``robots.sim.timed_rotation_velocity(compiled=False)`` (the
-orientation DS), ``CatchingSystem.comes_into_palm(compiled=False)`` (the palm test of the carried catch and
+orientation DS), ``CatchJudge.comes_into_palm(compiled=False)`` (the palm test of the carried catch and
 the grasp choice in numpy, where the loop makes one call of :func:`robots._catching_kernels.comes_into_palm`),
-``CatchingSystem.grasp_window(compiled=False)`` (the grasp window of the same candidates in numpy; the loop's
+``CatchJudge.grasp_window(compiled=False)`` (the grasp window of the same candidates in numpy; the loop's
 one call :func:`robots._catching_kernels.grasp_window`)
 and ``robots.sim.simulate(compiled=False, reuse=False)`` (a fresh diagram per run, the numpy controller
 update and pose kinematics), patched in as the defaults for the ``_old`` runs. Ratios
@@ -107,7 +107,8 @@ from ds.timed import TimedReach  # noqa: E402
 from catching import control_step_ms  # noqa: E402  (benchmarks/catching.py, the sibling script: the same DLS step timing)
 from probmp import quick_mode  # noqa: E402
 from robots.catch_setup import build_system  # noqa: E402
-from robots.catching import CatchingSystem  # noqa: E402
+from robots.catch_choice import CatchChoice  # noqa: E402
+from robots.catch_judge import CatchJudge  # noqa: E402
 from robots.throws import MocapSensor, throws_toward  # noqa: E402
 
 
@@ -137,21 +138,21 @@ def reference_paths():
         stack.enter_context(mock.patch.object(robots.sim, "simulate",
                                               partial(robots.sim.simulate, compiled=False, reuse=False)))
         stack.enter_context(mock.patch.object(FlightTracker, "__init__", _numpy_filter_init))
-        stack.enter_context(mock.patch.object(CatchingSystem, "comes_into_palm",
-                                              partialmethod(CatchingSystem.comes_into_palm, compiled=False)))
-        stack.enter_context(mock.patch.object(CatchingSystem, "grasp_window",
-                                              partialmethod(CatchingSystem.grasp_window, compiled=False)))
+        stack.enter_context(mock.patch.object(CatchJudge, "comes_into_palm",
+                                              partialmethod(CatchJudge.comes_into_palm, compiled=False)))
+        stack.enter_context(mock.patch.object(CatchJudge, "grasp_window",
+                                              partialmethod(CatchJudge.grasp_window, compiled=False)))
         yield
 
 
 @contextlib.contextmanager
 def previous_paths():
     """A context in which the loop runs as it did before this benchmark's last change: the grasp window of the
-    carried catch and of the grasp choice (``CatchingSystem.grasp_window``) in numpy (``compiled=False``: the
+    carried catch and of the grasp choice (``CatchJudge.grasp_window``) in numpy (``compiled=False``: the
     object's 41 frames over ±``window_span``, the hand in each and the grasp-volume test on arrays), where the
     loop now makes one compiled call (:func:`robots._catching_kernels.grasp_window`)."""
-    with mock.patch.object(CatchingSystem, "grasp_window",
-                           partialmethod(CatchingSystem.grasp_window, compiled=False)):
+    with mock.patch.object(CatchJudge, "grasp_window",
+                           partialmethod(CatchJudge.grasp_window, compiled=False)):
         yield
 
 
@@ -180,15 +181,15 @@ def whole_paths():
 
 
 #: the sensor frame's parts timed by :func:`frame_parts`: (owner, method name)
-PARTS = (("tracker", "update"), ("tracker", "predict"), ("planner", "plan"), ("system", "reachable"),
-         ("system", "feasible"), ("system", "choose_grasp"), ("system", "least_turn"), ("system", "palm_faces"),
-         ("system", "comes_into_palm"), ("system", "grasp_window"))
+PARTS = (("tracker", "update"), ("tracker", "predict"), ("planner", "plan"), ("choice", "reachable"),
+         ("choice", "feasible"), ("choice", "choose_grasp"), ("choice", "least_turn"), ("choice", "palm_faces"),
+         ("judge", "comes_into_palm"), ("judge", "grasp_window"))
 
 
 def frame_parts(system, throw, seed, totals):
     """One run of the loop with the sensor frame's parts (:data:`PARTS`) timed; adds seconds and calls to
     ``totals`` (name -> [seconds, calls]); returns the loop's summed sensor-frame seconds."""
-    owners = {"tracker": FlightTracker, "planner": type(system.planner), "system": type(system)}
+    owners = {"tracker": FlightTracker, "planner": type(system.planner), "choice": CatchChoice, "judge": CatchJudge}
 
     def timed(name, f):
         def g(*args, **kwargs):

@@ -49,7 +49,7 @@ from probmp import quick_mode  # noqa: E402
 from probmp.parallel import Job, add_parallel_arguments, compare_to_serial, parallel_options, run_jobs, worker_local  # noqa: E402,E501
 from robots.catch_hold import catch_holds  # noqa: E402
 from robots.catch_setup import build_system, ground_truth_catchable  # noqa: E402
-from robots.catching import FAILURES  # noqa: E402
+from robots.catch_settings import FAILURES  # noqa: E402
 from robots.throws import throws_toward  # noqa: E402
 
 ABLATIONS = {"ballistic": {"flight": "ballistic"}, "ik_planner": {"selection": "ik"},

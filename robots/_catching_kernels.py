@@ -1,14 +1,14 @@
-"""Compiled (numba) kernels of the catching loop's palm test and grasp window (:mod:`robots.catching`).
+"""Compiled (numba) kernels of the catching loop's palm test and grasp window (:mod:`robots.catch_judge`).
 
-Private: :mod:`robots.catching` is the public module. :func:`comes_into_palm` is
-:meth:`robots.catching.CatchingSystem.comes_into_palm` in one call — the object flown back from its
+Private: :mod:`robots.catch_judge` is the public module. :func:`comes_into_palm` is
+:meth:`robots.catch_judge.CatchJudge.comes_into_palm` in one call — the object flown back from its
 predicted state at the catch and the judge's palm-crossing test of each hand pose; its numpy reference
 is that method with ``compiled=False`` (:func:`probmp.rotations.quat_exp`, ``quat_multiply``,
-``quat_to_matrix`` and ``CatchingSystem._crossings`` on arrays), and tests/test_catching_kernels.py
+``quat_to_matrix`` and ``CatchJudge._crossings`` on arrays), and tests/test_catching_kernels.py
 checks that the two agree on random states and poses, crossings and clear passes both present.
 The loop calls it on every sensor frame that carries a catch (about 80 times a simulated second) and
 in the grasp choice: one compiled call instead of some thirty numpy calls on arrays of 21 frames.
-:func:`grasp_window` is :meth:`robots.catching.CatchingSystem.grasp_window` likewise (the object flown
+:func:`grasp_window` is :meth:`robots.catch_judge.CatchJudge.grasp_window` likewise (the object flown
 ±``window_span`` past each hand pose and the judge's grasp-volume test, :func:`robots.graspable_space.in_grasp_region`,
 per frame); its reference is that method with ``compiled=False``, checked the same way.
 """

@@ -552,7 +552,7 @@ def catch_holds(system, outcome, lead: float = 0.05, duration: float = 0.5) -> H
     Parameters
     ----------
     system : robots.catching.CatchingSystem
-    outcome : robots.catching.CatchOutcome
+    outcome : robots.catch_settings.CatchOutcome
         Of ``system.run``; a success.
     lead, duration : float
         [s]
@@ -561,10 +561,10 @@ def catch_holds(system, outcome, lead: float = 0.05, duration: float = 0.5) -> H
     -------
     HoldResult, or None when the outcome is no success or no estimate precedes the closing step.
     """
-    from robots.catching import CatchOutcome
+    from robots.catch_settings import CatchOutcome
 
     if not isinstance(outcome, CatchOutcome):
-        raise TypeError(f"outcome must be a robots.catching.CatchOutcome, got {type(outcome).__name__}")
+        raise TypeError(f"outcome must be a robots.catch_settings.CatchOutcome, got {type(outcome).__name__}")
     lead = check_float(lead, "lead", minimum=0.0)
     duration = check_positive(duration, "duration")
     if not outcome.success or not np.isfinite(outcome.close_time) or outcome.tracked is None:

@@ -14,7 +14,9 @@ import numpy as np
 from ds.cds import CoupledDS
 from ds.flight import FlightDynamics
 from probmp.validation import check_float, check_int
-from robots.catching import CatchingSystem, CatchOutcome, CatchSettings, object_poses
+from robots.catch_judge import object_poses
+from robots.catch_settings import CatchOutcome, CatchSettings
+from robots.catching import CatchingSystem
 from robots.hand import OBJECT_WIDTH
 from robots.throws import MocapSensor, Throw
 
@@ -112,7 +114,7 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
 
     ``n_throws`` sample throws at the aim box (:func:`robots.throws.throws_toward`, their own
     seed, never the benchmark's), planned on their true flights (``now`` = 0.1 s); each catchable
-    one gives a catch pose, and its equivalent grasps (:meth:`CatchingSystem.choose_grasp`, with the
+    one gives a catch pose, and its equivalent grasps (:meth:`robots.catch_choice.CatchChoice.choose_grasp`, with the
     object's velocity at the catch: the palm facing it, as the loop chooses) are
     re-chosen for the current mean orientation ``n_iter`` times (the chordal mean: the rotation
     nearest to the sum of the catch rotations, by SVD). The posture is the damped-least-squares IK
@@ -157,7 +159,7 @@ def ready_posture(system: CatchingSystem, aim, n_throws: int = 40, n_iter: int =
         return home
     R = robot.fk(home)[:3, :3]
     for _ in range(n_iter):
-        W = np.array([O @ system.choose_grasp(G, O, R, velocity=v) for O, G, v in catches])
+        W = np.array([O @ system.choice.choose_grasp(G, O, R, velocity=v) for O, G, v in catches])
         U, _, Vt = np.linalg.svd(W[:, :3, :3].sum(0))
         R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
     target = np.eye(4)
@@ -186,7 +188,7 @@ def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_no
     flight from ``t_now + time_to_reach`` on (the reference the planner is measured against).
     With ``into_palm`` a catch the IK reaches counts only when the object, flying its true path
     towards a hand held still at that pose, does not come through the palm before the catch time
-    (:meth:`CatchingSystem.palm_crossings`, the judge's own test of ``fingers_hit``): a grasp that
+    (:meth:`robots.catch_judge.CatchJudge.palm_crossings`, the judge's own test of ``fingers_hit``): a grasp that
     the object can only reach from behind the palm is no catch for any controller, and the search
     goes on to the next grasp and time. ``into_palm=False`` is the IK search alone (the planner's
     reference of issue 16).
@@ -203,7 +205,7 @@ def ground_truth_catchable(system: CatchingSystem, throw: Throw, ik_search, t_no
 
     def comes_into_palm(T, hand_pose):
         n = int(np.searchsorted(throw.t, T, side="right"))
-        return not system.palm_crossings(throw, throw.t[:n], np.broadcast_to(hand_pose, (n, 4, 4))).any()
+        return not system.judge.palm_crossings(throw, throw.t[:n], np.broadcast_to(hand_pose, (n, 4, 4))).any()
 
     return bool(ik_search.search(throw.t[k], throw.state[k], now=t_now, time_to_reach=s.time_to_reach,
                                  accept=comes_into_palm if into_palm else None).catchable)

@@ -48,6 +48,9 @@ import probmp.regression.static_reservoir  # noqa: F401
 import robots.catch_hold  # noqa: F401
 import robots.catch_planner  # noqa: F401
 import robots.ik_catch_search  # noqa: F401
+import robots.catch_choice  # noqa: F401
+import robots.catch_judge  # noqa: F401
+import robots.catch_settings  # noqa: F401
 import robots.catching  # noqa: F401
 import robots.catch_setup  # noqa: F401
 import robots.hand  # noqa: F401
@@ -1047,17 +1050,26 @@ CASES.update({  # ds.cds, ds.timed, robots.hand, robots.catching (issue 17)
                             C("time_left", lambda v: ds.timed.TimedReach(seds()).remaining_fraction(v), v=nonfinite_scalar())],
     "robots.hand.Hand": [C("max_rate", lambda v: robots.hand.Hand("h", "x", ("a",), (1.0,), 0.1, v, 0.05), v=bad_positive())],
     "robots.hand.hand_for": [C("robot", lambda r: robots.hand.hand_for(r), r=strings().map(lambda s: "zz" + s))],
-    "robots.catching.CatchSettings": [C("sensor_rate", lambda v: robots.catching.CatchSettings(sensor_rate=v), v=bad_positive())],
+    "robots.catch_settings.CatchSettings": [C("sensor_rate", lambda v: robots.catch_settings.CatchSettings(sensor_rate=v), v=bad_positive())],
     "robots.catching.CatchingSystem": [C("obj", lambda o: robots.catching.CatchingSystem(None, o, None, {}, None, None),
                                          o=strings().map(lambda s: "zz" + s))],
     "robots.catch_setup.build_system": [C("robot_name", lambda r: robots.catch_setup.build_system(r, "hammer"),
                                        r=strings().map(lambda s: "zz" + s))],
-    "robots.catching.object_poses": [C("throw", lambda t: robots.catching.object_poses(t), t=not_callable())],
+    "robots.catch_judge.object_poses": [C("throw", lambda t: robots.catch_judge.object_poses(t), t=not_callable())],
     "robots.catch_setup.ground_truth_catchable": [C("system", lambda s: robots.catch_setup.ground_truth_catchable(s, None, None), s=not_callable())],
     "robots.catch_setup.demo_throw": [C("n_tries", lambda n: robots.catch_setup.demo_throw(None, None, n), n=bad_count(1))],
     "robots.catch_setup.draw_catch": [C("outcome", lambda o: robots.catch_setup.draw_catch(None, None, o), o=not_callable())],
 })
-NO_INPUT["robots.catching.CatchOutcome"] = "a result record returned by CatchingSystem.run, not built from user input"
+NO_INPUT["robots.catch_settings.CatchOutcome"] = "a result record returned by CatchingSystem.run, not built from user input"
+CASES.update({  # the catching loop's judge and grasp choice, their own modules (issue 17)
+    "robots.catch_judge.CatchJudge": [C("obj", lambda o: robots.catch_judge.CatchJudge(None, o, None, None),
+                                        o=strings().map(lambda s: "zz" + s))],
+    "robots.catch_judge.object_frames": [C("states", lambda x: robots.catch_judge.object_frames(x), x=nonfinite(2, 13))],
+    "robots.catch_choice.CatchChoice": [C("judge", lambda j: robots.catch_choice.CatchChoice(None, None, j, None),
+                                          j=not_callable())],
+    "robots.catch_choice.rotation_angles": [C("R", lambda R: robots.catch_choice.rotation_angles(R, np.eye(3)[None]),
+                                              R=nonfinite(3, 3))],
+})
 CASES.update({  # the timed reach's per-step checks and the ESN's compiled form (issue 17, timing)
     "ds.timed.TimedReach": CASES["ds.timed.TimedReach"] + [
         C("target", lambda x: ds.timed.TimedReach(seds()).set_target(x, 1.0, 0.0), x=nonfinite(2)),
@@ -1073,7 +1085,7 @@ CASES.update({  # robots.sim: the controller's compiled or reference update (iss
 })
 CASES.update({  # robots.catch_setup.ready_posture (issue 17)
     "robots.catch_setup.ready_posture": [C("system", lambda s: robots.catch_setup.ready_posture(s, None), s=not_callable())],
-    "robots.catching.object_symmetries": [C("obj", lambda o: robots.catching.object_symmetries(o), o=strings().map(lambda s: "zz" + s))],
+    "robots.catch_judge.object_symmetries": [C("obj", lambda o: robots.catch_judge.object_symmetries(o), o=strings().map(lambda s: "zz" + s))],
 })
 CASES.update({  # robots.catch_hold: the contact check of a catch (issue 17)
     "robots.catch_hold.HoldSettings": [C("radius", lambda v: robots.catch_hold.HoldSettings((0.0,), (0.0,), v, 0.05, 1.0, 1.0, 0.1, 0.5),
@@ -1257,10 +1269,10 @@ CASES.update({  # probmp.regression.readout (issue 15)
 CASES["ds.incremental.IncrementalDS"] += [  # the rate of the stabilizing command (issue 22)
     C("rate", lambda r: ds.IncrementalDS(gmr_dynamics(), rate=r).predict(np.ones((1, 2)), context=None),
       r=bad_positive(strict=False))]
-CASES["robots.catching.CatchSettings"] += [  # the IK check of a catch and the reach's gain floor (issue 17)
-    C("tau_min", lambda v: robots.catching.CatchSettings(tau_min=v), v=bad_positive()),
-    C("verify_tries", lambda n: robots.catching.CatchSettings(verify_tries=n), n=bad_count(1)),
-    C("verify_ik", lambda b: robots.catching.CatchSettings(verify_ik=b), b=st.one_of(st.just(1), st.just("yes")))]
+CASES["robots.catch_settings.CatchSettings"] += [  # the IK check of a catch and the reach's gain floor (issue 17)
+    C("tau_min", lambda v: robots.catch_settings.CatchSettings(tau_min=v), v=bad_positive()),
+    C("verify_tries", lambda n: robots.catch_settings.CatchSettings(verify_tries=n), n=bad_count(1)),
+    C("verify_ik", lambda b: robots.catch_settings.CatchSettings(verify_ik=b), b=st.one_of(st.just(1), st.just("yes")))]
 _FITTED_CDS = []
 
 
@@ -1329,12 +1341,12 @@ def _planner_spaces():
 CASES["robots.catch_planner.CatchPlanner"] += [  # the seeds along each grasp component's principal axes (issue 16)
     C("seed_axes", lambda a: robots.catch_planner.CatchPlanner(*_planner_spaces(), seed_axes=a), robots=True,
       a=bad_count(0))]
-CASES["robots.catching.CatchSettings"] += [  # the palm-facing check and the re-plans of the catch choice (issue 17)
-    C("max_facing", lambda v: robots.catching.CatchSettings(max_facing=v),
+CASES["robots.catch_settings.CatchSettings"] += [  # the palm-facing check and the re-plans of the catch choice (issue 17)
+    C("max_facing", lambda v: robots.catch_settings.CatchSettings(max_facing=v),
       v=st.one_of(st.just(1.5), st.just(-1.01), nonfinite_scalar(), st.just("0.2"))),
-    C("replans", lambda n: robots.catching.CatchSettings(replans=n), n=bad_count(0))]
-CASES["robots.catching.CatchSettings"] += [  # the planner's move term in the loop (issue 17)
-    C("move_weight", lambda v: robots.catching.CatchSettings(move_weight=v), v=bad_positive(strict=False))]
+    C("replans", lambda n: robots.catch_settings.CatchSettings(replans=n), n=bad_count(0))]
+CASES["robots.catch_settings.CatchSettings"] += [  # the planner's move term in the loop (issue 17)
+    C("move_weight", lambda v: robots.catch_settings.CatchSettings(move_weight=v), v=bad_positive(strict=False))]
 
 
 CASES.update({  # robots.reachable_space: the axial wrist-limit reference (issue 16)
@@ -1344,9 +1356,9 @@ CASES.update({  # robots.reachable_space: the axial wrist-limit reference (issue
         C("U", lambda U: robots.reachable_space.axial_rows(U, np.eye(4, 3)), U=nonfinite(3, 9)),
         C("frame", lambda F: robots.reachable_space.axial_rows(np.zeros((2, 9)), F), F=nonfinite(4, 3))],
 })
-CASES["robots.catching.CatchSettings"] += [  # the judge's palm test in the catch choice (issue 17)
-    C("into_palm", lambda b: robots.catching.CatchSettings(into_palm=b), b=st.one_of(st.just(1), st.just("yes"))),
-    C("look_back", lambda v: robots.catching.CatchSettings(look_back=v),
+CASES["robots.catch_settings.CatchSettings"] += [  # the judge's palm test in the catch choice (issue 17)
+    C("into_palm", lambda b: robots.catch_settings.CatchSettings(into_palm=b), b=st.one_of(st.just(1), st.just("yes"))),
+    C("look_back", lambda v: robots.catch_settings.CatchSettings(look_back=v),
       v=st.one_of(st.just(0.0), st.just(2.0), nonfinite_scalar(), st.just("0.1")))]
 CASES["robots.ik_catch_search.IKCatchSearch"] += [  # search(accept=...), a further condition on reached catches (issue 17's truth)
     C("accept", lambda a: robots.ik_catch_search.IKCatchSearch(robots.load("icub"), np.eye(4)[None]).search(
@@ -1366,15 +1378,15 @@ CASES.update({  # robots.reachable_space: the wrist-limit cones that prune the r
         C("tol", lambda v: robots.reachable_space.wrist_cone(np.eye(3), np.zeros(3), np.ones(3), v),
           v=st.one_of(st.just(-0.1), nonfinite_scalar()))],
 })
-CASES["robots.catching.CatchSettings"] += [  # the grasp choice's joint-speed check (issue 17)
-    C("joint_time", lambda v: robots.catching.CatchSettings(joint_time=v), v=bad_positive(strict=False))]
+CASES["robots.catch_settings.CatchSettings"] += [  # the grasp choice's joint-speed check (issue 17)
+    C("joint_time", lambda v: robots.catch_settings.CatchSettings(joint_time=v), v=bad_positive(strict=False))]
 CASES["robots.ik_catch_search.IKCatchSearch"] += [  # reach(start=...), the catch planner's witness posture first (issue 16)
     C("start", lambda q: robots.ik_catch_search.IKCatchSearch(robots.load("icub"), np.eye(4)[None]).reach(np.eye(4), start=q),
       robots=True, q=st.one_of(st.just(np.zeros(3)), st.just(np.zeros((2, 2)))))]
-CASES["robots.catching.CatchSettings"] += [  # the grasp window of the palm test (issue 17)
-    C("min_window", lambda v: robots.catching.CatchSettings(min_window=v),
+CASES["robots.catch_settings.CatchSettings"] += [  # the grasp window of the palm test (issue 17)
+    C("min_window", lambda v: robots.catch_settings.CatchSettings(min_window=v),
       v=st.one_of(st.just(-0.001), st.just(2.0), nonfinite_scalar(), st.just("0.005"))),
-    C("window_span", lambda v: robots.catching.CatchSettings(window_span=v),
+    C("window_span", lambda v: robots.catch_settings.CatchSettings(window_span=v),
       v=st.one_of(st.just(0.0), st.just(1.0), nonfinite_scalar(), st.just("0.02")))]
 CASES.update({  # the grasp region's geometry, for the loop's compiled grasp window (issue 17)
     "robots.graspable_space.grasp_region": [

@@ -1,11 +1,11 @@
 """Tests of the catch's ground truth and of the loop's choice of a grasp the object comes into
-(robots.catch_setup.ground_truth_catchable, IKCatchSearch's ``accept``, CatchingSystem.facing_catch)."""
+(robots.catch_setup.ground_truth_catchable, IKCatchSearch's ``accept``, CatchChoice.facing_catch)."""
 
 import numpy as np
 import pytest
 
 from robots.catch_setup import build_system, ground_truth_catchable
-from robots.catching import object_poses
+from robots.catch_judge import object_poses
 from robots.throws import throws_toward
 
 
@@ -24,7 +24,7 @@ def _candidates(system, throw):
 def _static_hand_crosses(system, throw, T, pose):
     """Whether the object, flying towards a hand held still at ``pose``, comes through its palm before T."""
     n = int(np.searchsorted(throw.t, T, side="right"))
-    return bool(system.palm_crossings(throw, throw.t[:n], np.broadcast_to(pose, (n, 4, 4))).any())
+    return bool(system.judge.palm_crossings(throw, throw.t[:n], np.broadcast_to(pose, (n, 4, 4))).any())
 
 
 def test_ik_search_accept_refuses_reached_grasps_and_goes_on(icub):
@@ -79,7 +79,7 @@ def test_facing_catch_finds_a_reachable_grasp_the_object_comes_into(icub):
         if not ground_truth_catchable(system, th, system.ik_search):
             continue
         t, S = _candidates(system, th)
-        res = system.facing_catch(t, S, 0.1, hand)
+        res = system.choice.facing_catch(t, S, 0.1, hand)
         if res is None:
             continue
         found += 1
@@ -88,9 +88,9 @@ def test_facing_catch_finds_a_reachable_grasp_the_object_comes_into(icub):
         v = S[k, 7:10]
         assert W[:3, 2] @ v / np.linalg.norm(v) <= 0.0
         assert t[k] - 0.1 >= system.settings.time_to_reach
-        assert system.reachable(W[None])[0][0] and system.feasible(W)
-        assert any(np.allclose(G, g) for g in system.grasps)
-        assert system.with_settings(max_facing=-1.0).facing_catch(t, S, 0.1, hand) is None
+        assert system.choice.reachable(W[None])[0][0] and system.choice.feasible(W)
+        assert any(np.allclose(G, g) for g in system.choice.grasps)
+        assert system.with_settings(max_facing=-1.0).choice.facing_catch(t, S, 0.1, hand) is None
     assert found >= 1
 
 
@@ -112,10 +112,10 @@ def test_comes_into_palm_sees_the_direction_of_approach(icub):
     def state(v):
         return np.concatenate([O[:3, 3], [w, x, y, z], v, np.zeros(3)])
 
-    assert system.comes_into_palm(X[None], state(-5.0 * X[:3, 2]))[0]
-    assert not system.comes_into_palm(X[None], state(5.0 * X[:3, 2]))[0]
-    assert system.comes_into_palm(X[None], state(5.0 * X[:3, 0]))[0]
-    np.testing.assert_array_equal(system.comes_into_palm(np.stack([X, X]), state(5.0 * X[:3, 2])), [False, False])
+    assert system.judge.comes_into_palm(X[None], state(-5.0 * X[:3, 2]))[0]
+    assert not system.judge.comes_into_palm(X[None], state(5.0 * X[:3, 2]))[0]
+    assert system.judge.comes_into_palm(X[None], state(5.0 * X[:3, 0]))[0]
+    np.testing.assert_array_equal(system.judge.comes_into_palm(np.stack([X, X]), state(5.0 * X[:3, 2])), [False, False])
     agree = total = 0
     for th in throws[:8]:
         t, S = _candidates(system, th)
@@ -124,7 +124,7 @@ def test_comes_into_palm_sees_the_direction_of_approach(icub):
         for T, P in reached:
             k = int(np.searchsorted(th.t, T))
             total += 1
-            agree += system.comes_into_palm(P[None], th.state[k])[0] != _static_hand_crosses(system, th, T, P)
+            agree += system.judge.comes_into_palm(P[None], th.state[k])[0] != _static_hand_crosses(system, th, T, P)
     assert total >= 5 and agree >= 0.9 * total
 
 
@@ -135,14 +135,14 @@ def test_palm_test_and_fallback_refuse_bad_input(icub):
     X = system.robot.fk(system.rest)
     t, S = _candidates(system, throws[0])
     with pytest.raises(ValueError, match="state"):
-        system.comes_into_palm(X[None], S[0, :12])
+        system.judge.comes_into_palm(X[None], S[0, :12])
     with pytest.raises(ValueError, match="state"):
-        system.comes_into_palm(X[None], np.full(13, np.nan))
+        system.judge.comes_into_palm(X[None], np.full(13, np.nan))
     with pytest.raises(ValueError, match="poses"):
-        system.comes_into_palm(np.zeros((2, 3, 3)), S[0])
+        system.judge.comes_into_palm(np.zeros((2, 3, 3)), S[0])
     with pytest.raises(ValueError, match="states"):
-        system.facing_catch(t, S[:-1], 0.1, X)
+        system.choice.facing_catch(t, S[:-1], 0.1, X)
     with pytest.raises(ValueError, match="hand_pose"):
-        system.facing_catch(t, S, 0.1, X[:3])
+        system.choice.facing_catch(t, S, 0.1, X[:3])
     with pytest.raises(ValueError, match="now"):
-        system.facing_catch(t, S, float("nan"), X)
+        system.choice.facing_catch(t, S, float("nan"), X)

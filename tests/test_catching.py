@@ -7,7 +7,9 @@ import pytest
 
 from robots.throws import throws_toward
 from robots.catch_setup import build_system
-from robots.catching import FAILURES, CatchingSystem, object_poses
+from robots.catch_judge import object_poses
+from robots.catch_settings import FAILURES
+from robots.catching import CatchingSystem
 from robots.hand import HANDS, hand_for
 from robots.throws import simulate_throws
 
@@ -35,7 +37,7 @@ def test_closed_loop_runs_and_judges_honestly(icub):
     assert out.success or out.cause in FAILURES
     assert len(out.t) == len(out.X) == len(out.closure) > 900
     # the success judgement agrees with the object's true pose at the closing step
-    inside, _ = system.grasp_state(throw, out.t, out.X)
+    inside, _ = system.judge.grasp_state(throw, out.t, out.X)
     k = np.flatnonzero(out.closure >= system.close_at)
     if out.success:
         assert k.size and inside[k[0]]
@@ -68,10 +70,10 @@ def test_grasp_state_on_true_poses(icub):
     O = object_poses(throw)
     G = grasp_demonstrations("hammer", 1, random_state=0)[0]
     X = O @ G
-    inside, among = system.grasp_state(throw, throw.t, X)
+    inside, among = system.judge.grasp_state(throw, throw.t, X)
     assert inside.mean() > 0.9 and among.all()
     X[:, :3, 3] += 0.1
-    assert not system.grasp_state(throw, throw.t, X)[0].any()
+    assert not system.judge.grasp_state(throw, throw.t, X)[0].any()
 
 
 def test_palm_crossings_see_an_object_coming_through_the_palm(icub):
@@ -94,10 +96,10 @@ def test_palm_crossings_see_an_object_coming_through_the_palm(icub):
 
     # the object at +z ≈ 3.5 cm in the hand; the hand moved by −0.15 → 0 along its z puts the object
     # at 18.5 → 3.5 cm (in front: through the opening); +0.15 → 0 at −11.5 → 3.5 cm (through the palm)
-    assert not system.palm_crossings(throw, throw.t, hand_path(+1.0)).any()
-    hits = system.palm_crossings(throw, throw.t, hand_path(-1.0))
+    assert not system.judge.palm_crossings(throw, throw.t, hand_path(+1.0)).any()
+    hits = system.judge.palm_crossings(throw, throw.t, hand_path(-1.0))
     assert hits.sum() >= 1 and not hits[0]
-    assert not system.palm_crossings(throw, throw.t, hand_path(-1.0, lateral=0.3)).any()
+    assert not system.judge.palm_crossings(throw, throw.t, hand_path(-1.0, lateral=0.3)).any()
 
 
 def test_bad_input(icub):
@@ -117,13 +119,13 @@ def test_bad_input(icub):
     t = np.linspace(0.0, 0.1, 5)
     X = np.broadcast_to(np.eye(4), (5, 4, 4)).copy()
     with pytest.raises(ValueError, match="X"):
-        system.palm_crossings(coarse, t, X[:4])
+        system.judge.palm_crossings(coarse, t, X[:4])
     with pytest.raises(ValueError, match="X"):
-        system.grasp_state(coarse, t, X[:, :3])
+        system.judge.grasp_state(coarse, t, X[:, :3])
     with pytest.raises(ValueError, match="t"):
-        system.palm_crossings(coarse, t[:, None], X)
+        system.judge.palm_crossings(coarse, t[:, None], X)
     with pytest.raises(TypeError, match="throw"):
-        system.grasp_state("not a throw", t, X)
+        system.judge.grasp_state("not a throw", t, X)
 
 
 
@@ -194,21 +196,21 @@ def test_fast_reachable_check_and_least_turn_match_their_references(icub):
     P = np.tile(rest, (40, 1, 1))
     P[:, :3, 3] += 0.15 * rng.standard_normal((40, 3))
     P[:, :3, :3] = quat_to_matrix(quat_exp(0.6 * rng.standard_normal((40, 3)))) @ rest[:3, :3]
-    ok, ll, wl = system.reachable(P)
+    ok, ll, wl = system.choice.reachable(P)
     np.testing.assert_allclose(ll, reach.log_likelihood(P), rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(wl, reach.wrist_log_likelihood(P), rtol=1e-9, atol=1e-9)
     assert np.array_equal(ok, reach.contains(P)) and 0 < ok.sum() < len(ok)   # both outcomes occur
     q = quat_exp(rng.standard_normal((25, 3)))
     M = np.einsum("kab,jbc->kjac", quat_to_matrix(q), grasp_demonstrations("hammer", 96, random_state=7)[:, :3, :3])
     angles = np.arccos(np.clip(0.5 * (np.einsum("ab,kjab->kj", rest[:3, :3], M) - 1.0), -1.0, 1.0))
-    np.testing.assert_allclose(system.least_turn(rest[:3, :3], q), angles.min(axis=1), atol=1e-7)
+    np.testing.assert_allclose(system.choice.least_turn(rest[:3, :3], q), angles.min(axis=1), atol=1e-7)
 
 
 def test_bottle_grasped_upside_down_is_a_grasp_and_the_hammer_is_not_symmetric(icub):
     """object_symmetries: the bottle's half turn maps its grasp segment onto itself, so a demonstrated
     grasp carried by it (the hand's x against the bottle's axis) is judged inside the grasp volume,
     though outside the demonstrated region itself; the hammer has no such symmetry."""
-    from robots.catching import object_symmetries
+    from robots.catch_judge import object_symmetries
     from robots.workspace import grasp_demonstrations, in_grasp_region
 
     system = icub[0]
@@ -227,12 +229,12 @@ def test_bottle_grasped_upside_down_is_a_grasp_and_the_hammer_is_not_symmetric(i
     throw = simulate_throws("bottle_half", 1, duration=0.05, rate=1000.0, random_state=1)[0]
     O = object_poses(throw)[0]
     t = np.zeros(len(G))
-    assert bottle.grasp_state(throw, t, O @ flipped)[0].mean() > 0.9
-    assert system.grasp_state(throw, t, O @ flipped)[0].sum() == 0   # the hammer's judge: no flip
+    assert bottle.judge.grasp_state(throw, t, O @ flipped)[0].mean() > 0.9
+    assert system.judge.grasp_state(throw, t, O @ flipped)[0].sum() == 0   # the hammer's judge: no flip
 
 
 def test_catch_pose_check_by_ik_and_feasible_grasp_choice(icub):
-    """CatchingSystem.feasible: a pose the arm holds (the FK of a configuration near the rest) passes, a pose a
+    """CatchChoice.feasible: a pose the arm holds (the FK of a configuration near the rest) passes, a pose a
     metre beyond the arm fails; choose_grasp(feasible=True) returns a grasp whose world pose passes, or None
     when the object is out of reach (never an unreachable pose to commit to)."""
     from robots.workspace import grasp_demonstrations
@@ -242,18 +244,18 @@ def test_catch_pose_check_by_ik_and_feasible_grasp_choice(icub):
     q = system.rest.copy()
     q[9] = np.clip(q[9] - 0.2, robot.lower[9], robot.upper[9])   # the elbow moved a little
     X = robot.fk(q)
-    assert system.feasible(X)
+    assert system.choice.feasible(X)
     far = X.copy()
     far[:3, 3] += [1.0, 0.0, 0.0]
-    assert not system.feasible(far)
+    assert not system.choice.feasible(far)
     G = grasp_demonstrations("hammer", 1, random_state=0)[0]
     O = X @ np.linalg.inv(G)                    # the object where the hand at X grasps it
-    chosen = system.choose_grasp(G, O, X[:3, :3], feasible=True)
-    assert chosen is not None and system.feasible(O @ chosen)
+    chosen = system.choice.choose_grasp(G, O, X[:3, :3], feasible=True)
+    assert chosen is not None and system.choice.feasible(O @ chosen)
     O_far = O.copy()
     O_far[:3, 3] += [1.0, 0.0, 0.0]
-    assert system.choose_grasp(G, O_far, X[:3, :3], feasible=True) is None
-    assert system.choose_grasp(G, O_far, X[:3, :3]) is not None   # without the check: the old behaviour
+    assert system.choice.choose_grasp(G, O_far, X[:3, :3], feasible=True) is None
+    assert system.choice.choose_grasp(G, O_far, X[:3, :3]) is not None   # without the check: the old behaviour
 
 
 def test_grasp_choice_keeps_the_object_coming_into_the_palm(icub):
@@ -268,16 +270,16 @@ def test_grasp_choice_keeps_the_object_coming_into_the_palm(icub):
     G = grasp_demonstrations("hammer", 1, random_state=0)[0]
     O = X @ np.linalg.inv(G)
     into = -5.0 * X[:3, 2]                      # straight into the palm of the demonstrated grasp
-    chosen = system.choose_grasp(G, O, X[:3, :3], velocity=into, feasible=True)
+    chosen = system.choice.choose_grasp(G, O, X[:3, :3], velocity=into, feasible=True)
     assert chosen is not None and (O @ chosen)[:3, 2] @ into / 5.0 <= system.settings.max_facing
     # from behind the palm: the hammer's equivalent grasps (a few degrees about the handle) all face away
-    assert system.choose_grasp(G, O, X[:3, :3], velocity=-into, feasible=True) is None
+    assert system.choice.choose_grasp(G, O, X[:3, :3], velocity=-into, feasible=True) is None
     off = system.with_settings(max_facing=1.0)
-    assert off.choose_grasp(G, O, X[:3, :3], velocity=-into, feasible=True) is not None
+    assert off.choice.choose_grasp(G, O, X[:3, :3], velocity=-into, feasible=True) is not None
     # the check itself, on one pose and on a stack, and a zero velocity (no direction) passes
-    assert system.palm_faces(X, into) and not system.palm_faces(X, -into)
-    np.testing.assert_array_equal(system.palm_faces(np.stack([X, X]), -into), [False, False])
-    assert system.palm_faces(X, np.zeros(3)) and off.palm_faces(X, -into)
+    assert system.choice.palm_faces(X, into) and not system.choice.palm_faces(X, -into)
+    np.testing.assert_array_equal(system.choice.palm_faces(np.stack([X, X]), -into), [False, False])
+    assert system.choice.palm_faces(X, np.zeros(3)) and off.choice.palm_faces(X, -into)
 
 
 def test_planner_gets_the_hand_pose_and_the_move_weight(icub):
@@ -313,7 +315,7 @@ def test_planner_gets_the_hand_pose_and_the_move_weight(icub):
 def test_build_system_sets_the_move_term_on_the_lwr_only(icub):
     """build_system's default settings: the planner's move term on the LWR (10 per metre), none on the
     iCub; settings given explicitly are kept as they are."""
-    from robots.catching import CatchSettings
+    from robots.catch_settings import CatchSettings
 
     assert icub[0].settings.move_weight == 0.0
     lwr, _ = build_system("kuka_lwr4", "bottle_half", quick=True)
@@ -340,13 +342,13 @@ def test_joint_time_check_rejects_a_pose_the_joints_cannot_reach_in_time(icub):
     assert need > 0.05
     timed = system.with_settings(joint_time=0.8)
     assert system.settings.joint_time == 0.8                      # the default
-    assert system.with_settings(joint_time=0.0).feasible(X, time_left=1e-3)   # 0: the IK's check alone
-    assert timed.feasible(X) and timed.feasible(X, time_left=1.01 * need / 0.8)
-    assert not timed.feasible(X, time_left=0.99 * need / 0.8)
+    assert system.with_settings(joint_time=0.0).choice.feasible(X, time_left=1e-3)   # 0: the IK's check alone
+    assert timed.choice.feasible(X) and timed.choice.feasible(X, time_left=1.01 * need / 0.8)
+    assert not timed.choice.feasible(X, time_left=0.99 * need / 0.8)
     G = grasp_demonstrations("hammer", 1, random_state=0)[0]
     O = X @ np.linalg.inv(G)
-    assert timed.choose_grasp(G, O, X[:3, :3], feasible=True, time_left=10.0) is not None
-    assert timed.choose_grasp(G, O, X[:3, :3], feasible=True, time_left=1e-3) is None
+    assert timed.choice.choose_grasp(G, O, X[:3, :3], feasible=True, time_left=10.0) is not None
+    assert timed.choice.choose_grasp(G, O, X[:3, :3], feasible=True, time_left=1e-3) is None
 
 
 def test_grasp_window_is_the_time_the_object_spends_in_the_grasp_volume(icub):
@@ -363,15 +365,15 @@ def test_grasp_window_is_the_time_the_object_spends_in_the_grasp_volume(icub):
     def state(velocity, shift=np.zeros(3)):
         return np.concatenate([O[:3, 3] + shift, [1.0, 0.0, 0.0, 0.0], velocity, np.zeros(3)])
 
-    head_on = system.grasp_window(X[None], state(-5.0 * X[:3, 2]))[0]
-    across = system.grasp_window(X[None], state(5.0 * X[:3, 1]))[0]
+    head_on = system.judge.grasp_window(X[None], state(-5.0 * X[:3, 2]))[0]
+    across = system.judge.grasp_window(X[None], state(5.0 * X[:3, 1]))[0]
     assert 0.006 <= head_on <= 0.010
     assert across < head_on
-    assert system.grasp_window(X[None], state(-5.0 * X[:3, 2], np.array([1.0, 0.0, 0.0])))[0] == 0.0
+    assert system.judge.grasp_window(X[None], state(-5.0 * X[:3, 2], np.array([1.0, 0.0, 0.0])))[0] == 0.0
     strict = system.with_settings(min_window=0.5 * (head_on + across), into_palm=False)
-    np.testing.assert_array_equal(strict.palm_ok(X[None], state(-5.0 * X[:3, 2])), [True])
-    np.testing.assert_array_equal(strict.palm_ok(X[None], state(5.0 * X[:3, 1])), [False])
+    np.testing.assert_array_equal(strict.choice.palm_ok(X[None], state(-5.0 * X[:3, 2])), [True])
+    np.testing.assert_array_equal(strict.choice.palm_ok(X[None], state(5.0 * X[:3, 1])), [False])
     with pytest.raises(ValueError, match="poses"):
-        system.grasp_window(X, state(-5.0 * X[:3, 2]))
+        system.judge.grasp_window(X, state(-5.0 * X[:3, 2]))
     with pytest.raises(ValueError, match="min_window"):
         system.with_settings(min_window=-0.1)

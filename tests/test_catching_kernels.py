@@ -1,5 +1,5 @@
 """robots._catching_kernels.comes_into_palm against its numpy reference,
-CatchingSystem.comes_into_palm(compiled=False), on random flight states and hand poses."""
+CatchJudge.comes_into_palm(compiled=False), on random flight states and hand poses."""
 
 from types import SimpleNamespace
 
@@ -7,14 +7,14 @@ import numpy as np
 
 from probmp.rotations import quat_exp, quat_to_matrix
 from robots._catching_kernels import comes_into_palm
-from robots.catching import CatchingSystem
+from robots.catch_judge import CatchJudge
 from robots.throws import GRAVITY
 
 
 def _stand_in(palm, look_back):
     """The attributes comes_into_palm's numpy path reads (no robot, planner or models to build)."""
     system = SimpleNamespace(settings=SimpleNamespace(look_back=look_back), _palm=palm)
-    system._crossings = lambda O, X: CatchingSystem._crossings(system, O, X)
+    system._crossings = lambda O, X: CatchJudge._crossings(system, O, X)
     return system
 
 
@@ -35,10 +35,10 @@ def test_comes_into_palm_kernel_equals_its_numpy_reference():
         X[:, :3, :3] = quat_to_matrix(quat_exp(rng.normal(0.0, 2.0, (16, 3))))
         X[:, :3, 3] = state[:3] + rng.normal(0.0, 0.04, (16, 3))
         system = _stand_in(palm, look_back)
-        ref = CatchingSystem.comes_into_palm(system, X, state, compiled=False)
+        ref = CatchJudge.comes_into_palm(system, X, state, compiled=False)
         got = comes_into_palm(state, X, look_back, GRAVITY, *palm)
         np.testing.assert_array_equal(got, ref)
-        assert np.array_equal(CatchingSystem.comes_into_palm(system, X, state), ref)   # the default: the kernel
+        assert np.array_equal(CatchJudge.comes_into_palm(system, X, state), ref)   # the default: the kernel
         n_hit += int((~ref).sum())
         n_clear += int(ref.sum())
     assert n_hit > 50 and n_clear > 50
@@ -49,7 +49,7 @@ def test_grasp_window_kernel_equals_its_numpy_reference():
     """The same window for every pose, on hands at demonstrated grasps of the object's frame at the catch
     (perturbed), for a handle (hammer), a body with its upside-down symmetry (bottle) and the ball; hands in
     the volume for part of the window, for all of it and for none of it all occur."""
-    from robots.catching import object_symmetries
+    from robots.catch_judge import object_symmetries
     from robots.workspace import grasp_demonstrations
 
     rng = np.random.default_rng(1)
@@ -57,8 +57,8 @@ def test_grasp_window_kernel_equals_its_numpy_reference():
     for obj in ("hammer", "bottle_half", "ball"):
         symmetries = object_symmetries(obj)
         system = SimpleNamespace(settings=SimpleNamespace(window_span=0.02, dt=0.001), obj=obj, symmetries=symmetries)
-        system._window = CatchingSystem._window_constants(system)
-        system._in_region = lambda rel, tol_pos, tol_deg: CatchingSystem._in_region(system, rel, tol_pos, tol_deg)
+        system._window = CatchJudge._window_constants(system)
+        system._in_region = lambda rel, tol_pos, tol_deg: CatchJudge._in_region(system, rel, tol_pos, tol_deg)
         G = grasp_demonstrations(obj, 40, random_state=2)
         for trial in range(20):
             q = rng.normal(size=4)
@@ -70,8 +70,8 @@ def test_grasp_window_kernel_equals_its_numpy_reference():
             F = symmetries[trial % len(symmetries)]
             X = O @ F @ G[rng.choice(len(G), 8)]
             X[:, :3, 3] += rng.normal(0.0, 0.01, (8, 3))
-            ref = CatchingSystem.grasp_window(system, X, state, compiled=False)
-            got = CatchingSystem.grasp_window(system, X, state)
+            ref = CatchJudge.grasp_window(system, X, state, compiled=False)
+            got = CatchJudge.grasp_window(system, X, state)
             np.testing.assert_array_equal(got, ref)
             seen.update(np.where(ref == 0, "none", np.where(ref >= 0.041 - 1e-9, "all", "part")).tolist())
     assert seen == {"none", "part", "all"}
