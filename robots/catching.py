@@ -75,15 +75,13 @@ the grasp volume (4–34 ms long), and closing them 1.5 ms earlier changed none 
 3 ms earlier lost one catch on each. What helped a little is refusing, in the grasp choice, the grasps
 whose IK posture the joints cannot reach at their speed in the time (``joint_time``).
 
-
 The loop's parts live in their own modules: its settings and result (:mod:`robots.catch_settings`,
 each setting with what was measured for it), the grasp it commits to (:mod:`robots.catch_choice`: the
 catch selection, the palm facing, the into-the-palm test, the grasp window and the iCub's
 ``not_catchable`` throws, with their numbers) and the judge (:mod:`robots.catch_judge`: the outcome
 and its failure causes). On a throw the planner calls not catchable, or on bad input, the arm goes to
 its rest posture, with no exception in the loop. :func:`robots.catch_setup.build_system` assembles a
-system from its learned parts. The module is longer than the usual 500 lines for its docstring's
-measurements; the loop at its two rates is one method.
+system from its learned parts.
 """
 
 from __future__ import annotations
