@@ -99,7 +99,6 @@ from probmp.validation import check_positive
 from robots.catch_choice import CatchChoice, rotation_angles
 from robots.catch_judge import CatchJudge, object_frames
 from robots.catch_settings import CatchOutcome, CatchSettings
-from robots.hand import OBJECT_WIDTH, Hand
 from robots.throws import MocapSensor, Throw
 
 __all__ = ["CatchingSystem"]
@@ -148,19 +147,15 @@ class CatchingSystem:
     """
 
     def __init__(self, robot, obj, planner, flight_models, cds, hand, settings=None, ik_search=None, rest=None):
-        if obj not in OBJECT_WIDTH:
-            raise ValueError(f"obj must be one of {sorted(OBJECT_WIDTH)}, got {obj!r}")
+        self.settings = CatchSettings() if settings is None else settings
+        self.judge = CatchJudge(robot, obj, hand, self.settings)   # checks obj, hand and settings
         if not isinstance(cds, CoupledDS):
             raise TypeError(f"cds must be a CoupledDS, got {type(cds).__name__}")
-        if not isinstance(hand, Hand):
-            raise TypeError(f"hand must be a robots.hand.Hand, got {type(hand).__name__}")
         if not isinstance(flight_models, dict) or not all(isinstance(m, FlightDynamics) for m in flight_models.values()):
             raise TypeError("flight_models must be a dict of fitted FlightDynamics")
         self.robot, self.obj, self.planner, self.flight_models = robot, obj, planner, flight_models
         self.cds, self.hand, self.ik_search = cds, hand, ik_search
-        self.settings = CatchSettings() if settings is None else settings
         self.rest = robot.home.copy() if rest is None else robot.check_q(rest, "rest", check_limits=True)
-        self.judge = CatchJudge(robot, obj, hand, self.settings)
         self.choice = CatchChoice(robot, planner, self.judge, self.rest)
         self.close_at = self.judge.close_at
         # the fingers' rate through the coupling tabulated on [0, 1] m, built once (one compiled call per step)
