@@ -147,7 +147,7 @@ def test_orientation_servo_with_the_wrist_on_a_limit_converges_where_clip_stalls
 
     robot = robot_map["icub"]
     arrays = chain_for(robot).arrays()
-    lo, hi, n = robot.lower, robot.upper, robot.n_q
+    lo, hi = robot.lower, robot.upper
     inv_vlim = 1.0 / robot.velocity_limits
     q0 = np.clip(robot.home, lo + 0.2 * (hi - lo), hi - 0.2 * (hi - lo))
     j = robot.joint_names.index("r_wrist_yaw")  # the chain's last joint

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from probmp.validation import check_array, check_int, check_positive, check_random_state
+from probmp.validation import check_array, check_positive, check_random_state
 
 from .episode_checks import check_episodes, check_n_steps, check_rollout, initial_states, policy_output
 
