@@ -2,7 +2,8 @@
 
 The stages are those of :class:`robots.catching.CatchingSystem` (module docstring of
 :mod:`robots.catching`); one throw of the hammer at the iCub is run to measure them, one BLAS
-thread: the median time of a sensor frame (tracker + prediction + planner) and of a control
+thread: the median time of a sensor frame (tracker + prediction + planner + the grasp choice of
+:class:`robots.catch_choice.CatchChoice`) and of a control
 step's DS and finger update, the damped-least-squares IK step (:func:`robots.ik.dls_velocity`),
 and the real-time factor of the 1 kHz Drake simulation.
 
@@ -55,27 +56,29 @@ def main(argv=None):
         ("tracker: EKF\n(FlightTracker)", f"{s.sensor_rate:.0f} Hz"),
         ("prediction\n(FlightDynamics,\nESN)", f"{s.pred_dt * 1e3:.0f} ms steps"),
         ("catch planner\n(CatchPlanner)", f"{s.n_candidates} candidates"),
+        ("grasp choice\n(CatchChoice)", "palm test, IK check"),
         ("coupled timed DS\n(TimedReach,\nCoupledDS)", f"{1 / s.dt:.0f} Hz, {ds_ms:.3f} ms"),
         ("DLS IK\n(robots.ik)", f"{1 / s.dt:.0f} Hz, {ik_ms:.3f} ms"),
         ("Drake plant\n(inverse\ndynamics)", f"{1 / s.dt:.0f} Hz, {out.real_time_factor:.2f}× RT"),
     ]
-    fig, ax = plt.subplots(figsize=(15, 3.6))
+    n_sensor = 6   # the stages at the sensor rate (the rest run at the control rate)
+    fig, ax = plt.subplots(figsize=(16.5, 3.6))
     w, h, gap = 1.7, 1.0, 0.25
     for i, (name, rate) in enumerate(stages):
         x = i * (w + gap)
-        colour = "#dde8f5" if i < 5 else "#f5e3dd"
+        colour = "#dde8f5" if i < n_sensor else "#f5e3dd"
         ax.add_patch(FancyBboxPatch((x, 0), w, h, boxstyle="round,pad=0.03", fc=colour, ec="k"))
         ax.text(x + w / 2, h * 0.6, name, ha="center", va="center", fontsize=8)
         ax.text(x + w / 2, h * 0.18, rate, ha="center", va="center", fontsize=7, color="0.25")
         if i:
             ax.annotate("", (x, h / 2), (x - gap, h / 2), arrowprops=dict(arrowstyle="->"))
-    ax.text(2 * (w + gap), h + 0.25, f"sensor rate: one frame (tracker + prediction + planner) {frame_ms:.1f} ms median",
+    ax.text(2.5 * (w + gap), h + 0.25, f"sensor rate: one frame (tracker + prediction + planner + choice) {frame_ms:.1f} ms median",
             ha="center", fontsize=9)
-    ax.text(6 * (w + gap), h + 0.25, f"control rate {1 / s.dt:.0f} Hz (target and T replaced at {s.sensor_rate:.0f} Hz)",
+    ax.text(7 * (w + gap), h + 0.25, f"control rate {1 / s.dt:.0f} Hz (target and T replaced at {s.sensor_rate:.0f} Hz)",
             ha="center", fontsize=9)
-    ax.annotate("", (1 * (w + gap) + w / 2, -0.08), (7 * (w + gap) + w / 2, -0.08),
+    ax.annotate("", (1 * (w + gap) + w / 2, -0.08), ((len(stages) - 1) * (w + gap) + w / 2, -0.08),
                 arrowprops=dict(arrowstyle="->", ls="--", connectionstyle="arc3,rad=-0.12"))
-    ax.text(4 * (w + gap) + w / 2, -0.75, "the hand's and fingers' state closes the loop through the plant",
+    ax.text(4.5 * (w + gap) + w / 2, -0.75, "the hand's and fingers' state closes the loop through the plant",
             ha="center", fontsize=8)
     ax.set_xlim(-0.2, len(stages) * (w + gap))
     ax.set_ylim(-0.95, h + 0.5)
