@@ -30,7 +30,7 @@ kernels (not timed). Printed, and written to ``--json``:
   load); ``_old`` with the reference paths; ``floor_realtime_factor`` (and ``_cpu``): the same
   :func:`robots.sim.simulate` call with a zero DS (plant, inverse dynamics and the DLS
   controller only), the bound the loop's Python work divides (``_old``: ``compiled=False``,
-  the controller's update after the DS as separate calls, the same trajectory bit for bit);
+  the controller's update after the DS as separate calls, Drake's ``Simulator``; the same trajectory bit for bit);
   ``plant_realtime_factor_cpu``: the plant and the inverse dynamics alone (a constant desired
   state, no controller system), the part of the floor that is Drake's.
 
@@ -44,15 +44,15 @@ orientation DS), ``CatchJudge.comes_into_palm(compiled=False)`` (the palm test o
 the grasp choice in numpy, where the loop makes one call of :func:`robots._catching_kernels.comes_into_palm`),
 ``CatchJudge.grasp_window(compiled=False)`` (the grasp window of the same candidates in numpy; the loop's
 one call :func:`robots._catching_kernels.grasp_window`)
-and ``robots.sim.simulate(compiled=False, reuse=False)`` (a fresh diagram per run, the numpy controller
-update and pose kinematics), patched in as the defaults for the ``_old`` runs. Ratios
+and ``robots.sim.simulate(compiled=False, reuse=False, stepping="simulator")`` (a fresh diagram per run, the numpy
+controller update and pose kinematics, Drake's ``Simulator`` with the controller's event), patched in as the defaults for the ``_old`` runs. Ratios
 are old / new (> 1: faster now). ``same_trajectories`` says whether every throw's new and old runs
 gave the same hand poses and closures bit for bit (else ``max_pose_difference``, and whether the
 outcomes still agree: ``same_outcomes``), and likewise the new and the previous runs
 (``same_trajectories_previous``, ``max_pose_difference_previous``, ``same_outcomes_previous``).
 
-``_previous``: the loop as it ran before this benchmark's last change, the grasp window in numpy
-(:func:`previous_paths`), in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
+``_previous``: the loop as it ran before this benchmark's last change, the 1 kHz steps by Drake's
+``Simulator`` (:func:`previous_paths`), in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
 (> 1: faster now).
 
 The loop welds the joints that do not move the hand at the rest posture (``robots.sim.simulate(...,
@@ -136,7 +136,8 @@ def reference_paths():
         stack.enter_context(mock.patch.object(robots.sim, "timed_rotation_velocity",
                                               partial(robots.sim.timed_rotation_velocity, compiled=False)))
         stack.enter_context(mock.patch.object(robots.sim, "simulate",
-                                              partial(robots.sim.simulate, compiled=False, reuse=False)))
+                                              partial(robots.sim.simulate, compiled=False, reuse=False,
+                                                      stepping="simulator")))
         stack.enter_context(mock.patch.object(FlightTracker, "__init__", _numpy_filter_init))
         stack.enter_context(mock.patch.object(CatchJudge, "comes_into_palm",
                                               partialmethod(CatchJudge.comes_into_palm, compiled=False)))
@@ -147,12 +148,11 @@ def reference_paths():
 
 @contextlib.contextmanager
 def previous_paths():
-    """A context in which the loop runs as it did before this benchmark's last change: the grasp window of the
-    carried catch and of the grasp choice (``CatchJudge.grasp_window``) in numpy (``compiled=False``: the
-    object's 41 frames over ±``window_span``, the hand in each and the grasp-volume test on arrays), where the
-    loop now makes one compiled call (:func:`robots._catching_kernels.grasp_window`)."""
-    with mock.patch.object(CatchJudge, "grasp_window",
-                           partialmethod(CatchJudge.grasp_window, compiled=False)):
+    """A context in which the loop runs as it did before this benchmark's last change: the 1 kHz steps by
+    Drake's ``Simulator.AdvanceTo`` with the controller's periodic event and the log sink
+    (``robots.sim.simulate(stepping="simulator")``), where :func:`robots.sim.simulate` now runs its own loop of
+    the diagram's forced discrete updates (``stepping="loop"``, the same trajectory bit for bit)."""
+    with mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, stepping="simulator")):
         yield
 
 
@@ -274,7 +274,8 @@ def floor(system, duration, compiled=True, locked="still"):
     zero = np.zeros((1, 3))
     r = robots.sim.simulate(system.robot, lambda t, x: zero, duration, q0=system.rest, dt=s.dt, time_varying=True,
                             orientation=lambda t, X: np.zeros(3), max_speed=s.max_speed + 0.5, null_gain=0.5,
-                            posture=system.rest, kp=s.kp, compiled=compiled, reuse=compiled, locked=locked)
+                            posture=system.rest, kp=s.kp, compiled=compiled, reuse=compiled, locked=locked,
+                            stepping="loop" if compiled else "simulator")
     return r.real_time_factor, duration / r.cpu_time
 
 

@@ -35,6 +35,15 @@ the discrete ones — with live output ports, whose step is much cheaper (no per
 whole state and no sampling of contact results and reaction forces); the trajectories are the
 same bit for bit.
 
+Stepping: :func:`simulate` runs that schedule by its own loop (``stepping="loop"``, :func:`_step_loop`):
+per step the diagram's forced discrete update (the plant's step, the inverse dynamics on the way),
+the controller's update in Python on views of the new state, and the state logged into an array —
+the trajectory and the sample times of ``Simulator.AdvanceTo`` with the controller's periodic event
+and the ``VectorLogSink`` (``stepping="simulator"``, kept as its reference) bit for bit. The
+``Simulator`` handles two event times per millisecond (the plant's and the controller's, half a step
+apart) and calls the Python event through its trampoline: measured (loaded machine, CPU per simulated
+second of a zero-DS catch loop, welded iCub / LWR) 0.100 → 0.082 s and 0.077 → 0.057 s.
+
 An optional external wrench — a perturbation or a human pushing — acts on a body through
 ``ExternallyAppliedSpatialForce``: ``external_force(t, q, v) -> (6,)`` gives [torque; force] in
 the world frame at the body's origin. The state is logged by Drake's ``VectorLogSink``; the
@@ -116,11 +125,11 @@ class SimResult:
     xdot : ndarray (n, 3)
         Its linear velocity J_v(q) q̇.
     wall_time : float
-        Seconds spent in ``Simulator.AdvanceTo``.
+        Seconds spent in the steps (:func:`simulate`'s loop or ``Simulator.AdvanceTo``).
     real_time_factor : float
         Simulated seconds per wall-clock second.
     cpu_time : float
-        CPU seconds of this process in ``AdvanceTo`` (insensitive to other processes' load).
+        CPU seconds of this process in the steps (insensitive to other processes' load).
     """
 
     t: np.ndarray
@@ -306,14 +315,18 @@ def _controller_system(robot, ds, frame, dt, q0, posture, null_gain, orientation
         def _update(self, context, discrete_state):
             # Drake starts a discrete update from a copy of the current discrete state: this view of
             # the one group is [q_d, q̇_d] now and receives the new values
-            xv = discrete_state.get_mutable_value(0)
-            q = self._eval_state(context)[:n]
+            # t_k = k dt, the time of the plant step this event follows (Drake's periodic event times are
+            # offset + k·period, so this is the time an event at offset 0 would see, bit for bit)
+            self.step_at(round((context.get_time() - half_dt) / dt) * dt if needs_time else 0.0,
+                         self._eval_state(context)[:n], discrete_state.get_mutable_value(0))
+
+        def step_at(self, t_k, q, xv):
+            """The controller's update at t_k + dt/2: the new ``xv = [q_d, q̇_d]`` (2 n,), in place, from the
+            measured positions ``q`` (n,) after the plant's step at ``t_k`` (the Simulator's event, and
+            :func:`simulate`'s own loop of the plant's steps, ``stepping="loop"``)."""
             fk_jac(*chain_arrays, q, J6, P)
             p = P[:3, 3].copy()
             pdot = None
-            # t_k = k dt, the time of the plant step this event follows (Drake's periodic event times are
-            # offset + k·period, so this is the time an event at offset 0 would see, bit for bit)
-            t_k = round((context.get_time() - half_dt) / dt) * dt if needs_time else 0.0
             r = fns[0](t_k, p[None]) if time_varying else fns[0](p[None])
             if r.__class__ is ndarray and r.dtype is float64 and r.shape == (1, 3):
                 (x, y, z), = r.tolist()  # the numbers of asarray(r, float).reshape(3), fewer numpy calls
@@ -570,7 +583,7 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
              orientation=None, orientation_gain: float = 2.0, external_force=None,
              force_body: str | None = None, time_varying: bool = False, lambda_max: float = 0.05,
              max_speed: float = 1.0, log_period: float | None = None, compiled: bool = True,
-             reuse: bool = True, locked=None) -> SimResult:
+             reuse: bool = True, locked=None, stepping: str = "loop") -> SimResult:
     """Run the closed loop for ``duration`` seconds.
 
     Parameters
@@ -627,6 +640,13 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
         and the arm's joints then differ by about 0.01 rad (the hand by a few mm); the catches' outcomes
         were the same on 80 throws (hammer and racket, seeds 0-1). ``external_force`` is given the
         whole robot's (q, v). None (default): every joint simulated.
+    stepping : {"loop", "simulator"}
+        ``"loop"`` (default): :func:`simulate`'s own loop of the diagram's discrete steps
+        (:func:`_step_loop`: the plant's step as a forced discrete update, the controller's update and
+        the log in Python), for ``log_period`` None; ``"simulator"``: Drake's ``Simulator.AdvanceTo``
+        with the controller's periodic event and the ``VectorLogSink`` (the loop's reference: the same
+        trajectory and sample times bit for bit, tests/test_robots_sim.py; the path of every
+        ``log_period``).
 
     Returns
     -------
@@ -639,12 +659,14 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
                                 dict(dt=dt, kp=kp, kd=kd, null_gain=null_gain, orientation=orientation,
                                      orientation_gain=orientation_gain, force_body=force_body,
                                      time_varying=time_varying, lambda_max=lambda_max, max_speed=max_speed,
-                                     log_period=log_period, compiled=compiled, reuse=reuse))
+                                     log_period=log_period, compiled=compiled, reuse=reuse, stepping=stepping))
     kw = dict(q0=q0, frame=frame, dt=dt, kp=kp, kd=kd, posture=posture, null_gain=null_gain, orientation=orientation,
               orientation_gain=orientation_gain, time_varying=time_varying, lambda_max=lambda_max,
               max_speed=max_speed, log_period=log_period, compiled=compiled)
     if not isinstance(reuse, (bool, np.bool_)):
         raise TypeError(f"reuse must be a bool, got {reuse!r}")
+    if stepping not in ("loop", "simulator"):
+        raise ValueError(f"stepping must be 'loop' or 'simulator', got {stepping!r}")
     entry = _reusable(robot, ds, external_force, force_body, kw, bool(reuse))
     parts, simulator = entry["parts"], entry["simulator"]
     plant, ctrl, log = parts["plant"], parts["controller"], parts["logger"]
@@ -660,13 +682,18 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
         log.FindMutableLog(context).Clear()
         ctrl.set_callables(ds, orientation)
         ctrl.bind_context(context)
-        simulator.Initialize()
-        start, cpu_start = time.perf_counter(), time.process_time()
-        simulator.AdvanceTo(float(duration))
-        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-        data = log.FindLog(context)
-        t = data.sample_times().copy()
-        xs = data.data().T.copy()
+        if stepping == "loop" and log_period is None:
+            start, cpu_start = time.perf_counter(), time.process_time()
+            t, xs = _step_loop(entry, context, float(duration), float(dt), n, timed=external_force is not None)
+            wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+        else:
+            simulator.Initialize()
+            start, cpu_start = time.perf_counter(), time.process_time()
+            simulator.AdvanceTo(float(duration))
+            wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+            data = log.FindLog(context)
+            t = data.sample_times().copy()
+            xs = data.data().T.copy()
     finally:
         ctrl.bind_context(None)  # drop the controller's references to the contexts (no reference cycle)
         ctrl.set_callables(None, _released if callable(orientation) else orientation)   # (no reference kept)
@@ -686,6 +713,61 @@ def simulate(robot, ds, duration: float, q0=None, frame: str | None = None, dt: 
     logger.info("simulated %.3f s in %.3f s wall (%.1fx real time)", duration, wall, rtf)
     return SimResult(t=t, q=q, v=v, X=X, x=X[:, :3, 3].copy(), xdot=xdot, wall_time=wall, real_time_factor=rtf,
                      cpu_time=cpu)
+
+
+def _step_loop(entry, context, duration, dt, n, timed=True):
+    """Run the diagram of a :func:`_reusable` entry from its initial ``context`` for ``duration`` s by its own
+    loop: (sample times (m,), logged plant states (m, 2 n)), the numbers of ``Simulator.AdvanceTo`` and the
+    ``VectorLogSink`` bit for bit (module docstring, "Timing").
+
+    Each step k: the context's time t_k = k dt (``timed``: only the external force's system reads it; the
+    plant's step and the inverse dynamics do not), the diagram's forced discrete update (the plant's step; the
+    controller declares no forced event, and the log is a publish event) into one preallocated
+    ``DiscreteValues``, the controller's :meth:`step_at` on that object's views of the plant's new state
+    x_{k+1} and of the controller's group, then the context takes both (``SetDiscreteState``). As the
+    ``Simulator`` schedules its events: the plant steps at t_k < duration, the controller updates at
+    t_k + dt/2 < duration, the states at k dt <= duration are logged. Three pybind11 calls per step
+    instead of the ``Simulator``'s two event dispatches and the Python event's trampoline
+    (≈ 30 µs per 1 kHz step on the iCub, loaded machine).
+    """
+    diagram, plant, ctrl = entry["parts"]["diagram"], entry["parts"]["plant"], entry["parts"]["controller"]
+    views = entry.get("views")
+    if views is None:
+        values = diagram.AllocateDiscreteVariables()
+        group, groups = {}, 0                  # the diagram's groups: its subsystems' in their order
+        for system in diagram.GetSystems():
+            group[system.get_name()] = groups
+            groups += system.num_discrete_state_groups()
+        views = entry["views"] = (values, values.get_mutable_vector(group[plant.get_name()]).get_mutable_value(),
+                                  values.get_mutable_vector(group[ctrl.get_name()]).get_mutable_value())
+    values, x, xv = views
+    # the Simulator's event times, offset + k·period: plant steps k dt < duration, controller events
+    # k dt + dt/2 < duration, log samples k dt <= duration
+    m = int(math.floor(duration / dt)) + 1
+    while m > 1 and (m - 1) * dt > duration:
+        m -= 1
+    while m * dt <= duration:
+        m += 1
+    n_ctrl = int(math.floor(duration / dt)) + 1
+    while n_ctrl > 0 and (n_ctrl - 1) * dt + 0.5 * dt >= duration:
+        n_ctrl -= 1
+    while n_ctrl * dt + 0.5 * dt < duration:
+        n_ctrl += 1
+    xs = np.empty((m, 2 * n))
+    xs[0] = plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(context))
+    set_time, update, take, step_at = context.SetTime, diagram.CalcForcedDiscreteVariableUpdate, \
+        context.SetDiscreteState, ctrl.step_at
+    q = x[:n]
+    for k in range(max(m - 1, n_ctrl)):
+        if timed:
+            set_time(k * dt)
+        update(context, values)
+        if k < n_ctrl:
+            step_at(k * dt, q, xv)
+        take(values)
+        if k + 1 < m:
+            xs[k + 1] = x
+    return np.arange(m) * dt, xs
 
 
 #: the welded models of :func:`simulate`'s ``locked``, by (robot, joints, positions) (at most _KEEP)

@@ -1402,3 +1402,6 @@ CASES["robots.reachable_space.ReachableSpace"] += [  # the reference check's wit
     C("poses", lambda P: _wrist_space().postures(P), robots=True, P=st.one_of(nonfinite(4, 4), st.just(np.zeros((2, 3))))),
     C("witness", lambda w: _wrist_space().witness_configurations(w), robots=True,
       w=st.one_of(st.just(np.zeros(4)), st.just(np.zeros((2, 6))), st.just(np.zeros((1, 2, 5)))))]
+CASES["robots.sim.simulate"] += [  # simulate's own step loop or Drake's Simulator (issue 17, timing)
+    C("stepping", lambda v: robots.sim.simulate(wam(), robots.sim.linear_ds(np.zeros(3)), 0.01, stepping=v), robots=True,
+      v=st.one_of(strings().map(lambda s: "zz" + s), st.integers()))]

@@ -286,6 +286,44 @@ def test_compiled_and_reference_controllers_simulate_the_same_trajectory(robot_m
             assert (np.isclose(new.q, icub.lower) | np.isclose(new.q, icub.upper)).any(), "no joint reached a limit"
 
 
+def test_the_step_loop_simulates_what_drakes_simulator_does(robot_map):
+    """simulate's own loop of the plant's steps (stepping="loop", the default) gives the trajectory and the
+    sample times of Drake's Simulator with the controller's event and the log sink (stepping="simulator")
+    bit for bit: durations on and between the 1 ms grid and of the catches' throws; a time-varying DS, an
+    orientation callable, "hold", the welded iCub, an external force that depends on the time, and a DS
+    called at exactly the times t_k."""
+    from robots import sim
+
+    icub, wam = robot_map["icub"], robot_map["barrett_wam"]
+    for robot in (icub, wam):
+        x0 = robot.fk(robot.home)[:3, 3]
+        seen = {}
+
+        def ds(t, x, seen=seen, x0=x0):
+            seen.setdefault(seen["run"], []).append(t)
+            return -5.0 * (x - (x0 + [0.15, -0.1 * np.cos(7 * t), 0.1]))
+
+        kinds = [dict(time_varying=True, orientation=lambda t, X: np.array([0.4, -0.6, 0.3]) * np.cos(4 * t),
+                      null_gain=0.5),
+                 dict(time_varying=True, orientation="hold", locked="still"),
+                 dict(time_varying=True, external_force=lambda t, q, v: np.array([0.0, 0.0, 0.0, 0.0, 20.0 * t, 0.0]))]
+        for duration in (0.01, 0.0105, 0.137, 0.7370000000000001):
+            for kw in kinds:
+                seen["run"] = "loop"
+                a = sim.simulate(robot, ds, duration, **kw)
+                seen["run"] = "simulator"
+                b = sim.simulate(robot, ds, duration, stepping="simulator", **kw)
+                for name in ("t", "q", "v", "X"):
+                    np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=f"{name} {duration} {kw}")
+                assert seen.pop("loop") == seen.pop("simulator")
+    assert abs(a.t[-1] - 0.737) < 1e-12 and len(a.t) == 738
+    # a log period other than dt: the Simulator's path either way
+    c = sim.simulate(wam, sim.linear_ds(wam.fk(wam.home)[:3, 3] + 0.1), 0.05, log_period=0.01)
+    assert len(c.t) == 6
+    with pytest.raises(ValueError, match="stepping"):
+        sim.simulate(wam, sim.linear_ds(np.zeros(3)), 0.01, stepping="euler")
+
+
 def test_a_reused_diagram_simulates_the_same_trajectory_as_a_fresh_one(robot_map):
     """simulate keeps its diagram and Simulator for the next run with the same build arguments (the
     state, time and log reset, the callables replaced): a run after another on the reused diagram equals
