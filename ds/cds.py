@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ds._cds_kernels import finger_rate  # (public here for compiled callers: robots._catching_kernels.control_step)
 from ds.base import DynamicalSystem
 from ds.seds import SEDS
 from probmp.gmm import GaussianMixture
@@ -225,9 +226,10 @@ class CoupledDS(DynamicalSystem):
         Returns
         -------
         callable
-            ``rate(c: float, phi: float) -> float``.
+            ``rate(c: float, phi: float) -> float``, with the attribute ``kernel_arguments``: the arguments
+            of :func:`ds._cds_kernels.finger_rate` after ``(c, phi)`` (a tuple; None for ``compiled=False``),
+            for a compiled caller (:func:`robots._catching_kernels.control_step`).
         """
-        from ds._cds_kernels import finger_rate
         from ds.timed import mixture_constants, single_point_field
 
         if self.d_s != 1:
@@ -241,15 +243,17 @@ class CoupledDS(DynamicalSystem):
         c_star = self.slave.target_.astype(float).copy()
         alpha, beta = float(self.alpha), float(self.beta)
         if compiled:
-            consts = mixture_constants(self.slave)
+            args = (phi_max, grid, psi, *mixture_constants(self.slave), c_star, alpha, beta)
 
             def rate(c, phi):
-                return finger_rate(c, phi, phi_max, grid, psi, *consts, c_star, alpha, beta)
+                return finger_rate(c, phi, *args)
         else:
+            args = None
             f = single_point_field(self.slave, compiled=False)
 
             def rate(c, phi):
                 return alpha * f(c_star + beta * (np.array([c]) - np.interp(min(phi, phi_max), grid, psi)))[0]
+        rate.kernel_arguments = args
         return rate
 
     def predict(self, X) -> np.ndarray:

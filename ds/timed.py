@@ -316,11 +316,9 @@ class TimedReach:
         ndarray (d,)
             The commanded velocity (also kept as ``command_``).
         """
-        if self._mixture is not None and self.target_ is not None:
-            self.command_ = timed_step(np.asarray(x, dtype=float), float(t), float(dt), self.command_, self.target_,
-                                       self.target_velocity_, self.set_time_, self.arrival_time_, self._origin,
-                                       *self._mixture, self.exponent, self.min_cos, self.tau_min, self.max_speed,
-                                       self.max_acceleration, self.timed, self.gain)
+        args = self.kernel_arguments()
+        if args is not None:
+            self.command_ = timed_step(np.asarray(x, dtype=float), float(t), float(dt), *args)
             return self.command_.copy()
         dv = self.desired(x, t) - self.command_
         n = math.sqrt(dv @ dv)
@@ -329,6 +327,23 @@ class TimedReach:
             dv *= lim / n
         self.command_ = self.command_ + dv
         return self.command_.copy()
+
+    def kernel_arguments(self):
+        """The arguments of :func:`ds._timed_kernels.timed_step` after ``(x, t, dt)`` — the last command
+        ``command_`` (written in place by a compiled caller that steps the reach,
+        :func:`robots._catching_kernels.control_step`), the target, its velocity, the set and arrival
+        times, the base's mixture and the settings — or None where :meth:`step` takes the numpy path (no
+        target, ``compiled=False`` or a base without the mixture attributes).
+
+        Returns
+        -------
+        tuple or None
+        """
+        if self._mixture is None or self.target_ is None:
+            return None
+        return (self.command_, self.target_, self.target_velocity_, self.set_time_, self.arrival_time_,
+                self._origin, *self._mixture, self.exponent, self.min_cos, self.tau_min, self.max_speed,
+                self.max_acceleration, self.timed, self.gain)
 
     def rollout(self, x0, t0: float, dt: float, n_steps: int) -> np.ndarray:
         """Integrate the commanded motion x ← x + dt · step(x, t) from (x0, t0): (n_steps + 1, d)."""

@@ -11,6 +11,12 @@ in the grasp choice: one compiled call instead of some thirty numpy calls on arr
 :func:`grasp_window` is :meth:`robots.catch_judge.CatchJudge.grasp_window` likewise (the object flown
 ±``window_span`` past each hand pose and the judge's grasp-volume test, :func:`robots.graspable_space.in_grasp_region`,
 per frame); its reference is that method with ``compiled=False``, checked the same way.
+:func:`control_step` is the loop's 1 kHz step of a committed catch in one call — the coupling's time to the
+object, the fingers' rate (:func:`ds._cds_kernels.finger_rate`), the closure's actuator step and the timed
+reach's step (:func:`ds._timed_kernels.timed_step`); its reference is the loop's Python path of the same
+calls (:meth:`ds.timed.TimedReach.remaining_fraction`, ``target_at``, the finger rate function,
+:meth:`robots.hand.Hand.step`, :meth:`ds.timed.TimedReach.step`), and tests/test_catching_kernels.py checks
+they agree bit for bit.
 """
 
 import math
@@ -18,7 +24,10 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["comes_into_palm", "grasp_window"]
+from ds.cds import finger_rate          # (ds._cds_kernels' kernel)
+from ds.timed import timed_step         # (ds._timed_kernels' kernel)
+
+__all__ = ["comes_into_palm", "grasp_window", "control_step"]
 
 
 @numba.njit(cache=True)
@@ -144,3 +153,48 @@ def grasp_window(x, X, tau, gravity, F_inv, kind, s_lo, s_hi, dist, tol_pos, cos
             if inside:
                 out[j] += 1
     return out
+
+
+@numba.njit(cache=True)
+def control_step(x, t, dt, c, T, T_arr, w, lag, coupling_speed, max_rate, finger, reach):
+    """The loop's control step of a committed catch: ``(c_new, v (3,))``, the reach's command updated in place.
+
+    The time to the object τ = T_a − t + g(T − t) ((x − x*(t)) · w) / max(w · w, 1e-9) (``T_arr`` = T_a, w (3,)
+    the relative velocity at T, g the fraction of the deviation the timed law leaves at T:
+    :meth:`ds.timed.TimedReach.remaining_fraction`), the fingers' rate at the coupling distance
+    ``coupling_speed`` · max(τ − ``lag``, 0) (:func:`ds._cds_kernels.finger_rate` with ``finger``, the
+    arguments after (c, φ): ``CoupledDS.finger_rate_function().kernel_arguments``), the closure's step
+    c ← clip(c + dt clip(rate, ±``max_rate``), 0, 1) (:meth:`robots.hand.Hand.step`) and the reach's command
+    (:func:`ds._timed_kernels.timed_step` with ``reach``, the arguments after (x, t, dt):
+    :meth:`ds.timed.TimedReach.kernel_arguments`; the new command is written into ``reach[0]``, the
+    reach's ``command_``). ``x`` (3,) the hand's position, ``t``, ``dt`` [s]; Python's ``max``/``min`` on
+    floats and numpy's dot of three numbers, operation for operation.
+    """
+    command, target, target_velocity, set_time = reach[0], reach[1], reach[2], reach[3]
+    exponent, tau_min, timed = reach[11], reach[13], reach[16]
+    left = T - t
+    left = 0.0 if 0.0 > left else left
+    if not timed:
+        g = 1.0
+    elif left <= tau_min:
+        g = math.exp(-exponent * left / tau_min)
+    else:
+        g = (tau_min / left) ** exponent * math.exp(-exponent)
+    d0 = x[0] - (target[0] + target_velocity[0] * (t - set_time))
+    d1 = x[1] - (target[1] + target_velocity[1] * (t - set_time))
+    d2 = x[2] - (target[2] + target_velocity[2] * (t - set_time))
+    dw = d0 * w[0] + d1 * w[1] + d2 * w[2]
+    ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    ww = 1e-9 if 1e-9 > ww else ww
+    tau = T_arr - t + g * dw / ww
+    phi = tau - lag
+    phi = 0.0 if 0.0 > phi else phi
+    rate = finger_rate(c, coupling_speed * phi, *finger)
+    rate = -max_rate if -max_rate > rate else rate
+    rate = max_rate if max_rate < rate else rate
+    c_new = c + dt * rate
+    c_new = 0.0 if 0.0 > c_new else c_new
+    c_new = 1.0 if 1.0 < c_new else c_new
+    v = timed_step(x, t, dt, *reach)
+    command[:] = v
+    return c_new, v

@@ -75,3 +75,55 @@ def test_grasp_window_kernel_equals_its_numpy_reference():
             np.testing.assert_array_equal(got, ref)
             seen.update(np.where(ref == 0, "none", np.where(ref >= 0.041 - 1e-9, "all", "part")).tolist())
     assert seen == {"none", "part", "all"}
+
+
+def test_control_step_kernel_equals_the_loops_separate_calls():
+    """robots._catching_kernels.control_step gives the numbers of the loop's separate calls (the reach's
+    remaining fraction and target, the coupling's τ, the finger rate function, Hand.step, TimedReach.step)
+    bit for bit, the reach's command updated alike: timed and untimed reaches, T past, within tau_min and
+    ahead, a zero relative velocity, closures and rates clipped at both ends."""
+    from ds.cds import CoupledDS, reach_grasp_demonstrations
+    from ds.timed import TimedReach
+    from robots._catching_kernels import control_step
+    from robots.hand import HANDS
+
+    H, F = reach_grasp_demonstrations(6, random_state=0)
+    cds = CoupledDS.from_demonstrations(H, F, 0.01, alpha=8.0, max_iter=30, random_state=0)
+    rate = cds.finger_rate_function()
+    assert rate.kernel_arguments is not None and cds.finger_rate_function(compiled=False).kernel_arguments is None
+    hand = HANDS["icub"]
+    rng = np.random.default_rng(2)
+    dt = 0.001
+    seen = set()
+    for trial in range(120):
+        kw = dict(exponent=rng.uniform(1.0, 3.0), max_speed=1.5, max_acceleration=25.0, timed=trial % 5 != 0,
+                  gain=4.0, tau_min=rng.uniform(0.02, 0.08))
+        new, ref = TimedReach(cds.master, **kw), TimedReach(cds.master, **kw)
+        assert new.kernel_arguments() is None        # no target yet
+        start = rng.normal(0.0, 0.3, 3)
+        new.reset(start)
+        ref.reset(start)
+        target, tv, t0 = rng.normal(0.0, 0.3, 3), rng.normal(0.0, 1.0, 3), rng.uniform(0.0, 1.0)
+        T = t0 + rng.choice([-0.05, 0.01, 0.3])
+        new.set_target(target, T, t0, tv)
+        ref.set_target(target, T, t0, tv)
+        w = np.zeros(3) if trial % 7 == 0 else rng.normal(0.0, 3.0, 3)
+        T_arr, lag, speed = T + rng.normal(0.0, 0.02), rng.uniform(0.0, 0.1), rng.uniform(0.5, 2.0)
+        c = float(rng.choice([0.0, 1.0, rng.uniform(0.0, 1.0)]))
+        x = target + rng.normal(0.0, 0.2, 3)
+        for k in range(4):
+            t = t0 + k * dt
+            g = ref.remaining_fraction(T - t)
+            tau = T_arr - t + g * float((x - ref.target_at(t)) @ w) / max(float(w @ w), 1e-9)
+            r = rate(c, speed * max(tau - lag, 0.0))
+            c_ref = hand.step(c, r, dt)
+            v_ref = ref.step(x, t, dt)
+            c_new, v = control_step(x, t, dt, c, T, T_arr, w, lag, speed, hand.max_rate, rate.kernel_arguments,
+                                    new.kernel_arguments())
+            assert c_new == c_ref
+            np.testing.assert_array_equal(v, v_ref)
+            np.testing.assert_array_equal(new.command_, ref.command_)
+            seen.add(("clipped rate" if abs(r) > hand.max_rate else "rate", c_ref in (0.0, 1.0)))
+            c = c_new
+            x = x + dt * v
+    assert {a for a, _ in seen} == {"rate", "clipped rate"} and {b for _, b in seen} == {True, False}, seen
