@@ -52,7 +52,7 @@ outcomes still agree: ``same_outcomes``), and likewise the new and the previous 
 (``same_trajectories_previous``, ``max_pose_difference_previous``, ``same_outcomes_previous``).
 
 ``_previous``: the loop as it ran before this benchmark's last change, the 1 kHz steps by Drake's
-``Simulator`` (:func:`previous_paths`), in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
+``Simulator`` and the control step as separate calls (:func:`previous_paths`), in the same process, interleaved with the new and old runs; ``ratios_previous`` new over previous
 (> 1: faster now).
 
 The loop welds the joints that do not move the hand at the rest posture (``robots.sim.simulate(...,
@@ -109,6 +109,7 @@ from probmp import quick_mode  # noqa: E402
 from robots.catch_setup import build_system  # noqa: E402
 from robots.catch_choice import CatchChoice  # noqa: E402
 from robots.catch_judge import CatchJudge  # noqa: E402
+from robots.catching import CatchingSystem  # noqa: E402
 from robots.throws import MocapSensor, throws_toward  # noqa: E402
 
 
@@ -151,8 +152,12 @@ def previous_paths():
     """A context in which the loop runs as it did before this benchmark's last change: the 1 kHz steps by
     Drake's ``Simulator.AdvanceTo`` with the controller's periodic event and the log sink
     (``robots.sim.simulate(stepping="simulator")``), where :func:`robots.sim.simulate` now runs its own loop of
-    the diagram's forced discrete updates (``stepping="loop"``, the same trajectory bit for bit)."""
-    with mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, stepping="simulator")):
+    the diagram's forced discrete updates (``stepping="loop"``), and the control step of a committed catch as
+    separate calls (``CatchingSystem.compiled_control = False``: the coupling's τ in numpy, the compiled finger
+    rate, ``Hand.step``, ``TimedReach.step``), where the loop now makes one compiled call
+    (:func:`robots._catching_kernels.control_step`); the same trajectories and closures bit for bit."""
+    with mock.patch.object(robots.sim, "simulate", partial(robots.sim.simulate, stepping="simulator")), \
+            mock.patch.object(CatchingSystem, "compiled_control", False):
         yield
 
 

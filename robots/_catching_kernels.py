@@ -16,7 +16,11 @@ object, the fingers' rate (:func:`ds._cds_kernels.finger_rate`), the closure's a
 reach's step (:func:`ds._timed_kernels.timed_step`); its reference is the loop's Python path of the same
 calls (:meth:`ds.timed.TimedReach.remaining_fraction`, ``target_at``, the finger rate function,
 :meth:`robots.hand.Hand.step`, :meth:`ds.timed.TimedReach.step`), and tests/test_catching_kernels.py checks
-they agree bit for bit.
+they agree bit for bit. Measured (loaded machine): 4.8 µs a call against 13.2 µs for the separate calls; the loop's
+DS step (its median, ``CatchOutcome.control_step_s``) 0.033 → 0.013 ms on the three keys of
+benchmarks/catch_timing.py. Of the 4.8 µs most is numba's dispatch of the two argument tuples (29 entries): a
+call with four array arguments costs 0.4 µs, one with 36 scalar and array arguments 1.7 µs, the same in tuples
+1.9 µs (not packed further).
 """
 
 import math

@@ -144,7 +144,13 @@ class CatchingSystem:
         The grasp the loop commits to.
     close_at : float
         The closure at which the fingers count as closed (the judge's).
+    compiled_control : bool
+        True (the class's default): the loop's control step of a committed, coupled catch in one compiled call
+        (:func:`robots._catching_kernels.control_step`); False: the same step as separate calls (its
+        reference, the same numbers bit for bit; benchmarks/catch_timing.py's previous path).
     """
+
+    compiled_control = True
 
     def __init__(self, robot, obj, planner, flight_models, cds, hand, settings=None, ik_search=None, rest=None):
         self.settings = CatchSettings() if settings is None else settings
@@ -189,6 +195,7 @@ class CatchingSystem:
         -------
         CatchOutcome
         """
+        from robots._catching_kernels import control_step
         from robots.sim import simulate, timed_rotation_velocity
 
         s = self.settings
@@ -342,6 +349,9 @@ class CatchingSystem:
 
         hand = self.hand
         finger_rate = self._finger_rate
+        # the compiled control step's finger constants (None: the separate calls, compiled_control False or the
+        # numpy finger rate)
+        finger_args = getattr(finger_rate, "kernel_arguments", None) if self.compiled_control else None
         lag = self.close_lag_
         timer_lead = self.close_at / hand.max_rate if s.timer_lead is None else s.timer_lead
         last = {"k": -1}
@@ -364,12 +374,19 @@ class CatchingSystem:
                     safe(t)
             T = st["T"]
             c = st["c"]
+            v = None
             if st["plan"] is not None and not st["safe"]:
                 vT = st["vT"]
                 if 0.0 <= T - t < s.match_time + dt:
                     x_star, v_star = self.reach_target(st["plan"][:3, 3], vT, T, t)
                     reach.set_target(x_star, T, t, v_star)
-                if s.coupled:
+                args = reach.kernel_arguments() if s.coupled and finger_args is not None else None
+                if args is not None:
+                    # the coupling's τ, the fingers' rate, the closure's step and the reach's step in one compiled
+                    # call (robots._catching_kernels.control_step; the numbers of the separate calls below)
+                    st["c"], v = control_step(p, t, dt, c, T, st["T_arr"], st["w"], lag, s.coupling_speed,
+                                              hand.max_rate, finger_args, args)
+                elif s.coupled:
                     # the time until the object's grasp point reaches the hand: T on the planned motion,
                     # shifted by the hand's deviation from it along the relative velocity at T
                     w = st["w"]
@@ -380,8 +397,9 @@ class CatchingSystem:
                     rate = hand.max_rate if t >= T - timer_lead else -hand.max_rate
             else:
                 rate = -hand.max_rate if c > 0.0 else 0.0
-            st["c"] = hand.step(c, rate, dt)
-            v = reach.step(p, t, dt) if reach.target_ is not None else reach.command_
+            if v is None:
+                st["c"] = hand.step(c, rate, dt)
+                v = reach.step(p, t, dt) if reach.target_ is not None else reach.command_
             st["c_log"].append(st["c"])
             st["t_log"].append(t)
             st["step_s"].append(time.perf_counter() - t0)
