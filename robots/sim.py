@@ -42,7 +42,13 @@ the trajectory and the sample times of ``Simulator.AdvanceTo`` with the controll
 and the ``VectorLogSink`` (``stepping="simulator"``, kept as its reference) bit for bit. The
 ``Simulator`` handles two event times per millisecond (the plant's and the controller's, half a step
 apart) and calls the Python event through its trampoline: measured (loaded machine, CPU per simulated
-second of a zero-DS catch loop, welded iCub / LWR) 0.100 → 0.082 s and 0.077 → 0.057 s.
+second of a zero-DS catch loop, welded iCub / LWR) 0.100 → 0.082 s and 0.077 → 0.057 s. Measured, not
+used: ``Simulator.AdvanceTo`` once per step with the desired state as a fixed input (0.083 s for the
+iCub's plant and inverse dynamics against 0.074 s by forced updates, 0.060 s in one ``AdvanceTo``); the
+forced update alone costs what the ``Simulator`` costs (61.5 µs a step with ``SetTime``, 58.8 µs
+without, which the loop skips unless an external force reads the time). On the iCub's catches the plant
+and the inverse dynamics cost ≈ 27 µs a step more with the arm moving than at rest (Drake's side,
+the same numbers either way; benchmarks/catch_timing.py counts it in ``rest``).
 
 An optional external wrench — a perturbation or a human pushing — acts on a body through
 ``ExternallyAppliedSpatialForce``: ``external_force(t, q, v) -> (6,)`` gives [torque; force] in
