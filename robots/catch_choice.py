@@ -97,6 +97,21 @@ IK search (the ``ik_planner`` ablation's) as the loop's fallback while it has no
 time and the object comes into): hammer seed 1 7/12 → 7/12 (its 2 ``not_catchable`` became ``fingers_hit``
 and ``posture_limits``), racket seed 0 11/13 → 11/13; ``turn_rate`` 0: hammer seed 0 6/9 → 7/9, seed 1
 7/12 → 7/12, racket seed 0 11/13 → 11/13 (with 2, 4 and 0 measured before, ``turn_rate``).
+Why those catches failed: the IK's catch lies outside the density, so at the next frame the carried catch
+failed the reachable space's check, and the loop re-planned with the planner, which found nothing (the
+stale catch carried) or a catch at another time (a late jump). Per throw, the ``ik_planner`` ablation
+against the full loop (full settings, 30 throws, the same throws and noise): hammer seed 0 8/9 against 6/9
+(throw 20 the planner's ``not_catchable``; throw 0 a catch at 0.94 s, late in the flight, that the noisy
+prediction moved out of reach, the hand 15 cm off at T, where the IK took the earliest, 0.89 s), seed 1
+7/12 against 8/12, racket seed 0 9/13 against 12/13. Measured, not kept (stop 32): a fallback that carries
+a catch of the IK search while the IK reaches it (in place of the density) and asks the search again
+whenever the planner finds nothing, committed or not — on 30 throws hammer seed 1 8/12 → 10/12 (throws 18
+and 21 caught), seed 0, racket seeds 0 and 1 unchanged, the LWR with the bottle seed 1 22/27 → 21/27; on 100
+throws per seed (``benchmarks/catching.py --throws 100 --no-ablations``) hammer seed 0 23/30 → 23/30, seed 1
+26/38 → 25/38, racket seed 0 24/31 → 25/31, seed 1 23/28 → 22/28 (96/127 → 95/127); with ``freeze_before``
+0.1 as well, racket seed 0 25/31 → 22/31, and on seed 2 hammer 23/40 → 21/40, racket 13/19 → 14/19. Its
+cost: the IK search over every candidate on a throw that never comes into reach took 15 s of CPU in one
+frame (quick mode). Differences of one to three throws in 30 are noise on the iCub: tune on 100.
 
 """
 

@@ -42,7 +42,8 @@ class CatchSettings:
     min_frames : int
         Frames fused before the first plan.
     freeze_before : float
-        No re-planning in the last ``freeze_before`` s before T [s].
+        No re-planning in the last ``freeze_before`` s before T [s]. 0.06; 0.1 (with an IK fallback,
+        :mod:`robots.catch_choice`, "not catchable") on 100 throws: racket seed 0 25/31 → 22/31 — not kept.
     close_level : float
         Closure at which the fingers count as closed.
     coupling_speed : float
@@ -60,6 +61,9 @@ class CatchSettings:
         The hand passes the catch point moving along with the object: ``match_speed`` × its speed,
         at most ``match_max`` [m/s], reached over the last ``match_time`` [s]
         (:meth:`robots.catching.CatchingSystem.reach_target`; ``match_speed=0``: the hand arrives at rest).
+        0: the iCub with the hammer, seed 0, 30 throws (9 catchable), full settings: 6/9 caught with 0, 3/9
+        with 0.3 and 2/9 with 0.6 (more ``late`` and ``fingers_hit``: the grasp window and the coupling's
+        arrival time are those of a hand held still at the grasp).
     turn_weight : float
         The planner's score penalty per radian of turn from the current hand
         (:meth:`robots.catch_planner.CatchPlanner.plan`). 15 (was 5): on the LWR with the bottle,
