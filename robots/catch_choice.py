@@ -113,6 +113,16 @@ throws per seed (``benchmarks/catching.py --throws 100 --no-ablations``) hammer 
 cost: the IK search over every candidate on a throw that never comes into reach took 15 s of CPU in one
 frame (quick mode). Differences of one to three throws in 30 are noise on the iCub: tune on 100.
 
+Earlier catches (measured, not kept, stop 33). The per-throw diagnosis above has the full loop commit to a
+catch late in the flight (0.94 s) where the IK search takes the earliest feasible time (0.89 s). The planner
+was handed the candidate times in consecutive windows of ``w`` s from the first the arm reaches in time,
+earliest first, the loop committing to the first window that gives a catch (plan, re-plans and
+:meth:`CatchChoice.facing_catch` within the window; the carried catch unchanged). Catchable throws caught, full
+settings, 100 throws per tuning seed (``benchmarks/catching.py --objects icub/hammer icub/racket --throws 100
+--no-ablations``), hammer seeds 0, 1 and racket seeds 0, 1 against 23/30, 26/38, 24/31, 23/28 (96/127) without:
+``w`` 0.08 21/30, 27/38, 24/31, 20/28 (92/127); 0.15 22/30, 27/38, 24/31, 23/28 (96/127); 0.3 23/30, 25/38,
+24/31, 23/28 (95/127) — no gain (up to one planner call per window and frame).
+
 """
 
 from __future__ import annotations
