@@ -37,7 +37,15 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     ``random_state`` 1 or 2 predicted the bottle's position at 0.75 s from the frame at 0.2 s 18–19 cm
     off (median over 15 held-out throws; up to 1.5 m), 4–5 cm with 80 or 160 — the prediction, not the
     arm, was what failed most catches: on the LWR with the bottle, 30 throws, seed 1, 8/24 → 16/24
-    catchable throws caught, seed 0 21/24 → 22/24); the coupled DS from simulated human reach-and-grasp demonstrations
+    catchable throws caught, seed 0 21/24 → 22/24; full settings, the iCub, 100 throws per tuning seed, hammer
+    seeds 0, 1 and racket seeds 0, 1 caught 23/30, 26/38, 24/31, 23/28 (96/127) with 160, 23/30, 23/38, 22/31,
+    19/28 (87/127) with 320 and 25/30, 26/38, 24/31, 21/28 (96/127) with 80 — not changed; the ESN's orientation
+    error from the true state at 0.2 s (the ab2 rollout at 0.01 s), 30 held-out throws, median (90th
+    percentile) at +0.3 / +0.6 s: hammer 2.6° (4.0°) / 5.3° (13.2°) with 80, 2.6° (5.9°) / 7.1° (15.1°) with
+    160, 3.7° (6.6°) / 9.7° (25.7°) with 240, 3.5° (6.1°) / 8.3° (21.7°) with 320; racket 2.0° / 4.7° with 80,
+    2.9° / 9.5° with 160, 3.0° / 8.3° with 240, 3.9° / 11.6° with 320: more throws did not make the spinning
+    handles' prediction better; the bottle not measured);
+    the coupled DS from simulated human reach-and-grasp demonstrations
     (:func:`ds.cds.reach_grasp_demonstrations`); the hand of :mod:`robots.hand`.
 
     Parameters
