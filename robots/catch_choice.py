@@ -113,7 +113,7 @@ throws per seed (``benchmarks/catching.py --throws 100 --no-ablations``) hammer 
 cost: the IK search over every candidate on a throw that never comes into reach took 15 s of CPU in one
 frame (quick mode). Differences of one to three throws in 30 are noise on the iCub: tune on 100.
 
-Earlier catches (measured, not kept, stop 33). The per-throw diagnosis above has the full loop commit to a
+Earlier catches (measured, not kept, stop 32). The per-throw diagnosis above has the full loop commit to a
 catch late in the flight (0.94 s) where the IK search takes the earliest feasible time (0.89 s). The planner
 was handed the candidate times in consecutive windows of ``w`` s from the first the arm reaches in time,
 earliest first, the loop committing to the first window that gives a catch (plan, re-plans and
