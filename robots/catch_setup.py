@@ -44,7 +44,10 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     percentile) at +0.3 / +0.6 s: hammer 2.6° (4.0°) / 5.3° (13.2°) with 80, 2.6° (5.9°) / 7.1° (15.1°) with
     160, 3.7° (6.6°) / 9.7° (25.7°) with 240, 3.5° (6.1°) / 8.3° (21.7°) with 320; racket 2.0° / 4.7° with 80,
     2.9° / 9.5° with 160, 3.0° / 8.3° with 240, 3.9° / 11.6° with 320: more throws did not make the spinning
-    handles' prediction better; the bottle not measured);
+    handles' prediction better; the bottle not measured — beyond 80 throws the fit keeps a random 8000 of the
+    99 samples a throw, ``FlightDynamics``' ``max_samples``: with all 15 840 of the 160 throws, the hammer's
+    error at +0.3 / +0.6 s 2.0° (3.4°) / 4.4° (12.0°), but the same tuning throws caught 26/30, 24/38, 23/31,
+    21/28 (94/127) — not changed);
     the coupled DS from simulated human reach-and-grasp demonstrations
     (:func:`ds.cds.reach_grasp_demonstrations`); the hand of :mod:`robots.hand`.
 
