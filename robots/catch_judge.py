@@ -108,10 +108,8 @@ def _flown(x, tau):
     p + v τ + ½ g τ², q ⊗ exp(ω τ) (ω in the object frame)."""
     from probmp.rotations import quat_exp, quat_multiply
 
-    O = np.tile(np.eye(4), (len(tau), 1, 1))
-    O[:, :3, 3] = x[:3] + x[7:10] * tau + 0.5 * GRAVITY * tau ** 2
-    O[:, :3, :3] = quat_to_matrix(quat_multiply(x[3:7], quat_exp(x[10:13] * tau)))
-    return O
+    return object_frames(np.concatenate([x[:3] + x[7:10] * tau + 0.5 * GRAVITY * tau ** 2,
+                                         quat_multiply(x[3:7], quat_exp(x[10:13] * tau))], axis=1))
 
 
 class CatchJudge:

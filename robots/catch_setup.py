@@ -33,23 +33,26 @@ def build_system(robot_name: str, obj: str, quick: bool = True, settings: CatchS
     The reachable space (motor babbling of the arm, with the torso for the iCub), the object's
     graspable space and the planner (:mod:`robots.workspace`, :mod:`robots.catch_planner`); the
     learned (ESN) and ballistic flight models from mocap throws (:func:`robots.throws.make_dataset`:
-    80 throws in quick mode, 160 otherwise; with 20 in quick mode the learned model fitted with
-    ``random_state`` 1 or 2 predicted the bottle's position at 0.75 s from the frame at 0.2 s 18–19 cm
-    off (median over 15 held-out throws; up to 1.5 m), 4–5 cm with 80 or 160 — the prediction, not the
-    arm, was what failed most catches: on the LWR with the bottle, 30 throws, seed 1, 8/24 → 16/24
-    catchable throws caught, seed 0 21/24 → 22/24; full settings, the iCub, 100 throws per tuning seed, hammer
-    seeds 0, 1 and racket seeds 0, 1 caught 23/30, 26/38, 24/31, 23/28 (96/127) with 160, 23/30, 23/38, 22/31,
-    19/28 (87/127) with 320 and 25/30, 26/38, 24/31, 21/28 (96/127) with 80 — not changed; the ESN's orientation
-    error from the true state at 0.2 s (the ab2 rollout at 0.01 s), 30 held-out throws, median (90th
-    percentile) at +0.3 / +0.6 s: hammer 2.6° (4.0°) / 5.3° (13.2°) with 80, 2.6° (5.9°) / 7.1° (15.1°) with
-    160, 3.7° (6.6°) / 9.7° (25.7°) with 240, 3.5° (6.1°) / 8.3° (21.7°) with 320; racket 2.0° / 4.7° with 80,
-    2.9° / 9.5° with 160, 3.0° / 8.3° with 240, 3.9° / 11.6° with 320: more throws did not make the spinning
-    handles' prediction better; the bottle not measured — beyond 80 throws the fit keeps a random 8000 of the
-    99 samples a throw, ``FlightDynamics``' ``max_samples``: with all 15 840 of the 160 throws, the hammer's
-    error at +0.3 / +0.6 s 2.0° (3.4°) / 4.4° (12.0°), but the same tuning throws caught 26/30, 24/38, 23/31,
-    21/28 (94/127) — not changed);
-    the coupled DS from simulated human reach-and-grasp demonstrations
-    (:func:`ds.cds.reach_grasp_demonstrations`); the hand of :mod:`robots.hand`.
+    80 throws in quick mode, 160 otherwise); the coupled DS from simulated human reach-and-grasp
+    demonstrations (:func:`ds.cds.reach_grasp_demonstrations`); the hand of :mod:`robots.hand`.
+
+    The flight model's training throws (measured):
+
+    * with 20 in quick mode the learned model fitted with ``random_state`` 1 or 2 predicted the bottle's
+      position at 0.75 s from the frame at 0.2 s 18–19 cm off (median over 15 held-out throws; up to
+      1.5 m), 4–5 cm with 80 or 160 — the prediction, not the arm, was what failed most catches: on the
+      LWR with the bottle, 30 throws, seed 1, 8/24 → 16/24 catchable throws caught, seed 0 21/24 → 22/24;
+    * full settings, the iCub, 100 throws per tuning seed (hammer seeds 0, 1, racket seeds 0, 1), catchable
+      throws caught: 23/30, 26/38, 24/31, 23/28 (96/127) with 160; 23/30, 23/38, 22/31, 19/28 (87/127) with
+      320; 25/30, 26/38, 24/31, 21/28 (96/127) with 80 — not changed;
+    * the ESN's orientation error from the true state at 0.2 s (the ab2 rollout at 0.01 s), 30 held-out
+      throws, median (90th percentile) at +0.3 / +0.6 s: hammer 2.6° (4.0°) / 5.3° (13.2°) with 80,
+      2.6° (5.9°) / 7.1° (15.1°) with 160, 3.7° (6.6°) / 9.7° (25.7°) with 240, 3.5° (6.1°) / 8.3° (21.7°)
+      with 320; racket 2.0° / 4.7° with 80, 2.9° / 9.5° with 160, 3.0° / 8.3° with 240, 3.9° / 11.6° with
+      320 (the bottle not measured). Beyond 80 throws the fit keeps a random 8000 of the 99 samples a throw
+      (``FlightDynamics``' ``max_samples``): with all 15 840 of the 160 throws the hammer's error is 2.0°
+      (3.4°) / 4.4° (12.0°), but the same tuning throws caught 26/30, 24/38, 23/31, 21/28 (94/127) — not
+      changed.
 
     Parameters
     ----------

@@ -215,7 +215,7 @@ class CatchingSystem:
         reach = TimedReach(self.cds.master, exponent=s.exponent, max_speed=s.max_speed,
                            max_acceleration=s.max_acceleration, timed=s.timed, gain=4.0, tau_min=s.tau_min)
         rest_pose = self.robot.fk(self.rest)
-        st = {"plan": None, "T": math.nan, "R": None, "c": 0.3, "n_frames": 0, "n_plans": 0, "tracking": True,
+        st = {"plan": None, "T": math.nan, "R": None, "c": 0.3, "n_frames": 0, "n_plans": 0,
               "grasp": None, "safe": False, "c_log": [], "t_log": [], "X_log": [], "frame_s": [], "step_s": [],
               "predicted": [], "targets": [], "ever_tracked": False, "trk_t": [], "trk_x": [],
               "checked": None, "T_arr": math.nan}
@@ -231,9 +231,8 @@ class CatchingSystem:
             tracker.update(meas.z[i], float(meas.t[i]))
             st["n_frames"] += tracker.initialized
             if not tracker.initialized:
-                st["tracking"] = False
                 return
-            st["tracking"] = st["ever_tracked"] = True
+            st["ever_tracked"] = True
             st["trk_t"].append(float(meas.t[i]))
             st["trk_x"].append(tracker.state_)
             if st["plan"] is not None and not st["safe"] and st["T"] - t < s.freeze_before:
